@@ -1,0 +1,1 @@
+"""Command-line interface: ``wbwarp <command>``; one module per command."""
