@@ -1,0 +1,82 @@
+"""Warp initialisation and device selection."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+from collections.abc import Iterator
+
+import warp as wp
+
+from .errors import InputError
+
+_initialised = False
+
+
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """Silence native stderr (Warp's 'no CUDA driver' notice on CPU-only machines)."""
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+def init_warp() -> None:
+    """Initialise Warp once, quietly."""
+    global _initialised
+    if _initialised:
+        return
+    wp.config.log_level = wp.LOG_WARNING
+    with _quiet_stderr():
+        wp.init()
+    _initialised = True
+
+
+def cuda_count() -> int:
+    init_warp()
+    return wp.get_cuda_device_count()
+
+
+def resolve_device(name: str = "auto") -> str:
+    """Map ``auto | cpu | cuda | cuda:N`` to a Warp device name, checking it exists."""
+    init_warp()
+    name = (name or "auto").strip().lower()
+    n = wp.get_cuda_device_count()
+    if name == "auto":
+        return "cuda:0" if n > 0 else "cpu"
+    if name == "cpu":
+        return "cpu"
+    if name == "cuda" or name.startswith("cuda:"):
+        if n == 0:
+            raise InputError(f"--device {name}: no CUDA device is available here (use --device cpu or auto)")
+        if name == "cuda":
+            return "cuda:0"
+        idx = name.split(":", 1)[1]
+        if not idx.isdigit():
+            raise InputError(f"--device {name}: expected cuda:N with N a device number")
+        if int(idx) >= n:
+            raise InputError(f"--device {name}: only {n} CUDA device(s) here (cuda:0..cuda:{n - 1})")
+        return f"cuda:{int(idx)}"
+    raise InputError(f"--device {name!r}: unknown device (use auto, cpu, cuda or cuda:N)")
+
+
+def device_description(device: str) -> dict[str, str | int | None]:
+    """Name and memory of a Warp device, for run records."""
+    d = wp.get_device(device)
+    info: dict[str, str | int | None] = {"device": device, "name": d.name}
+    if d.is_cuda:
+        info["total_memory_bytes"] = int(d.total_memory)
+        info["arch"] = int(d.arch)
+    return info

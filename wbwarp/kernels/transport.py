@@ -1,0 +1,159 @@
+"""Fused transport kernels: pending landing, creep and saltation in one pass.
+
+State of a batch between launches: a height buffer ``g[m, y, x]`` and a buffer of
+*landing counts* ``n[m, y, x]`` holding the grains that have left their cells but whose
+landing has not yet been added to ``g``. The height is ``g - Q + Q * n / UNIT`` when a
+landing is pending, ``g`` otherwise.
+
+One launch of :func:`transport_step` does, for every cell:
+
+1. read the height of the cell and its 8 neighbours with the pending landing applied;
+2. creep: ``u = h + D (-h + 1/6 sum(nearest) + 1/12 sum(diagonal))`` (optional);
+3. write ``u`` to the output height buffer;
+4. saltation: jump length ``L = L0 + b (u - lift)`` (``lift = Q`` for the paper scheme,
+   0 for the thesis code's), clamped at 0 unless backward jumps are allowed, and the
+   landing counted at ``x + L`` with an integer atomic add;
+5. clear a third count buffer so the next launch can count into it.
+
+Counts are integers, so the landing sum is independent of thread order: the same
+inputs give the same bits on every run, on the CPU and on CUDA. ``nearest`` and
+``floor`` count whole grains (int32, UNIT = 1); ``linear`` splits each grain between two
+cells in fixed point (int64, UNIT = 2**FIXED_POINT_BITS). Counts of grains are exact, so
+the total height is conserved up to the rounding of the final float update.
+"""
+
+
+import functools
+
+import warp as wp
+
+#: Fixed-point resolution of ``linear`` landing: a grain is 2**44 units, so a cell can
+#: receive up to 2**19 grains per step without overflow and fractions are kept to 6e-14.
+FIXED_POINT_BITS = 44
+
+_WARP_DTYPES = {"float32": wp.float32, "float64": wp.float64}
+
+
+def count_dtype(landing: str) -> type:
+    """Warp dtype of the landing counts for a landing mode."""
+    return wp.int64 if landing == "linear" else wp.int32
+
+
+@functools.cache
+def get_kernels(dtype: str, landing: str) -> tuple[wp.Kernel, wp.Kernel]:
+    """Return ``(transport_step, materialize)`` for a height dtype and landing mode."""
+    real = _WARP_DTYPES[dtype]
+    count_t = count_dtype(landing)
+    linear = landing == "linear"
+    nearest = landing == "nearest"
+    # Constants are built as values of the height type: a bare Python float in a
+    # kernel would be a float32 literal.
+    unit_inv = real(1.0 / float(1 << FIXED_POINT_BITS) if linear else 1.0)
+    grain = real(float(1 << FIXED_POINT_BITS))
+    grain_units = wp.int64(1 << FIXED_POINT_BITS)
+    sixth = real(1.0 / 6.0)
+    twelfth = real(1.0 / 12.0)
+    zero = real(0.0)
+
+    @wp.func
+    def height(g: wp.array3d(dtype=real), n: wp.array3d(dtype=count_t), m: int, y: int, x: int, q: real, pending: int):
+        h = g[m, y, x]
+        if pending != 0:
+            h = h - q + q * (real(n[m, y, x]) * unit_inv)
+        return h
+
+    @wp.func
+    def wrap(i: int, size: int):
+        if i >= size:
+            return i - size
+        if i < 0:
+            return i + size
+        return i
+
+    @wp.func
+    def periodic_index(t: real, size: int):
+        """Integer-valued ``t`` reduced modulo ``size`` (exact for |t| < 2**53 in float64)."""
+        s = real(size)
+        r = t - wp.floor(t / s) * s
+        return wrap(int(r), size)
+
+    @wp.func
+    def crept(g: wp.array3d(dtype=real), n: wp.array3d(dtype=count_t), m: int, y: int, x: int,
+              nx: int, ny: int, q: real, d: real, pending: int):
+        xp = wrap(x + 1, nx)
+        xm = wrap(x - 1, nx)
+        yp = wrap(y + 1, ny)
+        ym = wrap(y - 1, ny)
+        h = height(g, n, m, y, x, q, pending)
+        nn = height(g, n, m, y, xp, q, pending) + height(g, n, m, y, xm, q, pending)
+        nn = nn + height(g, n, m, yp, x, q, pending) + height(g, n, m, ym, x, q, pending)
+        nnn = height(g, n, m, yp, xp, q, pending) + height(g, n, m, ym, xp, q, pending)
+        nnn = nnn + height(g, n, m, yp, xm, q, pending) + height(g, n, m, ym, xm, q, pending)
+        return h + d * (-h + sixth * nn + twelfth * nnn)
+
+    @wp.func
+    def land(counts: wp.array3d(dtype=count_t), m: int, y: int, x: int, jump: real, nx: int):
+        target = real(x) + jump
+        if wp.static(linear):
+            lo = wp.floor(target)
+            upper = wp.int64(wp.rint((target - lo) * grain))
+            i0 = periodic_index(lo, nx)
+            wp.atomic_add(counts, m, y, i0, grain_units - upper)
+            wp.atomic_add(counts, m, y, wrap(i0 + 1, nx), upper)
+        else:
+            if wp.static(nearest):
+                dest = wp.rint(target)
+            else:
+                dest = wp.floor(target)
+            wp.atomic_add(counts, m, y, periodic_index(dest, nx), count_t(1))
+
+    @wp.kernel(module="unique")
+    def transport_step(
+        g_in: wp.array3d(dtype=real),
+        n_in: wp.array3d(dtype=count_t),
+        g_out: wp.array3d(dtype=real),
+        n_out: wp.array3d(dtype=count_t),
+        n_clear: wp.array3d(dtype=count_t),
+        L0: wp.array(dtype=real),
+        b: wp.array(dtype=real),
+        D: wp.array(dtype=real),
+        Q: wp.array(dtype=real),
+        pending: int,
+        do_creep: int,
+        do_saltation: int,
+        lift: int,
+        clamp: int,
+    ):
+        m, y, x = wp.tid()
+        ny = g_in.shape[1]
+        nx = g_in.shape[2]
+        q = Q[m]
+        if do_creep != 0:
+            u = crept(g_in, n_in, m, y, x, nx, ny, q, D[m], pending)
+        else:
+            u = height(g_in, n_in, m, y, x, q, pending)
+        g_out[m, y, x] = u
+        if do_saltation != 0:
+            source = u
+            if lift != 0:
+                source = u - q
+            jump = L0[m] + b[m] * source
+            if clamp != 0 and jump < zero:
+                jump = zero
+            land(n_out, m, y, x, jump, nx)
+        n_clear[m, y, x] = count_t(0)
+
+    @wp.kernel(module="unique")
+    def materialize(
+        g: wp.array3d(dtype=real),
+        n: wp.array3d(dtype=count_t),
+        Q: wp.array(dtype=real),
+        pending: int,
+        row0: int,
+        out: wp.array3d(dtype=real),
+    ):
+        """Heights of rows row0 .. row0 + out.shape[1] - 1 (pending landing applied)."""
+        m, j, x = wp.tid()
+        out[m, j, x] = height(g, n, m, row0 + j, x, Q[m], pending)
+
+    return transport_step, materialize

@@ -1,0 +1,153 @@
+"""Measured track profiles: reading the lab files and resampling onto the model grid.
+
+A profile file holds an optional header line, then two columns per line: the
+position ``x`` in metres and the surface height in millimetres, separated by a tab,
+a comma or whitespace. The thesis code removes the mean height and interpolates the
+profile linearly onto a uniform grid starting at the first sample; so does
+:func:`resample_profile`, in the same order of floating-point operations.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, where
+
+
+@dataclass(frozen=True)
+class MeasuredProfile:
+    """A profile as read from a file.
+
+    Attributes:
+        path: the file it came from (for error messages).
+        x_m: sample positions in metres, strictly increasing, float64.
+        z_mm: surface heights in millimetres, float64, same length as ``x_m``.
+    """
+
+    path: Path
+    x_m: np.ndarray
+    z_mm: np.ndarray
+
+    @property
+    def span_mm(self) -> float:
+        """Distance from the first to the last sample, in millimetres."""
+        return float(self.x_m[-1] * 1000 - self.x_m[0] * 1000)
+
+
+def _read_text(path: Path) -> str:
+    """Return the file's text with line endings normalised to ``\\n``."""
+    if not path.exists():
+        raise InputError(f"{path}: no such file")
+    if path.is_dir():
+        raise InputError(f"{path}: is a directory, expected a profile file")
+    try:
+        return path.read_text(encoding="utf-8-sig", errors="replace")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from exc
+
+
+def _split_numbers(line: str) -> tuple[float, float] | None:
+    """Parse ``"x<sep>z"`` (tab, comma or whitespace); ``None`` if not two numbers."""
+    fields = line.replace(",", " ").split()
+    if len(fields) != 2:
+        return None
+    try:
+        return float(fields[0]), float(fields[1])
+    except ValueError:
+        return None
+
+
+def _parse_rows(path: Path, lines: list[str]) -> tuple[list[float], list[float]]:
+    """Parse the lines into x (m) and z (mm) lists; a non-numeric first line is a header."""
+    xs: list[float] = []
+    zs: list[float] = []
+    for lineno, line in enumerate(lines, start=1):
+        pair = _split_numbers(line)
+        if pair is None:
+            if lineno == 1:
+                continue  # header line
+            raise InputError(
+                f"{where(path, lineno)}: expected 2 numbers (x in m, height in mm), got {line.strip()!r}"
+            )
+        if not (math.isfinite(pair[0]) and math.isfinite(pair[1])):
+            raise InputError(f"{where(path, lineno)}: value is not finite, got {line.strip()!r}")
+        xs.append(pair[0])
+        zs.append(pair[1])
+    return xs, zs
+
+
+def _check_increasing(path: Path, x_m: np.ndarray, first_data_line: int) -> None:
+    """Refuse positions that do not strictly increase, naming the offending line."""
+    bad = np.flatnonzero(np.diff(x_m) <= 0)
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise InputError(
+            f"{where(path, first_data_line + i)}: x must increase strictly, "
+            f"got {float(x_m[i])!r} m after {float(x_m[i - 1])!r} m"
+        )
+
+
+def read_profile(path: str | Path) -> MeasuredProfile:
+    """Read a two-column profile file (x in m, height in mm).
+
+    The first line may be a text header. Windows line endings and blank lines at the
+    end are accepted. Any problem raises :class:`InputError` naming ``path:line``.
+    """
+    path = Path(path)
+    lines = _read_text(path).split("\n")  # not splitlines(): keeps line numbers exact
+    while lines and not lines[-1].strip():
+        lines.pop()
+    if not lines:
+        raise InputError(f"{path}: file is empty")
+    xs, zs = _parse_rows(path, lines)
+    if len(xs) < 2:
+        raise InputError(f"{path}: need at least 2 data points, got {len(xs)}")
+    x_m = np.array(xs, dtype=np.float64)
+    header_lines = len(lines) - len(xs)  # 1 with a header line, else 0
+    _check_increasing(path, x_m, first_data_line=header_lines + 1)
+    return MeasuredProfile(path=path, x_m=x_m, z_mm=np.array(zs, dtype=np.float64))
+
+
+def _check_grid(nx: int, dx_mm: float) -> None:
+    """Validate the grid options ``--nx`` (cells) and ``--dx-mm`` (mm)."""
+    if nx < 1:
+        raise InputError(f"--nx must be at least 1, got {nx}")
+    if not (dx_mm > 0 and math.isfinite(dx_mm)):
+        raise InputError(f"--dx-mm must be a positive number of mm, got {dx_mm}")
+
+
+def _largest_nx(span_mm: float, dx_mm: float) -> int:
+    """The largest number of cells of ``dx_mm`` whose grid fits in ``span_mm``."""
+    n = int(span_mm // dx_mm) + 1
+    while n > 1 and (n - 1) * dx_mm > span_mm:
+        n -= 1
+    return n
+
+
+def resample_profile(profile: MeasuredProfile, nx: int, dx_mm: float = 1.0) -> np.ndarray:
+    """Return the mean-removed heights (mm) at ``x = k*dx_mm``, k = 0..nx-1, shape (nx,).
+
+    Exactly the thesis code's steps: subtract the mean of the raw heights, shift x
+    (converted to mm) to start at 0, and interpolate linearly. A profile shorter
+    than the grid is refused rather than extrapolated.
+    """
+    _check_grid(nx, dx_mm)
+    z = profile.z_mm - np.mean(profile.z_mm)
+    x_mm = profile.x_m * 1000 - np.min(profile.x_m) * 1000
+    need_mm = (nx - 1) * dx_mm
+    if need_mm > x_mm[-1]:
+        raise InputError(
+            f"{profile.path}: profile covers {x_mm[-1]:.1f} mm but a grid of nx={nx} cells "
+            f"of {dx_mm:g} mm needs {need_mm:.1f} mm; use --nx {_largest_nx(x_mm[-1], dx_mm)} or less"
+        )
+    grid = np.arange(nx, dtype=np.float64) * dx_mm
+    return np.interp(grid, x_mm, z).astype(np.float64, copy=False)
+
+
+def load_profile(path: str | Path, nx: int, dx_mm: float = 1.0) -> np.ndarray:
+    """Read a profile file and resample it onto ``nx`` cells of ``dx_mm`` mm (heights in mm)."""
+    return resample_profile(read_profile(path), nx, dx_mm)

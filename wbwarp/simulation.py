@@ -1,0 +1,193 @@
+"""The simulation driver: a batch of periodic surfaces stepped lap by lap on a Warp device.
+
+Example::
+
+    import numpy as np
+    from wbwarp import Simulation, ModelParams, ModelOptions, surfaces
+
+    h0 = surfaces.random(nx=512, ny=1, seed=1)
+    params = ModelParams.broadcast(4, L0=[30, 40, 50, 60], b=5.0, D=1.2, Q=0.2)
+    sim = Simulation(h0, params, ModelOptions(scheme="paper"), device="cpu")
+    sim.run(100)
+    profiles = sim.profiles(row=0)          # (4, 512) numpy array, mm
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+import warp as wp
+
+from .device import init_warp, resolve_device
+from .errors import InputError
+from .kernels import count_dtype, get_kernels
+from .params import ModelOptions, ModelParams
+
+_NP_DTYPES = {"float32": np.float32, "float64": np.float64}
+
+
+def as_batch(heights: np.ndarray, members: int) -> np.ndarray:
+    """Return ``heights`` as (M, ny, nx): a (ny, nx) or (nx,) surface is repeated per member."""
+    h = np.asarray(heights, dtype=np.float64)
+    if h.ndim == 1:
+        h = h[None, :]
+    if h.ndim == 2:
+        h = np.broadcast_to(h, (members, *h.shape))
+    if h.ndim != 3:
+        raise InputError(f"initial surface: expected (nx,), (ny, nx) or (M, ny, nx) heights, got shape {h.shape}")
+    if h.shape[0] != members:
+        raise InputError(f"initial surface has {h.shape[0]} members but the parameters have {members}")
+    if min(h.shape[1:]) < 1:
+        raise InputError(f"initial surface: ny and nx must be >= 1, got shape {h.shape[1:]}")
+    if not np.all(np.isfinite(h)):
+        raise InputError("initial surface: heights must be finite (found NaN or inf)")
+    return np.ascontiguousarray(h)
+
+
+class Simulation:
+    """M periodic surfaces ``h[m, y, x]`` (mm) evolving under saltation and creep.
+
+    One call of :meth:`run_one_step` is one wheel pass (lap) for every member, done as
+    a single fused kernel launch whatever M is. Buffers are allocated once here and
+    reused; nothing is copied to the host unless heights or profiles are asked for.
+
+    Parameters
+    ----------
+    heights:
+        Initial surface(s), mm: (nx,), (ny, nx) (shared by all members) or (M, ny, nx).
+    params:
+        Per-member L0 (cells), b (cells/mm), D (-), Q (mm); see :class:`ModelParams`.
+    options:
+        Scheme, landing, backward jumps and dtype; see :class:`ModelOptions`.
+    device:
+        ``auto`` (CUDA when present), ``cpu``, ``cuda`` or ``cuda:N``.
+    """
+
+    def __init__(
+        self,
+        heights: np.ndarray,
+        params: ModelParams,
+        options: ModelOptions | None = None,
+        device: str = "auto",
+    ) -> None:
+        init_warp()
+        self.options = options or ModelOptions()
+        self.params = params
+        self.device = resolve_device(device)
+        h0 = as_batch(heights, params.members)
+        self.shape: tuple[int, int, int] = tuple(int(s) for s in h0.shape)  # type: ignore[assignment]
+        self._np_dtype = _NP_DTYPES[self.options.dtype]
+        self._step_kernel, self._materialize = get_kernels(self.options.dtype, self.options.landing)
+        counts_t = count_dtype(self.options.landing)
+        real = wp.float32 if self.options.dtype == "float32" else wp.float64
+        with wp.ScopedDevice(self.device):
+            self._g = [wp.array(h0.astype(self._np_dtype), dtype=real), wp.zeros(self.shape, dtype=real)]
+            self._n = [wp.zeros(self.shape, dtype=counts_t) for _ in range(3)]
+            self._par = [wp.array(getattr(params, k).astype(self._np_dtype), dtype=real) for k in ("L0", "b", "D", "Q")]
+            self._rows: dict[tuple[int, int], wp.array] = {}
+        self._launches = 0
+        self.step = 0
+        self._lift = 1 if self.options.scheme == "paper" else 0
+        self._clamp = 1 if self.options.backward == "clamp" else 0
+
+    # -- stepping ---------------------------------------------------------------
+
+    @property
+    def members(self) -> int:
+        return self.shape[0]
+
+    @property
+    def site_count(self) -> int:
+        """Cells updated per step, all members together."""
+        return int(np.prod(self.shape))
+
+    def _launch(self, pending: int, do_creep: int, do_saltation: int) -> None:
+        k = self._launches
+        wp.launch(
+            self._step_kernel,
+            dim=self.shape,
+            inputs=[
+                self._g[k % 2], self._n[k % 3], self._g[(k + 1) % 2], self._n[(k + 1) % 3], self._n[(k + 2) % 3],
+                *self._par, pending, do_creep, do_saltation, self._lift, self._clamp,
+            ],
+            device=self.device,
+        )
+        self._launches += 1
+
+    def run_one_step(self) -> None:
+        """Advance every member by one lap."""
+        if self.options.scheme == "paper":
+            if self._launches == 0:
+                self._launch(pending=0, do_creep=0, do_saltation=1)
+            self._launch(pending=1, do_creep=1, do_saltation=1)
+        else:
+            self._launch(pending=int(self._launches > 0), do_creep=1, do_saltation=1)
+        self.step += 1
+
+    def run(
+        self,
+        steps: int,
+        every: int | None = None,
+        callback: Callable[[Simulation], None] | None = None,
+    ) -> None:
+        """Advance ``steps`` laps; call ``callback(self)`` after every ``every`` laps."""
+        if steps < 0:
+            raise InputError(f"--steps {steps}: must be >= 0")
+        for i in range(1, steps + 1):
+            self.run_one_step()
+            if callback is not None and every and i % every == 0:
+                callback(self)
+
+    def synchronize(self) -> None:
+        """Wait for queued launches (for timing)."""
+        wp.synchronize_device(self.device)
+
+    # -- reading back -------------------------------------------------------------
+
+    def _state(self) -> tuple[wp.array, wp.array, int]:
+        """Current (heights, counts, pending) where the height is g - Q + Q n when pending."""
+        k = self._launches
+        g, n = self._g[k % 2], self._n[k % 3]
+        pending = int(self.options.scheme == "cellbedform" and k > 0)
+        return g, n, pending
+
+    def _rows_buffer(self, row0: int, rows: int) -> wp.array:
+        key = (row0, rows)
+        if key not in self._rows:
+            self._rows[key] = wp.zeros((self.members, rows, self.shape[2]), dtype=self._g[0].dtype, device=self.device)
+        return self._rows[key]
+
+    def _read_rows(self, row0: int, rows: int) -> np.ndarray:
+        g, n, pending = self._state()
+        out = self._rows_buffer(row0, rows)
+        wp.launch(self._materialize, dim=out.shape, inputs=[g, n, self._par[3], pending, row0, out], device=self.device)
+        return out.numpy()
+
+    def heights(self) -> np.ndarray:
+        """All heights (M, ny, nx), mm, in the simulation's dtype (a host copy)."""
+        return self._read_rows(0, self.shape[1])
+
+    def profiles(self, row: int | None = None) -> np.ndarray:
+        """The cut profiles along x at row ``row`` (default ny // 2): (M, nx), mm.
+
+        Only the cut rows are copied to the host.
+        """
+        row = self.shape[1] // 2 if row is None else row
+        if not 0 <= row < self.shape[1]:
+            raise InputError(f"--cut-row {row}: must lie in [0, {self.shape[1] - 1}]")
+        return self._read_rows(row, 1)[:, 0, :]
+
+    def total_height(self) -> np.ndarray:
+        """Sum of heights of each member (M,), mm (float64 sum on the host)."""
+        return self.heights().astype(np.float64).sum(axis=(1, 2))
+
+
+def timed_run(sim: Simulation, steps: int) -> float:
+    """Run ``steps`` laps and return the wall time in seconds (device synchronised)."""
+    sim.synchronize()
+    t0 = time.perf_counter()
+    sim.run(steps)
+    sim.synchronize()
+    return time.perf_counter() - t0
