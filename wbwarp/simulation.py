@@ -191,3 +191,34 @@ def timed_run(sim: Simulation, steps: int) -> float:
     sim.run(steps)
     sim.synchronize()
     return time.perf_counter() - t0
+
+
+def snapshot_steps(steps: int, every: int | None) -> list[int]:
+    """Steps at which a run saves: 0, every ``every`` steps, and always the last."""
+    marks = set(range(0, steps + 1, every)) if every else {0}
+    marks.add(steps)
+    return sorted(marks)
+
+
+def run_with_snapshots(
+    sim: Simulation,
+    steps: int,
+    every: int | None,
+    on_snapshot: Callable[[int, Simulation], None],
+    on_progress: Callable[[int], None] | None = None,
+) -> None:
+    """Run ``steps`` laps, calling ``on_snapshot(step, sim)`` at each of :func:`snapshot_steps`.
+
+    ``on_progress(n)`` is told of every ``n`` laps done (for progress bars). A
+    KeyboardInterrupt propagates after the last completed snapshot, so the caller can
+    keep what was saved; ``sim.step`` tells how far the run got.
+    """
+    start = sim.step
+    chunk = max(1, steps // 200)
+    for mark in snapshot_steps(steps, every):
+        while sim.step - start < mark:
+            n = min(chunk, mark - (sim.step - start))
+            sim.run(n)
+            if on_progress is not None:
+                on_progress(n)
+        on_snapshot(mark, sim)

@@ -64,7 +64,8 @@ class SpectrumPlanner:
         self._plans: dict[tuple[int, int, np.dtype], pyfftw.FFTW] = {}
         self._lock = threading.Lock()
 
-    def __len__(self) -> int:
+    @property
+    def n_plans(self) -> int:
         """The number of plans made so far."""
         return len(self._plans)
 
@@ -111,6 +112,10 @@ PLANNER = SpectrumPlanner()
 """The process-wide planner used when a function is given no ``planner``."""
 
 
+def _planner(planner: SpectrumPlanner | None) -> SpectrumPlanner:
+    return PLANNER if planner is None else planner
+
+
 def amplitude_spectrum(z: np.ndarray, dx_mm: float = 1.0,
                        planner: SpectrumPlanner | None = None) -> np.ndarray:
     """The thesis's two-sided spectrum ``|FFT(z)| * dx_m`` (mm * m), all nx bins.
@@ -120,7 +125,7 @@ def amplitude_spectrum(z: np.ndarray, dx_mm: float = 1.0,
     conjugate symmetry ``|X[k]| == |X[nx - k]|`` of a real profile.
     """
     dx_m = _check_dx(dx_mm) / 1000.0
-    half = (planner or PLANNER).rfft_magnitude(z)
+    half = _planner(planner).rfft_magnitude(z)
     nx = np.shape(z)[-1]
     mirrored = half[..., 1:(nx + 1) // 2][..., ::-1]
     return np.concatenate([half, mirrored], axis=-1) * dx_m
@@ -141,7 +146,7 @@ def one_sided(z: np.ndarray, dx_mm: float = 1.0,
     """
     dx_m = _check_dx(dx_mm) / 1000.0
     nx = np.shape(z)[-1]
-    half = (planner or PLANNER).rfft_magnitude(z)
+    half = _planner(planner).rfft_magnitude(z)
     return wavelengths_mm(nx, dx_mm), half[..., 1:nx // 2 + 1] * dx_m
 
 

@@ -1,0 +1,268 @@
+"""Fitting objectives: how far simulated profiles are from a measured one.
+
+Every objective has the form ``objective(measured, simulated, dx_mm=1.0) -> costs``:
+``measured`` is one prepared profile (nx,) in mm, ``simulated`` a batch (M, nx) in mm,
+``costs`` has shape (M,) and lower is better. Each simulated row has its mean removed
+inside the objective (the thesis removes the mean of the simulated centre cut); the
+measured profile is used as given (the thesis mean-removes it *before* interpolating
+onto the grid, so its DC bin is small but not zero, and it counts in ``direct`` and
+``weighted``). Spectra are ``S = |FFT(z)| * dx_m`` (mm * m) from
+:func:`wbwarp.metrics.spectra.amplitude_spectrum`, one FFT call for the batch.
+
+- ``direct``: sum over all nx two-sided bins of ``(S_meas - S_sim)**2`` (mm^2 m^2).
+- ``weighted``: as ``direct``, but the differences in bins ``[start, end)`` are doubled
+  before squaring, with ``peak = argmax(S_meas)`` (first occurrence, all bins),
+  ``margin = int(0.1 * nx)``, ``start = max(0, peak - margin)``,
+  ``end = min(nx, peak + margin)`` (the thesis's rule).
+- ``band``: mean over the one-sided bins whose wavelength lies in ``band = (lo, hi)``
+  mm of ``(S_meas - S_sim)**2``.
+- ``logpsd``: mean over the same bins of ``(log10(P_meas) - log10(P_sim))**2`` with
+  ``P = S**2 + floor``, ``floor = 1e-12 * max(S_meas**2 in the band)``.
+
+The default band is :func:`default_band`: ``[0.5, 2] x`` the measured profile's
+dominant wavelength, i.e. an octave either side of the ripple the fit is about.
+
+Why ``band`` and ``logpsd`` suit ripples that drift: a ripple pattern that has moved
+along the track (a phase drift) changes only the phases of its Fourier coefficients,
+so any amplitude spectrum, including all four costs here, ignores it; ``band``
+additionally ignores the long-wavelength trend and short-wavelength roughness outside
+the band. ``logpsd`` compares power ratios rather than differences: a bin that is off
+by a factor c costs ``(2 log10 c)**2`` whatever its power, so the dominant peak does not
+swamp the rest of the band, and an overall scale error of the simulated amplitude costs
+the square of its log, ``(2 log10 c)**2`` (0.36 for a factor 2 at any amplitude),
+instead of growing with the square of the peak's height as in ``direct``. It is
+therefore less sensitive to scale, not blind to it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from functools import partial
+
+import numpy as np
+
+from wbwarp.errors import InputError
+from wbwarp.metrics.spectra import SpectrumPlanner, amplitude_spectrum, wavelengths_mm
+
+Band = tuple[float, float]
+Objective = Callable[..., np.ndarray]
+"""``(measured (nx,), simulated (M, nx), dx_mm) -> (M,)`` costs."""
+
+BAND_FACTORS = (0.5, 2.0)
+"""Default band around the measured dominant wavelength, as factors of it."""
+
+_LOG_FLOOR = 1e-12
+
+
+def _centred(simulated: np.ndarray, nx: int) -> np.ndarray:
+    sim = np.asarray(simulated)
+    if sim.ndim == 1:
+        sim = sim[np.newaxis, :]
+    if sim.ndim != 2 or sim.shape[1] != nx:
+        raise InputError(f"simulated: expected shape (M, {nx}) to match the measured "
+                         f"profile, got {np.shape(simulated)}")
+    return sim - sim.mean(axis=1, keepdims=True)
+
+
+def _measured(measured: np.ndarray) -> np.ndarray:
+    meas = np.asarray(measured)
+    if meas.ndim != 1:
+        raise InputError(f"measured: expected one profile of shape (nx,), got {meas.shape}")
+    return meas
+
+
+def _peak_wavelength(s_meas: np.ndarray, dx_mm: float) -> float:
+    nx = s_meas.shape[-1]
+    k = 1 + int(np.argmax(s_meas[1:nx // 2 + 1]))
+    return nx * dx_mm / k
+
+
+def _band_bins(band: Band, nx: int, dx_mm: float) -> np.ndarray:
+    """Indices k in 1 .. nx // 2 whose wavelength ``nx*dx/k`` lies in ``[lo, hi]``."""
+    try:
+        lo, hi = (float(v) for v in band)
+    except (TypeError, ValueError):
+        raise InputError(f"--band: expected two wavelengths LO HI in mm, got {band!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
+        raise InputError(f"--band: need 0 < LO < HI (mm), got LO={lo:g} HI={hi:g}")
+    lam = wavelengths_mm(nx, dx_mm)
+    bins = np.flatnonzero((lam >= lo) & (lam <= hi)) + 1
+    if bins.size == 0:
+        raise InputError(f"--band: [{lo:g}, {hi:g}] mm holds no spectral bin; resolvable "
+                         f"wavelengths are {lam[-1]:g} to {lam[0]:g} mm")
+    return bins
+
+
+def default_band(measured: np.ndarray, dx_mm: float = 1.0,
+                 planner: SpectrumPlanner | None = None) -> Band:
+    """``(0.5, 2) x`` the dominant wavelength (mm) of the measured profile."""
+    s_meas = amplitude_spectrum(_measured(measured), dx_mm, planner)
+    peak = _peak_wavelength(s_meas, dx_mm)
+    return BAND_FACTORS[0] * peak, BAND_FACTORS[1] * peak
+
+
+# Costs from precomputed spectra: s_meas (nx,), s_sim (M, nx), bins (band objectives).
+
+def _direct_cost(s_meas: np.ndarray, s_sim: np.ndarray, bins: np.ndarray | None) -> np.ndarray:
+    return np.sum((s_meas - s_sim) ** 2, axis=-1)
+
+
+def _weighted_cost(s_meas: np.ndarray, s_sim: np.ndarray, bins: np.ndarray | None) -> np.ndarray:
+    nx = s_meas.shape[-1]
+    peak = int(np.argmax(s_meas))
+    margin = int(0.1 * nx)
+    start, end = max(0, peak - margin), min(nx, peak + margin)
+    diff = s_meas - s_sim
+    diff[:, start:end] *= 2.0
+    return np.sum(diff ** 2, axis=-1)
+
+
+def _band_cost(s_meas: np.ndarray, s_sim: np.ndarray, bins: np.ndarray) -> np.ndarray:
+    return np.mean((s_meas[bins] - s_sim[:, bins]) ** 2, axis=-1)
+
+
+def _logpsd_cost(s_meas: np.ndarray, s_sim: np.ndarray, bins: np.ndarray) -> np.ndarray:
+    p_meas = s_meas[bins].astype(np.float64) ** 2
+    floor = _LOG_FLOOR * p_meas.max()
+    p_sim = s_sim[:, bins].astype(np.float64) ** 2
+    return np.mean((np.log10(p_meas + floor) - np.log10(p_sim + floor)) ** 2, axis=-1)
+
+
+@dataclass(frozen=True)
+class _Kind:
+    cost: Callable[[np.ndarray, np.ndarray, np.ndarray | None], np.ndarray]
+    uses_band: bool
+
+
+_KINDS: dict[str, _Kind] = {
+    "direct": _Kind(_direct_cost, False),
+    "weighted": _Kind(_weighted_cost, False),
+    "band": _Kind(_band_cost, True),
+    "logpsd": _Kind(_logpsd_cost, True),
+}
+
+
+def _kind(name: str) -> _Kind:
+    try:
+        return _KINDS[name]
+    except KeyError:
+        raise InputError(f"--objective: unknown objective {name!r}; choose one of "
+                         f"{', '.join(_KINDS)}") from None
+
+
+def _bins_for(kind: _Kind, s_meas: np.ndarray, dx_mm: float, band: Band | None
+              ) -> np.ndarray | None:
+    if not kind.uses_band:
+        return None
+    if band is None:
+        peak = _peak_wavelength(s_meas, dx_mm)
+        band = (BAND_FACTORS[0] * peak, BAND_FACTORS[1] * peak)
+    return _band_bins(band, s_meas.shape[-1], dx_mm)
+
+
+def _evaluate(name: str, measured: np.ndarray, simulated: np.ndarray, dx_mm: float,
+              band: Band | None, planner: SpectrumPlanner | None) -> np.ndarray:
+    kind = _kind(name)
+    meas = _measured(measured)
+    s_meas = amplitude_spectrum(meas, dx_mm, planner)
+    s_sim = amplitude_spectrum(_centred(simulated, meas.shape[0]), dx_mm, planner)
+    return kind.cost(s_meas, s_sim, _bins_for(kind, s_meas, dx_mm, band))
+
+
+def direct(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0,
+           planner: SpectrumPlanner | None = None) -> np.ndarray:
+    """Thesis ``direct`` cost per simulated row (mm^2 m^2): sum of squared differences."""
+    return _evaluate("direct", measured, simulated, dx_mm, None, planner)
+
+
+def weighted(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0,
+             planner: SpectrumPlanner | None = None) -> np.ndarray:
+    """Thesis ``weighted`` cost per row (mm^2 m^2): ``direct`` with the peak +-10 % doubled."""
+    return _evaluate("weighted", measured, simulated, dx_mm, None, planner)
+
+
+def band(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0, *,
+         band: Band | None = None, planner: SpectrumPlanner | None = None) -> np.ndarray:
+    """Mean squared spectrum difference (mm^2 m^2) over a wavelength band (mm).
+
+    ``band=None`` uses :func:`default_band` of the measured profile.
+    """
+    return _evaluate("band", measured, simulated, dx_mm, band, planner)
+
+
+def logpsd(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0, *,
+           band: Band | None = None, planner: SpectrumPlanner | None = None) -> np.ndarray:
+    """Mean squared difference of log10 power (dimensionless) over a band (mm)."""
+    return _evaluate("logpsd", measured, simulated, dx_mm, band, planner)
+
+
+OBJECTIVES: dict[str, Objective] = {
+    "direct": direct, "weighted": weighted, "band": band, "logpsd": logpsd,
+}
+
+
+def get_objective(name: str, band: Band | None = None) -> Objective:
+    """The objective called ``name``, with ``band`` (mm) bound for band/logpsd."""
+    kind = _kind(name)
+    if band is None:
+        return OBJECTIVES[name]
+    if not kind.uses_band:
+        raise InputError(f"--band: only applies to --objective band or logpsd, not {name!r}")
+    return partial(OBJECTIVES[name], band=band)
+
+
+@dataclass(frozen=True)
+class Target:
+    """One measured profile (nx,) in mm, the lap it was measured after, and a weight."""
+
+    profile: np.ndarray
+    lap: int
+    weight: float = 1.0
+
+
+class MultiTargetObjective:
+    """Weighted sum of one objective over several measured laps.
+
+    The measured spectra (and band bins) are computed once at construction;
+    :meth:`cost` then transforms each lap's batch of simulated profiles in one FFT.
+    ``band=None`` gives each target its own :func:`default_band`.
+    """
+
+    def __init__(self, targets: Sequence[Target], objective: str = "direct",
+                 dx_mm: float = 1.0, band: Band | None = None,
+                 planner: SpectrumPlanner | None = None) -> None:
+        if not targets:
+            raise InputError("targets: need at least one measured profile")
+        for t in targets:
+            if not (np.isfinite(t.weight) and t.weight > 0):
+                raise InputError(f"targets: weight of lap {t.lap} must be positive, "
+                                 f"got {t.weight}")
+        self._kind = _kind(objective)
+        if band is not None and not self._kind.uses_band:
+            raise InputError(f"--band: only applies to --objective band or logpsd, "
+                             f"not {objective!r}")
+        self.objective = objective
+        self.dx_mm = dx_mm
+        self.planner = planner
+        self.targets = tuple(targets)
+        self._spectra = [amplitude_spectrum(_measured(t.profile), dx_mm, planner)
+                         for t in self.targets]
+        self._bins = [_bins_for(self._kind, s, dx_mm, band) for s in self._spectra]
+
+    @property
+    def laps(self) -> tuple[int, ...]:
+        """The laps the simulation must record, in target order."""
+        return tuple(t.lap for t in self.targets)
+
+    def cost(self, simulated_by_lap: Mapping[int, np.ndarray]) -> np.ndarray:
+        """``sum_i weight_i * objective(target_i, simulated_by_lap[lap_i])``, shape (M,)."""
+        total: np.ndarray | None = None
+        for target, s_meas, bins in zip(self.targets, self._spectra, self._bins):
+            if target.lap not in simulated_by_lap:
+                raise ValueError(f"simulated_by_lap: no profiles for target lap {target.lap}")
+            sim = _centred(simulated_by_lap[target.lap], s_meas.shape[0])
+            s_sim = amplitude_spectrum(sim, self.dx_mm, self.planner)
+            part = target.weight * self._kind.cost(s_meas, s_sim, bins)
+            total = part if total is None else total + part
+        return total

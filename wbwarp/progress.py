@@ -1,0 +1,10 @@
+"""Progress bars (tqdm on stderr, shown only on a terminal unless forced off)."""
+
+from __future__ import annotations
+
+from tqdm.auto import tqdm
+
+
+def bar(total: int, desc: str, unit: str, quiet: bool = False) -> tqdm:
+    """A progress bar with rate and time estimate; silent when ``quiet`` or not a TTY."""
+    return tqdm(total=total, desc=desc, unit=unit, disable=True if quiet else None, mininterval=0.25, dynamic_ncols=True)
