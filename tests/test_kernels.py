@@ -37,7 +37,9 @@ def test_float64_matches_reference(scheme: str, landing: str, backward: str) -> 
     for lap in range(1, 9):
         sim.run_one_step()
         expected = reference.step(expected, params, options)
-        tol = 1e-10 if landing == "linear" else 1e-12
+        # linear landing keeps fractions in fixed point (6e-14 of a grain); the
+        # continuous map can amplify that by about (1 + b Q) per lap.
+        tol = 1e-12 if landing != "linear" else 1e-13 * float(np.max(1 + np.abs(params.b) * params.Q)) ** lap
         np.testing.assert_allclose(sim.heights(), expected, rtol=0, atol=tol, err_msg=f"lap {lap}")
     assert sim.step == 8
 

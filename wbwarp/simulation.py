@@ -82,15 +82,43 @@ class Simulation:
         self._step_kernel, self._materialize = get_kernels(self.options.dtype, self.options.landing)
         counts_t = count_dtype(self.options.landing)
         real = wp.float32 if self.options.dtype == "float32" else wp.float64
+        self._initial = h0.astype(self._np_dtype)
+        self._initial_dev: wp.array | None = None
         with wp.ScopedDevice(self.device):
-            self._g = [wp.array(h0.astype(self._np_dtype), dtype=real), wp.zeros(self.shape, dtype=real)]
+            self._g = [wp.array(self._initial, dtype=real), wp.zeros(self.shape, dtype=real)]
             self._n = [wp.zeros(self.shape, dtype=counts_t) for _ in range(3)]
             self._par = [wp.array(getattr(params, k).astype(self._np_dtype), dtype=real) for k in ("L0", "b", "D", "Q")]
             self._rows: dict[tuple[int, int], wp.array] = {}
-        self._launches = 0
-        self.step = 0
+        self._reset_counters()
         self._lift = 1 if self.options.scheme == "paper" else 0
         self._clamp = 1 if self.options.backward == "clamp" else 0
+
+    def _reset_counters(self) -> None:
+        self._launches = 0
+        self.step = 0
+
+    def reset(self, heights: np.ndarray | None = None, params: ModelParams | None = None) -> None:
+        """Start again from lap 0, reusing the buffers.
+
+        ``heights`` replaces the initial surface ((ny, nx) shared, or (M, ny, nx)); without
+        it the run restarts from the previous initial surface (kept on the device after
+        the first reset). ``params`` replaces the parameters (same M).
+        """
+        if heights is not None:
+            self._initial = as_batch(heights, self.members).astype(self._np_dtype)
+            self._initial_dev = None
+        if self._initial_dev is None:
+            self._initial_dev = wp.array(self._initial, dtype=self._g[0].dtype, device=self.device)
+        wp.copy(self._g[0], self._initial_dev)
+        if params is not None:
+            if params.members != self.members:
+                raise InputError(f"reset: {params.members} parameter sets for a batch of {self.members}")
+            for arr, k in zip(self._par, ("L0", "b", "D", "Q")):
+                arr.assign(getattr(params, k).astype(self._np_dtype))
+            self.params = params
+        for n in self._n:
+            n.zero_()
+        self._reset_counters()
 
     # -- stepping ---------------------------------------------------------------
 

@@ -18,12 +18,20 @@ speed in ``main_fft_comparison.py``), on a profile sampled every ``dx_mm``:
 The thesis's field scripts (``ProcessDataPabloMedicionesWashboardCampo/*/
 AverageAmplitudD1D2.py``) use the same crest/trough averaging without the filter.
 
-Consequences worth knowing: for a sine ``A sin(2 pi x / lambda)`` with lambda well
-above the cutoff and at least the spacing, the amplitude is 2 A. For ripples longer
-than about twice the spacing, find_peaks also picks up shoulders between the main
-crests, which lowers the mean crest (on the measured 2.08 and 2.61 m/s lap-80 profiles,
-with ripples about 450-650 mm long, by 35-40 % against a 300 mm spacing). On a profile without ripples it measures roughness bumps at least
-200 mm apart (about 2 mm on the measured sub-critical lap-80 profiles).
+Consequences worth knowing:
+
+- A sine ``A sin(2 pi x / lambda)`` with lambda well above the cutoff gives 2 A.
+- A crest is any local maximum of the filtered profile with no higher one within the
+  spacing. For ripples longer than twice the spacing (400 mm by default), the trough
+  region between two crests lies farther than the spacing from both, so a bump there
+  counts as a crest (and a bump on a crest as a trough), which lowers the amplitude.
+  On the measured 2.08 and 2.61 m/s lap-80 profiles (dominant wavelengths 494 and
+  742 mm) this makes the amplitude 35 % and 42 % smaller than a 300 mm spacing does.
+- The ends of the profile (the seam of the circular track) are filtered as open
+  ends: where roughness that the filter removes leaves the end sample off the local
+  mean, the odd extension makes a spurious crest or trough near the seam.
+- On a profile without ripples the amplitude measures roughness bumps at least
+  200 mm apart (about 2 mm on the measured sub-critical lap-80 profiles).
 """
 
 from __future__ import annotations

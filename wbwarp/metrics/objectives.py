@@ -13,7 +13,10 @@ onto the grid, so its DC bin is small but not zero, and it counts in ``direct`` 
 - ``weighted``: as ``direct``, but the differences in bins ``[start, end)`` are doubled
   before squaring, with ``peak = argmax(S_meas)`` (first occurrence, all bins),
   ``margin = int(0.1 * nx)``, ``start = max(0, peak - margin)``,
-  ``end = min(nx, peak + margin)`` (the thesis's rule).
+  ``end = min(nx, peak + margin)`` (the thesis's rule). ``S_meas`` is exactly
+  symmetric here, so the first maximum is the positive-frequency bin; numpy's FFT can
+  round its mirror ``nx - peak`` one ulp higher (the 2.08 m/s lap-80 profile: bin 4441
+  instead of 9), which moves a clipped window by one bin and the cost by about 1e-6.
 - ``band``: mean over the one-sided bins whose wavelength lies in ``band = (lo, hi)``
   mm of ``(S_meas - S_sim)**2``.
 - ``logpsd``: mean over the same bins of ``(log10(P_meas) - log10(P_sim))**2`` with
@@ -23,11 +26,12 @@ The default band is :func:`default_band`: ``[0.5, 2] x`` the measured profile's
 dominant wavelength, i.e. an octave either side of the ripple the fit is about.
 
 Why ``band`` and ``logpsd`` suit ripples that drift: a ripple pattern that has moved
-along the track (a phase drift) changes only the phases of its Fourier coefficients,
+as a whole along the periodic track (a phase drift) changes only the phases of its
+Fourier coefficients,
 so any amplitude spectrum, including all four costs here, ignores it; ``band``
 additionally ignores the long-wavelength trend and short-wavelength roughness outside
 the band. ``logpsd`` compares power ratios rather than differences: a bin that is off
-by a factor c costs ``(2 log10 c)**2`` whatever its power, so the dominant peak does not
+by a factor c contributes ``(2 log10 c)**2`` to the mean whatever its power, so the dominant peak does not
 swamp the rest of the band, and an overall scale error of the simulated amplitude costs
 the square of its log, ``(2 log10 c)**2`` (0.36 for a factor 2 at any amplitude),
 instead of growing with the square of the peak's height as in ``direct``. It is
@@ -72,10 +76,11 @@ def _measured(measured: np.ndarray) -> np.ndarray:
     return meas
 
 
-def _peak_wavelength(s_meas: np.ndarray, dx_mm: float) -> float:
+def _band_around_peak(s_meas: np.ndarray, dx_mm: float) -> Band:
+    """``BAND_FACTORS x`` the wavelength (mm) of the strongest bin k >= 1 of ``s_meas``."""
     nx = s_meas.shape[-1]
-    k = 1 + int(np.argmax(s_meas[1:nx // 2 + 1]))
-    return nx * dx_mm / k
+    peak = nx * dx_mm / (1 + int(np.argmax(s_meas[1:nx // 2 + 1])))
+    return BAND_FACTORS[0] * peak, BAND_FACTORS[1] * peak
 
 
 def _band_bins(band: Band, nx: int, dx_mm: float) -> np.ndarray:
@@ -97,9 +102,7 @@ def _band_bins(band: Band, nx: int, dx_mm: float) -> np.ndarray:
 def default_band(measured: np.ndarray, dx_mm: float = 1.0,
                  planner: SpectrumPlanner | None = None) -> Band:
     """``(0.5, 2) x`` the dominant wavelength (mm) of the measured profile."""
-    s_meas = amplitude_spectrum(_measured(measured), dx_mm, planner)
-    peak = _peak_wavelength(s_meas, dx_mm)
-    return BAND_FACTORS[0] * peak, BAND_FACTORS[1] * peak
+    return _band_around_peak(amplitude_spectrum(_measured(measured), dx_mm, planner), dx_mm)
 
 
 # Costs from precomputed spectra: s_meas (nx,), s_sim (M, nx), bins (band objectives).
@@ -156,8 +159,7 @@ def _bins_for(kind: _Kind, s_meas: np.ndarray, dx_mm: float, band: Band | None
     if not kind.uses_band:
         return None
     if band is None:
-        peak = _peak_wavelength(s_meas, dx_mm)
-        band = (BAND_FACTORS[0] * peak, BAND_FACTORS[1] * peak)
+        band = _band_around_peak(s_meas, dx_mm)
     return _band_bins(band, s_meas.shape[-1], dx_mm)
 
 
@@ -170,13 +172,13 @@ def _evaluate(name: str, measured: np.ndarray, simulated: np.ndarray, dx_mm: flo
     return kind.cost(s_meas, s_sim, _bins_for(kind, s_meas, dx_mm, band))
 
 
-def direct(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0,
+def direct(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0, *,
            planner: SpectrumPlanner | None = None) -> np.ndarray:
     """Thesis ``direct`` cost per simulated row (mm^2 m^2): sum of squared differences."""
     return _evaluate("direct", measured, simulated, dx_mm, None, planner)
 
 
-def weighted(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0,
+def weighted(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0, *,
              planner: SpectrumPlanner | None = None) -> np.ndarray:
     """Thesis ``weighted`` cost per row (mm^2 m^2): ``direct`` with the peak +-10 % doubled."""
     return _evaluate("weighted", measured, simulated, dx_mm, None, planner)

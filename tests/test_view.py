@@ -1,0 +1,70 @@
+"""``wbwarp view``: refuses bad files, explains itself on a headless machine."""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wbwarp.cli import view
+from wbwarp.cli.main import main
+from wbwarp.errors import InputError
+from wbwarp.viz import Recorder, rerun_subprocess_env
+
+
+@pytest.fixture
+def recording(tmp_path: Path) -> Path:
+    path = tmp_path / "run.rrd"
+    with Recorder(path) as rec:
+        rec.log_surface_frame(0, np.ones((1, 4, 8)), cut_row=0)
+    return path
+
+
+@pytest.fixture
+def headless(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sys, "platform", "linux")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+
+
+def test_without_a_display_it_says_how_to_view_elsewhere(
+    recording: Path, headless: None, capsys: pytest.CaptureFixture[str]
+) -> None:
+    status = view.run(argparse.Namespace(file=recording))
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.count("\n") == 1 and err.startswith("wbwarp: no display here")
+    assert "scp " in err and str(recording.resolve()) in err and "rerun run.rrd" in err
+
+
+def test_the_command_line_reaches_the_same_message(
+    recording: Path, headless: None, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["view", str(recording)]) == 2
+    assert "no display here" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["missing.rrd", "run.txt"])
+def test_missing_or_foreign_files_are_input_errors(tmp_path: Path, name: str) -> None:
+    (tmp_path / "run.txt").write_text("not a recording")
+    with pytest.raises(InputError, match=name):
+        view.run(argparse.Namespace(file=tmp_path / name))
+
+
+def test_display_detection(monkeypatch: pytest.MonkeyPatch, headless: None) -> None:
+    assert not view.has_display()
+    monkeypatch.setenv("WAYLAND_DISPLAY", "wayland-0")
+    assert view.has_display()
+
+
+def test_viewer_entry_point_is_the_bundled_rerun(recording: Path) -> None:
+    command = view.viewer_command(recording)
+    assert command[:3] == [sys.executable, "-m", "rerun_cli"] and command[-1] == str(recording)
+    version = subprocess.run(
+        [*command[:3], "--version"], env=rerun_subprocess_env(), capture_output=True, text=True, timeout=60
+    )
+    assert version.returncode == 0 and "0.41" in version.stdout

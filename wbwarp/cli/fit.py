@@ -1,0 +1,174 @@
+"""``wbwarp fit``: batched PSO of the model's parameters to measured (or synthetic) profiles."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from ..device import device_description
+from ..errors import InputError
+from ..fit import BatchedObjective, ParameterSpace, run_pso
+from ..fit.plots import cost_figure, profile_figure, spectrum_figure
+from ..fit.pso import FitResult, IterationRecord, parse_pso_options
+from ..fit.space import parse_bounds, parse_names
+from ..metrics.objectives import MultiTargetObjective, Target, default_band
+from ..output import atomic_output_dir, write_json
+from ..params import ModelParams
+from ..progress import bar
+from ..simulation import Simulation
+from . import common
+from .score import Problem, add_target_options, batched_objective, build_problem, parse_band
+
+#: The built-in synthetic self-check: known parameters, a 512-cell random track, 100 laps.
+SYNTHETIC = {"L0": 40.0, "b": 5.0, "nx": 512, "steps": 100, "noise_mm": 0.02, "bounds": {"L0": (10.0, 100.0), "b": (1.0, 10.0)}}
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("fit", help="fit L0, b (and optionally D, Q) by batched particle swarm optimisation",
+                       description="Fit the model to measured profiles with PSO, the whole swarm as one batched "
+                       "simulation. Without --initial/--target: a synthetic self-check with known parameters.")
+    common.add_surface_options(p, "measured initial profile (the lap --start-lap surface)")
+    common.add_model_options(p)
+    add_target_options(p)
+    g = p.add_argument_group("fit")
+    g.add_argument("--steps", type=int, default=None, help="laps of the synthetic case (with --target the laps come from the targets)")
+    g.add_argument("--fit", default="L0,b", help="parameters to fit, any of L0,b,D,Q (default L0,b; the others stay at --L0 ... --Q)")
+    g.add_argument("--bounds", default=None, help="NAME=lo:hi,... (default L0=0:nx, b=0:100, D=0:1.49, Q=0:1)")
+    g.add_argument("--particles", type=int, default=10, help="swarm size (default 10, the thesis's)")
+    g.add_argument("--iters", type=int, default=100, help="PSO iterations (default 100, the thesis's)")
+    g.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9, the thesis's)")
+    common.add_output_options(p, "fit")
+    p.set_defaults(func=run)
+
+
+def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, float]]:
+    """A 'measurement' simulated from known parameters plus seeded noise."""
+    if args.nx is None:
+        args.nx = SYNTHETIC["nx"]
+    if args.ny is None:
+        args.ny = 1
+    grid = common.grid_from_args(args)
+    initial, source = common.initial_surface(args, grid)
+    steps = common.check_steps(args.steps if args.steps is not None else int(SYNTHETIC["steps"]))
+    if steps < 1:
+        raise InputError("--steps: the synthetic case needs at least 1 lap")
+    known = {"L0": SYNTHETIC["L0"] if args.L0 is None else args.L0, "b": SYNTHETIC["b"] if args.b is None else args.b,
+             "D": args.D, "Q": args.Q}
+    sim = Simulation(initial, ModelParams.broadcast(1, **known), common.options_from_args(args), device=args.device)
+    sim.run(steps)
+    row = grid.ny // 2 if args.cut_row is None else args.cut_row
+    measured = sim.profiles(row)[0].astype(np.float64)
+    measured += np.random.default_rng(args.seed).normal(0.0, SYNTHETIC["noise_mm"], grid.nx)
+    measured -= measured.mean()
+    lap = args.start_lap + steps
+    objective = MultiTargetObjective([Target(measured, lap)], args.objective, grid.dx_mm, parse_band(args.band))
+    return Problem(grid, initial, source, [(None, objective.targets[0])], objective, args.start_lap), known
+
+
+def _band_for_plot(objective: str, measured: np.ndarray, dx_mm: float, band: tuple[float, float] | None) -> tuple[float, float] | None:
+    if objective in ("band", "logpsd"):
+        return band or default_band(measured, dx_mm)
+    if objective == "weighted":
+        nx = measured.size
+        k = int(np.argmax(np.abs(np.fft.fft(measured))))
+        k = min(k, nx - k) or 1
+        margin = int(0.1 * nx)
+        return nx * dx_mm / (k + margin), nx * dx_mm / max(k - margin, 1)
+    return None
+
+
+def _write_plots(tmp, problem: Problem, evaluator: BatchedObjective, result: FitResult, args: argparse.Namespace) -> None:
+    best = ModelParams.broadcast(1, **result.best)
+    profiles = evaluator.profiles_at_laps(best)
+    x_mm = np.arange(problem.grid.nx) * problem.grid.dx_mm
+    for _, target in problem.targets:
+        fitted = profiles[target.lap][0]
+        profile_figure(tmp / f"profile_lap{target.lap:02d}.png", x_mm, target.profile, fitted, target.lap)
+        band = _band_for_plot(args.objective, target.profile, problem.grid.dx_mm, parse_band(args.band))
+        spectrum_figure(tmp / f"spectrum_lap{target.lap:02d}.png", target.profile, fitted, problem.grid.dx_mm, target.lap, band)
+    cost_figure(tmp / "cost_history.png", result.cost_history)
+
+
+def run(args: argparse.Namespace) -> int:
+    synthetic = args.initial is None and not args.target
+    known: dict[str, float] | None = None
+    if synthetic:
+        if args.start_lap < 0:
+            raise InputError(f"--start-lap {args.start_lap}: must be >= 0")
+        problem, known = _synthetic_problem(args)
+    else:
+        problem = build_problem(args)
+        if args.steps is not None and args.steps != max(problem.objective.laps) - problem.start_lap:
+            raise InputError(f"--steps {args.steps}: the targets need {max(problem.objective.laps) - problem.start_lap} laps "
+                             "from --start-lap (drop --steps)")
+    names = parse_names(args.fit)
+    fixed_all = {"L0": common.lab_or_demo(args, "L0") if not synthetic else (args.L0 or SYNTHETIC["L0"]),
+                 "b": common.lab_or_demo(args, "b") if not synthetic else (args.b or SYNTHETIC["b"]), "D": args.D, "Q": args.Q}
+    bounds = parse_bounds(args.bounds)
+    if synthetic and not args.bounds:
+        bounds = {k: v for k, v in SYNTHETIC["bounds"].items() if k in names}
+    space = ParameterSpace.build(names, bounds, {k: v for k, v in fixed_all.items() if k not in names}, problem.grid.nx)
+    pso_options = parse_pso_options(args.pso)
+    evaluator = batched_objective(problem, space, args)
+    out = args.out or common.default_out("fit")
+
+    with atomic_output_dir(out, overwrite=args.overwrite) as tmp:
+        progress = bar(args.iters, "fit", "iter", quiet=args.quiet)
+
+        def on_iteration(rec: IterationRecord) -> None:
+            progress.set_postfix(best=f"{rec.best_cost:.4g}", refresh=False)
+            progress.update(1)
+
+        t0 = time.perf_counter()
+        result = run_pso(evaluator, space, args.particles, args.iters, pso_options, args.seed, on_iteration)
+        wall = time.perf_counter() - t0
+        progress.close()
+        if np.isfinite(result.best_cost):
+            _write_plots(tmp, problem, evaluator, result, args)
+        record = {
+            "command": "fit",
+            "interrupted": result.interrupted,
+            "synthetic": synthetic,
+            "known": known,
+            "best": result.best if np.isfinite(result.best_cost) else None,
+            "best_cost": result.best_cost if np.isfinite(result.best_cost) else None,
+            "L0_mod_nx": float(np.mod(result.best["L0"], problem.grid.nx)) if np.isfinite(result.best_cost) else None,
+            "cost_history": result.cost_history,
+            "iterations_done": len(result.cost_history),
+            "n_evaluations": result.n_evaluations,
+            "wall_s": wall,
+            "evaluations_per_s": result.n_evaluations / wall if wall > 0 else None,
+            "timings_s": {"simulate": evaluator.timings.simulate_s, "transfer": evaluator.timings.transfer_s,
+                          "objective": evaluator.timings.objective_s},
+            "fitted": list(space.names),
+            "bounds": {n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
+            "fixed": space.fixed,
+            "pso": pso_options,
+            "particles": args.particles,
+            "iters": args.iters,
+            "objective": args.objective,
+            "band": args.band,
+            "steps": evaluator.steps,
+            "start_lap": problem.start_lap,
+            "targets": [{"file": str(p) if p else "synthetic", "lap": t.lap} for p, t in problem.targets],
+            "initial": problem.initial_source,
+            "grid": vars(problem.grid),
+            "options": common.options_from_args(args).as_dict(),
+            "seed": args.seed,
+            "device": device_description(evaluator.device_used),
+            "versions": common.versions(),
+            "final_positions": result.last_positions,
+            "final_costs": result.last_costs,
+        }
+        write_json(tmp / "fit.json", record)
+    if known is not None and np.isfinite(result.best_cost):
+        print("synthetic self-check: " + ", ".join(
+            f"{n} known {known[n]:g} recovered {result.best[n]:.4g}" for n in space.names))
+    state = "interrupted" if result.interrupted else "done"
+    best = ", ".join(f"{n}={result.best[n]:.6g}" for n in space.names) if np.isfinite(result.best_cost) else "none"
+    print(f"wbwarp fit {state}: {result.n_evaluations} evaluations in {wall:.1f} s, best cost {result.best_cost:.6g} at {best}; "
+          f"results in {out}/", file=sys.stderr if result.interrupted else sys.stdout)
+    return 130 if result.interrupted else 0

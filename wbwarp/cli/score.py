@@ -1,0 +1,112 @@
+"""``wbwarp score``: the objective at given parameters, as one JSON object on stdout."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..fit.problem import BatchedObjective, parse_target
+from ..fit.space import ParameterSpace
+from ..metrics.objectives import OBJECTIVES, MultiTargetObjective, Target
+from ..metrics.spectra import dominant_wavelength
+from ..params import PARAM_NAMES, ModelParams
+from . import common
+
+
+def add_target_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("targets and objective")
+    g.add_argument("--target", action="append", default=[], metavar="FILE@LAP",
+                   help="measured profile after lap LAP (repeatable: several laps combine into one cost)")
+    g.add_argument("--start-lap", type=int, default=5, help="lap of the initial surface (default 5, the thesis's)")
+    g.add_argument("--objective", choices=sorted(OBJECTIVES), default="direct", help="cost function (default direct, the thesis's)")
+    g.add_argument("--band", default=None, metavar="LO:HI",
+                   help="wavelength band in mm for band/logpsd (default 0.5-2 x the measured peak wavelength)")
+    g.add_argument("--cut-row", type=int, default=None, help="row of the simulated profile (default ny // 2)")
+
+
+def parse_band(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    try:
+        lo, hi = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise InputError(f"--band {text}: expected LO:HI in mm") from None
+    if not (0 < lo < hi):
+        raise InputError(f"--band {text}: need 0 < LO < HI (mm)")
+    return lo, hi
+
+
+@dataclass
+class Problem:
+    """Everything a score, fit or sweep needs: the grid, surfaces, targets and objective."""
+
+    grid: common.Grid
+    initial: np.ndarray
+    initial_source: str
+    targets: list[tuple[Path | None, Target]]
+    objective: MultiTargetObjective
+    start_lap: int
+
+
+def build_problem(args: argparse.Namespace) -> Problem:
+    """Grid, initial surface and targets from the options (the lab's grid by default)."""
+    if args.initial is not None and not args.target:
+        raise InputError("--target FILE@LAP is required with --initial")
+    if args.target and args.initial is None:
+        raise InputError("--initial FILE is required with --target")
+    grid = common.grid_from_args(args)
+    initial, source = common.initial_surface(args, grid)
+    targets = [parse_target(t, grid.nx, grid.dx_mm, args.start_lap) for t in args.target]
+    objective = MultiTargetObjective([t for _, t in targets], args.objective, grid.dx_mm, parse_band(args.band))
+    return Problem(grid, initial, source, targets, objective, args.start_lap)
+
+
+def batched_objective(problem: Problem, space: ParameterSpace, args: argparse.Namespace) -> BatchedObjective:
+    cut = args.cut_row
+    if cut is not None and not 0 <= cut < problem.grid.ny:
+        raise InputError(f"--cut-row {cut}: must lie in [0, {problem.grid.ny - 1}] for --ny {problem.grid.ny}")
+    return BatchedObjective(problem.initial, space, problem.objective, problem.start_lap,
+                            common.options_from_args(args), device=args.device, cut_row=cut)
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("score", help="evaluate the fitting objective at given parameters (JSON on stdout)",
+                       description="Run the model at the given parameters and print the objective as JSON.")
+    common.add_surface_options(p, "measured initial profile (the lap --start-lap surface)")
+    common.add_model_options(p)
+    add_target_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.target:
+        raise InputError("--target FILE@LAP is required (and --initial FILE)")
+    problem = build_problem(args)
+    values = {"L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
+    params = ModelParams.broadcast(1, **values)
+    space = ParameterSpace.build(PARAM_NAMES, {}, {}, problem.grid.nx)
+    evaluator = batched_objective(problem, space, args)
+    profiles = evaluator.profiles_at_laps(params)
+    cost = float(problem.objective.cost(profiles)[0])
+    per_lap = []
+    for path, target in problem.targets:
+        model = profiles[target.lap][0]
+        per_lap.append({
+            "file": str(path), "lap": target.lap,
+            "target_wavelength_mm": dominant_wavelength(target.profile, problem.grid.dx_mm)[0],
+            "model_wavelength_mm": dominant_wavelength(model - model.mean(), problem.grid.dx_mm)[0],
+        })
+    out = {
+        "cost": cost, "objective": args.objective, "params": params.as_dict(0),
+        "L0_mod_nx": float(np.mod(params.L0[0], problem.grid.nx)),
+        "steps": evaluator.steps, "start_lap": problem.start_lap, "grid": vars(problem.grid),
+        "options": common.options_from_args(args).as_dict(), "device": evaluator.device_used,
+        "targets": per_lap,
+    }
+    print(json.dumps(out))
+    return 0

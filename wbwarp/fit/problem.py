@@ -1,0 +1,114 @@
+"""A batched fitting objective: a whole swarm (or sweep) is one batched simulation.
+
+:class:`BatchedObjective` follows pyswarms's objective contract: it takes an
+(n_particles, dims) array of positions and returns n_particles costs. Each call runs
+one Simulation of n_particles members from the same initial surface, records the cut
+profiles at every target lap, and scores them with a
+:class:`~wbwarp.metrics.objectives.MultiTargetObjective`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..metrics.objectives import MultiTargetObjective, Target
+from ..params import ModelOptions, ModelParams
+from ..profiles import load_profile
+from ..simulation import Simulation
+from .space import ParameterSpace
+
+
+def parse_target(text: str, nx: int, dx_mm: float, start_lap: int) -> tuple[Path, Target]:
+    """``FILE@LAP`` -> the measured profile resampled onto the grid, as a Target."""
+    path_s, sep, lap_s = text.rpartition("@")
+    if not sep or not path_s:
+        raise InputError(f"--target {text}: expected FILE@LAP (e.g. lap80.txt@80)")
+    try:
+        lap = int(lap_s)
+    except ValueError:
+        raise InputError(f"--target {text}: lap {lap_s!r} is not an integer") from None
+    if lap <= start_lap:
+        raise InputError(f"--target {text}: lap {lap} must come after the start lap {start_lap} (--start-lap)")
+    return Path(path_s), Target(load_profile(path_s, nx, dx_mm), lap)
+
+
+@dataclass
+class Timings:
+    """Wall seconds spent in each part of the evaluations (for benchmarks)."""
+
+    simulate_s: float = 0.0
+    transfer_s: float = 0.0
+    objective_s: float = 0.0
+    calls: int = 0
+    evaluations: int = 0
+
+
+@dataclass
+class BatchedObjective:
+    """Cost of parameter positions against measured targets, one batch per call."""
+
+    initial: np.ndarray  # (ny, nx) mm, shared by every member
+    space: ParameterSpace
+    objective: MultiTargetObjective
+    start_lap: int
+    options: ModelOptions
+    device: str = "auto"
+    cut_row: int | None = None
+    timings: Timings = field(default_factory=Timings)
+    _sim: Simulation | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        ny, nx = self.initial.shape
+        for t in self.objective.targets:
+            if t.profile.shape != (nx,):
+                raise InputError(f"target lap {t.lap}: profile has {t.profile.shape[0]} cells, the grid has nx={nx}")
+        self.cut_row = ny // 2 if self.cut_row is None else self.cut_row
+
+    @property
+    def device_used(self) -> str:
+        """The Warp device of the last evaluation (``device`` resolved)."""
+        return self._sim.device if self._sim is not None else self.device
+
+    @property
+    def steps(self) -> int:
+        """Laps each evaluation runs: from the start lap to the last target lap."""
+        return max(self.objective.laps) - self.start_lap
+
+    def _simulation(self, params: ModelParams) -> Simulation:
+        if self._sim is None or self._sim.members != params.members:
+            self._sim = Simulation(self.initial, params, self.options, device=self.device)
+        else:
+            self._sim.reset(params=params)
+        return self._sim
+
+    def profiles_at_laps(self, params: ModelParams) -> dict[int, np.ndarray]:
+        """Run every member and return {lap: cut profiles (M, nx) float64} at each target lap."""
+        sim = self._simulation(params)
+        out: dict[int, np.ndarray] = {}
+        for lap in sorted(set(self.objective.laps)):
+            t0 = time.perf_counter()
+            sim.run(lap - self.start_lap - sim.step)
+            sim.synchronize()
+            t1 = time.perf_counter()
+            out[lap] = sim.profiles(self.cut_row).astype(np.float64)
+            self.timings.simulate_s += t1 - t0
+            self.timings.transfer_s += time.perf_counter() - t1
+        return out
+
+    def costs(self, params: ModelParams) -> np.ndarray:
+        profiles = self.profiles_at_laps(params)
+        t0 = time.perf_counter()
+        c = self.objective.cost(profiles)
+        self.timings.objective_s += time.perf_counter() - t0
+        self.timings.calls += 1
+        self.timings.evaluations += params.members
+        return c
+
+    def __call__(self, positions: np.ndarray) -> np.ndarray:
+        """pyswarms contract: (n_particles, dims) positions -> (n_particles,) costs."""
+        return self.costs(self.space.to_params(positions))
