@@ -10,6 +10,7 @@ profile linearly onto a uniform grid starting at the first sample; so does
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -151,3 +152,20 @@ def resample_profile(profile: MeasuredProfile, nx: int, dx_mm: float = 1.0) -> n
 def load_profile(path: str | Path, nx: int, dx_mm: float = 1.0) -> np.ndarray:
     """Read a profile file and resample it onto ``nx`` cells of ``dx_mm`` mm (heights in mm)."""
     return resample_profile(read_profile(path), nx, dx_mm)
+
+
+_LAP_FILE = re.compile(r"^lap(\d+)\.txt$")
+
+
+def lap_files_beside(path: str | Path) -> dict[int, Path]:
+    """Measured profiles of the same run as ``path``, by lap: ``lapNN.txt`` files in the
+    folder of ``path`` and in its ``laps/`` subfolder (the lab data's layout)."""
+    folder = Path(path).parent
+    found: dict[int, Path] = {}
+    for where in (folder, folder / "laps"):
+        if where.is_dir():
+            for f in sorted(where.iterdir()):
+                m = _LAP_FILE.match(f.name)
+                if m:
+                    found.setdefault(int(m.group(1)), f)
+    return found

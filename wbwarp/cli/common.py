@@ -59,6 +59,27 @@ def add_output_options(p: argparse.ArgumentParser, command: str) -> None:
     g.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def add_recording_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("Rerun recording")
+    g.add_argument("--rrd", type=Path, default=None, metavar="FILE", help="write a Rerun recording (.rrd) of the run to FILE")
+    g.add_argument("--rrd-mesh", action="store_true", help="also log a (decimated) 3-D mesh of the surface")
+    g.add_argument("--rrd-max-cells", type=int, default=1_000_000,
+                   help="cap on logged cells per surface frame; larger fields are block-averaged (default 1e6)")
+
+
+def open_recorder(args: argparse.Namespace, dx_mm: float, start_lap: int):
+    """A :class:`wbwarp.viz.Recorder` for ``--rrd``, or None."""
+    if args.rrd is None:
+        return None
+    if args.rrd.suffix != ".rrd":
+        raise InputError(f"--rrd {args.rrd}: the file name must end in .rrd")
+    if args.rrd_max_cells < 1:
+        raise InputError(f"--rrd-max-cells {args.rrd_max_cells}: must be >= 1")
+    from ..viz import Recorder
+
+    return Recorder(args.rrd, max_cells=args.rrd_max_cells, mesh=args.rrd_mesh, dx_mm=dx_mm, start_lap=start_lap)
+
+
 def default_out(command: str) -> Path:
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     base = Path("wbwarp-out") / f"{command}-{stamp}"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 
@@ -18,7 +19,7 @@ from ..metrics.objectives import MultiTargetObjective, Target, default_band
 from ..output import atomic_output_dir, write_json
 from ..params import ModelParams
 from ..progress import bar
-from ..simulation import Simulation
+from ..simulation import Simulation, run_with_snapshots
 from . import common
 from .score import Problem, add_target_options, batched_objective, build_problem, parse_band
 
@@ -41,6 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--iters", type=int, default=100, help="PSO iterations (default 100, the thesis's)")
     g.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9, the thesis's)")
     common.add_output_options(p, "fit")
+    common.add_recording_options(p)
     p.set_defaults(func=run)
 
 
@@ -92,6 +94,23 @@ def _write_plots(tmp, problem: Problem, evaluator: BatchedObjective, result: Fit
     cost_figure(tmp / "cost_history.png", result.cost_history)
 
 
+def _record_best_run(recorder, problem: Problem, result: FitResult, evaluator: BatchedObjective,
+                     args: argparse.Namespace) -> None:
+    """The best parameters' evolution on timeline ``lap``, measured targets beside it."""
+    sim = Simulation(problem.initial, ModelParams.broadcast(1, **result.best), common.options_from_args(args),
+                     device=evaluator.device_used)
+    targets = {t.lap - problem.start_lap: t.profile for _, t in problem.targets}
+    steps = evaluator.steps
+    every = max(1, steps // 20)
+    marks = set(range(0, steps + 1, every)) | set(targets)
+
+    def frame(step: int, s: Simulation) -> None:
+        if step in marks:
+            recorder.log_surface_frame(step, s.heights(), evaluator.cut_row, measured=targets.get(step))
+
+    run_with_snapshots(sim, steps, 1, frame)
+
+
 def run(args: argparse.Namespace) -> int:
     synthetic = args.initial is None and not args.target
     known: dict[str, float] | None = None
@@ -115,12 +134,16 @@ def run(args: argparse.Namespace) -> int:
     evaluator = batched_objective(problem, space, args)
     out = args.out or common.default_out("fit")
 
-    with atomic_output_dir(out, overwrite=args.overwrite) as tmp:
+    recorder = common.open_recorder(args, problem.grid.dx_mm, problem.start_lap)
+    with atomic_output_dir(out, overwrite=args.overwrite) as tmp, recorder or contextlib.nullcontext():
         progress = bar(args.iters, "fit", "iter", quiet=args.quiet)
 
         def on_iteration(rec: IterationRecord) -> None:
             progress.set_postfix(best=f"{rec.best_cost:.4g}", refresh=False)
             progress.update(1)
+            if recorder is not None:
+                recorder.log_fit_iteration(rec.iteration, rec.positions, rec.costs, list(space.names),
+                                           rec.best_cost, space.full(rec.best_position))
 
         t0 = time.perf_counter()
         result = run_pso(evaluator, space, args.particles, args.iters, pso_options, args.seed, on_iteration)
@@ -128,6 +151,8 @@ def run(args: argparse.Namespace) -> int:
         progress.close()
         if np.isfinite(result.best_cost):
             _write_plots(tmp, problem, evaluator, result, args)
+            if recorder is not None:
+                _record_best_run(recorder, problem, result, evaluator, args)
         record = {
             "command": "fit",
             "interrupted": result.interrupted,
@@ -158,6 +183,7 @@ def run(args: argparse.Namespace) -> int:
             "grid": vars(problem.grid),
             "options": common.options_from_args(args).as_dict(),
             "seed": args.seed,
+            "rrd": str(args.rrd) if args.rrd else None,
             "device": device_description(evaluator.device_used),
             "versions": common.versions(),
             "final_positions": result.last_positions,

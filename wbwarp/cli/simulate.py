@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import sys
 import time
@@ -14,6 +15,7 @@ from ..device import device_description
 from ..metrics.spectra import dominant_wavelength, peak_to_peak, rms
 from ..output import atomic_output_dir, write_json
 from ..params import ModelParams
+from ..profiles import lap_files_beside, load_profile
 from ..progress import bar
 from ..simulation import Simulation, run_with_snapshots
 from . import common
@@ -34,6 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--save-every", type=int, default=None, help="save the cut profile every N laps (default: steps/10)")
     g.add_argument("--cut-row", type=int, default=None, help="row (y index) of the saved profile (default ny // 2)")
     common.add_output_options(p, "simulate")
+    common.add_recording_options(p)
     p.set_defaults(func=run)
 
 
@@ -62,18 +65,27 @@ def run(args: argparse.Namespace) -> int:
     options = common.options_from_args(args)
     out = args.out or common.default_out("simulate")
 
-    with atomic_output_dir(out, overwrite=args.overwrite) as tmp:
+    measured = lap_files_beside(args.initial) if args.initial is not None else {}
+    recorder = common.open_recorder(args, grid.dx_mm, start_lap)
+
+    def snapshot(step: int, s: Simulation) -> None:
+        if recorder is None:
+            saved[step] = s.profiles(cut_row)[0].astype(np.float64)
+            return
+        heights = s.heights()
+        saved[step] = heights[0, cut_row].astype(np.float64)
+        lap_file = measured.get(start_lap + step)
+        recorder.log_surface_frame(step, heights, cut_row,
+                                   measured=load_profile(lap_file, grid.nx, grid.dx_mm) if lap_file else None)
+
+    with atomic_output_dir(out, overwrite=args.overwrite) as tmp, recorder or contextlib.nullcontext():
         sim = Simulation(h0, params, options, device=args.device)
         saved: dict[int, np.ndarray] = {}
         progress = bar(steps, "simulate", "lap", quiet=args.quiet)
         interrupted = False
         t0 = time.perf_counter()
         try:
-            run_with_snapshots(
-                sim, steps, save_every,
-                on_snapshot=lambda step, s: saved.__setitem__(step, s.profiles(cut_row)[0].astype(np.float64)),
-                on_progress=progress.update,
-            )
+            run_with_snapshots(sim, steps, save_every, on_snapshot=snapshot, on_progress=progress.update)
         except KeyboardInterrupt:
             interrupted = True
         sim.synchronize()
@@ -101,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
             "save_every": save_every,
             "cut_row": cut_row,
             "seed": args.seed,
+            "rrd": str(args.rrd) if args.rrd else None,
             "device": device_description(sim.device),
             "versions": common.versions(),
             "wall_s": wall,

@@ -1,0 +1,180 @@
+"""Fitting: the thesis's cost, batched objective vs single runs, PSO behaviour, the CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wbwarp import surfaces
+from wbwarp.cli.main import main
+from wbwarp.errors import InputError
+from wbwarp.fit import BatchedObjective, ParameterSpace, run_pso
+from wbwarp.metrics.objectives import MultiTargetObjective, Target
+from wbwarp.params import ModelOptions, ModelParams
+from wbwarp.simulation import Simulation
+
+
+def thesis_args(lab_dir: Path) -> list[str]:
+    d = lab_dir / "2.08ms"
+    return ["--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--device", "cpu"]
+
+
+def test_score_reproduces_thesis_best_cost(lab_dir: Path, capsys: pytest.CaptureFixture) -> None:
+    argv = ["score", *thesis_args(lab_dir), "--L0", "4808.84625969", "--b", "50.93852038",
+            "--scheme", "cellbedform", "--dtype", "float64", "--nx", "4450"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["cost"] == pytest.approx(139.536, rel=1e-3)
+    assert out["objective"] == "direct" and out["steps"] == 75
+    assert out["L0_mod_nx"] == pytest.approx(358.84625969)
+    assert out["targets"][0]["target_wavelength_mm"] > 0 and out["targets"][0]["model_wavelength_mm"] > 0
+
+
+def small_problem(landing: str = "nearest", seed: int = 0) -> tuple[BatchedObjective, ParameterSpace, dict[str, float]]:
+    """A synthetic measurement on a 256-cell track from known parameters."""
+    nx = 256
+    h0 = surfaces.random(nx, 1, 1.0, seed=seed)
+    known = {"L0": 30.0, "b": 4.0, "D": 1.2, "Q": 0.2}
+    options = ModelOptions(landing=landing)
+    sim = Simulation(h0, ModelParams.broadcast(1, **known), options, device="cpu")
+    sim.run(20)
+    mid = sim.profiles(0)[0]
+    sim.run(40)
+    targets = [Target(mid - mid.mean(), 20), Target(sim.profiles(0)[0] - sim.profiles(0)[0].mean(), 60)]
+    space = ParameterSpace.build(("L0", "b"), {"L0": (10.0, 80.0), "b": (1.0, 8.0)}, {"D": 1.2, "Q": 0.2}, nx)
+    objective = BatchedObjective(h0, space, MultiTargetObjective(targets, "direct"), 0, options, device="cpu")
+    return objective, space, known
+
+
+def test_batched_objective_equals_loop_of_single_runs() -> None:
+    objective, space, _ = small_problem()
+    positions = np.random.default_rng().uniform(space.lower, space.upper, size=(7, 2))
+    batched = objective(positions)
+    single = np.array([objective(p[None])[0] for p in positions])
+    # FFTW picks different codelets for a batch of 7 and a single row: last-bit differences.
+    np.testing.assert_allclose(batched, single, rtol=1e-12, atol=0)
+    together = objective.profiles_at_laps(space.to_params(positions))
+    for k, p in enumerate(positions):
+        alone = objective.profiles_at_laps(space.to_params(p[None]))
+        for lap in (20, 60):
+            np.testing.assert_array_equal(together[lap][k], alone[lap][0])
+    assert objective.steps == 60
+
+
+def test_bounds_are_respected_and_seed_fixes_the_fit() -> None:
+    objective, space, _ = small_problem()
+    seen: list[np.ndarray] = []
+
+    def recording(positions: np.ndarray) -> np.ndarray:
+        seen.append(positions.copy())
+        return objective(positions)
+
+    first = run_pso(recording, space, particles=8, iters=12, seed=5)
+    allpos = np.concatenate(seen)
+    assert allpos.shape == (8 * 12, 2)
+    assert np.all(allpos >= space.lower) and np.all(allpos <= space.upper)
+    second = run_pso(objective, space, particles=8, iters=12, seed=5)
+    assert first.cost_history == second.cost_history
+    np.testing.assert_array_equal(first.best_position, second.best_position)
+    assert first.cost_history == sorted(first.cost_history, reverse=True)
+    assert first.n_evaluations == 96
+
+
+def test_interrupted_fit_keeps_its_best() -> None:
+    objective, space, _ = small_problem()
+    costs_seen: list[np.ndarray] = []
+
+    def interrupting(positions: np.ndarray) -> np.ndarray:
+        if len(costs_seen) == 4:
+            raise KeyboardInterrupt
+        c = objective(positions)
+        costs_seen.append(c)
+        return c
+
+    result = run_pso(interrupting, space, particles=6, iters=50, seed=1)
+    assert result.interrupted
+    assert len(result.cost_history) == 4
+    assert result.best_cost == pytest.approx(float(np.min(np.concatenate(costs_seen))))
+    assert objective(result.best_position[None])[0] == pytest.approx(result.best_cost, rel=1e-12)
+
+
+def test_synthetic_self_check_recovers_known_parameters(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """The built-in synthetic case: within 5 % on L0 and 15 % on b (nearest landing makes
+    b weakly determined: nearby b give the same landings for most cells)."""
+    assert main(["fit", "--out", str(tmp_path / "f"), "--quiet", "--device", "cpu"]) == 0
+    said = capsys.readouterr().out
+    assert "known 40 recovered" in said
+    fit = json.loads((tmp_path / "f" / "fit.json").read_text())
+    assert fit["synthetic"] and not fit["interrupted"]
+    assert fit["best"]["L0"] == pytest.approx(fit["known"]["L0"], rel=0.05)
+    assert fit["best"]["b"] == pytest.approx(fit["known"]["b"], rel=0.15)
+    assert len(fit["cost_history"]) == 100 and fit["n_evaluations"] == 1000
+    for key in ("best_cost", "wall_s", "evaluations_per_s", "device", "L0_mod_nx", "pso", "bounds", "options"):
+        assert key in fit
+    for name in ("cost_history.png", "profile_lap105.png", "spectrum_lap105.png"):  # start lap 5 + 100
+        assert (tmp_path / "f" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_fit_on_lab_data_is_no_worse_than_the_thesis(lab_dir: Path, tmp_path: Path) -> None:
+    """64 particles x 100 iterations, direct, cellbedform float64 on 4450 x 1: the thesis's
+    best cost was 139.54 with 10 x 100 (on 4450 x 40, the same numbers)."""
+    out = tmp_path / "fit"
+    argv = ["fit", *thesis_args(lab_dir), "--particles", "64", "--iters", "100", "--seed", "0",
+            "--bounds", "L0=0:4450,b=0:100", "--out", str(out), "--quiet"]
+    assert main(argv) == 0
+    fit = json.loads((out / "fit.json").read_text())
+    assert fit["best_cost"] <= 139.54
+    assert 0 <= fit["best"]["L0"] <= 4450 and 0 <= fit["best"]["b"] <= 100
+    assert fit["L0_mod_nx"] == pytest.approx(fit["best"]["L0"] % 4450)
+    assert (out / "profile_lap80.png").exists() and (out / "spectrum_lap80.png").exists()
+
+
+def test_ctrl_c_writes_best_so_far(tmp_path: Path) -> None:
+    out = tmp_path / "f"
+    proc = subprocess.Popen([sys.executable, "-m", "wbwarp.cli.main", "fit", "--iters", "100000", "--quiet",
+                             "--device", "cpu", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(8)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    fit = json.loads((out / "fit.json").read_text())
+    assert fit["interrupted"] and 0 < fit["iterations_done"] < 100000
+    assert fit["best_cost"] == min(fit["cost_history"])
+
+
+def test_mismatched_grids_are_refused() -> None:
+    objective, space, _ = small_problem()
+    bad = MultiTargetObjective([Target(np.zeros(100), 10)], "direct")
+    with pytest.raises(InputError, match="nx=256"):
+        BatchedObjective(objective.initial, space, bad, 0, ModelOptions(), device="cpu")
+
+
+@pytest.mark.parametrize("extra,expected", [
+    (["--fit", "L0,c"], "unknown parameter 'c'"),
+    (["--bounds", "L0=0:10,zeta=1:2"], "unknown parameter 'zeta'"),
+    (["--bounds", "L0=10:10"], "lo must be < hi"),
+    (["--bounds", "L0=0:1,b=0:1,D=0:1.6", "--fit", "L0,b,D"], "D must stay in [0, 1.5)"),
+    (["--bounds", "b=0:5", "--fit", "L0"], "b is not fitted"),
+    (["--pso", "c1=x"], "--pso"),
+    (["--particles", "0"], "--particles"),
+])
+def test_bad_fit_options(extra: list[str], expected: str, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "o"
+    code = main(["fit", "--nx", "64", "--steps", "5", "--iters", "2", "--quiet", "--device", "cpu", "--out", str(out), *extra])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and expected in err and "\n" not in err
+    assert not out.exists()
+
+
+def test_target_lap_must_follow_start_lap(lab_dir: Path, capsys: pytest.CaptureFixture, tmp_path: Path) -> None:
+    d = lab_dir / "2.08ms"
+    code = main(["fit", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@5", "--out", str(tmp_path / "o")])
+    assert code == 2 and "must come after the start lap 5" in capsys.readouterr().err
