@@ -16,6 +16,9 @@ def _data_dir() -> Path:
 
 
 DATA_DIR = _data_dir()
+
+#: Device the kernel tests run on: ``WBWARP_TEST_DEVICE=cuda`` runs them on a GPU.
+DEVICE = os.environ.get("WBWARP_TEST_DEVICE", "cpu")
 LAB_DIR = DATA_DIR / "ibagon2023" / "density1740_mass1200"
 SEED_REF_DIR = DATA_DIR / "seed_reference" / "2.08ms_L0_4808.85_b_50.94"
 

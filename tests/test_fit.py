@@ -20,6 +20,7 @@ from wbwarp.fit import BatchedObjective, ParameterSpace, run_pso
 from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.params import ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
+from conftest import DEVICE
 
 
 def thesis_args(lab_dir: Path) -> list[str]:
@@ -44,13 +45,13 @@ def small_problem(landing: str = "nearest", seed: int = 0) -> tuple[BatchedObjec
     h0 = surfaces.random(nx, 1, 1.0, seed=seed)
     known = {"L0": 30.0, "b": 4.0, "D": 1.2, "Q": 0.2}
     options = ModelOptions(landing=landing)
-    sim = Simulation(h0, ModelParams.broadcast(1, **known), options, device="cpu")
+    sim = Simulation(h0, ModelParams.broadcast(1, **known), options, device=DEVICE)
     sim.run(20)
     mid = sim.profiles(0)[0]
     sim.run(40)
     targets = [Target(mid - mid.mean(), 20), Target(sim.profiles(0)[0] - sim.profiles(0)[0].mean(), 60)]
     space = ParameterSpace.build(("L0", "b"), {"L0": (10.0, 80.0), "b": (1.0, 8.0)}, {"D": 1.2, "Q": 0.2}, nx)
-    objective = BatchedObjective(h0, space, MultiTargetObjective(targets, "direct"), 0, options, device="cpu")
+    objective = BatchedObjective(h0, space, MultiTargetObjective(targets, "direct"), 0, options, device=DEVICE)
     return objective, space, known
 
 
@@ -154,7 +155,7 @@ def test_mismatched_grids_are_refused() -> None:
     objective, space, _ = small_problem()
     bad = MultiTargetObjective([Target(np.zeros(100), 10)], "direct")
     with pytest.raises(InputError, match="nx=256"):
-        BatchedObjective(objective.initial, space, bad, 0, ModelOptions(), device="cpu")
+        BatchedObjective(objective.initial, space, bad, 0, ModelOptions(), device=DEVICE)
 
 
 @pytest.mark.parametrize("extra,expected", [

@@ -10,6 +10,7 @@ import pytest
 from wbwarp import reference
 from wbwarp.params import BACKWARDS, LANDINGS, SCHEMES, ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
+from conftest import DEVICE
 
 COMBOS = list(itertools.product(SCHEMES, LANDINGS, BACKWARDS))
 
@@ -32,7 +33,7 @@ def test_float64_matches_reference(scheme: str, landing: str, backward: str) -> 
     rng = np.random.default_rng()
     h, params = random_case(rng)
     options = ModelOptions(scheme, landing, backward, "float64")
-    sim = Simulation(h, params, options, device="cpu")
+    sim = Simulation(h, params, options, device=DEVICE)
     expected = h.copy()
     for lap in range(1, 9):
         sim.run_one_step()
@@ -59,7 +60,7 @@ def test_float32_matches_reference(scheme: str, landing: str, backward: str) -> 
     else:
         pytest.fail("no well-conditioned random input found")
     h32 = h.astype(np.float32).astype(np.float64)
-    sim = Simulation(h32, params, options, device="cpu")
+    sim = Simulation(h32, params, options, device=DEVICE)
     sim.run(steps)
     expected = reference.run(h32, params, options, steps)
     assert sim.heights().dtype == np.float32
@@ -70,7 +71,7 @@ def test_profiles_and_rows_read_back() -> None:
     rng = np.random.default_rng()
     h, params = random_case(rng, members=2, ny=5, nx=32)
     options = ModelOptions("paper", "nearest", "clamp", "float64")
-    sim = Simulation(h, params, options, device="cpu")
+    sim = Simulation(h, params, options, device=DEVICE)
     sim.run(4)
     full = sim.heights()
     for row in range(5):

@@ -9,6 +9,7 @@ import pytest
 
 from wbwarp.params import BACKWARDS, LANDINGS, SCHEMES, ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
+from conftest import DEVICE
 
 COMBOS = list(itertools.product(SCHEMES, LANDINGS, BACKWARDS))
 
@@ -28,7 +29,7 @@ def params_for(rng: np.random.Generator, members: int, nx: int) -> ModelParams:
 def test_total_height_conserved(scheme: str, landing: str, backward: str, dtype: str) -> None:
     rng = np.random.default_rng()
     h = rng.normal(0.3, 0.5, size=(3, 7, 40))
-    sim = Simulation(h, params_for(rng, 3, 40), ModelOptions(scheme, landing, backward, dtype), device="cpu")
+    sim = Simulation(h, params_for(rng, 3, 40), ModelOptions(scheme, landing, backward, dtype), device=DEVICE)
     before = h.astype(dtype).astype(np.float64).sum(axis=(1, 2))
     sim.run(25)
     tol = 1e-9 if dtype == "float64" else 2e-3
@@ -42,8 +43,8 @@ def test_y_uniform_stays_uniform_and_ny1_equals_extruded(scheme: str, landing: s
     line = rng.normal(0.0, 0.5, size=(2, 1, nx))
     params = params_for(rng, 2, nx)
     options = ModelOptions(scheme, landing, backward, "float64")
-    thin = Simulation(line, params, options, device="cpu")
-    wide = Simulation(np.repeat(line, 40, axis=1), params, options, device="cpu")
+    thin = Simulation(line, params, options, device=DEVICE)
+    wide = Simulation(np.repeat(line, 40, axis=1), params, options, device=DEVICE)
     thin.run(20)
     wide.run(20)
     wide_h = wide.heights()
@@ -56,7 +57,7 @@ def test_y_uniform_stays_uniform_and_ny1_equals_extruded(scheme: str, landing: s
 def test_flat_surface_never_changes(scheme: str, landing: str, backward: str, level: float) -> None:
     rng = np.random.default_rng()
     h = np.full((3, 4, 30), level)
-    sim = Simulation(h, params_for(rng, 3, 30), ModelOptions(scheme, landing, backward, "float64"), device="cpu")
+    sim = Simulation(h, params_for(rng, 3, 30), ModelOptions(scheme, landing, backward, "float64"), device=DEVICE)
     sim.run(12)
     np.testing.assert_allclose(sim.heights(), h, rtol=0, atol=1e-13)
 
@@ -66,7 +67,7 @@ def test_zero_q_and_zero_d_leave_surface_unchanged(scheme: str, landing: str, ba
     rng = np.random.default_rng()
     h = rng.normal(size=(2, 5, 33))
     params = ModelParams.broadcast(2, L0=[7.3, 50.0], b=[2.0, -3.0], D=0.0, Q=0.0)
-    sim = Simulation(h, params, ModelOptions(scheme, landing, backward, "float64"), device="cpu")
+    sim = Simulation(h, params, ModelOptions(scheme, landing, backward, "float64"), device=DEVICE)
     sim.run(10)
     np.testing.assert_array_equal(sim.heights(), h)
 
@@ -80,11 +81,11 @@ def test_members_are_independent(scheme: str, landing: str, dtype: str) -> None:
     h = rng.normal(0.0, 0.5, size=(members, ny, nx))
     params = params_for(rng, members, nx)
     options = ModelOptions(scheme, landing, "allow", dtype)
-    batch = Simulation(h, params, options, device="cpu")
+    batch = Simulation(h, params, options, device=DEVICE)
     batch.run(15)
     together = batch.heights()
     for k in (0, 3):
-        alone = Simulation(h[k : k + 1], params.member(k), options, device="cpu")
+        alone = Simulation(h[k : k + 1], params.member(k), options, device=DEVICE)
         alone.run(15)
         np.testing.assert_array_equal(together[k : k + 1], alone.heights())
 
@@ -97,7 +98,7 @@ def test_same_inputs_same_bits(landing: str) -> None:
     options = ModelOptions("cellbedform", landing, "clamp", "float32")
     runs = []
     for _ in range(2):
-        sim = Simulation(h, params, options, device="cpu")
+        sim = Simulation(h, params, options, device=DEVICE)
         sim.run(30)
         runs.append(sim.heights())
     np.testing.assert_array_equal(runs[0], runs[1])
@@ -109,9 +110,17 @@ def test_ripples_grow_from_noise() -> None:
     h = rng.uniform(0.0, 1.0, size=(1, 1, 512))
     h -= h.mean()
     params = ModelParams.broadcast(1, L0=20.0, b=3.0, D=1.2, Q=0.2)
-    sim = Simulation(h, params, ModelOptions("cellbedform", "nearest", "clamp", "float64"), device="cpu")
+    sim = Simulation(h, params, ModelOptions("cellbedform", "nearest", "clamp", "float64"), device=DEVICE)
     sim.run(300)
     z = sim.profiles(0)[0]
     assert z.std() > 5 * h.std()
     k = int(np.argmax(np.abs(np.fft.rfft(z))[1:])) + 1
     assert 15.0 < 512 / k < 80.0
+
+
+def test_oversized_batch_is_refused_before_allocating() -> None:
+    from wbwarp.errors import InputError
+    from wbwarp.simulation import check_fits
+
+    with pytest.raises(InputError, match="GiB on cpu"):
+        check_fits((64, 65536, 65536), ModelOptions(), "cpu")

@@ -41,18 +41,23 @@ def jump_length(source: np.ndarray, params: ModelParams, backward: str) -> np.nd
 
 
 def deposits(L: np.ndarray, landing: str) -> np.ndarray:
-    """Number of Q-units landing in each cell when every cell jumps by ``L`` along x."""
+    """Number of Q-units landing in each cell when every cell jumps by ``L`` along x.
+
+    ``nearest`` and ``floor`` round the landing position x + L (as the thesis code);
+    ``linear`` splits by the fraction of L itself, so every source of a flat surface
+    splits alike.
+    """
     m_count, ny, nx = L.shape
     m, y, x = np.indices(L.shape)
-    target = x + L
     dep = np.zeros(L.shape)
     if landing == "linear":
-        lo = np.floor(target)
-        w = target - lo
-        lo_idx = np.mod(lo, nx).astype(np.int64)
+        whole = np.floor(L)
+        w = L - whole
+        lo_idx = np.mod(x + whole, nx).astype(np.int64)
         np.add.at(dep, (m, y, lo_idx), 1.0 - w)
         np.add.at(dep, (m, y, np.mod(lo_idx + 1, nx)), w)
         return dep
+    target = x + L
     dest = np.round(target) if landing == "nearest" else np.floor(target)
     np.add.at(dep, (m, y, np.mod(dest, nx).astype(np.int64)), 1.0)
     return dep

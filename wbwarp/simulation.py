@@ -14,6 +14,7 @@ Example::
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 
@@ -44,6 +45,30 @@ def as_batch(heights: np.ndarray, members: int) -> np.ndarray:
     if not np.all(np.isfinite(h)):
         raise InputError("initial surface: heights must be finite (found NaN or inf)")
     return np.ascontiguousarray(h)
+
+
+def state_bytes(shape: tuple[int, int, int], dtype: str, landing: str) -> int:
+    """Device memory a run holds: two height buffers and three landing-count buffers."""
+    cells = int(np.prod(shape))
+    real = 4 if dtype == "float32" else 8
+    count = 8 if landing == "linear" else 4
+    return cells * (2 * real + 3 * count)
+
+
+def check_fits(shape: tuple[int, int, int], options: ModelOptions, device: str) -> None:
+    """Refuse, before allocating, a batch that cannot fit in the device's free memory."""
+    need = state_bytes(shape, options.dtype, options.landing)
+    d = wp.get_device(device)
+    if d.is_cuda:
+        free = int(d.free_memory)
+    else:
+        free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    if need > free:
+        raise InputError(
+            f"shape {shape[0]} x {shape[1]} x {shape[2]} ({options.dtype}, {options.landing} landing) needs "
+            f"{need / 2**30:.1f} GiB on {device}, only {free / 2**30:.1f} GiB free: use fewer members, a smaller grid "
+            "or float32"
+        )
 
 
 class Simulation:
@@ -80,6 +105,7 @@ class Simulation:
         self.shape: tuple[int, int, int] = tuple(int(s) for s in h0.shape)  # type: ignore[assignment]
         self._np_dtype = _NP_DTYPES[self.options.dtype]
         self._step_kernel, self._materialize = get_kernels(self.options.dtype, self.options.landing)
+        check_fits(self.shape, self.options, self.device)
         counts_t = count_dtype(self.options.landing)
         real = wp.float32 if self.options.dtype == "float32" else wp.float64
         self._initial = h0.astype(self._np_dtype)
@@ -92,10 +118,15 @@ class Simulation:
         self._reset_counters()
         self._lift = 1 if self.options.scheme == "paper" else 0
         self._clamp = 1 if self.options.backward == "clamp" else 0
+        self._graphs: dict[int, object] = {}
+        self.use_graphs = wp.get_device(self.device).is_cuda
 
     def _reset_counters(self) -> None:
         self._launches = 0
         self.step = 0
+
+    #: Launches per replay of a captured graph: buffers rotate with period lcm(2, 3).
+    GRAPH_CYCLE = 6
 
     def reset(self, heights: np.ndarray | None = None, params: ModelParams | None = None) -> None:
         """Start again from lap 0, reusing the buffers.
@@ -163,10 +194,40 @@ class Simulation:
         """Advance ``steps`` laps; call ``callback(self)`` after every ``every`` laps."""
         if steps < 0:
             raise InputError(f"--steps {steps}: must be >= 0")
-        for i in range(1, steps + 1):
-            self.run_one_step()
-            if callback is not None and every and i % every == 0:
+        if callback is not None and every:
+            for _ in range(steps // every):
+                self._advance(every)
                 callback(self)
+            self._advance(steps % every)
+        else:
+            self._advance(steps)
+
+    def _advance(self, steps: int) -> None:
+        """``steps`` laps; on CUDA the steady part replays captured graphs of 6 launches."""
+        while steps > 0 and (self._launches == 0 or not self.use_graphs or steps < 2 * self.GRAPH_CYCLE):
+            self.run_one_step()
+            steps -= 1
+        cycles, rest = divmod(steps, self.GRAPH_CYCLE)
+        if cycles:
+            graph = self._graph(self._launches % self.GRAPH_CYCLE)
+            for _ in range(cycles):
+                wp.capture_launch(graph)
+            self._launches += cycles * self.GRAPH_CYCLE
+            self.step += cycles * self.GRAPH_CYCLE
+        for _ in range(rest):
+            self.run_one_step()
+
+    def _graph(self, phase: int) -> object:
+        """The captured graph of 6 steady-state steps starting at buffer phase ``phase``."""
+        if phase not in self._graphs:
+            saved = self._launches, self.step
+            self._launches = phase + self.GRAPH_CYCLE  # any steady-state launch index of this phase
+            with wp.ScopedCapture(device=self.device) as capture:
+                for _ in range(self.GRAPH_CYCLE):
+                    self.run_one_step()
+            self._launches, self.step = saved
+            self._graphs[phase] = capture.graph
+        return self._graphs[phase]
 
     def synchronize(self) -> None:
         """Wait for queued launches (for timing)."""

@@ -93,14 +93,15 @@ def get_kernels(dtype: str, landing: str) -> tuple[wp.Kernel, wp.Kernel]:
 
     @wp.func
     def land(counts: wp.array3d(dtype=count_t), m: int, y: int, x: int, jump: real, nx: int):
-        target = real(x) + jump
         if wp.static(linear):
-            lo = wp.floor(target)
-            upper = wp.int64(wp.rint((target - lo) * grain))
-            i0 = periodic_index(lo, nx)
+            # split by the fraction of the jump itself, the same for every source cell
+            whole = wp.floor(jump)
+            upper = wp.int64(wp.rint((jump - whole) * grain))
+            i0 = periodic_index(real(x) + whole, nx)
             wp.atomic_add(counts, m, y, i0, grain_units - upper)
             wp.atomic_add(counts, m, y, wrap(i0 + 1, nx), upper)
         else:
+            target = real(x) + jump
             if wp.static(nearest):
                 dest = wp.rint(target)
             else:

@@ -1,0 +1,79 @@
+"""CUDA against the CPU on the same inputs (skipped where Warp finds no CUDA device).
+
+Run the whole kernel suite on a GPU with ``WBWARP_TEST_DEVICE=cuda python -m pytest``;
+this file adds what needs both devices and the CUDA-only graph path.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from wbwarp.device import cuda_count
+from wbwarp.params import BACKWARDS, LANDINGS, SCHEMES, ModelOptions, ModelParams
+from wbwarp.simulation import Simulation
+
+pytestmark = pytest.mark.skipif(cuda_count() == 0, reason="no CUDA device (Warp found none)")
+
+
+def case(rng: np.random.Generator, members: int = 6, ny: int = 9, nx: int = 300):
+    h = rng.normal(0.0, 0.5, size=(members, ny, nx))
+    params = ModelParams.broadcast(members, L0=rng.uniform(0, 2 * nx, members), b=rng.uniform(-5, 5, members),
+                                   D=rng.uniform(0, 1.4, members), Q=rng.uniform(0.05, 0.4, members))
+    return h, params
+
+
+@pytest.mark.parametrize("scheme,landing,backward", list(itertools.product(SCHEMES, LANDINGS, BACKWARDS)))
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_cuda_agrees_with_cpu(scheme: str, landing: str, backward: str, dtype: str) -> None:
+    """float64: equal to 1e-9 mm after 20 laps (CUDA contracts a*b+c into FMAs, the CPU
+    build may not, so bits can differ); float32: equal where landings are not near a
+    rounding boundary, so compared after 2 laps within 1e-4 mm."""
+    rng = np.random.default_rng()
+    h, params = case(rng)
+    options = ModelOptions(scheme, landing, backward, dtype)
+    laps = 20 if dtype == "float64" else 2
+    runs = []
+    for device in ("cpu", "cuda:0"):
+        sim = Simulation(h, params, options, device=device)
+        sim.run(laps)
+        runs.append(sim.heights().astype(np.float64))
+    diff = np.abs(runs[0] - runs[1])
+    if dtype == "float64":
+        assert diff.max() < 1e-9
+    else:
+        assert np.mean(diff < 1e-4) > 0.999
+
+
+@pytest.mark.parametrize("landing", LANDINGS)
+def test_cuda_same_bits_twice_and_graphs_equal_plain_launches(landing: str) -> None:
+    rng = np.random.default_rng()
+    h, params = case(rng, members=4, ny=33, nx=512)
+    options = ModelOptions("cellbedform", landing, "allow", "float32")
+    results = []
+    for graphs in (True, True, False):
+        sim = Simulation(h, params, options, device="cuda:0")
+        sim.use_graphs = graphs
+        sim.run(101)
+        results.append(sim.heights())
+    np.testing.assert_array_equal(results[0], results[1])
+    np.testing.assert_array_equal(results[0], results[2])
+
+
+def test_cuda_conserves_mass_on_a_large_batch() -> None:
+    rng = np.random.default_rng()
+    h, params = case(rng, members=64, ny=16, nx=1024)
+    sim = Simulation(h, params, ModelOptions("paper", "linear", "clamp", "float64"), device="cuda:0")
+    sim.run(200)
+    np.testing.assert_allclose(sim.total_height(), h.sum(axis=(1, 2)), atol=1e-8)
+
+
+def test_oversized_batch_is_refused_before_allocating() -> None:
+    from wbwarp.errors import InputError
+    from wbwarp.simulation import check_fits
+
+    with pytest.raises(InputError, match="GiB on cuda:0"):
+        check_fits((4, 65536, 65536), ModelOptions(dtype="float64"), "cuda:0")
+    check_fits((1, 32768, 32768), ModelOptions(dtype="float32"), "cuda:0")  # 21.5 GiB: fits an 80 GB card

@@ -1,0 +1,198 @@
+"""``wbwarp sweep``: the model over a grid (or one parameter at a time) of L0, b, D, Q and initial surfaces.
+
+Members run as batched simulations of ``--chunk`` members. With ``--initial FILE
+--target FILE@LAP`` each member is scored with the fitting objective; without targets
+the sweep runs ``--steps`` laps and records profile metrics only. Results:
+``sweep.csv`` (one row per member), ``sweep.json`` (options, grid, device, versions,
+wall time) and ``cost.png`` / ``amplitude.png`` / ``wavelength.png``. An interrupted
+sweep keeps its rows in ``DIR.partial/`` and continues with ``--resume`` (see
+:mod:`wbwarp.studies.workfolder`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import surfaces
+from ..device import device_description, resolve_device
+from ..errors import InputError
+from ..fit.problem import parse_target
+from ..metrics.amplitude import crest_to_trough
+from ..metrics.objectives import MultiTargetObjective
+from ..metrics.spectra import rms
+from ..output import write_json
+from ..profiles import load_profile
+from ..progress import bar
+from ..studies.grid import SweepGrid, parse_initials, parse_vary
+from ..studies.spectra import DETERMINISTIC
+from ..studies.sweep import CSV_HEADER, ChunkRunner, SweepSetup, chunk_params, chunks, default_chunk, format_rows
+from ..studies.sweep_plots import read_table, write_sweep_plots
+from ..studies.workfolder import ROWS, WorkFolder, work_path
+from . import common
+from .score import add_target_options, parse_band
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sweep", help="run the model over a grid of parameters and initial surfaces",
+                       description="Vary L0, b, D, Q (a full grid, or one at a time around --L0 --b --D --Q) and the "
+                       "initial surface, as batched simulations; score each member against --target profiles when "
+                       "given. Writes sweep.csv, sweep.json and heatmaps (two varied parameters) or curves (one).")
+    common.add_surface_options(p, "measured initial profile (the lap --start-lap surface); needed by --target and "
+                                  "--vary-initial measured")
+    common.add_model_options(p)
+    add_target_options(p)
+    g = p.add_argument_group("sweep")
+    g.add_argument("--vary", action="append", default=[], metavar="NAME=LO:HI:COUNT",
+                   help="vary L0, b, D or Q over COUNT values from LO to HI (linspace; repeatable, a full grid)")
+    g.add_argument("--one-at-a-time", action="store_true",
+                   help="vary each --vary parameter alone, the others at --L0 --b --D --Q, instead of a full grid")
+    g.add_argument("--vary-initial", default=None, metavar="LIST",
+                   help="initial surfaces, any of measured,flat,random (measured needs --initial; random is scaled "
+                        "to its RMS); every parameter set runs from each")
+    g.add_argument("--steps", type=int, default=None,
+                   help="laps without --target (default 300; 75 with --initial); with targets they come from the targets")
+    g.add_argument("--chunk", type=int, default=None,
+                   help="members per batched simulation (default: as many as keep a batch under 5e7 cells)")
+    g.add_argument("--resume", action="store_true",
+                   help="continue the interrupted sweep in DIR.partial (run the same command again with --resume)")
+    common.add_output_options(p, "sweep")
+    p.set_defaults(func=run)
+
+
+def _digest(a: np.ndarray) -> str:
+    return hashlib.sha256(np.ascontiguousarray(a, dtype=np.float64).tobytes()).hexdigest()[:16]
+
+
+def _surfaces(args: argparse.Namespace, grid: common.Grid, names: tuple[str, ...] | None) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """Initial surfaces (ny, nx) in mm by name, and where each came from."""
+    if names is None:
+        h, source = common.initial_surface(args, grid)
+        return {"measured" if args.initial else (args.surface or "random"): h}, {"initial": source}
+    if args.surface is not None:
+        raise InputError("--surface: not with --vary-initial (which names the initial surfaces)")
+    if "measured" in names and args.initial is None:
+        raise InputError("--vary-initial measured: needs --initial FILE")
+    measured = None if args.initial is None else surfaces.extrude(load_profile(args.initial, grid.nx, grid.dx_mm), grid.ny)
+    out: dict[str, np.ndarray] = {}
+    sources: dict[str, str] = {}
+    for name in names:
+        if name == "measured":
+            out[name], sources[name] = measured, f"file {args.initial}"
+        elif name == "flat":
+            out[name] = surfaces.flat(grid.nx, grid.ny, noise_mm=args.noise_mm, seed=args.seed)
+            sources[name] = f"built-in flat noise_mm={args.noise_mm:g}"
+        elif measured is None:
+            amplitude = 1.0 if args.amplitude_mm is None else args.amplitude_mm
+            out[name] = surfaces.random(grid.nx, grid.ny, amplitude_mm=amplitude, seed=args.seed)
+            sources[name] = f"built-in random amplitude_mm={amplitude:g}"
+        else:
+            z = surfaces.random(grid.nx, grid.ny, amplitude_mm=1.0, seed=args.seed)
+            out[name] = z * (rms(measured.ravel()) / rms(z.ravel()))
+            sources[name] = f"built-in random scaled to the RMS of {args.initial} ({rms(measured.ravel()):.4g} mm)"
+    return out, sources
+
+
+def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str, str]]:
+    initials = parse_initials(args.vary_initial) if args.vary_initial is not None else None
+    grid = common.grid_from_args(args)
+    objective = None
+    if args.target:
+        if args.initial is None:
+            raise InputError("--initial FILE is required with --target")
+        targets = [parse_target(t, grid.nx, grid.dx_mm, args.start_lap)[1] for t in args.target]
+        objective = MultiTargetObjective(targets, args.objective, grid.dx_mm, parse_band(args.band), planner=DETERMINISTIC)
+        steps = max(objective.laps) - args.start_lap
+        if args.steps is not None and args.steps != steps:
+            raise InputError(f"--steps {args.steps}: the targets need {steps} laps from --start-lap (drop --steps)")
+    else:
+        steps = common.check_steps(int(common.lab_or_demo(args, "steps")))
+    found, sources = _surfaces(args, grid, initials)
+    base = {"L0": float(common.lab_or_demo(args, "L0")), "b": float(common.lab_or_demo(args, "b")),
+            "D": float(args.D), "Q": float(args.Q)}
+    sweep_grid = SweepGrid(tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, base, tuple(found))
+    cut_row = grid.ny // 2 if args.cut_row is None else args.cut_row
+    if not 0 <= cut_row < grid.ny:
+        raise InputError(f"--cut-row {cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
+    for h in found.values():
+        crest_to_trough(h[cut_row], grid.dx_mm)  # refuses a grid too short for the amplitude filter
+    setup = SweepSetup(sweep_grid, found, common.options_from_args(args), resolve_device(args.device), cut_row,
+                       grid.dx_mm, steps, args.start_lap, objective)
+    return setup, grid, sources
+
+
+def _definition(args: argparse.Namespace, setup: SweepSetup, grid: common.Grid) -> dict:
+    """Every option that shapes the rows: a resumed sweep must match it."""
+    return {
+        "grid": setup.grid.as_dict(), "surface_grid": vars(grid), "steps": setup.steps, "start_lap": setup.start_lap,
+        "cut_row": setup.cut_row, "options": setup.options.as_dict(), "device": setup.device, "seed": args.seed,
+        "initial": None if args.initial is None else str(args.initial), "surface": args.surface,
+        "amplitude_mm": args.amplitude_mm, "wavelength_mm": args.wavelength_mm, "noise_mm": args.noise_mm,
+        "surfaces_sha256": {k: _digest(v) for k, v in setup.surfaces.items()},
+        "targets": list(args.target), "objective": args.objective if args.target else None,
+        "band": args.band if args.target else None,
+        "targets_sha256": [_digest(t.profile) for t in setup.objective.targets] if setup.objective else [],
+    }
+
+
+def _best(table) -> dict | None:
+    if not table.has_cost:
+        return None
+    k = int(np.nanargmin(table.columns["cost"]))
+    return {"member": k, "initial": table.initial[k], **{n: float(c[k]) for n, c in table.columns.items()}}
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.resume and args.out is None:
+        raise InputError("--resume: give --out DIR, the folder of the interrupted sweep")
+    setup, grid, sources = _setup(args)
+    chunk = default_chunk(grid.ny, grid.nx) if args.chunk is None else args.chunk
+    if chunk < 1:
+        raise InputError(f"--chunk {chunk}: must be >= 1")
+    out = args.out or common.default_out("sweep")
+    folder = WorkFolder.open(out, CSV_HEADER, _definition(args, setup, grid), args.resume, args.overwrite)
+    members = setup.grid.members()
+    runner = ChunkRunner(setup)
+    progress = bar(len(members), "sweep", "member", quiet=args.quiet)
+    progress.update(len(folder.rows))
+    try:
+        for part in chunks(members, len(folder.rows), chunk):
+            t0 = time.perf_counter()
+            final, costs = runner(part[0].initial, chunk_params(part))
+            folder.add(format_rows(part, final, costs, setup.dx_mm), time.perf_counter() - t0)
+            progress.update(len(part))
+    except KeyboardInterrupt:
+        progress.close()
+        print(f"wbwarp sweep interrupted: {len(folder.rows)} of {len(members)} members done, rows kept in "
+              f"{work_path(Path(out)) / ROWS}; run the same command with --resume to continue", file=sys.stderr)
+        return 130
+    progress.close()
+    table = read_table(folder.path / ROWS)
+    plots = write_sweep_plots(folder.path, setup.grid, table)
+    best = _best(table)
+    record = {
+        "command": "sweep",
+        "options": {k: v for k, v in vars(args).items() if k != "func"},
+        "definition": folder.definition,
+        "grid": setup.grid.as_dict(),
+        "members": len(members),
+        "chunk": chunk,
+        "initial_surfaces": sources,
+        "best": best,
+        "plots": [p.name for p in plots],
+        "device": device_description(setup.device),
+        "versions": common.versions(),
+        "wall_s": folder.wall_s,
+        "sessions": folder.sessions,
+        "members_per_s": len(members) / folder.wall_s if folder.wall_s > 0 else None,
+    }
+    write_json(folder.path / "sweep.json", record)
+    folder.finish(Path(out), args.overwrite)
+    summary = f"lowest cost {best['cost']:.6g} at member {best['member']}; " if best else ""
+    print(f"wbwarp sweep done: {len(members)} members in {folder.wall_s:.2f} s on {setup.device}; {summary}results in {out}/")
+    return 0

@@ -1,0 +1,131 @@
+"""Running a sweep: chunks of members as batched simulations, and the rows they give.
+
+Each chunk is one :class:`~wbwarp.simulation.Simulation` of up to ``chunk`` members that
+share one initial surface. With targets the chunk goes through
+:meth:`BatchedObjective.profiles_at_laps <wbwarp.fit.problem.BatchedObjective.profiles_at_laps>`
+and is scored against them; without, it runs ``steps`` laps. Every member gives one row
+(:data:`CSV_HEADER`) from its cut profile at the final lap:
+
+- ``cost``: the objective against the targets (empty without targets);
+- ``wavelength_mm``: dominant wavelength (mm) of the mean-removed profile;
+- ``amplitude_mm``: crest-to-trough amplitude (mm; ``nan`` without crest or trough);
+- ``rms_mm``: RMS height (mm).
+
+Numbers are written with ``repr`` (exact round trip). A member's row does not depend on
+the chunk it ran in nor on the process: the kernel treats members independently and the
+metrics use :data:`~wbwarp.studies.spectra.DETERMINISTIC` spectra, so a resumed sweep
+(:mod:`wbwarp.studies.workfolder`) writes the same bytes as an uninterrupted one on the
+same device and dtype.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..fit.problem import BatchedObjective
+from ..fit.space import ParameterSpace
+from ..metrics.amplitude import crest_to_trough
+from ..metrics.objectives import MultiTargetObjective
+from ..metrics.spectra import dominant_wavelength, rms
+from ..params import PARAM_NAMES, ModelOptions, ModelParams
+from ..simulation import Simulation
+from .grid import Member, SweepGrid
+from .spectra import DETERMINISTIC
+
+CSV_HEADER = "member,initial," + ",".join(PARAM_NAMES) + ",cost,wavelength_mm,amplitude_mm,rms_mm"
+"""Header line of ``sweep.csv``."""
+
+MAX_CELLS = 50_000_000
+"""Cells (members x ny x nx) of the largest default chunk: about 1.4 GB of float64 state."""
+
+
+def default_chunk(ny: int, nx: int) -> int:
+    """Members per batch when ``--chunk`` is not given: at most :data:`MAX_CELLS` cells."""
+    return max(1, MAX_CELLS // (ny * nx))
+
+
+@dataclass
+class SweepSetup:
+    """Everything that determines the rows: surfaces (ny, nx) in mm by name, model, targets."""
+
+    grid: SweepGrid
+    surfaces: dict[str, np.ndarray]
+    options: ModelOptions
+    device: str
+    cut_row: int
+    dx_mm: float
+    steps: int
+    start_lap: int
+    objective: MultiTargetObjective | None
+
+
+@dataclass
+class ChunkRunner:
+    """Final cut profiles (M, nx) in mm, and costs (M,) with targets, of a chunk of members.
+
+    One simulation (or batched objective) is kept and reused while chunks keep the same
+    size and initial surface.
+    """
+
+    setup: SweepSetup
+    _sim: Simulation | None = field(default=None, repr=False)
+    _evaluator: tuple[str, BatchedObjective] | None = field(default=None, repr=False)
+
+    def __call__(self, initial: str, params: ModelParams) -> tuple[np.ndarray, np.ndarray | None]:
+        s = self.setup
+        if s.objective is None:
+            return self._simulate(initial, params), None
+        if self._evaluator is None or self._evaluator[0] != initial:
+            space = ParameterSpace.build(PARAM_NAMES, {}, {}, s.surfaces[initial].shape[1])
+            self._evaluator = initial, BatchedObjective(s.surfaces[initial], space, s.objective, s.start_lap,
+                                                        s.options, device=s.device, cut_row=s.cut_row)
+        profiles = self._evaluator[1].profiles_at_laps(params)
+        return profiles[max(s.objective.laps)], s.objective.cost(profiles)
+
+    def _simulate(self, initial: str, params: ModelParams) -> np.ndarray:
+        s = self.setup
+        if self._sim is None or self._sim.members != params.members:
+            self._sim = Simulation(s.surfaces[initial], params, s.options, device=s.device)
+        else:
+            self._sim.reset(heights=s.surfaces[initial], params=params)
+        self._sim.run(s.steps)
+        return self._sim.profiles(s.cut_row).astype(np.float64)
+
+
+def chunks(members: list[Member], start: int, size: int) -> Iterator[list[Member]]:
+    """Members from index ``start`` in runs of at most ``size`` that share one initial surface."""
+    chunk: list[Member] = []
+    for m in members[start:]:
+        if chunk and (len(chunk) == size or m.initial != chunk[0].initial):
+            yield chunk
+            chunk = []
+        chunk.append(m)
+    if chunk:
+        yield chunk
+
+
+def chunk_params(chunk: list[Member]) -> ModelParams:
+    """The parameters of a chunk's members as one batch."""
+    return ModelParams.broadcast(len(chunk), **{n: np.array([m.params[n] for m in chunk]) for n in PARAM_NAMES})
+
+
+def profile_metrics(final: np.ndarray, dx_mm: float) -> dict[str, np.ndarray]:
+    """Dominant wavelength, crest-to-trough amplitude and RMS (mm) of cut profiles (M, nx)."""
+    wavelength, _ = dominant_wavelength(final - final.mean(axis=1, keepdims=True), dx_mm, DETERMINISTIC)
+    return {"wavelength_mm": np.asarray(wavelength), "amplitude_mm": np.asarray(crest_to_trough(final, dx_mm)),
+            "rms_mm": np.asarray(rms(final))}
+
+
+def format_rows(chunk: list[Member], final: np.ndarray, costs: np.ndarray | None, dx_mm: float) -> list[str]:
+    """The csv lines (no newline) of a chunk, in :data:`CSV_HEADER` order."""
+    metrics = profile_metrics(final, dx_mm)
+    lines = []
+    for k, m in enumerate(chunk):
+        cost = "" if costs is None else repr(float(costs[k]))
+        fields = [str(m.index), m.initial, *(repr(float(m.params[n])) for n in PARAM_NAMES), cost,
+                  *(repr(float(metrics[c][k])) for c in ("wavelength_mm", "amplitude_mm", "rms_mm"))]
+        lines.append(",".join(fields))
+    return lines
