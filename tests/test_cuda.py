@@ -29,12 +29,14 @@ def case(rng: np.random.Generator, members: int = 6, ny: int = 9, nx: int = 300)
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 def test_cuda_agrees_with_cpu(scheme: str, landing: str, backward: str, dtype: str) -> None:
     """float64: equal to 1e-9 mm after 20 laps (CUDA contracts a*b+c into FMAs, the CPU
-    build may not, so bits can differ); float32: equal where landings are not near a
-    rounding boundary, so compared after 2 laps within 1e-4 mm."""
+    build may not, so bits can differ); ``linear`` landing is a continuous map that
+    amplifies such ulp differences by up to (1 + b Q) per lap, so it is compared after 5
+    laps. float32: equal where landings are not near a rounding boundary, so compared
+    after 2 laps within 1e-4 mm."""
     rng = np.random.default_rng()
     h, params = case(rng)
     options = ModelOptions(scheme, landing, backward, dtype)
-    laps = 20 if dtype == "float64" else 2
+    laps = 2 if dtype == "float32" else (5 if landing == "linear" else 20)
     runs = []
     for device in ("cpu", "cuda:0"):
         sim = Simulation(h, params, options, device=device)

@@ -31,7 +31,9 @@ _NP_DTYPES = {"float32": np.float32, "float64": np.float64}
 
 def as_batch(heights: np.ndarray, members: int) -> np.ndarray:
     """Return ``heights`` as (M, ny, nx): a (ny, nx) or (nx,) surface is repeated per member."""
-    h = np.asarray(heights, dtype=np.float64)
+    h = np.asarray(heights)
+    if h.dtype not in (np.float32, np.float64):
+        h = h.astype(np.float64)
     if h.ndim == 1:
         h = h[None, :]
     if h.ndim == 2:
@@ -114,7 +116,7 @@ class Simulation:
             self._g = [wp.array(self._initial, dtype=real), wp.zeros(self.shape, dtype=real)]
             self._n = [wp.zeros(self.shape, dtype=counts_t) for _ in range(3)]
             self._par = [wp.array(getattr(params, k).astype(self._np_dtype), dtype=real) for k in ("L0", "b", "D", "Q")]
-            self._rows: dict[tuple[int, int], wp.array] = {}
+            self._rows: dict[int, tuple[wp.array, wp.array | None]] = {}
         self._reset_counters()
         self._lift = 1 if self.options.scheme == "paper" else 0
         self._clamp = 1 if self.options.backward == "clamp" else 0
@@ -242,17 +244,24 @@ class Simulation:
         pending = int(self.options.scheme == "cellbedform" and k > 0)
         return g, n, pending
 
-    def _rows_buffer(self, row0: int, rows: int) -> wp.array:
-        key = (row0, rows)
-        if key not in self._rows:
-            self._rows[key] = wp.zeros((self.members, rows, self.shape[2]), dtype=self._g[0].dtype, device=self.device)
-        return self._rows[key]
+    def _rows_buffers(self, rows: int) -> tuple[wp.array, wp.array | None]:
+        """Device buffer for ``rows`` materialised rows, and on CUDA a pinned host twin."""
+        if rows not in self._rows:
+            shape = (self.members, rows, self.shape[2])
+            dev = wp.zeros(shape, dtype=self._g[0].dtype, device=self.device)
+            host = wp.zeros(shape, dtype=dev.dtype, device="cpu", pinned=True) if wp.get_device(self.device).is_cuda else None
+            self._rows[rows] = (dev, host)
+        return self._rows[rows]
 
     def _read_rows(self, row0: int, rows: int) -> np.ndarray:
         g, n, pending = self._state()
-        out = self._rows_buffer(row0, rows)
+        out, host = self._rows_buffers(rows)
         wp.launch(self._materialize, dim=out.shape, inputs=[g, n, self._par[3], pending, row0, out], device=self.device)
-        return out.numpy()
+        if host is None:
+            return out.numpy().copy()
+        wp.copy(host, out)
+        wp.synchronize_device(self.device)
+        return host.numpy().copy()
 
     def heights(self) -> np.ndarray:
         """All heights (M, ny, nx), mm, in the simulation's dtype (a host copy)."""

@@ -1,0 +1,1 @@
+"""Benchmarks behind ``wbwarp bench``: step throughput, bandwidth, and fits end to end."""

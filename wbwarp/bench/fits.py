@@ -1,0 +1,65 @@
+"""Fits end to end: the thesis's 10 x 100 and a 1024-particle swarm, with time shares."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import surfaces
+from ..fit import BatchedObjective, ParameterSpace, run_pso
+from ..fit.problem import parse_target
+from ..metrics.objectives import MultiTargetObjective
+from ..params import ModelOptions
+from ..profiles import load_profile
+from .thesis_loop import thesis_style_run
+
+
+def thesis_problem(data_dir: Path | None, device: str) -> tuple[BatchedObjective, ParameterSpace, str]:
+    """The 2.08 m/s lap 5 -> lap 80 fit (nx 4450, ny 1, 75 laps, direct); a seeded
+    random track of the same size stands in when the lab data is absent."""
+    space = ParameterSpace.build(("L0", "b"), {"L0": (0.0, 4450.0), "b": (0.0, 100.0)}, {"D": 1.2, "Q": 0.2}, 4450)
+    run = data_dir / "ibagon2023" / "density1740_mass1200" / "2.08ms" if data_dir else None
+    if run is not None and (run / "lap05.txt").exists():
+        h0 = load_profile(run / "lap05.txt", 4450)[None]
+        _, target = parse_target(f"{run / 'lap80.txt'}@80", 4450, 1.0, 5)
+        source = "2.08 m/s lab data"
+    else:
+        from ..metrics.objectives import Target
+
+        h0 = surfaces.random(4450, 1, 1.0, seed=0)
+        target = Target(surfaces.random(4450, 1, 3.0, seed=1)[0], 80)
+        source = "synthetic stand-in (lab data absent)"
+    objective = BatchedObjective(h0, space, MultiTargetObjective([target], "direct"), 5, ModelOptions(), device=device)
+    return objective, space, source
+
+
+def time_fit(particles: int, iters: int, data_dir: Path | None, device: str) -> dict:
+    """Wall time of a whole PSO fit and its split into simulate / transfer / FFT+objective / PSO."""
+    objective, space, source = thesis_problem(data_dir, device)
+    objective(np.tile((space.lower + space.upper) / 2, (particles, 1)))  # warm-up: compile, plan FFTs
+    objective.timings.__init__()
+    t0 = time.perf_counter()
+    result = run_pso(objective, space, particles, iters, seed=0, keep_history=False)
+    wall = time.perf_counter() - t0
+    t = objective.timings
+    other = wall - t.simulate_s - t.transfer_s - t.objective_s
+    return {
+        "particles": particles, "iters": iters, "data": source, "wall_s": wall, "best_cost": result.best_cost,
+        "best": result.best, "evaluations_per_s": result.n_evaluations / wall,
+        "share": {"kernels": t.simulate_s / wall, "transfers": t.transfer_s / wall,
+                  "fft_objective": t.objective_s / wall, "pso_and_python": other / wall},
+    }
+
+
+def time_thesis_loop(data_dir: Path | None, evaluations: int = 2) -> dict:
+    """The thesis-style evaluation (numpy, 4450 x 40, one simulation per particle), timed on a
+    few evaluations and scaled to the thesis's 1000."""
+    objective, _, source = thesis_problem(data_dir, "cpu")
+    h0 = np.tile(objective.initial[0][:, None], (1, 40))
+    t0 = time.perf_counter()
+    for _ in range(evaluations):
+        thesis_style_run(h0, 4808.85, 50.94, 1.2, 0.2, 75)
+    per = (time.perf_counter() - t0) / evaluations
+    return {"data": source, "seconds_per_evaluation": per, "scaled_to_1000_s": per * 1000}

@@ -1,0 +1,97 @@
+"""``wbwarp bench``: throughput ladder, bandwidth fraction and fit timings; a table and JSON."""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import itertools
+import json
+import os
+from pathlib import Path
+
+import warp as wp
+
+from ..device import device_description, resolve_device
+from ..errors import InputError
+from ..output import write_json
+from ..params import LANDINGS, SCHEMES, ModelOptions
+from ..simulation import state_bytes
+from . import common
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="measure step throughput, bandwidth and fit speed (table + JSON)")
+    p.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:N")
+    p.add_argument("--ladder", choices=["full", "cpu"], default=None, help="shapes to time (default: full on CUDA, cpu on the CPU)")
+    p.add_argument("--dtypes", default="float32,float64")
+    p.add_argument("--schemes", default=",".join(SCHEMES))
+    p.add_argument("--landings", default=",".join(LANDINGS))
+    p.add_argument("--seconds", type=float, default=0.5, help="timed seconds per configuration (default 0.5)")
+    p.add_argument("--fits", default="10x100,1024x100", help="PARTICLESxITERS fits to time end to end ('' for none)")
+    p.add_argument("--thesis-loop", type=int, default=0, help="time N thesis-style numpy evaluations (4450 x 40)")
+    p.add_argument("--reference", action="store_true", help="also time the numpy reference on each small shape")
+    p.add_argument("--data", type=Path, default=None, help="lab data folder (default $WBWARP_DATA or ../shared/data)")
+    p.add_argument("--breakdown", action="store_true", help="time creep-only / saltation-only launches on a large shape")
+    p.add_argument("--json", type=Path, default=Path("bench.json"), help="output JSON (default bench.json)")
+    p.set_defaults(func=run)
+
+
+def _fmt_rate(r: float) -> str:
+    return f"{r / 1e9:8.2f} G" if r >= 1e8 else f"{r / 1e6:8.2f} M"
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..bench import fits, throughput
+
+    device = resolve_device(args.device)
+    is_cuda = wp.get_device(device).is_cuda
+    ladder = throughput.LADDER if (args.ladder or ("full" if is_cuda else "cpu")) == "full" else throughput.CPU_LADDER
+    data = args.data or Path(os.environ.get("WBWARP_DATA", Path.cwd().parent / "shared" / "data"))
+    copy_Bps = throughput.copy_bandwidth(device)
+    info = device_description(device)
+    if is_cuda:
+        info["cuda_driver_version"] = wp.get_cuda_driver_version()
+    report = {"date": _dt.datetime.now().isoformat(timespec="seconds"), "device": info, "versions": common.versions(),
+              "copy_bandwidth_Bps": copy_Bps, "bytes_per_site_minimum": {"float32": 16, "float64": 24},
+              "steps": [], "reference": [], "fits": [], "thesis_loop": None}
+    print(f"device {info['name']} ({device}); copy bandwidth {copy_Bps / 1e12:.3f} TB/s (read + write)")
+    print(f"{'shape':>20} {'dtype':>7} {'scheme':>11} {'landing':>7} {'site-upd/s':>11} {'GB/s':>8} {'of bound':>8} {'state GiB':>9}")
+    free = wp.get_device(device).free_memory if is_cuda else None
+    for shape, dtype, scheme, landing in itertools.product(ladder, args.dtypes.split(","), args.schemes.split(","), args.landings.split(",")):
+        if not throughput.wanted(shape, dtype, landing):
+            continue
+        opts = ModelOptions(scheme, landing, "clamp", dtype)
+        need = state_bytes(shape, dtype, landing)
+        if free is not None and need > 0.9 * free or (not is_cuda and need > 4 * 2**30):
+            print(f"{str(shape):>20} {dtype:>7} {scheme:>11} {landing:>7}  skipped: needs {need / 2**30:.1f} GiB")
+            continue
+        r = throughput.time_steps(shape, opts, device, args.seconds, copy_Bps)
+        report["steps"].append(throughput.as_row(r))
+        print(f"{str(shape):>20} {dtype:>7} {scheme:>11} {landing:>7} {_fmt_rate(r.site_updates_per_s):>11} "
+              f"{r.achieved_GBps:8.1f} {100 * (r.bound_fraction or 0):7.1f}% {need / 2**30:9.2f}")
+    if args.breakdown:
+        shape = (1, 8192, 8192) if is_cuda else (1, 512, 512)
+        report["breakdown"] = {"shape": shape, "seconds_per_launch": throughput.breakdown(shape, "float32", device)}
+        print("breakdown (float32, " + str(shape) + "): " + ", ".join(
+            f"{k} {v * 1e3:.3f} ms ({shape[1] * shape[2] / v / 1e9:.1f} G/s)" for k, v in report["breakdown"]["seconds_per_launch"].items()))
+    if args.reference:
+        for shape in throughput.CPU_LADDER[:3]:
+            rate = throughput.time_reference(shape)
+            report["reference"].append({"shape": shape, "site_updates_per_s": rate})
+            print(f"numpy reference {shape}: {_fmt_rate(rate)} site-updates/s")
+    for spec in filter(None, args.fits.split(",")):
+        try:
+            p, i = (int(v) for v in spec.lower().split("x"))
+        except ValueError:
+            raise InputError(f"--fits {spec}: expected PARTICLESxITERS") from None
+        f = fits.time_fit(p, i, data, device)
+        report["fits"].append(f)
+        share = ", ".join(f"{k} {100 * v:.0f}%" for k, v in f["share"].items())
+        print(f"fit {p} x {i}: {f['wall_s']:.2f} s, {f['evaluations_per_s']:.0f} evaluations/s, best cost {f['best_cost']:.3f} ({share})")
+    if args.thesis_loop:
+        report["thesis_loop"] = fits.time_thesis_loop(data, args.thesis_loop)
+        print(f"thesis-style loop: {report['thesis_loop']['seconds_per_evaluation']:.2f} s per evaluation, "
+              f"{report['thesis_loop']['scaled_to_1000_s']:.0f} s scaled to 1000")
+    write_json(args.json, report)
+    print(f"wrote {args.json}")
+    return 0
