@@ -76,6 +76,6 @@ def test_oversized_batch_is_refused_before_allocating() -> None:
     from wbwarp.errors import InputError
     from wbwarp.simulation import check_fits
 
-    with pytest.raises(InputError, match="GiB on cuda:0"):
-        check_fits((4, 65536, 65536), ModelOptions(dtype="float64"), "cuda:0")
+    with pytest.raises(InputError, match="split the members"):
+        check_fits((4, 32768, 32768), ModelOptions(dtype="float32"), "cuda:0")
     check_fits((1, 32768, 32768), ModelOptions(dtype="float32"), "cuda:0")  # 21.5 GiB: fits an 80 GB card

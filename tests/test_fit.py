@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -142,7 +141,10 @@ def test_ctrl_c_writes_best_so_far(tmp_path: Path) -> None:
     out = tmp_path / "f"
     proc = subprocess.Popen([sys.executable, "-m", "wbwarp.cli.main", "fit", "--iters", "100000", "--quiet",
                              "--device", "cpu", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(8)
+    deadline = time.monotonic() + 120
+    while not list(tmp_path.glob(".f.tmp-*")) and time.monotonic() < deadline:  # the PSO has begun
+        time.sleep(0.2)
+    time.sleep(2)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err

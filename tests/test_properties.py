@@ -123,4 +123,6 @@ def test_oversized_batch_is_refused_before_allocating() -> None:
     from wbwarp.simulation import check_fits
 
     with pytest.raises(InputError, match="GiB on cpu"):
-        check_fits((64, 65536, 65536), ModelOptions(), "cpu")
+        check_fits((1, 46000, 46000), ModelOptions(landing="linear"), "cpu")  # 79 GiB
+    with pytest.raises(InputError, match="split the members"):
+        check_fits((4, 32768, 32768), ModelOptions(dtype="float32"), "cpu")

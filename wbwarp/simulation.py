@@ -49,6 +49,10 @@ def as_batch(heights: np.ndarray, members: int) -> np.ndarray:
     return np.ascontiguousarray(h)
 
 
+#: Cells of one batch at most (the kernels index the flattened batch with 32-bit ints).
+MAX_CELLS = 2**31 - 1
+
+
 def state_bytes(shape: tuple[int, int, int], dtype: str, landing: str) -> int:
     """Device memory a run holds: two height buffers and three landing-count buffers."""
     cells = int(np.prod(shape))
@@ -59,6 +63,10 @@ def state_bytes(shape: tuple[int, int, int], dtype: str, landing: str) -> int:
 
 def check_fits(shape: tuple[int, int, int], options: ModelOptions, device: str) -> None:
     """Refuse, before allocating, a batch that cannot fit in the device's free memory."""
+    cells = int(np.prod(shape))
+    if cells > MAX_CELLS:
+        raise InputError(f"shape {shape[0]} x {shape[1]} x {shape[2]}: {cells} cells exceed the {MAX_CELLS} cells "
+                         "of one batch (32-bit indexing); split the members into several batches")
     need = state_bytes(shape, options.dtype, options.landing)
     d = wp.get_device(device)
     if d.is_cuda:
@@ -117,6 +125,8 @@ class Simulation:
             self._n = [wp.zeros(self.shape, dtype=counts_t) for _ in range(3)]
             self._par = [wp.array(getattr(params, k).astype(self._np_dtype), dtype=real) for k in ("L0", "b", "D", "Q")]
             self._rows: dict[int, tuple[wp.array, wp.array | None]] = {}
+        self._flat_g = [a.reshape(-1) for a in self._g]
+        self._flat_n = [a.reshape(-1) for a in self._n]
         self._reset_counters()
         self._lift = 1 if self.options.scheme == "paper" else 0
         self._clamp = 1 if self.options.backward == "clamp" else 0
@@ -166,12 +176,13 @@ class Simulation:
 
     def _launch(self, pending: int, do_creep: int, do_saltation: int) -> None:
         k = self._launches
+        g, n = self._flat_g, self._flat_n
         wp.launch(
             self._step_kernel,
-            dim=self.shape,
+            dim=self.site_count,
             inputs=[
-                self._g[k % 2], self._n[k % 3], self._g[(k + 1) % 2], self._n[(k + 1) % 3], self._n[(k + 2) % 3],
-                *self._par, pending, do_creep, do_saltation, self._lift, self._clamp,
+                g[k % 2], n[k % 3], g[(k + 1) % 2], n[(k + 1) % 3], n[(k + 2) % 3],
+                *self._par, self.shape[2], self.shape[1], pending, do_creep, do_saltation, self._lift, self._clamp,
             ],
             device=self.device,
         )

@@ -137,12 +137,12 @@ def breakdown(shape: tuple[int, int, int], dtype: str, device: str, steps: int =
     step, _ = get_kernels(dtype, "nearest")
     out = {}
     for name, flags in {"fused": (1, 1, 1), "creep_only": (1, 1, 0), "saltation_only": (1, 0, 1), "copy_only": (0, 0, 0)}.items():
-        args = [sim._g[0], sim._n[0], sim._g[1], sim._n[1], sim._n[2], *sim._par, *flags, 0, 1]
-        wp.launch(step, dim=shape, inputs=args, device=device)
+        args = [sim._flat_g[0], sim._flat_n[0], sim._flat_g[1], sim._flat_n[1], sim._flat_n[2], *sim._par, nx, ny, *flags, 0, 1]
+        wp.launch(step, dim=sim.site_count, inputs=args, device=device)
         wp.synchronize_device(device)
         t0 = time.perf_counter()
         for _ in range(steps):
-            wp.launch(step, dim=shape, inputs=args, device=device)
+            wp.launch(step, dim=sim.site_count, inputs=args, device=device)
         wp.synchronize_device(device)
         out[name] = (time.perf_counter() - t0) / steps
     return out

@@ -5,7 +5,8 @@ State of a batch between launches: a height buffer ``g[m, y, x]`` and a buffer o
 landing has not yet been added to ``g``. The height is ``g - Q + Q * n / UNIT`` when a
 landing is pending, ``g`` otherwise.
 
-One launch of :func:`transport_step` does, for every cell:
+One launch of :func:`transport_step` (1-D over the flattened batch, with 32-bit index
+arithmetic: batches are limited to 2**31 - 1 cells) does, for every cell:
 
 1. read the height of the cell and its 8 neighbours with the pending landing applied;
 2. creep: ``u = h + D (-h + 1/6 sum(nearest) + 1/12 sum(diagonal))`` (optional);
@@ -78,62 +79,84 @@ def get_kernels(dtype: str, landing: str) -> tuple[wp.Kernel, wp.Kernel]:
         return wrap(int(r), size)
 
     @wp.func
-    def crept(g: wp.array3d(dtype=real), n: wp.array3d(dtype=count_t), m: int, y: int, x: int,
+    def flat_height(g: wp.array(dtype=real), n: wp.array(dtype=count_t), i: int, q: real, pending: int):
+        h = g[i]
+        if pending != 0:
+            h = h - q + q * (real(n[i]) * unit_inv)
+        return h
+
+    @wp.func
+    def crept(g: wp.array(dtype=real), n: wp.array(dtype=count_t), i: int, x: int, y: int,
               nx: int, ny: int, q: real, d: real, pending: int):
-        xp = wrap(x + 1, nx)
-        xm = wrap(x - 1, nx)
-        yp = wrap(y + 1, ny)
-        ym = wrap(y - 1, ny)
-        h = height(g, n, m, y, x, q, pending)
-        nn = height(g, n, m, y, xp, q, pending) + height(g, n, m, y, xm, q, pending)
-        nn = nn + height(g, n, m, yp, x, q, pending) + height(g, n, m, ym, x, q, pending)
-        nnn = height(g, n, m, yp, xp, q, pending) + height(g, n, m, ym, xp, q, pending)
-        nnn = nnn + height(g, n, m, yp, xm, q, pending) + height(g, n, m, ym, xm, q, pending)
+        """Creep at flat index i = (m * ny + y) * nx + x, neighbours wrapped in x and y."""
+        xp = i + 1
+        if x == nx - 1:
+            xp = i + 1 - nx
+        xm = i - 1
+        if x == 0:
+            xm = i - 1 + nx
+        dy_p = nx
+        if y == ny - 1:
+            dy_p = nx - ny * nx
+        dy_m = -nx
+        if y == 0:
+            dy_m = ny * nx - nx
+        h = flat_height(g, n, i, q, pending)
+        nn = flat_height(g, n, xp, q, pending) + flat_height(g, n, xm, q, pending)
+        nn = nn + flat_height(g, n, i + dy_p, q, pending) + flat_height(g, n, i + dy_m, q, pending)
+        nnn = flat_height(g, n, xp + dy_p, q, pending) + flat_height(g, n, xp + dy_m, q, pending)
+        nnn = nnn + flat_height(g, n, xm + dy_p, q, pending) + flat_height(g, n, xm + dy_m, q, pending)
         return h + d * (-h + sixth * nn + twelfth * nnn)
 
     @wp.func
-    def land(counts: wp.array3d(dtype=count_t), m: int, y: int, x: int, jump: real, nx: int):
+    def land(counts: wp.array(dtype=count_t), row: int, x: int, jump: real, nx: int):
+        """Count the grain of cell x of the row starting at flat index ``row``."""
         if wp.static(linear):
             # split by the fraction of the jump itself, the same for every source cell
             whole = wp.floor(jump)
             upper = wp.int64(wp.rint((jump - whole) * grain))
             i0 = periodic_index(real(x) + whole, nx)
-            wp.atomic_add(counts, m, y, i0, grain_units - upper)
-            wp.atomic_add(counts, m, y, wrap(i0 + 1, nx), upper)
+            wp.atomic_add(counts, row + i0, grain_units - upper)
+            wp.atomic_add(counts, row + wrap(i0 + 1, nx), upper)
         else:
             target = real(x) + jump
             if wp.static(nearest):
                 dest = wp.rint(target)
             else:
                 dest = wp.floor(target)
-            wp.atomic_add(counts, m, y, periodic_index(dest, nx), count_t(1))
+            wp.atomic_add(counts, row + periodic_index(dest, nx), count_t(1))
 
     @wp.kernel(module="unique")
     def transport_step(
-        g_in: wp.array3d(dtype=real),
-        n_in: wp.array3d(dtype=count_t),
-        g_out: wp.array3d(dtype=real),
-        n_out: wp.array3d(dtype=count_t),
-        n_clear: wp.array3d(dtype=count_t),
+        g_in: wp.array(dtype=real),
+        n_in: wp.array(dtype=count_t),
+        g_out: wp.array(dtype=real),
+        n_out: wp.array(dtype=count_t),
+        n_clear: wp.array(dtype=count_t),
         L0: wp.array(dtype=real),
         b: wp.array(dtype=real),
         D: wp.array(dtype=real),
         Q: wp.array(dtype=real),
+        nx: int,
+        ny: int,
         pending: int,
         do_creep: int,
         do_saltation: int,
         lift: int,
         clamp: int,
     ):
-        m, y, x = wp.tid()
-        ny = g_in.shape[1]
-        nx = g_in.shape[2]
+        """One launch over the flattened batch: i = (m * ny + y) * nx + x (32-bit)."""
+        i = wp.tid()
+        r = i / nx
+        x = i - r * nx
+        m = r / ny
+        y = r - m * ny
         q = Q[m]
         if do_creep != 0:
-            u = crept(g_in, n_in, m, y, x, nx, ny, q, D[m], pending)
+            u = crept(g_in, n_in, i, x, y, nx, ny, q, D[m], pending)
         else:
-            u = height(g_in, n_in, m, y, x, q, pending)
-        g_out[m, y, x] = u
+            u = flat_height(g_in, n_in, i, q, pending)
+        g_out[i] = u
         if do_saltation != 0:
             source = u
             if lift != 0:
@@ -141,8 +164,8 @@ def get_kernels(dtype: str, landing: str) -> tuple[wp.Kernel, wp.Kernel]:
             jump = L0[m] + b[m] * source
             if clamp != 0 and jump < zero:
                 jump = zero
-            land(n_out, m, y, x, jump, nx)
-        n_clear[m, y, x] = count_t(0)
+            land(n_out, i - x, x, jump, nx)
+        n_clear[i] = count_t(0)
 
     @wp.kernel(module="unique")
     def materialize(
