@@ -181,3 +181,15 @@ def test_target_lap_must_follow_start_lap(lab_dir: Path, capsys: pytest.CaptureF
     d = lab_dir / "2.08ms"
     code = main(["fit", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@5", "--out", str(tmp_path / "o")])
     assert code == 2 and "must come after the start lap 5" in capsys.readouterr().err
+
+
+def test_same_seed_same_fit_in_separate_processes(tmp_path: Path) -> None:
+    """Determinism across processes (FFTW plans are chosen without timing)."""
+    results = []
+    for name in ("a", "b"):
+        out = tmp_path / name
+        subprocess.run([sys.executable, "-m", "wbwarp.cli.main", "fit", "--iters", "15", "--nx", "256", "--steps", "40",
+                        "--device", "cpu", "--quiet", "--seed", "3", "--out", str(out)], check=True, capture_output=True, timeout=300)
+        fit = json.loads((out / "fit.json").read_text())
+        results.append((fit["best_cost"], fit["best"], fit["cost_history"]))
+    assert results[0] == results[1]

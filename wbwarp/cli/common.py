@@ -120,7 +120,7 @@ def initial_surface(args: argparse.Namespace, grid: Grid) -> tuple[np.ndarray, s
     """The initial surface (ny, nx) in mm and a one-line description of where it came from."""
     if args.initial is not None:
         profile = load_profile(args.initial, grid.nx, grid.dx_mm)
-        return surfaces.extrude(profile, grid.ny), f"file {args.initial}"
+        return surfaces.extrude(profile, grid.ny), f"file {Path(args.initial).resolve()}"
     name = args.surface or "random"
     opts: dict[str, float] = {}
     if name == "random":

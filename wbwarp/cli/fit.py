@@ -183,6 +183,7 @@ def run(args: argparse.Namespace) -> int:
             "grid": vars(problem.grid),
             "options": common.options_from_args(args).as_dict(),
             "seed": args.seed,
+            "cut_row": evaluator.cut_row,
             "rrd": str(args.rrd) if args.rrd else None,
             "device": device_description(evaluator.device_used),
             "versions": common.versions(),

@@ -32,7 +32,7 @@ from ..progress import bar
 from ..studies.grid import SweepGrid, parse_initials, parse_vary
 from ..studies.spectra import DETERMINISTIC
 from ..studies.sweep import CSV_HEADER, ChunkRunner, SweepSetup, chunk_params, chunks, default_chunk, format_rows
-from ..studies.sweep_plots import read_table, write_sweep_plots
+from ..studies.sweep_plots import SweepTable, read_table, write_sweep_plots
 from ..studies.workfolder import ROWS, WorkFolder, work_path
 from . import common
 from .score import add_target_options, parse_band
@@ -66,23 +66,26 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _digest(a: np.ndarray) -> str:
+    """A short fingerprint of a surface or target, so --resume notices a changed input file."""
     return hashlib.sha256(np.ascontiguousarray(a, dtype=np.float64).tobytes()).hexdigest()[:16]
 
 
-def _surfaces(args: argparse.Namespace, grid: common.Grid, names: tuple[str, ...] | None) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+def _surfaces(args: argparse.Namespace, grid: common.Grid,
+              names: tuple[str, ...] | None) -> tuple[dict[str, np.ndarray], dict[str, str]]:
     """Initial surfaces (ny, nx) in mm by name, and where each came from."""
     if names is None:
         h, source = common.initial_surface(args, grid)
-        return {"measured" if args.initial else (args.surface or "random"): h}, {"initial": source}
+        name = "measured" if args.initial else (args.surface or "random")
+        return {name: h}, {name: source}
     if args.surface is not None:
         raise InputError("--surface: not with --vary-initial (which names the initial surfaces)")
-    if "measured" in names and args.initial is None:
-        raise InputError("--vary-initial measured: needs --initial FILE")
     measured = None if args.initial is None else surfaces.extrude(load_profile(args.initial, grid.nx, grid.dx_mm), grid.ny)
     out: dict[str, np.ndarray] = {}
     sources: dict[str, str] = {}
     for name in names:
         if name == "measured":
+            if measured is None:
+                raise InputError("--vary-initial measured: needs --initial FILE")
             out[name], sources[name] = measured, f"file {args.initial}"
         elif name == "flat":
             out[name] = surfaces.flat(grid.nx, grid.ny, noise_mm=args.noise_mm, seed=args.seed)
@@ -140,7 +143,8 @@ def _definition(args: argparse.Namespace, setup: SweepSetup, grid: common.Grid) 
     }
 
 
-def _best(table) -> dict | None:
+def _best(table: SweepTable) -> dict | None:
+    """The row of the lowest cost (None without targets)."""
     if not table.has_cost:
         return None
     k = int(np.nanargmin(table.columns["cost"]))
@@ -187,12 +191,13 @@ def run(args: argparse.Namespace) -> int:
         "plots": [p.name for p in plots],
         "device": device_description(setup.device),
         "versions": common.versions(),
-        "wall_s": folder.wall_s,
+        "wall_s": folder.wall_s,  # computing the chunks, all sessions together
         "sessions": folder.sessions,
         "members_per_s": len(members) / folder.wall_s if folder.wall_s > 0 else None,
     }
     write_json(folder.path / "sweep.json", record)
     folder.finish(Path(out), args.overwrite)
     summary = f"lowest cost {best['cost']:.6g} at member {best['member']}; " if best else ""
-    print(f"wbwarp sweep done: {len(members)} members in {folder.wall_s:.2f} s on {setup.device}; {summary}results in {out}/")
+    print(f"wbwarp sweep done: {len(members)} members in {folder.wall_s:.2f} s on {setup.device}; "
+          f"{summary}results in {out}/")
     return 0

@@ -8,11 +8,12 @@ two-sided, all ``nx`` bins in numpy.fft.fft order (bin ``k`` has wavelength
 
 Planning: :class:`SpectrumPlanner` keeps one real-to-complex FFTW plan per
 ``(n_rows, nx, dtype)`` and reuses it, so a batch of M profiles is one FFTW call.
-Plans are made with ``FFTW_MEASURE``: planning costs about 0.05-0.2 s for the first
-plan of a length (later plans of the same row length reuse FFTW's in-memory wisdom and
-take about a millisecond), and in exchange execution is several times faster than
-``FFTW_ESTIMATE`` (measured for nx = 4450: about 0.25 ms against 1 ms for 10 rows).
-A fitter evaluates the same shape thousands of times, so measuring pays off. Wisdom
+Plans are made with ``FFTW_ESTIMATE``. ``FFTW_MEASURE`` runs several times faster
+(nx = 4450: about 0.25 ms against 1 ms for 10 rows) but chooses its algorithm by timing
+candidates, so two processes can pick different plans and round differently: the same
+fit would then give different bits from run to run, which wbwarp does not accept.
+ESTIMATE chooses by a fixed heuristic, so the same inputs give the same bits.
+Wisdom
 stays in FFTW's process-wide store across plans; :meth:`SpectrumPlanner.export_wisdom`
 and :meth:`SpectrumPlanner.import_wisdom` move it in and out.
 """
@@ -57,7 +58,7 @@ class SpectrumPlanner:
     one planner may be used from several threads of one process.
     """
 
-    def __init__(self, threads: int | None = None, effort: str = "FFTW_MEASURE") -> None:
+    def __init__(self, threads: int | None = None, effort: str = "FFTW_ESTIMATE") -> None:
         """``threads``: FFTW threads per plan (default: the CPUs this process may use)."""
         self.threads = threads if threads is not None else len(os.sched_getaffinity(0))
         self.effort = effort

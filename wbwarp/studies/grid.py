@@ -142,7 +142,8 @@ class SweepGrid:
 
     def members(self) -> list[Member]:
         points = self._points()
-        return [Member(i * len(points) + j, initial, p) for i, initial in enumerate(self.initials) for j, p in enumerate(points)]
+        return [Member(i * len(points) + j, initial, p)
+                for i, initial in enumerate(self.initials) for j, p in enumerate(points)]
 
     def as_dict(self) -> dict[str, Any]:
         return {"mode": "one-at-a-time" if self.one_at_a_time else "grid", "axes": [a.as_dict() for a in self.axes],

@@ -15,16 +15,14 @@ import csv
 from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.colors import LogNorm, Normalize
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-from matplotlib.colors import LogNorm, Normalize  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..errors import InputError, where  # noqa: E402
-from ..params import PARAM_NAMES  # noqa: E402
-from .grid import SweepGrid, label  # noqa: E402
+from ..errors import InputError, where
+from ..params import PARAM_NAMES
+from .grid import SweepGrid, label
 
 METRICS = {"cost": "cost", "amplitude_mm": "crest-to-trough amplitude (mm)", "wavelength_mm": "dominant wavelength (mm)"}
 """Plotted columns of ``sweep.csv`` and their labels."""
@@ -68,6 +66,7 @@ def _grid_index(grid: SweepGrid, table: SweepTable) -> tuple[int, ...]:
 
 
 def _norm(metric: str, z: np.ndarray) -> Normalize:
+    """Colour scale of the finite values: logarithmic for costs spanning more than 100x."""
     finite = z[np.isfinite(z)]
     if finite.size == 0:
         return Normalize(0.0, 1.0)
@@ -77,7 +76,8 @@ def _norm(metric: str, z: np.ndarray) -> Normalize:
     return Normalize(lo, hi if hi > lo else lo + 1.0)
 
 
-def _set_ticks(ax, values: np.ndarray, which: str) -> None:
+def _set_ticks(ax: Axes, values: np.ndarray, which: str) -> None:
+    """Ticks at the grid values themselves when there are few (``which``: "x" or "y")."""
     if values.size <= 12:
         getattr(ax, f"set_{which}ticks")(values, [f"{v:g}" for v in values])
 

@@ -1,0 +1,151 @@
+"""``wbwarp speeds DIR``: fit every wheel speed of a lab folder in one batched PSO job.
+
+All speeds' swarms are members of one batched simulation per iteration (see
+:mod:`wbwarp.studies.speeds`). Writes ``speeds.csv`` (one row per speed), ``speeds.json``
+(options, per-speed fits and histories, summary, device, versions, wall time of the
+batched job) and ``speeds.png``, and prints the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..device import device_description
+from ..errors import InputError
+from ..fit.pso import parse_pso_options
+from ..fit.space import ParameterSpace, parse_bounds, parse_names
+from ..metrics.objectives import OBJECTIVES
+from ..output import atomic_output_dir, write_json
+from ..progress import bar
+from ..studies.speeds import StudyResult, StudySetup, discover, result_rows, run_study, summary
+from ..studies.speeds_plots import speeds_figure
+from . import common
+from .score import parse_band
+
+COLUMNS = ("speed", "speed_ms", "L0", "L0_mod_nx", "b", "D", "Q", "cost", "amplitude_data_mm", "amplitude_model_mm",
+           "amplitude_table_mm", "wavelength_data_mm", "wavelength_model_mm", "evaluations")
+"""Columns of ``speeds.csv``."""
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("speeds", help="fit L0, b for every wheel speed of a lab folder in one batched PSO job",
+                       description="Fit the model to each wheel speed's run (DIR/<speed>ms/lapSS.txt -> lapTT.txt), "
+                       "all speeds' swarms batched into one simulation per iteration. Does L0 track the speed, and "
+                       "does the model reproduce the washboard onset between 1.03 and 1.29 m/s?")
+    p.add_argument("folder", type=Path, metavar="DIR", help="lab folder with <speed>ms/ subfolders")
+    g = p.add_argument_group("speeds and grid")
+    g.add_argument("--speeds", default=None, metavar="LIST",
+                   help="speeds to fit, e.g. 1.03,1.29 (default: every <speed>ms/)")
+    g.add_argument("--start-lap", type=int, default=5, help="lap of the initial surface lapSS.txt (default 5)")
+    g.add_argument("--target-lap", type=int, default=80, help="lap of the target lapTT.txt (default 80)")
+    g.add_argument("--nx", type=int, default=common.LAB["nx"], help="cells along the track (default 4450)")
+    g.add_argument("--ny", type=int, default=common.LAB["ny"], help="cells across (default 1)")
+    g.add_argument("--dx-mm", type=float, default=1.0, help="cell width, mm (default 1)")
+    g.add_argument("--cut-row", type=int, default=None, help="row of the simulated profile (default ny // 2)")
+    common.add_model_options(p)
+    f = p.add_argument_group("fit")
+    f.add_argument("--objective", choices=sorted(OBJECTIVES), default="direct", help="cost function (default direct)")
+    f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
+    f.add_argument("--fit", default="L0,b", help="parameters to fit (default L0,b; the others stay at --L0 ... --Q, "
+                                                  "L0 and b defaulting to 4808.85 and 50.94)")
+    f.add_argument("--bounds", default=None, help="NAME=lo:hi,... (default L0=0:nx, b=0:100, D=0:1.49, Q=0:1)")
+    f.add_argument("--particles", type=int, default=10, help="particles per speed (default 10)")
+    f.add_argument("--iters", type=int, default=100, help="PSO iterations (default 100)")
+    f.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9)")
+    f.add_argument("--seed", type=int, default=0,
+                   help="seed of every swarm (default 0: each speed as `wbwarp fit --seed 0`)")
+    common.add_output_options(p, "speeds")
+    p.set_defaults(func=run)
+
+
+def _setup(args: argparse.Namespace) -> StudySetup:
+    if args.start_lap < 0 or args.target_lap <= args.start_lap:
+        raise InputError(f"--target-lap {args.target_lap}: must come after --start-lap {args.start_lap} (>= 0)")
+    grid = common.grid_from_args(args)
+    names = None if args.speeds is None else [n.strip() for n in args.speeds.split(",") if n.strip()]
+    runs = discover(args.folder, args.start_lap, args.target_lap, names)
+    fitted = parse_names(args.fit)
+    fixed = {"L0": common.LAB["L0"] if args.L0 is None else args.L0, "b": common.LAB["b"] if args.b is None else args.b,
+             "D": args.D, "Q": args.Q}
+    space = ParameterSpace.build(fitted, parse_bounds(args.bounds), {k: v for k, v in fixed.items() if k not in fitted},
+                                 grid.nx)
+    if args.cut_row is not None and not 0 <= args.cut_row < grid.ny:
+        raise InputError(f"--cut-row {args.cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
+    return StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
+                      common.options_from_args(args), args.objective, parse_band(args.band), args.device, args.cut_row)
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(COLUMNS)
+        for r in rows:
+            w.writerow([r[c] if isinstance(r[c], (str, int)) else repr(float(r[c])) for c in COLUMNS])
+
+
+def format_table(rows: list[dict]) -> str:
+    """The table as aligned text, for the terminal."""
+    head = f"{'speed':>7} {'L0':>9} {'L0 mod nx':>9} {'b':>7} {'cost':>10} {'amp data':>8} {'amp model':>9}"
+    lines = [head + "   (cells, cells/mm, mm)"]
+    for r in rows:
+        lines.append(f"{r['speed']:>7} {r['L0']:9.2f} {r['L0_mod_nx']:9.2f} {r['b']:7.3f} {r['cost']:10.4g} "
+                     f"{r['amplitude_data_mm']:8.2f} {r['amplitude_model_mm']:9.2f}")
+    return "\n".join(lines)
+
+
+def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, rows: list[dict]) -> dict:
+    return {
+        "command": "speeds",
+        "interrupted": result.interrupted,
+        "options": {k: v for k, v in vars(args).items() if k != "func"},
+        "speeds": [{**row, "initial": r.run.initial, "target": r.run.target, "cost_history": r.fit.cost_history,
+                    "final_positions": r.fit.last_positions, "final_costs": r.fit.last_costs}
+                   for row, r in zip(rows, result.results)],
+        "summary": summary(rows),
+        "fitted": list(setup.space.names),
+        "bounds": {n: [float(lo), float(hi)] for n, lo, hi in zip(setup.space.names, setup.space.lower, setup.space.upper)},
+        "fixed": setup.space.fixed,
+        "start_lap": setup.start_lap,
+        "target_lap": setup.target_lap,
+        "grid": {"nx": setup.nx, "ny": setup.ny, "dx_mm": setup.dx_mm},
+        "model_options": setup.options.as_dict(),
+        "device": device_description(result.device),
+        "versions": common.versions(),
+        "members_per_iteration": len(setup.runs) * args.particles,
+        "evaluations": result.evaluations,
+        "wall_s": result.wall_s,
+        "evaluations_per_s": result.evaluations / result.wall_s if result.wall_s > 0 else None,
+        "timings_s": {"simulate": result.timings.simulate_s, "transfer": result.timings.transfer_s,
+                      "objective": result.timings.objective_s},
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    setup = _setup(args)
+    pso = parse_pso_options(args.pso)
+    out = args.out or common.default_out("speeds")
+    with atomic_output_dir(out, overwrite=args.overwrite) as tmp:
+        progress = bar(args.iters, "speeds", "iter", quiet=args.quiet)
+
+        def on_iteration(i: int, best: list[float]) -> None:
+            progress.set_postfix(best=f"{min(best):.4g}", refresh=False)
+            progress.update(1)
+
+        result = run_study(setup, args.particles, args.iters, pso, args.seed, on_iteration)
+        progress.close()
+        rows = result_rows(result, setup.nx)
+        _write_csv(tmp / "speeds.csv", rows)
+        write_json(tmp / "speeds.json", _record(args, setup, result, rows))
+        if all(np.isfinite(r["cost"]) for r in rows):
+            speeds_figure(rows, setup.nx, setup.target_lap, result.wall_s).savefig(tmp / "speeds.png")
+    print(format_table(rows))
+    state = "interrupted" if result.interrupted else "done"
+    print(f"wbwarp speeds {state}: {len(rows)} speeds x {args.particles} particles, {result.evaluations} evaluations "
+          f"in {result.wall_s:.1f} s on {result.device}; results in {out}/",
+          file=sys.stderr if result.interrupted else sys.stdout)
+    return 130 if result.interrupted else 0

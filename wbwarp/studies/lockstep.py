@@ -1,0 +1,115 @@
+"""Several particle swarms advanced in lockstep, each iteration evaluated as one batch.
+
+Every swarm is a pyswarms 1.3 ``GlobalBestPSO``, stepped through its backend one
+iteration at a time in the order ``GlobalBestPSO.optimize`` uses: cost of the current
+positions, ``compute_pbest``, ``Star.compute_gbest``, the options handler,
+``compute_velocity`` and ``compute_position``. All swarms' positions (S, P, dims) go to
+one ``evaluate`` call per iteration, so S fits cost one batched simulation per
+iteration instead of S.
+
+pyswarms draws its random numbers from numpy's global generator. Each swarm is seeded
+with ``np.random.seed(seed)`` before it is made, exactly as
+:func:`wbwarp.fit.pso.run_pso` does, and keeps its own generator state, which is swapped
+into the global generator around its draws. Swarm s therefore follows the same
+trajectory, bit for bit, as ``run_pso`` with the same seed on its own objective.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+from pyswarms.backend.operators import compute_pbest
+from pyswarms.single import GlobalBestPSO
+
+from ..errors import InputError
+from ..fit.pso import THESIS_PSO, FitResult
+from ..fit.space import ParameterSpace
+
+
+class _Track:
+    """What :func:`run_pso`'s wrapper records for one swarm: best so far, history, last batch."""
+
+    def __init__(self, dims: int) -> None:
+        self.best_cost = np.inf
+        self.best_pos = np.full(dims, np.nan)
+        self.history: list[float] = []
+        self.last_pos = np.empty((0, dims))
+        self.last_cost = np.empty(0)
+        self.evaluations = 0
+
+    def record(self, positions: np.ndarray, costs: np.ndarray) -> None:
+        self.evaluations += len(costs)
+        k = int(np.argmin(costs))
+        if costs[k] < self.best_cost:
+            self.best_cost, self.best_pos = float(costs[k]), positions[k].copy()
+        self.history.append(self.best_cost)
+        self.last_pos, self.last_cost = positions.copy(), costs.copy()
+
+
+def _step(opt: GlobalBestPSO, costs: np.ndarray, i: int, iters: int) -> None:
+    """One iteration of ``GlobalBestPSO.optimize`` after the costs are known."""
+    sw = opt.swarm
+    sw.current_cost = costs
+    sw.pbest_pos, sw.pbest_cost = compute_pbest(sw)
+    sw.best_pos, sw.best_cost = opt.top.compute_gbest(sw)
+    sw.options = opt.oh(opt.options, iternow=i, itermax=iters)
+    sw.velocity = opt.top.compute_velocity(sw, opt.velocity_clamp, opt.vh, opt.bounds)
+    sw.position = opt.top.compute_position(sw, opt.bounds, opt.bh)
+
+
+def run_lockstep_pso(
+    evaluate: Callable[[np.ndarray], np.ndarray],
+    swarms: int,
+    space: ParameterSpace,
+    particles: int = 10,
+    iters: int = 100,
+    options: dict[str, float] | None = None,
+    seed: int = 0,
+    on_iteration: Callable[[int, list[float]], None] | None = None,
+) -> list[FitResult]:
+    """Minimise ``swarms`` objectives over ``space`` at once; one :class:`FitResult` per swarm.
+
+    ``evaluate`` takes positions (swarms, particles, dims) and returns costs
+    (swarms, particles); non-finite costs count as +inf. ``on_iteration(i, best)`` is
+    told each finished iteration and every swarm's best cost. Ctrl-C stops after the
+    last finished iteration and marks the results ``interrupted``.
+    """
+    if swarms < 1:
+        raise InputError(f"swarms {swarms}: need at least one")
+    if particles < 1:
+        raise InputError(f"--particles {particles}: must be >= 1")
+    if iters < 1:
+        raise InputError(f"--iters {iters}: must be >= 1")
+    opts = options or dict(THESIS_PSO)
+    optimizers, states = [], []
+    for _ in range(swarms):
+        np.random.seed(seed)
+        opt = GlobalBestPSO(n_particles=particles, dimensions=space.dims, options=dict(opts),
+                            bounds=(space.lower, space.upper))
+        opt.bh.memory = opt.swarm.position
+        opt.vh.memory = opt.swarm.position
+        opt.swarm.pbest_cost = np.full(particles, np.inf)
+        optimizers.append(opt)
+        states.append(np.random.get_state())
+    tracks = [_Track(space.dims) for _ in range(swarms)]
+    interrupted = False
+    t0 = time.perf_counter()
+    try:
+        for i in range(iters):
+            positions = np.stack([opt.swarm.position for opt in optimizers])
+            costs = np.asarray(evaluate(positions), dtype=np.float64)
+            costs = np.where(np.isfinite(costs), costs, np.inf)
+            for s, opt in enumerate(optimizers):
+                tracks[s].record(positions[s], costs[s])
+                np.random.set_state(states[s])
+                _step(opt, costs[s].copy(), i, iters)
+                states[s] = np.random.get_state()
+            if on_iteration is not None:
+                on_iteration(i + 1, [t.best_cost for t in tracks])
+    except KeyboardInterrupt:
+        interrupted = True
+    wall = time.perf_counter() - t0
+    return [FitResult(space, t.best_pos, t.best_cost, t.history, t.evaluations, wall, interrupted, t.last_pos, t.last_cost)
+            for t in tracks]

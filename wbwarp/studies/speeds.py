@@ -1,0 +1,261 @@
+"""The speed study: one PSO fit per wheel speed, all speeds' swarms in one batched job.
+
+A lab folder holds one run per wheel speed, ``<speed>ms/`` with ``lapSS.txt`` (the
+initial surface, lap ``start_lap``) and ``lapTT.txt`` (the target, lap ``target_lap``).
+Each iteration evaluates S speeds x P particles as one simulation of S*P members,
+ordered speed-major (member ``s*P + p`` is particle p of speed s), each member starting
+from its own speed's initial surface; speed s's P profiles are scored against its own
+target by its own :class:`~wbwarp.metrics.objectives.MultiTargetObjective` (the same
+objective ``wbwarp fit`` builds). The S swarms advance in lockstep
+(:mod:`wbwarp.studies.lockstep`), so speed s's result equals ``wbwarp fit`` on that speed
+alone with the same seed.
+
+It answers: does the fitted saltation length L0 (cells; also reduced modulo nx, as the
+track is periodic) track the wheel speed, and does the model reproduce the onset of
+washboarding between 1.03 and 1.29 m/s (crest-to-trough amplitude at the target lap,
+data against model)?
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.stats import spearmanr
+
+from .. import surfaces
+from ..errors import InputError
+from ..fit.problem import Timings
+from ..fit.pso import FitResult
+from ..fit.space import ParameterSpace
+from ..metrics.amplitude import crest_to_trough
+from ..metrics.objectives import MultiTargetObjective, Target
+from ..metrics.spectra import dominant_wavelength
+from ..params import ModelOptions
+from ..profiles import load_profile
+from ..simulation import Simulation
+from .amplitude_growth import find_growth_table, load_growth_table, speed_value
+from .lockstep import run_lockstep_pso
+
+ONSET_MS = (1.03, 1.29)
+"""Wheel speeds (m/s) between which the lab runs start to form washboard."""
+
+
+@dataclass(frozen=True)
+class SpeedRun:
+    """One wheel speed's measured run: its folder name (``2.08ms``), speed (m/s) and files."""
+
+    name: str
+    speed_ms: float
+    initial: Path
+    target: Path
+
+
+def discover(folder: Path, start_lap: int, target_lap: int, names: list[str] | None = None) -> list[SpeedRun]:
+    """The speed runs of ``folder`` (all ``<speed>ms/`` subfolders, or ``names``), slowest first."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(f"{folder}: no such folder (expected a lab folder with <speed>ms/ subfolders)")
+    if names is None:
+        found = [p.name for p in folder.iterdir() if p.is_dir() and _is_speed(p.name)]
+    else:
+        found = [n if n.endswith("ms") else f"{n}ms" for n in names]
+    if not found:
+        raise InputError(f"{folder}: no <speed>ms/ subfolders (e.g. 2.08ms/)")
+    runs = []
+    for name in found:
+        speed = speed_value(name)
+        initial, target = folder / name / f"lap{start_lap:02d}.txt", folder / name / f"lap{target_lap:02d}.txt"
+        for path in (initial, target):
+            if not path.is_file():
+                raise InputError(f"{path}: no such file (choose speeds with --speeds, or laps with "
+                                 "--start-lap/--target-lap)")
+        runs.append(SpeedRun(name, speed, initial, target))
+    if len({r.name for r in runs}) != len(runs):
+        raise InputError("--speeds: a speed is named twice")
+    return sorted(runs, key=lambda r: r.speed_ms)
+
+
+def _is_speed(name: str) -> bool:
+    try:
+        speed_value(name)
+    except InputError:
+        return False
+    return True
+
+
+@dataclass
+class MultiSpeedObjective:
+    """Costs of S swarms of P particles, one speed each, from one batched simulation.
+
+    ``initials``: (S, ny, nx) mm; ``objectives``: one per speed, in the same order.
+    """
+
+    initials: np.ndarray
+    objectives: list[MultiTargetObjective]
+    space: ParameterSpace
+    start_lap: int
+    options: ModelOptions
+    device: str = "auto"
+    cut_row: int | None = None
+    timings: Timings = field(default_factory=Timings)
+    _sim: Simulation | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if len(self.objectives) != self.initials.shape[0]:
+            raise InputError(f"{len(self.objectives)} objectives for {self.initials.shape[0]} initial surfaces")
+        self.cut_row = self.initials.shape[1] // 2 if self.cut_row is None else self.cut_row
+
+    @property
+    def device_used(self) -> str:
+        return self._sim.device if self._sim is not None else self.device
+
+    def profiles_at_laps(self, positions: np.ndarray) -> dict[int, np.ndarray]:
+        """Run positions (S, P, dims) as S*P members: {lap: cut profiles (S*P, nx) float64}."""
+        swarms, particles, dims = positions.shape
+        params = self.space.to_params(positions.reshape(swarms * particles, dims))
+        if self._sim is None or self._sim.members != params.members:
+            self._sim = Simulation(np.repeat(self.initials, particles, axis=0), params, self.options, device=self.device)
+        else:
+            self._sim.reset(params=params)
+        out: dict[int, np.ndarray] = {}
+        for lap in sorted({lap for o in self.objectives for lap in o.laps}):
+            t0 = time.perf_counter()
+            self._sim.run(lap - self.start_lap - self._sim.step)
+            self._sim.synchronize()
+            t1 = time.perf_counter()
+            out[lap] = self._sim.profiles(self.cut_row).astype(np.float64)
+            self.timings.simulate_s += t1 - t0
+            self.timings.transfer_s += time.perf_counter() - t1
+        return out
+
+    def __call__(self, positions: np.ndarray) -> np.ndarray:
+        """Positions (S, P, dims) -> costs (S, P), each speed against its own targets."""
+        profiles = self.profiles_at_laps(positions)
+        p = positions.shape[1]
+        t0 = time.perf_counter()
+        costs = np.stack([o.cost({lap: profiles[lap][s * p:(s + 1) * p] for lap in o.laps})
+                          for s, o in enumerate(self.objectives)])
+        self.timings.objective_s += time.perf_counter() - t0
+        self.timings.calls += 1
+        self.timings.evaluations += costs.size
+        return costs
+
+
+@dataclass(frozen=True)
+class StudySetup:
+    """The speeds, grid, model and objective of a study."""
+
+    runs: list[SpeedRun]
+    nx: int
+    ny: int
+    dx_mm: float
+    start_lap: int
+    target_lap: int
+    space: ParameterSpace
+    options: ModelOptions
+    objective: str
+    band: tuple[float, float] | None
+    device: str
+    cut_row: int | None
+
+
+@dataclass(frozen=True)
+class SpeedResult:
+    """One speed's fit and the amplitude (mm) and wavelength (mm) at the target lap."""
+
+    run: SpeedRun
+    fit: FitResult
+    amplitude_data_mm: float
+    amplitude_model_mm: float
+    amplitude_table_mm: float
+    wavelength_data_mm: float
+    wavelength_model_mm: float
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    """Every speed's result, and the batched job's wall time (s), evaluations, device and timings."""
+
+    results: list[SpeedResult]
+    wall_s: float
+    evaluations: int
+    device: str
+    timings: Timings
+    interrupted: bool
+
+
+def build_objective(setup: StudySetup) -> MultiSpeedObjective:
+    """Initial surfaces and targets of every speed, resampled onto the grid."""
+    initials = np.stack([surfaces.extrude(load_profile(r.initial, setup.nx, setup.dx_mm), setup.ny) for r in setup.runs])
+    objectives = [MultiTargetObjective([Target(load_profile(r.target, setup.nx, setup.dx_mm), setup.target_lap)],
+                                       setup.objective, setup.dx_mm, setup.band) for r in setup.runs]
+    return MultiSpeedObjective(initials, objectives, setup.space, setup.start_lap, setup.options, setup.device,
+                               setup.cut_row)
+
+
+def _table_amplitudes(setup: StudySetup) -> list[float]:
+    """The growth table's amplitude (mm) at the target lap per speed (NaN where absent)."""
+    path = find_growth_table(setup.runs[0].initial)
+    if path is None:
+        return [float("nan")] * len(setup.runs)
+    table = load_growth_table(path)
+    rows = np.flatnonzero(table.laps == setup.target_lap)
+    return [float(table.column(r.name)[rows[0]]) if rows.size and r.name in table.speeds else float("nan")
+            for r in setup.runs]
+
+
+def run_study(setup: StudySetup, particles: int, iters: int, pso: dict[str, float], seed: int,
+              on_iteration: Callable[[int, list[float]], None] | None = None) -> StudyResult:
+    """Fit every speed in one batched job, then evaluate the amplitude of data and best model."""
+    objective = build_objective(setup)
+    t0 = time.perf_counter()
+    fits = run_lockstep_pso(objective, len(setup.runs), setup.space, particles, iters, pso, seed, on_iteration)
+    wall = time.perf_counter() - t0
+    best = np.stack([f.best_position for f in fits])[:, None, :]
+    data = np.stack([o.targets[0].profile for o in objective.objectives])
+    if np.all(np.isfinite(best)):
+        model = objective.profiles_at_laps(best)[setup.target_lap]
+        amp_model = np.asarray(crest_to_trough(model, setup.dx_mm))
+        wl_model = np.asarray(dominant_wavelength(model - model.mean(axis=1, keepdims=True), setup.dx_mm)[0])
+    else:
+        amp_model = wl_model = np.full(len(fits), np.nan)
+    amp_data = np.asarray(crest_to_trough(data, setup.dx_mm))
+    wl_data = np.asarray(dominant_wavelength(data, setup.dx_mm)[0])
+    results = [SpeedResult(r, f, float(amp_data[s]), float(amp_model[s]), table, float(wl_data[s]), float(wl_model[s]))
+               for s, (r, f, table) in enumerate(zip(setup.runs, fits, _table_amplitudes(setup)))]
+    return StudyResult(results, wall, sum(f.n_evaluations for f in fits), objective.device_used, objective.timings,
+                       fits[0].interrupted)
+
+
+def result_rows(result: StudyResult, nx: int) -> list[dict[str, Any]]:
+    """One table row per speed: fitted parameters, L0 mod nx, cost, amplitudes and wavelengths (mm)."""
+    rows = []
+    for r in result.results:
+        best = r.fit.best if np.isfinite(r.fit.best_cost) else dict.fromkeys(("L0", "b", "D", "Q"), float("nan"))
+        rows.append({"speed": r.run.name, "speed_ms": r.run.speed_ms, **best, "L0_mod_nx": float(np.mod(best["L0"], nx)),
+                     "cost": r.fit.best_cost, "amplitude_data_mm": r.amplitude_data_mm,
+                     "amplitude_model_mm": r.amplitude_model_mm, "amplitude_table_mm": r.amplitude_table_mm,
+                     "wavelength_data_mm": r.wavelength_data_mm, "wavelength_model_mm": r.wavelength_model_mm,
+                     "evaluations": r.fit.n_evaluations})
+    return rows
+
+
+def summary(rows: list[dict[str, Any]]) -> dict[str, float | None]:
+    """Answers in numbers: rank correlation of L0, L0 mod nx and b with speed (None below 3 speeds),
+    and the mean amplitude (mm) of data and model below (<= 1.03 m/s) and above (>= 1.29 m/s) the onset."""
+    speed = np.array([r["speed_ms"] for r in rows], dtype=float)
+    out: dict[str, float | None] = {}
+    for key in ("L0", "L0_mod_nx", "b"):
+        values = np.array([r[key] for r in rows], dtype=float)
+        ok = len(rows) >= 3 and np.all(np.isfinite(values)) and np.ptp(values) > 0
+        out[f"spearman_{key}_vs_speed"] = float(spearmanr(speed, values).statistic) if ok else None
+    for side, mask in (("below", speed <= ONSET_MS[0]), ("above", speed >= ONSET_MS[1])):
+        for source in ("data", "model"):
+            values = np.array([r[f"amplitude_{source}_mm"] for r in rows], dtype=float)[mask]
+            out[f"amplitude_{source}_{side}_onset_mm"] = float(np.mean(values)) if values.size else None
+    return out
