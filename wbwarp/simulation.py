@@ -293,15 +293,6 @@ class Simulation:
         return self.heights().astype(np.float64).sum(axis=(1, 2))
 
 
-def timed_run(sim: Simulation, steps: int) -> float:
-    """Run ``steps`` laps and return the wall time in seconds (device synchronised)."""
-    sim.synchronize()
-    t0 = time.perf_counter()
-    sim.run(steps)
-    sim.synchronize()
-    return time.perf_counter() - t0
-
-
 def snapshot_steps(steps: int, every: int | None) -> list[int]:
     """Steps at which a run saves: 0, every ``every`` steps, and always the last."""
     marks = set(range(0, steps + 1, every)) if every else {0}
