@@ -145,4 +145,13 @@ def breakdown(shape: tuple[int, int, int], dtype: str, device: str, steps: int =
             wp.launch(step, dim=sim.site_count, inputs=args, device=device)
         wp.synchronize_device(device)
         out[name] = (time.perf_counter() - t0) / steps
+    fused = [sim._flat_g[0], sim._flat_n[0], sim._flat_g[1], sim._flat_n[1], sim._flat_n[2], *sim._par, nx, ny, 1, 1, 1, 0, 1]
+    for block in (128, 512, 1024):
+        wp.launch(step, dim=sim.site_count, inputs=fused, device=device, block_dim=block)
+        wp.synchronize_device(device)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            wp.launch(step, dim=sim.site_count, inputs=fused, device=device, block_dim=block)
+        wp.synchronize_device(device)
+        out[f"fused_block{block}"] = (time.perf_counter() - t0) / steps
     return out
