@@ -273,13 +273,13 @@ def test_multi_target_transforms_only_the_simulated_profiles(
     multi = MultiTargetObjective([Target(meas[0], 40), Target(meas[1], 80)], "band",
                                  band=(100.0, 1000.0))
     calls: list[tuple[int, ...]] = []
-    real = objectives.amplitude_spectrum
+    real = objectives.half_spectrum
 
     def counting(z: np.ndarray, *args: object, **kwargs: object) -> np.ndarray:
         calls.append(np.shape(z))
         return real(z, *args, **kwargs)
 
-    monkeypatch.setattr(objectives, "amplitude_spectrum", counting)
+    monkeypatch.setattr(objectives, "half_spectrum", counting)
     multi.cost({40: _ripples(rng, 3), 80: _ripples(rng, 3)})
     assert calls == [(3, NX), (3, NX)]
 

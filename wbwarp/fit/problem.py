@@ -95,7 +95,7 @@ class BatchedObjective:
             sim.run(lap - self.start_lap - sim.step)
             sim.synchronize()
             t1 = time.perf_counter()
-            out[lap] = sim.profiles(self.cut_row).astype(np.float64)
+            out[lap] = sim.profiles(self.cut_row).astype(np.float64, copy=False)
             self.timings.simulate_s += t1 - t0
             self.timings.transfer_s += time.perf_counter() - t1
         return out

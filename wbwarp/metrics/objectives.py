@@ -47,7 +47,7 @@ from functools import partial
 import numpy as np
 
 from wbwarp.errors import InputError
-from wbwarp.metrics.spectra import SpectrumPlanner, amplitude_spectrum, wavelengths_mm
+from wbwarp.metrics.spectra import SpectrumPlanner, amplitude_spectrum, half_spectrum, wavelengths_mm
 
 Band = tuple[float, float]
 Objective = Callable[..., np.ndarray]
@@ -59,14 +59,40 @@ BAND_FACTORS = (0.5, 2.0)
 _LOG_FLOOR = 1e-12
 
 
-def _centred(simulated: np.ndarray, nx: int) -> np.ndarray:
+def _checked(simulated: np.ndarray, nx: int) -> np.ndarray:
     sim = np.asarray(simulated)
     if sim.ndim == 1:
         sim = sim[np.newaxis, :]
     if sim.ndim != 2 or sim.shape[1] != nx:
         raise InputError(f"simulated: expected shape (M, {nx}) to match the measured "
                          f"profile, got {np.shape(simulated)}")
+    return sim
+
+
+def _centred(simulated: np.ndarray, nx: int) -> np.ndarray:
+    sim = _checked(simulated, nx)
     return sim - sim.mean(axis=1, keepdims=True)
+
+
+def _weighted_window(s_meas: np.ndarray) -> tuple[int, int]:
+    """The thesis's doubled bins ``[start, end)``: +-10 % of nx around the measured peak."""
+    nx = s_meas.shape[-1]
+    peak = int(np.argmax(s_meas))
+    margin = int(0.1 * nx)
+    return max(0, peak - margin), min(nx, peak + margin)
+
+
+def _fold_weights(s_meas: np.ndarray, weighted: bool) -> np.ndarray:
+    """Weights c_j on bins j = 0 .. nx // 2 such that the two-sided sum of squared
+    (doubled) differences equals ``sum_j c_j d_j**2``: bin k of the two-sided spectrum
+    equals bin min(k, nx - k) of the half spectrum for a real profile."""
+    nx = s_meas.shape[-1]
+    w2 = np.ones(nx)
+    if weighted:
+        start, end = _weighted_window(s_meas)
+        w2[start:end] = 4.0
+    k = np.arange(nx)
+    return np.bincount(np.minimum(k, nx - k), weights=w2, minlength=nx // 2 + 1)
 
 
 def _measured(measured: np.ndarray) -> np.ndarray:
@@ -112,10 +138,7 @@ def _direct_cost(s_meas: np.ndarray, s_sim: np.ndarray, bins: np.ndarray | None)
 
 
 def _weighted_cost(s_meas: np.ndarray, s_sim: np.ndarray, bins: np.ndarray | None) -> np.ndarray:
-    nx = s_meas.shape[-1]
-    peak = int(np.argmax(s_meas))
-    margin = int(0.1 * nx)
-    start, end = max(0, peak - margin), min(nx, peak + margin)
+    start, end = _weighted_window(s_meas)
     diff = s_meas - s_sim
     diff[:, start:end] *= 2.0
     return np.sum(diff ** 2, axis=-1)
@@ -248,9 +271,10 @@ class MultiTargetObjective:
         self.dx_mm = dx_mm
         self.planner = planner
         self.targets = tuple(targets)
-        self._spectra = [amplitude_spectrum(_measured(t.profile), dx_mm, planner)
-                         for t in self.targets]
-        self._bins = [_bins_for(self._kind, s, dx_mm, band) for s in self._spectra]
+        spectra = [amplitude_spectrum(_measured(t.profile), dx_mm, planner) for t in self.targets]
+        self._bins = [_bins_for(self._kind, s, dx_mm, band) for s in spectra]
+        self._halves = [s[: s.shape[0] // 2 + 1] for s in spectra]
+        self._folds = [None if self._kind.uses_band else _fold_weights(s, objective == "weighted") for s in spectra]
 
     @property
     def laps(self) -> tuple[int, ...]:
@@ -260,11 +284,17 @@ class MultiTargetObjective:
     def cost(self, simulated_by_lap: Mapping[int, np.ndarray]) -> np.ndarray:
         """``sum_i weight_i * objective(target_i, simulated_by_lap[lap_i])``, shape (M,)."""
         total: np.ndarray | None = None
-        for target, s_meas, bins in zip(self.targets, self._spectra, self._bins):
+        for target, h_meas, bins, fold in zip(self.targets, self._halves, self._bins, self._folds):
             if target.lap not in simulated_by_lap:
                 raise ValueError(f"simulated_by_lap: no profiles for target lap {target.lap}")
-            sim = _centred(simulated_by_lap[target.lap], s_meas.shape[0])
-            s_sim = amplitude_spectrum(sim, self.dx_mm, self.planner)
-            part = target.weight * self._kind.cost(s_meas, s_sim, bins)
+            sim = _checked(simulated_by_lap[target.lap], target.profile.shape[0])
+            h_sim = half_spectrum(sim, self.dx_mm, self.planner, centre=True)
+            if fold is None:
+                part = self._kind.cost(h_meas, h_sim, bins)
+            else:
+                diff = h_sim - h_meas
+                diff *= diff
+                part = diff @ fold
+            part = target.weight * part
             total = part if total is None else total + part
         return total

@@ -87,13 +87,19 @@ class SpectrumPlanner:
             self._plans[key] = plan
         return plan
 
-    def rfft_magnitude(self, z: np.ndarray) -> np.ndarray:
-        """``|rfft(z)|`` along the last axis: shape (..., nx // 2 + 1), dtype of ``z``."""
+    def rfft_magnitude(self, z: np.ndarray, centre: bool = False) -> np.ndarray:
+        """``|rfft(z)|`` along the last axis: shape (..., nx // 2 + 1), dtype of ``z``.
+
+        ``centre`` removes each row's mean on the way into the plan's input buffer.
+        """
         arr = _as_profiles(z)
         rows = arr.reshape(-1, arr.shape[-1])
         with self._lock:
             plan = self._plan_locked((rows.shape[0], rows.shape[1], rows.dtype))
-            plan.input_array[...] = rows
+            if centre:
+                np.subtract(rows, rows.mean(axis=-1, keepdims=True), out=plan.input_array)
+            else:
+                plan.input_array[...] = rows
             plan.execute()
             mag = np.abs(plan.output_array)
         return mag.reshape(arr.shape[:-1] + (mag.shape[-1],))
@@ -115,6 +121,18 @@ PLANNER = SpectrumPlanner()
 
 def _planner(planner: SpectrumPlanner | None) -> SpectrumPlanner:
     return PLANNER if planner is None else planner
+
+
+def half_spectrum(z: np.ndarray, dx_mm: float = 1.0, planner: SpectrumPlanner | None = None,
+                  centre: bool = False) -> np.ndarray:
+    """Bins 0 .. nx // 2 of the thesis's spectrum ``|FFT(z)| * dx_m`` (mm * m).
+
+    ``centre`` removes each row's mean first (one pass, straight into the FFT buffer).
+    """
+    dx_m = _check_dx(dx_mm) / 1000.0
+    half = _planner(planner).rfft_magnitude(z, centre=centre)
+    half *= dx_m
+    return half
 
 
 def amplitude_spectrum(z: np.ndarray, dx_mm: float = 1.0,
