@@ -294,7 +294,8 @@ class MultiTargetObjective:
             else:
                 diff = h_sim - h_meas
                 diff *= diff
-                part = diff @ fold
+                diff *= fold
+                part = diff.sum(axis=-1)  # per-row pairwise sum: no dependence on M (a BLAS gemv has)
             part = target.weight * part
             total = part if total is None else total + part
         return total

@@ -22,9 +22,13 @@ class NumpyPlanner(SpectrumPlanner):
     def __init__(self) -> None:
         super().__init__(threads=1)
 
-    def rfft_magnitude(self, z: np.ndarray) -> np.ndarray:
-        """``|rfft(z)|`` along the last axis (float64): shape (..., nx // 2 + 1)."""
-        return np.abs(np.fft.rfft(np.asarray(z, dtype=np.float64), axis=-1))
+    def rfft_magnitude(self, z: np.ndarray, centre: bool = False) -> np.ndarray:
+        """``|rfft(z)|`` along the last axis (float64): shape (..., nx // 2 + 1);
+        ``centre`` removes each row's mean first."""
+        rows = np.asarray(z, dtype=np.float64)
+        if centre:
+            rows = rows - rows.mean(axis=-1, keepdims=True)
+        return np.abs(np.fft.rfft(rows, axis=-1))
 
 
 DETERMINISTIC = NumpyPlanner()
