@@ -32,6 +32,19 @@ THESIS_L0 = 4808.85
 THESIS_B = 50.94
 
 
+def parse_name_list(text: str, allowed: tuple[str, ...], option: str, noun: str) -> tuple[str, ...]:
+    """``"a,b"`` -> ("a", "b"), refusing an empty list, unknown names and repeats."""
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise InputError(f"{option} {text!r}: name at least one of {', '.join(allowed)}")
+    for n in names:
+        if n not in allowed:
+            raise InputError(f"{option} {text}: unknown {noun} {n!r} (choose from {', '.join(allowed)})")
+    if len(set(names)) != len(names):
+        raise InputError(f"{option} {text}: a {noun} is named twice")
+    return names
+
+
 def _choice(value: str, allowed: tuple[str, ...], option: str) -> str:
     if value not in allowed:
         raise InputError(f"{option} {value!r}: must be one of {', '.join(allowed)}")

@@ -7,20 +7,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..params import D_MAX, PARAM_NAMES, ModelParams
+from ..params import D_MAX, PARAM_NAMES, ModelParams, parse_name_list
 
 
 def parse_names(text: str) -> tuple[str, ...]:
     """``"L0,b"`` -> ("L0", "b"), refusing unknown or repeated names (``--fit``)."""
-    names = tuple(n.strip() for n in text.split(",") if n.strip())
-    if not names:
-        raise InputError("--fit: name at least one of L0, b, D, Q")
-    for n in names:
-        if n not in PARAM_NAMES:
-            raise InputError(f"--fit {text}: unknown parameter {n!r} (choose from {', '.join(PARAM_NAMES)})")
-    if len(set(names)) != len(names):
-        raise InputError(f"--fit {text}: a parameter is named twice")
-    return names
+    return parse_name_list(text, PARAM_NAMES, "--fit", "parameter")
 
 
 def parse_bounds(text: str | None) -> dict[str, tuple[float, float]]:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..params import D_MAX, PARAM_NAMES
+from ..params import D_MAX, PARAM_NAMES, parse_name_list
 
 UNITS = {"L0": "cells", "b": "cells/mm", "D": "", "Q": "mm"}
 """Units of each parameter, for labels."""
@@ -84,15 +84,7 @@ def parse_vary(text: str) -> Axis:
 
 def parse_initials(text: str) -> tuple[str, ...]:
     """``"measured,flat,random"`` -> names (``--vary-initial``)."""
-    names = tuple(n.strip() for n in text.split(",") if n.strip())
-    if not names:
-        raise InputError(f"--vary-initial {text!r}: name at least one of {', '.join(INITIALS)}")
-    for n in names:
-        if n not in INITIALS:
-            raise InputError(f"--vary-initial {text}: unknown surface {n!r} (choose from {', '.join(INITIALS)})")
-    if len(set(names)) != len(names):
-        raise InputError(f"--vary-initial {text}: a surface is named twice")
-    return names
+    return parse_name_list(text, INITIALS, "--vary-initial", "surface")
 
 
 @dataclass(frozen=True)
