@@ -193,3 +193,12 @@ def test_same_seed_same_fit_in_separate_processes(tmp_path: Path) -> None:
         fit = json.loads((out / "fit.json").read_text())
         results.append((fit["best_cost"], fit["best"], fit["cost_history"]))
     assert results[0] == results[1]
+
+
+def test_synthetic_case_keeps_given_fixed_values(tmp_path: Path) -> None:
+    """--L0 0 is a value, not 'unset': the synthetic measurement and the fit both use it."""
+    out = tmp_path / "f"
+    assert main(["fit", "--fit", "b", "--L0", "0", "--nx", "64", "--steps", "5", "--iters", "2", "--particles", "3",
+                 "--quiet", "--device", "cpu", "--out", str(out)]) == 0
+    fit = json.loads((out / "fit.json").read_text())
+    assert fit["known"]["L0"] == 0.0 and fit["fixed"]["L0"] == 0.0 and fit["best"]["L0"] == 0.0

@@ -124,8 +124,8 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--steps {args.steps}: the targets need {max(problem.objective.laps) - problem.start_lap} laps "
                              "from --start-lap (drop --steps)")
     names = parse_names(args.fit)
-    fixed_all = {"L0": common.lab_or_demo(args, "L0") if not synthetic else (args.L0 or SYNTHETIC["L0"]),
-                 "b": common.lab_or_demo(args, "b") if not synthetic else (args.b or SYNTHETIC["b"]), "D": args.D, "Q": args.Q}
+    fixed_all = known if known is not None else {
+        "L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
     bounds = parse_bounds(args.bounds)
     if synthetic and not args.bounds:
         bounds = {k: v for k, v in SYNTHETIC["bounds"].items() if k in names}
