@@ -10,6 +10,7 @@ profiles at every target lap, and scores them with a
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,6 +49,31 @@ class Timings:
     evaluations: int = 0
 
 
+def reuse_simulation(sim: Simulation | None, initial: Callable[[], np.ndarray], params: ModelParams,
+                     options: ModelOptions, device: str) -> Simulation:
+    """``sim`` restarted with ``params`` (buffers reused), or a new Simulation when the
+    member count changes; ``initial()`` builds its surfaces only then."""
+    if sim is None or sim.members != params.members:
+        return Simulation(initial(), params, options, device=device)
+    sim.reset(params=params)
+    return sim
+
+
+def cut_profiles_at_laps(sim: Simulation, laps: set[int], start_lap: int, cut_row: int | None,
+                         timings: Timings) -> dict[int, np.ndarray]:
+    """Run ``sim`` from ``start_lap`` through every lap of ``laps``; {lap: (M, nx) float64}."""
+    out: dict[int, np.ndarray] = {}
+    for lap in sorted(laps):
+        t0 = time.perf_counter()
+        sim.run(lap - start_lap - sim.step)
+        sim.synchronize()
+        t1 = time.perf_counter()
+        out[lap] = sim.profiles(cut_row).astype(np.float64, copy=False)
+        timings.simulate_s += t1 - t0
+        timings.transfer_s += time.perf_counter() - t1
+    return out
+
+
 @dataclass
 class BatchedObjective:
     """Cost of parameter positions against measured targets, one batch per call."""
@@ -79,26 +105,10 @@ class BatchedObjective:
         """Laps each evaluation runs: from the start lap to the last target lap."""
         return max(self.objective.laps) - self.start_lap
 
-    def _simulation(self, params: ModelParams) -> Simulation:
-        if self._sim is None or self._sim.members != params.members:
-            self._sim = Simulation(self.initial, params, self.options, device=self.device)
-        else:
-            self._sim.reset(params=params)
-        return self._sim
-
     def profiles_at_laps(self, params: ModelParams) -> dict[int, np.ndarray]:
         """Run every member and return {lap: cut profiles (M, nx) float64} at each target lap."""
-        sim = self._simulation(params)
-        out: dict[int, np.ndarray] = {}
-        for lap in sorted(set(self.objective.laps)):
-            t0 = time.perf_counter()
-            sim.run(lap - self.start_lap - sim.step)
-            sim.synchronize()
-            t1 = time.perf_counter()
-            out[lap] = sim.profiles(self.cut_row).astype(np.float64, copy=False)
-            self.timings.simulate_s += t1 - t0
-            self.timings.transfer_s += time.perf_counter() - t1
-        return out
+        self._sim = reuse_simulation(self._sim, lambda: self.initial, params, self.options, self.device)
+        return cut_profiles_at_laps(self._sim, set(self.objective.laps), self.start_lap, self.cut_row, self.timings)
 
     def costs(self, params: ModelParams) -> np.ndarray:
         profiles = self.profiles_at_laps(params)

@@ -29,7 +29,7 @@ from scipy.stats import spearmanr
 
 from .. import surfaces
 from ..errors import InputError
-from ..fit.problem import Timings
+from ..fit.problem import Timings, cut_profiles_at_laps, reuse_simulation
 from ..fit.pso import FitResult
 from ..fit.space import ParameterSpace
 from ..metrics.amplitude import crest_to_trough
@@ -118,20 +118,10 @@ class MultiSpeedObjective:
         """Run positions (S, P, dims) as S*P members: {lap: cut profiles (S*P, nx) float64}."""
         swarms, particles, dims = positions.shape
         params = self.space.to_params(positions.reshape(swarms * particles, dims))
-        if self._sim is None or self._sim.members != params.members:
-            self._sim = Simulation(np.repeat(self.initials, particles, axis=0), params, self.options, device=self.device)
-        else:
-            self._sim.reset(params=params)
-        out: dict[int, np.ndarray] = {}
-        for lap in sorted({lap for o in self.objectives for lap in o.laps}):
-            t0 = time.perf_counter()
-            self._sim.run(lap - self.start_lap - self._sim.step)
-            self._sim.synchronize()
-            t1 = time.perf_counter()
-            out[lap] = self._sim.profiles(self.cut_row).astype(np.float64)
-            self.timings.simulate_s += t1 - t0
-            self.timings.transfer_s += time.perf_counter() - t1
-        return out
+        self._sim = reuse_simulation(self._sim, lambda: np.repeat(self.initials, particles, axis=0), params,
+                                     self.options, self.device)
+        laps = {lap for o in self.objectives for lap in o.laps}
+        return cut_profiles_at_laps(self._sim, laps, self.start_lap, self.cut_row, self.timings)
 
     def __call__(self, positions: np.ndarray) -> np.ndarray:
         """Positions (S, P, dims) -> costs (S, P), each speed against its own targets."""
