@@ -17,11 +17,10 @@ from wbwarp import ModelParams, Simulation, surfaces
 from wbwarp.errors import InputError
 from wbwarp.metrics.amplitude import crest_to_trough
 from wbwarp.metrics.spectra import rms
-from wbwarp.profiles import load_profile
+from wbwarp.profiles import lap_files_beside, load_profile
 from wbwarp.studies.amplitude_growth import (
     amplitude_development,
     find_growth_table,
-    find_lap_file,
     load_growth_table,
     measured_development,
     speed_of,
@@ -104,9 +103,10 @@ def test_lab_files_are_found(lab_dir: Path) -> None:
     initial = lab_dir / "2.08ms" / "lap05.txt"
     assert speed_of(initial) == "2.08ms" and speed_of("/tmp/x/lap05.txt") is None
     assert find_growth_table(initial) == lab_dir / "amplitude_growth.csv"
-    assert find_lap_file(initial, 80) == lab_dir / "2.08ms" / "lap80.txt"
-    assert find_lap_file(initial, 20) == lab_dir / "2.08ms" / "laps" / "lap20.txt"
-    assert find_lap_file(initial, 21) is None
+    beside = lap_files_beside(initial)
+    assert beside[80] == lab_dir / "2.08ms" / "lap80.txt"
+    assert beside[20] == lab_dir / "2.08ms" / "laps" / "lap20.txt"
+    assert beside.get(21) is None
     laps, amp = measured_development(initial, list(range(5, 81)), 4450)
     np.testing.assert_array_equal(laps, [5, 10, 20, 40, 80])
     assert amp[-1] == crest_to_trough(load_profile(lab_dir / "2.08ms" / "lap80.txt", 4450))

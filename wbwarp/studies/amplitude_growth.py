@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import InputError, where
 from ..metrics.amplitude import crest_to_trough
 from ..metrics.spectra import rms
-from ..profiles import load_profile
+from ..profiles import lap_files_beside, load_profile
 from ..simulation import Simulation
 
 GROWTH_TABLE = "amplitude_growth.csv"
@@ -131,22 +131,13 @@ def find_growth_table(profile: Path) -> Path | None:
     return None
 
 
-def find_lap_file(initial: Path, lap: int) -> Path | None:
-    """The measured profile after ``lap`` in the run of ``initial``: ``lapNN.txt`` beside it or in ``laps/``."""
-    name = f"lap{lap:02d}.txt"
-    folder = Path(initial).parent
-    for candidate in (folder / name, folder / "laps" / name):
-        if candidate.is_file():
-            return candidate
-    return None
-
-
 def measured_development(initial: Path, laps: list[int], nx: int, dx_mm: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Crest-to-trough amplitude (mm) of the measured profiles of ``laps`` that exist beside ``initial``.
 
     Each profile is resampled onto ``nx`` cells of ``dx_mm`` as the simulations are.
     Returns (laps found, amplitudes), both (n,).
     """
-    found = [(lap, find_lap_file(initial, lap)) for lap in laps]
+    beside = lap_files_beside(initial)
+    found = [(lap, beside.get(lap)) for lap in laps]
     pairs = [(lap, float(crest_to_trough(load_profile(p, nx, dx_mm), dx_mm))) for lap, p in found if p is not None]
     return np.array([p[0] for p in pairs], dtype=np.int64), np.array([p[1] for p in pairs])

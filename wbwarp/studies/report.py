@@ -41,13 +41,12 @@ from ..errors import InputError
 from ..metrics.amplitude import crest_to_trough
 from ..output import atomic_output_dir
 from ..params import ModelOptions, ModelParams
-from ..profiles import load_profile
+from ..profiles import lap_files_beside, load_profile
 from ..simulation import Simulation
 from . import report_figures as figs
 from .amplitude_growth import (
     amplitude_development,
     find_growth_table,
-    find_lap_file,
     load_growth_table,
     measured_development,
     speed_of,
@@ -164,7 +163,8 @@ def simulate_report(folder: Path, report: Report, out: Path, device: str) -> Non
     initial = initial_file(r)
     laps = [start + s for s in steps]
     model = dict(zip(laps, heights))
-    measured = {lap: load_profile(p, nx, dx) for lap in laps if initial and (p := find_lap_file(initial, lap))}
+    beside = lap_files_beside(initial) if initial else {}
+    measured = {lap: load_profile(beside[lap], nx, dx) for lap in laps if lap in beside}
     _compare(report, out, initial, x_mm, dx, figs.pick_laps(laps, set(measured)), model, measured)
     _save(figs.spacetime_figure(x_mm, np.array(laps), heights), out, "spacetime.png",
           f"Space-time diagram of the {len(laps)} saved cut profiles (row {row}).", report)
