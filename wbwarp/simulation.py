@@ -198,22 +198,11 @@ class Simulation:
             self._launch(pending=int(self._launches > 0), do_creep=1, do_saltation=1)
         self.step += 1
 
-    def run(
-        self,
-        steps: int,
-        every: int | None = None,
-        callback: Callable[[Simulation], None] | None = None,
-    ) -> None:
-        """Advance ``steps`` laps; call ``callback(self)`` after every ``every`` laps."""
+    def run(self, steps: int) -> None:
+        """Advance ``steps`` laps."""
         if steps < 0:
             raise InputError(f"--steps {steps}: must be >= 0")
-        if callback is not None and every:
-            for _ in range(steps // every):
-                self._advance(every)
-                callback(self)
-            self._advance(steps % every)
-        else:
-            self._advance(steps)
+        self._advance(steps)
 
     def _advance(self, steps: int) -> None:
         """``steps`` laps; on CUDA the steady part replays captured graphs of 6 launches."""
