@@ -15,7 +15,7 @@ import pytest
 from wbwarp import surfaces
 from wbwarp.cli.main import main
 from wbwarp.errors import InputError
-from wbwarp.fit import BatchedObjective, ParameterSpace, run_pso
+from wbwarp.fit import Evaluator, ParameterSpace, Problem, SwarmObjective, run_pso
 from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.params import ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
@@ -38,7 +38,7 @@ def test_score_reproduces_thesis_best_cost(lab_dir: Path, capsys: pytest.Capture
     assert out["targets"][0]["target_wavelength_mm"] > 0 and out["targets"][0]["model_wavelength_mm"] > 0
 
 
-def small_problem(landing: str = "nearest", seed: int = 0) -> tuple[BatchedObjective, ParameterSpace, dict[str, float]]:
+def small_problem(landing: str = "nearest", seed: int = 0) -> tuple[SwarmObjective, ParameterSpace, dict[str, float]]:
     """A synthetic measurement on a 256-cell track from known parameters."""
     nx = 256
     h0 = surfaces.random(nx, 1, 1.0, seed=seed)
@@ -50,23 +50,23 @@ def small_problem(landing: str = "nearest", seed: int = 0) -> tuple[BatchedObjec
     sim.run(40)
     targets = [Target(mid - mid.mean(), 20), Target(sim.profiles(0)[0] - sim.profiles(0)[0].mean(), 60)]
     space = ParameterSpace.build(("L0", "b"), {"L0": (10.0, 80.0), "b": (1.0, 8.0)}, {"D": 1.2, "Q": 0.2}, nx)
-    objective = BatchedObjective(h0, space, MultiTargetObjective(targets, "direct"), 0, options, device=DEVICE)
-    return objective, space, known
+    problem = Problem(h0, MultiTargetObjective(targets, "direct"), 0, options)
+    return SwarmObjective(Evaluator(problem, device=DEVICE), space), space, known
 
 
 def test_batched_objective_equals_loop_of_single_runs() -> None:
     objective, space, _ = small_problem()
-    positions = np.random.default_rng().uniform(space.lower, space.upper, size=(7, 2))
+    positions = np.random.default_rng(0).uniform(space.lower, space.upper, size=(7, 2))
     batched = objective(positions)
     single = np.array([objective(p[None])[0] for p in positions])
     # FFTW picks different codelets for a batch of 7 and a single row: last-bit differences.
     np.testing.assert_allclose(batched, single, rtol=1e-12, atol=0)
-    together = objective.profiles_at_laps(space.to_params(positions))
+    together = objective.evaluator.profiles(space.to_params(positions))
     for k, p in enumerate(positions):
-        alone = objective.profiles_at_laps(space.to_params(p[None]))
+        alone = objective.evaluator.profiles(space.to_params(p[None]))
         for lap in (20, 60):
             np.testing.assert_array_equal(together[lap][k], alone[lap][0])
-    assert objective.steps == 60
+    assert objective.evaluator.steps == 60
 
 
 def test_bounds_are_respected_and_seed_fixes_the_fit() -> None:
@@ -157,7 +157,7 @@ def test_mismatched_grids_are_refused() -> None:
     objective, space, _ = small_problem()
     bad = MultiTargetObjective([Target(np.zeros(100), 10)], "direct")
     with pytest.raises(InputError, match="nx=256"):
-        BatchedObjective(objective.initial, space, bad, 0, ModelOptions(), device=DEVICE)
+        Problem(objective.evaluator.problems[0].initial, bad, 0, ModelOptions())
 
 
 @pytest.mark.parametrize("extra,expected", [

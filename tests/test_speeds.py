@@ -13,14 +13,15 @@ from wbwarp import surfaces
 from wbwarp.cli import main as cli_main
 from wbwarp.cli.speeds import COLUMNS
 from wbwarp.errors import InputError
-from wbwarp.fit.problem import BatchedObjective
-from wbwarp.fit.pso import run_pso
+from wbwarp.fit.evaluator import Evaluator
+from wbwarp.fit.problem import Problem
+from wbwarp.fit.pso import SwarmObjective, run_pso
 from wbwarp.fit.space import ParameterSpace
 from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.params import ModelOptions
 from wbwarp.profiles import load_profile
 from wbwarp.studies.lockstep import run_lockstep_pso
-from wbwarp.studies.speeds import MultiSpeedObjective, StudySetup, discover, run_study
+from wbwarp.studies.speeds import StudySetup, discover, run_study
 
 NX = 800
 
@@ -66,7 +67,7 @@ def test_each_speed_equals_its_own_fit(lab_dir: Path) -> None:
     for run, result in zip(runs, study.results):
         h0 = surfaces.extrude(load_profile(run.initial, NX), 1)
         objective = MultiTargetObjective([Target(load_profile(run.target, NX), 80)], "direct", 1.0)
-        alone = run_pso(BatchedObjective(h0, space, objective, 5, ModelOptions(), device="cpu"), space, 3, 3, seed=4)
+        alone = run_pso(SwarmObjective(Evaluator(Problem(h0, objective, 5), device="cpu"), space), space, 3, 3, seed=4)
         _same(result.fit, alone)
     assert study.evaluations == 2 * 3 * 3 and not study.interrupted
 
@@ -119,7 +120,7 @@ def test_cli_bad_input(lab_dir: Path, tmp_path: Path, main, capsys: pytest.Captu
 
 def test_cli_interrupted_keeps_the_iterations_done(lab_dir: Path, tmp_path: Path, main,
                                                    monkeypatch: pytest.MonkeyPatch) -> None:
-    evaluate = MultiSpeedObjective.__call__
+    evaluate = SwarmObjective.__call__
     calls = []
 
     def interrupt_second(self, positions: np.ndarray) -> np.ndarray:
@@ -128,7 +129,7 @@ def test_cli_interrupted_keeps_the_iterations_done(lab_dir: Path, tmp_path: Path
             raise KeyboardInterrupt
         return evaluate(self, positions)
 
-    monkeypatch.setattr(MultiSpeedObjective, "__call__", interrupt_second)
+    monkeypatch.setattr(SwarmObjective, "__call__", interrupt_second)
     out = tmp_path / "sp"
     assert main(["speeds", str(lab_dir), "--speeds", "1.29,2.08", "--particles", "2", "--iters", "5", "--nx", str(NX),
                  "--device", "cpu", "--quiet", "--out", str(out)]) == 130

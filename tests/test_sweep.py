@@ -14,8 +14,8 @@ import pytest
 from wbwarp import ModelParams, Simulation, surfaces
 from wbwarp.cli import sweep as cli_sweep
 from wbwarp.cli.main import main
-from wbwarp.fit.problem import BatchedObjective
-from wbwarp.fit.space import ParameterSpace
+from wbwarp.fit.evaluator import Evaluator
+from wbwarp.fit.problem import Problem
 from wbwarp.metrics.amplitude import crest_to_trough
 from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.metrics.spectra import dominant_wavelength, rms
@@ -134,13 +134,12 @@ def test_costs_equal_single_scores(lab_dir: Path, tmp_path: Path) -> None:
     assert [r["initial"] for r in table] == ["measured"] * 6 + ["flat"] * 6 + ["random"] * 6
     h0 = surfaces.extrude(load_profile(initial, 600), 1)
     objective = MultiTargetObjective([Target(load_profile(target, 600), 80)], "direct", 1.0, planner=DETERMINISTIC)
-    space = ParameterSpace.build(PARAM_NAMES, {}, {}, 600)
-    evaluator = BatchedObjective(h0, space, objective, 5, ModelOptions(), device="cpu")
+    evaluator = Evaluator(Problem(h0, objective, 5, ModelOptions()), device="cpu")
     spectrum = np.abs(np.fft.fft(load_profile(target, 600))) / 1000
     for r in table[:6]:
         params = ModelParams.broadcast(1, **{n: float(r[n]) for n in PARAM_NAMES})
         assert float(r["cost"]) == evaluator.costs(params)[0]
-        z = evaluator.profiles_at_laps(params)[80][0]
+        z = evaluator.profiles(params)[80][0]
         assert float(r["amplitude_mm"]) == crest_to_trough(z)
         thesis_direct = np.sum((spectrum - np.abs(np.fft.fft(z - z.mean())) / 1000) ** 2)
         assert float(r["cost"]) == pytest.approx(thesis_direct, rel=1e-10)

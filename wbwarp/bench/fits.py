@@ -8,42 +8,36 @@ from pathlib import Path
 import numpy as np
 
 from .. import surfaces
-from ..fit import BatchedObjective, ParameterSpace, run_pso
-from ..fit.problem import parse_target
-from ..metrics.objectives import MultiTargetObjective
-from ..params import ModelOptions
-from ..profiles import load_profile
+from ..fit.evaluator import Evaluator
+from ..fit.problem import Problem
+from ..fit.pso import SwarmObjective, run_pso
+from ..fit.space import ParameterSpace
 from .thesis_loop import thesis_style_run
 
 
-def thesis_problem(data_dir: Path | None, device: str) -> tuple[BatchedObjective, ParameterSpace, str]:
+def thesis_problem(data_dir: Path | None) -> tuple[Problem, str]:
     """The 2.08 m/s lap 5 -> lap 80 fit (nx 4450, ny 1, 75 laps, direct); a seeded
     random track of the same size stands in when the lab data is absent."""
-    space = ParameterSpace.build(("L0", "b"), {"L0": (0.0, 4450.0), "b": (0.0, 100.0)}, {"D": 1.2, "Q": 0.2}, 4450)
     run = data_dir / "ibagon2023" / "density1740_mass1200" / "2.08ms" if data_dir else None
     if run is not None and (run / "lap05.txt").exists():
-        h0 = load_profile(run / "lap05.txt", 4450)[None]
-        _, target = parse_target(f"{run / 'lap80.txt'}@80", 4450, 1.0, 5)
-        source = "2.08 m/s lab data"
-    else:
-        from ..metrics.objectives import Target
-
-        h0 = surfaces.random(4450, 1, 1.0, seed=0)
-        target = Target(surfaces.random(4450, 1, 3.0, seed=1)[0], 80)
-        source = "synthetic stand-in (lab data absent)"
-    objective = BatchedObjective(h0, space, MultiTargetObjective([target], "direct"), 5, ModelOptions(), device=device)
-    return objective, space, source
+        return Problem.from_lab(run / "lap05.txt", [(run / "lap80.txt", 80)]), "2.08 m/s lab data"
+    initial = surfaces.random(4450, 1, 1.0, seed=0)
+    target = surfaces.random(4450, 1, 3.0, seed=1)[0]
+    return Problem.from_lab(initial, [(target, 80)]), "synthetic stand-in (lab data absent)"
 
 
 def time_fit(particles: int, iters: int, data_dir: Path | None, device: str) -> dict:
     """Wall time of a whole PSO fit and its split into simulate / transfer / FFT+objective / PSO."""
-    objective, space, source = thesis_problem(data_dir, device)
+    problem, source = thesis_problem(data_dir)
+    space = ParameterSpace.build(("L0", "b"), {"L0": (0.0, 4450.0), "b": (0.0, 100.0)}, {"D": 1.2, "Q": 0.2}, 4450)
+    evaluator = Evaluator(problem, device=device)
+    objective = SwarmObjective(evaluator, space)
     objective(np.tile((space.lower + space.upper) / 2, (particles, 1)))  # warm-up: compile, plan FFTs
-    objective.timings.__init__()
+    evaluator.timings.__init__()
     t0 = time.perf_counter()
     result = run_pso(objective, space, particles, iters, seed=0, keep_history=False)
     wall = time.perf_counter() - t0
-    t = objective.timings
+    t = evaluator.timings
     other = wall - t.simulate_s - t.transfer_s - t.objective_s
     return {
         "particles": particles, "iters": iters, "data": source, "wall_s": wall, "best_cost": result.best_cost,
@@ -56,8 +50,8 @@ def time_fit(particles: int, iters: int, data_dir: Path | None, device: str) -> 
 def time_thesis_loop(data_dir: Path | None, evaluations: int = 2) -> dict:
     """The thesis-style evaluation (numpy, 4450 x 40, one simulation per particle), timed on a
     few evaluations and scaled to the thesis's 1000."""
-    objective, _, source = thesis_problem(data_dir, "cpu")
-    h0 = np.tile(objective.initial[0][:, None], (1, 40))
+    problem, source = thesis_problem(data_dir)
+    h0 = np.tile(problem.initial[0][:, None], (1, 40))
     t0 = time.perf_counter()
     for _ in range(evaluations):
         thesis_style_run(h0, 4808.85, 50.94, 1.2, 0.2, 75)

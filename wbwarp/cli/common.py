@@ -6,13 +6,13 @@ import argparse
 import datetime as _dt
 import importlib.metadata
 import platform
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .. import surfaces
 from ..errors import InputError
+from ..grid import Grid
 from ..params import BACKWARDS, DTYPES, LANDINGS, SCHEMES, ModelOptions
 from ..profiles import load_profile
 
@@ -96,13 +96,6 @@ def lab_or_demo(args: argparse.Namespace, key: str) -> float | int:
     if value is not None:
         return value
     return (LAB if getattr(args, "initial", None) else DEMO)[key]
-
-
-@dataclass(frozen=True)
-class Grid:
-    nx: int
-    ny: int
-    dx_mm: float
 
 
 def grid_from_args(args: argparse.Namespace) -> Grid:

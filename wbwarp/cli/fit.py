@@ -6,22 +6,24 @@ import argparse
 import contextlib
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from ..device import device_description
 from ..errors import InputError
-from ..fit import BatchedObjective, ParameterSpace, run_pso
+from ..fit.evaluator import Evaluator
 from ..fit.plots import cost_figure, profile_figure, spectrum_figure
-from ..fit.pso import FitResult, IterationRecord, parse_pso_options
-from ..fit.space import parse_bounds, parse_names
-from ..metrics.objectives import MultiTargetObjective, Target, default_band
+from ..fit.problem import Problem
+from ..fit.pso import FitResult, IterationRecord, SwarmObjective, parse_pso_options, run_pso
+from ..fit.space import ParameterSpace, parse_bounds, parse_names
+from ..metrics.objectives import default_band
 from ..output import atomic_output_dir, write_json
 from ..params import ModelParams
 from ..progress import bar
 from ..simulation import Simulation, run_with_snapshots
 from . import common
-from .score import Problem, add_target_options, batched_objective, build_problem, parse_band
+from .score import add_target_options, build_problem, parse_band
 
 #: The built-in synthetic self-check: known parameters, a 512-cell random track, 100 laps.
 SYNTHETIC = {"L0": 40.0, "b": 5.0, "nx": 512, "steps": 100, "noise_mm": 0.02, "bounds": {"L0": (10.0, 100.0), "b": (1.0, 10.0)}}
@@ -59,15 +61,11 @@ def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, flo
         raise InputError("--steps: the synthetic case needs at least 1 lap")
     known = {"L0": SYNTHETIC["L0"] if args.L0 is None else args.L0, "b": SYNTHETIC["b"] if args.b is None else args.b,
              "D": args.D, "Q": args.Q}
-    sim = Simulation(initial, ModelParams.broadcast(1, **known), common.options_from_args(args), device=args.device)
-    sim.run(steps)
-    row = grid.ny // 2 if args.cut_row is None else args.cut_row
-    measured = sim.profiles(row)[0].astype(np.float64)
-    measured += np.random.default_rng(args.seed).normal(0.0, SYNTHETIC["noise_mm"], grid.nx)
-    measured -= measured.mean()
-    lap = args.start_lap + steps
-    objective = MultiTargetObjective([Target(measured, lap)], args.objective, grid.dx_mm, parse_band(args.band))
-    return Problem(grid, initial, source, [(None, objective.targets[0])], objective, args.start_lap), known
+    problem = Problem.synthetic(initial, known, [args.start_lap + steps], start_lap=args.start_lap,
+                                noise_mm=SYNTHETIC["noise_mm"], seed=args.seed, dx_mm=grid.dx_mm, objective=args.objective,
+                                band=parse_band(args.band), options=common.options_from_args(args), cut_row=args.cut_row,
+                                device=args.device)
+    return replace(problem, initial_source=source), known
 
 
 def _band_for_plot(objective: str, measured: np.ndarray, dx_mm: float, band: tuple[float, float] | None) -> tuple[float, float] | None:
@@ -82,11 +80,11 @@ def _band_for_plot(objective: str, measured: np.ndarray, dx_mm: float, band: tup
     return None
 
 
-def _write_plots(tmp, problem: Problem, evaluator: BatchedObjective, result: FitResult, args: argparse.Namespace) -> None:
+def _write_plots(tmp, problem: Problem, evaluator: Evaluator, result: FitResult, args: argparse.Namespace) -> None:
     best = ModelParams.broadcast(1, **result.best)
-    profiles = evaluator.profiles_at_laps(best)
+    profiles = evaluator.profiles(best)
     x_mm = np.arange(problem.grid.nx) * problem.grid.dx_mm
-    for _, target in problem.targets:
+    for target in problem.targets:
         fitted = profiles[target.lap][0]
         profile_figure(tmp / f"profile_lap{target.lap:02d}.png", x_mm, target.profile, fitted, target.lap)
         band = _band_for_plot(args.objective, target.profile, problem.grid.dx_mm, parse_band(args.band))
@@ -94,12 +92,11 @@ def _write_plots(tmp, problem: Problem, evaluator: BatchedObjective, result: Fit
     cost_figure(tmp / "cost_history.png", result.cost_history)
 
 
-def _record_best_run(recorder, problem: Problem, result: FitResult, evaluator: BatchedObjective,
-                     args: argparse.Namespace) -> None:
+def _record_best_run(recorder, problem: Problem, result: FitResult, evaluator: Evaluator) -> None:
     """The best parameters' evolution on timeline ``lap``, measured targets beside it."""
-    sim = Simulation(problem.initial, ModelParams.broadcast(1, **result.best), common.options_from_args(args),
+    sim = Simulation(problem.initial, ModelParams.broadcast(1, **result.best), problem.options,
                      device=evaluator.device_used)
-    targets = {t.lap - problem.start_lap: t.profile for _, t in problem.targets}
+    targets = {t.lap - problem.start_lap: t.profile for t in problem.targets}
     steps = evaluator.steps
     every = max(1, steps // 20)
     marks = set(range(0, steps + 1, every)) | set(targets)
@@ -120,9 +117,8 @@ def run(args: argparse.Namespace) -> int:
         problem, known = _synthetic_problem(args)
     else:
         problem = build_problem(args)
-        if args.steps is not None and args.steps != max(problem.objective.laps) - problem.start_lap:
-            raise InputError(f"--steps {args.steps}: the targets need {max(problem.objective.laps) - problem.start_lap} laps "
-                             "from --start-lap (drop --steps)")
+        if args.steps is not None and args.steps != problem.steps:
+            raise InputError(f"--steps {args.steps}: the targets need {problem.steps} laps from --start-lap (drop --steps)")
     names = parse_names(args.fit)
     fixed_all = known if known is not None else {
         "L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
@@ -131,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
         bounds = {k: v for k, v in SYNTHETIC["bounds"].items() if k in names}
     space = ParameterSpace.build(names, bounds, {k: v for k, v in fixed_all.items() if k not in names}, problem.grid.nx)
     pso_options = parse_pso_options(args.pso)
-    evaluator = batched_objective(problem, space, args)
+    evaluator = Evaluator(problem, device=args.device)
     out = args.out or common.default_out("fit")
 
     recorder = common.open_recorder(args, problem.grid.dx_mm, problem.start_lap)
@@ -146,13 +142,13 @@ def run(args: argparse.Namespace) -> int:
                                            rec.best_cost, space.full(rec.best_position))
 
         t0 = time.perf_counter()
-        result = run_pso(evaluator, space, args.particles, args.iters, pso_options, args.seed, on_iteration)
+        result = run_pso(SwarmObjective(evaluator, space), space, args.particles, args.iters, pso_options, args.seed, on_iteration)
         wall = time.perf_counter() - t0
         progress.close()
         if np.isfinite(result.best_cost):
             _write_plots(tmp, problem, evaluator, result, args)
             if recorder is not None:
-                _record_best_run(recorder, problem, result, evaluator, args)
+                _record_best_run(recorder, problem, result, evaluator)
         record = {
             "command": "fit",
             "interrupted": result.interrupted,
@@ -178,10 +174,10 @@ def run(args: argparse.Namespace) -> int:
             "band": args.band,
             "steps": evaluator.steps,
             "start_lap": problem.start_lap,
-            "targets": [{"file": str(p) if p else "synthetic", "lap": t.lap} for p, t in problem.targets],
+            "targets": [{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
             "initial": problem.initial_source,
             "grid": vars(problem.grid),
-            "options": common.options_from_args(args).as_dict(),
+            "options": problem.options.as_dict(),
             "seed": args.seed,
             "cut_row": evaluator.cut_row,
             "rrd": str(args.rrd) if args.rrd else None,

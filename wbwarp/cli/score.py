@@ -4,17 +4,16 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import dataclass
-from pathlib import Path
+from dataclasses import replace
 
 import numpy as np
 
 from ..errors import InputError
-from ..fit.problem import BatchedObjective, parse_target
-from ..fit.space import ParameterSpace
-from ..metrics.objectives import OBJECTIVES, MultiTargetObjective, Target
+from ..fit.evaluator import Evaluator
+from ..fit.problem import Problem, parse_target
+from ..metrics.objectives import OBJECTIVES
 from ..metrics.spectra import dominant_wavelength
-from ..params import PARAM_NAMES, ModelParams
+from ..params import ModelParams
 from . import common
 
 
@@ -41,20 +40,8 @@ def parse_band(text: str | None) -> tuple[float, float] | None:
     return lo, hi
 
 
-@dataclass
-class Problem:
-    """Everything a score, fit or sweep needs: the grid, surfaces, targets and objective."""
-
-    grid: common.Grid
-    initial: np.ndarray
-    initial_source: str
-    targets: list[tuple[Path | None, Target]]
-    objective: MultiTargetObjective
-    start_lap: int
-
-
 def build_problem(args: argparse.Namespace) -> Problem:
-    """Grid, initial surface and targets from the options (the lab's grid by default)."""
+    """The options' values as a :class:`Problem` (the lab's grid by default)."""
     if args.initial is not None and not args.target:
         raise InputError("--target FILE@LAP is required with --initial")
     if args.target and args.initial is None:
@@ -62,16 +49,10 @@ def build_problem(args: argparse.Namespace) -> Problem:
     grid = common.grid_from_args(args)
     initial, source = common.initial_surface(args, grid)
     targets = [parse_target(t, grid.nx, grid.dx_mm, args.start_lap) for t in args.target]
-    objective = MultiTargetObjective([t for _, t in targets], args.objective, grid.dx_mm, parse_band(args.band))
-    return Problem(grid, initial, source, targets, objective, args.start_lap)
-
-
-def batched_objective(problem: Problem, space: ParameterSpace, args: argparse.Namespace) -> BatchedObjective:
-    cut = args.cut_row
-    if cut is not None and not 0 <= cut < problem.grid.ny:
-        raise InputError(f"--cut-row {cut}: must lie in [0, {problem.grid.ny - 1}] for --ny {problem.grid.ny}")
-    return BatchedObjective(problem.initial, space, problem.objective, problem.start_lap,
-                            common.options_from_args(args), device=args.device, cut_row=cut)
+    problem = Problem.from_lab(initial, [(t.profile, t.lap) for _, t in targets], grid, start_lap=args.start_lap,
+                               objective=args.objective, band=parse_band(args.band), options=common.options_from_args(args),
+                               cut_row=args.cut_row)
+    return replace(problem, initial_source=source, target_sources=tuple(str(p) for p, _ in targets))
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -89,15 +70,14 @@ def run(args: argparse.Namespace) -> int:
     problem = build_problem(args)
     values = {"L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
     params = ModelParams.broadcast(1, **values)
-    space = ParameterSpace.build(PARAM_NAMES, {}, {}, problem.grid.nx)
-    evaluator = batched_objective(problem, space, args)
-    profiles = evaluator.profiles_at_laps(params)
-    cost = float(problem.objective.cost(profiles)[0])
+    evaluator = Evaluator(problem, device=args.device)
+    result = evaluator.evaluate(params)
+    cost = float(result.costs[0])
     per_lap = []
-    for path, target in problem.targets:
-        model = profiles[target.lap][0]
+    for source, target in zip(problem.target_sources, problem.targets):
+        model = result.profiles[target.lap][0]
         per_lap.append({
-            "file": str(path), "lap": target.lap,
+            "file": source, "lap": target.lap,
             "target_wavelength_mm": dominant_wavelength(target.profile, problem.grid.dx_mm)[0],
             "model_wavelength_mm": dominant_wavelength(model - model.mean(), problem.grid.dx_mm)[0],
         })
@@ -105,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         "cost": cost, "objective": args.objective, "params": params.as_dict(0),
         "L0_mod_nx": float(np.mod(params.L0[0], problem.grid.nx)),
         "steps": evaluator.steps, "start_lap": problem.start_lap, "grid": vars(problem.grid),
-        "options": common.options_from_args(args).as_dict(), "device": evaluator.device_used,
+        "options": problem.options.as_dict(), "device": evaluator.device_used,
         "targets": per_lap,
     }
     print(json.dumps(out))

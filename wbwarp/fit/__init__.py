@@ -1,7 +1,29 @@
-"""Fitting the model to measured profiles: batched objectives and PSO."""
+"""Fitting the model to measured profiles: problems, the batched evaluator, PSO.
 
-from .problem import BatchedObjective, parse_target
-from .pso import FitResult, run_pso
-from .space import ParameterSpace
+- :class:`Problem` (:mod:`wbwarp.fit.problem`): initial surface, targets, objective, model;
+- :class:`Evaluator` (:mod:`wbwarp.fit.evaluator`): a batch of parameters -> profiles, costs;
+- :class:`ParameterSpace` (:mod:`wbwarp.fit.space`): fitted names, bounds, fixed values;
+- :func:`run_pso` and :class:`SwarmObjective` (:mod:`wbwarp.fit.pso`): pyswarms over an evaluator.
 
-__all__ = ["BatchedObjective", "FitResult", "ParameterSpace", "parse_target", "run_pso"]
+Names are imported on first use, so ``import wbwarp.fit`` loads neither warp nor pyswarms.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_HOMES = {
+    "Problem": "problem", "parse_target": "problem",
+    "Evaluator": "evaluator", "Evaluation": "evaluator", "Timings": "evaluator",
+    "ParameterSpace": "space",
+    "FitResult": "pso", "SwarmObjective": "pso", "run_pso": "pso",
+}
+
+__all__ = sorted(_HOMES)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _HOMES:
+        raise AttributeError(f"module 'wbwarp.fit' has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{_HOMES[name]}", __name__), name)

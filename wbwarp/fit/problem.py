@@ -1,27 +1,31 @@
-"""A batched fitting objective: a whole swarm (or sweep) is one batched simulation.
+"""A fitting problem built from values: initial surface, measured targets, objective, model.
 
-:class:`BatchedObjective` follows pyswarms's objective contract: it takes an
-(n_particles, dims) array of positions and returns n_particles costs. Each call runs
-one Simulation of n_particles members from the same initial surface, records the cut
-profiles at every target lap, and scores them with a
-:class:`~wbwarp.metrics.objectives.MultiTargetObjective`.
+A :class:`Problem` is everything needed to score parameters against measurements, with
+no reference to the command line: the initial surface (ny, nx) in mm at lap
+``start_lap``, the measured profiles (nx,) in mm at later laps, the objective that
+compares them, the model options and the cut row the profiles are read from. Build it
+from lab files or arrays with :meth:`Problem.from_lab`, or from known parameters with
+:meth:`Problem.synthetic`; evaluate it with :class:`wbwarp.fit.evaluator.Evaluator`.
 """
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .. import surfaces
 from ..errors import InputError
+from ..grid import Grid
 from ..metrics.objectives import MultiTargetObjective, Target
+from ..metrics.spectra import SpectrumPlanner
 from ..params import ModelOptions, ModelParams
 from ..profiles import load_profile
-from ..simulation import Simulation
-from .space import ParameterSpace
+
+TargetSpec = tuple["str | Path | np.ndarray", int]
+"""A measured profile (a lab file, or heights (nx,) in mm on the grid) and its lap."""
 
 
 def parse_target(text: str, nx: int, dx_mm: float, start_lap: int) -> tuple[Path, Target]:
@@ -38,87 +42,151 @@ def parse_target(text: str, nx: int, dx_mm: float, start_lap: int) -> tuple[Path
     return Path(path_s), Target(load_profile(path_s, nx, dx_mm), lap)
 
 
-@dataclass
-class Timings:
-    """Wall seconds spent in each part of the evaluations (for benchmarks)."""
-
-    simulate_s: float = 0.0
-    transfer_s: float = 0.0
-    objective_s: float = 0.0
-    calls: int = 0
-    evaluations: int = 0
-
-
-def reuse_simulation(sim: Simulation | None, initial: Callable[[], np.ndarray], params: ModelParams,
-                     options: ModelOptions, device: str) -> Simulation:
-    """``sim`` restarted with ``params`` (buffers reused), or a new Simulation when the
-    member count changes; ``initial()`` builds its surfaces only then."""
-    if sim is None or sim.members != params.members:
-        return Simulation(initial(), params, options, device=device)
-    sim.reset(params=params)
-    return sim
+def _surface(initial: str | Path | np.ndarray, grid: Grid) -> tuple[np.ndarray, str]:
+    """A lab file or an array (nx,) / (ny, nx) -> the surface (ny, nx) in mm and its source."""
+    if isinstance(initial, (str, Path)):
+        return surfaces.extrude(load_profile(initial, grid.nx, grid.dx_mm), grid.ny), f"file {Path(initial).resolve()}"
+    h = np.asarray(initial, dtype=np.float64)
+    if h.ndim == 1:
+        h = surfaces.extrude(h, grid.ny)
+    if h.shape != (grid.ny, grid.nx):
+        raise InputError(f"initial: surface of shape {h.shape} does not match the grid (ny={grid.ny}, nx={grid.nx})")
+    return h, "array"
 
 
-def cut_profiles_at_laps(sim: Simulation, laps: set[int], start_lap: int, cut_row: int | None,
-                         timings: Timings) -> dict[int, np.ndarray]:
-    """Run ``sim`` from ``start_lap`` through every lap of ``laps``; {lap: (M, nx) float64}."""
-    out: dict[int, np.ndarray] = {}
-    for lap in sorted(laps):
-        t0 = time.perf_counter()
-        sim.run(lap - start_lap - sim.step)
-        sim.synchronize()
-        t1 = time.perf_counter()
-        out[lap] = sim.profiles(cut_row).astype(np.float64, copy=False)
-        timings.simulate_s += t1 - t0
-        timings.transfer_s += time.perf_counter() - t1
-    return out
+def _profile(profile: str | Path | np.ndarray, grid: Grid) -> tuple[np.ndarray, str]:
+    if isinstance(profile, (str, Path)):
+        return load_profile(profile, grid.nx, grid.dx_mm), str(profile)
+    return np.asarray(profile, dtype=np.float64), "array"
 
 
-@dataclass
-class BatchedObjective:
-    """Cost of parameter positions against measured targets, one batch per call."""
+@dataclass(frozen=True)
+class Problem:
+    """One fitting problem: surface, targets (inside ``objective``), model and cut row.
 
-    initial: np.ndarray  # (ny, nx) mm, shared by every member
-    space: ParameterSpace
+    ``initial``: (ny, nx) mm at lap ``start_lap``; ``objective``: the targets and how
+    they are compared; ``cut_row``: the simulated row compared with the targets
+    (``None``: ny // 2); ``initial_source`` / ``target_sources``: where the surface and
+    each target came from (for records); ``name``: a label (e.g. the speed folder).
+    """
+
+    initial: np.ndarray
     objective: MultiTargetObjective
-    start_lap: int
-    options: ModelOptions
-    device: str = "auto"
+    start_lap: int = 5
+    options: ModelOptions = ModelOptions()
+    dx_mm: float = 1.0
     cut_row: int | None = None
-    timings: Timings = field(default_factory=Timings)
-    _sim: Simulation | None = field(default=None, repr=False)
+    initial_source: str = "array"
+    target_sources: tuple[str, ...] = ()
+    name: str = ""
 
     def __post_init__(self) -> None:
-        ny, nx = self.initial.shape
+        h = np.asarray(self.initial, dtype=np.float64)
+        if h.ndim != 2:
+            raise InputError(f"initial: expected a surface (ny, nx), got shape {h.shape}")
+        object.__setattr__(self, "initial", h)
+        ny, nx = h.shape
+        if self.start_lap < 0:
+            raise InputError(f"start_lap {self.start_lap}: must be >= 0 (--start-lap)")
         for t in self.objective.targets:
             if t.profile.shape != (nx,):
                 raise InputError(f"target lap {t.lap}: profile has {t.profile.shape[0]} cells, the grid has nx={nx}")
-        self.cut_row = ny // 2 if self.cut_row is None else self.cut_row
+            if t.lap <= self.start_lap:
+                raise InputError(f"target lap {t.lap}: must come after the start lap {self.start_lap} (--start-lap)")
+        cut = ny // 2 if self.cut_row is None else int(self.cut_row)
+        if not 0 <= cut < ny:
+            raise InputError(f"--cut-row {cut}: must lie in [0, {ny - 1}] for --ny {ny}")
+        object.__setattr__(self, "cut_row", cut)
+        sources = tuple(self.target_sources) or ("array",) * len(self.objective.targets)
+        if len(sources) != len(self.objective.targets):
+            raise InputError(f"target_sources: {len(sources)} names for {len(self.objective.targets)} targets")
+        object.__setattr__(self, "target_sources", sources)
+
+    @classmethod
+    def from_lab(
+        cls,
+        initial: str | Path | np.ndarray,
+        targets: Sequence[TargetSpec],
+        grid: Grid = Grid(4450, 1, 1.0),
+        *,
+        start_lap: int = 5,
+        objective: str = "direct",
+        band: tuple[float, float] | None = None,
+        options: ModelOptions | None = None,
+        cut_row: int | None = None,
+        planner: SpectrumPlanner | None = None,
+        name: str = "",
+    ) -> Problem:
+        """A problem from measured profiles: lab files (resampled onto ``grid``) or arrays.
+
+        ``initial``: the lap-``start_lap`` surface, a file (extruded across ny) or heights
+        (nx,) / (ny, nx) mm; ``targets``: (file or heights (nx,) mm, lap) pairs;
+        ``objective`` / ``band`` (mm): see :mod:`wbwarp.metrics.objectives`.
+        """
+        if not targets:
+            raise InputError("targets: need at least one measured profile (--target FILE@LAP)")
+        h0, source = _surface(initial, grid)
+        profiles = [(*_profile(p, grid), int(lap)) for p, lap in targets]
+        objective_ = MultiTargetObjective([Target(z, lap) for z, _, lap in profiles], objective, grid.dx_mm, band, planner)
+        return cls(h0, objective_, start_lap, options or ModelOptions(), grid.dx_mm, cut_row, source,
+                   tuple(s for _, s, _ in profiles), name)
+
+    @classmethod
+    def synthetic(
+        cls,
+        initial: np.ndarray,
+        known: Mapping[str, float],
+        laps: Sequence[int],
+        *,
+        start_lap: int = 0,
+        noise_mm: float = 0.0,
+        seed: int = 0,
+        dx_mm: float = 1.0,
+        objective: str = "direct",
+        band: tuple[float, float] | None = None,
+        options: ModelOptions | None = None,
+        cut_row: int | None = None,
+        device: str = "auto",
+    ) -> Problem:
+        """A 'measurement' simulated from ``known`` parameters (L0, b, D, Q) at each lap of
+        ``laps``, plus seeded normal noise of ``noise_mm`` mm, then mean-removed.
+
+        ``initial``: (ny, nx) mm at lap ``start_lap``.
+        """
+        from ..simulation import Simulation
+
+        h0 = np.asarray(initial, dtype=np.float64)
+        options = options or ModelOptions()
+        laps = sorted(int(lap) for lap in laps)
+        if not laps or laps[0] <= start_lap:
+            raise InputError(f"laps {laps}: need at least one lap after the start lap {start_lap}")
+        sim = Simulation(h0, ModelParams.broadcast(1, **known), options, device=device)
+        row = h0.shape[0] // 2 if cut_row is None else cut_row
+        rng = np.random.default_rng(seed)
+        targets = []
+        for lap in laps:
+            sim.run(lap - start_lap - sim.step)
+            z = sim.profiles(row)[0].astype(np.float64)
+            z += rng.normal(0.0, noise_mm, z.size)
+            targets.append(Target(z - z.mean(), lap))
+        return cls(h0, MultiTargetObjective(targets, objective, dx_mm, band), start_lap, options, dx_mm, cut_row,
+                   "array", ("synthetic",) * len(targets))
 
     @property
-    def device_used(self) -> str:
-        """The Warp device of the last evaluation (``device`` resolved)."""
-        return self._sim.device if self._sim is not None else self.device
+    def grid(self) -> Grid:
+        ny, nx = self.initial.shape
+        return Grid(nx, ny, self.dx_mm)
+
+    @property
+    def targets(self) -> tuple[Target, ...]:
+        return self.objective.targets
+
+    @property
+    def laps(self) -> tuple[int, ...]:
+        """The target laps, in target order."""
+        return self.objective.laps
 
     @property
     def steps(self) -> int:
-        """Laps each evaluation runs: from the start lap to the last target lap."""
-        return max(self.objective.laps) - self.start_lap
-
-    def profiles_at_laps(self, params: ModelParams) -> dict[int, np.ndarray]:
-        """Run every member and return {lap: cut profiles (M, nx) float64} at each target lap."""
-        self._sim = reuse_simulation(self._sim, lambda: self.initial, params, self.options, self.device)
-        return cut_profiles_at_laps(self._sim, set(self.objective.laps), self.start_lap, self.cut_row, self.timings)
-
-    def costs(self, params: ModelParams) -> np.ndarray:
-        profiles = self.profiles_at_laps(params)
-        t0 = time.perf_counter()
-        c = self.objective.cost(profiles)
-        self.timings.objective_s += time.perf_counter() - t0
-        self.timings.calls += 1
-        self.timings.evaluations += params.members
-        return c
-
-    def __call__(self, positions: np.ndarray) -> np.ndarray:
-        """pyswarms contract: (n_particles, dims) positions -> (n_particles,) costs."""
-        return self.costs(self.space.to_params(positions))
+        """Laps a simulation runs: from the start lap to the last target lap."""
+        return max(self.laps) - self.start_lap

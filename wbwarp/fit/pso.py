@@ -1,8 +1,9 @@
 """Particle swarm optimisation (pyswarms GlobalBestPSO) over a batched objective.
 
 Each PSO iteration is one call of the objective with the whole swarm, i.e. one batched
-simulation. The wrapper here tracks the best position itself, so an interrupted fit
-(Ctrl-C) still returns the best found so far.
+simulation. :class:`SwarmObjective` is the thin adapter from pyswarms's positions to an
+:class:`~wbwarp.fit.evaluator.Evaluator`. The wrapper in :func:`run_pso` tracks the best
+position itself, so an interrupted fit (Ctrl-C) still returns the best found so far.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 from pyswarms.single import GlobalBestPSO
 
 from ..errors import InputError
+from .evaluator import Evaluator
 from .space import ParameterSpace
 
 #: The thesis's PSO options.
@@ -38,6 +40,28 @@ def parse_pso_options(text: str | None) -> dict[str, float]:
         except ValueError:
             raise InputError(f"--pso {item!r}: {value!r} is not a number") from None
     return opts
+
+
+@dataclass(frozen=True)
+class SwarmObjective:
+    """pyswarms's objective contract over an :class:`Evaluator`.
+
+    Positions (particles, dims) -> costs (particles,) against problem 0; positions
+    (swarms, particles, dims) -> costs (swarms, particles), swarm s against problem s
+    (the speed study's lockstep swarms), all in one batch.
+    """
+
+    evaluator: Evaluator
+    space: ParameterSpace
+
+    def __call__(self, positions: np.ndarray) -> np.ndarray:
+        pos = np.asarray(positions, dtype=np.float64)
+        if pos.ndim == 2:
+            return self.evaluator.costs(self.space.to_params(pos))
+        swarms, particles, dims = pos.shape
+        assign = np.repeat(np.arange(swarms), particles)
+        return self.evaluator.costs(self.space.to_params(pos.reshape(swarms * particles, dims)), assign).reshape(
+            swarms, particles)
 
 
 @dataclass

@@ -2,11 +2,11 @@
 
 A lab folder holds one run per wheel speed, ``<speed>ms/`` with ``lapSS.txt`` (the
 initial surface, lap ``start_lap``) and ``lapTT.txt`` (the target, lap ``target_lap``).
-Each iteration evaluates S speeds x P particles as one simulation of S*P members,
-ordered speed-major (member ``s*P + p`` is particle p of speed s), each member starting
-from its own speed's initial surface; speed s's P profiles are scored against its own
-target by its own :class:`~wbwarp.metrics.objectives.MultiTargetObjective` (the same
-objective ``wbwarp fit`` builds). The S swarms advance in lockstep
+Each speed is one :class:`~wbwarp.fit.problem.Problem`; each iteration evaluates S
+speeds x P particles as one batch of S*P members of one
+:class:`~wbwarp.fit.evaluator.Evaluator`, ordered speed-major (member ``s*P + p`` is
+particle p of speed s), each member starting from its own speed's initial surface and
+scored against its own speed's target (the same problem ``wbwarp fit`` builds). The S swarms advance in lockstep
 (:mod:`wbwarp.studies.lockstep`), so speed s's result equals ``wbwarp fit`` on that speed
 alone with the same seed.
 
@@ -20,24 +20,22 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from scipy.stats import spearmanr
 
-from .. import surfaces
 from ..errors import InputError
-from ..fit.problem import Timings, cut_profiles_at_laps, reuse_simulation
-from ..fit.pso import FitResult
+from ..fit.evaluator import Evaluator, Timings
+from ..fit.problem import Problem
+from ..fit.pso import FitResult, SwarmObjective
 from ..fit.space import ParameterSpace
+from ..grid import Grid
 from ..metrics.amplitude import crest_to_trough
-from ..metrics.objectives import MultiTargetObjective, Target
 from ..metrics.spectra import dominant_wavelength
 from ..params import ModelOptions
-from ..profiles import load_profile
-from ..simulation import Simulation
 from .amplitude_growth import find_growth_table, load_growth_table, speed_value
 from .lockstep import run_lockstep_pso
 
@@ -88,54 +86,6 @@ def _is_speed(name: str) -> bool:
     return True
 
 
-@dataclass
-class MultiSpeedObjective:
-    """Costs of S swarms of P particles, one speed each, from one batched simulation.
-
-    ``initials``: (S, ny, nx) mm; ``objectives``: one per speed, in the same order.
-    """
-
-    initials: np.ndarray
-    objectives: list[MultiTargetObjective]
-    space: ParameterSpace
-    start_lap: int
-    options: ModelOptions
-    device: str = "auto"
-    cut_row: int | None = None
-    timings: Timings = field(default_factory=Timings)
-    _sim: Simulation | None = field(default=None, repr=False)
-
-    def __post_init__(self) -> None:
-        if len(self.objectives) != self.initials.shape[0]:
-            raise InputError(f"{len(self.objectives)} objectives for {self.initials.shape[0]} initial surfaces")
-        self.cut_row = self.initials.shape[1] // 2 if self.cut_row is None else self.cut_row
-
-    @property
-    def device_used(self) -> str:
-        return self._sim.device if self._sim is not None else self.device
-
-    def profiles_at_laps(self, positions: np.ndarray) -> dict[int, np.ndarray]:
-        """Run positions (S, P, dims) as S*P members: {lap: cut profiles (S*P, nx) float64}."""
-        swarms, particles, dims = positions.shape
-        params = self.space.to_params(positions.reshape(swarms * particles, dims))
-        self._sim = reuse_simulation(self._sim, lambda: np.repeat(self.initials, particles, axis=0), params,
-                                     self.options, self.device)
-        laps = {lap for o in self.objectives for lap in o.laps}
-        return cut_profiles_at_laps(self._sim, laps, self.start_lap, self.cut_row, self.timings)
-
-    def __call__(self, positions: np.ndarray) -> np.ndarray:
-        """Positions (S, P, dims) -> costs (S, P), each speed against its own targets."""
-        profiles = self.profiles_at_laps(positions)
-        p = positions.shape[1]
-        t0 = time.perf_counter()
-        costs = np.stack([o.cost({lap: profiles[lap][s * p:(s + 1) * p] for lap in o.laps})
-                          for s, o in enumerate(self.objectives)])
-        self.timings.objective_s += time.perf_counter() - t0
-        self.timings.calls += 1
-        self.timings.evaluations += costs.size
-        return costs
-
-
 @dataclass(frozen=True)
 class StudySetup:
     """The speeds, grid, model and objective of a study."""
@@ -179,13 +129,12 @@ class StudyResult:
     interrupted: bool
 
 
-def build_objective(setup: StudySetup) -> MultiSpeedObjective:
-    """Initial surfaces and targets of every speed, resampled onto the grid."""
-    initials = np.stack([surfaces.extrude(load_profile(r.initial, setup.nx, setup.dx_mm), setup.ny) for r in setup.runs])
-    objectives = [MultiTargetObjective([Target(load_profile(r.target, setup.nx, setup.dx_mm), setup.target_lap)],
-                                       setup.objective, setup.dx_mm, setup.band) for r in setup.runs]
-    return MultiSpeedObjective(initials, objectives, setup.space, setup.start_lap, setup.options, setup.device,
-                               setup.cut_row)
+def build_problems(setup: StudySetup) -> list[Problem]:
+    """One :class:`Problem` per speed: its initial surface and target, resampled onto the grid."""
+    grid = Grid(setup.nx, setup.ny, setup.dx_mm)
+    return [Problem.from_lab(r.initial, [(r.target, setup.target_lap)], grid, start_lap=setup.start_lap,
+                             objective=setup.objective, band=setup.band, options=setup.options, cut_row=setup.cut_row,
+                             name=r.name) for r in setup.runs]
 
 
 def _table_amplitudes(setup: StudySetup) -> list[float]:
@@ -202,14 +151,16 @@ def _table_amplitudes(setup: StudySetup) -> list[float]:
 def run_study(setup: StudySetup, particles: int, iters: int, pso: dict[str, float], seed: int,
               on_iteration: Callable[[int, list[float]], None] | None = None) -> StudyResult:
     """Fit every speed in one batched job, then evaluate the amplitude of data and best model."""
-    objective = build_objective(setup)
+    problems = build_problems(setup)
+    evaluator = Evaluator(problems, device=setup.device)
     t0 = time.perf_counter()
-    fits = run_lockstep_pso(objective, len(setup.runs), setup.space, particles, iters, pso, seed, on_iteration)
+    fits = run_lockstep_pso(SwarmObjective(evaluator, setup.space), len(setup.runs), setup.space, particles, iters, pso,
+                            seed, on_iteration)
     wall = time.perf_counter() - t0
-    best = np.stack([f.best_position for f in fits])[:, None, :]
-    data = np.stack([o.targets[0].profile for o in objective.objectives])
+    best = np.stack([f.best_position for f in fits])
+    data = np.stack([p.targets[0].profile for p in problems])
     if np.all(np.isfinite(best)):
-        model = objective.profiles_at_laps(best)[setup.target_lap]
+        model = evaluator.profiles(setup.space.to_params(best), np.arange(len(problems)))[setup.target_lap]
         amp_model = np.asarray(crest_to_trough(model, setup.dx_mm))
         wl_model = np.asarray(dominant_wavelength(model - model.mean(axis=1, keepdims=True), setup.dx_mm)[0])
     else:
@@ -218,7 +169,7 @@ def run_study(setup: StudySetup, particles: int, iters: int, pso: dict[str, floa
     wl_data = np.asarray(dominant_wavelength(data, setup.dx_mm)[0])
     results = [SpeedResult(r, f, float(amp_data[s]), float(amp_model[s]), table, float(wl_data[s]), float(wl_model[s]))
                for s, (r, f, table) in enumerate(zip(setup.runs, fits, _table_amplitudes(setup)))]
-    return StudyResult(results, wall, sum(f.n_evaluations for f in fits), objective.device_used, objective.timings,
+    return StudyResult(results, wall, sum(f.n_evaluations for f in fits), evaluator.device_used, evaluator.timings,
                        fits[0].interrupted)
 
 

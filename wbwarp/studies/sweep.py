@@ -1,9 +1,9 @@
 """Running a sweep: chunks of members as batched simulations, and the rows they give.
 
 Each chunk is one :class:`~wbwarp.simulation.Simulation` of up to ``chunk`` members that
-share one initial surface. With targets the chunk goes through
-:meth:`BatchedObjective.profiles_at_laps <wbwarp.fit.problem.BatchedObjective.profiles_at_laps>`
-and is scored against them; without, it runs ``steps`` laps. Every member gives one row
+share one initial surface. With targets each initial surface is one
+:class:`~wbwarp.fit.problem.Problem` and the chunk is one batch of their
+:class:`~wbwarp.fit.evaluator.Evaluator`; without, it runs ``steps`` laps. Every member gives one row
 (:data:`CSV_HEADER`) from its cut profile at the final lap:
 
 - ``cost``: the objective against the targets (empty without targets);
@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..fit.problem import BatchedObjective
-from ..fit.space import ParameterSpace
+from ..fit.evaluator import Evaluator
+from ..fit.problem import Problem
 from ..metrics.amplitude import crest_to_trough
 from ..metrics.objectives import MultiTargetObjective
 from ..metrics.spectra import dominant_wavelength, rms
@@ -66,24 +66,23 @@ class SweepSetup:
 class ChunkRunner:
     """Final cut profiles (M, nx) in mm, and costs (M,) with targets, of a chunk of members.
 
-    One simulation (or batched objective) is kept and reused while chunks keep the same
-    size and initial surface.
+    One simulation (or evaluator, whose problems are the initial surfaces) is kept and
+    reused while chunks keep the same size.
     """
 
     setup: SweepSetup
     _sim: Simulation | None = field(default=None, repr=False)
-    _evaluator: tuple[str, BatchedObjective] | None = field(default=None, repr=False)
+    _evaluator: Evaluator | None = field(default=None, repr=False)
 
     def __call__(self, initial: str, params: ModelParams) -> tuple[np.ndarray, np.ndarray | None]:
         s = self.setup
         if s.objective is None:
             return self._simulate(initial, params), None
-        if self._evaluator is None or self._evaluator[0] != initial:
-            space = ParameterSpace.build(PARAM_NAMES, {}, {}, s.surfaces[initial].shape[1])
-            self._evaluator = initial, BatchedObjective(s.surfaces[initial], space, s.objective, s.start_lap,
-                                                        s.options, device=s.device, cut_row=s.cut_row)
-        profiles = self._evaluator[1].profiles_at_laps(params)
-        return profiles[max(s.objective.laps)], s.objective.cost(profiles)
+        if self._evaluator is None:
+            self._evaluator = Evaluator([Problem(h, s.objective, s.start_lap, s.options, s.dx_mm, s.cut_row, name=name)
+                                         for name, h in s.surfaces.items()], device=s.device)
+        result = self._evaluator.evaluate(params, list(s.surfaces).index(initial))
+        return result.profiles[max(s.objective.laps)], result.costs
 
     def _simulate(self, initial: str, params: ModelParams) -> np.ndarray:
         s = self.setup
