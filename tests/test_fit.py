@@ -127,7 +127,7 @@ def test_fit_on_lab_data_is_no_worse_than_the_thesis(lab_dir: Path, tmp_path: Pa
     """64 particles x 100 iterations, direct, cellbedform float64 on 4450 x 1: the thesis's
     best cost was 139.54 with 10 x 100 (on 4450 x 40, the same numbers)."""
     out = tmp_path / "fit"
-    argv = ["fit", *thesis_args(lab_dir), "--particles", "64", "--iters", "100", "--seed", "0",
+    argv = ["fit", *thesis_args(lab_dir), "--method", "pso", "--particles", "64", "--iters", "100", "--seed", "0",
             "--bounds", "L0=0:4450,b=0:100", "--out", str(out), "--quiet"]
     assert main(argv) == 0
     fit = json.loads((out / "fit.json").read_text())

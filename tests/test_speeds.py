@@ -20,7 +20,7 @@ from wbwarp.fit.space import ParameterSpace
 from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.params import ModelOptions
 from wbwarp.profiles import load_profile
-from wbwarp.studies.lockstep import run_lockstep_pso
+from wbwarp.fit.lockstep import run_lockstep_pso
 from wbwarp.studies.speeds import StudySetup, discover, run_study
 
 NX = 800
@@ -87,7 +87,8 @@ def test_discover_refuses_missing_runs(lab_dir: Path, tmp_path: Path) -> None:
 
 def test_cli_writes_table_json_and_plot(lab_dir: Path, tmp_path: Path, main, capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / "sp"
-    assert main(["speeds", str(lab_dir), "--speeds", "1.03,1.29", "--particles", "3", "--iters", "2", "--nx", str(NX),
+    assert main(["speeds", str(lab_dir), "--speeds", "1.03,1.29", "--method", "pso", "--particles", "3", "--iters", "2",
+                 "--nx", str(NX),
                  "--device", "cpu", "--quiet", "--out", str(out)]) == 0
     said = capsys.readouterr().out
     assert "1.03ms" in said and "1.29ms" in said and str(out) in said
@@ -131,7 +132,8 @@ def test_cli_interrupted_keeps_the_iterations_done(lab_dir: Path, tmp_path: Path
 
     monkeypatch.setattr(SwarmObjective, "__call__", interrupt_second)
     out = tmp_path / "sp"
-    assert main(["speeds", str(lab_dir), "--speeds", "1.29,2.08", "--particles", "2", "--iters", "5", "--nx", str(NX),
+    assert main(["speeds", str(lab_dir), "--speeds", "1.29,2.08", "--method", "pso", "--particles", "2", "--iters", "5",
+                 "--nx", str(NX),
                  "--device", "cpu", "--quiet", "--out", str(out)]) == 130
     record = json.loads((out / "speeds.json").read_text())
     assert record["interrupted"] and [len(s["cost_history"]) for s in record["speeds"]] == [1, 1]

@@ -16,7 +16,9 @@ from ..fit.evaluator import Evaluator
 from ..fit.plots import cost_figure, profile_figure, spectrum_figure
 from ..fit.problem import Problem
 from ..fit.pso import FitResult, IterationRecord, SwarmObjective, parse_pso_options, run_pso
+from ..fit.clamp import clamp_report
 from ..fit.space import ParameterSpace, parse_bounds, parse_names
+from ..fit.strategy import GlobalFit, GlobalSettings, global_fit
 from ..metrics.objectives import default_band
 from ..output import atomic_output_dir, write_json
 from ..params import ModelParams
@@ -39,13 +41,52 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g = p.add_argument_group("fit")
     g.add_argument("--steps", type=int, default=None, help="laps of the synthetic case (with --target the laps come from the targets)")
     g.add_argument("--fit", default="L0,b", help="parameters to fit, any of L0,b,D,Q (default L0,b; the others stay at --L0 ... --Q)")
-    g.add_argument("--bounds", default=None, help="NAME=lo:hi,... (default L0=0:nx, b=0:100, D=0:1.49, Q=0:1)")
-    g.add_argument("--particles", type=int, default=10, help="swarm size (default 10, the thesis's)")
-    g.add_argument("--iters", type=int, default=100, help="PSO iterations (default 100, the thesis's)")
-    g.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9, the thesis's)")
+    g.add_argument("--bounds", default=None, help=BOUNDS_HELP)
+    add_strategy_options(g)
     common.add_output_options(p, "fit")
     common.add_recording_options(p)
     p.set_defaults(func=run)
+
+
+BOUNDS_HELP = ("NAME=lo:hi,... (default L0=-nx/4:1.6nx, i.e. -1112.5:7120 on the 4450-cell track, b=0:100, D=0:1.49, "
+               "Q=0:1; they contain every published thesis set, L0 -70.89..6794.85, b 10..68.99)")
+
+
+def add_strategy_options(g: argparse._ArgumentGroup) -> None:
+    """``--method`` and the budgets of the global strategy and of plain PSO."""
+    d = GlobalSettings()
+    g.add_argument("--method", choices=("global", "pso"), default=None,
+                   help="global: a coarse landscape over the bounds, then PSO swarms in its best basins (default with "
+                        "measured targets); pso: one GlobalBestPSO over the bounds, the thesis's method (default of the "
+                        "synthetic self-check)")
+    g.add_argument("--coarse", default=None, metavar="NxM",
+                   help="global: landscape points per fitted parameter, e.g. 166x21 (default one per 50 cells of L0, "
+                        "5 cells/mm of b, 0.15 of D, 0.1 mm of Q: 166x21 for L0,b on the lab track)")
+    g.add_argument("--basins", type=int, default=d.basins, help=f"global: basins refined (default {d.basins})")
+    g.add_argument("--box", type=float, default=d.box,
+                   help=f"global: half-width of a basin's swarm bounds, in landscape steps (default {d.box:g})")
+    g.add_argument("--refine-particles", type=int, default=d.particles,
+                   help=f"global: particles per basin swarm (default {d.particles})")
+    g.add_argument("--refine-iters", type=int, default=d.iters, help=f"global: PSO iterations per basin (default {d.iters})")
+    g.add_argument("--particles", type=int, default=10, help="pso: swarm size (default 10, the thesis's)")
+    g.add_argument("--iters", type=int, default=100, help="pso: iterations (default 100, the thesis's)")
+    g.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. of every swarm (default c1=0.5,c2=0.3,w=0.9, the thesis's)")
+
+
+def strategy_settings(args: argparse.Namespace, dims: int) -> GlobalSettings:
+    """The global strategy's settings from the options."""
+    coarse = None
+    if args.coarse is not None:
+        try:
+            coarse = tuple(int(v) for v in args.coarse.lower().split("x"))
+        except ValueError:
+            raise InputError(f"--coarse {args.coarse}: expected counts like 166x21") from None
+        if len(coarse) != dims:
+            raise InputError(f"--coarse {args.coarse}: give one count per fitted parameter ({dims})")
+    settings = GlobalSettings(coarse, args.basins, GlobalSettings().separation, args.box, args.refine_particles,
+                              args.refine_iters, parse_pso_options(args.pso))
+    settings.check()
+    return settings
 
 
 def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, float]]:
@@ -108,6 +149,58 @@ def _record_best_run(recorder, problem: Problem, result: FitResult, evaluator: E
     run_with_snapshots(sim, steps, 1, frame)
 
 
+def _run_pso(evaluator: Evaluator, space: ParameterSpace, pso_options: dict[str, float], recorder,
+             args: argparse.Namespace) -> FitResult:
+    progress = bar(args.iters, "fit", "iter", quiet=args.quiet)
+
+    def on_iteration(rec: IterationRecord) -> None:
+        progress.set_postfix(best=f"{rec.best_cost:.4g}", refresh=False)
+        progress.update(1)
+        if recorder is not None:
+            recorder.log_fit_iteration(rec.iteration, rec.positions, rec.costs, list(space.names),
+                                       rec.best_cost, space.full(rec.best_position))
+
+    result = run_pso(SwarmObjective(evaluator, space), space, args.particles, args.iters, pso_options, args.seed,
+                     on_iteration)
+    progress.close()
+    return result
+
+
+def _run_global(evaluator: Evaluator, space: ParameterSpace, settings: GlobalSettings,
+                args: argparse.Namespace) -> GlobalFit:
+    budget = settings.evaluations(space)
+    progress = bar(budget["landscape"] + budget["refine"], "fit (global)", "eval", quiet=args.quiet)
+    seen = {"landscape": 0, "refine": 0}
+
+    def on_progress(stage: str, done: int, total: int) -> None:
+        now = round(budget[stage] * done / total)
+        progress.update(now - seen[stage])
+        seen[stage] = now
+        progress.set_postfix(stage=stage, refresh=False)
+
+    found = global_fit(evaluator, space, settings, args.seed, on_progress)[0]
+    progress.close()
+    return found
+
+
+def _stages(method: str, found: GlobalFit | None, result: FitResult, wall: float) -> list[dict]:
+    """What ran, stage by stage: evaluations and wall seconds (the record's ``stages``)."""
+    if found is None:
+        return [{"stage": "pso", "evaluations": result.n_evaluations, "wall_s": wall}]
+    conf = found.landscape.confidence_region()
+    return [
+        {"stage": "landscape", "evaluations": found.stage_evaluations["landscape"],
+         "wall_s": found.stage_wall_s["landscape"], "best_cost": float(np.nanmin(found.landscape.costs)),
+         "confidence_region_5pct": conf,
+         "basins": [{"rank": b.rank, **b.position, "cost": b.cost} for b in found.basins]},
+        {"stage": "refine", "evaluations": found.stage_evaluations["refine"], "wall_s": found.stage_wall_s["refine"],
+         "swarms": [{"basin": b.rank, "best_cost": f.best_cost, "best": f.best, "bounds": {
+             n: [float(lo), float(hi)] for n, lo, hi in zip(f.space.names, f.space.lower, f.space.upper)}}
+             for b, f in zip(found.basins, found.refinements)],
+         "best_basin": found.best_basin},
+    ]
+
+
 def run(args: argparse.Namespace) -> int:
     synthetic = args.initial is None and not args.target
     known: dict[str, float] | None = None
@@ -126,29 +219,30 @@ def run(args: argparse.Namespace) -> int:
     if synthetic and not args.bounds:
         bounds = {k: v for k, v in SYNTHETIC["bounds"].items() if k in names}
     space = ParameterSpace.build(names, bounds, {k: v for k, v in fixed_all.items() if k not in names}, problem.grid.nx)
+    method = args.method or ("pso" if synthetic else "global")
     pso_options = parse_pso_options(args.pso)
+    if args.particles < 1:
+        raise InputError(f"--particles {args.particles}: must be >= 1")
+    settings = strategy_settings(args, space.dims) if method == "global" else None
     evaluator = Evaluator(problem, device=args.device)
     out = args.out or common.default_out("fit")
 
     recorder = common.open_recorder(args, problem.grid.dx_mm, problem.start_lap)
     with atomic_output_dir(out, overwrite=args.overwrite) as tmp, recorder or contextlib.nullcontext():
-        progress = bar(args.iters, "fit", "iter", quiet=args.quiet)
-
-        def on_iteration(rec: IterationRecord) -> None:
-            progress.set_postfix(best=f"{rec.best_cost:.4g}", refresh=False)
-            progress.update(1)
-            if recorder is not None:
-                recorder.log_fit_iteration(rec.iteration, rec.positions, rec.costs, list(space.names),
-                                           rec.best_cost, space.full(rec.best_position))
-
         t0 = time.perf_counter()
-        result = run_pso(SwarmObjective(evaluator, space), space, args.particles, args.iters, pso_options, args.seed, on_iteration)
+        found: GlobalFit | None = None
+        if settings is not None:
+            found = _run_global(evaluator, space, settings, args)
+            result = found.result
+        else:
+            result = _run_pso(evaluator, space, pso_options, recorder, args)
         wall = time.perf_counter() - t0
-        progress.close()
-        if np.isfinite(result.best_cost):
+        fitted = np.isfinite(result.best_cost)
+        if fitted:
             _write_plots(tmp, problem, evaluator, result, args)
             if recorder is not None:
                 _record_best_run(recorder, problem, result, evaluator)
+        clamp = clamp_report(problem, result.best) if fitted else None
         record = {
             "command": "fit",
             "interrupted": result.interrupted,
@@ -157,6 +251,9 @@ def run(args: argparse.Namespace) -> int:
             "best": result.best if np.isfinite(result.best_cost) else None,
             "best_cost": result.best_cost if np.isfinite(result.best_cost) else None,
             "L0_mod_nx": float(np.mod(result.best["L0"], problem.grid.nx)) if np.isfinite(result.best_cost) else None,
+            "clamp": clamp,
+            "method": method,
+            "stages": _stages(method, found, result, wall),
             "cost_history": result.cost_history,
             "iterations_done": len(result.cost_history),
             "n_evaluations": result.n_evaluations,
@@ -168,8 +265,9 @@ def run(args: argparse.Namespace) -> int:
             "bounds": {n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
             "fixed": space.fixed,
             "pso": pso_options,
-            "particles": args.particles,
-            "iters": args.iters,
+            "particles": args.particles if method == "pso" else None,
+            "iters": args.iters if method == "pso" else None,
+            "global": None if settings is None else {**vars(settings), "coarse": list(settings.counts(space))},
             "objective": args.objective,
             "band": args.band,
             "steps": evaluator.steps,

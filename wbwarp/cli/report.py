@@ -11,7 +11,7 @@ from ..studies.report import build_report
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("report", help="figures and one HTML page (DIR/report/) of a simulate, fit or sweep folder",
                        description="Write DIR/report/: PNG figures (profiles against the measurement, spectra, "
-                       "space-time diagram, amplitude against the measured growth; cost history and particles for "
+                       "space-time diagram, amplitude against the thesis model's growth table; cost history and particles for "
                        "fits; heatmaps for sweeps) and report.html, which embeds them with the run's parameters. "
                        "An earlier report is replaced.")
     p.add_argument("folder", type=Path, metavar="DIR", help="output folder of wbwarp simulate, fit or sweep")

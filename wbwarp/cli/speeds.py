@@ -22,13 +22,16 @@ from ..fit.space import ParameterSpace, parse_bounds, parse_names
 from ..metrics.objectives import OBJECTIVES
 from ..output import atomic_output_dir, write_json
 from ..progress import bar
-from ..studies.speeds import StudyResult, StudySetup, discover, result_rows, run_study, summary
+from ..studies.speeds import StudyResult, StudySetup, discover, result_rows, run_global_study, run_study, summary
 from ..studies.speeds_plots import speeds_figure
 from . import common
+from .fit import BOUNDS_HELP, add_strategy_options, strategy_settings
 from .score import parse_band
 
 COLUMNS = ("speed", "speed_ms", "L0", "L0_mod_nx", "b", "D", "Q", "cost", "amplitude_data_mm", "amplitude_model_mm",
-           "amplitude_table_mm", "wavelength_data_mm", "wavelength_model_mm", "evaluations")
+           "amplitude_table_mm", "wavelength_data_mm", "wavelength_model_mm", "evaluations", "method", "regime",
+           "clamp_fraction", "L0_mod_nx_equivalent", "cost_pure_creep", "cost_thesis", "best_basin",
+           "conf5_L0_lo", "conf5_L0_hi", "conf5_b_lo", "conf5_b_hi")
 """Columns of ``speeds.csv``."""
 
 
@@ -53,10 +56,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
     f.add_argument("--fit", default="L0,b", help="parameters to fit (default L0,b; the others stay at --L0 ... --Q, "
                                                   "L0 and b defaulting to 4808.85 and 50.94)")
-    f.add_argument("--bounds", default=None, help="NAME=lo:hi,... (default L0=0:nx, b=0:100, D=0:1.49, Q=0:1)")
-    f.add_argument("--particles", type=int, default=10, help="particles per speed (default 10)")
-    f.add_argument("--iters", type=int, default=100, help="PSO iterations (default 100)")
-    f.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9)")
+    f.add_argument("--bounds", default=None, help=BOUNDS_HELP)
+    add_strategy_options(f)
     f.add_argument("--seed", type=int, default=0,
                    help="seed of every swarm (default 0: each speed as `wbwarp fit --seed 0`)")
     common.add_output_options(p, "speeds")
@@ -90,11 +91,13 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
 
 def format_table(rows: list[dict]) -> str:
     """The table as aligned text, for the terminal."""
-    head = f"{'speed':>7} {'L0':>9} {'L0 mod nx':>9} {'b':>7} {'cost':>10} {'amp data':>8} {'amp model':>9}"
-    lines = [head + "   (cells, cells/mm, mm)"]
+    head = (f"{'speed':>7} {'L0':>9} {'L0 mod nx':>9} {'b':>7} {'cost':>10} {'b=0 cost':>9} {'thesis':>9} "
+            f"{'regime':>8} {'clamped':>8} {'amp meas':>8} {'amp model':>9} {'amp thesis':>10}")
+    lines = [head + "   (cells, cells/mm, mm; amp thesis = the growth table, a model run)"]
     for r in rows:
         lines.append(f"{r['speed']:>7} {r['L0']:9.2f} {r['L0_mod_nx']:9.2f} {r['b']:7.3f} {r['cost']:10.4g} "
-                     f"{r['amplitude_data_mm']:8.2f} {r['amplitude_model_mm']:9.2f}")
+                     f"{r['cost_pure_creep']:9.4g} {r['cost_thesis']:9.4g} {r['regime']:>8} {r['clamp_fraction']:8.2%} "
+                     f"{r['amplitude_data_mm']:8.2f} {r['amplitude_model_mm']:9.2f} {r['amplitude_table_mm']:10.2f}")
     return "\n".join(lines)
 
 
@@ -103,8 +106,13 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
         "command": "speeds",
         "interrupted": result.interrupted,
         "options": {k: v for k, v in vars(args).items() if k != "func"},
+        "method": result.method,
+        "amplitude_metric": "thesis crest-to-trough per speed (cutoff 0.2 cycles/mm, 0.02 at 0.78 m/s; crests 200 mm "
+                            "apart); amplitude_data_mm: measured lab profile; amplitude_model_mm: fitted model; "
+                            "amplitude_table_mm: the thesis model's growth table (row target_lap - 5), not a measurement",
         "speeds": [{**row, "initial": r.run.initial, "target": r.run.target, "cost_history": r.fit.cost_history,
-                    "final_positions": r.fit.last_positions, "final_costs": r.fit.last_costs}
+                    "final_positions": r.fit.last_positions, "final_costs": r.fit.last_costs, "clamp": r.clamp,
+                    "thesis_costs": r.thesis_costs, **_global_details(r)}
                    for row, r in zip(rows, result.results)],
         "summary": summary(rows),
         "fitted": list(setup.space.names),
@@ -116,7 +124,8 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
         "model_options": setup.options.as_dict(),
         "device": device_description(result.device),
         "versions": common.versions(),
-        "members_per_iteration": len(setup.runs) * args.particles,
+        "members_per_iteration": len(setup.runs) * (args.particles if result.method == "pso"
+                                                     else args.basins * args.refine_particles),
         "evaluations": result.evaluations,
         "wall_s": result.wall_s,
         "evaluations_per_s": result.evaluations / result.wall_s if result.wall_s > 0 else None,
@@ -125,11 +134,19 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
     }
 
 
-def run(args: argparse.Namespace) -> int:
-    setup = _setup(args)
+def _global_details(r) -> dict:
+    g = r.global_fit
+    if g is None:
+        return {}
+    return {"stage_evaluations": g.stage_evaluations, "stage_wall_s": g.stage_wall_s,
+            "basins": [{"rank": b.rank, **b.position, "cost": b.cost} for b in g.basins],
+            "refined": [{"basin": b.rank, "best_cost": f.best_cost, "best": f.best} for b, f in zip(g.basins, g.refinements)],
+            "confidence_region_5pct": g.landscape.confidence_region()}
+
+
+def _run(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
     pso = parse_pso_options(args.pso)
-    out = args.out or common.default_out("speeds")
-    with atomic_output_dir(out, overwrite=args.overwrite) as tmp:
+    if (args.method or "global") == "pso":
         progress = bar(args.iters, "speeds", "iter", quiet=args.quiet)
 
         def on_iteration(i: int, best: list[float]) -> None:
@@ -138,6 +155,31 @@ def run(args: argparse.Namespace) -> int:
 
         result = run_study(setup, args.particles, args.iters, pso, args.seed, on_iteration)
         progress.close()
+        return result
+    settings = strategy_settings(args, setup.space.dims)
+    budget = settings.evaluations(setup.space)
+    total = len(setup.runs) * (budget["landscape"] + budget["refine"])
+    progress = bar(total, "speeds (global)", "eval", quiet=args.quiet)
+    seen = {"landscape": 0, "refine": 0}
+
+    def on_progress(stage: str, done: int, of: int) -> None:
+        now = round(len(setup.runs) * budget[stage] * done / of)
+        progress.update(now - seen[stage])
+        seen[stage] = now
+        progress.set_postfix(stage=stage, refresh=False)
+
+    result = run_global_study(setup, settings, args.seed, on_progress)
+    progress.close()
+    return result
+
+
+def run(args: argparse.Namespace) -> int:
+    setup = _setup(args)
+    if args.particles < 1:
+        raise InputError(f"--particles {args.particles}: must be >= 1")
+    out = args.out or common.default_out("speeds")
+    with atomic_output_dir(out, overwrite=args.overwrite) as tmp:
+        result = _run(args, setup)
         rows = result_rows(result, setup.nx)
         _write_csv(tmp / "speeds.csv", rows)
         write_json(tmp / "speeds.json", _record(args, setup, result, rows))
@@ -145,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
             speeds_figure(rows, setup.nx, setup.target_lap, result.wall_s).savefig(tmp / "speeds.png")
     print(format_table(rows))
     state = "interrupted" if result.interrupted else "done"
-    print(f"wbwarp speeds {state}: {len(rows)} speeds x {args.particles} particles, {result.evaluations} evaluations "
+    print(f"wbwarp speeds {state} ({result.method}): {len(rows)} speeds, {result.evaluations} evaluations "
           f"in {result.wall_s:.1f} s on {result.device}; results in {out}/",
           file=sys.stderr if result.interrupted else sys.stdout)
     return 130 if result.interrupted else 0

@@ -53,3 +53,29 @@ def cost_figure(path: Path, history: list[float]) -> None:
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def landscape_figure(path: Path, landscape, basins: list[dict], thesis: list[dict]) -> None:
+    """Log-colour heatmap of a 2-parameter :class:`~wbwarp.fit.landscape.Landscape`; the
+    best basin (red star), the other basins (circles) and the thesis's points (crosses) marked."""
+    from matplotlib.colors import LogNorm
+
+    (x_name, y_name), (xs, ys) = landscape.grid.names, landscape.grid.axes
+    c = np.where(np.isfinite(landscape.costs), landscape.costs, np.nan)
+    positive = c[np.isfinite(c) & (c > 0)]
+    norm = LogNorm(vmin=positive.min(), vmax=positive.max()) if positive.size and positive.min() < positive.max() else None
+    fig, ax = plt.subplots(figsize=(10, 5), dpi=150)
+    mesh = ax.pcolormesh(xs, ys, c.T, shading="nearest", norm=norm, cmap="viridis", rasterized=True)
+    fig.colorbar(mesh, ax=ax, label="cost (log colour)")
+    for b in basins[1:]:
+        ax.plot(b[x_name], b[y_name], "o", mfc="none", mec="white", ms=6)
+    if basins:
+        ax.plot(basins[0][x_name], basins[0][y_name], "*", color="red", ms=14, label=f"best {basins[0]['cost']:.4g}")
+    for t in thesis:
+        ax.plot(t[x_name], t[y_name], "X", color="orange", ms=10, mec="black", label=f"thesis ({t['label']}) {t['cost']:.4g}")
+    ax.set(xlabel=x_name, ylabel=y_name, title="Cost landscape (circles: other basins)")
+    if basins or thesis:
+        ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -47,19 +47,21 @@ class SwarmObjective:
     """pyswarms's objective contract over an :class:`Evaluator`.
 
     Positions (particles, dims) -> costs (particles,) against problem 0; positions
-    (swarms, particles, dims) -> costs (swarms, particles), swarm s against problem s
-    (the speed study's lockstep swarms), all in one batch.
+    (swarms, particles, dims) -> costs (swarms, particles), swarm s against problem
+    ``swarm_problems[s]`` (default s: the speed study's lockstep swarms), all in one batch.
     """
 
     evaluator: Evaluator
     space: ParameterSpace
+    swarm_problems: tuple[int, ...] | None = None
 
     def __call__(self, positions: np.ndarray) -> np.ndarray:
         pos = np.asarray(positions, dtype=np.float64)
         if pos.ndim == 2:
             return self.evaluator.costs(self.space.to_params(pos))
         swarms, particles, dims = pos.shape
-        assign = np.repeat(np.arange(swarms), particles)
+        owners = np.arange(swarms) if self.swarm_problems is None else np.asarray(self.swarm_problems)
+        assign = np.repeat(owners, particles)
         return self.evaluator.costs(self.space.to_params(pos.reshape(swarms * particles, dims)), assign).reshape(
             swarms, particles)
 

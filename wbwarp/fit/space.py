@@ -40,9 +40,21 @@ def parse_bounds(text: str | None) -> dict[str, tuple[float, float]]:
     return out
 
 
+L0_BOUNDS_TRACKS = (-0.25, 1.6)
+"""Default L0 bounds in track lengths: from -nx/4 (no saltation: L = L0 + b h < 0 is
+clamped to 0 wherever h < -L0/b) to 1.6 nx (beyond the track, where L0 and L0 - nx differ
+once the clamp acts); -1112.5 to 7120 cells on the 4450-cell lab track."""
+
+B_BOUNDS = (0.0, 100.0)
+"""Default b bounds (cells/mm): from 0 (pure creep) up."""
+
+
 def default_bounds(nx: int) -> dict[str, tuple[float, float]]:
-    """Bounds when none are given: L0 over one track length, b up to 100 cells/mm."""
-    return {"L0": (0.0, float(nx)), "b": (0.0, 100.0), "D": (0.0, 1.49), "Q": (0.0, 1.0)}
+    """Bounds when none are given: L0 from -nx/4 to 1.6 nx, b 0 to 100 cells/mm, D 0 to
+    1.49, Q 0 to 1 mm. They contain every published thesis parameter set on the lab
+    track (L0 -70.89 ... 6794.85, b 10 ... 68.99)."""
+    lo, hi = L0_BOUNDS_TRACKS
+    return {"L0": (lo * nx, hi * nx), "b": B_BOUNDS, "D": (0.0, 1.49), "Q": (0.0, 1.0)}
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Crest-to-trough ripple amplitude, as the thesis code computes it.
+"""Crest-to-trough ripple amplitude, as the thesis code computes it, with its presets.
 
 Definition (``CellBedform.obtain_average_amplitude`` in
 ``washboad_fft_comparison/fft_comparison_cellbedform.py`` of the thesis repository
@@ -32,9 +32,16 @@ Consequences worth knowing:
   mean, the odd extension makes a spurious crest or trough near the seam.
 - On a profile without ripples the amplitude measures roughness bumps at least
   200 mm apart (about 2 mm on the measured sub-critical lap-80 profiles).
+
+The thesis used several settings: :data:`PRESETS` names them, and
+:func:`growth_table_metric` gives the one its published growth table
+(``amplitude_growth.csv``) used for each speed (a 0.02 cycles/mm cutoff at 0.78 m/s,
+0.2 elsewhere). The same metric applies to measured and simulated profiles alike.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.signal import butter, filtfilt, find_peaks
@@ -49,6 +56,34 @@ MIN_SPACING_MM = 200.0
 
 FILTER_ORDER = 5
 """Order of the Butterworth low-pass (applied twice by filtfilt)."""
+
+
+@dataclass(frozen=True)
+class AmplitudeMetric:
+    """The crest-to-trough settings: low-pass cutoff (cycles/mm) and crest spacing (mm)."""
+
+    cutoff_cycles_per_mm: float = 1.0 / CUTOFF_MM
+    min_spacing_mm: float = MIN_SPACING_MM
+
+    def __call__(self, z: np.ndarray, dx_mm: float = 1.0) -> np.ndarray | float:
+        """:func:`crest_to_trough` of ``z`` (mm) with these settings."""
+        if not (np.isfinite(self.cutoff_cycles_per_mm) and self.cutoff_cycles_per_mm > 0):
+            raise InputError(f"cutoff: must be a positive frequency in cycles/mm, got {self.cutoff_cycles_per_mm}")
+        return crest_to_trough(z, dx_mm, 1.0 / self.cutoff_cycles_per_mm, self.min_spacing_mm)
+
+
+PRESETS: dict[str, AmplitudeMetric] = {
+    "thesis": AmplitudeMetric(0.2, 200.0),
+    "thesis-0.78ms": AmplitudeMetric(0.02, 200.0),
+}
+"""Named settings: ``thesis`` (0.2 cycles/mm, 200 mm; every speed of the thesis's
+comparison scripts and of its growth table except 0.78 m/s), ``thesis-0.78ms`` (0.02
+cycles/mm, the growth table's 0.78 m/s column)."""
+
+
+def growth_table_metric(speed: str) -> AmplitudeMetric:
+    """The settings the thesis's growth table used for ``speed`` (``"0.78ms"``, ``"2.08ms"``)."""
+    return PRESETS["thesis-0.78ms" if speed == "0.78ms" else "thesis"]
 
 
 def _row_amplitude(smooth: np.ndarray, distance: int) -> float:

@@ -3,9 +3,9 @@
 - :mod:`.grid`, :mod:`.sweep`, :mod:`.workfolder`, :mod:`.sweep_plots`: ``wbwarp sweep``
   (members of a parameter grid as chunks of one batched simulation, resumable);
 - :mod:`.amplitude_growth`: crest-to-trough amplitude per lap from cut rows only, and the
-  measured growth table;
-- :mod:`.lockstep`, :mod:`.speeds`, :mod:`.speeds_plots`: ``wbwarp speeds`` (one PSO fit
-  per wheel speed, all swarms in one batch);
+  thesis model's growth table (simulated, row n = lap 5 + n);
+- :mod:`.speeds`, :mod:`.speeds_plots`: ``wbwarp speeds`` (one fit per wheel speed, all
+  speeds in one evaluator);
 - :mod:`.report`, :mod:`.report_figures`: ``wbwarp report``;
 - :mod:`.spectra`: process-independent spectra for the sweep's metrics.
 

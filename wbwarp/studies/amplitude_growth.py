@@ -6,9 +6,12 @@ it. :func:`amplitude_development` records both for every member after every lap 
 copying only the cut rows (M, nx) to the host, never the whole field (M, ny, nx): the
 reduction to one row per member happens on the device.
 
-The measured growth table of Ibagón et al. (2023), ``amplitude_growth.csv``, has a
-``lap`` column (laps 1..150) and one column of average amplitude (mm) per wheel speed,
-named like the speed folders (``2.08ms``). :func:`load_growth_table` reads it.
+The growth table ``amplitude_growth.csv`` is NOT a measurement: it is the thesis
+model's own simulated amplitude (its Fig. 8 workbook). Its ``lap`` column counts model
+steps n = 1..150 from the lap-5 surface, so row n is lap 5 + n
+(:attr:`GrowthTable.model_laps`); there is one column of amplitude (mm) per wheel
+speed, named like the speed folders (``2.08ms``). :func:`load_growth_table` reads it.
+Measured amplitudes come from the lab profiles themselves (:func:`measured_development`).
 """
 
 from __future__ import annotations
@@ -65,13 +68,30 @@ def amplitude_development(sim: Simulation, laps: int, row: int | None = None, dx
     return Development(steps, amplitude, spread)
 
 
+GROWTH_TABLE_START_LAP = 5
+"""Lap of the surface the growth table's simulations start from (its step 0)."""
+
+
 @dataclass(frozen=True)
 class GrowthTable:
-    """Measured average amplitude (mm) per lap (rows) and wheel speed (columns)."""
+    """The thesis model's simulated amplitude (mm) per model step (rows) and speed (columns).
+
+    ``laps``: the file's ``lap`` column, which counts model steps (1..150).
+    """
 
     laps: np.ndarray
     speeds: tuple[str, ...]
     amplitude_mm: np.ndarray
+
+    @property
+    def model_laps(self) -> np.ndarray:
+        """The lap each row describes: the start lap 5 plus the step count."""
+        return GROWTH_TABLE_START_LAP + self.laps
+
+    def at_lap(self, speed: str, lap: int) -> float:
+        """The table's (model) amplitude (mm) of ``speed`` after lap ``lap`` (NaN if absent)."""
+        rows = np.flatnonzero(self.model_laps == lap)
+        return float(self.column(speed)[rows[0]]) if rows.size and speed in self.speeds else float("nan")
 
     def column(self, speed: str) -> np.ndarray:
         """The amplitudes (mm) of one speed (``"2.08ms"``), one per lap of :attr:`laps`."""
@@ -81,7 +101,7 @@ class GrowthTable:
 
 
 def load_growth_table(path: str | Path) -> GrowthTable:
-    """Read ``amplitude_growth.csv``: a ``lap`` column, then one amplitude column (mm) per speed."""
+    """Read ``amplitude_growth.csv``: a ``lap`` (model step) column, then one amplitude column (mm) per speed."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such file")

@@ -9,7 +9,7 @@ name and renamed when complete, replacing an earlier report):
   lie beside it or in ``laps/``; lap = start lap + step), ``spectra.png`` (first and last
   saved lap), ``spacetime.png`` (lap x position, colour = height, from ``profiles.csv``),
   ``amplitude.png`` (crest-to-trough amplitude every lap, re-simulated from
-  ``initial.npy`` with the recorded parameters, against the measured growth table's
+  ``initial.npy`` with the recorded parameters, against the thesis model's growth table's
   column of the speed named in the initial file's path, e.g. ``2.08ms``);
 - fit: ``cost_history.png``, ``positions.png`` (final particles within the bounds) and,
   for fits to lab files, the best parameters re-simulated: ``profiles.png``,
@@ -102,14 +102,15 @@ def read_profiles(path: Path) -> tuple[np.ndarray, list[int], np.ndarray]:
 
 
 def growth_curve(initial: Path | None) -> tuple[np.ndarray, np.ndarray, str] | None:
-    """(laps, amplitude mm, speed) of the measured growth table column for the initial file's speed."""
+    """(laps, amplitude mm, speed) of the growth table column for the initial file's speed: the thesis
+    model's simulated amplitude (not a measurement), row n at lap 5 + n."""
     if initial is None:
         return None
     speed, path = speed_of(initial), find_growth_table(initial)
     if speed is None or path is None:
         return None
     table = load_growth_table(path)
-    return (table.laps, table.column(speed), speed) if speed in table.speeds else None
+    return (table.model_laps, table.column(speed), speed) if speed in table.speeds else None
 
 
 def rerun(h0: np.ndarray, params: dict[str, float], options: dict[str, str], device: str, steps: int, row: int,
@@ -149,7 +150,7 @@ def _amplitude(report: Report, out: Path, initial: Path | None, model: tuple[np.
     laps = model[0] if model is not None else saved[0]
     span = list(range(int(laps.min()), int(laps.max()) + 1))
     measured = None if initial is None else measured_development(initial, span, nx, dx_mm)
-    source = f", with the measured growth table ({table[2]})" if table else ""
+    source = f", with the thesis model's growth table ({table[2]}), a simulation, not a measurement" if table else ""
     _save(figs.amplitude_figure(model, saved, table, measured), out, "amplitude.png",
           f"Crest-to-trough amplitude (the thesis's metric) against lap{source}.", report)
 

@@ -90,13 +90,13 @@ def amplitude_figure(model: tuple[np.ndarray, np.ndarray] | None, saved: tuple[n
     """Crest-to-trough amplitude (mm) against lap.
 
     ``model``: (laps, amplitude) every lap; ``saved``: (laps, amplitude) of the saved
-    profiles; ``table``: (laps, amplitude, speed) of the measured growth table;
+    profiles; ``table``: (laps, amplitude, speed) of the thesis model's growth table (simulated, not measured);
     ``measured``: (laps, amplitude) of measured profiles by the same metric.
     """
     fig = Figure(figsize=(6, 3.8), layout="constrained")
     ax = fig.subplots()
     if table is not None:
-        ax.plot(table[0], table[1], color="0.45", lw=1.2, label=f"measured growth table ({table[2]})")
+        ax.plot(table[0], table[1], color="0.45", lw=1.2, label=f"thesis model, growth table ({table[2]})")
     if measured is not None and measured[0].size:
         ax.plot(measured[0], measured[1], "s", color="0.2", ms=5, label="measured profiles, same metric")
     if model is not None:

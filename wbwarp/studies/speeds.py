@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -28,16 +28,20 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from ..errors import InputError
+from ..fit.clamp import clamp_report
 from ..fit.evaluator import Evaluator, Timings
+from ..fit.lockstep import run_lockstep_pso
 from ..fit.problem import Problem
 from ..fit.pso import FitResult, SwarmObjective
 from ..fit.space import ParameterSpace
+from ..fit.strategy import GlobalFit, GlobalSettings, global_fit
+from ..fit.thesis import published_sets
 from ..grid import Grid
-from ..metrics.amplitude import crest_to_trough
+from ..metrics.amplitude import growth_table_metric
 from ..metrics.spectra import dominant_wavelength
-from ..params import ModelOptions
+from ..params import ModelOptions, ModelParams
 from .amplitude_growth import find_growth_table, load_growth_table, speed_value
-from .lockstep import run_lockstep_pso
+from ..fit.lockstep import run_lockstep_pso
 
 ONSET_MS = (1.03, 1.29)
 """Wheel speeds (m/s) between which the lab runs start to form washboard."""
@@ -106,7 +110,18 @@ class StudySetup:
 
 @dataclass(frozen=True)
 class SpeedResult:
-    """One speed's fit and the amplitude (mm) and wavelength (mm) at the target lap."""
+    """One speed's fit and what it says at the target lap.
+
+    Amplitudes (mm) use the thesis's metric for that speed
+    (:func:`~wbwarp.metrics.amplitude.growth_table_metric`): ``amplitude_data_mm`` of
+    the measured lab profile, ``amplitude_model_mm`` of the fitted model, and
+    ``amplitude_table_mm`` of the thesis's own model run (its growth table, row
+    target lap - 5; NOT a measurement). ``clamp``: :func:`~wbwarp.fit.clamp.clamp_report`;
+    ``regime``: :func:`regime`; ``cost_pure_creep``: the cost at b = 0 (no net
+    saltation), the trivial solution every fit must beat or match; ``thesis_costs``:
+    the published thesis sets scored on this problem; ``global_fit``: the stages of
+    the global strategy (None for ``--method pso``).
+    """
 
     run: SpeedRun
     fit: FitResult
@@ -115,6 +130,11 @@ class SpeedResult:
     amplitude_table_mm: float
     wavelength_data_mm: float
     wavelength_model_mm: float
+    clamp: dict[str, Any] = field(default_factory=dict)
+    regime: str = ""
+    cost_pure_creep: float = float("nan")
+    thesis_costs: dict[str, float] = field(default_factory=dict)
+    global_fit: GlobalFit | None = None
 
 
 @dataclass(frozen=True)
@@ -127,6 +147,16 @@ class StudyResult:
     device: str
     timings: Timings
     interrupted: bool
+    method: str = "pso"
+
+
+def regime(best: dict[str, float], clamp_fraction: float) -> str:
+    """Whether saltation acts in the fitted run: ``none`` (b = 0, or every jump clamped:
+    pure creep), ``partial`` (the clamp cuts the jumps from the deepest cells, h < -L0/b)
+    or ``full`` (no jump clamped)."""
+    if best["b"] == 0.0 or clamp_fraction >= 0.999:
+        return "none"
+    return "partial" if clamp_fraction > 0 else "full"
 
 
 def build_problems(setup: StudySetup) -> list[Problem]:
@@ -138,39 +168,72 @@ def build_problems(setup: StudySetup) -> list[Problem]:
 
 
 def _table_amplitudes(setup: StudySetup) -> list[float]:
-    """The growth table's amplitude (mm) at the target lap per speed (NaN where absent)."""
+    """The growth table's (thesis model) amplitude (mm) at the target lap per speed (NaN where absent)."""
     path = find_growth_table(setup.runs[0].initial)
     if path is None:
         return [float("nan")] * len(setup.runs)
     table = load_growth_table(path)
-    rows = np.flatnonzero(table.laps == setup.target_lap)
-    return [float(table.column(r.name)[rows[0]]) if rows.size and r.name in table.speeds else float("nan")
-            for r in setup.runs]
+    return [table.at_lap(r.name, setup.target_lap) for r in setup.runs]
 
 
 def run_study(setup: StudySetup, particles: int, iters: int, pso: dict[str, float], seed: int,
               on_iteration: Callable[[int, list[float]], None] | None = None) -> StudyResult:
-    """Fit every speed in one batched job, then evaluate the amplitude of data and best model."""
+    """Fit every speed by plain PSO (``--method pso``) in one batched job, then evaluate the results."""
     problems = build_problems(setup)
     evaluator = Evaluator(problems, device=setup.device)
     t0 = time.perf_counter()
     fits = run_lockstep_pso(SwarmObjective(evaluator, setup.space), len(setup.runs), setup.space, particles, iters, pso,
                             seed, on_iteration)
     wall = time.perf_counter() - t0
-    best = np.stack([f.best_position for f in fits])
+    return _finish(setup, problems, evaluator, fits, [None] * len(fits), wall, "pso")
+
+
+def run_global_study(setup: StudySetup, settings: GlobalSettings, seed: int,
+                     on_progress: Callable[[str, int, int], None] | None = None) -> StudyResult:
+    """Fit every speed with the global strategy (:mod:`wbwarp.fit.strategy`), all speeds in one
+    evaluator (each speed's result equals ``wbwarp fit`` on it alone), then evaluate the results."""
+    problems = build_problems(setup)
+    evaluator = Evaluator(problems, device=setup.device)
+    t0 = time.perf_counter()
+    found = global_fit(evaluator, setup.space, settings, seed, on_progress)
+    wall = time.perf_counter() - t0
+    return _finish(setup, problems, evaluator, [g.result for g in found], found, wall, "global")
+
+
+def _finish(setup: StudySetup, problems: list[Problem], evaluator: Evaluator, fits: list[FitResult],
+            found: list[GlobalFit | None], wall: float, method: str) -> StudyResult:
+    """Amplitudes of data and best model, clamp and regime, b = 0 and thesis costs per speed."""
+    evaluations = sum(f.n_evaluations for f in fits)
+    interrupted = any(f.interrupted for f in fits)
+    metrics = [growth_table_metric(r.name) for r in setup.runs]
     data = np.stack([p.targets[0].profile for p in problems])
+    n = len(problems)
+    best = np.stack([f.best_position for f in fits]) if len(fits) == n else np.full((n, setup.space.dims), np.nan)
     if np.all(np.isfinite(best)):
-        model = evaluator.profiles(setup.space.to_params(best), np.arange(len(problems)))[setup.target_lap]
-        amp_model = np.asarray(crest_to_trough(model, setup.dx_mm))
+        model = evaluator.profiles(setup.space.to_params(best), np.arange(n))[setup.target_lap]
+        amp_model = [float(m(z, setup.dx_mm)) for m, z in zip(metrics, model)]
         wl_model = np.asarray(dominant_wavelength(model - model.mean(axis=1, keepdims=True), setup.dx_mm)[0])
     else:
-        amp_model = wl_model = np.full(len(fits), np.nan)
-    amp_data = np.asarray(crest_to_trough(data, setup.dx_mm))
+        amp_model, wl_model = [float("nan")] * n, np.full(n, np.nan)
+    amp_data = [float(m(z, setup.dx_mm)) for m, z in zip(metrics, data)]
     wl_data = np.asarray(dominant_wavelength(data, setup.dx_mm)[0])
-    results = [SpeedResult(r, f, float(amp_data[s]), float(amp_model[s]), table, float(wl_data[s]), float(wl_model[s]))
-               for s, (r, f, table) in enumerate(zip(setup.runs, fits, _table_amplitudes(setup)))]
-    return StudyResult(results, wall, sum(f.n_evaluations for f in fits), evaluator.device_used, evaluator.timings,
-                       fits[0].interrupted)
+    creep = ModelParams.broadcast(n, **{**setup.space.fixed, **setup.space.full(setup.space.lower), "b": 0.0})
+    cost_creep = evaluator.costs(creep, np.arange(n)) if not interrupted else np.full(n, np.nan)
+    results = []
+    for s, (r, f, table) in enumerate(zip(setup.runs, fits, _table_amplitudes(setup))):
+        ok = np.isfinite(f.best_cost)
+        clamp = clamp_report(problems[s], f.best) if ok else {}
+        sets = published_sets(r.name)
+        thesis = {}
+        if sets and not interrupted:
+            params = ModelParams.broadcast(len(sets), **{**setup.space.fixed, **{k: v for k, v in f.best.items()
+                                                                                   if k in ("D", "Q")}},
+                                           L0=[v["L0"] for v in sets.values()], b=[v["b"] for v in sets.values()])
+            thesis = dict(zip(sets, (float(c) for c in evaluator.costs(params, s))))
+        results.append(SpeedResult(r, f, amp_data[s], amp_model[s], table, float(wl_data[s]), float(wl_model[s]), clamp,
+                                   regime(f.best, clamp["clamp_fraction"]) if ok else "", float(cost_creep[s]), thesis,
+                                   found[s]))
+    return StudyResult(results, wall, evaluations, evaluator.device_used, evaluator.timings, interrupted, method)
 
 
 def result_rows(result: StudyResult, nx: int) -> list[dict[str, Any]]:
@@ -178,25 +241,36 @@ def result_rows(result: StudyResult, nx: int) -> list[dict[str, Any]]:
     rows = []
     for r in result.results:
         best = r.fit.best if np.isfinite(r.fit.best_cost) else dict.fromkeys(("L0", "b", "D", "Q"), float("nan"))
+        g = r.global_fit
+        conf = g.landscape.confidence_region() if g is not None else None
         rows.append({"speed": r.run.name, "speed_ms": r.run.speed_ms, **best, "L0_mod_nx": float(np.mod(best["L0"], nx)),
                      "cost": r.fit.best_cost, "amplitude_data_mm": r.amplitude_data_mm,
                      "amplitude_model_mm": r.amplitude_model_mm, "amplitude_table_mm": r.amplitude_table_mm,
                      "wavelength_data_mm": r.wavelength_data_mm, "wavelength_model_mm": r.wavelength_model_mm,
-                     "evaluations": r.fit.n_evaluations})
+                     "evaluations": r.fit.n_evaluations, "method": result.method, "regime": r.regime,
+                     "clamp_fraction": r.clamp.get("clamp_fraction", float("nan")),
+                     "L0_mod_nx_equivalent": r.clamp.get("L0_mod_nx_equivalent", ""),
+                     "cost_pure_creep": r.cost_pure_creep,
+                     "cost_thesis": min(r.thesis_costs.values()) if r.thesis_costs else float("nan"),
+                     "best_basin": "" if g is None else (g.best_basin or ""),
+                     **{f"conf5_{n}_{end}": (float("nan") if conf is None else conf["ranges"][n][k])
+                        for n in ("L0", "b") for k, end in ((0, "lo"), (1, "hi"))}})
     return rows
 
 
-def summary(rows: list[dict[str, Any]]) -> dict[str, float | None]:
+def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Answers in numbers: rank correlation of L0, L0 mod nx and b with speed (None below 3 speeds),
-    and the mean amplitude (mm) of data and model below (<= 1.03 m/s) and above (>= 1.29 m/s) the onset."""
+    the mean amplitude (mm) of the measured profiles (data), the fitted model and the thesis model's growth
+    table (table) below (<= 1.03 m/s) and above (>= 1.29 m/s) the onset, and the saltation regime per speed."""
     speed = np.array([r["speed_ms"] for r in rows], dtype=float)
-    out: dict[str, float | None] = {}
+    out: dict[str, Any] = {"regime": {r["speed"]: r.get("regime", "") for r in rows}}
     for key in ("L0", "L0_mod_nx", "b"):
         values = np.array([r[key] for r in rows], dtype=float)
         ok = len(rows) >= 3 and np.all(np.isfinite(values)) and np.ptp(values) > 0
         out[f"spearman_{key}_vs_speed"] = float(spearmanr(speed, values).statistic) if ok else None
     for side, mask in (("below", speed <= ONSET_MS[0]), ("above", speed >= ONSET_MS[1])):
-        for source in ("data", "model"):
+        for source in ("data", "model", "table"):
             values = np.array([r[f"amplitude_{source}_mm"] for r in rows], dtype=float)[mask]
+            values = values[np.isfinite(values)]
             out[f"amplitude_{source}_{side}_onset_mm"] = float(np.mean(values)) if values.size else None
     return out

@@ -31,7 +31,7 @@ def speeds_figure(rows: list[dict], nx: int, target_lap: int, wall_s: float) -> 
     c.plot(speed, _column(rows, "amplitude_model_mm"), "s--", label="fitted model")
     table = _column(rows, "amplitude_table_mm")
     if np.isfinite(table).any():
-        c.plot(speed, table, "^:", color="0.4", label="growth table")
+        c.plot(speed, table, "^:", color="0.4", label="thesis model (growth table)")
     c.set(xlabel="wheel speed (m/s)", ylabel="crest-to-trough amplitude (mm)", title=f"amplitude at lap {target_lap}")
     c.legend(fontsize=8)
     cost = _column(rows, "cost")

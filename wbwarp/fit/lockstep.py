@@ -17,15 +17,15 @@ trajectory, bit for bit, as ``run_pso`` with the same seed on its own objective.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from pyswarms.backend.operators import compute_pbest
 from pyswarms.single import GlobalBestPSO
 
 from ..errors import InputError
-from ..fit.pso import THESIS_PSO, FitResult
-from ..fit.space import ParameterSpace
+from .pso import THESIS_PSO, FitResult
+from .space import ParameterSpace
 
 
 class _Track:
@@ -62,20 +62,29 @@ def _step(opt: GlobalBestPSO, costs: np.ndarray, i: int, iters: int) -> None:
 def run_lockstep_pso(
     evaluate: Callable[[np.ndarray], np.ndarray],
     swarms: int,
-    space: ParameterSpace,
+    space: ParameterSpace | Sequence[ParameterSpace],
     particles: int = 10,
     iters: int = 100,
     options: dict[str, float] | None = None,
-    seed: int = 0,
+    seed: int | Sequence[int] = 0,
     on_iteration: Callable[[int, list[float]], None] | None = None,
+    init_pos: Sequence[np.ndarray | None] | None = None,
 ) -> list[FitResult]:
     """Minimise ``swarms`` objectives over ``space`` at once; one :class:`FitResult` per swarm.
 
     ``evaluate`` takes positions (swarms, particles, dims) and returns costs
-    (swarms, particles); non-finite costs count as +inf. ``on_iteration(i, best)`` is
-    told each finished iteration and every swarm's best cost. Ctrl-C stops after the
-    last finished iteration and marks the results ``interrupted``.
+    (swarms, particles); non-finite costs count as +inf. ``space`` and ``seed`` may
+    be one per swarm (each swarm then searches its own bounds), ``init_pos`` gives
+    swarms their initial positions (particles, dims) (``None``: pyswarms's uniform
+    draw). ``on_iteration(i, best)`` is told each finished iteration and every swarm's
+    best cost. Ctrl-C stops after the last finished iteration and marks the results
+    ``interrupted``.
     """
+    spaces = [space] * swarms if isinstance(space, ParameterSpace) else list(space)
+    seeds = [seed] * swarms if isinstance(seed, (int, np.integer)) else list(seed)
+    starts = [None] * swarms if init_pos is None else list(init_pos)
+    if not len(spaces) == len(seeds) == len(starts) == swarms:
+        raise InputError(f"swarms {swarms}: need one space, seed and start per swarm")
     if swarms < 1:
         raise InputError(f"swarms {swarms}: need at least one")
     if particles < 1:
@@ -84,16 +93,16 @@ def run_lockstep_pso(
         raise InputError(f"--iters {iters}: must be >= 1")
     opts = options or dict(THESIS_PSO)
     optimizers, states = [], []
-    for _ in range(swarms):
-        np.random.seed(seed)
-        opt = GlobalBestPSO(n_particles=particles, dimensions=space.dims, options=dict(opts),
-                            bounds=(space.lower, space.upper))
+    for sp, sd, start in zip(spaces, seeds, starts):
+        np.random.seed(sd)
+        opt = GlobalBestPSO(n_particles=particles, dimensions=sp.dims, options=dict(opts),
+                            bounds=(sp.lower, sp.upper), init_pos=start)
         opt.bh.memory = opt.swarm.position
         opt.vh.memory = opt.swarm.position
         opt.swarm.pbest_cost = np.full(particles, np.inf)
         optimizers.append(opt)
         states.append(np.random.get_state())
-    tracks = [_Track(space.dims) for _ in range(swarms)]
+    tracks = [_Track(sp.dims) for sp in spaces]
     interrupted = False
     t0 = time.perf_counter()
     try:
@@ -111,5 +120,5 @@ def run_lockstep_pso(
     except KeyboardInterrupt:
         interrupted = True
     wall = time.perf_counter() - t0
-    return [FitResult(space, t.best_pos, t.best_cost, t.history, t.evaluations, wall, interrupted, t.last_pos, t.last_cost)
-            for t in tracks]
+    return [FitResult(sp, t.best_pos, t.best_cost, t.history, t.evaluations, wall, interrupted, t.last_pos, t.last_cost)
+            for sp, t in zip(spaces, tracks)]

@@ -1,0 +1,182 @@
+"""``wbwarp landscape``: the fitting cost over a grid of two parameters, its basins and confidence region.
+
+Writes ``landscape.npy`` (costs, shape (count of the first parameter, count of the
+second)), ``basins.csv`` (the distinct local minima, best first), ``landscape.png``
+(log-colour heatmap with the best point and the thesis's points marked),
+``landscape.json`` (axes, best, basins, the ranges within ``--margin`` of the best,
+the thesis points' costs, device, wall time) and, with ``--rrd``, a Rerun recording of
+the heatmap. The grid is evaluated in chunks of ``--chunk`` members
+(:func:`wbwarp.fit.landscape.chunk_costs`); Ctrl-C keeps the finished chunks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..device import device_description
+from ..errors import InputError
+from ..fit.evaluator import Evaluator
+from ..fit.landscape import Landscape, LandscapeGrid, compute_landscape
+from ..fit.space import ParameterSpace, default_bounds
+from ..fit.thesis import published_sets
+from ..output import atomic_output_dir, write_json
+from ..params import PARAM_NAMES, ModelParams
+from ..progress import bar
+from ..studies.amplitude_growth import speed_of
+from . import common
+from .score import add_target_options, build_problem
+
+DEFAULT_B_COUNT = 101
+"""Default count of b values: 0 to 100 cells/mm in steps of 1."""
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("landscape", help="the fitting cost over a grid of two parameters: basins, confidence region, heatmap",
+                       description="Evaluate the objective on a grid of two parameters (default L0 at one cell of "
+                       "resolution over the default fit bounds, -nx/4 to 1.6 nx, x b from 0 to 100 in steps of 1), in "
+                       "batched chunks. Lists the distinct local minima and the ranges within --margin of the best. "
+                       "The default grid is about 830 000 runs: meant for a GPU; on a CPU give coarser --x/--y.")
+    common.add_surface_options(p, "measured initial profile (the lap --start-lap surface)")
+    common.add_model_options(p)
+    add_target_options(p)
+    g = p.add_argument_group("landscape")
+    g.add_argument("--x", default=None, metavar="NAME=LO:HI:COUNT",
+                   help="first parameter (default L0=-nx/4:1.6nx at one cell: 8231 values on the lab track)")
+    g.add_argument("--y", default=None, metavar="NAME=LO:HI:COUNT", help="second parameter (default b=0:100:101)")
+    g.add_argument("--chunk", type=int, default=None, help="members per batched simulation (default: 5e7 cells a batch, "
+                                                            "at most 4096 members)")
+    g.add_argument("--basins", type=int, default=10, help="distinct local minima listed (default 10)")
+    g.add_argument("--separation", type=int, default=2, help="grid steps between two distinct minima (default 2)")
+    g.add_argument("--margin", type=float, default=0.05, help="confidence region: relative cost margin (default 0.05)")
+    common.add_output_options(p, "landscape")
+    g2 = p.add_argument_group("Rerun recording")
+    g2.add_argument("--rrd", type=Path, default=None, metavar="FILE", help="also write the heatmap as a Rerun recording")
+    p.set_defaults(func=run)
+
+
+def parse_axis(text: str, option: str) -> tuple[str, np.ndarray]:
+    """``NAME=LO:HI:COUNT`` -> (name, linspace values)."""
+    name, sep, rng = text.partition("=")
+    parts = rng.split(":")
+    if not sep or len(parts) != 3:
+        raise InputError(f"{option} {text}: expected NAME=LO:HI:COUNT (e.g. L0=-1000:7000:801)")
+    if name not in PARAM_NAMES:
+        raise InputError(f"{option} {text}: unknown parameter {name!r} (choose from {', '.join(PARAM_NAMES)})")
+    try:
+        lo, hi, count = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise InputError(f"{option} {text}: LO and HI must be numbers and COUNT an integer") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi) or count < 2:
+        raise InputError(f"{option} {text}: need finite LO < HI and COUNT >= 2")
+    return name, np.linspace(lo, hi, count)
+
+
+def default_axes(nx: int) -> tuple[tuple[str, np.ndarray], tuple[str, np.ndarray]]:
+    """L0 at one cell over the default bounds, b from 0 to 100 in steps of 1."""
+    lo, hi = default_bounds(nx)["L0"]
+    return ("L0", np.arange(np.ceil(lo), np.floor(hi) + 1.0)), ("b", np.linspace(0.0, 100.0, DEFAULT_B_COUNT))
+
+
+def _grid(args: argparse.Namespace, nx: int, fixed: dict[str, float]) -> LandscapeGrid:
+    dx, dy = default_axes(nx)
+    x = parse_axis(args.x, "--x") if args.x else dx
+    y = parse_axis(args.y, "--y") if args.y else dy
+    if x[0] == y[0]:
+        raise InputError(f"--x/--y: both name {x[0]}; choose two different parameters")
+    rest = {k: v for k, v in fixed.items() if k not in (x[0], y[0])}
+    ModelParams.broadcast(1, **rest, **{x[0]: x[1][0], y[0]: y[1][0]})
+    return LandscapeGrid((x[0], y[0]), (x[1], y[1]), rest)
+
+
+def _thesis_points(problem, evaluator: Evaluator, grid: LandscapeGrid, initial: Path | None) -> list[dict]:
+    """The published thesis sets for this speed (by the initial file's folder), scored here."""
+    speed = speed_of(initial) if initial is not None else None
+    sets = published_sets(speed) if speed else {}
+    if not sets or set(grid.names) != {"L0", "b"}:
+        return []
+    labels = list(sets)
+    params = ModelParams.broadcast(len(labels), **grid.fixed, L0=[sets[k]["L0"] for k in labels],
+                                   b=[sets[k]["b"] for k in labels])
+    costs = evaluator.costs(params)
+    return [{"label": k, "speed": speed, **sets[k], "cost": float(c)} for k, c in zip(labels, costs)]
+
+
+def _write_basins(path: Path, landscape: Landscape, count: int, separation: int) -> list[dict]:
+    rows = [{"rank": b.rank, **b.position, "cost": b.cost, "index": list(b.index)}
+            for b in landscape.basins(count, separation)]
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["rank", *landscape.grid.names, "cost"])
+        for r in rows:
+            w.writerow([r["rank"], *(repr(r[n]) for n in landscape.grid.names), repr(r["cost"])])
+    return rows
+
+
+def _record_rrd(path: Path, landscape: Landscape) -> None:
+    """The log10 cost as a Rerun tensor, axes named by the parameters."""
+    import rerun as rr
+
+    if path.suffix != ".rrd":
+        raise InputError(f"--rrd {path}: the file name must end in .rrd")
+    rec = rr.RecordingStream("wbwarp")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_cost = np.log10(np.where(landscape.costs > 0, landscape.costs, np.nan))
+    rec.log("landscape/log10_cost", rr.Tensor(log_cost, dim_names=list(landscape.grid.names)))
+    rec.log("landscape/axes", rr.TextDocument("\n".join(
+        f"{n}: {a[0]:g} .. {a[-1]:g}, {a.size} values" for n, a in zip(landscape.grid.names, landscape.grid.axes))))
+    rec.save(str(path))
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.target or args.initial is None:
+        raise InputError("--initial FILE and --target FILE@LAP are required")
+    if args.basins < 1 or args.separation < 0 or not (0 < args.margin < 1):
+        raise InputError("--basins must be >= 1, --separation >= 0 and --margin in (0, 1)")
+    problem = build_problem(args)
+    fixed = {"L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
+    grid = _grid(args, problem.grid.nx, fixed)
+    cells = problem.grid.nx * problem.grid.ny
+    chunk = min(4096, max(1, 50_000_000 // cells)) if args.chunk is None else args.chunk
+    chunks = grid.chunk_count(chunk)
+    if args.rrd is not None and args.rrd.suffix != ".rrd":
+        raise InputError(f"--rrd {args.rrd}: the file name must end in .rrd")
+    evaluator = Evaluator(problem, device=args.device)
+    out = args.out or common.default_out("landscape")
+    with atomic_output_dir(out, overwrite=args.overwrite) as tmp:
+        progress = bar(grid.members, "landscape", "run", quiet=args.quiet)
+        landscape = compute_landscape(evaluator, grid, chunk, 0, lambda _k, m: progress.update(m.size))
+        progress.close()
+        np.save(tmp / "landscape.npy", landscape.costs)
+        basins = _write_basins(tmp / "basins.csv", landscape, args.basins, args.separation)
+        thesis = [] if landscape.interrupted else _thesis_points(problem, evaluator, grid, args.initial)
+        if np.isfinite(landscape.costs).any():
+            from ..fit.plots import landscape_figure
+
+            landscape_figure(tmp / "landscape.png", landscape, basins, thesis)
+            if args.rrd is not None:
+                _record_rrd(args.rrd, landscape)
+        record = {
+            "command": "landscape", "interrupted": landscape.interrupted,
+            "axes": {n: {"lo": float(a[0]), "hi": float(a[-1]), "count": int(a.size)}
+                     for n, a in zip(grid.names, grid.axes)},
+            "fixed": grid.fixed, "evaluations": landscape.evaluations, "members": grid.members, "chunk": chunk,
+            "chunks": chunks, "basins": basins,
+            "confidence_region": landscape.confidence_region(args.margin) if np.isfinite(landscape.costs).any() else None,
+            "thesis_points": thesis, "objective": args.objective, "steps": problem.steps,
+            "initial": problem.initial_source, "targets": list(problem.target_sources), "grid": vars(problem.grid),
+            "options": problem.options.as_dict(), "device": device_description(evaluator.device_used),
+            "timings_s": vars(evaluator.timings), "versions": common.versions(),
+            "rrd": str(args.rrd) if args.rrd else None,
+        }
+        write_json(tmp / "landscape.json", record)
+    state = "interrupted" if landscape.interrupted else "done"
+    best = f"best cost {basins[0]['cost']:.6g} at " + ", ".join(f"{n}={basins[0][n]:.6g}" for n in grid.names) \
+        if basins else "no cost"
+    print(f"wbwarp landscape {state}: {landscape.evaluations} of {grid.members} runs, {best}; results in {out}/",
+          file=sys.stderr if landscape.interrupted else sys.stdout)
+    return 130 if landscape.interrupted else 0

@@ -1,0 +1,203 @@
+"""The default fit: a coarse landscape over the whole bounds, then PSO in its best basins.
+
+``global`` (the default of ``wbwarp fit`` and ``wbwarp speeds``), per problem:
+
+1. **landscape**: the cost on a regular grid over the bounds (:class:`GlobalSettings`
+   ``coarse`` counts per fitted parameter; by default one point per
+   :data:`COARSE_STEP` of each parameter). Deterministic: no seed.
+2. **basins**: its ``basins`` lowest distinct local minima
+   (:meth:`~wbwarp.fit.landscape.Landscape.basins`).
+3. **refine**: one PSO swarm per basin, bounded to a box of ``box`` grid steps either
+   side of the basin (clipped to the bounds), its first particle on the basin's grid
+   point and the others drawn uniformly in the box from the seed; all swarms (of all
+   problems) advance in lockstep, one batch per iteration.
+
+The answer is the best point of both stages; with its first particle on the grid
+point, refinement can only improve on the landscape. The stages' evaluation counts are
+kept for the record. Several problems share one evaluator: each gets its own landscape,
+basins and swarms, and its result equals fitting it alone.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from .evaluator import Evaluator
+from .landscape import Basin, Landscape, LandscapeGrid, compute_landscape
+from .lockstep import run_lockstep_pso
+from .pso import THESIS_PSO, FitResult, SwarmObjective
+from .space import ParameterSpace
+
+COARSE_STEP = {"L0": 50.0, "b": 5.0, "D": 0.15, "Q": 0.1}
+"""Default spacing of the coarse landscape per parameter (cells, cells/mm, -, mm)."""
+
+CHUNK = 256
+"""Members per batched simulation of the landscape stage."""
+
+
+@dataclass(frozen=True)
+class GlobalSettings:
+    """Budget of the global strategy (see the module docstring).
+
+    ``coarse``: grid counts per fitted parameter (``None``: by :data:`COARSE_STEP`);
+    ``basins``: swarms refined per problem; ``separation``: grid steps between two
+    distinct basins; ``box``: half-width of a swarm's bounds in grid steps;
+    ``particles`` x ``iters``: each swarm's PSO; ``pso``: its c1, c2, w.
+    """
+
+    coarse: tuple[int, ...] | None = None
+    basins: int = 4
+    separation: int = 2
+    box: float = 2.0
+    particles: int = 12
+    iters: int = 40
+    pso: dict[str, float] = field(default_factory=lambda: dict(THESIS_PSO))
+    chunk: int = CHUNK
+
+    def counts(self, space: ParameterSpace) -> tuple[int, ...]:
+        if self.coarse is not None:
+            return tuple(self.coarse)
+        return tuple(int(math.ceil((hi - lo) / COARSE_STEP[n])) + 1 for n, lo, hi in zip(space.names, space.lower, space.upper))
+
+    def evaluations(self, space: ParameterSpace) -> dict[str, int]:
+        """Evaluations per problem of each stage."""
+        return {"landscape": int(np.prod(self.counts(space))), "refine": self.basins * self.particles * self.iters}
+
+    def check(self) -> None:
+        for name in ("basins", "particles", "iters", "chunk"):
+            if getattr(self, name) < 1:
+                raise InputError(f"--{name.replace('_', '-')} {getattr(self, name)}: must be >= 1")
+        if self.box <= 0:
+            raise InputError(f"--box {self.box}: must be > 0 (grid steps)")
+        if self.coarse is not None and min(self.coarse) < 2:
+            raise InputError(f"--coarse {'x'.join(map(str, self.coarse))}: every axis needs at least 2 values")
+
+
+@dataclass
+class GlobalFit:
+    """One problem's global fit: the overall best as a :class:`FitResult`, and its stages."""
+
+    result: FitResult
+    landscape: Landscape
+    basins: list[Basin]
+    refinements: list[FitResult]
+    stage_evaluations: dict[str, int]
+    stage_wall_s: dict[str, float]
+
+    @property
+    def best_basin(self) -> int | None:
+        """Rank of the basin whose swarm (or grid point) gave the best point."""
+        for basin, fit in zip(self.basins, self.refinements):
+            if fit.best_cost <= self.result.best_cost:
+                return basin.rank
+        return None
+
+
+def _box(space: ParameterSpace, grid: LandscapeGrid, basin: Basin, half_steps: float) -> ParameterSpace:
+    """``space`` narrowed to ``half_steps`` grid steps either side of the basin."""
+    lower, upper = space.lower.copy(), space.upper.copy()
+    for d, (axis, i) in enumerate(zip(grid.axes, basin.index)):
+        step = (axis[-1] - axis[0]) / max(axis.size - 1, 1)
+        centre = axis[i]
+        lower[d] = max(space.lower[d], centre - half_steps * step)
+        upper[d] = min(space.upper[d], centre + half_steps * step)
+        if upper[d] <= lower[d]:
+            upper[d] = lower[d] + 1e-9 * max(1.0, abs(lower[d]))
+    return ParameterSpace(space.names, lower, upper, dict(space.fixed))
+
+
+def _starts(box: ParameterSpace, centre: np.ndarray, particles: int, seed: int, k: int) -> np.ndarray:
+    rng = np.random.default_rng([seed, k])
+    pos = rng.uniform(box.lower, box.upper, size=(particles, box.dims))
+    pos[0] = np.clip(centre, box.lower, box.upper)
+    return pos
+
+
+def global_fit(
+    evaluator: Evaluator,
+    space: ParameterSpace,
+    settings: GlobalSettings = GlobalSettings(),
+    seed: int = 0,
+    on_progress: Callable[[str, int, int], None] | None = None,
+    landscapes: Sequence[Landscape] | None = None,
+) -> list[GlobalFit]:
+    """The global fit of every problem of ``evaluator`` over ``space``; one per problem.
+
+    ``on_progress(stage, done, total)`` is told each finished landscape chunk and
+    refinement iteration. ``landscapes``: stage 1 already computed (one per problem,
+    e.g. by ``wbwarp landscape`` or for a second seed), reused as they are.
+    Ctrl-C stops the current stage; the results keep the best found and are marked
+    ``interrupted``.
+    """
+    settings.check()
+    problems = len(evaluator.problems)
+    grid = LandscapeGrid.over(space, settings.counts(space))
+    t0 = time.perf_counter()
+    done: list[Landscape] = []
+    chunks = grid.chunk_count(settings.chunk)
+    for p in range(problems):
+        if landscapes is not None:
+            if landscapes[p].grid.shape != grid.shape:
+                raise InputError(f"landscape of problem {p}: grid {landscapes[p].grid.shape} differs from {grid.shape}")
+            done.append(landscapes[p])
+            continue
+
+        def tick(chunk: int, _members: np.ndarray, p: int = p) -> None:
+            if on_progress is not None:
+                on_progress("landscape", p * chunks + chunk + 1, problems * chunks)
+
+        done.append(compute_landscape(evaluator, grid, settings.chunk, p, tick))
+        if done[-1].interrupted:
+            break
+    landscape_wall = time.perf_counter() - t0
+    interrupted = any(ls.interrupted for ls in done)
+    basins = [ls.basins(settings.basins, settings.separation) for ls in done]
+    refinements: list[list[FitResult]] = [[] for _ in done]
+    t1 = time.perf_counter()
+    if not interrupted and all(basins):
+        swarm_problem, boxes, seeds, starts = [], [], [], []
+        for p, found in enumerate(basins):
+            for k, basin in enumerate(found):
+                box = _box(space, grid, basin, settings.box)
+                swarm_problem.append(p)
+                boxes.append(box)
+                seeds.append(int(np.random.SeedSequence([seed, k]).generate_state(1)[0]))
+                starts.append(_starts(box, np.array([basin.position[n] for n in space.names]), settings.particles, seed, k))
+        objective = SwarmObjective(evaluator, space, tuple(swarm_problem))
+        fits = run_lockstep_pso(objective, len(boxes), boxes, settings.particles, settings.iters, settings.pso, seeds,
+                                None if on_progress is None else lambda i, _b: on_progress("refine", i, settings.iters),
+                                starts)
+        for p, fit in zip(swarm_problem, fits):
+            refinements[p].append(fit)
+        interrupted = any(f.interrupted for f in fits)
+    refine_wall = time.perf_counter() - t1
+    return [_combine(space, ls, found, fits, landscape_wall / max(len(done), 1), refine_wall / max(len(done), 1),
+                     interrupted) for ls, found, fits in zip(done, basins, refinements)]
+
+
+def _combine(space: ParameterSpace, landscape: Landscape, basins: list[Basin], fits: list[FitResult],
+             landscape_s: float, refine_s: float, interrupted: bool) -> GlobalFit:
+    """The best of the landscape and every swarm, with a history: landscape best, then per iteration."""
+    finite = np.isfinite(landscape.costs)
+    best_cost = float(np.min(landscape.costs[finite])) if finite.any() else float("inf")
+    best_pos = (landscape.grid.positions(np.array([int(np.nanargmin(np.where(finite, landscape.costs, np.nan)))]))[0]
+                if finite.any() else np.full(space.dims, np.nan))
+    history = [best_cost]
+    for i in range(max((len(f.cost_history) for f in fits), default=0)):
+        history.append(min([history[0], *(f.cost_history[min(i, len(f.cost_history) - 1)] for f in fits)]))
+    for f in fits:
+        if f.best_cost < best_cost:
+            best_cost, best_pos = f.best_cost, f.best_position
+    refine_evals = sum(f.n_evaluations for f in fits)
+    last_pos = np.concatenate([f.last_positions for f in fits]) if fits else np.empty((0, space.dims))
+    last_cost = np.concatenate([f.last_costs for f in fits]) if fits else np.empty(0)
+    result = FitResult(space, np.asarray(best_pos, dtype=np.float64), float(best_cost), history,
+                       landscape.evaluations + refine_evals, landscape_s + refine_s, interrupted, last_pos, last_cost)
+    return GlobalFit(result, landscape, basins, fits, {"landscape": landscape.evaluations, "refine": refine_evals},
+                     {"landscape": landscape_s, "refine": refine_s})
