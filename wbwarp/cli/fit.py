@@ -290,6 +290,8 @@ def run(args: argparse.Namespace) -> int:
             f"{n} known {known[n]:g} recovered {result.best[n]:.4g}" for n in space.names))
     state = "interrupted" if result.interrupted else "done"
     best = ", ".join(f"{n}={result.best[n]:.6g}" for n in space.names) if np.isfinite(result.best_cost) else "none"
-    print(f"wbwarp fit {state}: {result.n_evaluations} evaluations in {wall:.1f} s, best cost {result.best_cost:.6g} at {best}; "
-          f"results in {out}/", file=sys.stderr if result.interrupted else sys.stdout)
+    print(f"wbwarp fit {state} ({method}): {result.n_evaluations} evaluations in {wall:.1f} s, best cost "
+          f"{result.best_cost:.6g} at {best}; results in {out}/", file=sys.stderr if result.interrupted else sys.stdout)
+    if clamp is not None and "L0" in space.names:
+        print(f"L0 {result.best['L0']:.6g}: {clamp['L0_mod_nx_note']}")
     return 130 if result.interrupted else 0
