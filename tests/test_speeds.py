@@ -138,3 +138,22 @@ def test_cli_interrupted_keeps_the_iterations_done(lab_dir: Path, tmp_path: Path
     record = json.loads((out / "speeds.json").read_text())
     assert record["interrupted"] and [len(s["cost_history"]) for s in record["speeds"]] == [1, 1]
     assert (out / "speeds.csv").is_file() and (out / "speeds.png").is_file()
+
+
+def test_cli_global_method_beats_pure_creep_and_labels_amplitudes(lab_dir: Path, tmp_path: Path, main) -> None:
+    """The default (global) method: its landscape includes b = 0, so no speed ends worse than
+    pure creep; the record names which amplitude is measured and which is a model's."""
+    out = tmp_path / "sp"
+    assert main(["speeds", str(lab_dir), "--speeds", "0.52,2.08", "--nx", str(NX), "--coarse", "5x3", "--basins", "1",
+                 "--refine-particles", "2", "--refine-iters", "2", "--device", "cpu", "--quiet", "--out", str(out)]) == 0
+    with (out / "speeds.csv").open(newline="") as f:
+        table = list(csv.DictReader(f))
+    for r in table:
+        assert r["method"] == "global" and r["regime"] in ("none", "partial", "full")
+        assert float(r["cost"]) <= float(r["cost_pure_creep"])
+        assert int(r["evaluations"]) == 15 + 4
+    assert table[0]["regime"] == "none"  # 0.52 m/s: no ripples, b = 0 wins
+    record = json.loads((out / "speeds.json").read_text())
+    assert "not a measurement" in record["amplitude_metric"]
+    assert record["speeds"][1]["thesis_costs"]["thesis best fit"] > 0
+    assert record["speeds"][0]["stage_evaluations"] == {"landscape": 15, "refine": 4}
