@@ -157,3 +157,18 @@ def test_cli_global_method_beats_pure_creep_and_labels_amplitudes(lab_dir: Path,
     assert "not a measurement" in record["amplitude_metric"]
     assert record["speeds"][1]["thesis_costs"]["thesis best fit"] > 0
     assert record["speeds"][0]["stage_evaluations"] == {"landscape": 15, "refine": 4}
+
+
+def test_global_study_equals_each_speed_alone(lab_dir: Path) -> None:
+    from wbwarp.fit.strategy import GlobalSettings, global_fit
+    from wbwarp.studies.speeds import build_problems, run_global_study
+
+    runs = discover(lab_dir, 5, 80, ["1.29", "2.08"])
+    space = ParameterSpace.build(("L0", "b"), {}, {"D": 1.2, "Q": 0.2}, NX)
+    setup = StudySetup(runs, NX, 1, 1.0, 5, 80, space, ModelOptions(), "direct", None, "cpu", None)
+    settings = GlobalSettings(coarse=(5, 3), basins=2, particles=2, iters=2)
+    study = run_global_study(setup, settings, seed=3)
+    for problem, result in zip(build_problems(setup), study.results):
+        alone = global_fit(Evaluator(problem, device="cpu"), space, settings, seed=3)[0]
+        _same(result.fit, alone.result)
+        np.testing.assert_array_equal(result.global_fit.landscape.costs, alone.landscape.costs)

@@ -22,7 +22,7 @@ from ..device import device_description
 from ..errors import InputError
 from ..fit.evaluator import Evaluator
 from ..fit.landscape import Landscape, LandscapeGrid, compute_landscape
-from ..fit.space import ParameterSpace, default_bounds
+from ..fit.space import default_bounds
 from ..fit.thesis import published_sets
 from ..output import atomic_output_dir, write_json
 from ..params import PARAM_NAMES, ModelParams

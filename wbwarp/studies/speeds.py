@@ -1,19 +1,25 @@
-"""The speed study: one PSO fit per wheel speed, all speeds' swarms in one batched job.
+"""The speed study: one fit per wheel speed, all speeds in one evaluator.
 
 A lab folder holds one run per wheel speed, ``<speed>ms/`` with ``lapSS.txt`` (the
 initial surface, lap ``start_lap``) and ``lapTT.txt`` (the target, lap ``target_lap``).
-Each speed is one :class:`~wbwarp.fit.problem.Problem`; each iteration evaluates S
-speeds x P particles as one batch of S*P members of one
-:class:`~wbwarp.fit.evaluator.Evaluator`, ordered speed-major (member ``s*P + p`` is
-particle p of speed s), each member starting from its own speed's initial surface and
-scored against its own speed's target (the same problem ``wbwarp fit`` builds). The S swarms advance in lockstep
-(:mod:`wbwarp.studies.lockstep`), so speed s's result equals ``wbwarp fit`` on that speed
-alone with the same seed.
+Each speed is one :class:`~wbwarp.fit.problem.Problem` of one
+:class:`~wbwarp.fit.evaluator.Evaluator`, each member starting from its own speed's
+initial surface and scored against its own target (the problem ``wbwarp fit`` builds).
 
-It answers: does the fitted saltation length L0 (cells; also reduced modulo nx, as the
-track is periodic) track the wheel speed, and does the model reproduce the onset of
-washboarding between 1.03 and 1.29 m/s (crest-to-trough amplitude at the target lap,
-data against model)?
+- ``global`` (:func:`run_global_study`, the default): the strategy of
+  :mod:`wbwarp.fit.strategy` per speed (its own landscape and basins); the refinement
+  swarms of all speeds step in lockstep, one batch per iteration.
+- ``pso`` (:func:`run_study`): S swarms of P particles in lockstep
+  (:mod:`wbwarp.fit.lockstep`), one batch of S*P members per iteration, ordered
+  speed-major (member ``s*P + p`` is particle p of speed s).
+
+Either way speed s's result equals ``wbwarp fit`` on that speed alone with the same seed.
+
+It answers: does the fitted saltation length L0 (cells), or its regime (is saltation
+active at all, or clamped away), track the wheel speed, and does the model reproduce
+the onset of washboarding between 1.03 and 1.29 m/s (crest-to-trough amplitude at the
+target lap, measured against model)? Each fit is checked against the trivial solution
+b = 0 (pure creep) and the thesis's published parameter sets.
 """
 
 from __future__ import annotations
@@ -41,7 +47,6 @@ from ..metrics.amplitude import growth_table_metric
 from ..metrics.spectra import dominant_wavelength
 from ..params import ModelOptions, ModelParams
 from .amplitude_growth import find_growth_table, load_growth_table, speed_value
-from ..fit.lockstep import run_lockstep_pso
 
 ONSET_MS = (1.03, 1.29)
 """Wheel speeds (m/s) between which the lab runs start to form washboard."""
