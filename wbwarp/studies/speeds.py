@@ -123,7 +123,8 @@ class SpeedResult:
     ``amplitude_table_mm`` of the thesis's own model run (its growth table, row
     target lap - 5; NOT a measurement). ``clamp``: :func:`~wbwarp.fit.clamp.clamp_report`;
     ``regime``: :func:`regime`; ``cost_pure_creep``: the cost at b = 0 (no net
-    saltation), the trivial solution every fit must beat or match; ``thesis_costs``:
+    saltation), the trivial solution every fit must beat or match (a fit within 5 % of it
+    does not need saltation to explain the data); ``thesis_costs``:
     the published thesis sets scored on this problem; ``global_fit``: the stages of
     the global strategy (None for ``--method pso``).
     """
@@ -256,6 +257,7 @@ def result_rows(result: StudyResult, nx: int) -> list[dict[str, Any]]:
                      "clamp_fraction": r.clamp.get("clamp_fraction", float("nan")),
                      "L0_mod_nx_equivalent": r.clamp.get("L0_mod_nx_equivalent", ""),
                      "cost_pure_creep": r.cost_pure_creep,
+                     "pure_creep_within_5pct": bool(r.cost_pure_creep <= 1.05 * r.fit.best_cost),
                      "cost_thesis": min(r.thesis_costs.values()) if r.thesis_costs else float("nan"),
                      "best_basin": "" if g is None else (g.best_basin or ""),
                      **{f"conf5_{n}_{end}": (float("nan") if conf is None else conf["ranges"][n][k])
@@ -268,7 +270,8 @@ def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     the mean amplitude (mm) of the measured profiles (data), the fitted model and the thesis model's growth
     table (table) below (<= 1.03 m/s) and above (>= 1.29 m/s) the onset, and the saltation regime per speed."""
     speed = np.array([r["speed_ms"] for r in rows], dtype=float)
-    out: dict[str, Any] = {"regime": {r["speed"]: r.get("regime", "") for r in rows}}
+    out: dict[str, Any] = {"regime": {r["speed"]: r.get("regime", "") for r in rows},
+                           "pure_creep_within_5pct": {r["speed"]: r.get("pure_creep_within_5pct") for r in rows}}
     for key in ("L0", "L0_mod_nx", "b"):
         values = np.array([r[key] for r in rows], dtype=float)
         ok = len(rows) >= 3 and np.all(np.isfinite(values)) and np.ptp(values) > 0
