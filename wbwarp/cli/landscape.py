@@ -40,13 +40,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                        description="Evaluate the objective on a grid of two parameters (default L0 at one cell of "
                        "resolution over the default fit bounds, -nx/4 to 1.6 nx, x b from 0 to 100 in steps of 1), in "
                        "batched chunks. Lists the distinct local minima and the ranges within --margin of the best. "
-                       "The default grid is about 830 000 runs: meant for a GPU; on a CPU give coarser --x/--y.")
+                       "The default grid is about 831 500 runs: meant for a GPU; on a CPU give coarser --x/--y.")
     common.add_surface_options(p, "measured initial profile (the lap --start-lap surface)")
     common.add_model_options(p)
     add_target_options(p)
     g = p.add_argument_group("landscape")
     g.add_argument("--x", default=None, metavar="NAME=LO:HI:COUNT",
-                   help="first parameter (default L0=-nx/4:1.6nx at one cell: 8231 values on the lab track)")
+                   help="first parameter (default L0=-nx/4:1.6nx at one cell: 8233 values on the lab track)")
     g.add_argument("--y", default=None, metavar="NAME=LO:HI:COUNT", help="second parameter (default b=0:100:101)")
     g.add_argument("--chunk", type=int, default=None, help="members per batched simulation (default: 5e7 cells a batch, "
                                                             "at most 4096 members)")
