@@ -123,7 +123,7 @@ class Landscape:
         A grid point is a local minimum when no neighbour (3^dims box) is lower. Minima
         are taken in order of cost; each accepted one suppresses every point within
         ``separation`` grid steps of it (Chebyshev distance) and its whole plateau (the
-        connected points of the same cost, e.g. the flat pure-creep region), so a noisy
+        connected points of the same cost to 1e-9, e.g. the flat pure-creep region), so a noisy
         basin counts once.
         """
         c = np.where(np.isnan(self.costs), np.inf, self.costs)
@@ -138,7 +138,7 @@ class Landscape:
                 continue
             box = tuple(slice(max(0, i - separation), i + separation + 1) for i in idx)
             taken[box] = True
-            plateau, _ = ndimage.label(np.isclose(c, c[idx], rtol=1e-12, atol=0.0))
+            plateau, _ = ndimage.label(np.isclose(c, c[idx], rtol=1e-9, atol=0.0))
             taken |= plateau == plateau[idx]
             pos = self.grid.positions(np.array([flat]))[0]
             out.append(Basin(len(out) + 1, tuple(int(i) for i in idx),
