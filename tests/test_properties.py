@@ -122,14 +122,13 @@ def test_oversized_batch_is_refused_before_allocating() -> None:
     from wbwarp.errors import InputError
     from wbwarp.simulation import check_fits
 
-    import os
-
+    from wbwarp.device import available_host_memory
     from wbwarp.simulation import MAX_CELLS, state_bytes
 
     side = int((MAX_CELLS // 2) ** 0.5)
     shape = (2, side, side)
     need = state_bytes(shape, "float64", "linear")
-    if need <= os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"):
+    if need <= (available_host_memory() or 0):
         pytest.skip(f"this machine has more than {need / 2**30:.0f} GiB free")
     with pytest.raises(InputError, match="GiB on cpu"):
         check_fits(shape, ModelOptions(landing="linear"), "cpu")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -87,8 +86,10 @@ def test_one_profile_uses_a_one_row_plan() -> None:
 
 
 def test_default_threads_are_the_allowed_cpus() -> None:
-    assert SpectrumPlanner().threads == len(os.sched_getaffinity(0))
-    assert PLANNER.threads == len(os.sched_getaffinity(0))
+    from wbwarp.device import usable_cpu_count
+
+    assert SpectrumPlanner().threads == usable_cpu_count()
+    assert PLANNER.threads == usable_cpu_count()
 
 
 def test_concurrent_calls_share_one_planner() -> None:

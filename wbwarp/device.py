@@ -1,13 +1,19 @@
-"""Warp initialisation and device selection."""
+"""Warp initialisation, device selection and portable host facts (CPU count, free memory).
+
+Warp is imported by the functions that need it, not when this module is imported, so
+that ``wbwarp --help`` stays fast. :func:`usable_cpu_count` and
+:func:`available_host_memory` work on Linux, macOS and Windows (where Warp's CPU
+backend also runs): they use the Linux-only calls where present and fall back on
+portable ones.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import sys
 from collections.abc import Iterator
-
-import warp as wp
 
 from .errors import InputError
 
@@ -38,6 +44,8 @@ def init_warp() -> None:
     global _initialised
     if _initialised:
         return
+    import warp as wp
+
     wp.config.log_level = wp.LOG_WARNING
     with _quiet_stderr():
         wp.init()
@@ -45,15 +53,17 @@ def init_warp() -> None:
 
 
 def cuda_count() -> int:
+    """Number of CUDA devices Warp sees."""
+    import warp as wp
+
     init_warp()
     return wp.get_cuda_device_count()
 
 
 def resolve_device(name: str = "auto") -> str:
     """Map ``auto | cpu | cuda | cuda:N`` to a Warp device name, checking it exists."""
-    init_warp()
     name = (name or "auto").strip().lower()
-    n = wp.get_cuda_device_count()
+    n = cuda_count()
     if name == "auto":
         return "cuda:0" if n > 0 else "cpu"
     if name == "cpu":
@@ -74,9 +84,60 @@ def resolve_device(name: str = "auto") -> str:
 
 def device_description(device: str) -> dict[str, str | int | None]:
     """Name and memory of a Warp device, for run records."""
+    import warp as wp
+
     d = wp.get_device(device)
     info: dict[str, str | int | None] = {"device": device, "name": d.name}
     if d.is_cuda:
         info["total_memory_bytes"] = int(d.total_memory)
         info["arch"] = int(d.arch)
     return info
+
+
+def usable_cpu_count() -> int:
+    """CPUs this process may run on: its affinity mask on Linux, else ``os.cpu_count()`` (>= 1)."""
+    process_cpu_count = getattr(os, "process_cpu_count", None)  # Python >= 3.13, every platform
+    if process_cpu_count is not None:
+        return max(1, process_cpu_count() or 1)
+    affinity = getattr(os, "sched_getaffinity", None)  # Linux
+    if affinity is not None:
+        return max(1, len(affinity(0)))
+    return max(1, os.cpu_count() or 1)
+
+
+class _MemoryStatusEx(ctypes.Structure):
+    _fields_ = [("dwLength", ctypes.c_ulong), ("dwMemoryLoad", ctypes.c_ulong),
+                ("ullTotalPhys", ctypes.c_ulonglong), ("ullAvailPhys", ctypes.c_ulonglong),
+                ("ullTotalPageFile", ctypes.c_ulonglong), ("ullAvailPageFile", ctypes.c_ulonglong),
+                ("ullTotalVirtual", ctypes.c_ulonglong), ("ullAvailVirtual", ctypes.c_ulonglong),
+                ("ullAvailExtendedVirtual", ctypes.c_ulonglong)]
+
+
+def _windows_available() -> int | None:
+    windll = getattr(ctypes, "windll", None)
+    if windll is None:
+        return None
+    status = _MemoryStatusEx()
+    status.dwLength = ctypes.sizeof(_MemoryStatusEx)
+    if not windll.kernel32.GlobalMemoryStatusEx(ctypes.byref(status)):
+        return None
+    return int(status.ullAvailPhys)
+
+
+def available_host_memory() -> int | None:
+    """Physical host memory available now, bytes; None where the platform does not say.
+
+    Linux: ``SC_AVPHYS_PAGES`` (free pages); macOS and other POSIX systems without it:
+    the physical memory size ``SC_PHYS_PAGES`` (an upper bound); Windows:
+    ``GlobalMemoryStatusEx``.
+    """
+    sysconf = getattr(os, "sysconf", None)
+    names = getattr(os, "sysconf_names", {})
+    if sysconf is not None and "SC_PAGE_SIZE" in names:
+        for pages in ("SC_AVPHYS_PAGES", "SC_PHYS_PAGES"):
+            if pages in names:
+                try:
+                    return int(sysconf(pages)) * int(sysconf("SC_PAGE_SIZE"))
+                except (OSError, ValueError):
+                    continue
+    return _windows_available()

@@ -20,12 +20,12 @@ and :meth:`SpectrumPlanner.import_wisdom` move it in and out.
 
 from __future__ import annotations
 
-import os
 import threading
 
 import numpy as np
 import pyfftw
 
+from wbwarp.device import usable_cpu_count
 from wbwarp.errors import InputError
 
 _COMPLEX_OF = {np.dtype(np.float32): np.complex64, np.dtype(np.float64): np.complex128}
@@ -60,7 +60,7 @@ class SpectrumPlanner:
 
     def __init__(self, threads: int | None = None, effort: str = "FFTW_ESTIMATE") -> None:
         """``threads``: FFTW threads per plan (default: the CPUs this process may use)."""
-        self.threads = threads if threads is not None else len(os.sched_getaffinity(0))
+        self.threads = threads if threads is not None else usable_cpu_count()
         self.effort = effort
         self._plans: dict[tuple[int, int, np.dtype], pyfftw.FFTW] = {}
         self._lock = threading.Lock()
