@@ -111,8 +111,9 @@ def test_synthetic_self_check_recovers_known_parameters(tmp_path: Path, capsys: 
     b weakly determined: nearby b give the same landings for most cells)."""
     assert main(["fit", "--out", str(tmp_path / "f"), "--quiet", "--device", "cpu"]) == 0
     said = capsys.readouterr().out
-    assert "known 40 recovered" in said
+    assert "known 40 recovered" in said and ": PASS (tolerance L0 5 %, b 15 %)" in said
     fit = json.loads((tmp_path / "f" / "fit.json").read_text())
+    assert fit["self_check"]["passed"] and fit["self_check"]["tolerance"] == {"L0": 0.05, "b": 0.15}
     assert fit["synthetic"] and not fit["interrupted"]
     assert fit["best"]["L0"] == pytest.approx(fit["known"]["L0"], rel=0.05)
     assert fit["best"]["b"] == pytest.approx(fit["known"]["b"], rel=0.15)

@@ -3,6 +3,9 @@
 Every problem with a user's input is raised as :class:`InputError` with a one-line
 message that names the file (and line) or the parameter and says what is wrong. The
 CLI prints ``wbwarp: error: <message>`` and exits with status 2, without a traceback.
+
+The library names settings by their field (``steps -1: must be >= 0``) with
+:class:`FieldError`; the CLI says it with the option's name instead (``--steps -1: ...``).
 """
 
 from __future__ import annotations
@@ -10,6 +13,18 @@ from __future__ import annotations
 
 class InputError(ValueError):
     """Bad user input (file, option or parameter); the message is one line."""
+
+
+class FieldError(InputError):
+    """A setting with a bad value: ``field`` (a library name such as ``cut_row``), the value, what is wrong."""
+
+    def __init__(self, field: str, value: object, problem: str) -> None:
+        self.field, self.value, self.problem = field, value, problem
+        super().__init__(f"{field} {value}: {problem}")
+
+    def message(self, name: str | None = None) -> str:
+        """The one-line message, the field called ``name`` (e.g. the CLI's ``--cut-row``)."""
+        return f"{name or self.field} {self.value}: {self.problem}"
 
 
 def where(path: object, line: int | None = None) -> str:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .defaults import D_MAX, THESIS, check_D
 from .errors import InputError
 
 SCHEMES = ("paper", "cellbedform")
@@ -23,13 +24,12 @@ LANDINGS = ("nearest", "floor", "linear")
 BACKWARDS = ("clamp", "allow")
 DTYPES = ("float32", "float64")
 PARAM_NAMES = ("L0", "b", "D", "Q")
-D_MAX = 1.5
 
 #: The thesis's fixed values and its fitted saltation parameters for 2.08 m/s.
-THESIS_D = 1.2
-THESIS_Q = 0.2
-THESIS_L0 = 4808.85
-THESIS_B = 50.94
+THESIS_D = THESIS.D
+THESIS_Q = THESIS.Q
+THESIS_L0 = THESIS.L0
+THESIS_B = THESIS.b
 
 
 def parse_name_list(text: str, allowed: tuple[str, ...], option: str, noun: str) -> tuple[str, ...]:
@@ -110,7 +110,7 @@ class ModelParams:
         object.__setattr__(self, "members", m)
         bad_d = self.D[(self.D < 0) | (self.D >= D_MAX)]
         if bad_d.size:
-            raise InputError(f"--D {bad_d[0]:g}: must lie in [0, {D_MAX}) (creep is unstable beyond)")
+            check_D(float(bad_d[0]), float(bad_d[0]), value=f"{bad_d[0]:g}")
         bad_q = self.Q[self.Q < 0]
         if bad_q.size:
             raise InputError(f"--Q {bad_q[0]:g}: must be >= 0 (mm)")

@@ -15,7 +15,7 @@ Example::
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 import warp as wp
@@ -278,9 +278,10 @@ class Simulation:
         return self.heights().astype(np.float64).sum(axis=(1, 2))
 
 
-def snapshot_steps(steps: int, every: int | None) -> list[int]:
-    """Steps at which a run saves: 0, every ``every`` steps, and always the last."""
+def snapshot_steps(steps: int, every: int | None, extra: Iterable[int] = ()) -> list[int]:
+    """Steps at which a run saves: 0, every ``every`` steps, the ``extra`` steps within the run, and the last."""
     marks = set(range(0, steps + 1, every)) if every else {0}
+    marks.update(s for s in extra if 0 <= s <= steps)
     marks.add(steps)
     return sorted(marks)
 
@@ -291,8 +292,10 @@ def run_with_snapshots(
     every: int | None,
     on_snapshot: Callable[[int, Simulation], None],
     on_progress: Callable[[int], None] | None = None,
+    extra: Iterable[int] = (),
 ) -> None:
-    """Run ``steps`` laps, calling ``on_snapshot(step, sim)`` at each of :func:`snapshot_steps`.
+    """Run ``steps`` laps, calling ``on_snapshot(step, sim)`` at each of :func:`snapshot_steps`
+    (every ``every`` steps and at the ``extra`` steps).
 
     ``on_progress(n)`` is told of every ``n`` laps done (for progress bars). A
     KeyboardInterrupt propagates after the last completed snapshot, so the caller can
@@ -300,7 +303,7 @@ def run_with_snapshots(
     """
     start = sim.step
     chunk = max(1, steps // 200)
-    for mark in snapshot_steps(steps, every):
+    for mark in snapshot_steps(steps, every, extra):
         while sim.step - start < mark:
             n = min(chunk, mark - (sim.step - start))
             sim.run(n)

@@ -9,13 +9,10 @@ import json
 import os
 from pathlib import Path
 
-import warp as wp
-
 from ..device import device_description, resolve_device
 from ..errors import InputError
 from ..output import write_json
 from ..params import LANDINGS, SCHEMES, ModelOptions
-from ..simulation import state_bytes
 from . import common
 
 
@@ -41,7 +38,10 @@ def _fmt_rate(r: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    import warp as wp
+
     from ..bench import fits, throughput
+    from ..simulation import state_bytes
 
     device = resolve_device(args.device)
     is_cuda = wp.get_device(device).is_cuda

@@ -12,14 +12,18 @@ from pathlib import Path
 import numpy as np
 
 from .. import surfaces
+from ..defaults import DEMO as DEMO_PRESET
+from ..defaults import D_MAX, THESIS, check_grid, check_steps
 from ..errors import InputError
 from ..params import BACKWARDS, DTYPES, LANDINGS, SCHEMES, ModelOptions
 from ..profiles import load_profile
 
-#: Built-in demo defaults: a random 512 x 64 surface that forms ripples in a few
-#: hundred laps. With --initial the defaults become the thesis's lab grid and values.
-DEMO = {"nx": 512, "ny": 64, "L0": 40.0, "b": 5.0, "steps": 300}
-LAB = {"nx": 4450, "ny": 1, "L0": 4808.85, "b": 50.94, "steps": 75}
+__all__ = ["DEMO", "LAB", "InputError", "check_steps"]
+
+#: Built-in demo defaults (:data:`wbwarp.defaults.DEMO`); with --initial the defaults
+#: become the thesis's lab grid and values (:data:`wbwarp.defaults.THESIS`).
+DEMO = DEMO_PRESET.as_dict()
+LAB = THESIS.as_dict()
 
 
 def add_surface_options(p: argparse.ArgumentParser, initial_help: str) -> None:
@@ -30,19 +34,28 @@ def add_surface_options(p: argparse.ArgumentParser, initial_help: str) -> None:
     g.add_argument("--amplitude-mm", type=float, default=None, help="amplitude of random/sine surfaces, mm (default 1 / 0.5)")
     g.add_argument("--wavelength-mm", type=float, default=50.0, help="wavelength of the sine surface, mm (default 50)")
     g.add_argument("--noise-mm", type=float, default=0.0, help="uniform noise added to flat/sine surfaces, mm (default 0)")
-    g.add_argument("--nx", type=int, default=None, help="cells along the travel direction (default 512; 4450 with --initial)")
-    g.add_argument("--ny", type=int, default=None, help="cells across the track (default 64; 1 with --initial)")
-    g.add_argument("--dx-mm", type=float, default=1.0, help="cell width, mm (default 1)")
+    g.add_argument("--nx", type=int, default=None,
+                   help=f"cells along the travel direction (default {DEMO['nx']}; {LAB['nx']} with --initial)")
+    g.add_argument("--ny", type=int, default=None,
+                   help=f"cells across the track (default {DEMO['ny']}; {LAB['ny']} with --initial)")
+    g.add_argument("--dx-mm", type=float, default=LAB["dx_mm"], help=f"cell width, mm (default {LAB['dx_mm']:g})")
     g.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
 
 
-def add_model_options(p: argparse.ArgumentParser, with_params: bool = True) -> None:
+def add_model_options(p: argparse.ArgumentParser, with_params: bool = True, lab_only: bool = False) -> None:
+    """Model parameters and options; ``lab_only``: the command always starts from lab files
+    (L0 and b default to the thesis's values, whatever else is given)."""
     g = p.add_argument_group("model")
     if with_params:
-        g.add_argument("--L0", type=float, default=None, help="base saltation length, cells (default 40; 4808.85 with --initial)")
-        g.add_argument("--b", type=float, default=None, help="saltation length per mm of height, cells/mm (default 5; 50.94 with --initial)")
-        g.add_argument("--D", type=float, default=1.2, help="creep rate in [0, 1.5) (default 1.2)")
-        g.add_argument("--Q", type=float, default=0.2, help="height ejected per cell and lap, mm (default 0.2)")
+        def default(name: str) -> str:
+            return f"{LAB[name]:g}, the thesis's" if lab_only else f"{DEMO[name]:g}; {LAB[name]:g} with --initial"
+
+        g.add_argument("--L0", type=float, default=None, help=f"base saltation length, cells (default {default('L0')})")
+        g.add_argument("--b", type=float, default=None,
+                       help=f"saltation length per mm of height, cells/mm (default {default('b')})")
+        g.add_argument("--D", type=float, default=LAB["D"], help=f"creep rate in [0, {D_MAX:g}) (default {LAB['D']:g})")
+        g.add_argument("--Q", type=float, default=LAB["Q"],
+                       help=f"height ejected per cell and lap, mm (default {LAB['Q']:g})")
     g.add_argument("--scheme", choices=SCHEMES, default="cellbedform",
                    help="paper: saltation then creep; cellbedform: the thesis code's order (default)")
     g.add_argument("--landing", choices=LANDINGS, default="nearest", help="landing of non-integer jumps (default nearest)")
@@ -106,14 +119,7 @@ class Grid:
 
 
 def grid_from_args(args: argparse.Namespace) -> Grid:
-    nx, ny = int(lab_or_demo(args, "nx")), int(lab_or_demo(args, "ny"))
-    if nx < 1:
-        raise InputError(f"--nx {nx}: must be >= 1")
-    if ny < 1:
-        raise InputError(f"--ny {ny}: must be >= 1")
-    if not np.isfinite(args.dx_mm) or args.dx_mm <= 0:
-        raise InputError(f"--dx-mm {args.dx_mm}: must be > 0")
-    return Grid(nx, ny, float(args.dx_mm))
+    return Grid(*check_grid(int(lab_or_demo(args, "nx")), int(lab_or_demo(args, "ny")), args.dx_mm))
 
 
 def initial_surface(args: argparse.Namespace, grid: Grid) -> tuple[np.ndarray, str]:
@@ -148,9 +154,3 @@ def versions() -> dict[str, str]:
         except importlib.metadata.PackageNotFoundError:
             out[dist] = "not installed"
     return out
-
-
-def check_steps(steps: int) -> int:
-    if steps < 0:
-        raise InputError(f"--steps {steps}: must be >= 0")
-    return steps

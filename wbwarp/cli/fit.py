@@ -6,25 +6,24 @@ import argparse
 import contextlib
 import sys
 import time
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..device import device_description
+from ..defaults import BOUNDS_HELP, PSO, SYNTHETIC, check_steps, resolve_cut_row
 from ..errors import InputError
-from ..fit import BatchedObjective, ParameterSpace, run_pso
-from ..fit.plots import cost_figure, profile_figure, spectrum_figure
-from ..fit.pso import FitResult, IterationRecord, parse_pso_options
-from ..fit.space import parse_bounds, parse_names
-from ..metrics.objectives import MultiTargetObjective, Target, default_band
 from ..output import atomic_output_dir, write_json
 from ..params import ModelParams
 from ..progress import bar
-from ..simulation import Simulation, run_with_snapshots
+from ..records import FitRecord, invocation
 from . import common
 from .score import Problem, add_target_options, batched_objective, build_problem, parse_band
 
-#: The built-in synthetic self-check: known parameters, a 512-cell random track, 100 laps.
-SYNTHETIC = {"L0": 40.0, "b": 5.0, "nx": 512, "steps": 100, "noise_mm": 0.02, "bounds": {"L0": (10.0, 100.0), "b": (1.0, 10.0)}}
+if TYPE_CHECKING:
+    from ..fit import BatchedObjective
+    from ..fit.pso import FitResult
+
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -37,10 +36,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g = p.add_argument_group("fit")
     g.add_argument("--steps", type=int, default=None, help="laps of the synthetic case (with --target the laps come from the targets)")
     g.add_argument("--fit", default="L0,b", help="parameters to fit, any of L0,b,D,Q (default L0,b; the others stay at --L0 ... --Q)")
-    g.add_argument("--bounds", default=None, help="NAME=lo:hi,... (default L0=0:nx, b=0:100, D=0:1.49, Q=0:1)")
-    g.add_argument("--particles", type=int, default=10, help="swarm size (default 10, the thesis's)")
-    g.add_argument("--iters", type=int, default=100, help="PSO iterations (default 100, the thesis's)")
-    g.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9, the thesis's)")
+    g.add_argument("--bounds", default=None, help=f"NAME=lo:hi,... (default {BOUNDS_HELP}; in the synthetic "
+                   f"self-check {SYNTHETIC.bounds_text()})")
+    g.add_argument("--particles", type=int, default=PSO.particles, help=f"swarm size (default {PSO.particles}, the thesis's)")
+    g.add_argument("--iters", type=int, default=PSO.iters, help=f"PSO iterations (default {PSO.iters}, the thesis's)")
+    g.add_argument("--pso", default=None, help=f"c1=..,c2=..,w=.. (default {PSO.coefficients_text()}, the thesis's)")
     common.add_output_options(p, "fit")
     common.add_recording_options(p)
     p.set_defaults(func=run)
@@ -48,22 +48,25 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, float]]:
     """A 'measurement' simulated from known parameters plus seeded noise."""
+    from ..metrics.objectives import MultiTargetObjective, Target
+    from ..simulation import Simulation
+
     if args.nx is None:
-        args.nx = SYNTHETIC["nx"]
+        args.nx = SYNTHETIC.nx
     if args.ny is None:
-        args.ny = 1
+        args.ny = SYNTHETIC.ny
     grid = common.grid_from_args(args)
     initial, source = common.initial_surface(args, grid)
-    steps = common.check_steps(args.steps if args.steps is not None else int(SYNTHETIC["steps"]))
+    steps = check_steps(args.steps if args.steps is not None else SYNTHETIC.steps)
     if steps < 1:
         raise InputError("--steps: the synthetic case needs at least 1 lap")
-    known = {"L0": SYNTHETIC["L0"] if args.L0 is None else args.L0, "b": SYNTHETIC["b"] if args.b is None else args.b,
+    known = {"L0": SYNTHETIC.L0 if args.L0 is None else args.L0, "b": SYNTHETIC.b if args.b is None else args.b,
              "D": args.D, "Q": args.Q}
     sim = Simulation(initial, ModelParams.broadcast(1, **known), common.options_from_args(args), device=args.device)
     sim.run(steps)
-    row = grid.ny // 2 if args.cut_row is None else args.cut_row
+    row = resolve_cut_row(args.cut_row, grid.ny)
     measured = sim.profiles(row)[0].astype(np.float64)
-    measured += np.random.default_rng(args.seed).normal(0.0, SYNTHETIC["noise_mm"], grid.nx)
+    measured += np.random.default_rng(args.seed).normal(0.0, SYNTHETIC.noise_mm, grid.nx)
     measured -= measured.mean()
     lap = args.start_lap + steps
     objective = MultiTargetObjective([Target(measured, lap)], args.objective, grid.dx_mm, parse_band(args.band))
@@ -71,6 +74,8 @@ def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, flo
 
 
 def _band_for_plot(objective: str, measured: np.ndarray, dx_mm: float, band: tuple[float, float] | None) -> tuple[float, float] | None:
+    from ..metrics.objectives import default_band
+
     if objective in ("band", "logpsd"):
         return band or default_band(measured, dx_mm)
     if objective == "weighted":
@@ -83,6 +88,8 @@ def _band_for_plot(objective: str, measured: np.ndarray, dx_mm: float, band: tup
 
 
 def _write_plots(tmp, problem: Problem, evaluator: BatchedObjective, result: FitResult, args: argparse.Namespace) -> None:
+    from ..fit.plots import cost_figure, profile_figure, spectrum_figure
+
     best = ModelParams.broadcast(1, **result.best)
     profiles = evaluator.profiles_at_laps(best)
     x_mm = np.arange(problem.grid.nx) * problem.grid.dx_mm
@@ -97,6 +104,8 @@ def _write_plots(tmp, problem: Problem, evaluator: BatchedObjective, result: Fit
 def _record_best_run(recorder, problem: Problem, result: FitResult, evaluator: BatchedObjective,
                      args: argparse.Namespace) -> None:
     """The best parameters' evolution on timeline ``lap``, measured targets beside it."""
+    from ..simulation import Simulation, run_with_snapshots
+
     sim = Simulation(problem.initial, ModelParams.broadcast(1, **result.best), common.options_from_args(args),
                      device=evaluator.device_used)
     targets = {t.lap - problem.start_lap: t.profile for _, t in problem.targets}
@@ -112,6 +121,11 @@ def _record_best_run(recorder, problem: Problem, result: FitResult, evaluator: B
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..device import device_description
+    from ..fit import ParameterSpace, run_pso
+    from ..fit.pso import IterationRecord, parse_pso_options
+    from ..fit.space import parse_bounds, parse_names
+
     synthetic = args.initial is None and not args.target
     known: dict[str, float] | None = None
     if synthetic:
@@ -128,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
         "L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
     bounds = parse_bounds(args.bounds)
     if synthetic and not args.bounds:
-        bounds = {k: v for k, v in SYNTHETIC["bounds"].items() if k in names}
+        bounds = {k: v for k, v in SYNTHETIC.bounds.items() if k in names}
     space = ParameterSpace.build(names, bounds, {k: v for k, v in fixed_all.items() if k not in names}, problem.grid.nx)
     pso_options = parse_pso_options(args.pso)
     evaluator = batched_objective(problem, space, args)
@@ -149,53 +163,60 @@ def run(args: argparse.Namespace) -> int:
         result = run_pso(evaluator, space, args.particles, args.iters, pso_options, args.seed, on_iteration)
         wall = time.perf_counter() - t0
         progress.close()
-        if np.isfinite(result.best_cost):
+        found = bool(np.isfinite(result.best_cost))
+        if found:
             _write_plots(tmp, problem, evaluator, result, args)
             if recorder is not None:
                 _record_best_run(recorder, problem, result, evaluator, args)
-        record = {
-            "command": "fit",
-            "interrupted": result.interrupted,
-            "synthetic": synthetic,
-            "known": known,
-            "best": result.best if np.isfinite(result.best_cost) else None,
-            "best_cost": result.best_cost if np.isfinite(result.best_cost) else None,
-            "L0_mod_nx": float(np.mod(result.best["L0"], problem.grid.nx)) if np.isfinite(result.best_cost) else None,
-            "cost_history": result.cost_history,
-            "iterations_done": len(result.cost_history),
-            "n_evaluations": result.n_evaluations,
-            "wall_s": wall,
-            "evaluations_per_s": result.n_evaluations / wall if wall > 0 else None,
-            "timings_s": {"simulate": evaluator.timings.simulate_s, "transfer": evaluator.timings.transfer_s,
-                          "objective": evaluator.timings.objective_s},
-            "fitted": list(space.names),
-            "bounds": {n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
-            "fixed": space.fixed,
-            "pso": pso_options,
-            "particles": args.particles,
-            "iters": args.iters,
-            "objective": args.objective,
-            "band": args.band,
-            "steps": evaluator.steps,
-            "start_lap": problem.start_lap,
-            "targets": [{"file": str(p) if p else "synthetic", "lap": t.lap} for p, t in problem.targets],
-            "initial": problem.initial_source,
-            "grid": vars(problem.grid),
-            "options": common.options_from_args(args).as_dict(),
-            "seed": args.seed,
-            "cut_row": evaluator.cut_row,
-            "rrd": str(args.rrd) if args.rrd else None,
-            "device": device_description(evaluator.device_used),
-            "versions": common.versions(),
-            "final_positions": result.last_positions,
-            "final_costs": result.last_costs,
-        }
-        write_json(tmp / "fit.json", record)
-    if known is not None and np.isfinite(result.best_cost):
+        check = SYNTHETIC.verdict(known, result.best, space.names) if known is not None and found else None
+        record = FitRecord(
+            interrupted=result.interrupted,
+            synthetic=synthetic,
+            known=known,
+            self_check=check,
+            best=result.best if found else None,
+            best_cost=result.best_cost if found else None,
+            L0_mod_nx=float(np.mod(result.best["L0"], problem.grid.nx)) if found else None,
+            cost_history=result.cost_history,
+            iterations_done=len(result.cost_history),
+            n_evaluations=result.n_evaluations,
+            wall_s=wall,
+            evaluations_per_s=result.n_evaluations / wall if wall > 0 else None,
+            timings_s={"simulate": evaluator.timings.simulate_s, "transfer": evaluator.timings.transfer_s,
+                       "objective": evaluator.timings.objective_s},
+            fitted=list(space.names),
+            bounds={n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
+            fixed=space.fixed,
+            pso=pso_options,
+            particles=args.particles,
+            iters=args.iters,
+            objective=args.objective,
+            band=args.band,
+            steps=evaluator.steps,
+            start_lap=problem.start_lap,
+            targets=[{"file": str(p) if p else "synthetic", "lap": t.lap} for p, t in problem.targets],
+            initial=problem.initial_source,
+            initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
+            grid=vars(problem.grid),
+            options=common.options_from_args(args).as_dict(),
+            seed=args.seed,
+            cut_row=evaluator.cut_row,
+            rrd=str(args.rrd) if args.rrd else None,
+            device=device_description(evaluator.device_used),
+            versions=common.versions(),
+            final_positions=result.last_positions,
+            final_costs=result.last_costs,
+            invocation=invocation(args, "fit"),
+        )
+        write_json(tmp / FitRecord.FILE, record.to_dict())
+    if check is not None:
         print("synthetic self-check: " + ", ".join(
-            f"{n} known {known[n]:g} recovered {result.best[n]:.4g}" for n in space.names))
+            f"{n} known {known[n]:g} recovered {result.best[n]:.4g} ({100 * check['relative_errors'][n]:.1f} % off)"
+            for n in space.names)
+            + f": {'PASS' if check['passed'] else 'FAIL'} (tolerance {SYNTHETIC.tolerance_text(space.names)})")
     state = "interrupted" if result.interrupted else "done"
-    best = ", ".join(f"{n}={result.best[n]:.6g}" for n in space.names) if np.isfinite(result.best_cost) else "none"
+    best = ", ".join(f"{n}={result.best[n]:.6g}" for n in space.names) if found else "none"
     print(f"wbwarp fit {state}: {result.n_evaluations} evaluations in {wall:.1f} s, best cost {result.best_cost:.6g} at {best}; "
-          f"results in {out}/", file=sys.stderr if result.interrupted else sys.stdout)
+          f"results in {out}/" + (f", recording in {args.rrd}" if args.rrd else ""),
+          file=sys.stderr if result.interrupted else sys.stdout)
     return 130 if result.interrupted else 0

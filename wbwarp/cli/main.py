@@ -1,54 +1,87 @@
 """Entry point of the ``wbwarp`` command.
 
 Each command lives in its own module exposing ``add_parser(subparsers)`` and
-``run(args) -> int``. User errors (:class:`wbwarp.errors.InputError`) become one line
-on stderr and exit status 2; Ctrl-C exits with 130; no tracebacks for either.
+``run(args) -> int``; a command module imports only the standard library, numpy and
+wbwarp's light modules at import time, and what its work needs (Warp, pyswarms,
+matplotlib, rerun) inside ``run``, so ``wbwarp --help`` and ``wbwarp CMD --help`` stay
+fast. User errors (:class:`wbwarp.errors.InputError`) become one line on stderr and
+exit status 2 (a :class:`~wbwarp.errors.FieldError` names the option of its field);
+Ctrl-C exits with 130 and one line, also while the modules are still being imported.
 """
 
 from __future__ import annotations
 
-import argparse
-import importlib
-import os
 import sys
 
-from ..errors import InputError
+COMMANDS = ["simulate", "score", "fit", "sweep", "speeds", "report", "rerun", "view", "bench"]
+DEFAULT_COMMAND = "simulate"
 
-COMMANDS = ["simulate", "score", "fit", "sweep", "speeds", "report", "view", "bench"]
+FLAGS: dict[str, str] = {}
+"""Library field -> option, where the option is not ``--`` + the field with ``-`` for ``_``."""
 
 
-def build_parser() -> argparse.ArgumentParser:
+def flag(field: str) -> str:
+    """The command-line option of a library field: ``cut_row`` -> ``--cut-row``."""
+    return FLAGS.get(field, "--" + field.replace("_", "-"))
+
+
+def build_parser():
+    """The ``wbwarp`` parser; each command's subparser is in ``parser.commands``."""
+    import argparse
+    import importlib
+
     parser = argparse.ArgumentParser(
         prog="wbwarp",
-        description="Simulate and fit washboard ripples (saltation + creep lattice model) with Warp.",
+        description="Simulate and fit washboard ripples (saltation + creep lattice model) with Warp. "
+        f"Without a command (or with only options) it runs `wbwarp {DEFAULT_COMMAND}`.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"wbwarp.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"wbwarp.cli.{name}":
-                continue
-            raise
-        module.add_parser(sub)
+        importlib.import_module(f"wbwarp.cli.{name}").add_parser(sub)
+    parser.commands = dict(sub.choices)  # type: ignore[attr-defined]
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    os.environ.setdefault("RERUN_TELEMETRY_ENABLED", "false")
-    argv = sys.argv[1:] if argv is None else argv
+def with_default_command(argv: list[str]) -> list[str]:
+    """Bare ``wbwarp`` and ``wbwarp --out X ...`` (options only) run the default command."""
+    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
+        return [DEFAULT_COMMAND, *argv]
+    return argv
+
+
+def parse(argv: list[str]):
+    """Parse ``argv``; an unknown option is reported with the usage of its command."""
     parser = build_parser()
-    if not argv:
-        argv = ["simulate"]
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(with_default_command(argv))
+    if extra:
+        (parser.commands.get(args.command) or parser).error(f"unrecognized arguments: {' '.join(extra)}")
     if args.command is None:
         parser.print_help()
-        return 2
+        raise SystemExit(2)
+    return args
+
+
+def run_command(args) -> int:
+    """Run parsed arguments; user errors -> one line and 2."""
+    from ..errors import FieldError, InputError
+
     try:
         return int(args.func(args) or 0)
+    except FieldError as exc:
+        print(f"wbwarp: error: {exc.message(flag(exc.field))}", file=sys.stderr)
+        return 2
     except InputError as exc:
         print(f"wbwarp: error: {exc}", file=sys.stderr)
         return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        import os
+
+        os.environ.setdefault("RERUN_TELEMETRY_ENABLED", "false")
+        args = parse(sys.argv[1:] if argv is None else list(argv))
+        return run_command(args)
     except KeyboardInterrupt:
         print("wbwarp: interrupted", file=sys.stderr)
         return 130

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..studies.report import build_report
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -20,6 +19,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..studies.report import build_report
+
     report = build_report(args.folder, args.device)
     names = ", ".join(name for name, _ in report.figures)
     print(f"wbwarp report ({report.kind}): {names} and report.html in {Path(args.folder) / 'report'}/")

@@ -6,16 +6,19 @@ import argparse
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..defaults import OBJECTIVES, resolve_cut_row
 from ..errors import InputError
-from ..fit.problem import BatchedObjective, parse_target
-from ..fit.space import ParameterSpace
-from ..metrics.objectives import OBJECTIVES, MultiTargetObjective, Target
-from ..metrics.spectra import dominant_wavelength
 from ..params import PARAM_NAMES, ModelParams
 from . import common
+
+if TYPE_CHECKING:
+    from ..fit.problem import BatchedObjective
+    from ..fit.space import ParameterSpace
+    from ..metrics.objectives import MultiTargetObjective, Target
 
 
 def add_target_options(p: argparse.ArgumentParser) -> None:
@@ -55,6 +58,9 @@ class Problem:
 
 def build_problem(args: argparse.Namespace) -> Problem:
     """Grid, initial surface and targets from the options (the lab's grid by default)."""
+    from ..fit.problem import parse_target
+    from ..metrics.objectives import MultiTargetObjective
+
     if args.initial is not None and not args.target:
         raise InputError("--target FILE@LAP is required with --initial")
     if args.target and args.initial is None:
@@ -67,11 +73,11 @@ def build_problem(args: argparse.Namespace) -> Problem:
 
 
 def batched_objective(problem: Problem, space: ParameterSpace, args: argparse.Namespace) -> BatchedObjective:
-    cut = args.cut_row
-    if cut is not None and not 0 <= cut < problem.grid.ny:
-        raise InputError(f"--cut-row {cut}: must lie in [0, {problem.grid.ny - 1}] for --ny {problem.grid.ny}")
+    from ..fit.problem import BatchedObjective
+
     return BatchedObjective(problem.initial, space, problem.objective, problem.start_lap,
-                            common.options_from_args(args), device=args.device, cut_row=cut)
+                            common.options_from_args(args), device=args.device,
+                            cut_row=resolve_cut_row(args.cut_row, problem.grid.ny))
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -84,6 +90,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..fit.space import ParameterSpace
+    from ..metrics.spectra import dominant_wavelength
+
     if not args.target:
         raise InputError("--target FILE@LAP is required (and --initial FILE)")
     problem = build_problem(args)

@@ -8,17 +8,22 @@ import csv
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..device import device_description
-from ..metrics.spectra import dominant_wavelength, peak_to_peak, rms
 from ..output import atomic_output_dir, write_json
+from ..defaults import DEMO, THESIS, check_steps
+from ..defaults import resolve_cut_row
+from ..errors import FieldError
 from ..params import ModelParams
 from ..profiles import lap_files_beside, load_profile
 from ..progress import bar
-from ..simulation import Simulation, run_with_snapshots
+from ..records import SimulateRecord, invocation
 from . import common
+
+if TYPE_CHECKING:
+    from ..simulation import Simulation
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -31,9 +36,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     common.add_surface_options(p, "measured profile to start from (x in m, height in mm), extruded across y")
     common.add_model_options(p)
     g = p.add_argument_group("run")
-    g.add_argument("--steps", type=int, default=None, help="laps to simulate (default 300; 75 with --initial)")
-    g.add_argument("--start-lap", type=int, default=None, help="lap number of the initial surface (default 0; 5 with --initial)")
-    g.add_argument("--save-every", type=int, default=None, help="save the cut profile every N laps (default: steps/10)")
+    g.add_argument("--steps", type=int, default=None,
+                   help=f"laps to simulate (default {DEMO.steps}; {THESIS.steps} with --initial)")
+    g.add_argument("--start-lap", type=int, default=None,
+                   help=f"lap number of the initial surface (default {DEMO.start_lap}; {THESIS.start_lap} with --initial)")
+    g.add_argument("--save-every", type=int, default=None,
+                   help="save the cut profile every N laps (default: steps/10, and the laps of the measured "
+                        "lapNN.txt files beside --initial)")
     g.add_argument("--cut-row", type=int, default=None, help="row (y index) of the saved profile (default ny // 2)")
     common.add_output_options(p, "simulate")
     common.add_recording_options(p)
@@ -51,21 +60,24 @@ def _write_profiles(path: Path, x_mm: np.ndarray, saved: dict[int, np.ndarray]) 
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..device import device_description
+    from ..metrics.spectra import dominant_wavelength, peak_to_peak, rms
+    from ..simulation import Simulation, run_with_snapshots
+
     grid = common.grid_from_args(args)
-    steps = common.check_steps(int(common.lab_or_demo(args, "steps")))
+    steps = check_steps(int(common.lab_or_demo(args, "steps")))
     if args.save_every is not None and args.save_every < 1:
-        raise common.InputError(f"--save-every {args.save_every}: must be >= 1")
+        raise FieldError("save_every", args.save_every, "must be >= 1")
     save_every = args.save_every or max(1, steps // 10)
-    start_lap = args.start_lap if args.start_lap is not None else (5 if args.initial else 0)
-    cut_row = grid.ny // 2 if args.cut_row is None else args.cut_row
-    if not 0 <= cut_row < grid.ny:
-        raise common.InputError(f"--cut-row {cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
+    start_lap = int(common.lab_or_demo(args, "start_lap"))
+    cut_row = resolve_cut_row(args.cut_row, grid.ny)
     h0, source = common.initial_surface(args, grid)
     params = ModelParams.broadcast(1, L0=common.lab_or_demo(args, "L0"), b=common.lab_or_demo(args, "b"), D=args.D, Q=args.Q)
     options = common.options_from_args(args)
     out = args.out or common.default_out("simulate")
 
     measured = lap_files_beside(args.initial) if args.initial is not None else {}
+    measured_steps = [lap - start_lap for lap in measured] if args.save_every is None else []
     recorder = common.open_recorder(args, grid.dx_mm, start_lap)
 
     def snapshot(step: int, s: Simulation) -> None:
@@ -85,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
         interrupted = False
         t0 = time.perf_counter()
         try:
-            run_with_snapshots(sim, steps, save_every, on_snapshot=snapshot, on_progress=progress.update)
+            run_with_snapshots(sim, steps, save_every, on_snapshot=snapshot, on_progress=progress.update,
+                               extra=measured_steps)
         except KeyboardInterrupt:
             interrupted = True
         sim.synchronize()
@@ -100,38 +113,41 @@ def run(args: argparse.Namespace) -> int:
         _write_profiles(tmp / "profiles.csv", x_mm, saved)
         z = final[cut_row]
         wavelength, amplitude = dominant_wavelength(z - z.mean(), grid.dx_mm)
-        record = {
-            "command": "simulate",
-            "interrupted": interrupted,
-            "steps_requested": steps,
-            "steps_done": sim.step,
-            "start_lap": start_lap,
-            "initial": source,
-            "grid": {"nx": grid.nx, "ny": grid.ny, "dx_mm": grid.dx_mm},
-            "params": params.as_dict(0),
-            "options": options.as_dict(),
-            "save_every": save_every,
-            "cut_row": cut_row,
-            "seed": args.seed,
-            "rrd": str(args.rrd) if args.rrd else None,
-            "device": device_description(sim.device),
-            "versions": common.versions(),
-            "wall_s": wall,
-            "site_updates_per_s": sim.site_count * sim.step / wall if wall > 0 else None,
-            "total_height_before_mm": float(h0.sum()),
-            "total_height_after_mm": float(final.sum()),
-            "final_profile": {
+        record = SimulateRecord(
+            interrupted=interrupted,
+            steps_requested=steps,
+            steps_done=sim.step,
+            start_lap=start_lap,
+            initial=source,
+            initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
+            grid={"nx": grid.nx, "ny": grid.ny, "dx_mm": grid.dx_mm},
+            params=params.as_dict(0),
+            options=options.as_dict(),
+            save_every=save_every,
+            saved_steps=sorted(saved),
+            cut_row=cut_row,
+            seed=args.seed,
+            rrd=str(args.rrd) if args.rrd else None,
+            device=device_description(sim.device),
+            versions=common.versions(),
+            wall_s=wall,
+            site_updates_per_s=sim.site_count * sim.step / wall if wall > 0 else None,
+            total_height_before_mm=float(h0.sum()),
+            total_height_after_mm=float(final.sum()),
+            final_profile={
                 "rms_mm": float(rms(z)),
                 "peak_to_peak_mm": float(peak_to_peak(z)),
                 "dominant_wavelength_mm": float(wavelength),
                 "dominant_amplitude": float(amplitude),
             },
-        }
-        write_json(tmp / "run.json", record)
+            invocation=invocation(args, "simulate"),
+        )
+        write_json(tmp / SimulateRecord.FILE, record.to_dict())
     state = "interrupted after" if interrupted else "done:"
     print(
         f"wbwarp simulate {state} {sim.step} laps of {grid.nx} x {grid.ny} on {sim.device} in {wall:.2f} s; "
-        f"dominant wavelength {wavelength:.1f} mm, RMS {rms(z):.3f} mm; results in {out}/",
+        f"dominant wavelength {wavelength:.1f} mm, RMS {rms(z):.3f} mm; results in {out}/"
+        + (f", recording in {args.rrd}" if args.rrd else ""),
         file=sys.stderr if interrupted else sys.stdout,
     )
     return 130 if interrupted else 0

@@ -15,17 +15,19 @@ from pathlib import Path
 
 import numpy as np
 
+from typing import TYPE_CHECKING
+
+from ..defaults import OBJECTIVES, PSO, THESIS, THESIS_TARGET_LAP, BOUNDS_HELP, resolve_cut_row
 from ..device import device_description
 from ..errors import InputError
-from ..fit.pso import parse_pso_options
-from ..fit.space import ParameterSpace, parse_bounds, parse_names
-from ..metrics.objectives import OBJECTIVES
 from ..output import atomic_output_dir, write_json
 from ..progress import bar
-from ..studies.speeds import StudyResult, StudySetup, discover, result_rows, run_study, summary
-from ..studies.speeds_plots import speeds_figure
+from ..records import SpeedsRecord, invocation
 from . import common
 from .score import parse_band
+
+if TYPE_CHECKING:
+    from ..studies.speeds import StudyResult, StudySetup
 
 COLUMNS = ("speed", "speed_ms", "L0", "L0_mod_nx", "b", "D", "Q", "cost", "amplitude_data_mm", "amplitude_model_mm",
            "amplitude_table_mm", "wavelength_data_mm", "wavelength_model_mm", "evaluations")
@@ -41,22 +43,23 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g = p.add_argument_group("speeds and grid")
     g.add_argument("--speeds", default=None, metavar="LIST",
                    help="speeds to fit, e.g. 1.03,1.29 (default: every <speed>ms/)")
-    g.add_argument("--start-lap", type=int, default=5, help="lap of the initial surface lapSS.txt (default 5)")
-    g.add_argument("--target-lap", type=int, default=80, help="lap of the target lapTT.txt (default 80)")
-    g.add_argument("--nx", type=int, default=common.LAB["nx"], help="cells along the track (default 4450)")
-    g.add_argument("--ny", type=int, default=common.LAB["ny"], help="cells across (default 1)")
-    g.add_argument("--dx-mm", type=float, default=1.0, help="cell width, mm (default 1)")
+    g.add_argument("--start-lap", type=int, default=THESIS.start_lap,
+                   help=f"lap of the initial surface lapSS.txt (default {THESIS.start_lap})")
+    g.add_argument("--target-lap", type=int, default=THESIS_TARGET_LAP,
+                   help=f"lap of the target lapTT.txt (default {THESIS_TARGET_LAP})")
+    g.add_argument("--nx", type=int, default=THESIS.nx, help=f"cells along the track (default {THESIS.nx})")
+    g.add_argument("--ny", type=int, default=THESIS.ny, help=f"cells across (default {THESIS.ny})")
+    g.add_argument("--dx-mm", type=float, default=THESIS.dx_mm, help=f"cell width, mm (default {THESIS.dx_mm:g})")
     g.add_argument("--cut-row", type=int, default=None, help="row of the simulated profile (default ny // 2)")
-    common.add_model_options(p)
+    common.add_model_options(p, lab_only=True)
     f = p.add_argument_group("fit")
     f.add_argument("--objective", choices=sorted(OBJECTIVES), default="direct", help="cost function (default direct)")
     f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
-    f.add_argument("--fit", default="L0,b", help="parameters to fit (default L0,b; the others stay at --L0 ... --Q, "
-                                                  "L0 and b defaulting to 4808.85 and 50.94)")
-    f.add_argument("--bounds", default=None, help="NAME=lo:hi,... (default L0=0:nx, b=0:100, D=0:1.49, Q=0:1)")
-    f.add_argument("--particles", type=int, default=10, help="particles per speed (default 10)")
-    f.add_argument("--iters", type=int, default=100, help="PSO iterations (default 100)")
-    f.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9)")
+    f.add_argument("--fit", default="L0,b", help="parameters to fit (default L0,b; the others stay at --L0 ... --Q)")
+    f.add_argument("--bounds", default=None, help=f"NAME=lo:hi,... (default {BOUNDS_HELP})")
+    f.add_argument("--particles", type=int, default=PSO.particles, help=f"particles per speed (default {PSO.particles})")
+    f.add_argument("--iters", type=int, default=PSO.iters, help=f"PSO iterations (default {PSO.iters})")
+    f.add_argument("--pso", default=None, help=f"c1=..,c2=..,w=.. (default {PSO.coefficients_text()})")
     f.add_argument("--seed", type=int, default=0,
                    help="seed of every swarm (default 0: each speed as `wbwarp fit --seed 0`)")
     common.add_output_options(p, "speeds")
@@ -64,18 +67,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _setup(args: argparse.Namespace) -> StudySetup:
+    from ..fit.space import ParameterSpace, parse_bounds, parse_names
+    from ..studies.speeds import StudySetup, discover
+
     if args.start_lap < 0 or args.target_lap <= args.start_lap:
         raise InputError(f"--target-lap {args.target_lap}: must come after --start-lap {args.start_lap} (>= 0)")
     grid = common.grid_from_args(args)
     names = None if args.speeds is None else [n.strip() for n in args.speeds.split(",") if n.strip()]
     runs = discover(args.folder, args.start_lap, args.target_lap, names)
     fitted = parse_names(args.fit)
-    fixed = {"L0": common.LAB["L0"] if args.L0 is None else args.L0, "b": common.LAB["b"] if args.b is None else args.b,
+    fixed = {"L0": THESIS.L0 if args.L0 is None else args.L0, "b": THESIS.b if args.b is None else args.b,
              "D": args.D, "Q": args.Q}
     space = ParameterSpace.build(fitted, parse_bounds(args.bounds), {k: v for k, v in fixed.items() if k not in fitted},
                                  grid.nx)
-    if args.cut_row is not None and not 0 <= args.cut_row < grid.ny:
-        raise InputError(f"--cut-row {args.cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
+    resolve_cut_row(args.cut_row, grid.ny)
     return StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
                       common.options_from_args(args), args.objective, parse_band(args.band), args.device, args.cut_row)
 
@@ -98,34 +103,40 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, rows: list[dict]) -> dict:
-    return {
-        "command": "speeds",
-        "interrupted": result.interrupted,
-        "options": {k: v for k, v in vars(args).items() if k != "func"},
-        "speeds": [{**row, "initial": r.run.initial, "target": r.run.target, "cost_history": r.fit.cost_history,
-                    "final_positions": r.fit.last_positions, "final_costs": r.fit.last_costs}
+def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, rows: list[dict]) -> SpeedsRecord:
+    from ..studies.speeds import summary
+
+    return SpeedsRecord(
+        interrupted=result.interrupted,
+        options={k: v for k, v in vars(args).items() if k != "func"},
+        speeds=[{**row, "initial": r.run.initial, "target": r.run.target, "cost_history": r.fit.cost_history,
+                 "final_positions": r.fit.last_positions, "final_costs": r.fit.last_costs}
                    for row, r in zip(rows, result.results)],
-        "summary": summary(rows),
-        "fitted": list(setup.space.names),
-        "bounds": {n: [float(lo), float(hi)] for n, lo, hi in zip(setup.space.names, setup.space.lower, setup.space.upper)},
-        "fixed": setup.space.fixed,
-        "start_lap": setup.start_lap,
-        "target_lap": setup.target_lap,
-        "grid": {"nx": setup.nx, "ny": setup.ny, "dx_mm": setup.dx_mm},
-        "model_options": setup.options.as_dict(),
-        "device": device_description(result.device),
-        "versions": common.versions(),
-        "members_per_iteration": len(setup.runs) * args.particles,
-        "evaluations": result.evaluations,
-        "wall_s": result.wall_s,
-        "evaluations_per_s": result.evaluations / result.wall_s if result.wall_s > 0 else None,
-        "timings_s": {"simulate": result.timings.simulate_s, "transfer": result.timings.transfer_s,
-                      "objective": result.timings.objective_s},
-    }
+        summary=summary(rows),
+        fitted=list(setup.space.names),
+        bounds={n: [float(lo), float(hi)] for n, lo, hi in zip(setup.space.names, setup.space.lower, setup.space.upper)},
+        fixed=setup.space.fixed,
+        start_lap=setup.start_lap,
+        target_lap=setup.target_lap,
+        grid={"nx": setup.nx, "ny": setup.ny, "dx_mm": setup.dx_mm},
+        model_options=setup.options.as_dict(),
+        device=device_description(result.device),
+        versions=common.versions(),
+        members_per_iteration=len(setup.runs) * args.particles,
+        evaluations=result.evaluations,
+        wall_s=result.wall_s,
+        evaluations_per_s=result.evaluations / result.wall_s if result.wall_s > 0 else None,
+        timings_s={"simulate": result.timings.simulate_s, "transfer": result.timings.transfer_s,
+                   "objective": result.timings.objective_s},
+        invocation=invocation(args, "speeds"),
+    )
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..fit.pso import parse_pso_options
+    from ..studies.speeds import result_rows, run_study
+    from ..studies.speeds_plots import speeds_figure
+
     setup = _setup(args)
     pso = parse_pso_options(args.pso)
     out = args.out or common.default_out("speeds")
@@ -140,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
         progress.close()
         rows = result_rows(result, setup.nx)
         _write_csv(tmp / "speeds.csv", rows)
-        write_json(tmp / "speeds.json", _record(args, setup, result, rows))
+        write_json(tmp / SpeedsRecord.FILE, _record(args, setup, result, rows).to_dict())
         if all(np.isfinite(r["cost"]) for r in rows):
             speeds_figure(rows, setup.nx, setup.target_lap, result.wall_s).savefig(tmp / "speeds.png")
     print(format_table(rows))

@@ -16,26 +16,26 @@ import hashlib
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .. import surfaces
+from ..defaults import check_steps, resolve_cut_row
 from ..device import device_description, resolve_device
 from ..errors import InputError
-from ..fit.problem import parse_target
-from ..metrics.amplitude import crest_to_trough
-from ..metrics.objectives import MultiTargetObjective
-from ..metrics.spectra import rms
 from ..output import write_json
 from ..profiles import load_profile
 from ..progress import bar
+from ..records import SweepRecord, invocation
 from ..studies.grid import SweepGrid, parse_initials, parse_vary
-from ..studies.spectra import DETERMINISTIC
-from ..studies.sweep import CSV_HEADER, ChunkRunner, SweepSetup, chunk_params, chunks, default_chunk, format_rows
-from ..studies.sweep_plots import SweepTable, read_table, write_sweep_plots
 from ..studies.workfolder import ROWS, WorkFolder, work_path
 from . import common
 from .score import add_target_options, parse_band
+
+if TYPE_CHECKING:
+    from ..studies.sweep import SweepSetup
+    from ..studies.sweep_plots import SweepTable
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -73,6 +73,8 @@ def _digest(a: np.ndarray) -> str:
 def _surfaces(args: argparse.Namespace, grid: common.Grid,
               names: tuple[str, ...] | None) -> tuple[dict[str, np.ndarray], dict[str, str]]:
     """Initial surfaces (ny, nx) in mm by name, and where each came from."""
+    from ..metrics.spectra import rms
+
     if names is None:
         h, source = common.initial_surface(args, grid)
         name = "measured" if args.initial else (args.surface or "random")
@@ -102,6 +104,12 @@ def _surfaces(args: argparse.Namespace, grid: common.Grid,
 
 
 def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str, str]]:
+    from ..fit.problem import parse_target
+    from ..metrics.amplitude import crest_to_trough
+    from ..metrics.objectives import MultiTargetObjective
+    from ..studies.spectra import DETERMINISTIC
+    from ..studies.sweep import SweepSetup
+
     initials = parse_initials(args.vary_initial) if args.vary_initial is not None else None
     grid = common.grid_from_args(args)
     objective = None
@@ -114,14 +122,12 @@ def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str,
         if args.steps is not None and args.steps != steps:
             raise InputError(f"--steps {args.steps}: the targets need {steps} laps from --start-lap (drop --steps)")
     else:
-        steps = common.check_steps(int(common.lab_or_demo(args, "steps")))
+        steps = check_steps(int(common.lab_or_demo(args, "steps")))
     found, sources = _surfaces(args, grid, initials)
     base = {"L0": float(common.lab_or_demo(args, "L0")), "b": float(common.lab_or_demo(args, "b")),
             "D": float(args.D), "Q": float(args.Q)}
     sweep_grid = SweepGrid(tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, base, tuple(found))
-    cut_row = grid.ny // 2 if args.cut_row is None else args.cut_row
-    if not 0 <= cut_row < grid.ny:
-        raise InputError(f"--cut-row {cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
+    cut_row = resolve_cut_row(args.cut_row, grid.ny)
     for h in found.values():
         crest_to_trough(h[cut_row], grid.dx_mm)  # refuses a grid too short for the amplitude filter
     setup = SweepSetup(sweep_grid, found, common.options_from_args(args), resolve_device(args.device), cut_row,
@@ -152,6 +158,9 @@ def _best(table: SweepTable) -> dict | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..studies.sweep import CSV_HEADER, ChunkRunner, chunk_params, chunks, default_chunk, format_rows
+    from ..studies.sweep_plots import read_table, write_sweep_plots
+
     if args.resume and args.out is None:
         raise InputError("--resume: give --out DIR, the folder of the interrupted sweep")
     setup, grid, sources = _setup(args)
@@ -179,23 +188,23 @@ def run(args: argparse.Namespace) -> int:
     table = read_table(folder.path / ROWS)
     plots = write_sweep_plots(folder.path, setup.grid, table)
     best = _best(table)
-    record = {
-        "command": "sweep",
-        "options": {k: v for k, v in vars(args).items() if k != "func"},
-        "definition": folder.definition,
-        "grid": setup.grid.as_dict(),
-        "members": len(members),
-        "chunk": chunk,
-        "initial_surfaces": sources,
-        "best": best,
-        "plots": [p.name for p in plots],
-        "device": device_description(setup.device),
-        "versions": common.versions(),
-        "wall_s": folder.wall_s,  # computing the chunks, all sessions together
-        "sessions": folder.sessions,
-        "members_per_s": len(members) / folder.wall_s if folder.wall_s > 0 else None,
-    }
-    write_json(folder.path / "sweep.json", record)
+    record = SweepRecord(
+        options={k: v for k, v in vars(args).items() if k != "func"},
+        definition=folder.definition,
+        grid=setup.grid.as_dict(),
+        members=len(members),
+        chunk=chunk,
+        initial_surfaces=sources,
+        best=best,
+        plots=[p.name for p in plots],
+        device=device_description(setup.device),
+        versions=common.versions(),
+        wall_s=folder.wall_s,  # computing the chunks, all sessions together
+        sessions=folder.sessions,
+        members_per_s=len(members) / folder.wall_s if folder.wall_s > 0 else None,
+        invocation=invocation(args, "sweep"),
+    )
+    write_json(folder.path / SweepRecord.FILE, record.to_dict())
     folder.finish(Path(out), args.overwrite)
     summary = f"lowest cost {best['cost']:.6g} at member {best['member']}; " if best else ""
     print(f"wbwarp sweep done: {len(members)} members in {folder.wall_s:.2f} s on {setup.device}; "

@@ -16,11 +16,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from pyswarms.single import GlobalBestPSO
 
+from ..defaults import PSO
 from ..errors import InputError
 from .space import ParameterSpace
 
 #: The thesis's PSO options.
-THESIS_PSO = {"c1": 0.5, "c2": 0.3, "w": 0.9}
+THESIS_PSO = PSO.coefficients
 
 
 def parse_pso_options(text: str | None) -> dict[str, float]:

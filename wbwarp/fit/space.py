@@ -6,8 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..defaults import check_D, default_bounds
 from ..errors import InputError
-from ..params import D_MAX, PARAM_NAMES, ModelParams, parse_name_list
+from ..params import PARAM_NAMES, ModelParams, parse_name_list
 
 
 def parse_names(text: str) -> tuple[str, ...]:
@@ -40,11 +41,6 @@ def parse_bounds(text: str | None) -> dict[str, tuple[float, float]]:
     return out
 
 
-def default_bounds(nx: int) -> dict[str, tuple[float, float]]:
-    """Bounds when none are given: L0 over one track length, b up to 100 cells/mm."""
-    return {"L0": (0.0, float(nx)), "b": (0.0, 100.0), "D": (0.0, 1.49), "Q": (0.0, 1.0)}
-
-
 @dataclass(frozen=True)
 class ParameterSpace:
     """Fitted names with (lo, hi) bounds; the other parameters fixed at ``fixed``."""
@@ -64,8 +60,7 @@ class ParameterSpace:
         upper = np.array([full[n][1] for n in names])
         if "D" in names:
             lo, hi = full["D"]
-            if lo < 0 or hi >= D_MAX:
-                raise InputError(f"--bounds D={lo:g}:{hi:g}: D must stay in [0, {D_MAX}) (creep is unstable beyond)")
+            check_D(lo, hi, "bounds", f"D={lo:g}:{hi:g}")
         if "Q" in names and full["Q"][0] < 0:
             raise InputError(f"--bounds Q={full['Q'][0]:g}:{full['Q'][1]:g}: Q must be >= 0")
         ModelParams.broadcast(1, **fixed)

@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..params import D_MAX, PARAM_NAMES, parse_name_list
+from ..defaults import check_D
+from ..params import PARAM_NAMES, parse_name_list
 
 UNITS = {"L0": "cells", "b": "cells/mm", "D": "", "Q": "mm"}
 """Units of each parameter, for labels."""
@@ -75,8 +76,8 @@ def parse_vary(text: str) -> Axis:
         raise InputError(f"--vary {text}: count must be >= 1")
     if lo > hi:
         raise InputError(f"--vary {text}: lo must be <= hi")
-    if name == "D" and (lo < 0 or hi >= D_MAX):
-        raise InputError(f"--vary {text}: D must stay in [0, {D_MAX}) (creep is unstable beyond)")
+    if name == "D":
+        check_D(lo, hi, "vary", text)
     if name == "Q" and lo < 0:
         raise InputError(f"--vary {text}: Q must be >= 0 (mm)")
     return Axis(name, lo, hi, count)

@@ -1,0 +1,149 @@
+"""The one home of wbwarp's default values and of the checks on run settings.
+
+Presets (every command's argparse defaults and help text are made from these):
+
+- :data:`THESIS`: the thesis's lab case (2.08 m/s, lap 5 -> lap 80 on the 4450 mm track,
+  fitted L0 and b, fixed D and Q), used whenever a run starts from a measured profile;
+- :data:`DEMO`: the built-in demo, a random 512 x 64 surface that forms ripples in a
+  few hundred laps (bare ``wbwarp``);
+- :data:`SYNTHETIC`: the synthetic self-check of ``wbwarp fit`` (known parameters, a
+  random track, seeded noise, and the tolerance its verdict uses);
+- :data:`PSO`: the thesis's swarm (10 particles, 100 iterations, c1, c2, w).
+
+The checks raise :class:`~wbwarp.errors.FieldError` naming the setting (``steps``,
+``cut_row``, ...); the CLI turns the field into its option (``--steps``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+from .errors import FieldError
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A grid (cells, mm), model parameters (cells, cells/mm, -, mm) and a lap count."""
+
+    nx: int
+    ny: int
+    L0: float
+    b: float
+    D: float
+    Q: float
+    steps: int
+    start_lap: int
+    dx_mm: float = 1.0
+
+    def as_dict(self) -> dict[str, float | int]:
+        return asdict(self)
+
+
+THESIS = Preset(nx=4450, ny=1, L0=4808.85, b=50.94, D=1.2, Q=0.2, steps=75, start_lap=5)
+"""The thesis's lab case: L0 and b as fitted for 2.08 m/s, D and Q as fixed there."""
+
+THESIS_TARGET_LAP = 80
+"""Lap of the thesis's target profile (lap 5 + 75 laps)."""
+
+DEMO = Preset(nx=512, ny=64, L0=40.0, b=5.0, D=THESIS.D, Q=THESIS.Q, steps=300, start_lap=0)
+"""The built-in demo of bare ``wbwarp``: ripples within a few hundred laps."""
+
+
+@dataclass(frozen=True)
+class SyntheticCase:
+    """``wbwarp fit``'s self-check: fit back a 'measurement' simulated from known values."""
+
+    L0: float = 40.0
+    b: float = 5.0
+    nx: int = 512
+    ny: int = 1
+    steps: int = 100
+    noise_mm: float = 0.02
+    bounds: dict[str, tuple[float, float]] = field(default_factory=lambda: {"L0": (10.0, 100.0), "b": (1.0, 10.0)})
+    """Fit bounds of the self-check (narrower than :func:`default_bounds`: 10 particles do not
+    find L0 = 40 over the whole 512-cell track)."""
+    tolerance: dict[str, float] = field(default_factory=lambda: {"L0": 0.05, "b": 0.15, "D": 0.05, "Q": 0.05})
+    """Largest relative error of each recovered parameter for the verdict ``PASS``. b is
+    weakly determined (with nearest landing, nearby b give the same landings for most
+    cells). With the thesis's 10 particles seed 0 passes (L0 3 %, b 13 % off); other seeds
+    may not (seeds 1-3: up to 21 % and 26 %); more particles (40: 1 % and 5 %) do better."""
+
+    def tolerance_text(self, names: tuple[str, ...]) -> str:
+        return ", ".join(f"{n} {100 * self.tolerance[n]:g} %" for n in names)
+
+    def bounds_text(self) -> str:
+        return ",".join(f"{k}={lo:g}:{hi:g}" for k, (lo, hi) in self.bounds.items())
+
+    def verdict(self, known: dict[str, float], recovered: dict[str, float], names: tuple[str, ...]) -> dict[str, object]:
+        """Relative error of each fitted parameter and whether all lie within :attr:`tolerance`."""
+        errors = {n: abs(recovered[n] - known[n]) / abs(known[n]) if known[n] else abs(recovered[n]) for n in names}
+        return {"tolerance": {n: self.tolerance[n] for n in names}, "relative_errors": errors,
+                "passed": bool(all(errors[n] <= self.tolerance[n] for n in names))}
+
+
+SYNTHETIC = SyntheticCase()
+
+
+@dataclass(frozen=True)
+class SwarmPreset:
+    """The thesis's particle swarm."""
+
+    particles: int = 10
+    iters: int = 100
+    coefficients: dict[str, float] = field(default_factory=lambda: {"c1": 0.5, "c2": 0.3, "w": 0.9})
+
+    def coefficients_text(self) -> str:
+        return ",".join(f"{k}={v:g}" for k, v in self.coefficients.items())
+
+
+PSO = SwarmPreset()
+
+OBJECTIVES = ("band", "direct", "logpsd", "weighted")
+"""Names of the fitting objectives of :data:`wbwarp.metrics.objectives.OBJECTIVES`, for
+parsers that must not import the FFT stack (a test keeps the two equal)."""
+
+D_MAX = 1.5
+"""Creep is stable for 0 <= D < D_MAX."""
+
+
+def default_bounds(nx: int) -> dict[str, tuple[float, float]]:
+    """Fit bounds when none are given: L0 over one track length, b up to 100 cells/mm."""
+    return {"L0": (0.0, float(nx)), "b": (0.0, 100.0), "D": (0.0, 1.49), "Q": (0.0, 1.0)}
+
+
+BOUNDS_HELP = "L0=0:nx, b=0:100, D=0:1.49, Q=0:1"
+""":func:`default_bounds` as the help text writes it."""
+
+
+def check_steps(steps: int) -> int:
+    """Laps to run: an integer >= 0."""
+    if steps < 0:
+        raise FieldError("steps", steps, "must be >= 0")
+    return int(steps)
+
+
+def check_grid(nx: int, ny: int, dx_mm: float) -> tuple[int, int, float]:
+    """Cells along (nx >= 1) and across (ny >= 1) the track, cell width dx_mm > 0 (mm)."""
+    if nx < 1:
+        raise FieldError("nx", nx, "must be >= 1")
+    if ny < 1:
+        raise FieldError("ny", ny, "must be >= 1")
+    if not math.isfinite(dx_mm) or dx_mm <= 0:
+        raise FieldError("dx_mm", dx_mm, "must be > 0")
+    return int(nx), int(ny), float(dx_mm)
+
+
+def resolve_cut_row(row: int | None, ny: int) -> int:
+    """The row (y index) of the cut profile: ``ny // 2`` by default, else checked to lie in [0, ny)."""
+    if row is None:
+        return ny // 2
+    if not 0 <= row < ny:
+        raise FieldError("cut_row", row, f"must lie in [0, {ny - 1}] for a grid of ny {ny} rows")
+    return int(row)
+
+
+def check_D(lo: float, hi: float, field: str = "D", value: object = None) -> None:
+    """Creep rates from ``lo`` to ``hi`` must lie in [0, D_MAX); the error names ``field`` and ``value``."""
+    if lo < 0 or hi >= D_MAX:
+        raise FieldError(field, lo if value is None else value, f"D must stay in [0, {D_MAX}) (creep is unstable beyond)")

@@ -1,0 +1,272 @@
+"""Typed run records: what ``simulate``, ``fit``, ``sweep`` and ``speeds`` write beside their results.
+
+Each record is a dataclass with a ``schema_version`` and :meth:`RunRecord.to_json` /
+:meth:`RunRecord.from_json`; the JSON keys are the field names, so tools that read the
+files keep working (records gain fields, none is renamed). A key that a record does not
+know (from a newer wbwarp, or added by another tool) is kept in ``extra`` and written
+back. A record without ``schema_version`` (written before version 1) is read as
+version 0: its ``initial`` text ``"file PATH"`` gives :attr:`initial_file`.
+
+A record is enough to re-run: ``invocation`` holds the command and every parsed option
+(paths made absolute, so it resolves from anywhere), which ``wbwarp rerun DIR`` replays
+into a new folder (see :mod:`wbwarp.cli.rerun`).
+
+Module layout of the files: :data:`RECORD_FILES` maps each record file name to its
+class; :func:`load_record` reads a folder's record.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, ClassVar, TypeVar
+
+from .errors import InputError
+
+SCHEMA_VERSION = 1
+"""Version of the record layout written by this wbwarp."""
+
+R = TypeVar("R", bound="RunRecord")
+
+
+def _plain(value: Any) -> Any:
+    """``value`` as strict-JSON data: numpy scalars and arrays to Python, Paths to text, non-finite floats to None."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):  # numpy scalar or array
+        return _plain(value.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def absolute_target(text: str) -> str:
+    """``FILE@LAP`` with FILE made absolute (``--target``)."""
+    path, sep, lap = str(text).rpartition("@")
+    return f"{Path(path).absolute()}@{lap}" if sep else str(Path(text).absolute())
+
+
+def invocation(args: argparse.Namespace, command: str) -> dict[str, Any]:
+    """The command and its parsed options, paths absolute: what :mod:`wbwarp.cli.rerun` replays."""
+    options: dict[str, Any] = {}
+    paths: list[str] = []
+    for key, value in vars(args).items():
+        if key in ("func", "command"):
+            continue
+        if isinstance(value, Path):
+            paths.append(key)
+            value = str(value.absolute())
+        elif key == "target" and isinstance(value, list):
+            value = [absolute_target(t) for t in value]
+        options[key] = value
+    return {"command": command, "options": _plain(options), "path_options": paths, "cwd": str(Path.cwd())}
+
+
+@dataclass
+class RunRecord:
+    """Fields every record has; subclasses add their command's."""
+
+    FILE: ClassVar[str] = ""
+    COMMAND: ClassVar[str] = ""
+
+    command: str = ""
+    device: dict[str, Any] = field(default_factory=dict)
+    versions: dict[str, str] = field(default_factory=dict)
+    wall_s: float | None = None
+    invocation: dict[str, Any] | None = None
+    schema_version: int = SCHEMA_VERSION
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.command = self.command or self.COMMAND
+
+    def to_dict(self) -> dict[str, Any]:
+        """The record as strict-JSON data (``extra`` merged in at the top level)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "extra"}
+        return _plain({**self.extra, **out})
+
+    def to_json(self) -> str:
+        """Indented strict JSON (no NaN or Infinity)."""
+        return json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n"
+
+    @classmethod
+    def from_dict(cls: type[R], data: dict[str, Any]) -> R:
+        """A record from its JSON data; unknown keys go to ``extra``, missing ones take defaults."""
+        if not isinstance(data, dict):
+            raise InputError(f"{cls.FILE or 'record'}: expected a JSON object, got {type(data).__name__}")
+        data = dict(data)
+        version = data.get("schema_version", 0)
+        if not isinstance(version, int) or version > SCHEMA_VERSION:
+            raise InputError(f"{cls.FILE}: schema_version {version!r} is newer than this wbwarp reads "
+                             f"({SCHEMA_VERSION}); upgrade wbwarp")
+        if version == 0:
+            data = cls._upgrade_v0(data)
+        data["schema_version"] = version
+        names = {f.name for f in fields(cls)} - {"extra"}
+        known = {k: v for k, v in data.items() if k in names}
+        return cls(**known, extra={k: v for k, v in data.items() if k not in names})
+
+    @classmethod
+    def _upgrade_v0(cls, data: dict[str, Any]) -> dict[str, Any]:
+        text = data.get("initial")
+        if "initial_file" in {f.name for f in fields(cls)} and isinstance(text, str) and text.startswith("file "):
+            data.setdefault("initial_file", text[5:])
+        return data
+
+    @classmethod
+    def from_json(cls: type[R], text: str, source: str | Path | None = None) -> R:
+        """Parse ``text`` (from ``source``, named in errors)."""
+        where = source or cls.FILE
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{where}:{exc.lineno}: not valid JSON ({exc.msg})") from None
+        try:
+            return cls.from_dict(data)
+        except TypeError as exc:
+            raise InputError(f"{where}: not a {cls.COMMAND} record ({exc})") from None
+
+    def initial_path(self) -> Path | None:
+        """The lab file the run started from, if the record names one and it still exists."""
+        text = getattr(self, "initial_file", None)
+        path = Path(text) if text else None
+        return path if path is not None and path.is_file() else None
+
+
+@dataclass
+class SimulateRecord(RunRecord):
+    """``run.json`` of ``wbwarp simulate``: grid (cells, mm), parameters, laps, timings, final metrics."""
+
+    FILE: ClassVar[str] = "run.json"
+    COMMAND: ClassVar[str] = "simulate"
+
+    interrupted: bool = False
+    steps_requested: int = 0
+    steps_done: int = 0
+    start_lap: int = 0
+    initial: str = ""
+    initial_file: str | None = None
+    grid: dict[str, Any] = field(default_factory=dict)
+    params: dict[str, float] = field(default_factory=dict)
+    options: dict[str, str] = field(default_factory=dict)
+    save_every: int = 1
+    saved_steps: list[int] = field(default_factory=list)
+    cut_row: int = 0
+    seed: int = 0
+    rrd: str | None = None
+    site_updates_per_s: float | None = None
+    total_height_before_mm: float | None = None
+    total_height_after_mm: float | None = None
+    final_profile: dict[str, float | None] = field(default_factory=dict)
+
+
+@dataclass
+class FitRecord(RunRecord):
+    """``fit.json`` of ``wbwarp fit``: best parameters and cost, history, swarm, problem and timings."""
+
+    FILE: ClassVar[str] = "fit.json"
+    COMMAND: ClassVar[str] = "fit"
+
+    interrupted: bool = False
+    synthetic: bool = False
+    known: dict[str, float] | None = None
+    self_check: dict[str, Any] | None = None
+    best: dict[str, float] | None = None
+    best_cost: float | None = None
+    L0_mod_nx: float | None = None
+    cost_history: list[float | None] = field(default_factory=list)
+    iterations_done: int = 0
+    n_evaluations: int = 0
+    evaluations_per_s: float | None = None
+    timings_s: dict[str, float] = field(default_factory=dict)
+    fitted: list[str] = field(default_factory=list)
+    bounds: dict[str, list[float]] = field(default_factory=dict)
+    fixed: dict[str, float] = field(default_factory=dict)
+    pso: dict[str, float] = field(default_factory=dict)
+    particles: int = 0
+    iters: int = 0
+    objective: str = ""
+    band: str | None = None
+    steps: int = 0
+    start_lap: int = 0
+    targets: list[dict[str, Any]] = field(default_factory=list)
+    initial: str = ""
+    initial_file: str | None = None
+    grid: dict[str, Any] = field(default_factory=dict)
+    options: dict[str, str] = field(default_factory=dict)
+    seed: int = 0
+    cut_row: int | None = None
+    rrd: str | None = None
+    final_positions: list[list[float]] = field(default_factory=list)
+    final_costs: list[float | None] = field(default_factory=list)
+
+    def target_files(self) -> list[tuple[Path, int]]:
+        """(file, lap) of each lab target (none for synthetic fits)."""
+        return [(Path(t["file"]), int(t["lap"])) for t in self.targets if t.get("file") not in (None, "synthetic")]
+
+
+@dataclass
+class SweepRecord(RunRecord):
+    """``sweep.json`` of ``wbwarp sweep``: options, the grid of members, best member, sessions."""
+
+    FILE: ClassVar[str] = "sweep.json"
+    COMMAND: ClassVar[str] = "sweep"
+
+    options: dict[str, Any] = field(default_factory=dict)
+    definition: dict[str, Any] = field(default_factory=dict)
+    grid: dict[str, Any] = field(default_factory=dict)
+    members: int = 0
+    chunk: int = 0
+    initial_surfaces: dict[str, str] = field(default_factory=dict)
+    best: dict[str, Any] | None = None
+    plots: list[str] = field(default_factory=list)
+    sessions: int | list[Any] | None = None
+    members_per_s: float | None = None
+
+
+@dataclass
+class SpeedsRecord(RunRecord):
+    """``speeds.json`` of ``wbwarp speeds``: one fit per wheel speed, summary and timings."""
+
+    FILE: ClassVar[str] = "speeds.json"
+    COMMAND: ClassVar[str] = "speeds"
+
+    interrupted: bool = False
+    options: dict[str, Any] = field(default_factory=dict)
+    speeds: list[dict[str, Any]] = field(default_factory=list)
+    summary: dict[str, Any] = field(default_factory=dict)
+    fitted: list[str] = field(default_factory=list)
+    bounds: dict[str, list[float]] = field(default_factory=dict)
+    fixed: dict[str, float] = field(default_factory=dict)
+    start_lap: int = 0
+    target_lap: int = 0
+    grid: dict[str, Any] = field(default_factory=dict)
+    model_options: dict[str, str] = field(default_factory=dict)
+    members_per_iteration: int = 0
+    evaluations: int = 0
+    evaluations_per_s: float | None = None
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+
+RECORD_FILES: dict[str, type[RunRecord]] = {
+    cls.FILE: cls for cls in (SimulateRecord, FitRecord, SweepRecord, SpeedsRecord)}
+"""Record file name -> record class, in the order a folder is searched."""
+
+
+def load_record(folder: str | Path) -> RunRecord:
+    """The record of a ``simulate``, ``fit``, ``sweep`` or ``speeds`` output folder."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(f"{folder}: no such folder")
+    for name, cls in RECORD_FILES.items():
+        path = folder / name
+        if path.is_file():
+            return cls.from_json(path.read_text(), path)
+    raise InputError(f"{folder}: no {', '.join(RECORD_FILES)} (not a simulate, fit, sweep or speeds output folder)")
