@@ -11,8 +11,8 @@ A record is enough to re-run: ``invocation`` holds the command and every parsed 
 (paths made absolute, so it resolves from anywhere), which ``wbwarp rerun DIR`` replays
 into a new folder (see :mod:`wbwarp.cli.rerun`).
 
-Module layout of the files: :data:`RECORD_FILES` maps each record file name to its
-class; :func:`load_record` reads a folder's record.
+:data:`RECORD_FILES` maps each record file name to its class; :func:`load_record` reads
+a folder's record.
 """
 
 from __future__ import annotations
@@ -269,4 +269,5 @@ def load_record(folder: str | Path) -> RunRecord:
         path = folder / name
         if path.is_file():
             return cls.from_json(path.read_text(), path)
-    raise InputError(f"{folder}: no {', '.join(RECORD_FILES)} (not a simulate, fit, sweep or speeds output folder)")
+    raise InputError(f"{folder}: no run.json, fit.json or sweep.json, nor speeds.json (not a simulate, fit, sweep or "
+                     "speeds output folder)")

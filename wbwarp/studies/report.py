@@ -1,7 +1,7 @@
 """Reports of output folders: a few PNG figures and one self-contained ``report.html``.
 
-The kind of folder comes from its record: ``run.json`` (simulate), ``fit.json`` (fit) or
-``sweep.json`` (sweep). The report goes to ``DIR/report/`` (written under a temporary
+The kind of folder comes from its record (:func:`wbwarp.records.load_record`):
+``run.json`` (simulate), ``fit.json`` (fit) or ``sweep.json`` (sweep). The report goes to ``DIR/report/`` (written under a temporary
 name and renamed when complete, replacing an earlier report):
 
 - simulate: ``profiles.png`` (the saved cut profiles, against the measured profile of
@@ -26,7 +26,6 @@ import base64
 import csv
 import datetime as _dt
 import html
-import json
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,11 +36,13 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .. import surfaces
+from ..defaults import resolve_cut_row
 from ..errors import InputError
 from ..metrics.amplitude import crest_to_trough
 from ..output import atomic_output_dir
 from ..params import ModelOptions, ModelParams
 from ..profiles import lap_files_beside, load_profile
+from ..records import FitRecord, RunRecord, SimulateRecord, SweepRecord, load_record
 from ..simulation import Simulation
 from . import report_figures as figs
 from .amplitude_growth import (
@@ -54,9 +55,6 @@ from .amplitude_growth import (
 from .grid import SweepGrid
 from .sweep_plots import FILES, METRICS, read_table, sweep_figure
 
-RECORDS = (("run.json", "simulate"), ("fit.json", "fit"), ("sweep.json", "sweep"))
-"""Record file -> kind of output folder, in the order they are looked for."""
-
 RERUN_MAX_UPDATES = 2e9
 """Largest re-simulation (cells x laps) the report runs for the amplitude of every lap."""
 
@@ -66,30 +64,18 @@ class Report:
     """What a report shows: (file, caption) per figure, and notes on what was left out."""
 
     kind: str
-    record: dict[str, Any]
+    record: RunRecord
     figures: list[tuple[str, str]] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
 
 
-def detect(folder: Path) -> tuple[str, dict[str, Any]]:
+def detect(folder: Path) -> tuple[str, RunRecord]:
     """The kind of output folder and its record."""
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise InputError(f"{folder}: no such folder")
-    for name, kind in RECORDS:
-        if (folder / name).is_file():
-            try:
-                return kind, json.loads((folder / name).read_text())
-            except json.JSONDecodeError as exc:
-                raise InputError(f"{folder / name}:{exc.lineno}: not valid JSON ({exc.msg})") from None
-    raise InputError(f"{folder}: no run.json, fit.json or sweep.json (not a simulate, fit or sweep output folder)")
-
-
-def initial_file(record: dict[str, Any]) -> Path | None:
-    """The lab file a run started from (its record's ``initial`` is ``"file PATH"``), if it still exists."""
-    text = str(record.get("initial", ""))
-    path = Path(text[5:]) if text.startswith("file ") else None
-    return path if path is not None and path.is_file() else None
+    record = load_record(folder)
+    if record.COMMAND not in BUILDERS:
+        raise InputError(f"{folder}: a {record.COMMAND} folder has no report (its figures are in the folder itself); "
+                         f"report takes a {', '.join(BUILDERS)} folder")
+    return record.COMMAND, record
 
 
 def read_profiles(path: Path) -> tuple[np.ndarray, list[int], np.ndarray]:
@@ -157,10 +143,11 @@ def _amplitude(report: Report, out: Path, initial: Path | None, model: tuple[np.
 def simulate_report(folder: Path, report: Report, out: Path, device: str) -> None:
     """Profiles, spectra, space-time diagram and amplitude of a ``wbwarp simulate`` folder."""
     r = report.record
+    assert isinstance(r, SimulateRecord)
     x_mm, steps, heights = read_profiles(folder / "profiles.csv")
-    nx, ny, dx = r["grid"]["nx"], r["grid"]["ny"], r["grid"]["dx_mm"]
-    start, row = int(r["start_lap"]), int(r["cut_row"])
-    initial = initial_file(r)
+    nx, ny, dx = r.grid["nx"], r.grid["ny"], r.grid["dx_mm"]
+    start, row = int(r.start_lap), int(r.cut_row)
+    initial = r.initial_path()
     laps = [start + s for s in steps]
     model = dict(zip(laps, heights))
     beside = lap_files_beside(initial) if initial else {}
@@ -169,12 +156,12 @@ def simulate_report(folder: Path, report: Report, out: Path, device: str) -> Non
     _save(figs.spacetime_figure(x_mm, np.array(laps), heights), out, "spacetime.png",
           f"Space-time diagram of the {len(laps)} saved cut profiles (row {row}).", report)
     every = None
-    if nx * ny * r["steps_done"] <= RERUN_MAX_UPDATES:
+    if nx * ny * r.steps_done <= RERUN_MAX_UPDATES:
         h0 = np.load(folder / "initial.npy")
-        s, amp, _ = rerun(h0, r["params"], r["options"], device, int(r["steps_done"]), row, dx, set())
+        s, amp, _ = rerun(h0, r.params, r.options, device, int(r.steps_done), row, dx, set())
         every = (start + s, amp)
     else:
-        report.notes.append(f"amplitude of every lap not re-simulated ({nx} x {ny} x {r['steps_done']} "
+        report.notes.append(f"amplitude of every lap not re-simulated ({nx} x {ny} x {r.steps_done} "
                             f"cell-laps > {RERUN_MAX_UPDATES:.0e}); saved laps only")
     _amplitude(report, out, initial, every, (np.array(laps), np.asarray(crest_to_trough(heights, dx))), nx, dx)
 
@@ -182,23 +169,24 @@ def simulate_report(folder: Path, report: Report, out: Path, device: str) -> Non
 def fit_report(folder: Path, report: Report, out: Path, device: str) -> None:
     """Cost history and final particles of a ``wbwarp fit`` folder; the best fit re-simulated for lab fits."""
     r = report.record
-    _save(figs.cost_history_figure(r["cost_history"]), out, "cost_history.png", "Best cost after each PSO iteration.",
-          report)
-    positions = np.asarray(r["final_positions"], dtype=float)
-    if r.get("best") and positions.size:
-        _save(figs.positions_figure(r["fitted"], r["bounds"], positions, np.asarray(r["final_costs"], dtype=float),
-                                    r["best"]), out, "positions.png",
+    assert isinstance(r, FitRecord)
+    history = [np.inf if c is None else float(c) for c in r.cost_history]
+    _save(figs.cost_history_figure(history), out, "cost_history.png", "Best cost after each PSO iteration.", report)
+    positions = np.asarray(r.final_positions, dtype=float)
+    if r.best and positions.size:
+        costs = np.array([np.inf if c is None else c for c in r.final_costs], dtype=float)
+        _save(figs.positions_figure(r.fitted, r.bounds, positions, costs, r.best), out, "positions.png",
               "Particles' positions at the last iteration within the bounds (colour: cost); star: best found.", report)
-    initial = initial_file(r)
-    targets = [(Path(t["file"]), int(t["lap"])) for t in r["targets"]]
-    if r.get("synthetic") or initial is None or not r.get("best") or not all(p.is_file() for p, _ in targets):
+    initial = r.initial_path()
+    targets = r.target_files()
+    if r.synthetic or initial is None or not r.best or not all(p.is_file() for p, _ in targets):
         report.notes.append("best fit not re-simulated: synthetic fit, or the initial or target files are not found "
                             "from here (the fit folder has its own profile and spectrum figures)")
         return
-    nx, ny, dx = r["grid"]["nx"], r["grid"]["ny"], r["grid"]["dx_mm"]
-    start, row = int(r["start_lap"]), int(r.get("cut_row", ny // 2))
+    nx, ny, dx = r.grid["nx"], r.grid["ny"], r.grid["dx_mm"]
+    start, row = int(r.start_lap), resolve_cut_row(r.cut_row, ny)
     h0 = surfaces.extrude(load_profile(initial, nx, dx), ny)
-    s, amp, kept = rerun(h0, r["best"], r["options"], device, int(r["steps"]), row, dx, {lap - start for _, lap in targets})
+    s, amp, kept = rerun(h0, r.best, r.options, device, int(r.steps), row, dx, {lap - start for _, lap in targets})
     laps = sorted({lap for _, lap in targets})
     model = {lap: kept[lap - start] for lap in laps}
     measured = {lap: load_profile(p, nx, dx) for p, lap in targets}
@@ -209,14 +197,16 @@ def fit_report(folder: Path, report: Report, out: Path, device: str) -> None:
 
 def sweep_report(folder: Path, report: Report, out: Path, device: str) -> None:
     """The sweep's heatmaps or curves, redrawn in the report's style, and its lowest-cost member."""
-    grid = SweepGrid.from_dict(report.record["grid"])
+    r = report.record
+    assert isinstance(r, SweepRecord)
+    grid = SweepGrid.from_dict(r.grid)
     table = read_table(folder / "sweep.csv")
     for metric, name in FILES.items():
         if metric == "cost" and not table.has_cost:
             continue
         _save(sweep_figure(grid, table, metric), out, name, f"{METRICS[metric].capitalize()} over the sweep.", report)
-    if report.record.get("best"):
-        best = report.record["best"]
+    if r.best:
+        best = r.best
         report.notes.append("lowest cost: member " + str(best["member"]) + ", " +
                             ", ".join(f"{k}={best[k]:.6g}" for k in ("L0", "b", "D", "Q", "cost")))
 
@@ -265,7 +255,7 @@ def render_html(report: Report, out: Path, source: Path) -> str:
     if report.notes:
         parts.append("<h2>Notes</h2><ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in report.notes) + "</ul>")
     parts.append("<h2>Parameters</h2><table>")
-    parts.extend(f"<tr><td>{html.escape(k)}</td><td>{html.escape(v)}</td></tr>" for k, v in flatten(report.record))
+    parts.extend(f"<tr><td>{html.escape(k)}</td><td>{html.escape(v)}</td></tr>" for k, v in flatten(report.record.to_dict()))
     parts.append("</table></body></html>\n")
     return "\n".join(parts)
 
