@@ -12,7 +12,6 @@ usual), so that importing the package, e.g. for ``wbwarp --help``, does not impo
 from __future__ import annotations
 
 import importlib
-from typing import Any
 
 __version__ = "0.1.0"
 __all__ = ["ModelOptions", "ModelParams", "Simulation", "surfaces", "__version__"]
@@ -20,7 +19,7 @@ __all__ = ["ModelOptions", "ModelParams", "Simulation", "surfaces", "__version__
 _LAZY = {"ModelOptions": ".params", "ModelParams": ".params", "Simulation": ".simulation", "surfaces": ".surfaces"}
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> object:
     if name not in _LAZY:
         raise AttributeError(f"module 'wbwarp' has no attribute {name!r}")
     module = importlib.import_module(_LAZY[name], __name__)
