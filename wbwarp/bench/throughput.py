@@ -37,12 +37,6 @@ def minimum_bytes(dtype: str) -> int:
     return 2 * real + 8
 
 
-def kernel_bytes(dtype: str, landing: str) -> int:
-    real = 4 if dtype == "float32" else 8
-    count = 8 if landing == "linear" else 4
-    return 2 * real + 4 * count
-
-
 @dataclass
 class StepResult:
     shape: tuple[int, int, int]

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import itertools
-import json
 import os
+import sys
 from pathlib import Path
 
 from ..device import device_description, resolve_device
@@ -16,20 +16,37 @@ from ..params import LANDINGS, SCHEMES, ModelOptions
 from . import common
 
 
+CUDA_DEFAULTS = {"ladder": "full", "seconds": 0.5, "fits": "10x100,1024x100", "copy_bytes": 1 << 31}
+CPU_DEFAULTS = {"ladder": "cpu", "seconds": 0.2, "fits": "10x10", "copy_bytes": 1 << 27}
+"""Defaults by device: on the CPU the whole benchmark takes about a minute (the CUDA
+defaults would take about 25 minutes there) and the bandwidth test copies 128 MiB."""
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="measure step throughput, bandwidth and fit speed (table + JSON)")
-    p.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:N")
-    p.add_argument("--ladder", choices=["full", "cpu"], default=None, help="shapes to time (default: full on CUDA, cpu on the CPU)")
-    p.add_argument("--dtypes", default="float32,float64")
-    p.add_argument("--schemes", default=",".join(SCHEMES))
-    p.add_argument("--landings", default=",".join(LANDINGS))
-    p.add_argument("--seconds", type=float, default=0.5, help="timed seconds per configuration (default 0.5)")
-    p.add_argument("--fits", default="10x100,1024x100", help="PARTICLESxITERS fits to time end to end ('' for none)")
+    p = sub.add_parser("bench", help="measure step throughput, bandwidth and fit speed (table + JSON)",
+                       description="Time the batched step over a ladder of shapes, dtypes, schemes and landings, the "
+                       "achieved fraction of the copy bandwidth measured in the same run, and whole PSO fits; print a "
+                       "table and write JSON. On the CPU the defaults take about a minute; on CUDA a few minutes.")
+    p.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:N (default auto)")
+    p.add_argument("--ladder", choices=["full", "cpu"], default=None,
+                   help="shapes to time: full (up to 32768 x 32768) or cpu (small shapes) (default: full on CUDA, cpu "
+                        "on the CPU)")
+    p.add_argument("--dtypes", default="float32,float64", help="height precisions to time, comma-separated "
+                   "(default float32,float64)")
+    p.add_argument("--schemes", default=",".join(SCHEMES), help=f"step orders to time (default {','.join(SCHEMES)})")
+    p.add_argument("--landings", default=",".join(LANDINGS),
+                   help=f"landings of non-integer jumps to time (default {','.join(LANDINGS)})")
+    p.add_argument("--seconds", type=float, default=None,
+                   help=f"timed seconds per configuration (default {CUDA_DEFAULTS['seconds']} on CUDA, "
+                        f"{CPU_DEFAULTS['seconds']} on the CPU)")
+    p.add_argument("--fits", default=None, help="PARTICLESxITERS fits to time end to end, '' for none (default "
+                   f"{CUDA_DEFAULTS['fits']} on CUDA, {CPU_DEFAULTS['fits']} on the CPU)")
     p.add_argument("--thesis-loop", type=int, default=0, help="time N thesis-style numpy evaluations (4450 x 40)")
     p.add_argument("--reference", action="store_true", help="also time the numpy reference on each small shape")
     p.add_argument("--data", type=Path, default=None, help="lab data folder (default $WBWARP_DATA or ../shared/data)")
     p.add_argument("--breakdown", action="store_true", help="time creep-only / saltation-only launches on a large shape")
-    p.add_argument("--json", type=Path, default=Path("bench.json"), help="output JSON (default bench.json)")
+    p.add_argument("--out", "--json", dest="out", type=Path, default=None, metavar="FILE.json",
+                   help="output JSON (default wbwarp-out/bench-<date>-<time>.json; --json is the old name)")
     p.set_defaults(func=run)
 
 
@@ -45,9 +62,14 @@ def run(args: argparse.Namespace) -> int:
 
     device = resolve_device(args.device)
     is_cuda = wp.get_device(device).is_cuda
-    ladder = throughput.LADDER if (args.ladder or ("full" if is_cuda else "cpu")) == "full" else throughput.CPU_LADDER
+    defaults = CUDA_DEFAULTS if is_cuda else CPU_DEFAULTS
+    seconds = defaults["seconds"] if args.seconds is None else args.seconds
+    fit_specs = [_fit_spec(s) for s in filter(None, (defaults["fits"] if args.fits is None else args.fits).split(","))]
+    out = args.out or common.default_out("bench").with_suffix(".json")
+    check_output_file(out)
+    ladder = throughput.LADDER if (args.ladder or defaults["ladder"]) == "full" else throughput.CPU_LADDER
     data = args.data or Path(os.environ.get("WBWARP_DATA", Path.cwd().parent / "shared" / "data"))
-    copy_Bps = throughput.copy_bandwidth(device)
+    copy_Bps = throughput.copy_bandwidth(device, nbytes=int(defaults["copy_bytes"]))
     info = device_description(device)
     if is_cuda:
         info["cuda_driver_version"] = wp.get_cuda_driver_version()
@@ -57,18 +79,19 @@ def run(args: argparse.Namespace) -> int:
     print(f"device {info['name']} ({device}); copy bandwidth {copy_Bps / 1e12:.3f} TB/s (read + write)")
     print(f"{'shape':>20} {'dtype':>7} {'scheme':>11} {'landing':>7} {'site-upd/s':>11} {'GB/s':>8} {'of bound':>8} {'state GiB':>9}")
     free = wp.get_device(device).free_memory if is_cuda else None
-    for shape, dtype, scheme, landing in itertools.product(ladder, args.dtypes.split(","), args.schemes.split(","), args.landings.split(",")):
-        if not throughput.wanted(shape, dtype, landing):
-            continue
+    configs = [c for c in itertools.product(ladder, args.dtypes.split(","), args.schemes.split(","), args.landings.split(","))
+               if throughput.wanted(c[0], c[1], c[3])]
+    print(f"{len(configs)} step configurations of {seconds:g} s each, then {len(fit_specs)} fit(s)", flush=True)
+    for shape, dtype, scheme, landing in configs:
         opts = ModelOptions(scheme, landing, "clamp", dtype)
         need = state_bytes(shape, dtype, landing)
         if free is not None and need > 0.9 * free or (not is_cuda and need > 4 * 2**30):
             print(f"{str(shape):>20} {dtype:>7} {scheme:>11} {landing:>7}  skipped: needs {need / 2**30:.1f} GiB")
             continue
-        r = throughput.time_steps(shape, opts, device, args.seconds, copy_Bps)
+        r = throughput.time_steps(shape, opts, device, seconds, copy_Bps)
         report["steps"].append(throughput.as_row(r))
         print(f"{str(shape):>20} {dtype:>7} {scheme:>11} {landing:>7} {_fmt_rate(r.site_updates_per_s):>11} "
-              f"{r.achieved_GBps:8.1f} {100 * (r.bound_fraction or 0):7.1f}% {need / 2**30:9.2f}")
+              f"{r.achieved_GBps:8.1f} {100 * (r.bound_fraction or 0):7.1f}% {need / 2**30:9.2f}", flush=True)
     if args.breakdown:
         shape = (1, 8192, 8192) if is_cuda else (1, 512, 512)
         report["breakdown"] = {"shape": shape, "seconds_per_launch": throughput.breakdown(shape, "float32", device)}
@@ -79,11 +102,9 @@ def run(args: argparse.Namespace) -> int:
             rate = throughput.time_reference(shape)
             report["reference"].append({"shape": shape, "site_updates_per_s": rate})
             print(f"numpy reference {shape}: {_fmt_rate(rate)} site-updates/s")
-    for spec in filter(None, args.fits.split(",")):
-        try:
-            p, i = (int(v) for v in spec.lower().split("x"))
-        except ValueError:
-            raise InputError(f"--fits {spec}: expected PARTICLESxITERS") from None
+    for p, i in fit_specs:
+        if sys.stdout.isatty():
+            print(f"fit {p} x {i}: running ...", end="\r", flush=True)
         f = fits.time_fit(p, i, data, device)
         report["fits"].append(f)
         share = ", ".join(f"{k} {100 * v:.0f}%" for k, v in f["share"].items())
@@ -92,6 +113,31 @@ def run(args: argparse.Namespace) -> int:
         report["thesis_loop"] = fits.time_thesis_loop(data, args.thesis_loop)
         print(f"thesis-style loop: {report['thesis_loop']['seconds_per_evaluation']:.2f} s per evaluation, "
               f"{report['thesis_loop']['scaled_to_1000_s']:.0f} s scaled to 1000")
-    write_json(args.json, report)
-    print(f"wrote {args.json}")
+    write_json(out, report)
+    print(f"wrote {out}")
     return 0
+
+
+def _fit_spec(spec: str) -> tuple[int, int]:
+    """``"10x100"`` -> (10, 100) (``--fits``)."""
+    try:
+        p, i = (int(v) for v in spec.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--fits {spec}: expected PARTICLESxITERS") from None
+    if p < 1 or i < 1:
+        raise InputError(f"--fits {spec}: particles and iterations must be >= 1")
+    return p, i
+
+
+def check_output_file(path: Path) -> None:
+    """Refuse, before any work, a JSON output that exists as a folder or whose folder cannot be made or written."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"--out {path}: is a folder (give a file name ending in .json)")
+    parent = path.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out {path}: cannot create its folder ({exc.strerror})") from None
+    if not os.access(parent, os.W_OK):
+        raise InputError(f"--out {path}: its folder {parent} is not writable")

@@ -45,7 +45,6 @@ class Timings:
     simulate_s: float = 0.0
     transfer_s: float = 0.0
     objective_s: float = 0.0
-    calls: int = 0
     evaluations: int = 0
 
 
@@ -115,7 +114,6 @@ class BatchedObjective:
         t0 = time.perf_counter()
         c = self.objective.cost(profiles)
         self.timings.objective_s += time.perf_counter() - t0
-        self.timings.calls += 1
         self.timings.evaluations += params.members
         return c
 

@@ -131,7 +131,6 @@ class MultiSpeedObjective:
         costs = np.stack([o.cost({lap: profiles[lap][s * p:(s + 1) * p] for lap in o.laps})
                           for s, o in enumerate(self.objectives)])
         self.timings.objective_s += time.perf_counter() - t0
-        self.timings.calls += 1
         self.timings.evaluations += costs.size
         return costs
 
