@@ -122,6 +122,7 @@ def test_bad_input_is_one_line_error(case: str, tmp_path: Path, capsys: pytest.C
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out.tmp")]
 
 
+@pytest.mark.slow
 def test_console_script_prints_no_traceback(tmp_path: Path) -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "wbwarp.cli.main", "simulate", "--D", "2", "--out", str(tmp_path / "o")],

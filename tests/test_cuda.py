@@ -33,7 +33,7 @@ def test_cuda_agrees_with_cpu(scheme: str, landing: str, backward: str, dtype: s
     amplifies such ulp differences by up to (1 + b Q) per lap, so it is compared after 5
     laps. float32: equal where landings are not near a rounding boundary, so compared
     after 2 laps within 1e-4 mm."""
-    rng = np.random.default_rng()
+    rng = np.random.default_rng(105)
     h, params = case(rng)
     options = ModelOptions(scheme, landing, backward, dtype)
     laps = 2 if dtype == "float32" else (5 if landing == "linear" else 20)
@@ -51,7 +51,7 @@ def test_cuda_agrees_with_cpu(scheme: str, landing: str, backward: str, dtype: s
 
 @pytest.mark.parametrize("landing", LANDINGS)
 def test_cuda_same_bits_twice_and_graphs_equal_plain_launches(landing: str) -> None:
-    rng = np.random.default_rng()
+    rng = np.random.default_rng(106)
     h, params = case(rng, members=4, ny=33, nx=512)
     options = ModelOptions("cellbedform", landing, "allow", "float32")
     results = []
@@ -65,7 +65,7 @@ def test_cuda_same_bits_twice_and_graphs_equal_plain_launches(landing: str) -> N
 
 
 def test_cuda_conserves_mass_on_a_large_batch() -> None:
-    rng = np.random.default_rng()
+    rng = np.random.default_rng(107)
     h, params = case(rng, members=64, ny=16, nx=1024)
     sim = Simulation(h, params, ModelOptions("paper", "linear", "clamp", "float64"), device="cuda:0")
     sim.run(200)

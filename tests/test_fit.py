@@ -19,7 +19,6 @@ from wbwarp.fit import BatchedObjective, ParameterSpace, run_pso
 from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.params import ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
-from conftest import DEVICE
 
 
 def thesis_args(lab_dir: Path) -> list[str]:
@@ -38,25 +37,25 @@ def test_score_reproduces_thesis_best_cost(lab_dir: Path, capsys: pytest.Capture
     assert out["targets"][0]["target_wavelength_mm"] > 0 and out["targets"][0]["model_wavelength_mm"] > 0
 
 
-def small_problem(landing: str = "nearest", seed: int = 0) -> tuple[BatchedObjective, ParameterSpace, dict[str, float]]:
+def small_problem(device: str, landing: str = "nearest", seed: int = 0) -> tuple[BatchedObjective, ParameterSpace, dict[str, float]]:
     """A synthetic measurement on a 256-cell track from known parameters."""
     nx = 256
     h0 = surfaces.random(nx, 1, 1.0, seed=seed)
     known = {"L0": 30.0, "b": 4.0, "D": 1.2, "Q": 0.2}
     options = ModelOptions(landing=landing)
-    sim = Simulation(h0, ModelParams.broadcast(1, **known), options, device=DEVICE)
+    sim = Simulation(h0, ModelParams.broadcast(1, **known), options, device=device)
     sim.run(20)
     mid = sim.profiles(0)[0]
     sim.run(40)
     targets = [Target(mid - mid.mean(), 20), Target(sim.profiles(0)[0] - sim.profiles(0)[0].mean(), 60)]
     space = ParameterSpace.build(("L0", "b"), {"L0": (10.0, 80.0), "b": (1.0, 8.0)}, {"D": 1.2, "Q": 0.2}, nx)
-    objective = BatchedObjective(h0, space, MultiTargetObjective(targets, "direct"), 0, options, device=DEVICE)
+    objective = BatchedObjective(h0, space, MultiTargetObjective(targets, "direct"), 0, options, device=device)
     return objective, space, known
 
 
-def test_batched_objective_equals_loop_of_single_runs() -> None:
-    objective, space, _ = small_problem()
-    positions = np.random.default_rng().uniform(space.lower, space.upper, size=(7, 2))
+def test_batched_objective_equals_loop_of_single_runs(device: str) -> None:
+    objective, space, _ = small_problem(device)
+    positions = np.random.default_rng(101).uniform(space.lower, space.upper, size=(7, 2))
     batched = objective(positions)
     single = np.array([objective(p[None])[0] for p in positions])
     # FFTW picks different codelets for a batch of 7 and a single row: last-bit differences.
@@ -69,8 +68,8 @@ def test_batched_objective_equals_loop_of_single_runs() -> None:
     assert objective.steps == 60
 
 
-def test_bounds_are_respected_and_seed_fixes_the_fit() -> None:
-    objective, space, _ = small_problem()
+def test_bounds_are_respected_and_seed_fixes_the_fit(device: str) -> None:
+    objective, space, _ = small_problem(device)
     seen: list[np.ndarray] = []
 
     def recording(positions: np.ndarray) -> np.ndarray:
@@ -88,8 +87,8 @@ def test_bounds_are_respected_and_seed_fixes_the_fit() -> None:
     assert first.n_evaluations == 96
 
 
-def test_interrupted_fit_keeps_its_best() -> None:
-    objective, space, _ = small_problem()
+def test_interrupted_fit_keeps_its_best(device: str) -> None:
+    objective, space, _ = small_problem(device)
     costs_seen: list[np.ndarray] = []
 
     def interrupting(positions: np.ndarray) -> np.ndarray:
@@ -138,6 +137,7 @@ def test_fit_on_lab_data_is_no_worse_than_the_thesis(lab_dir: Path, tmp_path: Pa
     assert (out / "profile_lap80.png").exists() and (out / "spectrum_lap80.png").exists()
 
 
+@pytest.mark.slow
 def test_ctrl_c_writes_best_so_far(tmp_path: Path) -> None:
     out = tmp_path / "f"
     proc = subprocess.Popen([sys.executable, "-m", "wbwarp.cli.main", "fit", "--iters", "100000", "--quiet",
@@ -154,11 +154,11 @@ def test_ctrl_c_writes_best_so_far(tmp_path: Path) -> None:
     assert fit["best_cost"] == min(fit["cost_history"])
 
 
-def test_mismatched_grids_are_refused() -> None:
-    objective, space, _ = small_problem()
+def test_mismatched_grids_are_refused(device: str) -> None:
+    objective, space, _ = small_problem(device)
     bad = MultiTargetObjective([Target(np.zeros(100), 10)], "direct")
     with pytest.raises(InputError, match="nx=256"):
-        BatchedObjective(objective.initial, space, bad, 0, ModelOptions(), device=DEVICE)
+        BatchedObjective(objective.initial, space, bad, 0, ModelOptions(), device=device)
 
 
 @pytest.mark.parametrize("extra,expected", [
@@ -184,6 +184,7 @@ def test_target_lap_must_follow_start_lap(lab_dir: Path, capsys: pytest.CaptureF
     assert code == 2 and "must come after the start lap 5" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_same_seed_same_fit_in_separate_processes(tmp_path: Path) -> None:
     """Determinism across processes (FFTW plans are chosen without timing)."""
     results = []

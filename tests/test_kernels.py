@@ -10,7 +10,6 @@ import pytest
 from wbwarp import reference
 from wbwarp.params import BACKWARDS, LANDINGS, SCHEMES, ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
-from conftest import DEVICE
 
 COMBOS = list(itertools.product(SCHEMES, LANDINGS, BACKWARDS))
 
@@ -29,11 +28,11 @@ def random_case(rng: np.random.Generator, members: int = 4, ny: int = 6, nx: int
 
 
 @pytest.mark.parametrize("scheme,landing,backward", COMBOS)
-def test_float64_matches_reference(scheme: str, landing: str, backward: str) -> None:
-    rng = np.random.default_rng()
+def test_float64_matches_reference(scheme: str, landing: str, backward: str, device: str) -> None:
+    rng = np.random.default_rng(102)
     h, params = random_case(rng)
     options = ModelOptions(scheme, landing, backward, "float64")
-    sim = Simulation(h, params, options, device=DEVICE)
+    sim = Simulation(h, params, options, device=device)
     expected = h.copy()
     for lap in range(1, 9):
         sim.run_one_step()
@@ -46,10 +45,10 @@ def test_float64_matches_reference(scheme: str, landing: str, backward: str) -> 
 
 
 @pytest.mark.parametrize("scheme,landing,backward", COMBOS)
-def test_float32_matches_reference(scheme: str, landing: str, backward: str) -> None:
+def test_float32_matches_reference(scheme: str, landing: str, backward: str, device: str) -> None:
     """float32 against float64: inputs are redrawn until no landing lies within 1e-3
     cells of a rounding boundary, where float32 error could send grains elsewhere."""
-    rng = np.random.default_rng()
+    rng = np.random.default_rng(103)
     options = ModelOptions(scheme, landing, backward, "float32")
     steps = 3
     for _ in range(200):
@@ -60,18 +59,18 @@ def test_float32_matches_reference(scheme: str, landing: str, backward: str) -> 
     else:
         pytest.fail("no well-conditioned random input found")
     h32 = h.astype(np.float32).astype(np.float64)
-    sim = Simulation(h32, params, options, device=DEVICE)
+    sim = Simulation(h32, params, options, device=device)
     sim.run(steps)
     expected = reference.run(h32, params, options, steps)
     assert sim.heights().dtype == np.float32
     np.testing.assert_allclose(sim.heights(), expected, rtol=0, atol=2e-5)
 
 
-def test_profiles_and_rows_read_back() -> None:
-    rng = np.random.default_rng()
+def test_profiles_and_rows_read_back(device: str) -> None:
+    rng = np.random.default_rng(104)
     h, params = random_case(rng, members=2, ny=5, nx=32)
     options = ModelOptions("paper", "nearest", "clamp", "float64")
-    sim = Simulation(h, params, options, device=DEVICE)
+    sim = Simulation(h, params, options, device=device)
     sim.run(4)
     full = sim.heights()
     for row in range(5):

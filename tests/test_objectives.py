@@ -9,20 +9,36 @@ import pytest
 
 from wbwarp.errors import InputError
 from wbwarp.metrics import objectives
-from wbwarp.metrics.objectives import (
-    OBJECTIVES,
-    MultiTargetObjective,
-    Target,
-    band,
-    default_band,
-    direct,
-    get_objective,
-    logpsd,
-    weighted,
-)
+from wbwarp.metrics.objectives import MultiTargetObjective, Target, default_band
 from wbwarp.profiles import load_profile
 
 NX = 4450
+
+
+def cost_of(name: str, measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0,
+            band: object = None) -> np.ndarray:
+    """One target's cost per simulated row, through the library's :class:`MultiTargetObjective`."""
+    objective = MultiTargetObjective([Target(measured, 1)], name, dx_mm, band)  # type: ignore[arg-type]
+    return objective.cost({1: simulated})
+
+
+def direct(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0) -> np.ndarray:
+    return cost_of("direct", measured, simulated, dx_mm)
+
+
+def weighted(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0) -> np.ndarray:
+    return cost_of("weighted", measured, simulated, dx_mm)
+
+
+def band(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0, *, band: object = None) -> np.ndarray:
+    return cost_of("band", measured, simulated, dx_mm, band)
+
+
+def logpsd(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0, *, band: object = None) -> np.ndarray:
+    return cost_of("logpsd", measured, simulated, dx_mm, band)
+
+
+OBJECTIVES = {"direct": direct, "weighted": weighted, "band": band, "logpsd": logpsd}
 
 
 # --- reference implementations, one profile at a time, as the thesis wrote them ---
@@ -96,10 +112,9 @@ def case() -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_registry() -> None:
-    assert OBJECTIVES == {"direct": direct, "weighted": weighted, "band": band,
-                          "logpsd": logpsd}
-    for name, fn in OBJECTIVES.items():
-        assert get_objective(name) is fn
+    from wbwarp.defaults import OBJECTIVES as PARSER_NAMES
+
+    assert sorted(objectives.OBJECTIVES) == sorted(OBJECTIVES) == sorted(PARSER_NAMES)
 
 
 def test_direct_matches_reference(case: tuple[np.ndarray, np.ndarray]) -> None:
@@ -218,17 +233,15 @@ def test_objectives_prefer_the_right_wavelength() -> None:
 # --- errors ---------------------------------------------------------------------------
 
 
-def test_unknown_objective_names_the_option() -> None:
+def test_unknown_objective_names_the_option(case: tuple[np.ndarray, np.ndarray]) -> None:
     with pytest.raises(InputError, match="^--objective: unknown objective 'spectral'"):
-        get_objective("spectral")
+        MultiTargetObjective([Target(case[0], 1)], "spectral")
 
 
 def test_band_binds_only_to_band_objectives(case: tuple[np.ndarray, np.ndarray]) -> None:
     meas, sim = case
-    fn = get_objective("logpsd", band=(100.0, 1000.0))
-    np.testing.assert_allclose(fn(meas, sim), logpsd(meas, sim, band=(100.0, 1000.0)))
     with pytest.raises(InputError, match="^--band: only applies"):
-        get_objective("direct", band=(100.0, 1000.0))
+        MultiTargetObjective([Target(meas, 1)], "direct", band=(100.0, 1000.0))
 
 
 @pytest.mark.parametrize("bad", [(500.0, 500.0), (600.0, 100.0), (0.0, 100.0),
@@ -260,10 +273,20 @@ def test_multi_target_is_the_weighted_sum(name: str) -> None:
     sims = {lap: _ripples(rng, 5) for lap in (20, 40, 80)}
     weights = {20: 0.5, 40: 1.0, 80: 2.0}
     multi = MultiTargetObjective([Target(meas[lap], lap, weights[lap]) for lap in meas], name)
-    fn = OBJECTIVES[name]
-    expected = sum(weights[lap] * fn(meas[lap], sims[lap]) for lap in meas)
+
+    def reference(lap: int) -> np.ndarray:
+        if name in ("direct", "weighted"):
+            ref = ref_direct if name == "direct" else ref_weighted
+            return np.array([ref(meas[lap], row) for row in sims[lap]])
+        lo, hi = ref_default_band(meas[lap], 1.0)
+        ref = ref_band if name == "band" else ref_logpsd
+        return np.array([ref(meas[lap], row, 1.0, lo, hi) for row in sims[lap]])
+
+    expected = sum(weights[lap] * reference(lap) for lap in meas)
     assert multi.laps == (20, 40, 80)
-    np.testing.assert_allclose(multi.cost(sims), expected, rtol=1e-12)
+    # weighted: numpy's FFT may round the peak's mirror bin one ulp higher, moving the window
+    # by one bin (see the module docstring of wbwarp.metrics.objectives): about 1e-7 of the cost
+    np.testing.assert_allclose(multi.cost(sims), expected, rtol=1e-6 if name == "weighted" else 1e-11)
 
 
 def test_multi_target_transforms_only_the_simulated_profiles(

@@ -9,7 +9,6 @@ import pytest
 
 from wbwarp.params import BACKWARDS, LANDINGS, SCHEMES, ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
-from conftest import DEVICE
 
 COMBOS = list(itertools.product(SCHEMES, LANDINGS, BACKWARDS))
 
@@ -26,10 +25,10 @@ def params_for(rng: np.random.Generator, members: int, nx: int) -> ModelParams:
 
 @pytest.mark.parametrize("scheme,landing,backward", COMBOS)
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
-def test_total_height_conserved(scheme: str, landing: str, backward: str, dtype: str) -> None:
-    rng = np.random.default_rng()
+def test_total_height_conserved(scheme: str, landing: str, backward: str, dtype: str, device: str) -> None:
+    rng = np.random.default_rng(108)
     h = rng.normal(0.3, 0.5, size=(3, 7, 40))
-    sim = Simulation(h, params_for(rng, 3, 40), ModelOptions(scheme, landing, backward, dtype), device=DEVICE)
+    sim = Simulation(h, params_for(rng, 3, 40), ModelOptions(scheme, landing, backward, dtype), device=device)
     before = h.astype(dtype).astype(np.float64).sum(axis=(1, 2))
     sim.run(25)
     tol = 1e-9 if dtype == "float64" else 2e-3
@@ -37,14 +36,14 @@ def test_total_height_conserved(scheme: str, landing: str, backward: str, dtype:
 
 
 @pytest.mark.parametrize("scheme,landing,backward", COMBOS)
-def test_y_uniform_stays_uniform_and_ny1_equals_extruded(scheme: str, landing: str, backward: str) -> None:
-    rng = np.random.default_rng()
+def test_y_uniform_stays_uniform_and_ny1_equals_extruded(scheme: str, landing: str, backward: str, device: str) -> None:
+    rng = np.random.default_rng(109)
     nx = 64
     line = rng.normal(0.0, 0.5, size=(2, 1, nx))
     params = params_for(rng, 2, nx)
     options = ModelOptions(scheme, landing, backward, "float64")
-    thin = Simulation(line, params, options, device=DEVICE)
-    wide = Simulation(np.repeat(line, 40, axis=1), params, options, device=DEVICE)
+    thin = Simulation(line, params, options, device=device)
+    wide = Simulation(np.repeat(line, 40, axis=1), params, options, device=device)
     thin.run(20)
     wide.run(20)
     wide_h = wide.heights()
@@ -54,63 +53,63 @@ def test_y_uniform_stays_uniform_and_ny1_equals_extruded(scheme: str, landing: s
 
 @pytest.mark.parametrize("scheme,landing,backward", COMBOS)
 @pytest.mark.parametrize("level", [0.0, 1.75])
-def test_flat_surface_never_changes(scheme: str, landing: str, backward: str, level: float) -> None:
-    rng = np.random.default_rng()
+def test_flat_surface_never_changes(scheme: str, landing: str, backward: str, level: float, device: str) -> None:
+    rng = np.random.default_rng(110)
     h = np.full((3, 4, 30), level)
-    sim = Simulation(h, params_for(rng, 3, 30), ModelOptions(scheme, landing, backward, "float64"), device=DEVICE)
+    sim = Simulation(h, params_for(rng, 3, 30), ModelOptions(scheme, landing, backward, "float64"), device=device)
     sim.run(12)
     np.testing.assert_allclose(sim.heights(), h, rtol=0, atol=1e-13)
 
 
 @pytest.mark.parametrize("scheme,landing,backward", COMBOS)
-def test_zero_q_and_zero_d_leave_surface_unchanged(scheme: str, landing: str, backward: str) -> None:
-    rng = np.random.default_rng()
+def test_zero_q_and_zero_d_leave_surface_unchanged(scheme: str, landing: str, backward: str, device: str) -> None:
+    rng = np.random.default_rng(111)
     h = rng.normal(size=(2, 5, 33))
     params = ModelParams.broadcast(2, L0=[7.3, 50.0], b=[2.0, -3.0], D=0.0, Q=0.0)
-    sim = Simulation(h, params, ModelOptions(scheme, landing, backward, "float64"), device=DEVICE)
+    sim = Simulation(h, params, ModelOptions(scheme, landing, backward, "float64"), device=device)
     sim.run(10)
     np.testing.assert_array_equal(sim.heights(), h)
 
 
 @pytest.mark.parametrize("scheme,landing", list(itertools.product(SCHEMES, LANDINGS)))
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
-def test_members_are_independent(scheme: str, landing: str, dtype: str) -> None:
+def test_members_are_independent(scheme: str, landing: str, dtype: str, device: str) -> None:
     """Member k of a batch has the same bits as the same run alone."""
-    rng = np.random.default_rng()
+    rng = np.random.default_rng(112)
     members, ny, nx = 5, 3, 50
     h = rng.normal(0.0, 0.5, size=(members, ny, nx))
     params = params_for(rng, members, nx)
     options = ModelOptions(scheme, landing, "allow", dtype)
-    batch = Simulation(h, params, options, device=DEVICE)
+    batch = Simulation(h, params, options, device=device)
     batch.run(15)
     together = batch.heights()
     for k in (0, 3):
-        alone = Simulation(h[k : k + 1], params.member(k), options, device=DEVICE)
+        alone = Simulation(h[k : k + 1], params.member(k), options, device=device)
         alone.run(15)
         np.testing.assert_array_equal(together[k : k + 1], alone.heights())
 
 
 @pytest.mark.parametrize("landing", LANDINGS)
-def test_same_inputs_same_bits(landing: str) -> None:
-    rng = np.random.default_rng()
+def test_same_inputs_same_bits(landing: str, device: str) -> None:
+    rng = np.random.default_rng(113)
     h = rng.normal(size=(3, 8, 40))
     params = params_for(rng, 3, 40)
     options = ModelOptions("cellbedform", landing, "clamp", "float32")
     runs = []
     for _ in range(2):
-        sim = Simulation(h, params, options, device=DEVICE)
+        sim = Simulation(h, params, options, device=device)
         sim.run(30)
         runs.append(sim.heights())
     np.testing.assert_array_equal(runs[0], runs[1])
 
 
-def test_ripples_grow_from_noise() -> None:
+def test_ripples_grow_from_noise(device: str) -> None:
     """The model's raison d'etre: a random surface grows ripples of a dominant wavelength."""
     rng = np.random.default_rng(3)
     h = rng.uniform(0.0, 1.0, size=(1, 1, 512))
     h -= h.mean()
     params = ModelParams.broadcast(1, L0=20.0, b=3.0, D=1.2, Q=0.2)
-    sim = Simulation(h, params, ModelOptions("cellbedform", "nearest", "clamp", "float64"), device=DEVICE)
+    sim = Simulation(h, params, ModelOptions("cellbedform", "nearest", "clamp", "float64"), device=device)
     sim.run(300)
     z = sim.profiles(0)[0]
     assert z.std() > 5 * h.std()

@@ -236,6 +236,7 @@ def test_one_parameter_fit_draws_cost_on_y(tmp_path: Path) -> None:
 # -- lifetime, blueprint, telemetry ---------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("interruption", [RuntimeError("boom"), KeyboardInterrupt()])
 def test_recording_cut_short_keeps_what_was_logged(tmp_path: Path, interruption: BaseException) -> None:
     path = tmp_path / "cut_short.rrd"
@@ -286,6 +287,7 @@ def test_blueprint_is_saved_with_the_recording(tmp_path: Path) -> None:
         default_blueprint("sweep")  # type: ignore[arg-type]
 
 
+@pytest.mark.slow
 def test_telemetry_is_off_in_the_recorder_process(tmp_path: Path) -> None:
     """The recorder's own process has the variables set; no Rerun process leaves analytics."""
     assert os.environ["TELEMETRY_ENABLED"] == "false"

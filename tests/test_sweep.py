@@ -22,7 +22,7 @@ from wbwarp.metrics.spectra import dominant_wavelength, rms
 from wbwarp.params import PARAM_NAMES, ModelOptions
 from wbwarp.profiles import load_profile
 from wbwarp.studies.grid import Axis, SweepGrid, parse_vary
-from wbwarp.studies.spectra import DETERMINISTIC
+from wbwarp.metrics.spectra import DETERMINISTIC
 from wbwarp.studies.sweep import CSV_HEADER
 from wbwarp.studies.sweep_plots import curves_figure, heatmap_figure, read_table
 

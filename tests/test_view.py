@@ -61,6 +61,7 @@ def test_display_detection(monkeypatch: pytest.MonkeyPatch, headless: None) -> N
     assert view.has_display()
 
 
+@pytest.mark.slow
 def test_viewer_entry_point_is_the_bundled_rerun(recording: Path) -> None:
     command = view.viewer_command(recording)
     assert command[:3] == [sys.executable, "-m", "rerun_cli"] and command[-1] == str(recording)

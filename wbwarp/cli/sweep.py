@@ -107,7 +107,7 @@ def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str,
     from ..fit.problem import parse_target
     from ..metrics.amplitude import crest_to_trough
     from ..metrics.objectives import MultiTargetObjective
-    from ..studies.spectra import DETERMINISTIC
+    from ..metrics.spectra import DETERMINISTIC
     from ..studies.sweep import SweepSetup
 
     initials = parse_initials(args.vary_initial) if args.vary_initial is not None else None

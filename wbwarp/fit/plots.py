@@ -1,28 +1,29 @@
-"""Figures of a fit: profiles and spectra against the measurement, and the cost history."""
+"""Figures of a fit: profiles and spectra against the measurement, and the cost history.
+
+Drawn on :class:`matplotlib.figure.Figure` objects, which need no pyplot and no backend
+choice (importing this module leaves matplotlib's backend alone).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..metrics.spectra import one_sided  # noqa: E402
+from ..metrics.spectra import one_sided
+from ..studies.report_figures import cost_history_figure
 
 
 def profile_figure(path: Path, x_mm: np.ndarray, measured: np.ndarray, fitted: np.ndarray, lap: int) -> None:
     """Measured vs fitted cut profile (mm) at one lap."""
-    fig, ax = plt.subplots(figsize=(10, 3.2), dpi=120)
+    fig = Figure(figsize=(10, 3.2), dpi=120, layout="tight")
+    ax = fig.subplots()
     ax.plot(x_mm, measured, lw=0.8, label="measured")
     ax.plot(x_mm, fitted - fitted.mean(), lw=0.8, label="fitted model")
     ax.set(xlabel="x (mm)", ylabel="height (mm)", title=f"Profile at lap {lap}")
     ax.legend(loc="upper right")
-    fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
 
 
 def spectrum_figure(path: Path, measured: np.ndarray, fitted: np.ndarray, dx_mm: float, lap: int,
@@ -30,7 +31,8 @@ def spectrum_figure(path: Path, measured: np.ndarray, fitted: np.ndarray, dx_mm:
     """Measured vs fitted one-sided amplitude spectrum against wavelength, band shaded."""
     lam, s_meas = one_sided(measured, dx_mm)
     _, s_fit = one_sided(fitted - fitted.mean(), dx_mm)
-    fig, ax = plt.subplots(figsize=(7, 4), dpi=120)
+    fig = Figure(figsize=(7, 4), dpi=120, layout="tight")
+    ax = fig.subplots()
     ax.plot(lam, s_meas, lw=0.9, label="measured")
     ax.plot(lam, s_fit, lw=0.9, label="fitted model")
     if band is not None:
@@ -38,18 +40,9 @@ def spectrum_figure(path: Path, measured: np.ndarray, fitted: np.ndarray, dx_mm:
     ax.set_xscale("log")
     ax.set(xlabel="wavelength (mm)", ylabel="|FFT| dx (mm m)", title=f"Spectrum at lap {lap}")
     ax.legend()
-    fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
 
 
 def cost_figure(path: Path, history: list[float]) -> None:
     """Best cost per iteration."""
-    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=120)
-    ax.plot(np.arange(1, len(history) + 1), history, marker=".", lw=1)
-    ax.set(xlabel="iteration", ylabel="best cost", title="PSO cost history")
-    if len(history) and min(history) > 0:
-        ax.set_yscale("log")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    cost_history_figure(list(history)).savefig(path, dpi=120)

@@ -6,7 +6,6 @@ from wbwarp.metrics.objectives import (
     MultiTargetObjective,
     Target,
     default_band,
-    get_objective,
 )
 from wbwarp.metrics.spectra import (
     PLANNER,
@@ -29,7 +28,6 @@ __all__ = [
     "crest_to_trough",
     "default_band",
     "dominant_wavelength",
-    "get_objective",
     "one_sided",
     "peak_to_peak",
     "rms",

@@ -1,8 +1,8 @@
 """Fitting objectives: how far simulated profiles are from a measured one.
 
-Every objective has the form ``objective(measured, simulated, dx_mm=1.0) -> costs``:
-``measured`` is one prepared profile (nx,) in mm, ``simulated`` a batch (M, nx) in mm,
-``costs`` has shape (M,) and lower is better. Each simulated row has its mean removed
+:class:`MultiTargetObjective` computes one of the objectives below for a batch: each
+target's ``measured`` is one prepared profile (nx,) in mm, the simulated profiles a
+batch (M, nx) in mm per target lap, the costs have shape (M,) and lower is better. Each simulated row has its mean removed
 inside the objective (the thesis removes the mean of the simulated centre cut); the
 measured profile is used as given (the thesis mean-removes it *before* interpolating
 onto the grid, so its DC bin is small but not zero, and it counts in ``direct`` and
@@ -42,7 +42,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from functools import partial
 
 import numpy as np
 
@@ -50,8 +49,7 @@ from wbwarp.errors import InputError
 from wbwarp.metrics.spectra import SpectrumPlanner, amplitude_spectrum, half_spectrum, wavelengths_mm
 
 Band = tuple[float, float]
-Objective = Callable[..., np.ndarray]
-"""``(measured (nx,), simulated (M, nx), dx_mm) -> (M,)`` costs."""
+"""A wavelength band (lo, hi), mm."""
 
 BAND_FACTORS = (0.5, 2.0)
 """Default band around the measured dominant wavelength, as factors of it."""
@@ -67,11 +65,6 @@ def _checked(simulated: np.ndarray, nx: int) -> np.ndarray:
         raise InputError(f"simulated: expected shape (M, {nx}) to match the measured "
                          f"profile, got {np.shape(simulated)}")
     return sim
-
-
-def _centred(simulated: np.ndarray, nx: int) -> np.ndarray:
-    sim = _checked(simulated, nx)
-    return sim - sim.mean(axis=1, keepdims=True)
 
 
 def _weighted_window(s_meas: np.ndarray) -> tuple[int, int]:
@@ -186,55 +179,8 @@ def _bins_for(kind: _Kind, s_meas: np.ndarray, dx_mm: float, band: Band | None
     return _band_bins(band, s_meas.shape[-1], dx_mm)
 
 
-def _evaluate(name: str, measured: np.ndarray, simulated: np.ndarray, dx_mm: float,
-              band: Band | None, planner: SpectrumPlanner | None) -> np.ndarray:
-    kind = _kind(name)
-    meas = _measured(measured)
-    s_meas = amplitude_spectrum(meas, dx_mm, planner)
-    s_sim = amplitude_spectrum(_centred(simulated, meas.shape[0]), dx_mm, planner)
-    return kind.cost(s_meas, s_sim, _bins_for(kind, s_meas, dx_mm, band))
-
-
-def direct(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0, *,
-           planner: SpectrumPlanner | None = None) -> np.ndarray:
-    """Thesis ``direct`` cost per simulated row (mm^2 m^2): sum of squared differences."""
-    return _evaluate("direct", measured, simulated, dx_mm, None, planner)
-
-
-def weighted(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0, *,
-             planner: SpectrumPlanner | None = None) -> np.ndarray:
-    """Thesis ``weighted`` cost per row (mm^2 m^2): ``direct`` with the peak +-10 % doubled."""
-    return _evaluate("weighted", measured, simulated, dx_mm, None, planner)
-
-
-def band(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0, *,
-         band: Band | None = None, planner: SpectrumPlanner | None = None) -> np.ndarray:
-    """Mean squared spectrum difference (mm^2 m^2) over a wavelength band (mm).
-
-    ``band=None`` uses :func:`default_band` of the measured profile.
-    """
-    return _evaluate("band", measured, simulated, dx_mm, band, planner)
-
-
-def logpsd(measured: np.ndarray, simulated: np.ndarray, dx_mm: float = 1.0, *,
-           band: Band | None = None, planner: SpectrumPlanner | None = None) -> np.ndarray:
-    """Mean squared difference of log10 power (dimensionless) over a band (mm)."""
-    return _evaluate("logpsd", measured, simulated, dx_mm, band, planner)
-
-
-OBJECTIVES: dict[str, Objective] = {
-    "direct": direct, "weighted": weighted, "band": band, "logpsd": logpsd,
-}
-
-
-def get_objective(name: str, band: Band | None = None) -> Objective:
-    """The objective called ``name``, with ``band`` (mm) bound for band/logpsd."""
-    kind = _kind(name)
-    if band is None:
-        return OBJECTIVES[name]
-    if not kind.uses_band:
-        raise InputError(f"--band: only applies to --objective band or logpsd, not {name!r}")
-    return partial(OBJECTIVES[name], band=band)
+OBJECTIVES: tuple[str, ...] = tuple(_KINDS)
+"""The objectives' names (``--objective``)."""
 
 
 @dataclass(frozen=True)

@@ -119,6 +119,33 @@ PLANNER = SpectrumPlanner()
 """The process-wide planner used when a function is given no ``planner``."""
 
 
+class NumpyPlanner(SpectrumPlanner):
+    """A :class:`SpectrumPlanner` computing ``|rfft(z)|`` with numpy: each row's bits depend
+    on nothing else.
+
+    FFTW plans (even ``FFTW_ESTIMATE`` ones, which give the same bits from run to run) are
+    made per batch shape and may use several threads, so a profile's spectrum can round
+    differently in a batch of another size. A sweep that is interrupted and resumed with
+    other chunks must reproduce an uninterrupted run's rows bit for bit, so its metrics use
+    ``numpy.fft.rfft`` (pocketfft), row by row independent of the batch.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(threads=1)
+
+    def rfft_magnitude(self, z: np.ndarray, centre: bool = False) -> np.ndarray:
+        """``|rfft(z)|`` along the last axis (float64): shape (..., nx // 2 + 1);
+        ``centre`` removes each row's mean first."""
+        rows = np.asarray(z, dtype=np.float64)
+        if centre:
+            rows = rows - rows.mean(axis=-1, keepdims=True)
+        return np.abs(np.fft.rfft(rows, axis=-1))
+
+
+DETERMINISTIC = NumpyPlanner()
+"""The planner of the studies' metrics (batch-independent bits)."""
+
+
 def _planner(planner: SpectrumPlanner | None) -> SpectrumPlanner:
     return PLANNER if planner is None else planner
 

@@ -6,8 +6,7 @@
   measured growth table;
 - :mod:`.lockstep`, :mod:`.speeds`, :mod:`.speeds_plots`: ``wbwarp speeds`` (one PSO fit
   per wheel speed, all swarms in one batch);
-- :mod:`.report`, :mod:`.report_figures`: ``wbwarp report``;
-- :mod:`.spectra`: process-independent spectra for the sweep's metrics.
+- :mod:`.report`, :mod:`.report_figures`: ``wbwarp report``.
 
 Importing this package imports none of them (the command modules import what they use).
 """

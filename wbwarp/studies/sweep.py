@@ -13,7 +13,7 @@ and is scored against them; without, it runs ``steps`` laps. Every member gives 
 
 Numbers are written with ``repr`` (exact round trip). A member's row does not depend on
 the chunk it ran in nor on the process: the kernel treats members independently and the
-metrics use :data:`~wbwarp.studies.spectra.DETERMINISTIC` spectra, so a resumed sweep
+metrics use :data:`~wbwarp.metrics.spectra.DETERMINISTIC` spectra, so a resumed sweep
 (:mod:`wbwarp.studies.workfolder`) writes the same bytes as an uninterrupted one on the
 same device and dtype.
 """
@@ -29,11 +29,10 @@ from ..fit.problem import BatchedObjective
 from ..fit.space import ParameterSpace
 from ..metrics.amplitude import crest_to_trough
 from ..metrics.objectives import MultiTargetObjective
-from ..metrics.spectra import dominant_wavelength, rms
+from ..metrics.spectra import DETERMINISTIC, dominant_wavelength, rms
 from ..params import PARAM_NAMES, ModelOptions, ModelParams
 from ..simulation import Simulation
 from .grid import Member, SweepGrid
-from .spectra import DETERMINISTIC
 
 CSV_HEADER = "member,initial," + ",".join(PARAM_NAMES) + ",cost,wavelength_mm,amplitude_mm,rms_mm"
 """Header line of ``sweep.csv``."""
