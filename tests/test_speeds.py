@@ -135,3 +135,15 @@ def test_cli_interrupted_keeps_the_iterations_done(lab_dir: Path, tmp_path: Path
     record = json.loads((out / "speeds.json").read_text())
     assert record["interrupted"] and [len(s["cost_history"]) for s in record["speeds"]] == [1, 1]
     assert (out / "speeds.csv").is_file() and (out / "speeds.png").is_file()
+
+
+def test_lockstep_refuses_an_untested_pyswarms(monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib.metadata
+
+    from wbwarp.studies import lockstep
+
+    lockstep.check_pyswarms_version()  # the installed one is tested
+    monkeypatch.setattr(importlib.metadata, "version", lambda name: "1.4.0")
+    space = ParameterSpace.build(("L0",), {"L0": (0.0, 1.0)}, {"b": 1.0, "D": 1.2, "Q": 0.2}, 10)
+    with pytest.raises(RuntimeError, match=r"pyswarms 1\.4\.0: the lockstep speed study follows"):
+        run_lockstep_pso(lambda x: x.sum(axis=-1), 1, space, particles=2, iters=1)

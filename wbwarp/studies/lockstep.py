@@ -12,6 +12,11 @@ with ``np.random.seed(seed)`` before it is made, exactly as
 :func:`wbwarp.fit.pso.run_pso` does, and keeps its own generator state, which is swapped
 into the global generator around its draws. Swarm s therefore follows the same
 trajectory, bit for bit, as ``run_pso`` with the same seed on its own objective.
+
+This copies the loop of pyswarms's ``GlobalBestPSO.optimize`` and relies on its draws
+from the global generator, so it is tied to the pyswarms versions it was tested with
+(:data:`TESTED_PYSWARMS`, also pinned in ``pyproject.toml``); another version is refused
+rather than silently giving fits that differ from ``wbwarp fit``.
 """
 
 from __future__ import annotations
@@ -24,6 +29,20 @@ from pyswarms.backend.operators import compute_pbest
 from pyswarms.single import GlobalBestPSO
 
 from ..errors import InputError
+
+TESTED_PYSWARMS = ((1, 3),)
+"""(major, minor) versions of pyswarms whose ``GlobalBestPSO.optimize`` the lockstep loop follows."""
+
+
+def check_pyswarms_version() -> None:
+    """Refuse a pyswarms whose optimisation loop this module was not tested against."""
+    import importlib.metadata
+
+    version = importlib.metadata.version("pyswarms")
+    if tuple(int(v) for v in version.split(".")[:2]) not in TESTED_PYSWARMS:
+        tested = ", ".join(f"{a}.{b}" for a, b in TESTED_PYSWARMS)
+        raise RuntimeError(f"pyswarms {version}: the lockstep speed study follows GlobalBestPSO.optimize of pyswarms "
+                           f"{tested} (tested equal to single fits); install pyswarms>=1.3,<1.4")
 from ..fit.pso import THESIS_PSO, FitResult
 from ..fit.space import ParameterSpace
 
@@ -76,6 +95,7 @@ def run_lockstep_pso(
     told each finished iteration and every swarm's best cost. Ctrl-C stops after the
     last finished iteration and marks the results ``interrupted``.
     """
+    check_pyswarms_version()
     if swarms < 1:
         raise InputError(f"swarms {swarms}: need at least one")
     if particles < 1:
