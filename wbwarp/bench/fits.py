@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import surfaces
+from ..defaults import THESIS, THESIS_TARGET_LAP
 from ..fit import BatchedObjective, ParameterSpace, run_pso
 from ..fit.problem import parse_target
 from ..metrics.objectives import MultiTargetObjective
@@ -19,19 +20,21 @@ from .thesis_loop import thesis_style_run
 def thesis_problem(data_dir: Path | None, device: str) -> tuple[BatchedObjective, ParameterSpace, str]:
     """The 2.08 m/s lap 5 -> lap 80 fit (nx 4450, ny 1, 75 laps, direct); a seeded
     random track of the same size stands in when the lab data is absent."""
-    space = ParameterSpace.build(("L0", "b"), {"L0": (0.0, 4450.0), "b": (0.0, 100.0)}, {"D": 1.2, "Q": 0.2}, 4450)
+    nx, start, end = THESIS.nx, THESIS.start_lap, THESIS_TARGET_LAP
+    space = ParameterSpace.build(("L0", "b"), {}, {"D": THESIS.D, "Q": THESIS.Q}, nx)  # default bounds
     run = data_dir / "ibagon2023" / "density1740_mass1200" / "2.08ms" if data_dir else None
-    if run is not None and (run / "lap05.txt").exists():
-        h0 = load_profile(run / "lap05.txt", 4450)[None]
-        _, target = parse_target(f"{run / 'lap80.txt'}@80", 4450, 1.0, 5)
+    if run is not None and (run / f"lap{start:02d}.txt").exists():
+        h0 = load_profile(run / f"lap{start:02d}.txt", nx)[None]
+        _, target = parse_target(f"{run / f'lap{end:02d}.txt'}@{end}", nx, THESIS.dx_mm, start)
         source = "2.08 m/s lab data"
     else:
         from ..metrics.objectives import Target
 
-        h0 = surfaces.random(4450, 1, 1.0, seed=0)
-        target = Target(surfaces.random(4450, 1, 3.0, seed=1)[0], 80)
+        h0 = surfaces.random(nx, 1, 1.0, seed=0)
+        target = Target(surfaces.random(nx, 1, 3.0, seed=1)[0], end)
         source = "synthetic stand-in (lab data absent)"
-    objective = BatchedObjective(h0, space, MultiTargetObjective([target], "direct"), 5, ModelOptions(), device=device)
+    objective = BatchedObjective(h0, space, MultiTargetObjective([target], "direct"), start, ModelOptions(),
+                                 device=device)
     return objective, space, source
 
 
@@ -60,6 +63,6 @@ def time_thesis_loop(data_dir: Path | None, evaluations: int = 2) -> dict:
     h0 = np.tile(objective.initial[0][:, None], (1, 40))
     t0 = time.perf_counter()
     for _ in range(evaluations):
-        thesis_style_run(h0, 4808.85, 50.94, 1.2, 0.2, 75)
+        thesis_style_run(h0, THESIS.L0, THESIS.b, THESIS.D, THESIS.Q, THESIS.steps)
     per = (time.perf_counter() - t0) / evaluations
     return {"data": source, "seconds_per_evaluation": per, "scaled_to_1000_s": per * 1000}

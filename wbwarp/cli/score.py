@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..defaults import OBJECTIVES, resolve_cut_row
+from ..defaults import OBJECTIVES, THESIS, resolve_cut_row
 from ..errors import InputError
 from ..params import PARAM_NAMES, ModelParams
 from . import common
@@ -25,7 +25,8 @@ def add_target_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("targets and objective")
     g.add_argument("--target", action="append", default=[], metavar="FILE@LAP",
                    help="measured profile after lap LAP (repeatable: several laps combine into one cost)")
-    g.add_argument("--start-lap", type=int, default=5, help="lap of the initial surface (default 5, the thesis's)")
+    g.add_argument("--start-lap", type=int, default=THESIS.start_lap,
+                   help=f"lap of the initial surface (default {THESIS.start_lap}, the thesis's)")
     g.add_argument("--objective", choices=sorted(OBJECTIVES), default="direct", help="cost function (default direct, the thesis's)")
     g.add_argument("--band", default=None, metavar="LO:HI",
                    help="wavelength band in mm for band/logpsd (default 0.5-2 x the measured peak wavelength)")

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .. import surfaces
-from ..defaults import check_steps, resolve_cut_row
+from ..defaults import DEMO, THESIS, check_steps, resolve_cut_row
 from ..device import device_description, resolve_device
 from ..errors import InputError
 from ..output import write_json
@@ -56,7 +56,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="initial surfaces, any of measured,flat,random (measured needs --initial; random is scaled "
                         "to its RMS); every parameter set runs from each")
     g.add_argument("--steps", type=int, default=None,
-                   help="laps without --target (default 300; 75 with --initial); with targets they come from the targets")
+                   help=f"laps without --target (default {DEMO.steps}; {THESIS.steps} with --initial); with targets "
+                        "they come from the targets")
     g.add_argument("--chunk", type=int, default=None,
                    help="members per batched simulation (default: as many as keep a batch under 5e7 cells)")
     g.add_argument("--resume", action="store_true",
