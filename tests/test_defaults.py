@@ -1,0 +1,64 @@
+"""The one home of defaults and checks: presets, field errors, and the parsers built from them."""
+
+from __future__ import annotations
+
+import pytest
+
+from wbwarp import defaults
+from wbwarp.cli.main import build_parser, flag
+from wbwarp.errors import FieldError, InputError
+from wbwarp.params import ModelParams
+
+
+def test_checks_name_the_field() -> None:
+    with pytest.raises(FieldError, match=r"^steps -1: must be >= 0$") as info:
+        defaults.check_steps(-1)
+    assert info.value.field == "steps" and isinstance(info.value, InputError)
+    assert info.value.message(flag(info.value.field)) == "--steps -1: must be >= 0"
+    with pytest.raises(FieldError, match=r"^cut_row 4: must lie in \[0, 3\]"):
+        defaults.resolve_cut_row(4, 4)
+    assert defaults.resolve_cut_row(None, 5) == 2 and defaults.resolve_cut_row(0, 1) == 0
+    for bad, field in (((0, 1, 1.0), "nx"), ((1, 0, 1.0), "ny"), ((1, 1, 0.0), "dx_mm"), ((1, 1, float("nan")), "dx_mm")):
+        with pytest.raises(FieldError) as info:
+            defaults.check_grid(*bad)
+        assert info.value.field == field
+    assert flag("dx_mm") == "--dx-mm" and flag("cut_row") == "--cut-row" and flag("D") == "--D"
+
+
+def test_the_D_range_is_checked_once_for_params_bounds_and_sweeps() -> None:
+    from wbwarp.fit.space import ParameterSpace
+    from wbwarp.studies.grid import parse_vary
+
+    with pytest.raises(FieldError, match=r"^D 1\.6: D must stay in \[0, 1\.5\)"):
+        ModelParams.broadcast(1, D=1.6)
+    with pytest.raises(FieldError, match=r"^bounds D=0:1\.6: D must stay in") as info:
+        ParameterSpace.build(("D",), {"D": (0.0, 1.6)}, {"L0": 1.0, "b": 1.0, "Q": 0.2}, 10)
+    assert info.value.message(flag(info.value.field)).startswith("--bounds D=0:1.6: ")
+    with pytest.raises(FieldError, match=r"^vary D=0:1\.5:3: D must stay in"):
+        parse_vary("D=0:1.5:3")
+
+
+def test_parsers_take_their_defaults_from_the_presets() -> None:
+    parser = build_parser()
+    fit = parser.commands["fit"].parse_args([])
+    assert (fit.particles, fit.iters, fit.D, fit.Q, fit.start_lap) == (
+        defaults.PSO.particles, defaults.PSO.iters, defaults.THESIS.D, defaults.THESIS.Q, defaults.THESIS.start_lap)
+    speeds = parser.commands["speeds"].parse_args(["somewhere"])
+    assert (speeds.nx, speeds.ny, speeds.target_lap) == (defaults.THESIS.nx, defaults.THESIS.ny,
+                                                         defaults.THESIS_TARGET_LAP)
+    helps = " ".join(parser.commands["fit"].format_help().split())
+    assert defaults.SYNTHETIC.bounds_text() in helps and defaults.BOUNDS_HELP in helps
+
+
+def test_objective_names_match_the_library() -> None:
+    from wbwarp.metrics.objectives import OBJECTIVES
+
+    assert sorted(OBJECTIVES) == sorted(defaults.OBJECTIVES)
+
+
+def test_self_check_verdict() -> None:
+    known = {"L0": 40.0, "b": 5.0}
+    good = defaults.SYNTHETIC.verdict(known, {"L0": 41.0, "b": 5.7}, ("L0", "b"))
+    assert good["passed"] and good["relative_errors"]["L0"] == pytest.approx(0.025)
+    bad = defaults.SYNTHETIC.verdict(known, {"L0": 43.0, "b": 5.0}, ("L0", "b"))
+    assert not bad["passed"] and bad["tolerance"] == {"L0": 0.05, "b": 0.15}
