@@ -71,18 +71,25 @@ def test_help_imports_no_heavy_package(argv: list[str]) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("delay_s", [0.15, 0.4, 1.0])
+@pytest.mark.parametrize("delay_s", [0.05, 0.4, 1.0])
 def test_ctrl_c_while_importing_exits_130_with_one_line(tmp_path: Path, delay_s: float) -> None:
-    """SIGINT at a few moments of the start (argument parsing, command imports, Warp's import)."""
-    proc = subprocess.Popen([sys.executable, "-m", "wbwarp.cli.main", "simulate", "--steps", "1000000", "--quiet",
+    """SIGINT at a few moments of the start (argument parsing, command imports, Warp's import).
+
+    The child is the console script's body (``from wbwarp.cli.main import main``) after a
+    marker line, so the signal never lands in the interpreter's own start-up (site
+    initialisation), which no program can handle.
+    """
+    script = ("import sys\nprint('started', file=sys.stderr, flush=True)\nfrom wbwarp.cli.main import main\n"
+              "sys.exit(main())\n")
+    proc = subprocess.Popen([sys.executable, "-c", script, "simulate", "--steps", "1000000", "--quiet",
                              "--out", str(tmp_path / "o")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=_env(), cwd=tmp_path)
+    assert proc.stderr.readline().strip() == "started"
     time.sleep(delay_s)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
     assert "Traceback" not in err, err
-    if proc.returncode == -signal.SIGINT:  # arrived before Python installed its handler
-        return
     assert proc.returncode == 130, (proc.returncode, err)
-    assert err.strip().splitlines()[-1].startswith("wbwarp")
-    assert len([ln for ln in err.strip().splitlines() if ln.strip()]) == 1, err
+    assert [ln for ln in err.splitlines() if ln.strip()] == ["wbwarp: interrupted"] or (
+        len([ln for ln in err.splitlines() if ln.strip()]) == 1 and err.startswith("wbwarp simulate interrupted")), err
+    assert not (tmp_path / "o").exists() or (tmp_path / "o" / "run.json").is_file()
