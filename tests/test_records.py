@@ -108,3 +108,13 @@ def test_rerun_refuses_a_record_without_invocation(tmp_path: Path, capsys: pytes
     (tmp_path / "run.json").write_text(json.dumps({"command": "simulate"}))
     assert main(["rerun", str(tmp_path)]) == 2
     assert "does not say how the run was invoked" in capsys.readouterr().err
+
+
+def test_rerun_speeds_gives_the_same_table(lab_dir: Path, tmp_path: Path) -> None:
+    args = ["speeds", str(lab_dir), "--speeds", "1.03,2.08", "--particles", "3", "--iters", "2", "--nx", "1000",
+            "--device", "cpu", "--quiet"]
+    assert main([*args, "--out", str(tmp_path / "sp")]) == 0
+    assert main(["rerun", str(tmp_path / "sp"), "--out", str(tmp_path / "sp2"), "--quiet"]) == 0
+    assert (tmp_path / "sp2" / "speeds.csv").read_bytes() == (tmp_path / "sp" / "speeds.csv").read_bytes()
+    record = load_record(tmp_path / "sp2")
+    assert isinstance(record, SpeedsRecord) and record.invocation["options"]["folder"] == str(lab_dir.absolute())

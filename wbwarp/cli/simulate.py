@@ -8,7 +8,6 @@ import csv
 import sys
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,9 +20,6 @@ from ..profiles import lap_files_beside, load_profile
 from ..progress import bar
 from ..records import SimulateRecord, invocation
 from . import common
-
-if TYPE_CHECKING:
-    from ..simulation import Simulation
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
