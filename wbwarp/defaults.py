@@ -8,6 +8,7 @@ Presets (every command's argparse defaults and help text are made from these):
   few hundred laps (bare ``wbwarp``);
 - :data:`SYNTHETIC`: the synthetic self-check of ``wbwarp fit`` (known parameters, a
   random track, seeded noise, and the tolerance its verdict uses);
+- :data:`SURFACES`: the built-in initial surfaces (random, sine) and their amplitudes;
 - :data:`PSO`: the thesis's swarm (10 particles, 100 iterations, c1, c2, w).
 
 The checks raise :class:`~wbwarp.errors.FieldError` naming the setting (``steps``,
@@ -45,6 +46,26 @@ THESIS = Preset(nx=4450, ny=1, L0=4808.85, b=50.94, D=1.2, Q=0.2, steps=75, star
 
 THESIS_TARGET_LAP = 80
 """Lap of the thesis's target profile (lap 5 + 75 laps)."""
+
+@dataclass(frozen=True)
+class BuiltinSurfaces:
+    """Defaults of the built-in initial surfaces (mm): ``random`` and ``sine`` amplitudes, sine wavelength."""
+
+    surface: str = "random"
+    random_amplitude_mm: float = 1.0
+    sine_amplitude_mm: float = 0.5
+    sine_wavelength_mm: float = 50.0
+    noise_mm: float = 0.0
+
+    def amplitude_mm(self, name: str, given: float | None) -> float:
+        """``given``, or the default amplitude of the surface ``name``."""
+        if given is not None:
+            return given
+        return self.sine_amplitude_mm if name == "sine" else self.random_amplitude_mm
+
+
+SURFACES = BuiltinSurfaces()
+
 
 DEMO = Preset(nx=512, ny=64, L0=40.0, b=5.0, D=THESIS.D, Q=THESIS.Q, steps=300, start_lap=0)
 """The built-in demo of bare ``wbwarp``: ripples within a few hundred laps."""

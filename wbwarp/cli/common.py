@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import surfaces
 from ..defaults import DEMO as DEMO_PRESET
-from ..defaults import D_MAX, THESIS, check_grid, check_steps
+from ..defaults import D_MAX, SURFACES, THESIS, check_grid, check_steps
 from ..errors import InputError
 from ..params import BACKWARDS, DTYPES, LANDINGS, SCHEMES, ModelOptions
 from ..profiles import load_profile
@@ -30,10 +30,14 @@ def add_surface_options(p: argparse.ArgumentParser, initial_help: str) -> None:
     g = p.add_argument_group("initial surface and grid")
     src = g.add_mutually_exclusive_group()
     src.add_argument("--initial", type=Path, metavar="FILE", help=initial_help)
-    src.add_argument("--surface", choices=["flat", "random", "sine"], help="built-in initial surface (default random)")
-    g.add_argument("--amplitude-mm", type=float, default=None, help="amplitude of random/sine surfaces, mm (default 1 / 0.5)")
-    g.add_argument("--wavelength-mm", type=float, default=50.0, help="wavelength of the sine surface, mm (default 50)")
-    g.add_argument("--noise-mm", type=float, default=0.0, help="uniform noise added to flat/sine surfaces, mm (default 0)")
+    src.add_argument("--surface", choices=["flat", "random", "sine"],
+                     help=f"built-in initial surface (default {SURFACES.surface})")
+    g.add_argument("--amplitude-mm", type=float, default=None, help="amplitude of random/sine surfaces, mm "
+                   f"(default {SURFACES.random_amplitude_mm:g} / {SURFACES.sine_amplitude_mm:g})")
+    g.add_argument("--wavelength-mm", type=float, default=SURFACES.sine_wavelength_mm,
+                   help=f"wavelength of the sine surface, mm (default {SURFACES.sine_wavelength_mm:g})")
+    g.add_argument("--noise-mm", type=float, default=SURFACES.noise_mm,
+                   help=f"uniform noise added to flat/sine surfaces, mm (default {SURFACES.noise_mm:g})")
     g.add_argument("--nx", type=int, default=None,
                    help=f"cells along the travel direction (default {DEMO['nx']}; {LAB['nx']} with --initial)")
     g.add_argument("--ny", type=int, default=None,
@@ -127,12 +131,12 @@ def initial_surface(args: argparse.Namespace, grid: Grid) -> tuple[np.ndarray, s
     if args.initial is not None:
         profile = load_profile(args.initial, grid.nx, grid.dx_mm)
         return surfaces.extrude(profile, grid.ny), f"file {Path(args.initial).resolve()}"
-    name = args.surface or "random"
+    name = args.surface or SURFACES.surface
     opts: dict[str, float] = {}
     if name == "random":
-        opts["amplitude_mm"] = 1.0 if args.amplitude_mm is None else args.amplitude_mm
+        opts["amplitude_mm"] = SURFACES.amplitude_mm(name, args.amplitude_mm)
     elif name == "sine":
-        opts["amplitude_mm"] = 0.5 if args.amplitude_mm is None else args.amplitude_mm
+        opts["amplitude_mm"] = SURFACES.amplitude_mm(name, args.amplitude_mm)
         opts["wavelength_mm"] = args.wavelength_mm
         opts["noise_mm"] = args.noise_mm
     else:

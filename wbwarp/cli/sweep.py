@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .. import surfaces
-from ..defaults import DEMO, THESIS, check_steps, resolve_cut_row
+from ..defaults import DEMO, SURFACES, THESIS, check_steps, resolve_cut_row
 from ..device import device_description, resolve_device
 from ..errors import InputError
 from ..output import write_json
@@ -78,7 +78,7 @@ def _surfaces(args: argparse.Namespace, grid: common.Grid,
 
     if names is None:
         h, source = common.initial_surface(args, grid)
-        name = "measured" if args.initial else (args.surface or "random")
+        name = "measured" if args.initial else (args.surface or SURFACES.surface)
         return {name: h}, {name: source}
     if args.surface is not None:
         raise InputError("--surface: not with --vary-initial (which names the initial surfaces)")
@@ -94,11 +94,11 @@ def _surfaces(args: argparse.Namespace, grid: common.Grid,
             out[name] = surfaces.flat(grid.nx, grid.ny, noise_mm=args.noise_mm, seed=args.seed)
             sources[name] = f"built-in flat noise_mm={args.noise_mm:g}"
         elif measured is None:
-            amplitude = 1.0 if args.amplitude_mm is None else args.amplitude_mm
+            amplitude = SURFACES.amplitude_mm("random", args.amplitude_mm)
             out[name] = surfaces.random(grid.nx, grid.ny, amplitude_mm=amplitude, seed=args.seed)
             sources[name] = f"built-in random amplitude_mm={amplitude:g}"
         else:
-            z = surfaces.random(grid.nx, grid.ny, amplitude_mm=1.0, seed=args.seed)
+            z = surfaces.random(grid.nx, grid.ny, amplitude_mm=SURFACES.random_amplitude_mm, seed=args.seed)
             out[name] = z * (rms(measured.ravel()) / rms(z.ravel()))
             sources[name] = f"built-in random scaled to the RMS of {args.initial} ({rms(measured.ravel()):.4g} mm)"
     return out, sources
