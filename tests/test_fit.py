@@ -105,6 +105,7 @@ def test_interrupted_fit_keeps_its_best(device: str) -> None:
     assert objective(result.best_position[None])[0] == pytest.approx(result.best_cost, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_synthetic_self_check_recovers_known_parameters(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     """The built-in synthetic case: within 5 % on L0 and 15 % on b (nearest landing makes
     b weakly determined: nearby b give the same landings for most cells)."""
