@@ -172,3 +172,15 @@ def test_global_study_equals_each_speed_alone(lab_dir: Path) -> None:
         alone = global_fit(Evaluator(problem, device="cpu"), space, settings, seed=3)[0]
         _same(result.fit, alone.result)
         np.testing.assert_array_equal(result.global_fit.landscape.costs, alone.landscape.costs)
+
+
+def test_lockstep_refuses_an_untested_pyswarms(monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib.metadata
+
+    from wbwarp.fit import lockstep
+
+    lockstep.check_pyswarms_version()  # the installed one is tested
+    monkeypatch.setattr(importlib.metadata, "version", lambda name: "1.4.0")
+    space = ParameterSpace.build(("L0",), {"L0": (0.0, 1.0)}, {"b": 1.0, "D": 1.2, "Q": 0.2}, 10)
+    with pytest.raises(RuntimeError, match=r"pyswarms 1\.4\.0: the lockstep speed study follows"):
+        run_lockstep_pso(lambda x: x.sum(axis=-1), 1, space, particles=2, iters=1)

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import surfaces
+from ..defaults import THESIS, THESIS_TARGET_LAP
 from ..fit.evaluator import Evaluator
 from ..fit.problem import Problem
 from ..fit.pso import SwarmObjective, run_pso
@@ -18,18 +19,21 @@ from .thesis_loop import thesis_style_run
 def thesis_problem(data_dir: Path | None) -> tuple[Problem, str]:
     """The 2.08 m/s lap 5 -> lap 80 fit (nx 4450, ny 1, 75 laps, direct); a seeded
     random track of the same size stands in when the lab data is absent."""
+    nx, start, end = THESIS.nx, THESIS.start_lap, THESIS_TARGET_LAP
     run = data_dir / "ibagon2023" / "density1740_mass1200" / "2.08ms" if data_dir else None
-    if run is not None and (run / "lap05.txt").exists():
-        return Problem.from_lab(run / "lap05.txt", [(run / "lap80.txt", 80)]), "2.08 m/s lab data"
-    initial = surfaces.random(4450, 1, 1.0, seed=0)
-    target = surfaces.random(4450, 1, 3.0, seed=1)[0]
-    return Problem.from_lab(initial, [(target, 80)]), "synthetic stand-in (lab data absent)"
+    if run is not None and (run / f"lap{start:02d}.txt").exists():
+        return (Problem.from_lab(run / f"lap{start:02d}.txt", [(run / f"lap{end:02d}.txt", end)], start_lap=start),
+                "2.08 m/s lab data")
+    initial = surfaces.random(nx, 1, 1.0, seed=0)
+    target = surfaces.random(nx, 1, 3.0, seed=1)[0]
+    return Problem.from_lab(initial, [(target, end)], start_lap=start), "synthetic stand-in (lab data absent)"
 
 
 def time_fit(particles: int, iters: int, data_dir: Path | None, device: str) -> dict:
     """Wall time of a whole PSO fit and its split into simulate / transfer / FFT+objective / PSO."""
     problem, source = thesis_problem(data_dir)
-    space = ParameterSpace.build(("L0", "b"), {"L0": (0.0, 4450.0), "b": (0.0, 100.0)}, {"D": 1.2, "Q": 0.2}, 4450)
+    space = ParameterSpace.build(("L0", "b"), {"L0": (0.0, float(THESIS.nx)), "b": (0.0, 100.0)},
+                                 {"D": THESIS.D, "Q": THESIS.Q}, THESIS.nx)  # the bounds of the benchmarks so far
     evaluator = Evaluator(problem, device=device)
     objective = SwarmObjective(evaluator, space)
     objective(np.tile((space.lower + space.upper) / 2, (particles, 1)))  # warm-up: compile, plan FFTs
@@ -54,6 +58,6 @@ def time_thesis_loop(data_dir: Path | None, evaluations: int = 2) -> dict:
     h0 = np.tile(problem.initial[0][:, None], (1, 40))
     t0 = time.perf_counter()
     for _ in range(evaluations):
-        thesis_style_run(h0, 4808.85, 50.94, 1.2, 0.2, 75)
+        thesis_style_run(h0, THESIS.L0, THESIS.b, THESIS.D, THESIS.Q, THESIS.steps)
     per = (time.perf_counter() - t0) / evaluations
     return {"data": source, "seconds_per_evaluation": per, "scaled_to_1000_s": per * 1000}

@@ -6,8 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..defaults import check_D, default_bounds
 from ..errors import InputError
-from ..params import D_MAX, PARAM_NAMES, ModelParams, parse_name_list
+from ..params import PARAM_NAMES, ModelParams, parse_name_list
 
 
 def parse_names(text: str) -> tuple[str, ...]:
@@ -40,23 +41,6 @@ def parse_bounds(text: str | None) -> dict[str, tuple[float, float]]:
     return out
 
 
-L0_BOUNDS_TRACKS = (-0.25, 1.6)
-"""Default L0 bounds in track lengths: from -nx/4 (no saltation: L = L0 + b h < 0 is
-clamped to 0 wherever h < -L0/b) to 1.6 nx (beyond the track, where L0 and L0 - nx differ
-once the clamp acts); -1112.5 to 7120 cells on the 4450-cell lab track."""
-
-B_BOUNDS = (0.0, 100.0)
-"""Default b bounds (cells/mm): from 0 (pure creep) up."""
-
-
-def default_bounds(nx: int) -> dict[str, tuple[float, float]]:
-    """Bounds when none are given: L0 from -nx/4 to 1.6 nx, b 0 to 100 cells/mm, D 0 to
-    1.49, Q 0 to 1 mm. They contain every published thesis parameter set on the lab
-    track (L0 -70.89 ... 6794.85, b 10 ... 68.99)."""
-    lo, hi = L0_BOUNDS_TRACKS
-    return {"L0": (lo * nx, hi * nx), "b": B_BOUNDS, "D": (0.0, 1.49), "Q": (0.0, 1.0)}
-
-
 @dataclass(frozen=True)
 class ParameterSpace:
     """Fitted names with (lo, hi) bounds; the other parameters fixed at ``fixed``."""
@@ -76,8 +60,7 @@ class ParameterSpace:
         upper = np.array([full[n][1] for n in names])
         if "D" in names:
             lo, hi = full["D"]
-            if lo < 0 or hi >= D_MAX:
-                raise InputError(f"--bounds D={lo:g}:{hi:g}: D must stay in [0, {D_MAX}) (creep is unstable beyond)")
+            check_D(lo, hi, "bounds", f"D={lo:g}:{hi:g}")
         if "Q" in names and full["Q"][0] < 0:
             raise InputError(f"--bounds Q={full['Q'][0]:g}:{full['Q'][1]:g}: Q must be >= 0")
         ModelParams.broadcast(1, **fixed)
