@@ -16,20 +16,19 @@ import csv
 import sys
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from ..device import device_description
+from ..defaults import default_bounds
 from ..errors import InputError
-from ..fit.evaluator import Evaluator
-from ..fit.landscape import Landscape, LandscapeGrid, compute_landscape
-from ..fit.space import default_bounds
-from ..fit.thesis import published_sets
-from ..output import atomic_output_dir, write_json
 from ..params import PARAM_NAMES, ModelParams
-from ..progress import bar
-from ..studies.amplitude_growth import speed_of
 from . import common
 from .score import add_target_options, build_problem
+
+if TYPE_CHECKING:
+    from ..fit.evaluator import Evaluator
+    from ..fit.landscape import Landscape, LandscapeGrid
 
 DEFAULT_B_COUNT = 101
 """Default count of b values: 0 to 100 cells/mm in steps of 1."""
@@ -83,6 +82,8 @@ def default_axes(nx: int) -> tuple[tuple[str, np.ndarray], tuple[str, np.ndarray
 
 
 def _grid(args: argparse.Namespace, nx: int, fixed: dict[str, float]) -> LandscapeGrid:
+    from ..fit.landscape import LandscapeGrid
+
     dx, dy = default_axes(nx)
     x = parse_axis(args.x, "--x") if args.x else dx
     y = parse_axis(args.y, "--y") if args.y else dy
@@ -95,6 +96,9 @@ def _grid(args: argparse.Namespace, nx: int, fixed: dict[str, float]) -> Landsca
 
 def _thesis_points(problem, evaluator: Evaluator, grid: LandscapeGrid, initial: Path | None) -> list[dict]:
     """The published thesis sets for this speed (by the initial file's folder), scored here."""
+    from ..fit.thesis import published_sets
+    from ..studies.amplitude_growth import speed_of
+
     speed = speed_of(initial) if initial is not None else None
     sets = published_sets(speed) if speed else {}
     if not sets or set(grid.names) != {"L0", "b"}:
@@ -133,6 +137,12 @@ def _record_rrd(path: Path, landscape: Landscape) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..device import device_description
+    from ..fit.evaluator import Evaluator
+    from ..fit.landscape import compute_landscape
+    from ..output import atomic_output_dir, write_json
+    from ..progress import bar
+
     if not args.target or args.initial is None:
         raise InputError("--initial FILE and --target FILE@LAP are required")
     if args.basins < 1 or args.separation < 0 or not (0 < args.margin < 1):

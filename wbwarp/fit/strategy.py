@@ -24,15 +24,18 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..defaults import PSO
 from ..errors import InputError
-from .evaluator import Evaluator
 from .landscape import Basin, Landscape, LandscapeGrid, compute_landscape
-from .lockstep import run_lockstep_pso
-from .pso import THESIS_PSO, FitResult, SwarmObjective
 from .space import ParameterSpace
+
+if TYPE_CHECKING:
+    from .evaluator import Evaluator
+    from .pso import FitResult
 
 COARSE_STEP = {"L0": 50.0, "b": 5.0, "D": 0.15, "Q": 0.1}
 """Default spacing of the coarse landscape per parameter (cells, cells/mm, -, mm)."""
@@ -57,7 +60,7 @@ class GlobalSettings:
     box: float = 2.0
     particles: int = 12
     iters: int = 40
-    pso: dict[str, float] = field(default_factory=lambda: dict(THESIS_PSO))
+    pso: dict[str, float] = field(default_factory=lambda: dict(PSO.coefficients))
     chunk: int = CHUNK
 
     def counts(self, space: ParameterSpace) -> tuple[int, ...]:
@@ -135,6 +138,9 @@ def global_fit(
     Ctrl-C stops the current stage; the results keep the best found and are marked
     ``interrupted``.
     """
+    from .lockstep import run_lockstep_pso
+    from .pso import SwarmObjective
+
     settings.check()
     problems = len(evaluator.problems)
     grid = LandscapeGrid.over(space, settings.counts(space))
@@ -184,6 +190,8 @@ def global_fit(
 def _combine(space: ParameterSpace, landscape: Landscape, basins: list[Basin], fits: list[FitResult],
              landscape_s: float, refine_s: float, interrupted: bool) -> GlobalFit:
     """The best of the landscape and every swarm, with a history: landscape best, then per iteration."""
+    from .pso import FitResult
+
     finite = np.isfinite(landscape.costs)
     best_cost = float(np.min(landscape.costs[finite])) if finite.any() else float("inf")
     best_pos = (landscape.grid.positions(np.array([int(np.nanargmin(np.where(finite, landscape.costs, np.nan)))]))[0]
