@@ -79,3 +79,20 @@ def test_oversized_batch_is_refused_before_allocating() -> None:
     with pytest.raises(InputError, match="split the members"):
         check_fits((4, 32768, 32768), ModelOptions(dtype="float32"), "cuda:0")
     check_fits((1, 32768, 32768), ModelOptions(dtype="float32"), "cuda:0")  # 21.5 GiB: fits an 80 GB card
+
+
+@pytest.mark.parametrize("scheme,landing", list(itertools.product(SCHEMES, LANDINGS)))
+def test_cuda_agrees_with_cpu_with_slope(scheme: str, landing: str) -> None:
+    """The slope term (c != 0) on CUDA against the CPU, float64, tolerances as above."""
+    rng = np.random.default_rng(21)
+    h, params = case(rng)
+    params = ModelParams.broadcast(params.members, L0=params.L0, b=params.b, D=params.D, Q=params.Q,
+                                   c=rng.uniform(-40, 40, params.members))
+    options = ModelOptions(scheme, landing, "clamp", "float64")
+    laps = 5 if landing == "linear" else 20
+    runs = []
+    for device in ("cpu", "cuda:0"):
+        sim = Simulation(h, params, options, device=device)
+        sim.run(laps)
+        runs.append(sim.heights())
+    assert np.abs(runs[0] - runs[1]).max() < 1e-9

@@ -161,7 +161,7 @@ def test_mismatched_grids_are_refused() -> None:
 
 
 @pytest.mark.parametrize("extra,expected", [
-    (["--fit", "L0,c"], "unknown parameter 'c'"),
+    (["--fit", "L0,e"], "unknown parameter 'e'"),
     (["--bounds", "L0=0:10,zeta=1:2"], "unknown parameter 'zeta'"),
     (["--bounds", "L0=10:10"], "lo must be < hi"),
     (["--bounds", "L0=0:1,b=0:1,D=0:1.6", "--fit", "L0,b,D"], "D must stay in [0, 1.5)"),

@@ -6,6 +6,10 @@ Units (the lab track has 1 mm cells, so cells and mm coincide there):
 - ``b``: growth of the saltation length with height, cells per mm of height.
 - ``D``: creep (relaxation) rate, dimensionless, in [0, 1.5) for stability.
 - ``Q``: height of grains each cell ejects per step, mm.
+- ``c``: growth of the saltation length with the local slope along travel, cells per
+  unit slope (mm of height per cell; mm/mm on the 1 mm lab grid). Default 0: the thesis's
+  ``L = L0 + b h``; otherwise ``L = L0 + b h + c s`` with ``s = (h[x+1] - h[x-1]) / 2``
+  of the field whose height enters L (see :mod:`wbwarp.kernels.transport`).
 
 A batch of M members holds one value of each parameter per member.
 """
@@ -22,7 +26,7 @@ SCHEMES = ("paper", "cellbedform")
 LANDINGS = ("nearest", "floor", "linear")
 BACKWARDS = ("clamp", "allow")
 DTYPES = ("float32", "float64")
-PARAM_NAMES = ("L0", "b", "D", "Q")
+PARAM_NAMES = ("L0", "b", "D", "Q", "c")
 D_MAX = 1.5
 
 #: The thesis's fixed values and its fitted saltation parameters for 2.08 m/s.
@@ -97,6 +101,7 @@ class ModelParams:
     b: np.ndarray
     D: np.ndarray
     Q: np.ndarray
+    c: np.ndarray = field(default_factory=lambda: np.zeros(1))
     members: int = field(init=False)
 
     def __post_init__(self) -> None:
@@ -123,9 +128,15 @@ class ModelParams:
         b: float | np.ndarray = THESIS_B,
         D: float | np.ndarray = THESIS_D,
         Q: float | np.ndarray = THESIS_Q,
+        c: float | np.ndarray = 0.0,
     ) -> ModelParams:
         """Parameters for ``members`` members; scalars are repeated for every member."""
-        return cls(*(_as_member_array(n, v, members) for n, v in zip(PARAM_NAMES, (L0, b, D, Q))))
+        return cls(*(_as_member_array(n, v, members) for n, v in zip(PARAM_NAMES, (L0, b, D, Q, c))))
+
+    @property
+    def has_slope(self) -> bool:
+        """Whether some member's jump length depends on the slope (``c != 0``)."""
+        return bool(np.any(self.c != 0))
 
     def member(self, k: int) -> ModelParams:
         """The parameters of member ``k`` alone (a batch of one)."""

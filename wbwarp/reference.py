@@ -32,9 +32,25 @@ def creep(h: np.ndarray, D: np.ndarray) -> np.ndarray:
     return h + d * (-h + 1.0 / 6.0 * nn + 1.0 / 12.0 * nnn)
 
 
-def jump_length(source: np.ndarray, params: ModelParams, backward: str) -> np.ndarray:
-    """Saltation length L = L0 + b * source (cells), clamped at 0 for ``backward='clamp'``."""
+def slope(h: np.ndarray) -> np.ndarray:
+    """Local slope along travel of ``h`` (M, ny, nx): (h[x+1] - h[x-1]) / 2, periodic.
+
+    mm of height per cell (mm/mm on the 1 mm lab grid): the centred difference, zero at
+    crests and troughs, positive where the surface rises in the direction of travel.
+    """
+    return 0.5 * (np.roll(h, -1, axis=2) - np.roll(h, 1, axis=2))
+
+
+def jump_length(source: np.ndarray, params: ModelParams, backward: str, height: np.ndarray) -> np.ndarray:
+    """Saltation length L = L0 + b * source + c * slope(height) (cells).
+
+    ``source`` is ``height`` less the scheme's lift; the slope term is added only when
+    some member has ``c != 0`` (so ``c = 0`` gives the thesis's bits). Clamped at 0 for
+    ``backward='clamp'``.
+    """
     L = params.L0[:, None, None] + params.b[:, None, None] * source
+    if params.has_slope:
+        L = L + params.c[:, None, None] * slope(height)
     if backward == "clamp":
         L = np.where(L < 0, 0.0, L)
     return L
@@ -64,9 +80,9 @@ def deposits(L: np.ndarray, landing: str) -> np.ndarray:
 
 
 def saltation(h: np.ndarray, source: np.ndarray, params: ModelParams, options: ModelOptions) -> np.ndarray:
-    """Every cell of ``h`` gives up Q, which lands at x + L(source)."""
+    """Every cell of ``h`` gives up Q, which lands at x + L(source, slope of h)."""
     Q = params.Q[:, None, None]
-    dep = deposits(jump_length(source, params, options.backward), options.landing)
+    dep = deposits(jump_length(source, params, options.backward, h), options.landing)
     return h - Q + Q * dep
 
 
@@ -104,11 +120,9 @@ def landing_margin(h: np.ndarray, params: ModelParams, options: ModelOptions, st
     nx = out.shape[-1]
     x = np.arange(nx)
     for _ in range(steps):
-        if options.scheme == "paper":
-            source = out - params.Q[:, None, None]
-        else:
-            source = creep(out, params.D)
-        t = x + jump_length(source, params, options.backward)
+        height = out if options.scheme == "paper" else creep(out, params.D)
+        source = height - params.Q[:, None, None] if options.scheme == "paper" else height
+        t = x + jump_length(source, params, options.backward, height)
         frac = t - np.floor(t)
         dist = np.abs(frac - 0.5) if options.landing == "nearest" else np.minimum(frac, 1.0 - frac)
         margin = min(margin, float(dist.min()))

@@ -24,7 +24,7 @@ import warp as wp
 from .device import init_warp, resolve_device
 from .errors import InputError
 from .kernels import count_dtype, get_kernels
-from .params import ModelOptions, ModelParams
+from .params import PARAM_NAMES, ModelOptions, ModelParams
 
 _NP_DTYPES = {"float32": np.float32, "float64": np.float64}
 
@@ -93,7 +93,7 @@ class Simulation:
     heights:
         Initial surface(s), mm: (nx,), (ny, nx) (shared by all members) or (M, ny, nx).
     params:
-        Per-member L0 (cells), b (cells/mm), D (-), Q (mm); see :class:`ModelParams`.
+        Per-member L0 (cells), b (cells/mm), D (-), Q (mm), c (cells); see :class:`ModelParams`.
     options:
         Scheme, landing, backward jumps and dtype; see :class:`ModelOptions`.
     device:
@@ -114,7 +114,7 @@ class Simulation:
         h0 = as_batch(heights, params.members)
         self.shape: tuple[int, int, int] = tuple(int(s) for s in h0.shape)  # type: ignore[assignment]
         self._np_dtype = _NP_DTYPES[self.options.dtype]
-        self._step_kernel, self._materialize = get_kernels(self.options.dtype, self.options.landing)
+        self._select_kernels()
         check_fits(self.shape, self.options, self.device)
         counts_t = count_dtype(self.options.landing)
         real = wp.float32 if self.options.dtype == "float32" else wp.float64
@@ -123,15 +123,22 @@ class Simulation:
         with wp.ScopedDevice(self.device):
             self._g = [wp.array(self._initial, dtype=real), wp.zeros(self.shape, dtype=real)]
             self._n = [wp.zeros(self.shape, dtype=counts_t) for _ in range(3)]
-            self._par = [wp.array(getattr(params, k).astype(self._np_dtype), dtype=real) for k in ("L0", "b", "D", "Q")]
+            self._par = [wp.array(getattr(params, k).astype(self._np_dtype), dtype=real) for k in PARAM_NAMES]
             self._rows: dict[int, tuple[wp.array, wp.array | None]] = {}
         self._flat_g = [a.reshape(-1) for a in self._g]
         self._flat_n = [a.reshape(-1) for a in self._n]
         self._reset_counters()
         self._lift = 1 if self.options.scheme == "paper" else 0
         self._clamp = 1 if self.options.backward == "clamp" else 0
-        self._graphs: dict[int, object] = {}
         self.use_graphs = wp.get_device(self.device).is_cuda
+
+    def _select_kernels(self) -> None:
+        """The kernels for the options, with the slope term only when some c != 0."""
+        slope = self.params.has_slope
+        if getattr(self, "_slope", None) != slope:
+            self._slope = slope
+            self._step_kernel, self._materialize = get_kernels(self.options.dtype, self.options.landing, slope)
+            self._graphs: dict[int, object] = {}
 
     def _reset_counters(self) -> None:
         self._launches = 0
@@ -156,9 +163,10 @@ class Simulation:
         if params is not None:
             if params.members != self.members:
                 raise InputError(f"reset: {params.members} parameter sets for a batch of {self.members}")
-            for arr, k in zip(self._par, ("L0", "b", "D", "Q")):
+            for arr, k in zip(self._par, PARAM_NAMES):
                 arr.assign(getattr(params, k).astype(self._np_dtype))
             self.params = params
+            self._select_kernels()
         for n in self._n:
             n.zero_()
         self._reset_counters()
@@ -256,7 +264,8 @@ class Simulation:
     def _read_rows(self, row0: int, rows: int) -> np.ndarray:
         g, n, pending = self._state()
         out, host = self._rows_buffers(rows)
-        wp.launch(self._materialize, dim=out.shape, inputs=[g, n, self._par[3], pending, row0, out], device=self.device)
+        wp.launch(self._materialize, dim=out.shape, inputs=[g.reshape(-1), n.reshape(-1), self._par[3], pending, self.shape[1], row0, out],
+                  device=self.device)
         if host is None:
             return out.numpy().copy()
         wp.copy(host, out)

@@ -43,6 +43,9 @@ def add_model_options(p: argparse.ArgumentParser, with_params: bool = True) -> N
         g.add_argument("--b", type=float, default=None, help="saltation length per mm of height, cells/mm (default 5; 50.94 with --initial)")
         g.add_argument("--D", type=float, default=1.2, help="creep rate in [0, 1.5) (default 1.2)")
         g.add_argument("--Q", type=float, default=0.2, help="height ejected per cell and lap, mm (default 0.2)")
+        g.add_argument("--c", type=float, default=0.0,
+                       help="saltation length per unit slope along travel, cells: L = L0 + b h + c s with "
+                            "s = (h[x+1] - h[x-1]) / 2 mm/cell (default 0: the thesis's L = L0 + b h)")
     g.add_argument("--scheme", choices=SCHEMES, default="cellbedform",
                    help="paper: saltation then creep; cellbedform: the thesis code's order (default)")
     g.add_argument("--landing", choices=LANDINGS, default="nearest", help="landing of non-integer jumps (default nearest)")

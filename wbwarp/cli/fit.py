@@ -36,8 +36,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_target_options(p)
     g = p.add_argument_group("fit")
     g.add_argument("--steps", type=int, default=None, help="laps of the synthetic case (with --target the laps come from the targets)")
-    g.add_argument("--fit", default="L0,b", help="parameters to fit, any of L0,b,D,Q (default L0,b; the others stay at --L0 ... --Q)")
-    g.add_argument("--bounds", default=None, help="NAME=lo:hi,... (default L0=0:nx, b=0:100, D=0:1.49, Q=0:1)")
+    g.add_argument("--fit", default="L0,b", help="parameters to fit, any of L0,b,D,Q,c (default L0,b; the others stay at --L0 ... --c)")
+    g.add_argument("--bounds", default=None, help="NAME=lo:hi,... (default L0=0:nx, b=0:100, D=0:1.49, Q=0:1, c=-nx:nx)")
     g.add_argument("--particles", type=int, default=10, help="swarm size (default 10, the thesis's)")
     g.add_argument("--iters", type=int, default=100, help="PSO iterations (default 100, the thesis's)")
     g.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9, the thesis's)")
@@ -58,7 +58,7 @@ def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, flo
     if steps < 1:
         raise InputError("--steps: the synthetic case needs at least 1 lap")
     known = {"L0": SYNTHETIC["L0"] if args.L0 is None else args.L0, "b": SYNTHETIC["b"] if args.b is None else args.b,
-             "D": args.D, "Q": args.Q}
+             "D": args.D, "Q": args.Q, "c": args.c}
     sim = Simulation(initial, ModelParams.broadcast(1, **known), common.options_from_args(args), device=args.device)
     sim.run(steps)
     row = grid.ny // 2 if args.cut_row is None else args.cut_row
@@ -125,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
                              "from --start-lap (drop --steps)")
     names = parse_names(args.fit)
     fixed_all = known if known is not None else {
-        "L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
+        "L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q, "c": args.c}
     bounds = parse_bounds(args.bounds)
     if synthetic and not args.bounds:
         bounds = {k: v for k, v in SYNTHETIC["bounds"].items() if k in names}

@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.target:
         raise InputError("--target FILE@LAP is required (and --initial FILE)")
     problem = build_problem(args)
-    values = {"L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
+    values = {"L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q, "c": args.c}
     params = ModelParams.broadcast(1, **values)
     space = ParameterSpace.build(PARAM_NAMES, {}, {}, problem.grid.nx)
     evaluator = batched_objective(problem, space, args)

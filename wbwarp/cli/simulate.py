@@ -61,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     if not 0 <= cut_row < grid.ny:
         raise common.InputError(f"--cut-row {cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
     h0, source = common.initial_surface(args, grid)
-    params = ModelParams.broadcast(1, L0=common.lab_or_demo(args, "L0"), b=common.lab_or_demo(args, "b"), D=args.D, Q=args.Q)
+    params = ModelParams.broadcast(1, L0=common.lab_or_demo(args, "L0"), b=common.lab_or_demo(args, "b"), D=args.D, Q=args.Q,
+                                    c=args.c)
     options = common.options_from_args(args)
     out = args.out or common.default_out("simulate")
 

@@ -27,7 +27,7 @@ from ..studies.speeds_plots import speeds_figure
 from . import common
 from .score import parse_band
 
-COLUMNS = ("speed", "speed_ms", "L0", "L0_mod_nx", "b", "D", "Q", "cost", "amplitude_data_mm", "amplitude_model_mm",
+COLUMNS = ("speed", "speed_ms", "L0", "L0_mod_nx", "b", "D", "Q", "c", "cost", "amplitude_data_mm", "amplitude_model_mm",
            "amplitude_table_mm", "wavelength_data_mm", "wavelength_model_mm", "evaluations")
 """Columns of ``speeds.csv``."""
 
@@ -51,9 +51,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     f = p.add_argument_group("fit")
     f.add_argument("--objective", choices=sorted(OBJECTIVES), default="direct", help="cost function (default direct)")
     f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
-    f.add_argument("--fit", default="L0,b", help="parameters to fit (default L0,b; the others stay at --L0 ... --Q, "
+    f.add_argument("--fit", default="L0,b", help="parameters to fit (default L0,b; the others stay at --L0 ... --c, "
                                                   "L0 and b defaulting to 4808.85 and 50.94)")
-    f.add_argument("--bounds", default=None, help="NAME=lo:hi,... (default L0=0:nx, b=0:100, D=0:1.49, Q=0:1)")
+    f.add_argument("--bounds", default=None, help="NAME=lo:hi,... (default L0=0:nx, b=0:100, D=0:1.49, Q=0:1, c=-nx:nx)")
     f.add_argument("--particles", type=int, default=10, help="particles per speed (default 10)")
     f.add_argument("--iters", type=int, default=100, help="PSO iterations (default 100)")
     f.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9)")
@@ -71,7 +71,7 @@ def _setup(args: argparse.Namespace) -> StudySetup:
     runs = discover(args.folder, args.start_lap, args.target_lap, names)
     fitted = parse_names(args.fit)
     fixed = {"L0": common.LAB["L0"] if args.L0 is None else args.L0, "b": common.LAB["b"] if args.b is None else args.b,
-             "D": args.D, "Q": args.Q}
+             "D": args.D, "Q": args.Q, "c": args.c}
     space = ParameterSpace.build(fitted, parse_bounds(args.bounds), {k: v for k, v in fixed.items() if k not in fitted},
                                  grid.nx)
     if args.cut_row is not None and not 0 <= args.cut_row < grid.ny:

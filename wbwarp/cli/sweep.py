@@ -40,7 +40,7 @@ from .score import add_target_options, parse_band
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep", help="run the model over a grid of parameters and initial surfaces",
-                       description="Vary L0, b, D, Q (a full grid, or one at a time around --L0 --b --D --Q) and the "
+                       description="Vary L0, b, D, Q, c (a full grid, or one at a time around --L0 --b --D --Q --c) and the "
                        "initial surface, as batched simulations; score each member against --target profiles when "
                        "given. Writes sweep.csv, sweep.json and heatmaps (two varied parameters) or curves (one).")
     common.add_surface_options(p, "measured initial profile (the lap --start-lap surface); needed by --target and "
@@ -49,9 +49,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_target_options(p)
     g = p.add_argument_group("sweep")
     g.add_argument("--vary", action="append", default=[], metavar="NAME=LO:HI:COUNT",
-                   help="vary L0, b, D or Q over COUNT values from LO to HI (linspace; repeatable, a full grid)")
+                   help="vary L0, b, D, Q or c over COUNT values from LO to HI (linspace; repeatable, a full grid)")
     g.add_argument("--one-at-a-time", action="store_true",
-                   help="vary each --vary parameter alone, the others at --L0 --b --D --Q, instead of a full grid")
+                   help="vary each --vary parameter alone, the others at --L0 --b --D --Q --c, instead of a full grid")
     g.add_argument("--vary-initial", default=None, metavar="LIST",
                    help="initial surfaces, any of measured,flat,random (measured needs --initial; random is scaled "
                         "to its RMS); every parameter set runs from each")
@@ -117,7 +117,7 @@ def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str,
         steps = common.check_steps(int(common.lab_or_demo(args, "steps")))
     found, sources = _surfaces(args, grid, initials)
     base = {"L0": float(common.lab_or_demo(args, "L0")), "b": float(common.lab_or_demo(args, "b")),
-            "D": float(args.D), "Q": float(args.Q)}
+            "D": float(args.D), "Q": float(args.Q), "c": float(args.c)}
     sweep_grid = SweepGrid(tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, base, tuple(found))
     cut_row = grid.ny // 2 if args.cut_row is None else args.cut_row
     if not 0 <= cut_row < grid.ny:

@@ -41,8 +41,9 @@ def parse_bounds(text: str | None) -> dict[str, tuple[float, float]]:
 
 
 def default_bounds(nx: int) -> dict[str, tuple[float, float]]:
-    """Bounds when none are given: L0 over one track length, b up to 100 cells/mm."""
-    return {"L0": (0.0, float(nx)), "b": (0.0, 100.0), "D": (0.0, 1.49), "Q": (0.0, 1.0)}
+    """Bounds when none are given: L0 over one track length, b up to 100 cells/mm, c
+    within one track length per unit slope either way."""
+    return {"L0": (0.0, float(nx)), "b": (0.0, 100.0), "D": (0.0, 1.49), "Q": (0.0, 1.0), "c": (-float(nx), float(nx))}
 
 
 @dataclass(frozen=True)

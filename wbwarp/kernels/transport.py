@@ -11,10 +11,21 @@ arithmetic: batches are limited to 2**31 - 1 cells) does, for every cell:
 1. read the height of the cell and its 8 neighbours with the pending landing applied;
 2. creep: ``u = h + D (-h + 1/6 sum(nearest) + 1/12 sum(diagonal))`` (optional);
 3. write ``u`` to the output height buffer;
-4. saltation: jump length ``L = L0 + b (u - lift)`` (``lift = Q`` for the paper scheme,
-   0 for the thesis code's), clamped at 0 unless backward jumps are allowed, and the
-   landing counted at ``x + L`` with an integer atomic add;
+4. saltation: jump length ``L = L0 + b (u - lift) + c s`` (``lift = Q`` for the paper
+   scheme, 0 for the thesis code's), clamped at 0 unless backward jumps are allowed, and
+   the landing counted at ``x + L`` with an integer atomic add;
 5. clear a third count buffer so the next launch can count into it.
+
+The slope ``s`` is the centred, periodic difference of the same field ``u`` along
+travel, ``s = (u[x+1] - u[x-1]) / 2`` in mm per cell (mm/mm on the 1 mm lab grid; ``c``
+in cells). Centred because it is second-order, vanishes at crests and troughs and is
+extreme on the flanks without favouring one neighbour, so ``c`` measures an
+up-slope/down-slope asymmetry and not a half-cell shift of the height term (which an
+upwind difference would partly be). ``u`` at ``x +- 1`` is recomputed from the same
+inputs by the same function as the neighbouring threads compute it, so the slope is
+exactly that of the written field. The slope costs two more creep stencils per cell; it
+is compiled only into the ``slope=True`` variant, which the driver picks when some
+member has ``c != 0`` (with ``c = 0`` the kernel is the same as without the term).
 
 Counts are integers, so the landing sum is independent of thread order: the same
 inputs give the same bits on every run, on the CPU and on CUDA. ``nearest`` and
@@ -41,8 +52,11 @@ def count_dtype(landing: str) -> type:
 
 
 @functools.cache
-def get_kernels(dtype: str, landing: str) -> tuple[wp.Kernel, wp.Kernel]:
-    """Return ``(transport_step, materialize)`` for a height dtype and landing mode."""
+def get_kernels(dtype: str, landing: str, slope: bool = False) -> tuple[wp.Kernel, wp.Kernel]:
+    """Return ``(transport_step, materialize)`` for a height dtype and landing mode.
+
+    ``slope`` compiles the ``c s`` term of the jump length in (see the module docstring).
+    """
     real = _WARP_DTYPES[dtype]
     count_t = count_dtype(landing)
     linear = landing == "linear"
@@ -54,14 +68,8 @@ def get_kernels(dtype: str, landing: str) -> tuple[wp.Kernel, wp.Kernel]:
     grain_units = wp.int64(1 << FIXED_POINT_BITS)
     sixth = real(1.0 / 6.0)
     twelfth = real(1.0 / 12.0)
+    half = real(0.5)
     zero = real(0.0)
-
-    @wp.func
-    def height(g: wp.array3d(dtype=real), n: wp.array3d(dtype=count_t), m: int, y: int, x: int, q: real, pending: int):
-        h = g[m, y, x]
-        if pending != 0:
-            h = h - q + q * (real(n[m, y, x]) * unit_inv)
-        return h
 
     @wp.func
     def wrap(i: int, size: int):
@@ -80,6 +88,7 @@ def get_kernels(dtype: str, landing: str) -> tuple[wp.Kernel, wp.Kernel]:
 
     @wp.func
     def flat_height(g: wp.array(dtype=real), n: wp.array(dtype=count_t), i: int, q: real, pending: int):
+        """Height at flat index i, the pending landing ``n`` applied when ``pending``."""
         h = g[i]
         if pending != 0:
             h = h - q + q * (real(n[i]) * unit_inv)
@@ -137,6 +146,7 @@ def get_kernels(dtype: str, landing: str) -> tuple[wp.Kernel, wp.Kernel]:
         b: wp.array(dtype=real),
         D: wp.array(dtype=real),
         Q: wp.array(dtype=real),
+        c: wp.array(dtype=real),
         nx: int,
         ny: int,
         pending: int,
@@ -162,6 +172,24 @@ def get_kernels(dtype: str, landing: str) -> tuple[wp.Kernel, wp.Kernel]:
             if lift != 0:
                 source = u - q
             jump = L0[m] + b[m] * source
+            if wp.static(slope):
+                ip = i + 1
+                xp = x + 1
+                if x == nx - 1:
+                    ip = i + 1 - nx
+                    xp = 0
+                im = i - 1
+                xm = x - 1
+                if x == 0:
+                    im = i - 1 + nx
+                    xm = nx - 1
+                if do_creep != 0:
+                    up = crept(g_in, n_in, ip, xp, y, nx, ny, q, D[m], pending)
+                    um = crept(g_in, n_in, im, xm, y, nx, ny, q, D[m], pending)
+                else:
+                    up = flat_height(g_in, n_in, ip, q, pending)
+                    um = flat_height(g_in, n_in, im, q, pending)
+                jump = jump + c[m] * (half * (up - um))
             if clamp != 0 and jump < zero:
                 jump = zero
             land(n_out, i - x, x, jump, nx)
@@ -169,15 +197,17 @@ def get_kernels(dtype: str, landing: str) -> tuple[wp.Kernel, wp.Kernel]:
 
     @wp.kernel(module="unique")
     def materialize(
-        g: wp.array3d(dtype=real),
-        n: wp.array3d(dtype=count_t),
+        g: wp.array(dtype=real),
+        n: wp.array(dtype=count_t),
         Q: wp.array(dtype=real),
         pending: int,
+        ny: int,
         row0: int,
         out: wp.array3d(dtype=real),
     ):
         """Heights of rows row0 .. row0 + out.shape[1] - 1 (pending landing applied)."""
         m, j, x = wp.tid()
-        out[m, j, x] = height(g, n, m, row0 + j, x, Q[m], pending)
+        nx = out.shape[2]
+        out[m, j, x] = flat_height(g, n, (m * ny + row0 + j) * nx + x, Q[m], pending)
 
     return transport_step, materialize

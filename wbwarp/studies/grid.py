@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import InputError
 from ..params import D_MAX, PARAM_NAMES, parse_name_list
 
-UNITS = {"L0": "cells", "b": "cells/mm", "D": "", "Q": "mm"}
+UNITS = {"L0": "cells", "b": "cells/mm", "D": "", "Q": "mm", "c": "cells"}
 """Units of each parameter, for labels."""
 
 INITIALS = ("measured", "flat", "random")

@@ -40,7 +40,7 @@ from .. import surfaces
 from ..errors import InputError
 from ..metrics.amplitude import crest_to_trough
 from ..output import atomic_output_dir
-from ..params import ModelOptions, ModelParams
+from ..params import PARAM_NAMES, ModelOptions, ModelParams
 from ..profiles import lap_files_beside, load_profile
 from ..simulation import Simulation
 from . import report_figures as figs
@@ -115,7 +115,7 @@ def growth_curve(initial: Path | None) -> tuple[np.ndarray, np.ndarray, str] | N
 def rerun(h0: np.ndarray, params: dict[str, float], options: dict[str, str], device: str, steps: int, row: int,
           dx_mm: float, keep: set[int]) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
     """Run one member from ``h0`` (ny, nx): steps 0..steps, amplitude (mm) at each, cut profiles at ``keep`` steps."""
-    sim = Simulation(h0, ModelParams.broadcast(1, **{k: params[k] for k in ("L0", "b", "D", "Q")}),
+    sim = Simulation(h0, ModelParams.broadcast(1, **{k: params[k] for k in PARAM_NAMES if k in params}),
                      ModelOptions(**options), device=device)
     amplitude = [float(crest_to_trough(h0[row], dx_mm))]
     kept: dict[int, np.ndarray] = {}
@@ -218,7 +218,7 @@ def sweep_report(folder: Path, report: Report, out: Path, device: str) -> None:
     if report.record.get("best"):
         best = report.record["best"]
         report.notes.append("lowest cost: member " + str(best["member"]) + ", " +
-                            ", ".join(f"{k}={best[k]:.6g}" for k in ("L0", "b", "D", "Q", "cost")))
+                            ", ".join(f"{k}={best[k]:.6g}" for k in (*PARAM_NAMES, "cost") if k in best))
 
 
 BUILDERS: dict[str, Callable[[Path, Report, Path, str], None]] = {

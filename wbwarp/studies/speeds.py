@@ -35,7 +35,7 @@ from ..fit.space import ParameterSpace
 from ..metrics.amplitude import crest_to_trough
 from ..metrics.objectives import MultiTargetObjective, Target
 from ..metrics.spectra import dominant_wavelength
-from ..params import ModelOptions
+from ..params import PARAM_NAMES, ModelOptions
 from ..profiles import load_profile
 from ..simulation import Simulation
 from .amplitude_growth import find_growth_table, load_growth_table, speed_value
@@ -226,7 +226,7 @@ def result_rows(result: StudyResult, nx: int) -> list[dict[str, Any]]:
     """One table row per speed: fitted parameters, L0 mod nx, cost, amplitudes and wavelengths (mm)."""
     rows = []
     for r in result.results:
-        best = r.fit.best if np.isfinite(r.fit.best_cost) else dict.fromkeys(("L0", "b", "D", "Q"), float("nan"))
+        best = r.fit.best if np.isfinite(r.fit.best_cost) else dict.fromkeys(PARAM_NAMES, float("nan"))
         rows.append({"speed": r.run.name, "speed_ms": r.run.speed_ms, **best, "L0_mod_nx": float(np.mod(best["L0"], nx)),
                      "cost": r.fit.best_cost, "amplitude_data_mm": r.amplitude_data_mm,
                      "amplitude_model_mm": r.amplitude_model_mm, "amplitude_table_mm": r.amplitude_table_mm,
