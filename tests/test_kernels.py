@@ -77,3 +77,32 @@ def test_profiles_and_rows_read_back() -> None:
     for row in range(5):
         np.testing.assert_array_equal(sim.profiles(row), full[:, row, :])
     np.testing.assert_array_equal(sim.profiles(), full[:, 2, :])
+
+
+@pytest.mark.parametrize("scheme,landing", list(itertools.product(SCHEMES, LANDINGS)))
+def test_thin_stencil_has_the_bits_of_the_9_point_stencil(scheme: str, landing: str) -> None:
+    """ny = 1 runs the 3-point creep specialisation; it equals the general kernel bit for bit."""
+    rng = np.random.default_rng(31)
+    h, params = random_case(rng, members=3, ny=1, nx=64)
+    options = ModelOptions(scheme, landing, "clamp", "float64")
+    runs = []
+    for stencil in ("auto", "9-point"):
+        sim = Simulation(h, params, options, device=DEVICE, stencil=stencil)
+        sim.run(20)
+        runs.append(sim.heights())
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_launch_inputs_follow_the_buffer_rotation() -> None:
+    rng = np.random.default_rng(32)
+    h, params = random_case(rng, members=2, ny=3, nx=16)
+    sim = Simulation(h, params, ModelOptions("paper"), device=DEVICE)
+    assert sim.launch_flags(0) == (0, 0, 1) and sim.launch_flags(1) == (1, 1, 1)
+    for k in range(7):
+        args = sim.launch_inputs(k)
+        assert args[0].ptr == sim.launch_inputs(k + 2)[0].ptr != sim.launch_inputs(k + 1)[0].ptr
+        assert args[1].ptr == sim.launch_inputs(k + 3)[1].ptr and args[3].ptr == sim.launch_inputs(k + 1)[1].ptr
+        assert args[4].ptr == sim.launch_inputs(k + 2)[1].ptr
+    cb = Simulation(h, params, ModelOptions("creep-first"), device=DEVICE)
+    assert cb.options.scheme == "cellbedform" and cb.launch_flags(0) == (0, 1, 1) and cb.launch_flags(5) == (1, 1, 1)
+    assert ModelOptions("saltation-first").scheme == "paper"

@@ -23,6 +23,8 @@ import numpy as np
 from .errors import InputError
 
 SCHEMES = ("paper", "cellbedform")
+#: Names that say what the schemes do; ModelOptions stores the canonical name.
+SCHEME_ALIASES = {"saltation-first": "paper", "creep-first": "cellbedform"}
 LANDINGS = ("nearest", "floor", "linear")
 BACKWARDS = ("clamp", "allow")
 DTYPES = ("float32", "float64")
@@ -60,7 +62,9 @@ class ModelOptions:
     """How one step is computed (see MODEL.md).
 
     scheme: ``paper`` (saltation, then creep, as the thesis text writes it) or
-        ``cellbedform`` (creep, then saltation from the crept field, as the thesis code).
+        ``cellbedform`` (creep, then saltation from the crept field, as the thesis code);
+        ``saltation-first`` and ``creep-first`` are accepted for them and stored as
+        ``paper`` and ``cellbedform``.
     landing: ``nearest`` (round half to even), ``floor``, or ``linear`` (Q split between
         the two neighbouring cells by the fractional part of the jump).
     backward: ``clamp`` (jump lengths below 0 become 0) or ``allow`` (wrap backwards).
@@ -73,6 +77,7 @@ class ModelOptions:
     dtype: str = "float64"
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "scheme", SCHEME_ALIASES.get(self.scheme, self.scheme))
         _choice(self.scheme, SCHEMES, "--scheme")
         _choice(self.landing, LANDINGS, "--landing")
         _choice(self.backward, BACKWARDS, "--backward")

@@ -98,6 +98,9 @@ class Simulation:
         Scheme, landing, backward jumps and dtype; see :class:`ModelOptions`.
     device:
         ``auto`` (CUDA when present), ``cpu``, ``cuda`` or ``cuda:N``.
+    stencil:
+        ``auto`` uses the 3-point creep specialisation when ny = 1 (same bits, fewer
+        loads); ``9-point`` forces the general kernel (for benchmarks and tests).
     """
 
     def __init__(
@@ -106,8 +109,12 @@ class Simulation:
         params: ModelParams,
         options: ModelOptions | None = None,
         device: str = "auto",
+        stencil: str = "auto",
     ) -> None:
+        if stencil not in ("auto", "9-point"):
+            raise InputError(f"stencil {stencil!r}: must be 'auto' or '9-point'")
         init_warp()
+        self.stencil = stencil
         self.options = options or ModelOptions()
         self.params = params
         self.device = resolve_device(device)
@@ -137,7 +144,8 @@ class Simulation:
         slope = self.params.has_slope
         if getattr(self, "_slope", None) != slope:
             self._slope = slope
-            self._step_kernel, self._materialize = get_kernels(self.options.dtype, self.options.landing, slope)
+            self._step_kernel, self._materialize = get_kernels(self.options.dtype, self.options.landing, slope,
+                                                               thin=self.shape[1] == 1 and self.stencil == "auto")
             self._graphs: dict[int, object] = {}
 
     def _reset_counters(self) -> None:
@@ -182,28 +190,55 @@ class Simulation:
         """Cells updated per step, all members together."""
         return int(np.prod(self.shape))
 
-    def _launch(self, pending: int, do_creep: int, do_saltation: int) -> None:
-        k = self._launches
+    def launch_flags(self, k: int) -> tuple[int, int, int]:
+        """``(pending, do_creep, do_saltation)`` of launch ``k`` (see :meth:`run_one_step`)."""
+        if self.options.scheme == "paper":
+            return (0, 0, 1) if k == 0 else (1, 1, 1)
+        return int(k > 0), 1, 1
+
+    def launch_inputs(self, k: int, flags: tuple[int, int, int] | None = None) -> list:
+        """The positional arguments of launch ``k`` of the transport kernel.
+
+        Buffers rotate with ``k``: heights ``g[k % 2] -> g[(k + 1) % 2]``, pending
+        landing ``n[k % 3]``, landing counted into ``n[(k + 1) % 3]``, ``n[(k + 2) % 3]``
+        cleared. ``flags`` overrides ``(pending, do_creep, do_saltation)`` (default
+        :meth:`launch_flags`); benchmarks use it to time parts of the kernel.
+        """
+        pending, do_creep, do_saltation = self.launch_flags(k) if flags is None else flags
         g, n = self._flat_g, self._flat_n
-        wp.launch(
-            self._step_kernel,
-            dim=self.site_count,
-            inputs=[
-                g[k % 2], n[k % 3], g[(k + 1) % 2], n[(k + 1) % 3], n[(k + 2) % 3],
-                *self._par, self.shape[2], self.shape[1], pending, do_creep, do_saltation, self._lift, self._clamp,
-            ],
-            device=self.device,
-        )
-        self._launches += 1
+        return [g[k % 2], n[k % 3], g[(k + 1) % 2], n[(k + 1) % 3], n[(k + 2) % 3], *self._par,
+                self.shape[2], self.shape[1], pending, do_creep, do_saltation, self._lift, self._clamp]
+
+    def launch(self, k: int, flags: tuple[int, int, int] | None = None, block_dim: int | None = None) -> None:
+        """Queue launch ``k`` (one pass over every cell of the batch); changes no counter."""
+        wp.launch(self._step_kernel, dim=self.site_count, inputs=self.launch_inputs(k, flags), device=self.device,
+                  block_dim=block_dim)
 
     def run_one_step(self) -> None:
-        """Advance every member by one lap."""
-        if self.options.scheme == "paper":
-            if self._launches == 0:
-                self._launch(pending=0, do_creep=0, do_saltation=1)
-            self._launch(pending=1, do_creep=1, do_saltation=1)
-        else:
-            self._launch(pending=int(self._launches > 0), do_creep=1, do_saltation=1)
+        """Advance every member by one lap.
+
+        Launch ``k`` of the transport kernel does, per cell (``u`` the height it writes):
+
+        ============================  ======================  =====================  =======================
+        lap                           launch ``k``            pending landing        then
+        ============================  ======================  =====================  =======================
+        cellbedform, lap 1            0                       none                   creep, count saltation
+        cellbedform, lap j > 1        j - 1                   apply lap j-1's        creep, count saltation
+        paper, lap 1                  0, then 1               none; then lap 1's     saltation; creep, count
+        paper, lap j > 1              j                       apply lap j-1's        creep, count saltation
+        ============================  ======================  =====================  =======================
+
+        "count saltation" adds every cell's grain to the landing counts of the next launch;
+        the heights read back (:meth:`heights`) apply the landing still pending. A paper
+        lap j is therefore "saltation of lap j, creep of lap j", its creep done in launch j
+        together with the saltation count of lap j + 1. Arguments of launch k:
+        :meth:`launch_inputs`.
+        """
+        if self.options.scheme == "paper" and self._launches == 0:
+            self.launch(0)
+            self._launches += 1
+        self.launch(self._launches)
+        self._launches += 1
         self.step += 1
 
     def run(self, steps: int) -> None:
@@ -230,12 +265,10 @@ class Simulation:
     def _graph(self, phase: int) -> object:
         """The captured graph of 6 steady-state steps starting at buffer phase ``phase``."""
         if phase not in self._graphs:
-            saved = self._launches, self.step
-            self._launches = phase + self.GRAPH_CYCLE  # any steady-state launch index of this phase
+            first = phase + self.GRAPH_CYCLE  # any steady-state launch index of this phase
             with wp.ScopedCapture(device=self.device) as capture:
-                for _ in range(self.GRAPH_CYCLE):
-                    self.run_one_step()
-            self._launches, self.step = saved
+                for k in range(first, first + self.GRAPH_CYCLE):
+                    self.launch(k)
             self._graphs[phase] = capture.graph
         return self._graphs[phase]
 

@@ -129,29 +129,19 @@ def as_row(r: StepResult) -> dict:
 
 def breakdown(shape: tuple[int, int, int], dtype: str, device: str, steps: int = 50) -> dict[str, float]:
     """Seconds per launch of the fused kernel, of creep alone and of saltation alone."""
-    from ..kernels import get_kernels
-
     m, ny, nx = shape
     sim = Simulation(np.zeros((ny, nx), dtype=dtype) + np.arange(nx, dtype=dtype) % 7 * 0.1,
                      ModelParams.broadcast(m, L0=350.0, b=50.0), ModelOptions(dtype=dtype), device=device)
-    step, _ = get_kernels(dtype, "nearest")
     out = {}
-    for name, flags in {"fused": (1, 1, 1), "creep_only": (1, 1, 0), "saltation_only": (1, 0, 1), "copy_only": (0, 0, 0)}.items():
-        args = [sim._flat_g[0], sim._flat_n[0], sim._flat_g[1], sim._flat_n[1], sim._flat_n[2], *sim._par, nx, ny, *flags, 0, 1]
-        wp.launch(step, dim=sim.site_count, inputs=args, device=device)
-        wp.synchronize_device(device)
+    variants = {name: (flags, 256) for name, flags in
+                {"fused": (1, 1, 1), "creep_only": (1, 1, 0), "saltation_only": (1, 0, 1), "copy_only": (0, 0, 0)}.items()}
+    variants |= {f"fused_block{block}": ((1, 1, 1), block) for block in (128, 512, 1024)}
+    for name, (flags, block) in variants.items():
+        sim.launch(1, flags, block)
+        sim.synchronize()
         t0 = time.perf_counter()
         for _ in range(steps):
-            wp.launch(step, dim=sim.site_count, inputs=args, device=device)
-        wp.synchronize_device(device)
+            sim.launch(1, flags, block)
+        sim.synchronize()
         out[name] = (time.perf_counter() - t0) / steps
-    fused = [sim._flat_g[0], sim._flat_n[0], sim._flat_g[1], sim._flat_n[1], sim._flat_n[2], *sim._par, nx, ny, 1, 1, 1, 0, 1]
-    for block in (128, 512, 1024):
-        wp.launch(step, dim=sim.site_count, inputs=fused, device=device, block_dim=block)
-        wp.synchronize_device(device)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            wp.launch(step, dim=sim.site_count, inputs=fused, device=device, block_dim=block)
-        wp.synchronize_device(device)
-        out[f"fused_block{block}"] = (time.perf_counter() - t0) / steps
     return out

@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import surfaces
 from ..errors import InputError
-from ..params import BACKWARDS, DTYPES, LANDINGS, SCHEMES, ModelOptions
+from ..params import BACKWARDS, DTYPES, LANDINGS, SCHEME_ALIASES, SCHEMES, ModelOptions
 from ..profiles import load_profile
 
 #: Built-in demo defaults: a random 512 x 64 surface that forms ripples in a few
@@ -46,8 +46,9 @@ def add_model_options(p: argparse.ArgumentParser, with_params: bool = True) -> N
         g.add_argument("--c", type=float, default=0.0,
                        help="saltation length per unit slope along travel, cells: L = L0 + b h + c s with "
                             "s = (h[x+1] - h[x-1]) / 2 mm/cell (default 0: the thesis's L = L0 + b h)")
-    g.add_argument("--scheme", choices=SCHEMES, default="cellbedform",
-                   help="paper: saltation then creep; cellbedform: the thesis code's order (default)")
+    g.add_argument("--scheme", choices=(*SCHEMES, *SCHEME_ALIASES), default="cellbedform",
+                   help="paper (alias saltation-first): saltation then creep; cellbedform (alias creep-first): "
+                        "creep, then saltation from the crept field, the thesis code's order (default)")
     g.add_argument("--landing", choices=LANDINGS, default="nearest", help="landing of non-integer jumps (default nearest)")
     g.add_argument("--backward", choices=BACKWARDS, default="clamp", help="negative jumps: clamp to 0 (default) or allow")
     g.add_argument("--dtype", choices=DTYPES, default="float64", help="height precision (default float64)")

@@ -52,10 +52,13 @@ def count_dtype(landing: str) -> type:
 
 
 @functools.cache
-def get_kernels(dtype: str, landing: str, slope: bool = False) -> tuple[wp.Kernel, wp.Kernel]:
+def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = False) -> tuple[wp.Kernel, wp.Kernel]:
     """Return ``(transport_step, materialize)`` for a height dtype and landing mode.
 
     ``slope`` compiles the ``c s`` term of the jump length in (see the module docstring).
+    ``thin`` is the ``ny = 1`` specialisation (the fitting case): the 9-point creep
+    stencil reads only 3 distinct cells there, so it reads each once and sums the same
+    values in the same order as the 9-point code (the same bits, tested).
     """
     real = _WARP_DTYPES[dtype]
     count_t = count_dtype(landing)
@@ -111,6 +114,12 @@ def get_kernels(dtype: str, landing: str, slope: bool = False) -> tuple[wp.Kerne
         if y == 0:
             dy_m = ny * nx - nx
         h = flat_height(g, n, i, q, pending)
+        if wp.static(thin):
+            hp = flat_height(g, n, xp, q, pending)
+            hm = flat_height(g, n, xm, q, pending)
+            nn_thin = hp + hm + h + h
+            nnn_thin = hp + hp + hm + hm
+            return h + d * (-h + sixth * nn_thin + twelfth * nnn_thin)
         nn = flat_height(g, n, xp, q, pending) + flat_height(g, n, xm, q, pending)
         nn = nn + flat_height(g, n, i + dy_p, q, pending) + flat_height(g, n, i + dy_m, q, pending)
         nnn = flat_height(g, n, xp + dy_p, q, pending) + flat_height(g, n, xp + dy_m, q, pending)
