@@ -144,7 +144,7 @@ class Simulation:
         slope = self.params.has_slope
         if getattr(self, "_slope", None) != slope:
             self._slope = slope
-            self._step_kernel, self._materialize = get_kernels(self.options.dtype, self.options.landing, slope,
+            self._step_kernel, self._materialize, self._cut_profile = get_kernels(self.options.dtype, self.options.landing, slope,
                                                                thin=self.shape[1] == 1 and self.stencil == "auto")
             self._graphs: dict[int, object] = {}
 
@@ -305,6 +305,23 @@ class Simulation:
         wp.synchronize_device(self.device)
         return host.numpy().copy()
 
+    def cut_profiles_into(self, out: wp.array, row: int | None = None) -> None:
+        """Write the cut profiles at ``row`` (default ny // 2) as float64 into ``out[:M, :nx]``
+        on the device (no host copy; ``out`` is a 2-D float64 array of at least (M, nx))."""
+        row = self._checked_row(row)
+        if out.ndim != 2 or out.shape[0] < self.members or out.shape[1] < self.shape[2] or out.dtype != wp.float64:
+            raise ValueError(f"cut_profiles_into: need a float64 array of at least {(self.members, self.shape[2])}")
+        g, n, pending = self._state()
+        wp.launch(self._cut_profile, dim=(self.members, self.shape[2]),
+                  inputs=[g.reshape(-1), n.reshape(-1), self._par[3], pending, self.shape[1], self.shape[2], row, out],
+                  device=self.device)
+
+    def _checked_row(self, row: int | None) -> int:
+        row = self.shape[1] // 2 if row is None else row
+        if not 0 <= row < self.shape[1]:
+            raise InputError(f"--cut-row {row}: must lie in [0, {self.shape[1] - 1}]")
+        return row
+
     def heights(self) -> np.ndarray:
         """All heights (M, ny, nx), mm, in the simulation's dtype (a host copy)."""
         return self._read_rows(0, self.shape[1])
@@ -314,10 +331,7 @@ class Simulation:
 
         Only the cut rows are copied to the host.
         """
-        row = self.shape[1] // 2 if row is None else row
-        if not 0 <= row < self.shape[1]:
-            raise InputError(f"--cut-row {row}: must lie in [0, {self.shape[1] - 1}]")
-        return self._read_rows(row, 1)[:, 0, :]
+        return self._read_rows(self._checked_row(row), 1)[:, 0, :]
 
     def total_height(self) -> np.ndarray:
         """Sum of heights of each member (M,), mm (float64 sum on the host)."""

@@ -52,8 +52,8 @@ def count_dtype(landing: str) -> type:
 
 
 @functools.cache
-def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = False) -> tuple[wp.Kernel, wp.Kernel]:
-    """Return ``(transport_step, materialize)`` for a height dtype and landing mode.
+def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = False) -> tuple[wp.Kernel, wp.Kernel, wp.Kernel]:
+    """Return ``(transport_step, materialize, cut_profile)`` for a height dtype and landing mode.
 
     ``slope`` compiles the ``c s`` term of the jump length in (see the module docstring).
     ``thin`` is the ``ny = 1`` specialisation (the fitting case): the 9-point creep
@@ -219,4 +219,19 @@ def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = Fals
         nx = out.shape[2]
         out[m, j, x] = flat_height(g, n, (m * ny + row0 + j) * nx + x, Q[m], pending)
 
-    return transport_step, materialize
+    @wp.kernel(module="unique")
+    def cut_profile(
+        g: wp.array(dtype=real),
+        n: wp.array(dtype=count_t),
+        Q: wp.array(dtype=real),
+        pending: int,
+        ny: int,
+        nx: int,
+        row: int,
+        out: wp.array2d(dtype=wp.float64),
+    ):
+        """out[m, x] = height of row ``row`` as float64 (``out`` may be wider and taller)."""
+        m, x = wp.tid()
+        out[m, x] = wp.float64(flat_height(g, n, (m * ny + row) * nx + x, Q[m], pending))
+
+    return transport_step, materialize, cut_profile

@@ -238,6 +238,23 @@ def get_objective(name: str, band: Band | None = None) -> Objective:
 
 
 @dataclass(frozen=True)
+class SpectralTerm:
+    """One target lap's cost as a weighted sum over half-spectrum bins k (for device paths).
+
+    cost = weight * sum_j bin_weights[j] * (reference[j] - s[bins[j]])**2 with ``s`` the
+    simulated half spectrum (mm * m); with ``log_floor`` set, both sides are
+    ``log10(s**2 + log_floor)`` instead (``reference`` still holds the measured spectrum).
+    """
+
+    lap: int
+    weight: float
+    bins: np.ndarray
+    reference: np.ndarray
+    bin_weights: np.ndarray
+    log_floor: float | None
+
+
+@dataclass(frozen=True)
 class Target:
     """One measured profile (nx,) in mm, the lap it was measured after, and a weight."""
 
@@ -280,6 +297,19 @@ class MultiTargetObjective:
     def laps(self) -> tuple[int, ...]:
         """The laps the simulation must record, in target order."""
         return tuple(t.lap for t in self.targets)
+
+    def spectral_terms(self) -> list[SpectralTerm]:
+        """The cost of each target as bins, measured values and weights, in target order."""
+        terms = []
+        for target, h_meas, bins, fold in zip(self.targets, self._halves, self._bins, self._folds):
+            if fold is not None:
+                terms.append(SpectralTerm(target.lap, target.weight, np.arange(h_meas.shape[0]), h_meas, fold, None))
+                continue
+            reference = h_meas[bins]
+            floor = _LOG_FLOOR * float(np.max(reference.astype(np.float64) ** 2)) if self.objective == "logpsd" else None
+            terms.append(SpectralTerm(target.lap, target.weight, bins, reference, np.full(bins.size, 1.0 / bins.size),
+                                      floor))
+        return terms
 
     def cost(self, simulated_by_lap: Mapping[int, np.ndarray]) -> np.ndarray:
         """``sum_i weight_i * objective(target_i, simulated_by_lap[lap_i])``, shape (M,)."""
