@@ -16,10 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
+import warp as wp
+
 from ..errors import InputError
+from ..metrics.device_spectra import DeviceCosts
 from ..metrics.objectives import MultiTargetObjective, Target
 from ..params import ModelOptions, ModelParams
 from ..profiles import load_profile
+from ..device import resolve_device
 from ..simulation import Simulation
 from .space import ParameterSpace
 
@@ -85,8 +89,11 @@ class BatchedObjective:
     options: ModelOptions
     device: str = "auto"
     cut_row: int | None = None
+    spectra: str = "auto"  # auto: on the device when the simulation runs on CUDA; host; device
     timings: Timings = field(default_factory=Timings)
     _sim: Simulation | None = field(default=None, repr=False)
+    _device_costs: DeviceCosts | None = field(default=None, repr=False)
+    _profile_buffers: dict[int, wp.array] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         ny, nx = self.initial.shape
@@ -94,6 +101,8 @@ class BatchedObjective:
             if t.profile.shape != (nx,):
                 raise InputError(f"target lap {t.lap}: profile has {t.profile.shape[0]} cells, the grid has nx={nx}")
         self.cut_row = ny // 2 if self.cut_row is None else self.cut_row
+        if self.spectra not in ("auto", "host", "device"):
+            raise InputError(f"spectra {self.spectra!r}: must be auto, host or device")
 
     @property
     def device_used(self) -> str:
@@ -110,7 +119,39 @@ class BatchedObjective:
         self._sim = reuse_simulation(self._sim, lambda: self.initial, params, self.options, self.device)
         return cut_profiles_at_laps(self._sim, set(self.objective.laps), self.start_lap, self.cut_row, self.timings)
 
+    def spectra_on_device(self) -> bool:
+        """Whether costs are computed on the simulation's device (profiles stay there)."""
+        if self.spectra == "auto":
+            return wp.get_device(self._sim.device if self._sim is not None else resolve_device(self.device)).is_cuda
+        return self.spectra == "device"
+
+    def _costs_on_device(self, params: ModelParams) -> np.ndarray:
+        """Costs with the cut profiles kept on the device: only the M costs come back."""
+        self._sim = sim = reuse_simulation(self._sim, lambda: self.initial, params, self.options, self.device)
+        if self._device_costs is None or self._device_costs.device != sim.device:
+            self._device_costs = DeviceCosts(self.objective, self.initial.shape[1], sim.device)
+            self._profile_buffers = {}
+        dc = self._device_costs
+        buffers = self._profile_buffers
+        if any(b.shape[0] < sim.members for b in buffers.values()) or len(buffers) != len(set(dc.laps)):
+            buffers = self._profile_buffers = {lap: dc.profile_buffer(sim.members) for lap in set(dc.laps)}
+        t0 = time.perf_counter()
+        for lap in sorted(buffers):
+            sim.run(lap - self.start_lap - sim.step)
+            sim.cut_profiles_into(buffers[lap], self.cut_row)
+        sim.synchronize()
+        t1 = time.perf_counter()
+        c = dc.costs(buffers, sim.members)
+        self.timings.simulate_s += t1 - t0
+        self.timings.objective_s += time.perf_counter() - t1
+        return c
+
     def costs(self, params: ModelParams) -> np.ndarray:
+        if self.spectra_on_device():
+            c = self._costs_on_device(params)
+            self.timings.calls += 1
+            self.timings.evaluations += params.members
+            return c
         profiles = self.profiles_at_laps(params)
         t0 = time.perf_counter()
         c = self.objective.cost(profiles)

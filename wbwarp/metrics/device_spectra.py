@@ -58,7 +58,9 @@ def twiddles(bins: np.ndarray, nx: int) -> np.ndarray:
     """``W (2 K_pad, N_pad)``: cos rows then sin rows of ``exp(-2 pi i k x / nx)`` for ``bins``.
 
     Zero beyond ``len(bins)`` rows and ``nx`` columns; phases reduced exactly as
-    ``(k * x) mod nx`` in integers before the float64 cosine and sine.
+    ``(k * x) mod nx`` in integers before the float64 cosine and sine. The rows of bin 0
+    are zero too: the costs compare the spectrum of the mean-removed profile, whose
+    bin 0 is 0.
     """
     k_pad = _round_up(len(bins), TILE_K)
     n_pad = _round_up(nx, TILE_N)
@@ -67,6 +69,9 @@ def twiddles(bins: np.ndarray, nx: int) -> np.ndarray:
     w = np.zeros((2 * k_pad, n_pad))
     w[: len(bins), :nx] = np.cos(angle)
     w[k_pad : k_pad + len(bins), :nx] = np.sin(angle)
+    dc = np.flatnonzero(np.asarray(bins) == 0)
+    w[dc] = 0.0
+    w[k_pad + dc] = 0.0
     return w
 
 
