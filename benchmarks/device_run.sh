@@ -1,10 +1,26 @@
 #!/usr/bin/env bash
-# One device call: CUDA test suite, then the benchmark ladder and fits. Writes to $OUT.
-# Run after ../shared/tools/device-warp.sh's install (warp in /tmp/site); lab data in .dev/data.
+# The whole GPU campaign in one device call: CUDA test suite (kernels, properties,
+# CPU/CUDA agreement, slope term, device spectra vs pyFFTW, thesis reproduction), the
+# wp.tile_fft probe for nx = 4450, then one `wbwarp bench` run with every figure of
+# issue 12. Writes gpu.txt, cuda_tests.txt, tile_fft_probe.txt, bench_gpu.json and
+# bench_gpu.txt to $OUT.
+#
+# From the project root here (worktree or checkout):
+#   cp -r ../shared/data .dev/data              # lab data, git-ignored, never committed
+#   ../shared/tools/device-warp.sh              # stages warp-lang into .dev/warp-a, .dev/warp-b
+#   (in a git worktree, run a copy of that script with its two .git/info lines removed:
+#    .dev/ is already in .gitignore)
+# then two device calls, back to back:
+#   1. carry [".dev/warp-a"]:               mkdir -p /tmp/wstage && cp .dev/warp-a/* /tmp/wstage/ && echo staged
+#   2. carry [".dev/warp-b", ".dev/data"]:  bash .dev/warp-b/install.sh && bash benchmarks/device_run.sh
+# Extra arguments go to `wbwarp bench`. TEST_S, PROBE_S and BENCH_S bound each part (s).
 set -u -o pipefail
 export PYTHONPATH=/tmp/site:$PWD WBWARP_DATA=$PWD/.dev/data PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv | tee "$OUT/gpu.txt"
-WBWARP_TEST_DEVICE=cuda timeout "${TEST_S:-220}" python -m pytest -q -p no:cacheprovider \
-    tests/test_kernels.py tests/test_properties.py tests/test_cuda.py tests/test_seed_reference.py 2>&1 | tee "$OUT/cuda_tests.txt" | tail -15
-timeout "${BENCH_S:-300}" python -m wbwarp.cli.main bench --device cuda --seconds 0.25 --json "$OUT/bench_gpu.json" \
+WBWARP_TEST_DEVICE=cuda timeout "${TEST_S:-230}" python3 -m pytest -q -p no:cacheprovider \
+    tests/test_kernels.py tests/test_properties.py tests/test_cuda.py tests/test_seed_reference.py \
+    tests/test_slope.py tests/test_device_spectra.py 2>&1 | tee "$OUT/cuda_tests.txt" | tail -15
+timeout "${PROBE_S:-40}" python3 benchmarks/tile_fft_probe.py cuda:0 2>&1 | grep '^tile_fft' | tee "$OUT/tile_fft_probe.txt"
+timeout "${BENCH_S:-300}" python3 -m wbwarp.cli.main bench --device cuda --seconds 0.2 --breakdown \
+    --schemes cellbedform --landings nearest,linear --json "$OUT/bench_gpu.json" \
     --data .dev/data "$@" 2>&1 | tee "$OUT/bench_gpu.txt"

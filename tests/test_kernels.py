@@ -106,3 +106,17 @@ def test_launch_inputs_follow_the_buffer_rotation() -> None:
     cb = Simulation(h, params, ModelOptions("creep-first"), device=DEVICE)
     assert cb.options.scheme == "cellbedform" and cb.launch_flags(0) == (0, 1, 1) and cb.launch_flags(5) == (1, 1, 1)
     assert ModelOptions("saltation-first").scheme == "paper"
+
+
+@pytest.mark.parametrize("scheme,landing", list(itertools.product(SCHEMES, LANDINGS)))
+def test_landing_pass_has_the_bits_of_the_fused_landing(scheme: str, landing: str) -> None:
+    """Applying the pending landing in its own pass gives the same bits (and graphs on CUDA)."""
+    rng = np.random.default_rng(33)
+    h, params = random_case(rng, members=3, ny=4, nx=40)
+    options = ModelOptions(scheme, landing, "clamp", "float64")
+    runs = []
+    for landing_pass in (False, True):
+        sim = Simulation(h, params, options, device=DEVICE, landing_pass=landing_pass)
+        sim.run(30)
+        runs.append(sim.heights())
+    np.testing.assert_array_equal(runs[0], runs[1])

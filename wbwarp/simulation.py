@@ -101,6 +101,10 @@ class Simulation:
     stencil:
         ``auto`` uses the 3-point creep specialisation when ny = 1 (same bits, fewer
         loads); ``9-point`` forces the general kernel (for benchmarks and tests).
+    landing_pass:
+        apply the pending landing once per cell in its own pass before each transport
+        launch (which then reads plain heights) instead of at every neighbour read:
+        the same bits, one more pass (see benchmarks/NOTES.md for which is faster).
     """
 
     def __init__(
@@ -110,11 +114,13 @@ class Simulation:
         options: ModelOptions | None = None,
         device: str = "auto",
         stencil: str = "auto",
+        landing_pass: bool = False,
     ) -> None:
         if stencil not in ("auto", "9-point"):
             raise InputError(f"stencil {stencil!r}: must be 'auto' or '9-point'")
         init_warp()
         self.stencil = stencil
+        self.landing_pass = landing_pass
         self.options = options or ModelOptions()
         self.params = params
         self.device = resolve_device(device)
@@ -144,7 +150,7 @@ class Simulation:
         slope = self.params.has_slope
         if getattr(self, "_slope", None) != slope:
             self._slope = slope
-            self._step_kernel, self._materialize, self._cut_profile = get_kernels(self.options.dtype, self.options.landing, slope,
+            self._step_kernel, self._materialize, self._cut_profile, self._apply_landing = get_kernels(self.options.dtype, self.options.landing, slope,
                                                                thin=self.shape[1] == 1 and self.stencil == "auto")
             self._graphs: dict[int, object] = {}
 
@@ -205,12 +211,18 @@ class Simulation:
         :meth:`launch_flags`); benchmarks use it to time parts of the kernel.
         """
         pending, do_creep, do_saltation = self.launch_flags(k) if flags is None else flags
+        if self.landing_pass:
+            pending = 0  # applied by launch()'s landing pass
         g, n = self._flat_g, self._flat_n
         return [g[k % 2], n[k % 3], g[(k + 1) % 2], n[(k + 1) % 3], n[(k + 2) % 3], *self._par,
                 self.shape[2], self.shape[1], pending, do_creep, do_saltation, self._lift, self._clamp]
 
     def launch(self, k: int, flags: tuple[int, int, int] | None = None, block_dim: int | None = None) -> None:
         """Queue launch ``k`` (one pass over every cell of the batch); changes no counter."""
+        if self.landing_pass and (self.launch_flags(k) if flags is None else flags)[0]:
+            cells = self.shape[1] * self.shape[2]
+            wp.launch(self._apply_landing, dim=self.site_count, inputs=[self._flat_g[k % 2], self._flat_n[k % 3], self._par[3], cells],
+                      device=self.device)
         wp.launch(self._step_kernel, dim=self.site_count, inputs=self.launch_inputs(k, flags), device=self.device,
                   block_dim=block_dim)
 

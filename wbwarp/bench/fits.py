@@ -35,9 +35,13 @@ def thesis_problem(data_dir: Path | None, device: str) -> tuple[BatchedObjective
     return objective, space, source
 
 
-def time_fit(particles: int, iters: int, data_dir: Path | None, device: str) -> dict:
-    """Wall time of a whole PSO fit and its split into simulate / transfer / FFT+objective / PSO."""
+def time_fit(particles: int, iters: int, data_dir: Path | None, device: str, spectra: str = "auto") -> dict:
+    """Wall time of a whole PSO fit and its split into simulate / transfer / FFT+objective / PSO.
+
+    ``spectra``: where the costs are computed (see :class:`~wbwarp.fit.BatchedObjective`).
+    """
     objective, space, source = thesis_problem(data_dir, device)
+    objective.spectra = spectra
     objective(np.tile((space.lower + space.upper) / 2, (particles, 1)))  # warm-up: compile, plan FFTs
     objective.timings.__init__()
     t0 = time.perf_counter()
@@ -47,6 +51,7 @@ def time_fit(particles: int, iters: int, data_dir: Path | None, device: str) -> 
     other = wall - t.simulate_s - t.transfer_s - t.objective_s
     return {
         "particles": particles, "iters": iters, "data": source, "wall_s": wall, "best_cost": result.best_cost,
+        "spectra": "device" if objective.spectra_on_device() else "host",
         "best": result.best, "evaluations_per_s": result.n_evaluations / wall,
         "share": {"kernels": t.simulate_s / wall, "transfers": t.transfer_s / wall,
                   "fft_objective": t.objective_s / wall, "pso_and_python": other / wall},

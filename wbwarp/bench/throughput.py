@@ -37,12 +37,6 @@ def minimum_bytes(dtype: str) -> int:
     return 2 * real + 8
 
 
-def kernel_bytes(dtype: str, landing: str) -> int:
-    real = 4 if dtype == "float32" else 8
-    count = 8 if landing == "linear" else 4
-    return 2 * real + 4 * count
-
-
 @dataclass
 class StepResult:
     shape: tuple[int, int, int]
@@ -56,6 +50,8 @@ class StepResult:
     bound_fraction: float | None
     state_bytes: int
     peak_mempool_bytes: int | None
+    stencil: str = "auto"
+    landing_pass: bool = False
 
 
 def copy_bandwidth(device: str, nbytes: int = 1 << 31, repeats: int = 20) -> float:
@@ -79,7 +75,7 @@ def copy_bandwidth(device: str, nbytes: int = 1 << 31, repeats: int = 20) -> flo
 
 
 def time_steps(shape: tuple[int, int, int], options: ModelOptions, device: str, seconds: float = 1.0,
-               copy_Bps: float | None = None) -> StepResult:
+               copy_Bps: float | None = None, stencil: str = "auto", landing_pass: bool = False) -> StepResult:
     """Median-free simple timing: warm up, then run enough steps to fill ``seconds``."""
     m, ny, nx = shape
     rng = np.random.default_rng(0)
@@ -87,7 +83,8 @@ def time_steps(shape: tuple[int, int, int], options: ModelOptions, device: str, 
     col = rng.normal(0, 0.5, size=ny).astype(options.dtype)
     h = (row[None, :] + col[:, None])[None]  # cheap to build at 1e9 cells, still 2-D
     params = ModelParams.broadcast(m, L0=np.linspace(300, 400, m), b=50.0, D=1.2, Q=0.2)
-    sim = Simulation(np.broadcast_to(h, shape), params, options, device=device)
+    sim = Simulation(np.broadcast_to(h, shape), params, options, device=device, stencil=stencil,
+                     landing_pass=landing_pass)
     del h
     sim.run(13)
     sim.synchronize()
@@ -107,7 +104,7 @@ def time_steps(shape: tuple[int, int, int], options: ModelOptions, device: str, 
         peak = int(wp.get_mempool_used_mem_high(device))
     result = StepResult(shape, options.dtype, options.scheme, options.landing, steps, dt, rate, gbps,
                         rate * minimum_bytes(options.dtype) / copy_Bps if copy_Bps else None,
-                        state_bytes(shape, options.dtype, options.landing), peak)
+                        state_bytes(shape, options.dtype, options.landing), peak, stencil, landing_pass)
     del sim
     return result
 

@@ -32,6 +32,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reference", action="store_true", help="also time the numpy reference on each small shape")
     p.add_argument("--data", type=Path, default=None, help="lab data folder (default $WBWARP_DATA or ../shared/data)")
     p.add_argument("--breakdown", action="store_true", help="time creep-only / saltation-only launches on a large shape")
+    p.add_argument("--landscape", type=int, default=None,
+                   help="members of the timed L0 x b landscape of the thesis problem (default 1e6 on CUDA, 256 on the CPU; 0: none)")
+    p.add_argument("--landscape-chunk", type=int, default=62_500, help="members per batched simulation of the landscape")
+    p.add_argument("--peer", choices=["auto", "none"], default="auto",
+                   help="time the same lap in PyTorch (roll + scatter_add) when torch is present (default auto)")
     p.add_argument("--json", type=Path, default=Path("bench.json"), help="output JSON (default bench.json)")
     p.set_defaults(func=run)
 
@@ -41,7 +46,7 @@ def _fmt_rate(r: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..bench import fits, throughput
+    from ..bench import fits, landscape, summary, throughput, torch_peer
 
     device = resolve_device(args.device)
     is_cuda = wp.get_device(device).is_cuda
@@ -79,19 +84,52 @@ def run(args: argparse.Namespace) -> int:
             rate = throughput.time_reference(shape)
             report["reference"].append({"shape": shape, "site_updates_per_s": rate})
             print(f"numpy reference {shape}: {_fmt_rate(rate)} site-updates/s")
+    specs = []
     for spec in filter(None, args.fits.split(",")):
         try:
-            p, i = (int(v) for v in spec.lower().split("x"))
+            specs.append(tuple(int(v) for v in spec.lower().split("x")))
         except ValueError:
             raise InputError(f"--fits {spec}: expected PARTICLESxITERS") from None
-        f = fits.time_fit(p, i, data, device)
+        if len(specs[-1]) != 2:
+            raise InputError(f"--fits {spec}: expected PARTICLESxITERS")
+    runs = [(p, i, "auto") for p, i in specs]
+    if is_cuda and specs:
+        runs.append((max(p for p, _ in specs), 10, "host"))  # the host pyFFTW path, same run, for the split
+    for p, i, spectra in runs:
+        f = fits.time_fit(p, i, data, device, spectra)
         report["fits"].append(f)
         share = ", ".join(f"{k} {100 * v:.0f}%" for k, v in f["share"].items())
-        print(f"fit {p} x {i}: {f['wall_s']:.2f} s, {f['evaluations_per_s']:.0f} evaluations/s, best cost {f['best_cost']:.3f} ({share})")
+        print(f"fit {p} x {i} (spectra on {f['spectra']}): {f['wall_s']:.2f} s, {f['evaluations_per_s']:.0f} evaluations/s, "
+              f"best cost {f['best_cost']:.3f} ({share})")
+    report["variants"] = []
+    thin, wide = ((1000, 1, 4450), (4, 4096, 4096)) if is_cuda else ((10, 1, 4450), (1, 512, 512))
+    for shape, dtype, stencil, landing_pass in ((thin, "float64", "auto", False), (thin, "float64", "9-point", False),
+                                                (thin, "float64", "auto", True), (wide, "float32", "auto", False),
+                                                (wide, "float32", "auto", True)):
+        r = throughput.as_row(throughput.time_steps(shape, ModelOptions(dtype=dtype), device, args.seconds, copy_Bps,
+                                                    stencil, landing_pass))
+        report["variants"].append(r)
+        print(f"kernel variant {shape} {dtype} stencil {stencil}, landing {'own pass' if landing_pass else 'fused'}: "
+              f"{_fmt_rate(r['site_updates_per_s'])} site-updates/s, {100 * (r['bound_fraction'] or 0):.1f}% of bound")
+    members = args.landscape if args.landscape is not None else (1_000_000 if is_cuda else 256)
+    if members:
+        report["landscape"] = landscape.time_landscape(members, data, device, args.landscape_chunk)
+        ls = report["landscape"]
+        print(f"landscape {ls['members']} members x {ls['laps']} laps (chunks of {ls['chunk']}, spectra on {ls['spectra']}): "
+              f"{ls['wall_s']:.2f} s, {_fmt_rate(ls['site_updates_per_s'])} site-updates/s, best cost {ls['best_cost']:.3f}")
+    if args.peer == "auto":
+        report["peer"] = [torch_peer.time_torch_step(shape, "float32" if shape[1] > 1 else "float64", device, args.seconds)
+                          for shape in ((1000, 1, 4450), (4, 4096, 4096))]
+        for r in report["peer"]:
+            print("pytorch peer: " + (r["skipped"] if "skipped" in r else
+                  f"{tuple(r['shape'])} {r['dtype']}: {_fmt_rate(r['site_updates_per_s'])} site-updates/s "
+                  f"(torch {r['torch']}, max error vs reference {r['max_error_vs_reference_mm']:.1e} mm)"))
     if args.thesis_loop:
         report["thesis_loop"] = fits.time_thesis_loop(data, args.thesis_loop)
         print(f"thesis-style loop: {report['thesis_loop']['seconds_per_evaluation']:.2f} s per evaluation, "
               f"{report['thesis_loop']['scaled_to_1000_s']:.0f} s scaled to 1000")
+    report["issue12"] = summary.issue12_table(report)
+    print(summary.format_table(report["issue12"]))
     write_json(args.json, report)
     print(f"wrote {args.json}")
     return 0

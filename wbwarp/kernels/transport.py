@@ -52,8 +52,9 @@ def count_dtype(landing: str) -> type:
 
 
 @functools.cache
-def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = False) -> tuple[wp.Kernel, wp.Kernel, wp.Kernel]:
-    """Return ``(transport_step, materialize, cut_profile)`` for a height dtype and landing mode.
+def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = False
+                ) -> tuple[wp.Kernel, wp.Kernel, wp.Kernel, wp.Kernel]:
+    """Return ``(transport_step, materialize, cut_profile, apply_landing)`` for a height dtype and landing mode.
 
     ``slope`` compiles the ``c s`` term of the jump length in (see the module docstring).
     ``thin`` is the ``ny = 1`` specialisation (the fitting case): the 9-point creep
@@ -234,4 +235,10 @@ def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = Fals
         m, x = wp.tid()
         out[m, x] = wp.float64(flat_height(g, n, (m * ny + row) * nx + x, Q[m], pending))
 
-    return transport_step, materialize, cut_profile
+    @wp.kernel(module="unique")
+    def apply_landing(g: wp.array(dtype=real), n: wp.array(dtype=count_t), Q: wp.array(dtype=real), cells: int):
+        """g[i] = height with the pending landing applied, in place (``cells`` per member)."""
+        i = wp.tid()
+        g[i] = flat_height(g, n, i, Q[i / cells], 1)
+
+    return transport_step, materialize, cut_profile, apply_landing
