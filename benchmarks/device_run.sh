@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The whole GPU campaign in one device call: CUDA test suite (kernels, properties,
-# CPU/CUDA agreement, slope term, device spectra vs pyFFTW, thesis reproduction), the
-# wp.tile_fft probe for nx = 4450, then one `wbwarp bench` run with every figure of
-# issue 12. Writes gpu.txt, cuda_tests.txt, tile_fft_probe.txt, bench_gpu.json and
+# CPU/CUDA agreement, slope term, device spectra vs pyFFTW, thesis reproduction), one
+# `wbwarp bench` run with every figure of issue 12, then the wp.tile_fft probe for
+# nx = 4450. Writes gpu.txt, cuda_tests.txt, tile_fft_probe.txt, bench_gpu.json and
 # bench_gpu.txt to $OUT.
 #
 # From the project root here (worktree or checkout):
@@ -17,10 +17,10 @@
 set -u -o pipefail
 export PYTHONPATH=/tmp/site:$PWD WBWARP_DATA=$PWD/.dev/data PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv | tee "$OUT/gpu.txt"
-WBWARP_TEST_DEVICE=cuda timeout "${TEST_S:-230}" python3 -m pytest -q -p no:cacheprovider \
+WBWARP_TEST_DEVICE=cuda timeout "${TEST_S:-250}" python3 -m pytest -q -p no:cacheprovider \
     tests/test_kernels.py tests/test_properties.py tests/test_cuda.py tests/test_seed_reference.py \
     tests/test_slope.py tests/test_device_spectra.py 2>&1 | tee "$OUT/cuda_tests.txt" | tail -15
-timeout "${PROBE_S:-40}" python3 benchmarks/tile_fft_probe.py cuda:0 2>&1 | grep '^tile_fft' | tee "$OUT/tile_fft_probe.txt"
-timeout "${BENCH_S:-300}" python3 -m wbwarp.cli.main bench --device cuda --seconds 0.2 --breakdown \
+timeout "${BENCH_S:-270}" python3 -m wbwarp.cli.main bench --device cuda --seconds 0.2 --breakdown \
     --schemes cellbedform --landings nearest,linear --json "$OUT/bench_gpu.json" \
     --data .dev/data "$@" 2>&1 | tee "$OUT/bench_gpu.txt"
+timeout "${PROBE_S:-40}" python3 benchmarks/tile_fft_probe.py cuda:0 2>&1 | grep '^tile_fft' | tee "$OUT/tile_fft_probe.txt"

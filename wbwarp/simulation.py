@@ -152,14 +152,17 @@ class Simulation:
             self._slope = slope
             self._step_kernel, self._materialize, self._cut_profile, self._apply_landing = get_kernels(self.options.dtype, self.options.landing, slope,
                                                                thin=self.shape[1] == 1 and self.stencil == "auto")
-            self._graphs: dict[int, object] = {}
+            self._graphs: dict[tuple[int, int], object] = {}
 
     def _reset_counters(self) -> None:
         self._launches = 0
         self.step = 0
 
-    #: Launches per replay of a captured graph: buffers rotate with period lcm(2, 3).
+    #: Buffers rotate with period lcm(2, 3) = 6 launches: captured graphs hold a multiple.
     GRAPH_CYCLE = 6
+    #: Launches per replay, longest first: long graphs amortise the per-replay host cost
+    #: (which dominates small batches), 6-launch graphs take the rest.
+    GRAPH_LENGTHS = (48, 6)
 
     def reset(self, heights: np.ndarray | None = None, params: ModelParams | None = None) -> None:
         """Start again from lap 0, reusing the buffers.
@@ -260,29 +263,30 @@ class Simulation:
         self._advance(steps)
 
     def _advance(self, steps: int) -> None:
-        """``steps`` laps; on CUDA the steady part replays captured graphs of 6 launches."""
+        """``steps`` laps; on CUDA the steady part replays captured graphs (:data:`GRAPH_LENGTHS`)."""
         while steps > 0 and (self._launches == 0 or not self.use_graphs or steps < 2 * self.GRAPH_CYCLE):
             self.run_one_step()
             steps -= 1
-        cycles, rest = divmod(steps, self.GRAPH_CYCLE)
-        if cycles:
-            graph = self._graph(self._launches % self.GRAPH_CYCLE)
-            for _ in range(cycles):
-                wp.capture_launch(graph)
-            self._launches += cycles * self.GRAPH_CYCLE
-            self.step += cycles * self.GRAPH_CYCLE
-        for _ in range(rest):
+        for length in self.GRAPH_LENGTHS:
+            cycles, steps = divmod(steps, length)
+            if cycles:
+                graph = self._graph(self._launches % self.GRAPH_CYCLE, length)
+                for _ in range(cycles):
+                    wp.capture_launch(graph)
+                self._launches += cycles * length
+                self.step += cycles * length
+        for _ in range(steps):
             self.run_one_step()
 
-    def _graph(self, phase: int) -> object:
-        """The captured graph of 6 steady-state steps starting at buffer phase ``phase``."""
-        if phase not in self._graphs:
+    def _graph(self, phase: int, length: int) -> object:
+        """The captured graph of ``length`` steady-state steps starting at buffer phase ``phase``."""
+        if (phase, length) not in self._graphs:
             first = phase + self.GRAPH_CYCLE  # any steady-state launch index of this phase
             with wp.ScopedCapture(device=self.device) as capture:
-                for k in range(first, first + self.GRAPH_CYCLE):
+                for k in range(first, first + length):
                     self.launch(k)
-            self._graphs[phase] = capture.graph
-        return self._graphs[phase]
+            self._graphs[phase, length] = capture.graph
+        return self._graphs[phase, length]
 
     def synchronize(self) -> None:
         """Wait for queued launches (for timing)."""
