@@ -7,12 +7,11 @@
 #
 # From the project root here (worktree or checkout):
 #   cp -r ../shared/data .dev/data              # lab data, git-ignored, never committed
-#   ../shared/tools/device-warp.sh              # stages warp-lang into .dev/warp-a, .dev/warp-b
-#   (in a git worktree, run a copy of that script with its two .git/info lines removed:
-#    .dev/ is already in .gitignore)
-# then two device calls, back to back:
-#   1. carry [".dev/warp-a"]:               mkdir -p /tmp/wstage && cp .dev/warp-a/* /tmp/wstage/ && echo staged
-#   2. carry [".dev/warp-b", ".dev/data"]:  bash .dev/warp-b/install.sh && bash benchmarks/device_run.sh
+#   bash benchmarks/stage_warp.sh               # warp-lang wheel in three parts, .dev/warp-{a,b,c}
+# then three device calls, back to back:
+#   1. carry [".dev/warp-a"]:               mkdir -p /tmp/wstage && cp .dev/warp-a/* /tmp/wstage/
+#   2. carry [".dev/warp-b"]:               cp .dev/warp-b/* /tmp/wstage/
+#   3. carry [".dev/warp-c", ".dev/data"]:  bash .dev/warp-c/install.sh && bash benchmarks/device_run.sh
 # Extra arguments go to `wbwarp bench`. TEST_S, PROBE_S and BENCH_S bound each part (s).
 set -u -o pipefail
 export PYTHONPATH=/tmp/site:$PWD WBWARP_DATA=$PWD/.dev/data PYTHONUNBUFFERED=1
