@@ -21,6 +21,8 @@ from ..params import ModelOptions, ModelParams
 from ..simulation import Simulation, state_bytes
 
 LADDER = [(1, 1, 4450), (10, 1, 4450), (1000, 1, 4450), (10, 40, 4450), (4, 4096, 4096), (1, 16384, 16384), (1, 32768, 32768)]
+#: The shapes issue 12's table needs, for a short GPU campaign (``--ladder issue12``).
+ISSUE12_LADDER = [(10, 1, 4450), (1000, 1, 4450), (4, 4096, 4096), (1, 16384, 16384)]
 CPU_LADDER = [(1, 1, 4450), (10, 1, 4450), (1, 512, 512), (10, 40, 4450)]
 
 

@@ -22,7 +22,8 @@ from . import common
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="measure step throughput, bandwidth and fit speed (table + JSON)")
     p.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:N")
-    p.add_argument("--ladder", choices=["full", "cpu"], default=None, help="shapes to time (default: full on CUDA, cpu on the CPU)")
+    p.add_argument("--ladder", choices=["full", "cpu", "issue12"], default=None,
+                   help="shapes to time (default: full on CUDA, cpu on the CPU; issue12: only the table's shapes)")
     p.add_argument("--dtypes", default="float32,float64")
     p.add_argument("--schemes", default=",".join(SCHEMES))
     p.add_argument("--landings", default=",".join(LANDINGS))
@@ -50,7 +51,8 @@ def run(args: argparse.Namespace) -> int:
 
     device = resolve_device(args.device)
     is_cuda = wp.get_device(device).is_cuda
-    ladder = throughput.LADDER if (args.ladder or ("full" if is_cuda else "cpu")) == "full" else throughput.CPU_LADDER
+    ladder = {"full": throughput.LADDER, "cpu": throughput.CPU_LADDER, "issue12": throughput.ISSUE12_LADDER}[
+        args.ladder or ("full" if is_cuda else "cpu")]
     data = args.data or Path(os.environ.get("WBWARP_DATA", Path.cwd().parent / "shared" / "data"))
     copy_Bps = throughput.copy_bandwidth(device)
     info = device_description(device)
