@@ -17,7 +17,6 @@ from wbwarp.metrics.device_spectra import DeviceCosts, padded_shape, twiddles
 from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.params import ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
-from conftest import DEVICE
 
 OBJECTIVES = ("direct", "weighted", "band", "logpsd")
 
@@ -37,7 +36,7 @@ def test_twiddles_are_the_dft_of_the_mean_removed_profile() -> None:
 
 @pytest.mark.parametrize("objective", OBJECTIVES)
 @pytest.mark.parametrize("dtype", ["float64", "float32"])
-def test_device_costs_equal_host_costs(objective: str, dtype: str) -> None:
+def test_device_costs_equal_host_costs(objective: str, dtype: str, device: str) -> None:
     """Two target laps with weights, members of a real batch, every objective."""
     rng = np.random.default_rng(42)
     nx, members = 250, 7
@@ -45,7 +44,7 @@ def test_device_costs_equal_host_costs(objective: str, dtype: str) -> None:
     params = ModelParams.broadcast(members, L0=rng.uniform(10, 80, members), b=rng.uniform(1, 8, members))
     targets = [Target(surfaces.random(nx, 1, 2.0, seed=4)[0], 12), Target(surfaces.random(nx, 1, 2.0, seed=5)[0], 30, 0.5)]
     mto = MultiTargetObjective(targets, objective, dx_mm=1.5)
-    sim = Simulation(h0, params, ModelOptions(dtype=dtype), device=DEVICE)
+    sim = Simulation(h0, params, ModelOptions(dtype=dtype), device=device)
     costs = DeviceCosts(mto, nx, sim.device)
     buffers, host = {}, {}
     for lap in mto.laps:
@@ -58,10 +57,10 @@ def test_device_costs_equal_host_costs(objective: str, dtype: str) -> None:
 
 
 @pytest.mark.slow
-def test_thesis_fit_costs_on_the_device_equal_pyfftw(lab_dir: Path) -> None:
+def test_thesis_fit_costs_on_the_device_equal_pyfftw(lab_dir: Path, device: str) -> None:
     """The 2.08 m/s lap 5 -> 80 problem: device and host costs agree to 1e-9, and the
     thesis's parameters still give 139.536 on the device path."""
-    objective, _, source = thesis_problem(lab_dir.parents[1], DEVICE)
+    objective, _, source = thesis_problem(lab_dir.parents[1], device)
     assert source == "2.08 m/s lab data"
     params = ModelParams.broadcast(3, L0=[4808.84625969, 4000.0, 2500.0], b=[50.93852038, 40.0, 65.0])
     objective.spectra = "host"
@@ -75,7 +74,7 @@ def test_thesis_fit_costs_on_the_device_equal_pyfftw(lab_dir: Path) -> None:
     np.testing.assert_array_equal(again, device)
 
 
-def test_auto_spectra_follow_the_device() -> None:
-    objective, _, _ = thesis_problem(None, DEVICE)
+def test_auto_spectra_follow_the_device(device: str) -> None:
+    objective, _, _ = thesis_problem(None, device)
     assert objective.spectra == "auto"
-    assert objective.spectra_on_device() == DEVICE.startswith("cuda")
+    assert objective.spectra_on_device() == device.startswith("cuda")

@@ -10,7 +10,6 @@ import pytest
 from wbwarp import reference
 from wbwarp.params import BACKWARDS, LANDINGS, SCHEMES, ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
-from conftest import DEVICE
 
 COMBOS = list(itertools.product(SCHEMES, LANDINGS, BACKWARDS))
 
@@ -29,11 +28,11 @@ def random_case(rng: np.random.Generator, members: int = 4, ny: int = 6, nx: int
 
 
 @pytest.mark.parametrize("scheme,landing,backward", COMBOS)
-def test_float64_matches_reference(scheme: str, landing: str, backward: str) -> None:
-    rng = np.random.default_rng()
+def test_float64_matches_reference(scheme: str, landing: str, backward: str, device: str) -> None:
+    rng = np.random.default_rng(102)
     h, params = random_case(rng)
     options = ModelOptions(scheme, landing, backward, "float64")
-    sim = Simulation(h, params, options, device=DEVICE)
+    sim = Simulation(h, params, options, device=device)
     expected = h.copy()
     for lap in range(1, 9):
         sim.run_one_step()
@@ -46,10 +45,10 @@ def test_float64_matches_reference(scheme: str, landing: str, backward: str) -> 
 
 
 @pytest.mark.parametrize("scheme,landing,backward", COMBOS)
-def test_float32_matches_reference(scheme: str, landing: str, backward: str) -> None:
+def test_float32_matches_reference(scheme: str, landing: str, backward: str, device: str) -> None:
     """float32 against float64: inputs are redrawn until no landing lies within 1e-3
     cells of a rounding boundary, where float32 error could send grains elsewhere."""
-    rng = np.random.default_rng()
+    rng = np.random.default_rng(103)
     options = ModelOptions(scheme, landing, backward, "float32")
     steps = 3
     for _ in range(200):
@@ -60,18 +59,18 @@ def test_float32_matches_reference(scheme: str, landing: str, backward: str) -> 
     else:
         pytest.fail("no well-conditioned random input found")
     h32 = h.astype(np.float32).astype(np.float64)
-    sim = Simulation(h32, params, options, device=DEVICE)
+    sim = Simulation(h32, params, options, device=device)
     sim.run(steps)
     expected = reference.run(h32, params, options, steps)
     assert sim.heights().dtype == np.float32
     np.testing.assert_allclose(sim.heights(), expected, rtol=0, atol=2e-5)
 
 
-def test_profiles_and_rows_read_back() -> None:
-    rng = np.random.default_rng()
+def test_profiles_and_rows_read_back(device: str) -> None:
+    rng = np.random.default_rng(104)
     h, params = random_case(rng, members=2, ny=5, nx=32)
     options = ModelOptions("paper", "nearest", "clamp", "float64")
-    sim = Simulation(h, params, options, device=DEVICE)
+    sim = Simulation(h, params, options, device=device)
     sim.run(4)
     full = sim.heights()
     for row in range(5):
@@ -80,43 +79,43 @@ def test_profiles_and_rows_read_back() -> None:
 
 
 @pytest.mark.parametrize("scheme,landing", list(itertools.product(SCHEMES, LANDINGS)))
-def test_thin_stencil_has_the_bits_of_the_9_point_stencil(scheme: str, landing: str) -> None:
+def test_thin_stencil_has_the_bits_of_the_9_point_stencil(scheme: str, landing: str, device: str) -> None:
     """ny = 1 runs the 3-point creep specialisation; it equals the general kernel bit for bit."""
     rng = np.random.default_rng(31)
     h, params = random_case(rng, members=3, ny=1, nx=64)
     options = ModelOptions(scheme, landing, "clamp", "float64")
     runs = []
     for stencil in ("auto", "9-point"):
-        sim = Simulation(h, params, options, device=DEVICE, stencil=stencil)
+        sim = Simulation(h, params, options, device=device, stencil=stencil)
         sim.run(20)
         runs.append(sim.heights())
     np.testing.assert_array_equal(runs[0], runs[1])
 
 
-def test_launch_inputs_follow_the_buffer_rotation() -> None:
+def test_launch_inputs_follow_the_buffer_rotation(device: str) -> None:
     rng = np.random.default_rng(32)
     h, params = random_case(rng, members=2, ny=3, nx=16)
-    sim = Simulation(h, params, ModelOptions("paper"), device=DEVICE)
+    sim = Simulation(h, params, ModelOptions("paper"), device=device)
     assert sim.launch_flags(0) == (0, 0, 1) and sim.launch_flags(1) == (1, 1, 1)
     for k in range(7):
         args = sim.launch_inputs(k)
         assert args[0].ptr == sim.launch_inputs(k + 2)[0].ptr != sim.launch_inputs(k + 1)[0].ptr
         assert args[1].ptr == sim.launch_inputs(k + 3)[1].ptr and args[3].ptr == sim.launch_inputs(k + 1)[1].ptr
         assert args[4].ptr == sim.launch_inputs(k + 2)[1].ptr
-    cb = Simulation(h, params, ModelOptions("creep-first"), device=DEVICE)
+    cb = Simulation(h, params, ModelOptions("creep-first"), device=device)
     assert cb.options.scheme == "cellbedform" and cb.launch_flags(0) == (0, 1, 1) and cb.launch_flags(5) == (1, 1, 1)
     assert ModelOptions("saltation-first").scheme == "paper"
 
 
 @pytest.mark.parametrize("scheme,landing", list(itertools.product(SCHEMES, LANDINGS)))
-def test_landing_pass_has_the_bits_of_the_fused_landing(scheme: str, landing: str) -> None:
+def test_landing_pass_has_the_bits_of_the_fused_landing(scheme: str, landing: str, device: str) -> None:
     """Applying the pending landing in its own pass gives the same bits (and graphs on CUDA)."""
     rng = np.random.default_rng(33)
     h, params = random_case(rng, members=3, ny=4, nx=40)
     options = ModelOptions(scheme, landing, "clamp", "float64")
     runs = []
     for landing_pass in (False, True):
-        sim = Simulation(h, params, options, device=DEVICE, landing_pass=landing_pass)
+        sim = Simulation(h, params, options, device=device, landing_pass=landing_pass)
         sim.run(30)
         runs.append(sim.heights())
     np.testing.assert_array_equal(runs[0], runs[1])

@@ -11,7 +11,6 @@ import pytest
 from wbwarp import reference
 from wbwarp.params import BACKWARDS, LANDINGS, SCHEMES, ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
-from conftest import DEVICE
 
 COMBOS = list(itertools.product(SCHEMES, LANDINGS, BACKWARDS))
 
@@ -43,30 +42,31 @@ def test_reference_slope_is_the_centred_periodic_difference() -> None:
 
 
 @pytest.mark.parametrize("scheme,landing,backward", COMBOS)
-def test_slope_kernel_matches_reference(scheme: str, landing: str, backward: str) -> None:
+def test_slope_kernel_matches_reference(scheme: str, landing: str, backward: str, device: str) -> None:
     h, params = slope_case(11)
     options = ModelOptions(scheme, landing, backward, "float64")
-    sim = Simulation(h, params, options, device=DEVICE)
+    sim = Simulation(h, params, options, device=device)
     expected = h.copy()
     for lap in range(1, 7):
         sim.run_one_step()
         expected = reference.step(expected, params, options)
         # linear landing: fixed-point fractions amplified by up to 1 + (|b| + |c|) Q per lap
-        tol = 1e-12 if landing != "linear" else 1e-13 * float(np.max(1 + (np.abs(params.b) + np.abs(params.c)) * params.Q)) ** lap
+        growth = float(np.max(1 + (np.abs(params.b) + np.abs(params.c)) * params.Q))
+        tol = 1e-12 if landing != "linear" else 1e-13 * growth ** lap
         np.testing.assert_allclose(sim.heights(), expected, rtol=0, atol=tol, err_msg=f"lap {lap}")
 
 
 @pytest.mark.parametrize("scheme,landing", list(itertools.product(SCHEMES, LANDINGS)))
-def test_slope_changes_the_run_and_c_zero_is_the_plain_law(scheme: str, landing: str) -> None:
+def test_slope_changes_the_run_and_c_zero_is_the_plain_law(scheme: str, landing: str, device: str) -> None:
     """A member with c = 0 in a batch compiled with the slope term (another member has
     c != 0) has the same bits as the plain kernel's run; the c != 0 member differs."""
     h, params = slope_case(12, members=2)
     options = ModelOptions(scheme, landing, "clamp", "float64")
     mixed = ModelParams.broadcast(2, L0=params.L0, b=params.b, D=params.D, Q=params.Q, c=[0.0, 25.0])
-    batch = Simulation(h, mixed, options, device=DEVICE)
+    batch = Simulation(h, mixed, options, device=device)
     batch.run(12)
     plain = ModelParams.broadcast(2, L0=params.L0, b=params.b, D=params.D, Q=params.Q)
-    alone = Simulation(h, plain, options, device=DEVICE)
+    alone = Simulation(h, plain, options, device=device)
     alone.run(12)
     assert not plain.has_slope and mixed.has_slope
     np.testing.assert_array_equal(batch.heights()[0], alone.heights()[0])
@@ -75,35 +75,35 @@ def test_slope_changes_the_run_and_c_zero_is_the_plain_law(scheme: str, landing:
 
 
 @pytest.mark.parametrize("scheme,landing,backward", COMBOS)
-def test_slope_conserves_mass(scheme: str, landing: str, backward: str) -> None:
+def test_slope_conserves_mass(scheme: str, landing: str, backward: str, device: str) -> None:
     h, params = slope_case(13, members=3, ny=4, nx=36)
-    sim = Simulation(h, params, ModelOptions(scheme, landing, backward, "float64"), device=DEVICE)
+    sim = Simulation(h, params, ModelOptions(scheme, landing, backward, "float64"), device=device)
     sim.run(25)
     np.testing.assert_allclose(sim.total_height(), h.sum(axis=(1, 2)), rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("scheme,landing", list(itertools.product(SCHEMES, LANDINGS)))
-def test_slope_is_periodic(scheme: str, landing: str) -> None:
+def test_slope_is_periodic(scheme: str, landing: str, device: str) -> None:
     """Shifting the initial surface by k cells along x (and y) shifts the result alike."""
     h, params = slope_case(14, members=2, ny=4, nx=30)
     options = ModelOptions(scheme, landing, "allow", "float64")
     runs = []
     for shift in ((0, 0), (7, 3)):
-        sim = Simulation(np.roll(h, shift, axis=(2, 1)), params, options, device=DEVICE)
+        sim = Simulation(np.roll(h, shift, axis=(2, 1)), params, options, device=device)
         sim.run(15)
         runs.append(sim.heights())
     np.testing.assert_array_equal(np.roll(runs[0], (7, 3), axis=(2, 1)), runs[1])
 
 
-def test_reset_switches_between_plain_and_slope_kernels() -> None:
+def test_reset_switches_between_plain_and_slope_kernels(device: str) -> None:
     h, params = slope_case(15, members=2, ny=3, nx=32)
     options = ModelOptions("cellbedform", "nearest", "clamp", "float64")
     plain = ModelParams.broadcast(2, L0=params.L0, b=params.b, D=params.D, Q=params.Q)
-    sim = Simulation(h, plain, options, device=DEVICE)
+    sim = Simulation(h, plain, options, device=device)
     sim.run(5)
     sim.reset(params=params)
     sim.run(5)
-    fresh = Simulation(h, params, options, device=DEVICE)
+    fresh = Simulation(h, params, options, device=device)
     fresh.run(5)
     np.testing.assert_array_equal(sim.heights(), fresh.heights())
     sim.reset(params=plain)

@@ -18,12 +18,12 @@ import numpy as np
 
 import warp as wp
 
+from ..device import resolve_device
 from ..errors import InputError
 from ..metrics.device_spectra import DeviceCosts
 from ..metrics.objectives import MultiTargetObjective, Target
 from ..params import ModelOptions, ModelParams
 from ..profiles import load_profile
-from ..device import resolve_device
 from ..simulation import Simulation
 from .space import ParameterSpace
 
@@ -49,7 +49,6 @@ class Timings:
     simulate_s: float = 0.0
     transfer_s: float = 0.0
     objective_s: float = 0.0
-    calls: int = 0
     evaluations: int = 0
 
 
@@ -149,14 +148,12 @@ class BatchedObjective:
     def costs(self, params: ModelParams) -> np.ndarray:
         if self.spectra_on_device():
             c = self._costs_on_device(params)
-            self.timings.calls += 1
             self.timings.evaluations += params.members
             return c
         profiles = self.profiles_at_laps(params)
         t0 = time.perf_counter()
         c = self.objective.cost(profiles)
         self.timings.objective_s += time.perf_counter() - t0
-        self.timings.calls += 1
         self.timings.evaluations += params.members
         return c
 
