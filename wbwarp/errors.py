@@ -15,3 +15,20 @@ class InputError(ValueError):
 def where(path: object, line: int | None = None) -> str:
     """Return ``"path"`` or ``"path:line"`` for error messages."""
     return f"{path}:{line}" if line is not None else f"{path}"
+
+
+#: Characters of bad input quoted in an error message at most.
+EXCERPT_CHARS = 40
+
+
+def excerpt(text: object, limit: int = EXCERPT_CHARS) -> str:
+    """A short, escaped quotation of bad input for a one-line message.
+
+    Non-ASCII and control characters are escaped (``ascii``), so binary bytes and line
+    breaks cannot reach the terminal; text longer than ``limit`` characters is cut and
+    its full length given.
+    """
+    s = str(text)
+    if len(s) <= limit:
+        return ascii(s)
+    return f"{ascii(s[:limit])}... ({len(s)} characters)"

@@ -136,3 +136,58 @@ class ModelParams:
         if k is None:
             return {n: getattr(self, n).tolist() for n in PARAM_NAMES}
         return {n: float(getattr(self, n)[k]) for n in PARAM_NAMES}
+
+
+#: Largest integer below which every integer is exact: landing cells stay exact below it.
+EXACT_INTEGER = {"float32": 2.0**24, "float64": 2.0**53}
+
+
+def reachable_height_mm(initial_abs_max_mm: float, q_max_mm: float, nx: int, laps: int) -> float:
+    """A bound (mm) on the heights ``laps`` laps of saltation can reach: the initial
+    surface's largest |h| plus, every lap, the whole row's grains (``nx * Q``) piled onto
+    one cell (creep, which damps the surface for ``0 <= D < 1.5``, is left out)."""
+    return float(initial_abs_max_mm) + max(int(laps), 1) * nx * float(q_max_mm) + float(q_max_mm)
+
+
+def check_representable(params: ModelParams, dtype: str, initial: np.ndarray, steps: int,
+                        labels: dict[str, str] | None = None) -> None:
+    """Refuse parameters whose run would overflow or land grains in the wrong cell in ``dtype``.
+
+    - every parameter and initial height must be finite in ``dtype`` (float32 overflows
+      above 3.4e38);
+    - the heights ``steps`` laps can reach (:func:`reachable_height_mm`) must keep the
+      surface's sum of squares, and every jump ``L0 + b * h``, finite;
+    - ``x + L0 + b * h`` over the heights of the first lap must stay below
+      :data:`EXACT_INTEGER` (2**53 in float64, 2**24 in float32), where landing cells are
+      still exact integers (1e16 in float64 would land every grain on a multiple of 2).
+
+    ``labels`` names the option that set each parameter (default ``--L0``, ...);
+    ``initial`` holds the heights (mm) the run starts from, shape (..., nx).
+    """
+    labels = {n: f"--{n}" for n in PARAM_NAMES} | (labels or {})
+    finfo = np.finfo(dtype)
+    top = float(finfo.max)
+    big = {n: float(np.max(np.abs(getattr(params, n)))) for n in PARAM_NAMES}
+    hint = "; use --dtype float64" if dtype == "float32" else ""
+    for n in PARAM_NAMES:
+        if big[n] > top:
+            raise InputError(f"{labels[n]} {big[n]:g}: overflows {dtype} (largest {top:.3g}){hint}")
+    h = np.asarray(initial)
+    nx = int(h.shape[-1])
+    h_max = float(np.max(np.abs(h))) if h.size else 0.0
+    if h_max > top:
+        raise InputError(f"initial surface: heights up to {h_max:g} mm overflow {dtype}{hint}")
+    reach = reachable_height_mm(h_max, big["Q"], nx, steps)
+    limit = float(np.sqrt(top / max(h.size, 1)))
+    if not reach < limit:
+        raise InputError(f"{labels['Q']} {big['Q']:g}: heights could reach {reach:.3g} mm in {steps} laps "
+                         f"of {nx} cells, beyond {limit:.3g} mm where {dtype} statistics of the surface overflow")
+    for laps, bound in ((steps, top), (1, EXACT_INTEGER[dtype])):
+        reach = reachable_height_mm(h_max, big["Q"], nx, laps)
+        jump = big["L0"] + big["b"] * reach + nx
+        if not jump < bound:
+            worst = "L0" if big["L0"] >= big["b"] * reach else "b"
+            why = (f"overflows {dtype}" if bound == top else
+                   f"is beyond 2**{int(np.log2(bound))} = {bound:.3g}, where {dtype} cannot represent the "
+                   "landing cell exactly")
+            raise InputError(f"{labels[worst]} {big[worst]:g}: the jump L0 + b*h (up to {jump:.3g} cells) {why}{hint}")

@@ -16,7 +16,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, where
+from .errors import InputError, excerpt, where
+from .input_files import read_regular_file
+
+#: A profile file is at most this large (the lab's are about 100 KiB)...
+MAX_PROFILE_BYTES = 64 * 2**20
+#: ... and its lines at most this long (the lab's are under 30 characters).
+MAX_LINE_CHARS = 1000
+#: A track longer than this (m) means the positions are not in metres.
+MAX_SPAN_M = 1000.0
+#: Samples sparser than this many grid cells mean the positions are not in metres.
+MAX_SPACING_CELLS = 50.0
 
 
 @dataclass(frozen=True)
@@ -40,15 +50,11 @@ class MeasuredProfile:
 
 
 def _read_text(path: Path) -> str:
-    """Return the file's text with line endings normalised to ``\\n``."""
-    if not path.exists():
-        raise InputError(f"{path}: no such file")
-    if path.is_dir():
-        raise InputError(f"{path}: is a directory, expected a profile file")
-    try:
-        return path.read_text(encoding="utf-8-sig", errors="replace")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from exc
+    """Return the file's text with line endings normalised to ``\\n`` (at most
+    :data:`MAX_PROFILE_BYTES`, regular files only)."""
+    data = read_regular_file(path, MAX_PROFILE_BYTES, "profile file")
+    text = data.decode("utf-8-sig", errors="replace")
+    return text.replace("\r\n", "\n").replace("\r", "\n")
 
 
 def _split_numbers(line: str) -> tuple[float, float] | None:
@@ -67,15 +73,18 @@ def _parse_rows(path: Path, lines: list[str]) -> tuple[list[float], list[float]]
     xs: list[float] = []
     zs: list[float] = []
     for lineno, line in enumerate(lines, start=1):
+        if len(line) > MAX_LINE_CHARS:
+            raise InputError(f"{where(path, lineno)}: line of {len(line)} characters, more than a profile line "
+                             f"can be ({MAX_LINE_CHARS}): {excerpt(line)}")
         pair = _split_numbers(line)
         if pair is None:
             if lineno == 1:
                 continue  # header line
             raise InputError(
-                f"{where(path, lineno)}: expected 2 numbers (x in m, height in mm), got {line.strip()!r}"
+                f"{where(path, lineno)}: expected 2 numbers (x in m, height in mm), got {excerpt(line.strip())}"
             )
         if not (math.isfinite(pair[0]) and math.isfinite(pair[1])):
-            raise InputError(f"{where(path, lineno)}: value is not finite, got {line.strip()!r}")
+            raise InputError(f"{where(path, lineno)}: value is not finite, got {excerpt(line.strip())}")
         xs.append(pair[0])
         zs.append(pair[1])
     return xs, zs
@@ -110,6 +119,10 @@ def read_profile(path: str | Path) -> MeasuredProfile:
     x_m = np.array(xs, dtype=np.float64)
     header_lines = len(lines) - len(xs)  # 1 with a header line, else 0
     _check_increasing(path, x_m, first_data_line=header_lines + 1)
+    span_m = float(x_m[-1] - x_m[0])
+    if not span_m <= MAX_SPAN_M:
+        raise InputError(f"{path}: x spans {span_m:.6g} m, implausible for a track: x must be in metres "
+                         "(is it in mm?)")
     return MeasuredProfile(path=path, x_m=x_m, z_mm=np.array(zs, dtype=np.float64))
 
 
@@ -137,8 +150,15 @@ def resample_profile(profile: MeasuredProfile, nx: int, dx_mm: float = 1.0) -> n
     than the grid is refused rather than extrapolated.
     """
     _check_grid(nx, dx_mm)
-    z = profile.z_mm - np.mean(profile.z_mm)
+    with np.errstate(over="ignore", invalid="ignore"):
+        z = profile.z_mm - np.mean(profile.z_mm)
+    if not np.all(np.isfinite(z)):
+        raise InputError(f"{profile.path}: heights too large (the mean-removed heights overflow float64)")
     x_mm = profile.x_m * 1000 - np.min(profile.x_m) * 1000
+    spacing_mm = float(np.median(np.diff(x_mm)))
+    if nx > 1 and spacing_mm > MAX_SPACING_CELLS * dx_mm:
+        raise InputError(f"{profile.path}: a sample every {spacing_mm:.4g} mm for a grid of {dx_mm:g} mm cells: "
+                         "x must be in metres (is it in mm?)")
     need_mm = (nx - 1) * dx_mm
     if need_mm > x_mm[-1]:
         raise InputError(
@@ -155,6 +175,14 @@ def load_profile(path: str | Path, nx: int, dx_mm: float = 1.0) -> np.ndarray:
 
 
 _LAP_FILE = re.compile(r"^lap(\d+)\.txt$")
+_LAP_NAME = re.compile(r"^(?:lap|vuelta)[ _-]?(\d{1,6})$", re.IGNORECASE)
+
+
+def lap_from_name(path: str | Path) -> int | None:
+    """The lap a measured profile was taken at, from its name: ``lap20.txt``, ``Vuelta_05.csv``
+    -> 20, 5; None when the name does not say."""
+    m = _LAP_NAME.match(Path(path).stem)
+    return int(m.group(1)) if m else None
 
 
 def lap_files_beside(path: str | Path) -> dict[int, Path]:

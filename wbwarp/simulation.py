@@ -14,7 +14,6 @@ Example::
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
 
@@ -24,6 +23,7 @@ import warp as wp
 from .device import init_warp, resolve_device
 from .errors import InputError
 from .kernels import count_dtype, get_kernels
+from .memory import available_host_bytes
 from .params import ModelOptions, ModelParams
 
 _NP_DTYPES = {"float32": np.float32, "float64": np.float64}
@@ -69,11 +69,8 @@ def check_fits(shape: tuple[int, int, int], options: ModelOptions, device: str) 
                          "of one batch (32-bit indexing); split the members into several batches")
     need = state_bytes(shape, options.dtype, options.landing)
     d = wp.get_device(device)
-    if d.is_cuda:
-        free = int(d.free_memory)
-    else:
-        free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    if need > free:
+    free = int(d.free_memory) if d.is_cuda else available_host_bytes()
+    if free is not None and need > free:
         raise InputError(
             f"shape {shape[0]} x {shape[1]} x {shape[2]} ({options.dtype}, {options.landing} landing) needs "
             f"{need / 2**30:.1f} GiB on {device}, only {free / 2**30:.1f} GiB free: use fewer members, a smaller grid "

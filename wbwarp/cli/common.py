@@ -13,8 +13,9 @@ import numpy as np
 
 from .. import surfaces
 from ..errors import InputError
+from ..memory import check_host_memory
 from ..params import BACKWARDS, DTYPES, LANDINGS, SCHEMES, ModelOptions
-from ..profiles import load_profile
+from ..profiles import lap_from_name, load_profile
 
 #: Built-in demo defaults: a random 512 x 64 surface that forms ripples in a few
 #: hundred laps. With --initial the defaults become the thesis's lab grid and values.
@@ -105,15 +106,83 @@ class Grid:
     dx_mm: float
 
 
-def grid_from_args(args: argparse.Namespace) -> Grid:
+#: Fewest cells along x: the spectra and the crest-to-trough filter need at least 2.
+MIN_NX = 2
+#: Host copies of one (ny, nx) float64 surface a run makes besides its batch (building
+#: it, its temporaries, the initial and final surfaces saved).
+SURFACE_COPIES = 6
+
+
+def check_seed(seed: int, pso: bool = False) -> int:
+    """``--seed``: what numpy accepts. ``default_rng`` takes any integer >= 0; pyswarms draws
+    from numpy's legacy global generator (``pso``), which takes 0 .. 2**32 - 1."""
+    if seed < 0:
+        raise InputError(f"--seed {seed}: must be >= 0")
+    if pso and seed > 2**32 - 1:
+        raise InputError(f"--seed {seed}: must be at most 2**32 - 1 = {2**32 - 1} (the PSO's random generator)")
+    return seed
+
+
+def check_run_size(args: argparse.Namespace, grid: Grid, members: int) -> None:
+    """Refuse, before anything is allocated, a run of ``members`` surfaces of ``grid`` that
+    cannot fit: 32-bit indexing, the device's free memory and the host's."""
+    from ..simulation import check_fits, state_bytes  # imports Warp: only when a run is checked
+
+    shape = (int(members), grid.ny, grid.nx)
+    what = f"--nx {grid.nx} --ny {grid.ny}" + (f" with {members} members" if members > 1 else "")
+    options = options_from_args(args)
+    try:
+        check_fits(shape, options, _resolved_device(args))
+    except InputError as exc:
+        raise InputError(f"{what}: {exc}") from None
+    cells = grid.ny * grid.nx
+    real = 4 if options.dtype == "float32" else 8
+    host = cells * 8 * SURFACE_COPIES + members * cells * (8 + real)
+    if _resolved_device(args) == "cpu":
+        host += state_bytes(shape, options.dtype, options.landing)
+    check_host_memory(host, what)
+
+
+def _resolved_device(args: argparse.Namespace) -> str:
+    from ..device import resolve_device
+
+    return resolve_device(getattr(args, "device", "auto"))
+
+
+def grid_from_args(args: argparse.Namespace, members: int = 1) -> Grid:
+    """The grid of ``--nx --ny --dx-mm``, refused before allocation when ``members``
+    surfaces of it cannot fit (see :func:`check_run_size`)."""
     nx, ny = int(lab_or_demo(args, "nx")), int(lab_or_demo(args, "ny"))
-    if nx < 1:
-        raise InputError(f"--nx {nx}: must be >= 1")
+    if nx < MIN_NX:
+        raise InputError(f"--nx {nx}: must be >= {MIN_NX}")
     if ny < 1:
         raise InputError(f"--ny {ny}: must be >= 1")
     if not np.isfinite(args.dx_mm) or args.dx_mm <= 0:
         raise InputError(f"--dx-mm {args.dx_mm}: must be > 0")
-    return Grid(nx, ny, float(args.dx_mm))
+    if hasattr(args, "seed"):
+        check_seed(args.seed)
+    grid = Grid(nx, ny, float(args.dx_mm))
+    check_run_size(args, grid, members)
+    return grid
+
+
+def start_lap(args: argparse.Namespace, default: int) -> tuple[int, str]:
+    """The lap of the initial surface and where that number came from.
+
+    ``--start-lap`` when given; else the lap in the name of ``--initial`` (``lap20.txt``,
+    ``Vuelta05.txt``); else 5 with ``--initial`` (the thesis's) and ``default`` without.
+    """
+    if args.start_lap is not None:
+        if args.start_lap < 0:
+            raise InputError(f"--start-lap {args.start_lap}: must be >= 0")
+        return int(args.start_lap), "--start-lap"
+    initial = getattr(args, "initial", None)
+    if initial is not None:
+        lap = lap_from_name(initial)
+        if lap is not None:
+            return lap, f"file name {Path(initial).name}"
+        return 5, "default with --initial (the thesis's lap 5)"
+    return default, "default"
 
 
 def initial_surface(args: argparse.Namespace, grid: Grid) -> tuple[np.ndarray, str]:
@@ -154,3 +223,12 @@ def check_steps(steps: int) -> int:
     if steps < 0:
         raise InputError(f"--steps {steps}: must be >= 0")
     return steps
+
+
+def check_params(params, args: argparse.Namespace, initial: np.ndarray, steps: int,
+                 labels: dict[str, str] | None = None) -> None:
+    """Refuse parameters that overflow or break landing in the run's dtype
+    (:func:`wbwarp.params.check_representable`)."""
+    from ..params import check_representable
+
+    check_representable(params, args.dtype, initial, steps, labels)

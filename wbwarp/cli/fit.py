@@ -48,26 +48,27 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, float]]:
     """A 'measurement' simulated from known parameters plus seeded noise."""
+    start, start_source = common.start_lap(args, default=5)
     if args.nx is None:
         args.nx = SYNTHETIC["nx"]
     if args.ny is None:
         args.ny = 1
-    grid = common.grid_from_args(args)
+    grid = common.grid_from_args(args, max(args.particles, 1))
     initial, source = common.initial_surface(args, grid)
     steps = common.check_steps(args.steps if args.steps is not None else int(SYNTHETIC["steps"]))
     if steps < 1:
         raise InputError("--steps: the synthetic case needs at least 1 lap")
     known = {"L0": SYNTHETIC["L0"] if args.L0 is None else args.L0, "b": SYNTHETIC["b"] if args.b is None else args.b,
              "D": args.D, "Q": args.Q}
+    common.check_params(ModelParams.broadcast(1, **known), args, initial, steps)
     sim = Simulation(initial, ModelParams.broadcast(1, **known), common.options_from_args(args), device=args.device)
     sim.run(steps)
     row = grid.ny // 2 if args.cut_row is None else args.cut_row
     measured = sim.profiles(row)[0].astype(np.float64)
     measured += np.random.default_rng(args.seed).normal(0.0, SYNTHETIC["noise_mm"], grid.nx)
     measured -= measured.mean()
-    lap = args.start_lap + steps
-    objective = MultiTargetObjective([Target(measured, lap)], args.objective, grid.dx_mm, parse_band(args.band))
-    return Problem(grid, initial, source, [(None, objective.targets[0])], objective, args.start_lap), known
+    objective = MultiTargetObjective([Target(measured, start + steps)], args.objective, grid.dx_mm, parse_band(args.band))
+    return Problem(grid, initial, source, [(None, objective.targets[0])], objective, start, start_source), known
 
 
 def _band_for_plot(objective: str, measured: np.ndarray, dx_mm: float, band: tuple[float, float] | None) -> tuple[float, float] | None:
@@ -114,23 +115,24 @@ def _record_best_run(recorder, problem: Problem, result: FitResult, evaluator: B
 def run(args: argparse.Namespace) -> int:
     synthetic = args.initial is None and not args.target
     known: dict[str, float] | None = None
+    common.check_seed(args.seed, pso=True)
+    pso_options = parse_pso_options(args.pso)
+    names = parse_names(args.fit)
+    bounds = parse_bounds(args.bounds)
     if synthetic:
-        if args.start_lap < 0:
-            raise InputError(f"--start-lap {args.start_lap}: must be >= 0")
         problem, known = _synthetic_problem(args)
     else:
-        problem = build_problem(args)
+        problem = build_problem(args, max(args.particles, 1))
         if args.steps is not None and args.steps != max(problem.objective.laps) - problem.start_lap:
             raise InputError(f"--steps {args.steps}: the targets need {max(problem.objective.laps) - problem.start_lap} laps "
                              "from --start-lap (drop --steps)")
-    names = parse_names(args.fit)
     fixed_all = known if known is not None else {
         "L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
-    bounds = parse_bounds(args.bounds)
     if synthetic and not args.bounds:
         bounds = {k: v for k, v in SYNTHETIC["bounds"].items() if k in names}
     space = ParameterSpace.build(names, bounds, {k: v for k, v in fixed_all.items() if k not in names}, problem.grid.nx)
-    pso_options = parse_pso_options(args.pso)
+    common.check_params(space.to_params(np.stack([space.lower, space.upper])), args, problem.initial,
+                        max(problem.objective.laps) - problem.start_lap, {n: f"--bounds {n}" for n in space.names})
     evaluator = batched_objective(problem, space, args)
     out = args.out or common.default_out("fit")
 
@@ -178,6 +180,7 @@ def run(args: argparse.Namespace) -> int:
             "band": args.band,
             "steps": evaluator.steps,
             "start_lap": problem.start_lap,
+            "start_lap_source": problem.start_lap_source,
             "targets": [{"file": str(p) if p else "synthetic", "lap": t.lap} for p, t in problem.targets],
             "initial": problem.initial_source,
             "grid": vars(problem.grid),

@@ -22,7 +22,9 @@ def add_target_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("targets and objective")
     g.add_argument("--target", action="append", default=[], metavar="FILE@LAP",
                    help="measured profile after lap LAP (repeatable: several laps combine into one cost)")
-    g.add_argument("--start-lap", type=int, default=5, help="lap of the initial surface (default 5, the thesis's)")
+    g.add_argument("--start-lap", type=int, default=None,
+                   help="lap of the initial surface (default: the lap in the --initial file's name, lapNN or "
+                        "VueltaNN, else 5, the thesis's)")
     g.add_argument("--objective", choices=sorted(OBJECTIVES), default="direct", help="cost function (default direct, the thesis's)")
     g.add_argument("--band", default=None, metavar="LO:HI",
                    help="wavelength band in mm for band/logpsd (default 0.5-2 x the measured peak wavelength)")
@@ -51,19 +53,22 @@ class Problem:
     targets: list[tuple[Path | None, Target]]
     objective: MultiTargetObjective
     start_lap: int
+    start_lap_source: str
 
 
-def build_problem(args: argparse.Namespace) -> Problem:
-    """Grid, initial surface and targets from the options (the lab's grid by default)."""
+def build_problem(args: argparse.Namespace, members: int = 1) -> Problem:
+    """Grid, initial surface and targets from the options (the lab's grid by default);
+    the grid is refused when ``members`` surfaces of it cannot fit."""
     if args.initial is not None and not args.target:
         raise InputError("--target FILE@LAP is required with --initial")
     if args.target and args.initial is None:
         raise InputError("--initial FILE is required with --target")
-    grid = common.grid_from_args(args)
+    start, start_source = common.start_lap(args, default=5)
+    grid = common.grid_from_args(args, members)
     initial, source = common.initial_surface(args, grid)
-    targets = [parse_target(t, grid.nx, grid.dx_mm, args.start_lap) for t in args.target]
+    targets = [parse_target(t, grid.nx, grid.dx_mm, start) for t in args.target]
     objective = MultiTargetObjective([t for _, t in targets], args.objective, grid.dx_mm, parse_band(args.band))
-    return Problem(grid, initial, source, targets, objective, args.start_lap)
+    return Problem(grid, initial, source, targets, objective, start, start_source)
 
 
 def batched_objective(problem: Problem, space: ParameterSpace, args: argparse.Namespace) -> BatchedObjective:
@@ -89,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
     problem = build_problem(args)
     values = {"L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
     params = ModelParams.broadcast(1, **values)
+    common.check_params(params, args, problem.initial, max(problem.objective.laps) - problem.start_lap)
     space = ParameterSpace.build(PARAM_NAMES, {}, {}, problem.grid.nx)
     evaluator = batched_objective(problem, space, args)
     profiles = evaluator.profiles_at_laps(params)
@@ -104,7 +110,8 @@ def run(args: argparse.Namespace) -> int:
     out = {
         "cost": cost, "objective": args.objective, "params": params.as_dict(0),
         "L0_mod_nx": float(np.mod(params.L0[0], problem.grid.nx)),
-        "steps": evaluator.steps, "start_lap": problem.start_lap, "grid": vars(problem.grid),
+        "steps": evaluator.steps, "start_lap": problem.start_lap,
+        "start_lap_source": problem.start_lap_source, "grid": vars(problem.grid),
         "options": common.options_from_args(args).as_dict(), "device": evaluator.device_used,
         "targets": per_lap,
     }

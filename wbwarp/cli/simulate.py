@@ -32,7 +32,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     common.add_model_options(p)
     g = p.add_argument_group("run")
     g.add_argument("--steps", type=int, default=None, help="laps to simulate (default 300; 75 with --initial)")
-    g.add_argument("--start-lap", type=int, default=None, help="lap number of the initial surface (default 0; 5 with --initial)")
+    g.add_argument("--start-lap", type=int, default=None, help="lap number of the initial surface (default: the lap in the --initial file's name, "
+                   "lapNN or VueltaNN, else 5 with --initial and 0 without)")
     g.add_argument("--save-every", type=int, default=None, help="save the cut profile every N laps (default: steps/10)")
     g.add_argument("--cut-row", type=int, default=None, help="row (y index) of the saved profile (default ny // 2)")
     common.add_output_options(p, "simulate")
@@ -56,12 +57,13 @@ def run(args: argparse.Namespace) -> int:
     if args.save_every is not None and args.save_every < 1:
         raise common.InputError(f"--save-every {args.save_every}: must be >= 1")
     save_every = args.save_every or max(1, steps // 10)
-    start_lap = args.start_lap if args.start_lap is not None else (5 if args.initial else 0)
+    start_lap, start_lap_source = common.start_lap(args, default=0)
     cut_row = grid.ny // 2 if args.cut_row is None else args.cut_row
     if not 0 <= cut_row < grid.ny:
         raise common.InputError(f"--cut-row {cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
     h0, source = common.initial_surface(args, grid)
     params = ModelParams.broadcast(1, L0=common.lab_or_demo(args, "L0"), b=common.lab_or_demo(args, "b"), D=args.D, Q=args.Q)
+    common.check_params(params, args, h0, steps)
     options = common.options_from_args(args)
     out = args.out or common.default_out("simulate")
 
@@ -106,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
             "steps_requested": steps,
             "steps_done": sim.step,
             "start_lap": start_lap,
+            "start_lap_source": start_lap_source,
             "initial": source,
             "grid": {"nx": grid.nx, "ny": grid.ny, "dx_mm": grid.dx_mm},
             "params": params.as_dict(0),

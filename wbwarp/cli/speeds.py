@@ -21,6 +21,7 @@ from ..fit.pso import parse_pso_options
 from ..fit.space import ParameterSpace, parse_bounds, parse_names
 from ..metrics.objectives import OBJECTIVES
 from ..output import atomic_output_dir, write_json
+from ..profiles import load_profile
 from ..progress import bar
 from ..studies.speeds import StudyResult, StudySetup, discover, result_rows, run_study, summary
 from ..studies.speeds_plots import speeds_figure
@@ -63,21 +64,28 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _setup(args: argparse.Namespace) -> StudySetup:
+def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
     if args.start_lap < 0 or args.target_lap <= args.start_lap:
         raise InputError(f"--target-lap {args.target_lap}: must come after --start-lap {args.start_lap} (>= 0)")
-    grid = common.grid_from_args(args)
+    common.check_seed(args.seed, pso=True)
+    pso = parse_pso_options(args.pso)
     names = None if args.speeds is None else [n.strip() for n in args.speeds.split(",") if n.strip()]
+    grid = common.grid_from_args(args, max(args.particles, 1))
     runs = discover(args.folder, args.start_lap, args.target_lap, names)
+    common.check_run_size(args, grid, max(args.particles, 1) * len(runs))
     fitted = parse_names(args.fit)
     fixed = {"L0": common.LAB["L0"] if args.L0 is None else args.L0, "b": common.LAB["b"] if args.b is None else args.b,
              "D": args.D, "Q": args.Q}
     space = ParameterSpace.build(fitted, parse_bounds(args.bounds), {k: v for k, v in fixed.items() if k not in fitted},
                                  grid.nx)
+    initials = np.stack([load_profile(r.initial, grid.nx, grid.dx_mm) for r in runs])
+    common.check_params(space.to_params(np.stack([space.lower, space.upper])), args, initials,
+                        args.target_lap - args.start_lap, {n: f"--bounds {n}" for n in space.names})
     if args.cut_row is not None and not 0 <= args.cut_row < grid.ny:
         raise InputError(f"--cut-row {args.cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
     return StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
-                      common.options_from_args(args), args.objective, parse_band(args.band), args.device, args.cut_row)
+                      common.options_from_args(args), args.objective, parse_band(args.band), args.device,
+                      args.cut_row), pso
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
@@ -126,8 +134,7 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
 
 
 def run(args: argparse.Namespace) -> int:
-    setup = _setup(args)
-    pso = parse_pso_options(args.pso)
+    setup, pso = _setup(args)
     out = args.out or common.default_out("speeds")
     with atomic_output_dir(out, overwrite=args.overwrite) as tmp:
         progress = bar(args.iters, "speeds", "iter", quiet=args.quiet)

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pyswarms.single import GlobalBestPSO
 
-from ..errors import InputError
+from ..errors import InputError, excerpt
 from .space import ParameterSpace
 
 #: The thesis's PSO options.
@@ -28,15 +28,21 @@ def parse_pso_options(text: str | None) -> dict[str, float]:
     opts = dict(THESIS_PSO)
     if not text:
         return opts
+    given: set[str] = set()
     for item in text.split(","):
         key, sep, value = item.partition("=")
         key = key.strip()
         if not sep or key not in THESIS_PSO:
-            raise InputError(f"--pso {item!r}: expected c1=, c2= or w= followed by a number")
+            raise InputError(f"--pso {excerpt(item)}: expected c1=, c2= or w= followed by a number")
+        if key in given:
+            raise InputError(f"--pso {excerpt(text)}: {key} is given twice")
+        given.add(key)
         try:
             opts[key] = float(value)
         except ValueError:
-            raise InputError(f"--pso {item!r}: {value!r} is not a number") from None
+            raise InputError(f"--pso {excerpt(item)}: {excerpt(value)} is not a number") from None
+        if not (np.isfinite(opts[key]) and opts[key] >= 0):
+            raise InputError(f"--pso {excerpt(item)}: {key} must be a finite number >= 0")
     return opts
 
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, excerpt
 from ..params import D_MAX, PARAM_NAMES, ModelParams, parse_name_list
 
 
@@ -24,18 +24,20 @@ def parse_bounds(text: str | None) -> dict[str, tuple[float, float]]:
         name, sep, rng = item.partition("=")
         name = name.strip()
         if not sep or ":" not in rng:
-            raise InputError(f"--bounds {item!r}: expected NAME=lo:hi")
+            raise InputError(f"--bounds {excerpt(item)}: expected NAME=lo:hi")
+        if name in out:
+            raise InputError(f"--bounds {excerpt(text)}: {name} is bounded twice")
         if name not in PARAM_NAMES:
-            raise InputError(f"--bounds {item!r}: unknown parameter {name!r} (choose from {', '.join(PARAM_NAMES)})")
+            raise InputError(f"--bounds {excerpt(item)}: unknown parameter {excerpt(name)} (choose from {', '.join(PARAM_NAMES)})")
         lo_s, hi_s = rng.split(":", 1)
         try:
             lo, hi = float(lo_s), float(hi_s)
         except ValueError:
-            raise InputError(f"--bounds {item!r}: lo and hi must be numbers") from None
+            raise InputError(f"--bounds {excerpt(item)}: lo and hi must be numbers") from None
         if not (np.isfinite(lo) and np.isfinite(hi)):
-            raise InputError(f"--bounds {item!r}: lo and hi must be finite")
+            raise InputError(f"--bounds {excerpt(item)}: lo and hi must be finite")
         if lo >= hi:
-            raise InputError(f"--bounds {item!r}: lo must be < hi")
+            raise InputError(f"--bounds {excerpt(item)}: lo must be < hi")
         out[name] = (lo, hi)
     return out
 

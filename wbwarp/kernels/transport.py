@@ -73,10 +73,17 @@ def get_kernels(dtype: str, landing: str) -> tuple[wp.Kernel, wp.Kernel]:
 
     @wp.func
     def periodic_index(t: real, size: int):
-        """Integer-valued ``t`` reduced modulo ``size`` (exact for |t| < 2**53 in float64)."""
+        """Integer-valued ``t`` reduced modulo ``size`` (exact for |t| < 2**53 in float64).
+
+        Always in [0, size): a NaN, infinite or too large ``t`` (refused by the parameter
+        checks) gives 0 rather than an index outside the row.
+        """
         s = real(size)
         r = t - wp.floor(t / s) * s
-        return wrap(int(r), size)
+        i = int(0)
+        if r >= -s and r < s:  # false for NaN
+            i = wrap(int(r), size)
+        return i
 
     @wp.func
     def flat_height(g: wp.array(dtype=real), n: wp.array(dtype=count_t), i: int, q: real, pending: int):
@@ -114,7 +121,10 @@ def get_kernels(dtype: str, landing: str) -> tuple[wp.Kernel, wp.Kernel]:
         if wp.static(linear):
             # split by the fraction of the jump itself, the same for every source cell
             whole = wp.floor(jump)
-            upper = wp.int64(wp.rint((jump - whole) * grain))
+            frac = jump - whole
+            if not (frac >= zero and frac < real(1.0)):  # NaN or infinite jump
+                frac = zero
+            upper = wp.int64(wp.rint(frac * grain))
             i0 = periodic_index(real(x) + whole, nx)
             wp.atomic_add(counts, row + i0, grain_units - upper)
             wp.atomic_add(counts, row + wrap(i0 + 1, nx), upper)

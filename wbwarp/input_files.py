@@ -1,0 +1,68 @@
+"""Reading a user's input file safely: regular files only, with a bound on the size.
+
+A FIFO would block, ``/dev/zero`` never ends and a sparse multi-gigabyte file takes
+minutes to read: all are refused at once, before reading, with a one-line message
+naming the file. A symbolic-link loop or a dangling link is called what it is.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import stat
+from pathlib import Path
+
+from .errors import InputError
+
+
+def _kind(mode: int) -> str:
+    """What a non-regular file is, in words."""
+    if stat.S_ISDIR(mode):
+        return "a directory"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO (named pipe)"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def _open_error(path: Path, exc: OSError) -> InputError:
+    if exc.errno == errno.ELOOP:
+        return InputError(f"{path}: symbolic link loop")
+    if exc.errno == errno.ENOENT:
+        if path.is_symlink():
+            return InputError(f"{path}: symbolic link to a missing file ({os.readlink(path)})")
+        return InputError(f"{path}: no such file")
+    return InputError(f"{path}: cannot read ({exc.strerror or exc})")
+
+
+def read_regular_file(path: str | Path, max_bytes: int, what: str = "file") -> bytes:
+    """The bytes of the regular file ``path``, refusing anything else or more than ``max_bytes``.
+
+    The file is opened without blocking and checked with ``fstat`` on the open
+    descriptor, so a FIFO or device put in its place after the check is refused too.
+    ``what`` names the expected content in messages ("profile file", ...).
+    """
+    path = Path(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+    except OSError as exc:
+        raise _open_error(path, exc) from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(f"{path}: is {_kind(st.st_mode)}, expected a {what}")
+        if st.st_size > max_bytes:
+            raise InputError(f"{path}: is {st.st_size / 2**20:.1f} MiB, more than a {what} can be "
+                             f"({max_bytes / 2**20:g} MiB)")
+        with os.fdopen(fd, "rb", closefd=False) as f:
+            data = f.read(max_bytes + 1)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    finally:
+        os.close(fd)
+    if len(data) > max_bytes:
+        raise InputError(f"{path}: more than {max_bytes / 2**20:g} MiB, more than a {what} can be")
+    return data
