@@ -170,7 +170,7 @@ def test_resample_exact_fit_is_accepted() -> None:
 
 
 def test_resample_refuses_short_profile_with_suggested_nx() -> None:
-    p = _profile([0.001, 4.460], [0.0, 1.0])  # covers 4459.0 mm
+    p = _profile(np.linspace(0.001, 4.460, 4460), np.zeros(4460))  # covers 4459.0 mm, a sample per mm
     with pytest.raises(InputError) as info:
         resample_profile(p, nx=5000)
     assert str(info.value) == (

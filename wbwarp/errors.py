@@ -21,14 +21,15 @@ def where(path: object, line: int | None = None) -> str:
 EXCERPT_CHARS = 40
 
 
-def excerpt(text: object, limit: int = EXCERPT_CHARS) -> str:
+def excerpt(text: object, limit: int = EXCERPT_CHARS, quote: bool = False) -> str:
     """A short, escaped quotation of bad input for a one-line message.
 
-    Non-ASCII and control characters are escaped (``ascii``), so binary bytes and line
-    breaks cannot reach the terminal; text longer than ``limit`` characters is cut and
-    its full length given.
+    Short printable ASCII text is given as it is; anything else is quoted with its
+    non-ASCII and control characters escaped (``ascii``), so binary bytes and line breaks
+    cannot reach the terminal, and text longer than ``limit`` characters is cut, with
+    its full length given. ``quote`` quotes short text too (as ``repr`` would).
     """
     s = str(text)
     if len(s) <= limit:
-        return ascii(s)
+        return s if s.isascii() and s.isprintable() and not quote else ascii(s)
     return f"{ascii(s[:limit])}... ({len(s)} characters)"

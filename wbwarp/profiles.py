@@ -81,10 +81,10 @@ def _parse_rows(path: Path, lines: list[str]) -> tuple[list[float], list[float]]
             if lineno == 1:
                 continue  # header line
             raise InputError(
-                f"{where(path, lineno)}: expected 2 numbers (x in m, height in mm), got {excerpt(line.strip())}"
+                f"{where(path, lineno)}: expected 2 numbers (x in m, height in mm), got {excerpt(line.strip(), quote=True)}"
             )
         if not (math.isfinite(pair[0]) and math.isfinite(pair[1])):
-            raise InputError(f"{where(path, lineno)}: value is not finite, got {excerpt(line.strip())}")
+            raise InputError(f"{where(path, lineno)}: value is not finite, got {excerpt(line.strip(), quote=True)}")
         xs.append(pair[0])
         zs.append(pair[1])
     return xs, zs
@@ -147,7 +147,8 @@ def resample_profile(profile: MeasuredProfile, nx: int, dx_mm: float = 1.0) -> n
 
     Exactly the thesis code's steps: subtract the mean of the raw heights, shift x
     (converted to mm) to start at 0, and interpolate linearly. A profile shorter
-    than the grid is refused rather than extrapolated.
+    than the grid is refused rather than extrapolated, and so is one sampled more than
+    :data:`MAX_SPACING_CELLS` cells apart (its x is not in metres).
     """
     _check_grid(nx, dx_mm)
     with np.errstate(over="ignore", invalid="ignore"):
@@ -155,16 +156,16 @@ def resample_profile(profile: MeasuredProfile, nx: int, dx_mm: float = 1.0) -> n
     if not np.all(np.isfinite(z)):
         raise InputError(f"{profile.path}: heights too large (the mean-removed heights overflow float64)")
     x_mm = profile.x_m * 1000 - np.min(profile.x_m) * 1000
-    spacing_mm = float(np.median(np.diff(x_mm)))
-    if nx > 1 and spacing_mm > MAX_SPACING_CELLS * dx_mm:
-        raise InputError(f"{profile.path}: a sample every {spacing_mm:.4g} mm for a grid of {dx_mm:g} mm cells: "
-                         "x must be in metres (is it in mm?)")
     need_mm = (nx - 1) * dx_mm
     if need_mm > x_mm[-1]:
         raise InputError(
             f"{profile.path}: profile covers {x_mm[-1]:.1f} mm but a grid of nx={nx} cells "
             f"of {dx_mm:g} mm needs {need_mm:.1f} mm; use --nx {_largest_nx(x_mm[-1], dx_mm)} or less"
         )
+    spacing_mm = float(np.median(np.diff(x_mm)))
+    if nx > 1 and spacing_mm > MAX_SPACING_CELLS * dx_mm:
+        raise InputError(f"{profile.path}: a sample every {spacing_mm:.4g} mm for a grid of {dx_mm:g} mm cells: "
+                         "x must be in metres (is it in mm?)")
     grid = np.arange(nx, dtype=np.float64) * dx_mm
     return np.interp(grid, x_mm, z).astype(np.float64, copy=False)
 

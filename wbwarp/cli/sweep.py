@@ -31,7 +31,9 @@ from ..profiles import load_profile
 from ..progress import bar
 from ..studies.grid import SweepGrid, parse_initials, parse_vary
 from ..studies.spectra import DETERMINISTIC
-from ..studies.sweep import CSV_HEADER, ChunkRunner, SweepSetup, chunk_params, chunks, default_chunk, format_rows
+from ..params import ModelParams
+from ..studies.sweep import (CSV_HEADER, ChunkRunner, SweepSetup, check_rows, chunk_params, chunks, default_chunk,
+                              format_rows)
 from ..studies.sweep_plots import SweepTable, read_table, write_sweep_plots
 from ..studies.workfolder import ROWS, WorkFolder, work_path
 from . import common
@@ -101,32 +103,51 @@ def _surfaces(args: argparse.Namespace, grid: common.Grid,
     return out, sources
 
 
-def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str, str]]:
+def _extremes(grid: SweepGrid) -> ModelParams:
+    """Two members holding every parameter's smallest and largest value in the sweep."""
+    values = {n: [v] for n, v in grid.base.items()}
+    for axis in grid.axes:
+        values[axis.name] += [axis.lo, axis.hi]
+    return ModelParams.broadcast(2, **{n: np.array([min(v), max(v)]) for n, v in values.items()})
+
+
+def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str, str], int]:
+    """The sweep, its surface grid, where each initial surface came from and the members per
+    batch, every size and parameter checked before anything large is allocated."""
     initials = parse_initials(args.vary_initial) if args.vary_initial is not None else None
+    start, args.start_lap_source = common.start_lap(args, default=5)
     grid = common.grid_from_args(args)
     objective = None
     if args.target:
         if args.initial is None:
             raise InputError("--initial FILE is required with --target")
-        targets = [parse_target(t, grid.nx, grid.dx_mm, args.start_lap)[1] for t in args.target]
+        targets = [parse_target(t, grid.nx, grid.dx_mm, start)[1] for t in args.target]
         objective = MultiTargetObjective(targets, args.objective, grid.dx_mm, parse_band(args.band), planner=DETERMINISTIC)
-        steps = max(objective.laps) - args.start_lap
+        steps = max(objective.laps) - start
         if args.steps is not None and args.steps != steps:
             raise InputError(f"--steps {args.steps}: the targets need {steps} laps from --start-lap (drop --steps)")
     else:
         steps = common.check_steps(int(common.lab_or_demo(args, "steps")))
-    found, sources = _surfaces(args, grid, initials)
     base = {"L0": float(common.lab_or_demo(args, "L0")), "b": float(common.lab_or_demo(args, "b")),
             "D": float(args.D), "Q": float(args.Q)}
-    sweep_grid = SweepGrid(tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, base, tuple(found))
+    names = initials or ("measured" if args.initial else (args.surface or "random"),)
+    sweep_grid = SweepGrid(tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, base, names)
+    chunk = default_chunk(grid.ny, grid.nx) if args.chunk is None else args.chunk
+    if chunk < 1:
+        raise InputError(f"--chunk {chunk}: must be >= 1")
+    common.check_run_size(args, grid, min(chunk, sweep_grid.points_per_initial))
+    found, sources = _surfaces(args, grid, initials)
+    labels = {a.name: f"--vary {a.name}" for a in sweep_grid.axes}
+    for h in found.values():
+        common.check_params(_extremes(sweep_grid), args, h, steps, labels)
     cut_row = grid.ny // 2 if args.cut_row is None else args.cut_row
     if not 0 <= cut_row < grid.ny:
         raise InputError(f"--cut-row {cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
     for h in found.values():
         crest_to_trough(h[cut_row], grid.dx_mm)  # refuses a grid too short for the amplitude filter
     setup = SweepSetup(sweep_grid, found, common.options_from_args(args), resolve_device(args.device), cut_row,
-                       grid.dx_mm, steps, args.start_lap, objective)
-    return setup, grid, sources
+                       grid.dx_mm, steps, start, objective)
+    return setup, grid, sources, chunk
 
 
 def _definition(args: argparse.Namespace, setup: SweepSetup, grid: common.Grid) -> dict:
@@ -154,13 +175,11 @@ def _best(table: SweepTable) -> dict | None:
 def run(args: argparse.Namespace) -> int:
     if args.resume and args.out is None:
         raise InputError("--resume: give --out DIR, the folder of the interrupted sweep")
-    setup, grid, sources = _setup(args)
-    chunk = default_chunk(grid.ny, grid.nx) if args.chunk is None else args.chunk
-    if chunk < 1:
-        raise InputError(f"--chunk {chunk}: must be >= 1")
+    setup, grid, sources, chunk = _setup(args)
     out = args.out or common.default_out("sweep")
-    folder = WorkFolder.open(out, CSV_HEADER, _definition(args, setup, grid), args.resume, args.overwrite)
     members = setup.grid.members()
+    folder = WorkFolder.open(out, CSV_HEADER, _definition(args, setup, grid), args.resume, args.overwrite,
+                             lambda rows, path: check_rows(rows, members, setup.objective is not None, path))
     runner = ChunkRunner(setup)
     progress = bar(len(members), "sweep", "member", quiet=args.quiet)
     progress.update(len(folder.rows))
@@ -186,6 +205,7 @@ def run(args: argparse.Namespace) -> int:
         "grid": setup.grid.as_dict(),
         "members": len(members),
         "chunk": chunk,
+        "start_lap_source": args.start_lap_source,
         "initial_surfaces": sources,
         "best": best,
         "plots": [p.name for p in plots],

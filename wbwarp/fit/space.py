@@ -28,7 +28,7 @@ def parse_bounds(text: str | None) -> dict[str, tuple[float, float]]:
         if name in out:
             raise InputError(f"--bounds {excerpt(text)}: {name} is bounded twice")
         if name not in PARAM_NAMES:
-            raise InputError(f"--bounds {excerpt(item)}: unknown parameter {excerpt(name)} (choose from {', '.join(PARAM_NAMES)})")
+            raise InputError(f"--bounds {excerpt(item)}: unknown parameter {excerpt(name, quote=True)} (choose from {', '.join(PARAM_NAMES)})")
         lo_s, hi_s = rng.split(":", 1)
         try:
             lo, hi = float(lo_s), float(hi_s)

@@ -13,12 +13,14 @@ mix two initial surfaces. Within one initial:
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, excerpt
+from ..memory import check_host_memory
 from ..params import D_MAX, PARAM_NAMES, parse_name_list
 
 UNITS = {"L0": "cells", "b": "cells/mm", "D": "", "Q": "mm"}
@@ -26,6 +28,9 @@ UNITS = {"L0": "cells", "b": "cells/mm", "D": "", "Q": "mm"}
 
 INITIALS = ("measured", "flat", "random")
 """Initial surfaces ``--vary-initial`` can name."""
+
+MEMBER_BYTES = 2048
+"""Host memory a member of a sweep holds (its parameters, its row, its share of the tables), bytes."""
 
 
 def label(name: str) -> str:
@@ -55,30 +60,30 @@ def parse_vary(text: str) -> Axis:
     name, sep, spec = text.partition("=")
     name = name.strip()
     if not sep:
-        raise InputError(f"--vary {text}: expected NAME=lo:hi:count (e.g. L0=100:4400:64)")
+        raise InputError(f"--vary {excerpt(text)}: expected NAME=lo:hi:count (e.g. L0=100:4400:64)")
     if name not in PARAM_NAMES:
-        raise InputError(f"--vary {text}: unknown parameter {name!r} (choose from {', '.join(PARAM_NAMES)})")
+        raise InputError(f"--vary {excerpt(text)}: unknown parameter {excerpt(name, quote=True)} (choose from {', '.join(PARAM_NAMES)})")
     fields = spec.split(":")
     if len(fields) != 3:
-        raise InputError(f"--vary {text}: expected NAME=lo:hi:count (e.g. {name}=1:10:5)")
+        raise InputError(f"--vary {excerpt(text)}: expected NAME=lo:hi:count (e.g. {name}=1:10:5)")
     try:
         lo, hi = float(fields[0]), float(fields[1])
     except ValueError:
-        raise InputError(f"--vary {text}: lo and hi must be numbers") from None
+        raise InputError(f"--vary {excerpt(text)}: lo and hi must be numbers") from None
     try:
         count = int(fields[2])
     except ValueError:
-        raise InputError(f"--vary {text}: count {fields[2]!r} is not an integer") from None
+        raise InputError(f"--vary {excerpt(text)}: count {excerpt(fields[2], quote=True)} is not an integer") from None
     if not (np.isfinite(lo) and np.isfinite(hi)):
-        raise InputError(f"--vary {text}: lo and hi must be finite")
+        raise InputError(f"--vary {excerpt(text)}: lo and hi must be finite")
     if count < 1:
-        raise InputError(f"--vary {text}: count must be >= 1")
+        raise InputError(f"--vary {excerpt(text)}: count must be >= 1")
     if lo > hi:
-        raise InputError(f"--vary {text}: lo must be <= hi")
+        raise InputError(f"--vary {excerpt(text)}: lo must be <= hi")
     if name == "D" and (lo < 0 or hi >= D_MAX):
-        raise InputError(f"--vary {text}: D must stay in [0, {D_MAX}) (creep is unstable beyond)")
+        raise InputError(f"--vary {excerpt(text)}: D must stay in [0, {D_MAX}) (creep is unstable beyond)")
     if name == "Q" and lo < 0:
-        raise InputError(f"--vary {text}: Q must be >= 0 (mm)")
+        raise InputError(f"--vary {excerpt(text)}: Q must be >= 0 (mm)")
     return Axis(name, lo, hi, count)
 
 
@@ -113,6 +118,8 @@ class SweepGrid:
             raise InputError("--one-at-a-time: name the parameters to vary with --vary NAME=lo:hi:count")
         if not self.axes and len(self.initials) < 2:
             raise InputError("sweep: nothing varies; give --vary NAME=lo:hi:count or --vary-initial")
+        what = "--vary " + " ".join(f"{a.name}={a.lo:g}:{a.hi:g}:{a.count}" for a in self.axes)
+        check_host_memory(self.size * MEMBER_BYTES, f"{what}: {self.size} members")
 
     def _points(self) -> list[dict[str, float]]:
         if self.one_at_a_time:
@@ -125,7 +132,7 @@ class SweepGrid:
         """Parameter sets run from each initial surface."""
         if self.one_at_a_time:
             return sum(a.count for a in self.axes)
-        return int(np.prod([a.count for a in self.axes], dtype=np.int64))
+        return math.prod(a.count for a in self.axes)
 
     @property
     def size(self) -> int:

@@ -22,8 +22,11 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
+
+from ..errors import InputError, excerpt, where
 
 from ..fit.problem import BatchedObjective
 from ..fit.space import ParameterSpace
@@ -129,3 +132,31 @@ def format_rows(chunk: list[Member], final: np.ndarray, costs: np.ndarray | None
                   *(repr(float(metrics[c][k])) for c in ("wavelength_mm", "amplitude_mm", "rms_mm"))]
         lines.append(",".join(fields))
     return lines
+
+
+def check_rows(rows: list[str], members: list[Member], has_cost: bool, path: Path) -> None:
+    """Refuse resumed rows (csv lines of ``path``, from line 2) that this sweep could not
+    have written: a wrong column count, a member index, initial surface or parameter that
+    differs from the grid's, a cost where there is none (or none where there is one), or a
+    metric that is not a number (as ``repr(float)`` writes them, ``nan`` included)."""
+    columns = CSV_HEADER.split(",")
+    if len(rows) > len(members):
+        raise InputError(f"{path}: {len(rows)} rows, but the sweep has {len(members)} members")
+    for k, (row, m) in enumerate(zip(rows, members)):
+        line = where(path, k + 2)
+        fields = row.split(",")
+        if len(fields) != len(columns):
+            raise InputError(f"{line}: expected {len(columns)} columns, got {len(fields)}: {excerpt(row, 60)}")
+        expected = [str(m.index), m.initial, *(repr(float(m.params[n])) for n in PARAM_NAMES)]
+        for name, got, want in zip(columns, fields, expected):
+            if got != want:
+                raise InputError(f"{line}: {name} is {excerpt(got)}, member {k} of the grid has {want}")
+        cost, metrics = fields[len(expected)], fields[len(expected) + 1:]
+        if (cost != "") != has_cost:
+            raise InputError(f"{line}: cost {excerpt(cost)}: " + ("expected a number (the sweep has targets)"
+                                                                   if has_cost else "expected none (no targets)"))
+        for name, value in zip(columns[len(expected) + (0 if has_cost else 1):], ([cost] if has_cost else []) + metrics):
+            try:
+                float(value)
+            except ValueError:
+                raise InputError(f"{line}: {name} {excerpt(value)} is not a number") from None

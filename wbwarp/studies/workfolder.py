@@ -5,25 +5,33 @@ A sweep with ``--out DIR`` works in ``DIR.partial/`` beside it:
 - ``sweep.csv``: the header and one row per member done so far, rewritten whole
   (temporary file + rename) after every chunk, so it is never half written;
 - ``state.json``: the sweep's definition (every option that shapes the rows), the
-  compute wall time so far and the number of sessions.
+  SHA-256 digest of every row written, the compute wall time so far and the number
+  of sessions.
 
 When the last chunk is done the plots and ``sweep.json`` are written there,
 ``state.json`` is removed and ``DIR.partial`` is renamed to ``DIR``: the finished
 folder appears whole, as every wbwarp output does. After an interruption,
 ``DIR.partial/sweep.csv`` holds the rows computed; the same command with ``--resume``
-checks that the definition is unchanged and continues after the last row.
+checks, before computing anything, that the definition is unchanged (naming the first
+field that differs), that every row is the one the sweep wrote (its digest) and that
+the caller's ``check_rows`` accepts them, and continues after the last row. Rows
+beyond the digests (written just before a kill, with no state saved after them) are
+computed again.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError, where
+from ..errors import InputError, excerpt, where
+from ..input_files import read_regular_file
 from ..output import check_output_dir, write_json
 
 ROWS = "sweep.csv"
@@ -45,6 +53,50 @@ def _short(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def row_digest(row: str) -> str:
+    """Fingerprint of one csv row (SHA-256, 16 hex digits), kept in ``state.json``."""
+    return hashlib.sha256(row.encode()).hexdigest()[:16]
+
+
+def first_difference(was: Any, now: Any, path: str = "") -> tuple[str, Any, Any] | None:
+    """The first field (``grid.axes[0].count``) where two JSON values differ, with both values."""
+    if isinstance(was, dict) and isinstance(now, dict):
+        for key in sorted(set(was) | set(now), key=str):
+            found = first_difference(was.get(key), now.get(key), f"{path}.{key}" if path else str(key))
+            if found:
+                return found
+        return None
+    if isinstance(was, list) and isinstance(now, list) and len(was) == len(now):
+        for i, (a, b) in enumerate(zip(was, now)):
+            found = first_difference(a, b, f"{path}[{i}]")
+            if found:
+                return found
+        return None
+    return None if was == now else (path, was, now)
+
+
+#: Largest state.json read back (its definition lists every axis value), bytes.
+MAX_STATE_BYTES = 256 * 2**20
+#: Largest sweep.csv read back, bytes.
+MAX_ROWS_BYTES = 8 * 2**30
+
+
+def _read_state(path: Path) -> dict[str, Any]:
+    """``state.json`` checked: a definition, one digest per row, the wall time and sessions."""
+    try:
+        state = json.loads(read_regular_file(path, MAX_STATE_BYTES, "sweep state file"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path}: broken sweep state ({excerpt(exc, 80)}); use --overwrite to start again") from None
+    kinds = {"definition": dict, "rows_sha256": list, "wall_s": (int, float), "sessions": int}
+    bad = [k for k, t in kinds.items() if not isinstance(state, dict) or not isinstance(state.get(k), t)]
+    if bad:
+        raise InputError(f"{path}: incomplete sweep state (missing or wrong {', '.join(bad)}); "
+                         "use --overwrite to start again")
+    if not all(isinstance(d, str) for d in state["rows_sha256"]):
+        raise InputError(f"{path}: incomplete sweep state (rows_sha256 must hold strings); use --overwrite")
+    return state
+
+
 @dataclass
 class WorkFolder:
     """Rows done so far (csv lines without newline) and the bookkeeping of ``DIR.partial``."""
@@ -55,15 +107,24 @@ class WorkFolder:
     rows: list[str]
     wall_s: float
     sessions: int
+    digests: list[str] = field(default_factory=list)
 
     @classmethod
-    def open(cls, out: Path, header: str, definition: dict[str, Any], resume: bool, overwrite: bool) -> WorkFolder:
-        """Start ``DIR.partial`` afresh, or with ``resume`` continue the one there."""
+    def open(cls, out: Path, header: str, definition: dict[str, Any], resume: bool, overwrite: bool,
+             check_rows: Callable[[list[str], Path], None] | None = None) -> WorkFolder:
+        """Start ``DIR.partial`` afresh, or with ``resume`` continue the one there.
+
+        ``check_rows(rows, csv_path)`` validates resumed rows against the sweep (raising
+        :class:`InputError`) before anything is computed.
+        """
         out = Path(out)
-        check_output_dir(out, overwrite)
         work = work_path(out)
+        if resume and not (work.exists() or work.is_symlink()):
+            done = " (it holds a finished sweep)" if (out / "sweep.json").is_file() else ""
+            raise InputError(f"--resume: nothing to resume, no interrupted sweep in {work}{done}")
+        check_output_dir(out, overwrite)
         if work.exists() and resume:
-            return cls._resume(work, header, _plain(definition))
+            return cls._resume(work, header, _plain(definition), check_rows)
         if work.exists() and not overwrite:
             raise InputError(f"--out {out}: an interrupted sweep is in {work} (pass --resume to continue it, "
                              "or --overwrite to start again)")
@@ -75,31 +136,43 @@ class WorkFolder:
         return folder
 
     @classmethod
-    def _resume(cls, work: Path, header: str, definition: dict[str, Any]) -> WorkFolder:
+    def _resume(cls, work: Path, header: str, definition: dict[str, Any],
+                check_rows: Callable[[list[str], Path], None] | None) -> WorkFolder:
         state_path, rows_path = work / STATE, work / ROWS
         if not state_path.is_file() or not rows_path.is_file():
             raise InputError(f"--resume: {work} lacks {STATE} or {ROWS} (not an interrupted sweep; use --overwrite)")
-        state = json.loads(state_path.read_text())
-        for key in sorted(set(definition) | set(state["definition"])):
-            was, now = state["definition"].get(key), definition.get(key)
-            if was != now:
-                raise InputError(f"--resume: {key} differs from the interrupted sweep in {work} "
-                                 f"(was {_short(was)}, now {_short(now)})")
-        lines = rows_path.read_text().split("\n")
+        state = _read_state(state_path)
+        diff = first_difference(state["definition"], definition)
+        if diff:
+            key, was, now = diff
+            raise InputError(f"--resume: {key} differs from the interrupted sweep in {work} "
+                             f"(was {_short(was)}, now {_short(now)})")
+        text = read_regular_file(rows_path, MAX_ROWS_BYTES, "sweep table").decode(errors="replace")
+        lines = text.split("\n")
         if lines[0] != header or lines[-1] != "":
             raise InputError(f"{where(rows_path, 1)}: not a sweep table of this version (header differs)")
+        digests = state["rows_sha256"]
         rows = lines[1:-1]
-        for k, row in enumerate(rows):
-            if row.split(",", 1)[0] != str(k):
-                raise InputError(f"{where(rows_path, k + 2)}: expected the row of member {k}")
-        return cls(work, header, definition, rows, float(state["wall_s"]), int(state["sessions"]) + 1)
+        if len(rows) < len(digests):
+            raise InputError(f"{rows_path}: {len(rows)} rows, but the sweep wrote {len(digests)} "
+                             "(rows removed?); use --overwrite to start again")
+        rows = rows[: len(digests)]  # rows after the last saved state are computed again
+        for k, (row, digest) in enumerate(zip(rows, digests)):
+            if row_digest(row) != digest:
+                raise InputError(f"{where(rows_path, k + 2)}: the row of member {k} is not the one the sweep "
+                                 f"wrote (edited?): {excerpt(row, 60)}; use --overwrite to start again")
+        if check_rows is not None:
+            check_rows(rows, rows_path)
+        return cls(work, header, definition, rows, float(state["wall_s"]), int(state["sessions"]) + 1, list(digests))
 
     def save(self) -> None:
-        """Write the rows and the state, each atomically."""
+        """Write the rows and then the state (with the rows' digests), each atomically."""
         tmp = self.path / (ROWS + ".tmp")
         tmp.write_text("\n".join([self.header, *self.rows]) + "\n")
         os.replace(tmp, self.path / ROWS)
-        write_json(self.path / STATE, {"definition": self.definition, "wall_s": self.wall_s, "sessions": self.sessions})
+        self.digests.extend(row_digest(r) for r in self.rows[len(self.digests):])
+        write_json(self.path / STATE, {"definition": self.definition, "rows_sha256": self.digests,
+                                       "wall_s": self.wall_s, "sessions": self.sessions})
 
     def add(self, rows: list[str], wall_s: float) -> None:
         """Keep the rows of one more chunk, and the seconds it took."""
