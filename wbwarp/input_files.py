@@ -1,4 +1,4 @@
-"""Reading a user's input file safely: regular files only, with a bound on the size.
+"""Reading a user's input files safely: regular files only, with a bound on the size.
 
 A FIFO would block, ``/dev/zero`` never ends and a sparse multi-gigabyte file takes
 minutes to read: all are refused at once, before reading, with a one-line message
@@ -8,11 +8,14 @@ naming the file. A symbolic-link loop or a dangling link is called what it is.
 from __future__ import annotations
 
 import errno
+import io
 import os
 import stat
 from pathlib import Path
 
-from .errors import InputError
+import numpy as np
+
+from .errors import InputError, excerpt
 
 
 def _kind(mode: int) -> str:
@@ -66,3 +69,27 @@ def read_regular_file(path: str | Path, max_bytes: int, what: str = "file") -> b
     if len(data) > max_bytes:
         raise InputError(f"{path}: more than {max_bytes / 2**20:g} MiB, more than a {what} can be")
     return data
+
+
+#: Largest surface file (.npy) read back, bytes.
+MAX_NPY_BYTES = 4 * 2**30
+
+
+def read_surface_npy(path: str | Path) -> np.ndarray:
+    """A height field (ny, nx) in mm saved by wbwarp (``initial.npy``, ``final.npy``).
+
+    Loaded with ``allow_pickle=False``: a file holding Python objects (which loading
+    could run as code) is refused, as is anything but a finite 2-D float array.
+    """
+    path = Path(path)
+    data = read_regular_file(path, MAX_NPY_BYTES, "surface file (.npy)")
+    try:
+        h = np.load(io.BytesIO(data), allow_pickle=False)
+    except (ValueError, OSError, EOFError) as exc:
+        raise InputError(f"{path}: not a plain numpy array file ({excerpt(exc, 80)})") from None
+    if not isinstance(h, np.ndarray) or h.ndim != 2 or h.dtype.kind != "f":
+        raise InputError(f"{path}: expected a 2-D float array of heights (mm), got "
+                         f"{getattr(h, 'dtype', type(h).__name__)} of shape {getattr(h, 'shape', '?')}")
+    if not np.all(np.isfinite(h)):
+        raise InputError(f"{path}: heights must be finite (found NaN or inf)")
+    return h

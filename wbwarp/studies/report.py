@@ -41,6 +41,7 @@ from ..errors import InputError
 from ..metrics.amplitude import crest_to_trough
 from ..output import atomic_output_dir
 from ..params import ModelOptions, ModelParams
+from ..input_files import read_surface_npy
 from ..profiles import lap_files_beside, load_profile
 from ..simulation import Simulation
 from . import report_figures as figs
@@ -170,7 +171,7 @@ def simulate_report(folder: Path, report: Report, out: Path, device: str) -> Non
           f"Space-time diagram of the {len(laps)} saved cut profiles (row {row}).", report)
     every = None
     if nx * ny * r["steps_done"] <= RERUN_MAX_UPDATES:
-        h0 = np.load(folder / "initial.npy")
+        h0 = read_surface_npy(folder / "initial.npy")
         s, amp, _ = rerun(h0, r["params"], r["options"], device, int(r["steps_done"]), row, dx, set())
         every = (start + s, amp)
     else:
