@@ -344,3 +344,43 @@ def test_case19_start_lap_from_the_file_name(work: Path) -> None:
     assert done.returncode == 0, done.stderr[-2000:]
     score = json.loads(done.stdout)
     assert score["start_lap"] == 20 and score["start_lap_source"] == "file name lap20.txt" and score["steps"] == 10
+
+
+# -- the checks behind the cases, in-process --------------------------------------------------
+
+def test_jump_limit_is_the_exact_integer_range_of_the_dtype() -> None:
+    """Jumps just below 2**24 (float32) / 2**53 (float64) pass, just above are refused."""
+    from wbwarp.errors import InputError
+    from wbwarp.params import EXACT_INTEGER, ModelParams, check_representable, reachable_height_mm
+
+    flat = np.zeros((1, 64))
+    for dtype, exact in EXACT_INTEGER.items():
+        margin = reachable_height_mm(0.0, 0.2, 64, 1) + 64  # b = 1: b*h + the largest x
+        check_representable(ModelParams.broadcast(1, L0=exact - margin - 1, b=1.0, Q=0.2), dtype, flat, 10)
+        with pytest.raises(InputError, match="--L0"):
+            check_representable(ModelParams.broadcast(1, L0=exact, b=1.0, Q=0.2), dtype, flat, 10)
+
+
+def test_lap_from_name() -> None:
+    from wbwarp.profiles import lap_from_name
+
+    assert [lap_from_name(n) for n in ("laps/lap20.txt", "Vuelta05.txt", "vuelta_80.csv", "LAP3.txt")] == [20, 5, 80, 3]
+    assert [lap_from_name(n) for n in ("profile.txt", "lap.txt", "overlap20.txt", "lap20b.txt")] == [None] * 4
+
+
+def test_first_difference_names_the_field() -> None:
+    from wbwarp.studies.workfolder import first_difference
+
+    was = {"grid": {"axes": [{"name": "L0", "count": 4}], "mode": "grid"}, "seed": 0}
+    assert first_difference(was, was) is None
+    now = {"grid": {"axes": [{"name": "L0", "count": 5}], "mode": "grid"}, "seed": 0}
+    assert first_difference(was, now) == ("grid.axes[0].count", 4, 5)
+    assert first_difference(was, {**was, "extra": 1}) == ("extra", None, 1)
+
+
+def test_excerpt_is_short_and_escaped() -> None:
+    from wbwarp.errors import excerpt
+
+    assert excerpt("L0=1:2") == "L0=1:2" and excerpt("b", quote=True) == "'b'"
+    long = excerpt("\x1b" + "x" * 10_000)
+    assert len(long) < 80 and long.isascii() and "\x1b" not in long and "10001 characters" in long
