@@ -150,7 +150,7 @@ def reachable_height_mm(initial_abs_max_mm: float, q_max_mm: float, nx: int, lap
 
 
 def check_representable(params: ModelParams, dtype: str, initial: np.ndarray, steps: int,
-                        labels: dict[str, str] | None = None) -> None:
+                        labels: dict[str, str] | None = None, surface: str = "initial surface") -> None:
     """Refuse parameters whose run would overflow or land grains in the wrong cell in ``dtype``.
 
     - every parameter and initial height must be finite in ``dtype`` (float32 overflows
@@ -162,7 +162,8 @@ def check_representable(params: ModelParams, dtype: str, initial: np.ndarray, st
       still exact integers (1e16 in float64 would land every grain on a multiple of 2).
 
     ``labels`` names the option that set each parameter (default ``--L0``, ...);
-    ``initial`` holds the heights (mm) the run starts from, shape (..., nx).
+    ``initial`` holds the heights (mm) the run starts from, shape (..., nx), and
+    ``surface`` says where they came from (a file name) for the messages.
     """
     labels = {n: f"--{n}" for n in PARAM_NAMES} | (labels or {})
     finfo = np.finfo(dtype)
@@ -176,9 +177,12 @@ def check_representable(params: ModelParams, dtype: str, initial: np.ndarray, st
     nx = int(h.shape[-1])
     h_max = float(np.max(np.abs(h))) if h.size else 0.0
     if h_max > top:
-        raise InputError(f"initial surface: heights up to {h_max:g} mm overflow {dtype}{hint}")
+        raise InputError(f"{surface}: heights up to {h_max:g} mm overflow {dtype}{hint}")
     reach = reachable_height_mm(h_max, big["Q"], nx, steps)
     limit = float(np.sqrt(top / max(h.size, 1)))
+    if not h_max < limit:
+        raise InputError(f"{surface}: heights up to {h_max:g} mm, beyond {limit:.3g} mm where {dtype} statistics "
+                         "of the surface overflow")
     if not reach < limit:
         raise InputError(f"{labels['Q']} {big['Q']:g}: heights could reach {reach:.3g} mm in {steps} laps "
                          f"of {nx} cells, beyond {limit:.3g} mm where {dtype} statistics of the surface overflow")

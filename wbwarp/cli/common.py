@@ -14,7 +14,7 @@ import numpy as np
 from .. import surfaces
 from ..errors import InputError
 from ..memory import check_host_memory
-from ..params import BACKWARDS, DTYPES, LANDINGS, SCHEMES, ModelOptions
+from ..params import BACKWARDS, DTYPES, LANDINGS, SCHEMES, ModelOptions, ModelParams, check_representable
 from ..profiles import lap_from_name, load_profile
 
 #: Built-in demo defaults: a random 512 x 64 surface that forms ripples in a few
@@ -126,27 +126,23 @@ def check_seed(seed: int, pso: bool = False) -> int:
 def check_run_size(args: argparse.Namespace, grid: Grid, members: int) -> None:
     """Refuse, before anything is allocated, a run of ``members`` surfaces of ``grid`` that
     cannot fit: 32-bit indexing, the device's free memory and the host's."""
-    from ..simulation import check_fits, state_bytes  # imports Warp: only when a run is checked
+    from ..device import resolve_device  # these import Warp: only when a run is checked
+    from ..simulation import check_fits, state_bytes
 
     shape = (int(members), grid.ny, grid.nx)
     what = f"--nx {grid.nx} --ny {grid.ny}" + (f" with {members} members" if members > 1 else "")
     options = options_from_args(args)
+    device = resolve_device(args.device)
     try:
-        check_fits(shape, options, _resolved_device(args))
+        check_fits(shape, options, device)
     except InputError as exc:
         raise InputError(f"{what}: {exc}") from None
     cells = grid.ny * grid.nx
     real = 4 if options.dtype == "float32" else 8
     host = cells * 8 * SURFACE_COPIES + members * cells * (8 + real)
-    if _resolved_device(args) == "cpu":
+    if device == "cpu":
         host += state_bytes(shape, options.dtype, options.landing)
     check_host_memory(host, what)
-
-
-def _resolved_device(args: argparse.Namespace) -> str:
-    from ..device import resolve_device
-
-    return resolve_device(getattr(args, "device", "auto"))
 
 
 def grid_from_args(args: argparse.Namespace, members: int = 1) -> Grid:
@@ -225,10 +221,10 @@ def check_steps(steps: int) -> int:
     return steps
 
 
-def check_params(params, args: argparse.Namespace, initial: np.ndarray, steps: int,
+def check_params(params: ModelParams, args: argparse.Namespace, initial: np.ndarray, steps: int,
                  labels: dict[str, str] | None = None) -> None:
-    """Refuse parameters that overflow or break landing in the run's dtype
-    (:func:`wbwarp.params.check_representable`)."""
-    from ..params import check_representable
-
-    check_representable(params, args.dtype, initial, steps, labels)
+    """Refuse parameters that overflow or break landing in the run's ``--dtype`` over ``steps``
+    laps from ``initial`` (:func:`wbwarp.params.check_representable`); the surface is named
+    by its ``--initial`` file when it has one."""
+    surface = str(args.initial) if getattr(args, "initial", None) is not None else "initial surface"
+    check_representable(params, args.dtype, initial, steps, labels, surface)

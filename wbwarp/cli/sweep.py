@@ -27,11 +27,11 @@ from ..metrics.amplitude import crest_to_trough
 from ..metrics.objectives import MultiTargetObjective
 from ..metrics.spectra import rms
 from ..output import write_json
+from ..params import ModelParams
 from ..profiles import load_profile
 from ..progress import bar
 from ..studies.grid import SweepGrid, parse_initials, parse_vary
 from ..studies.spectra import DETERMINISTIC
-from ..params import ModelParams
 from ..studies.sweep import (CSV_HEADER, ChunkRunner, SweepSetup, check_rows, chunk_params, chunks, default_chunk,
                               format_rows)
 from ..studies.sweep_plots import SweepTable, read_table, write_sweep_plots
