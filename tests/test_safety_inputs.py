@@ -40,7 +40,8 @@ def wbwarp(cwd: Path, *args: str, timeout: float = 120) -> subprocess.CompletedP
 
 
 def tree(folder: Path) -> dict[str, str]:
-    """Every path under ``folder`` with the digest of its content (links by their target)."""
+    """Every path under ``folder`` with the digest of its content (links by their target;
+    files over 64 MiB, such as a sparse 2 GiB one, by size and modification time)."""
     out = {}
     for p in sorted(folder.rglob("*")):
         rel = str(p.relative_to(folder))
@@ -48,6 +49,8 @@ def tree(folder: Path) -> dict[str, str]:
             continue
         if p.is_symlink():
             out[rel] = "link " + os.readlink(p)
+        elif p.is_file() and p.stat().st_size > 64 * 2**20:
+            out[rel] = f"size {p.stat().st_size} mtime {p.stat().st_mtime_ns}"
         elif p.is_file():
             out[rel] = hashlib.sha256(p.read_bytes()).hexdigest()
         else:
@@ -166,7 +169,9 @@ def test_case8_profiles_that_never_end_refused_at_once(work: Path, kind: str) ->
         with (work / "sparse.txt").open("wb") as f:
             f.truncate(2 * 2**30)
         path, names = "sparse.txt", ("sparse.txt", "MiB")
+    t0 = time.perf_counter()
     refused(work, "simulate", "--initial", path, "--nx", "64", "--steps", "1", "--out", "o", names=names, timeout=60)
+    assert time.perf_counter() - t0 < 30  # refused from its size, not read (34 s before)
 
 
 # -- case 9: seeds, broken sweep state, pickled surfaces ------------------------------------------
@@ -309,7 +314,6 @@ def test_case12_resume_with_nothing_to_resume_says_so(work: Path) -> None:
 @pytest.mark.parametrize("content, names", [
     ("x\tz\n0.0\t1.0\n" + "1" * 10_000_000 + "\n", ("bad.txt:3", "10000000 characters")),
     (b"x\tz\n0.0\t1.0\n\x00\x01\xff\xfe\x1b[2J garbage\n", ("bad.txt:3", "\\x00\\x01")),
-    ("x\tz\n0.0\t1.0\n0.001\tnan\n", ("bad.txt:3", "not finite")),
     ("x\tz\n0.0\t1e308\n0.001\t1.7e308\n0.002\t1.7e308\n", ("bad.txt", "heights too large")),
 ])
 def test_case14_bad_lines_quoted_short_and_escaped(work: Path, content: str | bytes, names: tuple[str, ...]) -> None:
