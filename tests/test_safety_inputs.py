@@ -380,6 +380,8 @@ def test_first_difference_names_the_field() -> None:
     now = {"grid": {"axes": [{"name": "L0", "count": 5}], "mode": "grid"}, "seed": 0}
     assert first_difference(was, now) == ("grid.axes[0].count", 4, 5)
     assert first_difference(was, {**was, "extra": 1}) == ("extra", None, 1)
+    longer = {**was, "grid": {**was["grid"], "axes": [*was["grid"]["axes"], {"name": "b"}]}}
+    assert first_difference(was, longer) == ("grid.axes[1]", None, {"name": "b"})
 
 
 def test_excerpt_is_short_and_escaped() -> None:

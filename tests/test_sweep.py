@@ -259,6 +259,6 @@ def test_resume_refuses_a_changed_sweep(tmp_path: Path, monkeypatch: pytest.Monk
         m.setattr(cli_sweep, "bar", _InterruptAfterFirstChunk)
         assert main(argv) == 130
     assert main([*argv, "--resume", "--vary", "b=1:2:2"]) == 2
-    assert "--resume: grid.axes differs from the interrupted sweep" in capsys.readouterr().err
+    assert "--resume: grid.axes[1] differs from the interrupted sweep" in capsys.readouterr().err
     assert main([*argv, "--overwrite"]) == 0
     assert len(rows(tmp_path / "s" / "sweep.csv")) == 4 and not (tmp_path / "s.partial").exists()

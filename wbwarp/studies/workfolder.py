@@ -66,9 +66,10 @@ def first_difference(was: Any, now: Any, path: str = "") -> tuple[str, Any, Any]
             if found:
                 return found
         return None
-    if isinstance(was, list) and isinstance(now, list) and len(was) == len(now):
-        for i, (a, b) in enumerate(zip(was, now)):
-            found = first_difference(a, b, f"{path}[{i}]")
+    if isinstance(was, list) and isinstance(now, list):
+        for i in range(max(len(was), len(now))):  # an entry missing on one side is None there
+            found = first_difference(was[i] if i < len(was) else None, now[i] if i < len(now) else None,
+                                     f"{path}[{i}]")
             if found:
                 return found
         return None
@@ -120,7 +121,7 @@ class WorkFolder:
         out = Path(out)
         work = work_path(out)
         if resume and not (work.exists() or work.is_symlink()):
-            done = " (it holds a finished sweep)" if (out / "sweep.json").is_file() else ""
+            done = f" (the sweep in {out} is finished)" if (out / "sweep.json").is_file() else ""
             raise InputError(f"--resume: nothing to resume, no interrupted sweep in {work}{done}")
         check_output_dir(out, overwrite)
         if work.exists() and resume:
