@@ -12,38 +12,55 @@ from pathlib import Path
 import numpy as np
 
 from .. import surfaces
+from ..defaults import DEMO as DEMO_PRESET
+from ..defaults import D_MAX, SURFACES, THESIS, check_grid, check_steps
 from ..errors import InputError
 from ..memory import check_host_memory
 from ..params import BACKWARDS, DTYPES, LANDINGS, SCHEMES, ModelOptions, ModelParams, check_representable
 from ..profiles import lap_from_name, load_profile
 
-#: Built-in demo defaults: a random 512 x 64 surface that forms ripples in a few
-#: hundred laps. With --initial the defaults become the thesis's lab grid and values.
-DEMO = {"nx": 512, "ny": 64, "L0": 40.0, "b": 5.0, "steps": 300}
-LAB = {"nx": 4450, "ny": 1, "L0": 4808.85, "b": 50.94, "steps": 75}
+__all__ = ["DEMO", "LAB", "InputError", "check_steps"]
+
+#: Built-in demo defaults (:data:`wbwarp.defaults.DEMO`); with --initial the defaults
+#: become the thesis's lab grid and values (:data:`wbwarp.defaults.THESIS`).
+DEMO = DEMO_PRESET.as_dict()
+LAB = THESIS.as_dict()
 
 
 def add_surface_options(p: argparse.ArgumentParser, initial_help: str) -> None:
     g = p.add_argument_group("initial surface and grid")
     src = g.add_mutually_exclusive_group()
     src.add_argument("--initial", type=Path, metavar="FILE", help=initial_help)
-    src.add_argument("--surface", choices=["flat", "random", "sine"], help="built-in initial surface (default random)")
-    g.add_argument("--amplitude-mm", type=float, default=None, help="amplitude of random/sine surfaces, mm (default 1 / 0.5)")
-    g.add_argument("--wavelength-mm", type=float, default=50.0, help="wavelength of the sine surface, mm (default 50)")
-    g.add_argument("--noise-mm", type=float, default=0.0, help="uniform noise added to flat/sine surfaces, mm (default 0)")
-    g.add_argument("--nx", type=int, default=None, help="cells along the travel direction (default 512; 4450 with --initial)")
-    g.add_argument("--ny", type=int, default=None, help="cells across the track (default 64; 1 with --initial)")
-    g.add_argument("--dx-mm", type=float, default=1.0, help="cell width, mm (default 1)")
+    src.add_argument("--surface", choices=["flat", "random", "sine"],
+                     help=f"built-in initial surface (default {SURFACES.surface})")
+    g.add_argument("--amplitude-mm", type=float, default=None, help="amplitude of random/sine surfaces, mm "
+                   f"(default {SURFACES.random_amplitude_mm:g} / {SURFACES.sine_amplitude_mm:g})")
+    g.add_argument("--wavelength-mm", type=float, default=SURFACES.sine_wavelength_mm,
+                   help=f"wavelength of the sine surface, mm (default {SURFACES.sine_wavelength_mm:g})")
+    g.add_argument("--noise-mm", type=float, default=SURFACES.noise_mm,
+                   help=f"uniform noise added to flat/sine surfaces, mm (default {SURFACES.noise_mm:g})")
+    g.add_argument("--nx", type=int, default=None,
+                   help=f"cells along the travel direction (default {DEMO['nx']}; {LAB['nx']} with --initial)")
+    g.add_argument("--ny", type=int, default=None,
+                   help=f"cells across the track (default {DEMO['ny']}; {LAB['ny']} with --initial)")
+    g.add_argument("--dx-mm", type=float, default=LAB["dx_mm"], help=f"cell width, mm (default {LAB['dx_mm']:g})")
     g.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
 
 
-def add_model_options(p: argparse.ArgumentParser, with_params: bool = True) -> None:
+def add_model_options(p: argparse.ArgumentParser, with_params: bool = True, lab_only: bool = False) -> None:
+    """Model parameters and options; ``lab_only``: the command always starts from lab files
+    (L0 and b default to the thesis's values, whatever else is given)."""
     g = p.add_argument_group("model")
     if with_params:
-        g.add_argument("--L0", type=float, default=None, help="base saltation length, cells (default 40; 4808.85 with --initial)")
-        g.add_argument("--b", type=float, default=None, help="saltation length per mm of height, cells/mm (default 5; 50.94 with --initial)")
-        g.add_argument("--D", type=float, default=1.2, help="creep rate in [0, 1.5) (default 1.2)")
-        g.add_argument("--Q", type=float, default=0.2, help="height ejected per cell and lap, mm (default 0.2)")
+        def default(name: str) -> str:
+            return f"{LAB[name]:g}, the thesis's" if lab_only else f"{DEMO[name]:g}; {LAB[name]:g} with --initial"
+
+        g.add_argument("--L0", type=float, default=None, help=f"base saltation length, cells (default {default('L0')})")
+        g.add_argument("--b", type=float, default=None,
+                       help=f"saltation length per mm of height, cells/mm (default {default('b')})")
+        g.add_argument("--D", type=float, default=LAB["D"], help=f"creep rate in [0, {D_MAX:g}) (default {LAB['D']:g})")
+        g.add_argument("--Q", type=float, default=LAB["Q"],
+                       help=f"height ejected per cell and lap, mm (default {LAB['Q']:g})")
     g.add_argument("--scheme", choices=SCHEMES, default="cellbedform",
                    help="paper: saltation then creep; cellbedform: the thesis code's order (default)")
     g.add_argument("--landing", choices=LANDINGS, default="nearest", help="landing of non-integer jumps (default nearest)")
@@ -148,16 +165,12 @@ def check_run_size(args: argparse.Namespace, grid: Grid, members: int) -> None:
 def grid_from_args(args: argparse.Namespace, members: int = 1) -> Grid:
     """The grid of ``--nx --ny --dx-mm``, refused before allocation when ``members``
     surfaces of it cannot fit (see :func:`check_run_size`)."""
-    nx, ny = int(lab_or_demo(args, "nx")), int(lab_or_demo(args, "ny"))
+    nx, ny, dx_mm = check_grid(int(lab_or_demo(args, "nx")), int(lab_or_demo(args, "ny")), args.dx_mm)
     if nx < MIN_NX:
         raise InputError(f"--nx {nx}: must be >= {MIN_NX}")
-    if ny < 1:
-        raise InputError(f"--ny {ny}: must be >= 1")
-    if not np.isfinite(args.dx_mm) or args.dx_mm <= 0:
-        raise InputError(f"--dx-mm {args.dx_mm}: must be > 0")
     if hasattr(args, "seed"):
         check_seed(args.seed)
-    grid = Grid(nx, ny, float(args.dx_mm))
+    grid = Grid(nx, ny, dx_mm)
     check_run_size(args, grid, members)
     return grid
 
@@ -166,7 +179,7 @@ def start_lap(args: argparse.Namespace, default: int) -> tuple[int, str]:
     """The lap of the initial surface and where that number came from.
 
     ``--start-lap`` when given; else the lap in the name of ``--initial`` (``lap20.txt``,
-    ``Vuelta05.txt``); else 5 with ``--initial`` (the thesis's) and ``default`` without.
+    ``Vuelta05.txt``); else the thesis's (5) with ``--initial`` and ``default`` without.
     """
     if args.start_lap is not None:
         if args.start_lap < 0:
@@ -177,7 +190,7 @@ def start_lap(args: argparse.Namespace, default: int) -> tuple[int, str]:
         lap = lap_from_name(initial)
         if lap is not None:
             return lap, f"file name {Path(initial).name}"
-        return 5, "default with --initial (the thesis's lap 5)"
+        return THESIS.start_lap, f"default with --initial (the thesis's lap {THESIS.start_lap})"
     return default, "default"
 
 
@@ -186,12 +199,12 @@ def initial_surface(args: argparse.Namespace, grid: Grid) -> tuple[np.ndarray, s
     if args.initial is not None:
         profile = load_profile(args.initial, grid.nx, grid.dx_mm)
         return surfaces.extrude(profile, grid.ny), f"file {Path(args.initial).resolve()}"
-    name = args.surface or "random"
+    name = args.surface or SURFACES.surface
     opts: dict[str, float] = {}
     if name == "random":
-        opts["amplitude_mm"] = 1.0 if args.amplitude_mm is None else args.amplitude_mm
+        opts["amplitude_mm"] = SURFACES.amplitude_mm(name, args.amplitude_mm)
     elif name == "sine":
-        opts["amplitude_mm"] = 0.5 if args.amplitude_mm is None else args.amplitude_mm
+        opts["amplitude_mm"] = SURFACES.amplitude_mm(name, args.amplitude_mm)
         opts["wavelength_mm"] = args.wavelength_mm
         opts["noise_mm"] = args.noise_mm
     else:
@@ -213,12 +226,6 @@ def versions() -> dict[str, str]:
         except importlib.metadata.PackageNotFoundError:
             out[dist] = "not installed"
     return out
-
-
-def check_steps(steps: int) -> int:
-    if steps < 0:
-        raise InputError(f"--steps {steps}: must be >= 0")
-    return steps
 
 
 def check_params(params: ModelParams, args: argparse.Namespace, initial: np.ndarray, steps: int,

@@ -6,16 +6,19 @@ import argparse
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..defaults import OBJECTIVES, THESIS, resolve_cut_row
 from ..errors import InputError
-from ..fit.problem import BatchedObjective, parse_target
-from ..fit.space import ParameterSpace
-from ..metrics.objectives import OBJECTIVES, MultiTargetObjective, Target
-from ..metrics.spectra import dominant_wavelength
 from ..params import PARAM_NAMES, ModelParams
 from . import common
+
+if TYPE_CHECKING:
+    from ..fit.problem import BatchedObjective
+    from ..fit.space import ParameterSpace
+    from ..metrics.objectives import MultiTargetObjective, Target
 
 
 def add_target_options(p: argparse.ArgumentParser) -> None:
@@ -24,7 +27,7 @@ def add_target_options(p: argparse.ArgumentParser) -> None:
                    help="measured profile after lap LAP (repeatable: several laps combine into one cost)")
     g.add_argument("--start-lap", type=int, default=None,
                    help="lap of the initial surface (default: the lap in the --initial file's name, lapNN or "
-                        "VueltaNN, else 5, the thesis's)")
+                        f"VueltaNN, else {THESIS.start_lap}, the thesis's)")
     g.add_argument("--objective", choices=sorted(OBJECTIVES), default="direct", help="cost function (default direct, the thesis's)")
     g.add_argument("--band", default=None, metavar="LO:HI",
                    help="wavelength band in mm for band/logpsd (default 0.5-2 x the measured peak wavelength)")
@@ -59,11 +62,14 @@ class Problem:
 def build_problem(args: argparse.Namespace, members: int = 1) -> Problem:
     """Grid, initial surface and targets from the options (the lab's grid by default);
     the grid is refused when ``members`` surfaces of it cannot fit."""
+    from ..fit.problem import parse_target
+    from ..metrics.objectives import MultiTargetObjective
+
     if args.initial is not None and not args.target:
         raise InputError("--target FILE@LAP is required with --initial")
     if args.target and args.initial is None:
         raise InputError("--initial FILE is required with --target")
-    start, start_source = common.start_lap(args, default=5)
+    start, start_source = common.start_lap(args, default=THESIS.start_lap)
     grid = common.grid_from_args(args, members)
     initial, source = common.initial_surface(args, grid)
     targets = [parse_target(t, grid.nx, grid.dx_mm, start) for t in args.target]
@@ -72,11 +78,11 @@ def build_problem(args: argparse.Namespace, members: int = 1) -> Problem:
 
 
 def batched_objective(problem: Problem, space: ParameterSpace, args: argparse.Namespace) -> BatchedObjective:
-    cut = args.cut_row
-    if cut is not None and not 0 <= cut < problem.grid.ny:
-        raise InputError(f"--cut-row {cut}: must lie in [0, {problem.grid.ny - 1}] for --ny {problem.grid.ny}")
+    from ..fit.problem import BatchedObjective
+
     return BatchedObjective(problem.initial, space, problem.objective, problem.start_lap,
-                            common.options_from_args(args), device=args.device, cut_row=cut)
+                            common.options_from_args(args), device=args.device,
+                            cut_row=resolve_cut_row(args.cut_row, problem.grid.ny))
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -89,6 +95,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..fit.space import ParameterSpace
+    from ..metrics.spectra import dominant_wavelength
+
     if not args.target:
         raise InputError("--target FILE@LAP is required (and --initial FILE)")
     problem = build_problem(args)

@@ -16,28 +16,27 @@ import hashlib
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .. import surfaces
+from ..defaults import DEMO, SURFACES, THESIS, check_steps, resolve_cut_row
 from ..device import device_description, resolve_device
 from ..errors import InputError
-from ..fit.problem import parse_target
-from ..metrics.amplitude import crest_to_trough
-from ..metrics.objectives import MultiTargetObjective
-from ..metrics.spectra import rms
 from ..output import write_json
 from ..params import ModelParams
 from ..profiles import load_profile
 from ..progress import bar
+from ..records import SweepRecord, invocation
 from ..studies.grid import SweepGrid, parse_initials, parse_vary
-from ..studies.spectra import DETERMINISTIC
-from ..studies.sweep import (CSV_HEADER, ChunkRunner, SweepSetup, check_rows, chunk_params, chunks, default_chunk,
-                              format_rows)
-from ..studies.sweep_plots import SweepTable, read_table, write_sweep_plots
 from ..studies.workfolder import ROWS, WorkFolder, work_path
 from . import common
 from .score import add_target_options, parse_band
+
+if TYPE_CHECKING:
+    from ..studies.sweep import SweepSetup
+    from ..studies.sweep_plots import SweepTable
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -58,7 +57,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="initial surfaces, any of measured,flat,random (measured needs --initial; random is scaled "
                         "to its RMS); every parameter set runs from each")
     g.add_argument("--steps", type=int, default=None,
-                   help="laps without --target (default 300; 75 with --initial); with targets they come from the targets")
+                   help=f"laps without --target (default {DEMO.steps}; {THESIS.steps} with --initial); with targets "
+                        "they come from the targets")
     g.add_argument("--chunk", type=int, default=None,
                    help="members per batched simulation (default: as many as keep a batch under 5e7 cells)")
     g.add_argument("--resume", action="store_true",
@@ -75,9 +75,11 @@ def _digest(a: np.ndarray) -> str:
 def _surfaces(args: argparse.Namespace, grid: common.Grid,
               names: tuple[str, ...] | None) -> tuple[dict[str, np.ndarray], dict[str, str]]:
     """Initial surfaces (ny, nx) in mm by name, and where each came from."""
+    from ..metrics.spectra import rms
+
     if names is None:
         h, source = common.initial_surface(args, grid)
-        name = "measured" if args.initial else (args.surface or "random")
+        name = "measured" if args.initial else (args.surface or SURFACES.surface)
         return {name: h}, {name: source}
     if args.surface is not None:
         raise InputError("--surface: not with --vary-initial (which names the initial surfaces)")
@@ -93,11 +95,11 @@ def _surfaces(args: argparse.Namespace, grid: common.Grid,
             out[name] = surfaces.flat(grid.nx, grid.ny, noise_mm=args.noise_mm, seed=args.seed)
             sources[name] = f"built-in flat noise_mm={args.noise_mm:g}"
         elif measured is None:
-            amplitude = 1.0 if args.amplitude_mm is None else args.amplitude_mm
+            amplitude = SURFACES.amplitude_mm("random", args.amplitude_mm)
             out[name] = surfaces.random(grid.nx, grid.ny, amplitude_mm=amplitude, seed=args.seed)
             sources[name] = f"built-in random amplitude_mm={amplitude:g}"
         else:
-            z = surfaces.random(grid.nx, grid.ny, amplitude_mm=1.0, seed=args.seed)
+            z = surfaces.random(grid.nx, grid.ny, amplitude_mm=SURFACES.random_amplitude_mm, seed=args.seed)
             out[name] = z * (rms(measured.ravel()) / rms(z.ravel()))
             sources[name] = f"built-in random scaled to the RMS of {args.initial} ({rms(measured.ravel()):.4g} mm)"
     return out, sources
@@ -114,8 +116,14 @@ def _extremes(grid: SweepGrid) -> ModelParams:
 def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str, str], int]:
     """The sweep, its surface grid, where each initial surface came from and the members per
     batch, every size and parameter checked before anything large is allocated."""
+    from ..fit.problem import parse_target
+    from ..metrics.amplitude import crest_to_trough
+    from ..metrics.objectives import MultiTargetObjective
+    from ..metrics.spectra import DETERMINISTIC
+    from ..studies.sweep import SweepSetup, default_chunk
+
     initials = parse_initials(args.vary_initial) if args.vary_initial is not None else None
-    start, args.start_lap_source = common.start_lap(args, default=5)
+    start, start_source = common.start_lap(args, default=THESIS.start_lap)
     grid = common.grid_from_args(args)
     objective = None
     if args.target:
@@ -127,10 +135,10 @@ def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str,
         if args.steps is not None and args.steps != steps:
             raise InputError(f"--steps {args.steps}: the targets need {steps} laps from --start-lap (drop --steps)")
     else:
-        steps = common.check_steps(int(common.lab_or_demo(args, "steps")))
+        steps = check_steps(int(common.lab_or_demo(args, "steps")))
     base = {"L0": float(common.lab_or_demo(args, "L0")), "b": float(common.lab_or_demo(args, "b")),
             "D": float(args.D), "Q": float(args.Q)}
-    names = initials or ("measured" if args.initial else (args.surface or "random"),)
+    names = initials or ("measured" if args.initial else (args.surface or SURFACES.surface),)
     sweep_grid = SweepGrid(tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, base, names)
     chunk = default_chunk(grid.ny, grid.nx) if args.chunk is None else args.chunk
     if chunk < 1:
@@ -140,13 +148,11 @@ def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str,
     labels = {a.name: f"--vary {a.name}" for a in sweep_grid.axes}
     for h in found.values():
         common.check_params(_extremes(sweep_grid), args, h, steps, labels)
-    cut_row = grid.ny // 2 if args.cut_row is None else args.cut_row
-    if not 0 <= cut_row < grid.ny:
-        raise InputError(f"--cut-row {cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
+    cut_row = resolve_cut_row(args.cut_row, grid.ny)
     for h in found.values():
         crest_to_trough(h[cut_row], grid.dx_mm)  # refuses a grid too short for the amplitude filter
     setup = SweepSetup(sweep_grid, found, common.options_from_args(args), resolve_device(args.device), cut_row,
-                       grid.dx_mm, steps, start, objective)
+                       grid.dx_mm, steps, start, objective, start_source)
     return setup, grid, sources, chunk
 
 
@@ -173,6 +179,9 @@ def _best(table: SweepTable) -> dict | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..studies.sweep import CSV_HEADER, ChunkRunner, check_rows, chunk_params, chunks, format_rows
+    from ..studies.sweep_plots import read_table, write_sweep_plots
+
     if args.resume and args.out is None:
         raise InputError("--resume: give --out DIR, the folder of the interrupted sweep")
     setup, grid, sources, chunk = _setup(args)
@@ -198,24 +207,24 @@ def run(args: argparse.Namespace) -> int:
     table = read_table(folder.path / ROWS)
     plots = write_sweep_plots(folder.path, setup.grid, table)
     best = _best(table)
-    record = {
-        "command": "sweep",
-        "options": {k: v for k, v in vars(args).items() if k != "func"},
-        "definition": folder.definition,
-        "grid": setup.grid.as_dict(),
-        "members": len(members),
-        "chunk": chunk,
-        "start_lap_source": args.start_lap_source,
-        "initial_surfaces": sources,
-        "best": best,
-        "plots": [p.name for p in plots],
-        "device": device_description(setup.device),
-        "versions": common.versions(),
-        "wall_s": folder.wall_s,  # computing the chunks, all sessions together
-        "sessions": folder.sessions,
-        "members_per_s": len(members) / folder.wall_s if folder.wall_s > 0 else None,
-    }
-    write_json(folder.path / "sweep.json", record)
+    record = SweepRecord(
+        options={k: v for k, v in vars(args).items() if k != "func"},
+        definition=folder.definition,
+        grid=setup.grid.as_dict(),
+        members=len(members),
+        chunk=chunk,
+        start_lap_source=setup.start_lap_source,
+        initial_surfaces=sources,
+        best=best,
+        plots=[p.name for p in plots],
+        device=device_description(setup.device),
+        versions=common.versions(),
+        wall_s=folder.wall_s,  # computing the chunks, all sessions together
+        sessions=folder.sessions,
+        members_per_s=len(members) / folder.wall_s if folder.wall_s > 0 else None,
+        invocation=invocation(args, "sweep"),
+    )
+    write_json(folder.path / SweepRecord.FILE, record.to_dict())
     folder.finish(Path(out), args.overwrite)
     summary = f"lowest cost {best['cost']:.6g} at member {best['member']}; " if best else ""
     print(f"wbwarp sweep done: {len(members)} members in {folder.wall_s:.2f} s on {setup.device}; "

@@ -19,9 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from ..defaults import check_D
 from ..errors import InputError, excerpt
 from ..memory import check_host_memory
-from ..params import D_MAX, PARAM_NAMES, parse_name_list
+from ..params import PARAM_NAMES, parse_name_list
 
 UNITS = {"L0": "cells", "b": "cells/mm", "D": "", "Q": "mm"}
 """Units of each parameter, for labels."""
@@ -80,8 +81,8 @@ def parse_vary(text: str) -> Axis:
         raise InputError(f"--vary {excerpt(text)}: count must be >= 1")
     if lo > hi:
         raise InputError(f"--vary {excerpt(text)}: lo must be <= hi")
-    if name == "D" and (lo < 0 or hi >= D_MAX):
-        raise InputError(f"--vary {excerpt(text)}: D must stay in [0, {D_MAX}) (creep is unstable beyond)")
+    if name == "D":
+        check_D(lo, hi, "vary", excerpt(text))
     if name == "Q" and lo < 0:
         raise InputError(f"--vary {excerpt(text)}: Q must be >= 0 (mm)")
     return Axis(name, lo, hi, count)
