@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from wbwarp import defaults
+from wbwarp.cli import common
 from wbwarp.cli.main import build_parser, flag
 from wbwarp.errors import FieldError, InputError
 from wbwarp.params import ModelParams
@@ -41,8 +42,12 @@ def test_the_D_range_is_checked_once_for_params_bounds_and_sweeps() -> None:
 def test_parsers_take_their_defaults_from_the_presets() -> None:
     parser = build_parser()
     fit = parser.commands["fit"].parse_args([])
-    assert (fit.particles, fit.iters, fit.D, fit.Q, fit.start_lap) == (
-        defaults.PSO.particles, defaults.PSO.iters, defaults.THESIS.D, defaults.THESIS.Q, defaults.THESIS.start_lap)
+    assert (fit.particles, fit.iters, fit.D, fit.Q) == (
+        defaults.PSO.particles, defaults.PSO.iters, defaults.THESIS.D, defaults.THESIS.Q)
+    # --start-lap is inferred from the --initial file's name; without one it is the thesis's
+    profile = parser.commands["fit"].parse_args(["--initial", "lap05.txt"])
+    assert fit.start_lap is None and common.start_lap(profile, 0) == (defaults.THESIS.start_lap, "file name lap05.txt")
+    assert common.start_lap(parser.commands["fit"].parse_args(["--initial", "p.txt"]), 0)[0] == defaults.THESIS.start_lap
     speeds = parser.commands["speeds"].parse_args(["somewhere"])
     assert (speeds.nx, speeds.ny, speeds.target_lap) == (defaults.THESIS.nx, defaults.THESIS.ny,
                                                          defaults.THESIS_TARGET_LAP)
