@@ -15,8 +15,9 @@ from .. import surfaces
 from ..defaults import DEMO as DEMO_PRESET
 from ..defaults import D_MAX, SURFACES, THESIS, check_grid, check_steps
 from ..errors import InputError
-from ..params import BACKWARDS, DTYPES, LANDINGS, SCHEME_ALIASES, SCHEMES, ModelOptions
-from ..profiles import load_profile
+from ..memory import check_host_memory
+from ..params import BACKWARDS, DTYPES, LANDINGS, SCHEME_ALIASES, SCHEMES, ModelOptions, ModelParams, check_representable
+from ..profiles import lap_from_name, load_profile
 
 __all__ = ["DEMO", "LAB", "InputError", "check_steps"]
 
@@ -126,8 +127,75 @@ class Grid:
     dx_mm: float
 
 
-def grid_from_args(args: argparse.Namespace) -> Grid:
-    return Grid(*check_grid(int(lab_or_demo(args, "nx")), int(lab_or_demo(args, "ny")), args.dx_mm))
+#: Fewest cells along x: the spectra and the crest-to-trough filter need at least 2.
+MIN_NX = 2
+#: Host copies of one (ny, nx) float64 surface a run makes besides its batch (building
+#: it, its temporaries, the initial and final surfaces saved).
+SURFACE_COPIES = 6
+
+
+def check_seed(seed: int, pso: bool = False) -> int:
+    """``--seed``: what numpy accepts. ``default_rng`` takes any integer >= 0; pyswarms draws
+    from numpy's legacy global generator (``pso``), which takes 0 .. 2**32 - 1."""
+    if seed < 0:
+        raise InputError(f"--seed {seed}: must be >= 0")
+    if pso and seed > 2**32 - 1:
+        raise InputError(f"--seed {seed}: must be at most 2**32 - 1 = {2**32 - 1} (the PSO's random generator)")
+    return seed
+
+
+def check_run_size(args: argparse.Namespace, grid: Grid, members: int) -> None:
+    """Refuse, before anything is allocated, a run of ``members`` surfaces of ``grid`` that
+    cannot fit: 32-bit indexing, the device's free memory and the host's."""
+    from ..device import resolve_device  # these import Warp: only when a run is checked
+    from ..simulation import check_fits, state_bytes
+
+    shape = (int(members), grid.ny, grid.nx)
+    what = f"--nx {grid.nx} --ny {grid.ny}" + (f" with {members} members" if members > 1 else "")
+    options = options_from_args(args)
+    device = resolve_device(args.device)
+    try:
+        check_fits(shape, options, device)
+    except InputError as exc:
+        raise InputError(f"{what}: {exc}") from None
+    cells = grid.ny * grid.nx
+    real = 4 if options.dtype == "float32" else 8
+    host = cells * 8 * SURFACE_COPIES + members * cells * (8 + real)
+    if device == "cpu":
+        host += state_bytes(shape, options.dtype, options.landing)
+    check_host_memory(host, what)
+
+
+def grid_from_args(args: argparse.Namespace, members: int = 1) -> Grid:
+    """The grid of ``--nx --ny --dx-mm``, refused before allocation when ``members``
+    surfaces of it cannot fit (see :func:`check_run_size`)."""
+    nx, ny, dx_mm = check_grid(int(lab_or_demo(args, "nx")), int(lab_or_demo(args, "ny")), args.dx_mm)
+    if nx < MIN_NX:
+        raise InputError(f"--nx {nx}: must be >= {MIN_NX}")
+    if hasattr(args, "seed"):
+        check_seed(args.seed)
+    grid = Grid(nx, ny, dx_mm)
+    check_run_size(args, grid, members)
+    return grid
+
+
+def start_lap(args: argparse.Namespace, default: int) -> tuple[int, str]:
+    """The lap of the initial surface and where that number came from.
+
+    ``--start-lap`` when given; else the lap in the name of ``--initial`` (``lap20.txt``,
+    ``Vuelta05.txt``); else the thesis's (5) with ``--initial`` and ``default`` without.
+    """
+    if args.start_lap is not None:
+        if args.start_lap < 0:
+            raise InputError(f"--start-lap {args.start_lap}: must be >= 0")
+        return int(args.start_lap), "--start-lap"
+    initial = getattr(args, "initial", None)
+    if initial is not None:
+        lap = lap_from_name(initial)
+        if lap is not None:
+            return lap, f"file name {Path(initial).name}"
+        return THESIS.start_lap, f"default with --initial (the thesis's lap {THESIS.start_lap})"
+    return default, "default"
 
 
 def initial_surface(args: argparse.Namespace, grid: Grid) -> tuple[np.ndarray, str]:
@@ -162,3 +230,12 @@ def versions() -> dict[str, str]:
         except importlib.metadata.PackageNotFoundError:
             out[dist] = "not installed"
     return out
+
+
+def check_params(params: ModelParams, args: argparse.Namespace, initial: np.ndarray, steps: int,
+                 labels: dict[str, str] | None = None) -> None:
+    """Refuse parameters that overflow or break landing in the run's ``--dtype`` over ``steps``
+    laps from ``initial`` (:func:`wbwarp.params.check_representable`); the surface is named
+    by its ``--initial`` file when it has one."""
+    surface = str(args.initial) if getattr(args, "initial", None) is not None else "initial surface"
+    check_representable(params, args.dtype, initial, steps, labels, surface)

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..defaults import BOUNDS_HELP, PSO, SYNTHETIC, check_steps, resolve_cut_row
+from ..defaults import BOUNDS_HELP, PSO, SYNTHETIC, THESIS, check_steps, resolve_cut_row
 from ..errors import InputError
 from ..output import atomic_output_dir, write_json
 from ..params import ModelParams
@@ -51,26 +51,27 @@ def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, flo
     from ..metrics.objectives import MultiTargetObjective, Target
     from ..simulation import Simulation
 
+    start, start_source = common.start_lap(args, default=THESIS.start_lap)
     if args.nx is None:
         args.nx = SYNTHETIC.nx
     if args.ny is None:
         args.ny = SYNTHETIC.ny
-    grid = common.grid_from_args(args)
+    grid = common.grid_from_args(args, max(args.particles, 1))
     initial, source = common.initial_surface(args, grid)
     steps = check_steps(args.steps if args.steps is not None else SYNTHETIC.steps)
     if steps < 1:
         raise InputError("--steps: the synthetic case needs at least 1 lap")
     known = {"L0": SYNTHETIC.L0 if args.L0 is None else args.L0, "b": SYNTHETIC.b if args.b is None else args.b,
              "D": args.D, "Q": args.Q, "c": args.c}
+    common.check_params(ModelParams.broadcast(1, **known), args, initial, steps)
     sim = Simulation(initial, ModelParams.broadcast(1, **known), common.options_from_args(args), device=args.device)
     sim.run(steps)
     row = resolve_cut_row(args.cut_row, grid.ny)
     measured = sim.profiles(row)[0].astype(np.float64)
     measured += np.random.default_rng(args.seed).normal(0.0, SYNTHETIC.noise_mm, grid.nx)
     measured -= measured.mean()
-    lap = args.start_lap + steps
-    objective = MultiTargetObjective([Target(measured, lap)], args.objective, grid.dx_mm, parse_band(args.band))
-    return Problem(grid, initial, source, [(None, objective.targets[0])], objective, args.start_lap), known
+    objective = MultiTargetObjective([Target(measured, start + steps)], args.objective, grid.dx_mm, parse_band(args.band))
+    return Problem(grid, initial, source, [(None, objective.targets[0])], objective, start, start_source), known
 
 
 def _band_for_plot(objective: str, measured: np.ndarray, dx_mm: float, band: tuple[float, float] | None) -> tuple[float, float] | None:
@@ -128,23 +129,24 @@ def run(args: argparse.Namespace) -> int:
 
     synthetic = args.initial is None and not args.target
     known: dict[str, float] | None = None
+    common.check_seed(args.seed, pso=True)
+    pso_options = parse_pso_options(args.pso)
+    names = parse_names(args.fit)
+    bounds = parse_bounds(args.bounds)
     if synthetic:
-        if args.start_lap < 0:
-            raise InputError(f"--start-lap {args.start_lap}: must be >= 0")
         problem, known = _synthetic_problem(args)
     else:
-        problem = build_problem(args)
+        problem = build_problem(args, max(args.particles, 1))
         if args.steps is not None and args.steps != max(problem.objective.laps) - problem.start_lap:
             raise InputError(f"--steps {args.steps}: the targets need {max(problem.objective.laps) - problem.start_lap} laps "
                              "from --start-lap (drop --steps)")
-    names = parse_names(args.fit)
     fixed_all = known if known is not None else {
         "L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q, "c": args.c}
-    bounds = parse_bounds(args.bounds)
     if synthetic and not args.bounds:
         bounds = {k: v for k, v in SYNTHETIC.bounds.items() if k in names}
     space = ParameterSpace.build(names, bounds, {k: v for k, v in fixed_all.items() if k not in names}, problem.grid.nx)
-    pso_options = parse_pso_options(args.pso)
+    common.check_params(space.to_params(np.stack([space.lower, space.upper])), args, problem.initial,
+                        max(problem.objective.laps) - problem.start_lap, {n: f"--bounds {n}" for n in space.names})
     evaluator = batched_objective(problem, space, args)
     out = args.out or common.default_out("fit")
 
@@ -194,6 +196,7 @@ def run(args: argparse.Namespace) -> int:
             band=args.band,
             steps=evaluator.steps,
             start_lap=problem.start_lap,
+            start_lap_source=problem.start_lap_source,
             targets=[{"file": str(p) if p else "synthetic", "lap": t.lap} for p, t in problem.targets],
             initial=problem.initial_source,
             initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,

@@ -12,15 +12,15 @@ import argparse
 import csv
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-
-from typing import TYPE_CHECKING
 
 from ..defaults import OBJECTIVES, PSO, THESIS, THESIS_TARGET_LAP, BOUNDS_HELP, resolve_cut_row
 from ..device import device_description
 from ..errors import InputError
 from ..output import atomic_output_dir, write_json
+from ..profiles import load_profile
 from ..progress import bar
 from ..records import SpeedsRecord, invocation
 from . import common
@@ -66,23 +66,31 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _setup(args: argparse.Namespace) -> StudySetup:
+def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
+    from ..fit.pso import parse_pso_options
     from ..fit.space import ParameterSpace, parse_bounds, parse_names
     from ..studies.speeds import StudySetup, discover
 
     if args.start_lap < 0 or args.target_lap <= args.start_lap:
         raise InputError(f"--target-lap {args.target_lap}: must come after --start-lap {args.start_lap} (>= 0)")
-    grid = common.grid_from_args(args)
+    common.check_seed(args.seed, pso=True)
+    pso = parse_pso_options(args.pso)
     names = None if args.speeds is None else [n.strip() for n in args.speeds.split(",") if n.strip()]
+    grid = common.grid_from_args(args, max(args.particles, 1))
     runs = discover(args.folder, args.start_lap, args.target_lap, names)
+    common.check_run_size(args, grid, max(args.particles, 1) * len(runs))
     fitted = parse_names(args.fit)
     fixed = {"L0": THESIS.L0 if args.L0 is None else args.L0, "b": THESIS.b if args.b is None else args.b,
              "D": args.D, "Q": args.Q, "c": args.c}
     space = ParameterSpace.build(fitted, parse_bounds(args.bounds), {k: v for k, v in fixed.items() if k not in fitted},
                                  grid.nx)
+    initials = np.stack([load_profile(r.initial, grid.nx, grid.dx_mm) for r in runs])
+    common.check_params(space.to_params(np.stack([space.lower, space.upper])), args, initials,
+                        args.target_lap - args.start_lap, {n: f"--bounds {n}" for n in space.names})
     resolve_cut_row(args.cut_row, grid.ny)
     return StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
-                      common.options_from_args(args), args.objective, parse_band(args.band), args.device, args.cut_row)
+                      common.options_from_args(args), args.objective, parse_band(args.band), args.device,
+                      args.cut_row), pso
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
@@ -133,12 +141,10 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..fit.pso import parse_pso_options
     from ..studies.speeds import result_rows, run_study
     from ..studies.speeds_plots import speeds_figure
 
-    setup = _setup(args)
-    pso = parse_pso_options(args.pso)
+    setup, pso = _setup(args)
     out = args.out or common.default_out("speeds")
     with atomic_output_dir(out, overwrite=args.overwrite) as tmp:
         progress = bar(args.iters, "speeds", "iter", quiet=args.quiet)

@@ -40,6 +40,7 @@ from ..defaults import resolve_cut_row
 from ..errors import InputError
 from ..metrics.amplitude import crest_to_trough
 from ..output import atomic_output_dir
+from ..input_files import read_surface_npy
 from ..params import PARAM_NAMES, ModelOptions, ModelParams
 from ..profiles import lap_files_beside, load_profile
 from ..records import FitRecord, RunRecord, SimulateRecord, SweepRecord, load_record
@@ -157,7 +158,7 @@ def simulate_report(folder: Path, report: Report, out: Path, device: str) -> Non
           f"Space-time diagram of the {len(laps)} saved cut profiles (row {row}).", report)
     every = None
     if nx * ny * r.steps_done <= RERUN_MAX_UPDATES:
-        h0 = np.load(folder / "initial.npy")
+        h0 = read_surface_npy(folder / "initial.npy")
         s, amp, _ = rerun(h0, r.params, r.options, device, int(r.steps_done), row, dx, set())
         every = (start + s, amp)
     else:
