@@ -103,13 +103,14 @@ KERNEL_SCRIPT = textwrap.dedent("""
         L0 = np.array([np.nan, np.inf, -np.inf, top, -top, 1e20, -1e20, 5.0, 2.0**60], dtype)
         b = np.array([0, 0, 0, top, 0, 0, 0, np.inf, -top], dtype)
         real = wp.float32 if dtype == "float32" else wp.float64
-        for landing in ("nearest", "floor", "linear"):
-            step, _ = get_kernels(dtype, landing)
+        for landing, slope in (("nearest", False), ("floor", False), ("linear", False), ("nearest", True)):
+            step = get_kernels(dtype, landing, slope=slope)[0]
             ct = count_dtype(landing)
             cells = M * ny * nx
             g = wp.array(np.random.default_rng(1).normal(size=cells).astype(dtype), dtype=real)
             counts = [wp.zeros(cells, dtype=ct) for _ in range(3)]
-            par = [wp.array(a, dtype=real) for a in (L0, b, np.full(M, 1.2, dtype), np.full(M, 0.2, dtype))]
+            c = L0[::-1].copy() if slope else np.zeros(M, dtype)
+            par = [wp.array(a, dtype=real) for a in (L0, b, np.full(M, 1.2, dtype), np.full(M, 0.2, dtype), c)]
             for clamp in (0, 1):
                 counts[1].zero_()
                 wp.launch(step, dim=cells, inputs=[g, counts[0], wp.zeros(cells, dtype=real), counts[1], counts[2],
