@@ -139,14 +139,15 @@ B_BOUNDS = (0.0, 100.0)
 
 def default_bounds(nx: int) -> dict[str, tuple[float, float]]:
     """Fit bounds when none are given: L0 from -nx/4 to 1.6 nx, b 0 to 100 cells/mm, D 0 to
-    1.49, Q 0 to 1 mm. They contain every published thesis parameter set on the lab
-    track (L0 -70.89 ... 6794.85, b 10 ... 68.99)."""
+    1.49, Q 0 to 1 mm, the slope coefficient c within one track length per unit slope either
+    way. They contain every published thesis parameter set on the lab track (L0 -70.89 ...
+    6794.85, b 10 ... 68.99)."""
     lo, hi = L0_BOUNDS_TRACKS
-    return {"L0": (lo * nx, hi * nx), "b": B_BOUNDS, "D": (0.0, 1.49), "Q": (0.0, 1.0)}
+    return {"L0": (lo * nx, hi * nx), "b": B_BOUNDS, "D": (0.0, 1.49), "Q": (0.0, 1.0), "c": (-float(nx), float(nx))}
 
 
-BOUNDS_HELP = ("L0=-nx/4:1.6nx, i.e. -1112.5:7120 on the 4450-cell track, b=0:100, D=0:1.49, Q=0:1; they contain "
-               "every published thesis set, L0 -70.89..6794.85, b 10..68.99")
+BOUNDS_HELP = ("L0=-nx/4:1.6nx, i.e. -1112.5:7120 on the 4450-cell track, b=0:100, D=0:1.49, Q=0:1, c=-nx:nx; they "
+               "contain every published thesis set, L0 -70.89..6794.85, b 10..68.99")
 """:func:`default_bounds` as the help text writes it."""
 
 

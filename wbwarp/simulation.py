@@ -23,7 +23,7 @@ import warp as wp
 from .device import available_host_memory, init_warp, resolve_device
 from .errors import InputError
 from .kernels import count_dtype, get_kernels
-from .params import ModelOptions, ModelParams
+from .params import PARAM_NAMES, ModelOptions, ModelParams
 
 _NP_DTYPES = {"float32": np.float32, "float64": np.float64}
 
@@ -89,11 +89,18 @@ class Simulation:
     heights:
         Initial surface(s), mm: (nx,), (ny, nx) (shared by all members) or (M, ny, nx).
     params:
-        Per-member L0 (cells), b (cells/mm), D (-), Q (mm); see :class:`ModelParams`.
+        Per-member L0 (cells), b (cells/mm), D (-), Q (mm), c (cells); see :class:`ModelParams`.
     options:
         Scheme, landing, backward jumps and dtype; see :class:`ModelOptions`.
     device:
         ``auto`` (CUDA when present), ``cpu``, ``cuda`` or ``cuda:N``.
+    stencil:
+        ``auto`` uses the 3-point creep specialisation when ny = 1 (same bits, fewer
+        loads); ``9-point`` forces the general kernel (for benchmarks and tests).
+    landing_pass:
+        apply the pending landing once per cell in its own pass before each transport
+        launch (which then reads plain heights) instead of at every neighbour read:
+        the same bits, one more pass (see benchmarks/NOTES.md for which is faster).
     """
 
     def __init__(
@@ -102,15 +109,21 @@ class Simulation:
         params: ModelParams,
         options: ModelOptions | None = None,
         device: str = "auto",
+        stencil: str = "auto",
+        landing_pass: bool = False,
     ) -> None:
+        if stencil not in ("auto", "9-point"):
+            raise InputError(f"stencil {stencil!r}: must be 'auto' or '9-point'")
         init_warp()
+        self.stencil = stencil
+        self.landing_pass = landing_pass
         self.options = options or ModelOptions()
         self.params = params
         self.device = resolve_device(device)
         h0 = as_batch(heights, params.members)
         self.shape: tuple[int, int, int] = tuple(int(s) for s in h0.shape)  # type: ignore[assignment]
         self._np_dtype = _NP_DTYPES[self.options.dtype]
-        self._step_kernel, self._materialize = get_kernels(self.options.dtype, self.options.landing)
+        self._select_kernels()
         check_fits(self.shape, self.options, self.device)
         counts_t = count_dtype(self.options.landing)
         real = wp.float32 if self.options.dtype == "float32" else wp.float64
@@ -119,22 +132,33 @@ class Simulation:
         with wp.ScopedDevice(self.device):
             self._g = [wp.array(self._initial, dtype=real), wp.zeros(self.shape, dtype=real)]
             self._n = [wp.zeros(self.shape, dtype=counts_t) for _ in range(3)]
-            self._par = [wp.array(getattr(params, k).astype(self._np_dtype), dtype=real) for k in ("L0", "b", "D", "Q")]
+            self._par = [wp.array(getattr(params, k).astype(self._np_dtype), dtype=real) for k in PARAM_NAMES]
             self._rows: dict[int, tuple[wp.array, wp.array | None]] = {}
         self._flat_g = [a.reshape(-1) for a in self._g]
         self._flat_n = [a.reshape(-1) for a in self._n]
         self._reset_counters()
         self._lift = 1 if self.options.scheme == "paper" else 0
         self._clamp = 1 if self.options.backward == "clamp" else 0
-        self._graphs: dict[int, object] = {}
         self.use_graphs = wp.get_device(self.device).is_cuda
+
+    def _select_kernels(self) -> None:
+        """The kernels for the options, with the slope term only when some c != 0."""
+        slope = self.params.has_slope
+        if getattr(self, "_slope", None) != slope:
+            self._slope = slope
+            self._step_kernel, self._materialize, self._cut_profile, self._apply_landing = get_kernels(self.options.dtype, self.options.landing, slope,
+                                                               thin=self.shape[1] == 1 and self.stencil == "auto")
+            self._graphs: dict[tuple[int, int], object] = {}
 
     def _reset_counters(self) -> None:
         self._launches = 0
         self.step = 0
 
-    #: Launches per replay of a captured graph: buffers rotate with period lcm(2, 3).
+    #: Buffers rotate with period lcm(2, 3) = 6 launches: captured graphs hold a multiple.
     GRAPH_CYCLE = 6
+    #: Launches per replay, longest first: long graphs amortise the per-replay host cost
+    #: (which dominates small batches), 6-launch graphs take the rest.
+    GRAPH_LENGTHS = (48, 6)
 
     def reset(self, heights: np.ndarray | None = None, params: ModelParams | None = None) -> None:
         """Start again from lap 0, reusing the buffers.
@@ -152,9 +176,10 @@ class Simulation:
         if params is not None:
             if params.members != self.members:
                 raise InputError(f"reset: {params.members} parameter sets for a batch of {self.members}")
-            for arr, k in zip(self._par, ("L0", "b", "D", "Q")):
+            for arr, k in zip(self._par, PARAM_NAMES):
                 arr.assign(getattr(params, k).astype(self._np_dtype))
             self.params = params
+            self._select_kernels()
         for n in self._n:
             n.zero_()
         self._reset_counters()
@@ -170,28 +195,61 @@ class Simulation:
         """Cells updated per step, all members together."""
         return int(np.prod(self.shape))
 
-    def _launch(self, pending: int, do_creep: int, do_saltation: int) -> None:
-        k = self._launches
+    def launch_flags(self, k: int) -> tuple[int, int, int]:
+        """``(pending, do_creep, do_saltation)`` of launch ``k`` (see :meth:`run_one_step`)."""
+        if self.options.scheme == "paper":
+            return (0, 0, 1) if k == 0 else (1, 1, 1)
+        return int(k > 0), 1, 1
+
+    def launch_inputs(self, k: int, flags: tuple[int, int, int] | None = None) -> list:
+        """The positional arguments of launch ``k`` of the transport kernel.
+
+        Buffers rotate with ``k``: heights ``g[k % 2] -> g[(k + 1) % 2]``, pending
+        landing ``n[k % 3]``, landing counted into ``n[(k + 1) % 3]``, ``n[(k + 2) % 3]``
+        cleared. ``flags`` overrides ``(pending, do_creep, do_saltation)`` (default
+        :meth:`launch_flags`); benchmarks use it to time parts of the kernel.
+        """
+        pending, do_creep, do_saltation = self.launch_flags(k) if flags is None else flags
+        if self.landing_pass:
+            pending = 0  # applied by launch()'s landing pass
         g, n = self._flat_g, self._flat_n
-        wp.launch(
-            self._step_kernel,
-            dim=self.site_count,
-            inputs=[
-                g[k % 2], n[k % 3], g[(k + 1) % 2], n[(k + 1) % 3], n[(k + 2) % 3],
-                *self._par, self.shape[2], self.shape[1], pending, do_creep, do_saltation, self._lift, self._clamp,
-            ],
-            device=self.device,
-        )
-        self._launches += 1
+        return [g[k % 2], n[k % 3], g[(k + 1) % 2], n[(k + 1) % 3], n[(k + 2) % 3], *self._par,
+                self.shape[2], self.shape[1], pending, do_creep, do_saltation, self._lift, self._clamp]
+
+    def launch(self, k: int, flags: tuple[int, int, int] | None = None, block_dim: int | None = None) -> None:
+        """Queue launch ``k`` (one pass over every cell of the batch); changes no counter."""
+        if self.landing_pass and (self.launch_flags(k) if flags is None else flags)[0]:
+            cells = self.shape[1] * self.shape[2]
+            wp.launch(self._apply_landing, dim=self.site_count, inputs=[self._flat_g[k % 2], self._flat_n[k % 3], self._par[3], cells],
+                      device=self.device)
+        wp.launch(self._step_kernel, dim=self.site_count, inputs=self.launch_inputs(k, flags), device=self.device,
+                  block_dim=block_dim)
 
     def run_one_step(self) -> None:
-        """Advance every member by one lap."""
-        if self.options.scheme == "paper":
-            if self._launches == 0:
-                self._launch(pending=0, do_creep=0, do_saltation=1)
-            self._launch(pending=1, do_creep=1, do_saltation=1)
-        else:
-            self._launch(pending=int(self._launches > 0), do_creep=1, do_saltation=1)
+        """Advance every member by one lap.
+
+        Launch ``k`` of the transport kernel does, per cell (``u`` the height it writes):
+
+        ============================  ======================  =====================  =======================
+        lap                           launch ``k``            pending landing        then
+        ============================  ======================  =====================  =======================
+        cellbedform, lap 1            0                       none                   creep, count saltation
+        cellbedform, lap j > 1        j - 1                   apply lap j-1's        creep, count saltation
+        paper, lap 1                  0, then 1               none; then lap 1's     saltation; creep, count
+        paper, lap j > 1              j                       apply lap j-1's        creep, count saltation
+        ============================  ======================  =====================  =======================
+
+        "count saltation" adds every cell's grain to the landing counts of the next launch;
+        the heights read back (:meth:`heights`) apply the landing still pending. A paper
+        lap j is therefore "saltation of lap j, creep of lap j", its creep done in launch j
+        together with the saltation count of lap j + 1. Arguments of launch k:
+        :meth:`launch_inputs`.
+        """
+        if self.options.scheme == "paper" and self._launches == 0:
+            self.launch(0)
+            self._launches += 1
+        self.launch(self._launches)
+        self._launches += 1
         self.step += 1
 
     def run(self, steps: int) -> None:
@@ -201,31 +259,30 @@ class Simulation:
         self._advance(steps)
 
     def _advance(self, steps: int) -> None:
-        """``steps`` laps; on CUDA the steady part replays captured graphs of 6 launches."""
+        """``steps`` laps; on CUDA the steady part replays captured graphs (:data:`GRAPH_LENGTHS`)."""
         while steps > 0 and (self._launches == 0 or not self.use_graphs or steps < 2 * self.GRAPH_CYCLE):
             self.run_one_step()
             steps -= 1
-        cycles, rest = divmod(steps, self.GRAPH_CYCLE)
-        if cycles:
-            graph = self._graph(self._launches % self.GRAPH_CYCLE)
-            for _ in range(cycles):
-                wp.capture_launch(graph)
-            self._launches += cycles * self.GRAPH_CYCLE
-            self.step += cycles * self.GRAPH_CYCLE
-        for _ in range(rest):
+        for length in self.GRAPH_LENGTHS:
+            cycles, steps = divmod(steps, length)
+            if cycles:
+                graph = self._graph(self._launches % self.GRAPH_CYCLE, length)
+                for _ in range(cycles):
+                    wp.capture_launch(graph)
+                self._launches += cycles * length
+                self.step += cycles * length
+        for _ in range(steps):
             self.run_one_step()
 
-    def _graph(self, phase: int) -> object:
-        """The captured graph of 6 steady-state steps starting at buffer phase ``phase``."""
-        if phase not in self._graphs:
-            saved = self._launches, self.step
-            self._launches = phase + self.GRAPH_CYCLE  # any steady-state launch index of this phase
+    def _graph(self, phase: int, length: int) -> object:
+        """The captured graph of ``length`` steady-state steps starting at buffer phase ``phase``."""
+        if (phase, length) not in self._graphs:
+            first = phase + self.GRAPH_CYCLE  # any steady-state launch index of this phase
             with wp.ScopedCapture(device=self.device) as capture:
-                for _ in range(self.GRAPH_CYCLE):
-                    self.run_one_step()
-            self._launches, self.step = saved
-            self._graphs[phase] = capture.graph
-        return self._graphs[phase]
+                for k in range(first, first + length):
+                    self.launch(k)
+            self._graphs[phase, length] = capture.graph
+        return self._graphs[phase, length]
 
     def synchronize(self) -> None:
         """Wait for queued launches (for timing)."""
@@ -252,12 +309,30 @@ class Simulation:
     def _read_rows(self, row0: int, rows: int) -> np.ndarray:
         g, n, pending = self._state()
         out, host = self._rows_buffers(rows)
-        wp.launch(self._materialize, dim=out.shape, inputs=[g, n, self._par[3], pending, row0, out], device=self.device)
+        wp.launch(self._materialize, dim=out.shape, inputs=[g.reshape(-1), n.reshape(-1), self._par[3], pending, self.shape[1], row0, out],
+                  device=self.device)
         if host is None:
             return out.numpy().copy()
         wp.copy(host, out)
         wp.synchronize_device(self.device)
         return host.numpy().copy()
+
+    def cut_profiles_into(self, out: wp.array, row: int | None = None) -> None:
+        """Write the cut profiles at ``row`` (default ny // 2) as float64 into ``out[:M, :nx]``
+        on the device (no host copy; ``out`` is a 2-D float64 array of at least (M, nx))."""
+        row = self._checked_row(row)
+        if out.ndim != 2 or out.shape[0] < self.members or out.shape[1] < self.shape[2] or out.dtype != wp.float64:
+            raise ValueError(f"cut_profiles_into: need a float64 array of at least {(self.members, self.shape[2])}")
+        g, n, pending = self._state()
+        wp.launch(self._cut_profile, dim=(self.members, self.shape[2]),
+                  inputs=[g.reshape(-1), n.reshape(-1), self._par[3], pending, self.shape[1], self.shape[2], row, out],
+                  device=self.device)
+
+    def _checked_row(self, row: int | None) -> int:
+        row = self.shape[1] // 2 if row is None else row
+        if not 0 <= row < self.shape[1]:
+            raise InputError(f"--cut-row {row}: must lie in [0, {self.shape[1] - 1}]")
+        return row
 
     def heights(self) -> np.ndarray:
         """All heights (M, ny, nx), mm, in the simulation's dtype (a host copy)."""
@@ -268,10 +343,7 @@ class Simulation:
 
         Only the cut rows are copied to the host.
         """
-        row = self.shape[1] // 2 if row is None else row
-        if not 0 <= row < self.shape[1]:
-            raise InputError(f"--cut-row {row}: must lie in [0, {self.shape[1] - 1}]")
-        return self._read_rows(row, 1)[:, 0, :]
+        return self._read_rows(self._checked_row(row), 1)[:, 0, :]
 
     def total_height(self) -> np.ndarray:
         """Sum of heights of each member (M,), mm (float64 sum on the host)."""

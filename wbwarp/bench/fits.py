@@ -29,13 +29,22 @@ def thesis_problem(data_dir: Path | None) -> tuple[Problem, str]:
     return Problem.from_lab(initial, [(target, end)], start_lap=start), "synthetic stand-in (lab data absent)"
 
 
-def time_fit(particles: int, iters: int, data_dir: Path | None, device: str) -> dict:
-    """Wall time of a whole PSO fit and its split into simulate / transfer / FFT+objective / PSO."""
+def thesis_objective(data_dir: Path | None, device: str, spectra: str = "auto"
+                     ) -> tuple[SwarmObjective, ParameterSpace, str]:
+    """The thesis problem's swarm objective over the benchmarks' bounds (L0 0..4450, b 0..100)."""
     problem, source = thesis_problem(data_dir)
     space = ParameterSpace.build(("L0", "b"), {"L0": (0.0, float(THESIS.nx)), "b": (0.0, 100.0)},
-                                 {"D": THESIS.D, "Q": THESIS.Q}, THESIS.nx)  # the bounds of the benchmarks so far
-    evaluator = Evaluator(problem, device=device)
-    objective = SwarmObjective(evaluator, space)
+                                 {"D": THESIS.D, "Q": THESIS.Q}, THESIS.nx)
+    return SwarmObjective(Evaluator(problem, device=device, spectra=spectra), space), space, source
+
+
+def time_fit(particles: int, iters: int, data_dir: Path | None, device: str, spectra: str = "auto") -> dict:
+    """Wall time of a whole PSO fit and its split into simulate / transfer / FFT+objective / PSO.
+
+    ``spectra``: where the costs are computed (see :class:`~wbwarp.fit.evaluator.Evaluator`).
+    """
+    objective, space, source = thesis_objective(data_dir, device, spectra)
+    evaluator = objective.evaluator
     objective(np.tile((space.lower + space.upper) / 2, (particles, 1)))  # warm-up: compile, plan FFTs
     evaluator.timings.__init__()
     t0 = time.perf_counter()
@@ -45,6 +54,7 @@ def time_fit(particles: int, iters: int, data_dir: Path | None, device: str) -> 
     other = wall - t.simulate_s - t.transfer_s - t.objective_s
     return {
         "particles": particles, "iters": iters, "data": source, "wall_s": wall, "best_cost": result.best_cost,
+        "spectra": "device" if evaluator.spectra_on_device() else "host",
         "best": result.best, "evaluations_per_s": result.n_evaluations / wall,
         "share": {"kernels": t.simulate_s / wall, "transfers": t.transfer_s / wall,
                   "fft_objective": t.objective_s / wall, "pso_and_python": other / wall},

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..defaults import BOUNDS_HELP, PSO, SYNTHETIC, check_steps, resolve_cut_row
+from ..defaults import BOUNDS_HELP, PSO, SYNTHETIC, THESIS, check_steps, resolve_cut_row
 from ..errors import InputError
 from ..output import atomic_output_dir, write_json
 from ..params import ModelParams
@@ -39,7 +39,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_target_options(p)
     g = p.add_argument_group("fit")
     g.add_argument("--steps", type=int, default=None, help="laps of the synthetic case (with --target the laps come from the targets)")
-    g.add_argument("--fit", default="L0,b", help="parameters to fit, any of L0,b,D,Q (default L0,b; the others stay at --L0 ... --Q)")
+    g.add_argument("--fit", default="L0,b", help="parameters to fit, any of L0,b,D,Q,c (default L0,b; the others stay at --L0 ... --c)")
     g.add_argument("--bounds", default=None, help=f"NAME=lo:hi,... (default {BOUNDS_HELP}; in the synthetic "
                    f"self-check {SYNTHETIC.bounds_text()})")
     add_strategy_options(g)
@@ -96,22 +96,24 @@ def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, flo
     """A 'measurement' simulated from known parameters plus seeded noise."""
     from ..fit.problem import Problem
 
+    start, start_source = common.start_lap(args, default=THESIS.start_lap)
     if args.nx is None:
         args.nx = SYNTHETIC.nx
     if args.ny is None:
         args.ny = SYNTHETIC.ny
-    grid = common.grid_from_args(args)
+    grid = common.grid_from_args(args, max(args.particles, 1))
     initial, source = common.initial_surface(args, grid)
     steps = check_steps(args.steps if args.steps is not None else SYNTHETIC.steps)
     if steps < 1:
         raise InputError("--steps: the synthetic case needs at least 1 lap")
     known = {"L0": SYNTHETIC.L0 if args.L0 is None else args.L0, "b": SYNTHETIC.b if args.b is None else args.b,
-             "D": args.D, "Q": args.Q}
-    problem = Problem.synthetic(initial, known, [args.start_lap + steps], start_lap=args.start_lap,
+             "D": args.D, "Q": args.Q, "c": args.c}
+    common.check_params(ModelParams.broadcast(1, **known), args, initial, steps)
+    problem = Problem.synthetic(initial, known, [start + steps], start_lap=start,
                                 noise_mm=SYNTHETIC.noise_mm, seed=args.seed, dx_mm=grid.dx_mm, objective=args.objective,
                                 band=parse_band(args.band), options=common.options_from_args(args),
                                 cut_row=resolve_cut_row(args.cut_row, grid.ny), device=args.device)
-    return replace(problem, initial_source=source), known
+    return replace(problem, initial_source=source, start_lap_source=start_source), known
 
 
 def _band_for_plot(objective: str, measured: np.ndarray, dx_mm: float, band: tuple[float, float] | None) -> tuple[float, float] | None:
@@ -225,21 +227,23 @@ def run(args: argparse.Namespace) -> int:
 
     synthetic = args.initial is None and not args.target
     known: dict[str, float] | None = None
+    common.check_seed(args.seed, pso=True)
+    pso_options = parse_pso_options(args.pso)
+    names = parse_names(args.fit)
+    bounds = parse_bounds(args.bounds)
     if synthetic:
-        if args.start_lap < 0:
-            raise InputError(f"--start-lap {args.start_lap}: must be >= 0")
         problem, known = _synthetic_problem(args)
     else:
-        problem = build_problem(args)
+        problem = build_problem(args, max(args.particles, 1))
         if args.steps is not None and args.steps != problem.steps:
             raise InputError(f"--steps {args.steps}: the targets need {problem.steps} laps from --start-lap (drop --steps)")
-    names = parse_names(args.fit)
     fixed_all = known if known is not None else {
-        "L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
-    bounds = parse_bounds(args.bounds)
+        "L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q, "c": args.c}
     if synthetic and not args.bounds:
         bounds = {k: v for k, v in SYNTHETIC.bounds.items() if k in names}
     space = ParameterSpace.build(names, bounds, {k: v for k, v in fixed_all.items() if k not in names}, problem.grid.nx)
+    common.check_params(space.to_params(np.stack([space.lower, space.upper])), args, problem.initial,
+                        problem.steps, {n: f"--bounds {n}" for n in space.names})
     method = args.method or ("pso" if synthetic else "global")
     pso_options = parse_pso_options(args.pso)
     if args.particles < 1:
@@ -290,6 +294,7 @@ def run(args: argparse.Namespace) -> int:
             band=args.band,
             steps=evaluator.steps,
             start_lap=problem.start_lap,
+            start_lap_source=problem.start_lap_source,
             targets=[{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
             initial=problem.initial_source,
             initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,

@@ -25,6 +25,7 @@ from ..defaults import DEMO, SURFACES, THESIS, check_steps, resolve_cut_row
 from ..device import device_description, resolve_device
 from ..errors import InputError
 from ..output import write_json
+from ..params import ModelParams
 from ..profiles import load_profile
 from ..progress import bar
 from ..records import SweepRecord, invocation
@@ -40,7 +41,7 @@ if TYPE_CHECKING:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep", help="run the model over a grid of parameters and initial surfaces",
-                       description="Vary L0, b, D, Q (a full grid, or one at a time around --L0 --b --D --Q) and the "
+                       description="Vary L0, b, D, Q, c (a full grid, or one at a time around --L0 --b --D --Q --c) and the "
                        "initial surface, as batched simulations; score each member against --target profiles when "
                        "given. Writes sweep.csv, sweep.json and heatmaps (two varied parameters) or curves (one).")
     common.add_surface_options(p, "measured initial profile (the lap --start-lap surface); needed by --target and "
@@ -49,9 +50,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_target_options(p)
     g = p.add_argument_group("sweep")
     g.add_argument("--vary", action="append", default=[], metavar="NAME=LO:HI:COUNT",
-                   help="vary L0, b, D or Q over COUNT values from LO to HI (linspace; repeatable, a full grid)")
+                   help="vary L0, b, D, Q or c over COUNT values from LO to HI (linspace; repeatable, a full grid)")
     g.add_argument("--one-at-a-time", action="store_true",
-                   help="vary each --vary parameter alone, the others at --L0 --b --D --Q, instead of a full grid")
+                   help="vary each --vary parameter alone, the others at --L0 --b --D --Q --c, instead of a full grid")
     g.add_argument("--vary-initial", default=None, metavar="LIST",
                    help="initial surfaces, any of measured,flat,random (measured needs --initial; random is scaled "
                         "to its RMS); every parameter set runs from each")
@@ -104,36 +105,55 @@ def _surfaces(args: argparse.Namespace, grid: common.Grid,
     return out, sources
 
 
-def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str, str]]:
+def _extremes(grid: SweepGrid) -> ModelParams:
+    """Two members holding every parameter's smallest and largest value in the sweep."""
+    values = {n: [v] for n, v in grid.base.items()}
+    for axis in grid.axes:
+        values[axis.name] += [axis.lo, axis.hi]
+    return ModelParams.broadcast(2, **{n: np.array([min(v), max(v)]) for n, v in values.items()})
+
+
+def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str, str], int]:
+    """The sweep, its surface grid, where each initial surface came from and the members per
+    batch, every size and parameter checked before anything large is allocated."""
     from ..fit.problem import parse_target
     from ..metrics.amplitude import crest_to_trough
     from ..metrics.objectives import MultiTargetObjective
     from ..metrics.spectra import DETERMINISTIC
-    from ..studies.sweep import SweepSetup
+    from ..studies.sweep import SweepSetup, default_chunk
 
     initials = parse_initials(args.vary_initial) if args.vary_initial is not None else None
+    start, start_source = common.start_lap(args, default=THESIS.start_lap)
     grid = common.grid_from_args(args)
     objective = None
     if args.target:
         if args.initial is None:
             raise InputError("--initial FILE is required with --target")
-        targets = [parse_target(t, grid.nx, grid.dx_mm, args.start_lap)[1] for t in args.target]
+        targets = [parse_target(t, grid.nx, grid.dx_mm, start)[1] for t in args.target]
         objective = MultiTargetObjective(targets, args.objective, grid.dx_mm, parse_band(args.band), planner=DETERMINISTIC)
-        steps = max(objective.laps) - args.start_lap
+        steps = max(objective.laps) - start
         if args.steps is not None and args.steps != steps:
             raise InputError(f"--steps {args.steps}: the targets need {steps} laps from --start-lap (drop --steps)")
     else:
         steps = check_steps(int(common.lab_or_demo(args, "steps")))
-    found, sources = _surfaces(args, grid, initials)
     base = {"L0": float(common.lab_or_demo(args, "L0")), "b": float(common.lab_or_demo(args, "b")),
-            "D": float(args.D), "Q": float(args.Q)}
-    sweep_grid = SweepGrid(tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, base, tuple(found))
+            "D": float(args.D), "Q": float(args.Q), "c": float(args.c)}
+    names = initials or ("measured" if args.initial else (args.surface or SURFACES.surface),)
+    sweep_grid = SweepGrid(tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, base, names)
+    chunk = default_chunk(grid.ny, grid.nx) if args.chunk is None else args.chunk
+    if chunk < 1:
+        raise InputError(f"--chunk {chunk}: must be >= 1")
+    common.check_run_size(args, grid, min(chunk, sweep_grid.points_per_initial))
+    found, sources = _surfaces(args, grid, initials)
+    labels = {a.name: f"--vary {a.name}" for a in sweep_grid.axes}
+    for h in found.values():
+        common.check_params(_extremes(sweep_grid), args, h, steps, labels)
     cut_row = resolve_cut_row(args.cut_row, grid.ny)
     for h in found.values():
         crest_to_trough(h[cut_row], grid.dx_mm)  # refuses a grid too short for the amplitude filter
     setup = SweepSetup(sweep_grid, found, common.options_from_args(args), resolve_device(args.device), cut_row,
-                       grid.dx_mm, steps, args.start_lap, objective)
-    return setup, grid, sources
+                       grid.dx_mm, steps, start, objective, start_source)
+    return setup, grid, sources, chunk
 
 
 def _definition(args: argparse.Namespace, setup: SweepSetup, grid: common.Grid) -> dict:
@@ -159,18 +179,16 @@ def _best(table: SweepTable) -> dict | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..studies.sweep import CSV_HEADER, ChunkRunner, chunk_params, chunks, default_chunk, format_rows
+    from ..studies.sweep import CSV_HEADER, ChunkRunner, check_rows, chunk_params, chunks, format_rows
     from ..studies.sweep_plots import read_table, write_sweep_plots
 
     if args.resume and args.out is None:
         raise InputError("--resume: give --out DIR, the folder of the interrupted sweep")
-    setup, grid, sources = _setup(args)
-    chunk = default_chunk(grid.ny, grid.nx) if args.chunk is None else args.chunk
-    if chunk < 1:
-        raise InputError(f"--chunk {chunk}: must be >= 1")
+    setup, grid, sources, chunk = _setup(args)
     out = args.out or common.default_out("sweep")
-    folder = WorkFolder.open(out, CSV_HEADER, _definition(args, setup, grid), args.resume, args.overwrite)
     members = setup.grid.members()
+    folder = WorkFolder.open(out, CSV_HEADER, _definition(args, setup, grid), args.resume, args.overwrite,
+                             lambda rows, path: check_rows(rows, members, setup.objective is not None, path))
     runner = ChunkRunner(setup)
     progress = bar(len(members), "sweep", "member", quiet=args.quiet)
     progress.update(len(folder.rows))
@@ -195,6 +213,7 @@ def run(args: argparse.Namespace) -> int:
         grid=setup.grid.as_dict(),
         members=len(members),
         chunk=chunk,
+        start_lap_source=setup.start_lap_source,
         initial_surfaces=sources,
         best=best,
         plots=[p.name for p in plots],

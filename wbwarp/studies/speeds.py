@@ -45,7 +45,7 @@ from ..fit.thesis import published_sets
 from ..grid import Grid
 from ..metrics.amplitude import growth_table_metric
 from ..metrics.spectra import dominant_wavelength
-from ..params import ModelOptions, ModelParams
+from ..params import PARAM_NAMES, ModelOptions, ModelParams
 from .amplitude_growth import find_growth_table, load_growth_table, speed_value
 
 ONSET_MS = (1.03, 1.29)
@@ -233,7 +233,7 @@ def _finish(setup: StudySetup, problems: list[Problem], evaluator: Evaluator, fi
         thesis = {}
         if sets and not interrupted:
             params = ModelParams.broadcast(len(sets), **{**setup.space.fixed, **{k: v for k, v in f.best.items()
-                                                                                   if k in ("D", "Q")}},
+                                                                                   if k not in ("L0", "b")}},
                                            L0=[v["L0"] for v in sets.values()], b=[v["b"] for v in sets.values()])
             thesis = dict(zip(sets, (float(c) for c in evaluator.costs(params, s))))
         results.append(SpeedResult(r, f, amp_data[s], amp_model[s], table, float(wl_data[s]), float(wl_model[s]), clamp,
@@ -246,7 +246,7 @@ def result_rows(result: StudyResult, nx: int) -> list[dict[str, Any]]:
     """One table row per speed: fitted parameters, L0 mod nx, cost, amplitudes and wavelengths (mm)."""
     rows = []
     for r in result.results:
-        best = r.fit.best if np.isfinite(r.fit.best_cost) else dict.fromkeys(("L0", "b", "D", "Q"), float("nan"))
+        best = r.fit.best if np.isfinite(r.fit.best_cost) else dict.fromkeys(PARAM_NAMES, float("nan"))
         g = r.global_fit
         conf = g.landscape.confidence_region() if g is not None else None
         rows.append({"speed": r.run.name, "speed_ms": r.run.speed_ms, **best, "L0_mod_nx": float(np.mod(best["L0"], nx)),
