@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from wbwarp import surfaces
-from wbwarp.bench.fits import thesis_problem
+from wbwarp.bench.fits import thesis_objective
 from wbwarp.metrics.device_spectra import DeviceCosts, padded_shape, twiddles
 from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.params import ModelOptions, ModelParams
@@ -60,7 +60,8 @@ def test_device_costs_equal_host_costs(objective: str, dtype: str, device: str) 
 def test_thesis_fit_costs_on_the_device_equal_pyfftw(lab_dir: Path, device: str) -> None:
     """The 2.08 m/s lap 5 -> 80 problem: device and host costs agree to 1e-9, and the
     thesis's parameters still give 139.536 on the device path."""
-    objective, _, source = thesis_problem(lab_dir.parents[1], device)
+    swarm, _, source = thesis_objective(lab_dir.parents[1], device)
+    objective = swarm.evaluator
     assert source == "2.08 m/s lab data"
     params = ModelParams.broadcast(3, L0=[4808.84625969, 4000.0, 2500.0], b=[50.93852038, 40.0, 65.0])
     objective.spectra = "host"
@@ -75,6 +76,6 @@ def test_thesis_fit_costs_on_the_device_equal_pyfftw(lab_dir: Path, device: str)
 
 
 def test_auto_spectra_follow_the_device(device: str) -> None:
-    objective, _, _ = thesis_problem(None, device)
+    objective = thesis_objective(None, device)[0].evaluator
     assert objective.spectra == "auto"
     assert objective.spectra_on_device() == device.startswith("cuda")
