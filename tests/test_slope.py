@@ -154,7 +154,8 @@ def test_score_fit_sweep_speeds_take_c(lab_dir, tmp_path, capsys) -> None:
     assert [float(r["c"]) for r in rows] == [-100.0, 0.0, 100.0]
     assert float(rows[1]["cost"]) == pytest.approx(costs[0], rel=1e-12)
     out = tmp_path / "sp"
-    assert main(["speeds", str(lab_dir), "--speeds", "2.08", "--fit", "L0,c", "--particles", "2", "--iters", "1",
+    assert main(["speeds", str(lab_dir), "--speeds", "2.08", "--fit", "L0,c", "--method", "pso", "--particles", "2",
+                 "--iters", "1",
                  "--device", "cpu", "--quiet", "--out", str(out)]) == 0
     with (out / "speeds.csv").open(newline="") as f:
         (row,) = list(csv.DictReader(f))

@@ -55,8 +55,8 @@ def add_strategy_options(g: argparse._ArgumentGroup) -> None:
     d = GlobalSettings()
     g.add_argument("--method", choices=("global", "pso"), default=None,
                    help="global: a coarse landscape over the bounds, then PSO swarms in its best basins (default with "
-                        "measured targets); pso: one GlobalBestPSO over the bounds, the thesis's method (default of the "
-                        "synthetic self-check)")
+                        "measured targets and at most two fitted parameters); pso: one GlobalBestPSO over the bounds, "
+                        "the thesis's method (default of the synthetic self-check and of three or more fitted parameters)")
     g.add_argument("--coarse", default=None, metavar="NxM",
                    help="global: landscape points per fitted parameter, e.g. 166x21 (default one per 50 cells of L0, "
                         "5 cells/mm of b, 0.15 of D, 0.1 mm of Q: 166x21 for L0,b on the lab track)")
@@ -244,7 +244,7 @@ def run(args: argparse.Namespace) -> int:
     space = ParameterSpace.build(names, bounds, {k: v for k, v in fixed_all.items() if k not in names}, problem.grid.nx)
     common.check_params(space.to_params(np.stack([space.lower, space.upper])), args, problem.initial,
                         problem.steps, {n: f"--bounds {n}" for n in space.names})
-    method = args.method or ("pso" if synthetic else "global")
+    method = args.method or ("pso" if synthetic or space.dims > 2 else "global")
     pso_options = parse_pso_options(args.pso)
     if args.particles < 1:
         raise InputError(f"--particles {args.particles}: must be >= 1")

@@ -164,7 +164,7 @@ def _run(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
     from ..studies.speeds import run_global_study, run_study
 
     pso = parse_pso_options(args.pso)
-    if (args.method or "global") == "pso":
+    if (args.method or ("global" if setup.space.dims <= 2 else "pso")) == "pso":
         progress = bar(args.iters, "speeds", "iter", quiet=args.quiet)
 
         def on_iteration(i: int, best: list[float]) -> None:

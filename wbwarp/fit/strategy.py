@@ -37,8 +37,8 @@ if TYPE_CHECKING:
     from .evaluator import Evaluator
     from .pso import FitResult
 
-COARSE_STEP = {"L0": 50.0, "b": 5.0, "D": 0.15, "Q": 0.1}
-"""Default spacing of the coarse landscape per parameter (cells, cells/mm, -, mm)."""
+COARSE_STEP = {"L0": 50.0, "b": 5.0, "D": 0.15, "Q": 0.1, "c": 500.0}
+"""Default spacing of the coarse landscape per parameter (cells, cells/mm, -, mm, cells)."""
 
 CHUNK = 256
 """Members per batched simulation of the landscape stage."""

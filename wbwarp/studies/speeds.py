@@ -232,9 +232,9 @@ def _finish(setup: StudySetup, problems: list[Problem], evaluator: Evaluator, fi
         sets = published_sets(r.name)
         thesis = {}
         if sets and not interrupted:
-            params = ModelParams.broadcast(len(sets), **{**setup.space.fixed, **{k: v for k, v in f.best.items()
-                                                                                   if k not in ("L0", "b")}},
-                                           L0=[v["L0"] for v in sets.values()], b=[v["b"] for v in sets.values()])
+            values = {**setup.space.fixed, **f.best, "L0": np.array([v["L0"] for v in sets.values()]),
+                      "b": np.array([v["b"] for v in sets.values()]), "c": 0.0}  # the thesis model has no slope term
+            params = ModelParams.broadcast(len(sets), **values)
             thesis = dict(zip(sets, (float(c) for c in evaluator.costs(params, s))))
         results.append(SpeedResult(r, f, amp_data[s], amp_model[s], table, float(wl_data[s]), float(wl_model[s]), clamp,
                                    regime(f.best, clamp["clamp_fraction"]) if ok else "", float(cost_creep[s]), thesis,
