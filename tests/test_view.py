@@ -34,7 +34,7 @@ def headless(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_without_a_display_it_says_how_to_view_elsewhere(
     recording: Path, headless: None, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    status = view.run(argparse.Namespace(file=recording))
+    status = view.run(argparse.Namespace(file=recording, bind=view.DEFAULT_BIND))
     err = capsys.readouterr().err
     assert status == 2
     assert err.count("\n") == 1 and err.startswith("wbwarp: no display here")
@@ -52,7 +52,7 @@ def test_the_command_line_reaches_the_same_message(
 def test_missing_or_foreign_files_are_input_errors(tmp_path: Path, name: str) -> None:
     (tmp_path / "run.txt").write_text("not a recording")
     with pytest.raises(InputError, match=name):
-        view.run(argparse.Namespace(file=tmp_path / name))
+        view.run(argparse.Namespace(file=tmp_path / name, bind=view.DEFAULT_BIND))
 
 
 def test_display_detection(monkeypatch: pytest.MonkeyPatch, headless: None) -> None:
@@ -63,7 +63,8 @@ def test_display_detection(monkeypatch: pytest.MonkeyPatch, headless: None) -> N
 
 def test_viewer_entry_point_is_the_bundled_rerun(recording: Path) -> None:
     command = view.viewer_command(recording)
-    assert command[:3] == [sys.executable, "-m", "rerun_cli"] and command[-1] == str(recording)
+    assert command[:3] == [sys.executable, "-m", "rerun_cli"] and command[-2:] == ["--", str(recording)]
+    assert command[command.index("--bind") + 1] == "127.0.0.1"
     version = subprocess.run(
         [*command[:3], "--version"], env=rerun_subprocess_env(), capture_output=True, text=True, timeout=60
     )

@@ -1,17 +1,49 @@
-"""Output folders that appear whole or not at all.
+"""Outputs that appear whole or not at all, and never replace what wbwarp did not write.
 
-A run writes into a hidden temporary folder beside the destination and renames it at
-the end, so an error never leaves a half-written output folder behind.
+Every command writes its results through this module:
+
+- **Claim before the work.** :class:`OutputDir` (a folder, ``--out``) and
+  :class:`OutputFile` (one file: ``--rrd``, ``bench --json``) check the destination when
+  they are built, before anything is computed: a parent that is not a folder or cannot
+  be written, a name the file system cannot hold, the current directory or one of its
+  parents, an existing destination that may not be replaced. Each claim is held with a
+  lock file ``.NAME.lock`` beside the destination (``O_EXCL`` / ``flock``; a lock left by
+  a killed run is taken over), so a second run aimed at the same place is refused, and
+  a default name (``unique=True``) moves on to the next free ``NAME-2``, ``NAME-3``...
+- **What may be replaced.** An empty folder; with ``overwrite`` a folder that wbwarp
+  wrote, i.e. one that holds a record file (:data:`RECORD_FILES`) whose JSON object
+  carries the marker ``"written_by": "wbwarp"`` (:func:`write_record` adds it); with
+  ``overwrite`` a file that ``is_ours`` recognises (a wbwarp recording or JSON record).
+  Anything else is refused with a one-line :class:`~wbwarp.errors.InputError`.
+- **Atomic publication.** A folder is written in a hidden ``.NAME.tmp-XXXX`` beside the
+  destination (holding the file :data:`UNFINISHED` until it is complete) and renamed at
+  the end. An existing destination is first moved aside to ``.NAME.old-XXXX``, the new
+  folder is moved in, then the old one is deleted; Ctrl-C is held back during these
+  renames. The next run at the same place removes ``.tmp-`` folders a killed run left
+  (those holding :data:`UNFINISHED`) and puts back or deletes an ``.old-`` folder, and
+  says so on stderr. Files are written to a hidden temporary file and renamed.
+- **Modes follow the umask** (folders ``0o777``, files ``0o666`` before the umask).
+- **Failed writes** (disk full, ``EFBIG`` under ``ulimit -f``, permissions) end the run
+  with a one-line :class:`OutputError` naming the file; nothing half written is left.
+- **Strict JSON.** :func:`write_json` writes standard JSON only: a float that is not
+  finite (NaN, +-Infinity) is written as ``null``, never as the non-standard tokens
+  ``NaN`` / ``Infinity``.
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
+import math
 import os
+import secrets
 import shutil
-import tempfile
-from collections.abc import Iterator
+import signal
+import sys
+import threading
+import weakref
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -19,49 +51,483 @@ import numpy as np
 
 from .errors import InputError
 
+try:
+    import fcntl
+except ImportError:  # Windows: the O_EXCL claim alone
+    fcntl = None  # type: ignore[assignment]
 
-def check_output_dir(out: Path, overwrite: bool) -> None:
-    """Refuse an existing non-empty output folder unless ``overwrite`` is set."""
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise InputError(f"--out {out}: folder exists and is not empty (pass --overwrite to replace it)")
-
-
-@contextlib.contextmanager
-def atomic_output_dir(out: Path, overwrite: bool = False) -> Iterator[Path]:
-    """Yield a temporary folder that is renamed to ``out`` when the block succeeds.
-
-    On any exception (KeyboardInterrupt included) the temporary folder is removed and
-    ``out`` is left as it was.
-    """
-    out = Path(out)
-    check_output_dir(out, overwrite)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if out.exists():
-        shutil.rmtree(out)
-    os.replace(tmp, out)
+MARKER_KEY = "written_by"
+MARKER_VALUE = "wbwarp"
+RECORD_FILES = ("run.json", "fit.json", "sweep.json", "speeds.json", "state.json", "report.json")
+"""Record files whose marker makes a folder wbwarp's (replaceable with ``--overwrite``)."""
+UNFINISHED = ".wbwarp-unfinished"
+"""File inside a temporary output folder until it is complete."""
+NAME_MAX = 255
+"""Longest file name (bytes) assumed where the file system does not say."""
 
 
-def _default(o: Any) -> Any:
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+class OutputError(InputError):
+    """An output that cannot be written (full disk, file size limit, permissions); one line."""
+
+
+# -- JSON -------------------------------------------------------------------------------
+
+
+def plain(obj: Any) -> Any:
+    """``obj`` with numpy values, tuples and paths made JSON types; non-finite floats -> None."""
+    if isinstance(obj, dict):
+        return {str(k): plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return plain(obj.tolist())
+    if isinstance(obj, np.generic):
+        return plain(obj.item())
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, Path):
+        return str(obj)
+    if obj is None or isinstance(obj, (str, int, bool)):
+        return obj
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def json_text(obj: Any) -> str:
+    """Indented strict JSON of ``obj`` (see :func:`plain`), newline-terminated."""
+    return json.dumps(plain(obj), indent=2, allow_nan=False) + "\n"
 
 
 def write_json(path: Path, obj: Any) -> None:
-    """Write ``obj`` as indented JSON (numpy values converted), atomically."""
+    """Write ``obj`` as strict JSON (non-finite floats as null), atomically."""
+    write_bytes_atomic(Path(path), json_text(obj).encode())
+
+
+def write_record(path: Path, record: dict[str, Any]) -> None:
+    """Write a command's record with the marker that makes its folder wbwarp's."""
+    write_json(path, {MARKER_KEY: MARKER_VALUE, **record})
+
+
+def is_marked_json(path: Path) -> bool:
+    """Whether ``path`` is a JSON object that wbwarp wrote (carries the marker)."""
+    try:
+        with Path(path).open("rb") as f:
+            text = f.read(64 * 2**20)
+        obj = json.loads(text)
+    except (OSError, ValueError):
+        return False
+    return isinstance(obj, dict) and obj.get(MARKER_KEY) == MARKER_VALUE
+
+
+def is_wbwarp_folder(folder: Path) -> bool:
+    """Whether ``folder`` holds a record file with wbwarp's marker."""
+    return any(is_marked_json(Path(folder) / name) for name in RECORD_FILES)
+
+
+def is_wbwarp_recording(path: Path) -> bool:
+    """Whether ``path`` is a Rerun recording with application id ``wbwarp``."""
+    try:
+        with Path(path).open("rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return False
+    return head.startswith(b"RRF") and b"\n\x06wbwarp" in head
+
+
+# -- file writing ------------------------------------------------------------------------
+
+
+def _hidden(path: Path, kind: str) -> Path:
+    """``.NAME.kind`` beside ``path`` (a digest of NAME where that would be too long)."""
+    name = path.name
+    if len(f".{name}.{kind}-xxxxxxxxxxxxxxxx".encode()) > NAME_MAX:
+        name = hashlib.sha256(name.encode()).hexdigest()[:16]
+    return path.with_name(f".{name}.{kind}")
+
+
+def _unique_sibling(path: Path, kind: str, make: Callable[[Path], None]) -> Path:
+    """Create (with ``make``, which must fail if it exists) ``.NAME.kind-XXXX`` beside ``path``."""
+    base = _hidden(path, kind)
+    while True:
+        candidate = base.with_name(f"{base.name}-{secrets.token_hex(4)}")
+        try:
+            make(candidate)
+            return candidate
+        except FileExistsError:
+            continue
+
+
+def _failed(exc: OSError, path: Path | None = None, note: str = "") -> OutputError:
+    why = exc.strerror or f"{exc}: is the disk full, or a file size limit (ulimit -f) reached?"
+    return OutputError(f"{path if path is not None else exc.filename}: cannot write ({why}){note}")
+
+
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a hidden temporary file renamed at the end.
+
+    Raises :class:`OutputError` (and leaves ``path`` as it was) when the write fails.
+    """
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2, default=_default) + "\n")
-    os.replace(tmp, path)
+    fd_box: list[int] = []
+
+    def make(p: Path) -> None:
+        fd_box.append(os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+
+    try:
+        tmp = _unique_sibling(path, "tmp", make)
+    except OSError as exc:
+        raise _failed(exc, path) from None
+    try:
+        with os.fdopen(fd_box[0], "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise _failed(exc, path) from None
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+# -- claims ------------------------------------------------------------------------------
+
+
+def say(message: str) -> None:
+    """One line on stderr about what wbwarp did to a place (cleanup of an earlier run)."""
+    print(f"wbwarp: {message}", file=sys.stderr)
+
+
+class _Lock:
+    """``.NAME.lock`` beside a destination, held while one run writes there."""
+
+    def __init__(self, dest: Path, option: str) -> None:
+        self.path = _hidden(dest, "lock")
+        self.fd: int | None = None
+        self.option = option
+        self.dest = dest
+
+    def acquire(self) -> bool:
+        """Take the lock; False if another live run holds it."""
+        while True:
+            flags = os.O_RDWR | os.O_CREAT | (0 if fcntl is not None else os.O_EXCL)
+            try:
+                fd = os.open(self.path, flags, 0o666)
+            except FileExistsError:
+                return False
+            except OSError as exc:
+                raise InputError(f"{self.option} {self.dest}: cannot write in {self.dest.parent} "
+                                 f"({exc.strerror})") from None
+            if fcntl is None:
+                break
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                os.close(fd)
+                return False
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(self.path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)  # the holder removed the file we opened: try again
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self.fd = fd
+        return True
+
+    def release(self) -> None:
+        if self.fd is None:
+            return
+        with contextlib.suppress(OSError):
+            self.path.unlink()
+        os.close(self.fd)
+        self.fd = None
+
+
+def _check_place(dest: Path, option: str) -> Path:
+    """Refuse paths that cannot or must not be written; return ``dest`` with links resolved."""
+    text = str(dest)
+    if text in ("", ".", ".."):
+        raise InputError(f"{option} {text!r}: is the current directory or its parent; name a new folder")
+    if len(dest.name.encode()) > NAME_MAX:
+        raise InputError(f"{option} {dest}: the name is {len(dest.name.encode())} bytes, longer than "
+                         f"file names may be ({NAME_MAX})")
+    if dest.is_symlink():
+        target = Path(os.path.realpath(dest))
+        if not target.exists():
+            raise InputError(f"{option} {dest}: is a symbolic link to {target}, which does not exist")
+        dest = target
+    resolved = Path(os.path.realpath(dest))
+    cwd = Path.cwd().resolve()
+    if resolved == cwd or resolved in cwd.parents:
+        raise InputError(f"{option} {dest}: is the current directory or one of its parents ({resolved}); "
+                         "name a new folder")
+    for parent in reversed(resolved.parents):
+        if parent.exists() and not parent.is_dir():
+            raise InputError(f"{option} {dest}: {parent} is not a folder")
+    try:
+        resolved.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{option} {dest}: cannot create {resolved.parent} ({exc.strerror})") from None
+    return resolved
+
+
+class _Claim:
+    """A checked, locked destination; released when the run ends (also at exit)."""
+
+    kind = "output"
+
+    def __init__(self, dest: Path, overwrite: bool, option: str, unique: bool) -> None:
+        self.given = Path(dest)
+        self.overwrite = overwrite
+        self.option = option
+        for k in range(1, 10_000):
+            candidate = self.given if k == 1 else self.given.with_name(f"{self.given.name}-{k}")
+            path = _check_place(candidate, option)
+            if unique and os.path.lexists(path):
+                continue
+            lock = _Lock(path, option)
+            if not lock.acquire():
+                if unique:
+                    continue
+                raise InputError(f"{option} {candidate}: another wbwarp run is writing it (lock {lock.path}); "
+                                 "wait for it to finish or choose another name")
+            self.shown = candidate
+            self.path = path
+            self._finalizer = weakref.finalize(self, lock.release)
+            try:
+                self._clean_stale()
+                self._check_existing(path)
+            except BaseException:
+                self.release()
+                raise
+            return
+        raise InputError(f"{option} {self.given}: no free name beside it")
+
+    def _check_existing(self, path: Path) -> None:
+        raise NotImplementedError
+
+    def _clean_stale(self) -> None:
+        """Temporary files an interrupted run left here."""
+
+    def release(self) -> None:
+        """Give up the claim (remove the lock file)."""
+        self._finalizer()
+
+
+class OutputFile(_Claim):
+    """One output file (``--rrd``, ``bench --json``), claimed before the work.
+
+    An existing file is replaced only with ``overwrite`` and when ``is_ours(path)`` says
+    wbwarp wrote it. :meth:`write_bytes` checks that again and writes atomically.
+    """
+
+    def __init__(self, path: Path, overwrite: bool = False, *, option: str,
+                 is_ours: Callable[[Path], bool] = is_marked_json) -> None:
+        self.is_ours = is_ours
+        super().__init__(Path(path), overwrite, option, unique=False)
+
+    def _check_existing(self, path: Path) -> None:
+        if not os.path.lexists(path):
+            return
+        if not path.is_file():
+            raise InputError(f"{self.option} {self.given}: exists and is not a file")
+        if not self.overwrite:
+            raise InputError(f"{self.option} {self.given}: exists (pass --overwrite to replace a file wbwarp wrote)")
+        if not self.is_ours(path):
+            raise InputError(f"{self.option} {self.given}: exists and was not written by wbwarp; "
+                             "refusing to replace it (move or delete it yourself)")
+
+    def _clean_stale(self) -> None:
+        for stale in _stale_siblings(self.path, "tmp"):
+            if stale.is_file() and not stale.is_symlink():
+                stale.unlink()
+                say(f"removed {stale}, a temporary file left by an interrupted run")
+
+    def write_record(self, record: dict[str, Any]) -> None:
+        """Write ``record`` as strict JSON with wbwarp's marker (see :meth:`write_bytes`)."""
+        self.write_bytes(json_text({MARKER_KEY: MARKER_VALUE, **record}).encode())
+
+    def write_bytes(self, data: bytes) -> None:
+        """Write the file (checked again: it must still be absent or replaceable), then release."""
+        try:
+            self._check_existing(self.path)
+            write_bytes_atomic(self.path, data)
+        finally:
+            self.release()
+
+
+def _stale_siblings(path: Path, kind: str) -> list[Path]:
+    prefix = _hidden(path, kind).name + "-"
+    try:
+        return sorted(p for p in path.parent.iterdir() if p.name.startswith(prefix))
+    except OSError:
+        return []
+
+
+@contextlib.contextmanager
+def _sigint_held() -> Iterator[None]:
+    """Hold Ctrl-C back for a few renames (main thread only); deliver it afterwards."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda sig, frame: caught.append(sig))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
+
+
+class OutputDir(_Claim):
+    """An output folder written whole or not at all (see the module docstring).
+
+    Build it before the work (it checks and locks the destination); ``with dest as tmp``
+    yields the hidden temporary folder, renamed to :attr:`path` when the block succeeds.
+    On an exception the temporary folder is removed and the destination is left as it
+    was; an ``OSError`` becomes a one-line :class:`OutputError`. After :meth:`keep`, a
+    Ctrl-C (``KeyboardInterrupt``) still publishes what the folder holds.
+
+    Attributes
+    ----------
+    path:
+        The destination, links resolved (with ``unique``, the first free name).
+    shown:
+        The destination as the user gave it (or the default name chosen).
+    """
+
+    def __init__(self, out: Path, overwrite: bool = False, *, unique: bool = False, option: str = "--out") -> None:
+        super().__init__(Path(out), overwrite, option, unique)
+        self.tmp: Path | None = None
+        self._keep = False
+
+    def _check_existing(self, path: Path) -> None:
+        if not os.path.lexists(path):
+            return
+        if not path.is_dir():
+            raise InputError(f"{self.option} {self.given}: exists and is not a folder")
+        try:
+            empty = not any(os.scandir(path))
+        except OSError as exc:
+            raise InputError(f"{self.option} {self.given}: cannot read it ({exc.strerror})") from None
+        if empty:
+            return
+        if not self.overwrite:
+            raise InputError(f"{self.option} {self.given}: folder exists and is not empty "
+                             "(pass --overwrite to replace a folder wbwarp wrote)")
+        if not is_wbwarp_folder(path):
+            raise InputError(f"{self.option} {self.given}: holds files wbwarp did not write (no wbwarp record "
+                             "in it); refusing to replace it (move or delete it yourself)")
+
+    def _clean_stale(self) -> None:
+        for stale in _stale_siblings(self.path, "tmp"):
+            if stale.is_dir() and not stale.is_symlink() and (stale / UNFINISHED).is_file():
+                shutil.rmtree(stale)
+                say(f"removed {stale}, the unfinished output of an interrupted run")
+            else:
+                say(f"left {stale} in place: it looks like an interrupted run's output, but wbwarp cannot tell")
+        for old in _stale_siblings(self.path, "old"):
+            if not old.is_dir() or old.is_symlink() or not is_wbwarp_folder(old):
+                say(f"left {old} in place: it looks like a replaced output, but holds no wbwarp record")
+            elif os.path.lexists(self.path):
+                shutil.rmtree(old)
+                say(f"removed {old}, an output an interrupted run had replaced")
+            else:
+                os.rename(old, self.path)
+                say(f"restored {self.path} from {old}, which an interrupted run had moved aside")
+
+    def keep(self) -> None:
+        """From now on an interruption publishes the folder as it is (its record is written)."""
+        self._keep = True
+
+    def inside(self, path: Path) -> Path | None:
+        """``path`` mapped into the temporary folder if it lies inside the destination, else None."""
+        resolved = Path(os.path.realpath(path))
+        if self.tmp is None or not resolved.is_relative_to(self.path):
+            return None
+        return self.tmp / resolved.relative_to(self.path)
+
+    def __enter__(self) -> Path:
+        def make(p: Path) -> None:
+            os.mkdir(p, 0o777)
+
+        try:
+            self.tmp = _unique_sibling(self.path, "tmp", make)
+            (self.tmp / UNFINISHED).touch()
+        except OSError as exc:
+            self.release()
+            raise _failed(exc, self.path) from None
+        return self.tmp
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: Any) -> bool:
+        assert self.tmp is not None
+        publish = exc_type is None or (self._keep and issubclass(exc_type, KeyboardInterrupt))
+        try:
+            if publish:
+                self._publish()
+                return False
+            failed = None
+            if isinstance(exc, OSError):
+                where = self._shown_name(exc.filename) or self._shown_name(self._newest()) or self.shown
+                failed = _failed(exc, where, f"; nothing was saved to {self.shown}")
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            if failed is not None:
+                raise failed from None
+            return False
+        finally:
+            self.release()
+
+    def _newest(self) -> Path | None:
+        """The file a write without a file name (numpy's ``np.save``) was at: the newest in the folder."""
+        assert self.tmp is not None
+        files = [p for p in self.tmp.rglob("*") if p.is_file() and p.name != UNFINISHED]
+        return max(files, key=lambda p: p.stat().st_mtime_ns, default=None)
+
+    def _shown_name(self, filename: Any) -> Path | None:
+        if filename is None or self.tmp is None:
+            return None
+        f = Path(os.fsdecode(filename))
+        return self.shown / f.relative_to(self.tmp) if f.is_relative_to(self.tmp) else f
+
+    def _move_to(self, aside: Path) -> None:
+        if os.path.lexists(aside):
+            raise FileExistsError(aside)
+        os.rename(self.path, aside)
+
+    def _publish(self) -> None:
+        assert self.tmp is not None
+        self.publish(self.tmp)
+
+    def publish(self, finished: Path) -> None:
+        """Put the folder ``finished`` (beside the destination) in place: old aside, new in, old deleted.
+
+        The destination is checked again first; if it changed during the run into
+        something that may not be replaced, ``finished`` is renamed to a visible
+        ``NAME.unpublished-XXXX`` and the error says so.
+        """
+        finished = Path(finished)
+        try:
+            self._check_existing(self.path)
+        except InputError as exc:
+            kept = self.path.with_name(f"{self.path.name}.unpublished-{secrets.token_hex(4)}")
+            (finished / UNFINISHED).unlink(missing_ok=True)
+            os.rename(finished, kept)
+            raise InputError(f"{exc} (it changed during the run); the results are in {kept}") from None
+        old = None
+        with _sigint_held():
+            (finished / UNFINISHED).unlink(missing_ok=True)
+            if os.path.lexists(self.path):
+                old = _unique_sibling(self.path, "old", self._move_to)
+            os.rename(finished, self.path)
+        if old is not None:
+            shutil.rmtree(old)
+
+
+def atomic_output_dir(out: Path, overwrite: bool = False, *, unique: bool = False, option: str = "--out") -> OutputDir:
+    """An :class:`OutputDir` for ``out`` (``with atomic_output_dir(out) as tmp: ...``)."""
+    return OutputDir(out, overwrite, unique=unique, option=option)

@@ -13,7 +13,7 @@ import warp as wp
 
 from ..device import device_description, resolve_device
 from ..errors import InputError
-from ..output import write_json
+from ..output import OutputFile
 from ..params import LANDINGS, SCHEMES, ModelOptions
 from ..simulation import state_bytes
 from . import common
@@ -33,6 +33,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data", type=Path, default=None, help="lab data folder (default $WBWARP_DATA or ../shared/data)")
     p.add_argument("--breakdown", action="store_true", help="time creep-only / saltation-only launches on a large shape")
     p.add_argument("--json", type=Path, default=Path("bench.json"), help="output JSON (default bench.json)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --json file that wbwarp wrote")
     p.set_defaults(func=run)
 
 
@@ -43,6 +44,7 @@ def _fmt_rate(r: float) -> str:
 def run(args: argparse.Namespace) -> int:
     from ..bench import fits, throughput
 
+    output = OutputFile(args.json, args.overwrite, option="--json")  # checked before the benchmark runs
     device = resolve_device(args.device)
     is_cuda = wp.get_device(device).is_cuda
     ladder = throughput.LADDER if (args.ladder or ("full" if is_cuda else "cpu")) == "full" else throughput.CPU_LADDER
@@ -92,6 +94,6 @@ def run(args: argparse.Namespace) -> int:
         report["thesis_loop"] = fits.time_thesis_loop(data, args.thesis_loop)
         print(f"thesis-style loop: {report['thesis_loop']['seconds_per_evaluation']:.2f} s per evaluation, "
               f"{report['thesis_loop']['scaled_to_1000_s']:.0f} s scaled to 1000")
-    write_json(args.json, report)
+    output.write_record(report)
     print(f"wrote {args.json}")
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import importlib.metadata
+import os
 import platform
 from dataclasses import dataclass
 from pathlib import Path
@@ -13,6 +14,7 @@ import numpy as np
 
 from .. import surfaces
 from ..errors import InputError
+from ..output import OutputDir, OutputFile, is_wbwarp_recording
 from ..params import BACKWARDS, DTYPES, LANDINGS, SCHEMES, ModelOptions
 from ..profiles import load_profile
 
@@ -55,7 +57,7 @@ def add_output_options(p: argparse.ArgumentParser, command: str) -> None:
     g = p.add_argument_group("output")
     g.add_argument("--out", type=Path, default=None,
                    help=f"output folder (default wbwarp-out/{command}-<date>-<time>); must not exist or be empty")
-    g.add_argument("--overwrite", action="store_true", help="replace an existing non-empty --out folder")
+    g.add_argument("--overwrite", action="store_true", help="replace an existing --out folder (or --rrd file) that wbwarp wrote")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -67,27 +69,59 @@ def add_recording_options(p: argparse.ArgumentParser) -> None:
                    help="cap on logged cells per surface frame; larger fields are block-averaged (default 1e6)")
 
 
-def open_recorder(args: argparse.Namespace, dx_mm: float, start_lap: int):
-    """A :class:`wbwarp.viz.Recorder` for ``--rrd``, or None."""
+def output_dir(args: argparse.Namespace, command: str) -> OutputDir:
+    """The ``--out`` folder, checked and claimed before the work.
+
+    Without ``--out`` the default ``wbwarp-out/COMMAND-<date>-<time>`` is made unique
+    (``-2``, ``-3``... when taken, also by a run started at the same second).
+    """
+    if args.out is None:
+        return OutputDir(default_out(command), args.overwrite, unique=True)
+    return OutputDir(args.out, args.overwrite)
+
+
+def recording_claim(args: argparse.Namespace, dest: OutputDir) -> OutputFile | None:
+    """Check ``--rrd`` before the work; claim it unless it lies inside the ``--out`` folder.
+
+    A recording inside ``--out`` is written into the folder's temporary copy and
+    published with it; one elsewhere follows the rules of :class:`~wbwarp.output.OutputFile`
+    (refused if it exists, unless ``--overwrite`` and wbwarp wrote it).
+    """
     if args.rrd is None:
         return None
     if args.rrd.suffix != ".rrd":
         raise InputError(f"--rrd {args.rrd}: the file name must end in .rrd")
     if args.rrd_max_cells < 1:
         raise InputError(f"--rrd-max-cells {args.rrd_max_cells}: must be >= 1")
+    resolved = Path(os.path.realpath(args.rrd))
+    if resolved == dest.path:
+        raise InputError(f"--rrd {args.rrd}: is the --out folder itself; name a file inside or beside it")
+    if resolved.is_relative_to(dest.path):
+        return None
+    return OutputFile(args.rrd, args.overwrite, option="--rrd", is_ours=is_wbwarp_recording)
+
+
+def recording_path(args: argparse.Namespace) -> str | None:
+    """``--rrd`` as the record stores it: absolute, links resolved (None without one)."""
+    return None if args.rrd is None else os.path.realpath(args.rrd)
+
+
+def open_recorder(args: argparse.Namespace, dx_mm: float, start_lap: int, dest: OutputDir,
+                  claim: OutputFile | None):
+    """A :class:`wbwarp.viz.Recorder` for ``--rrd`` (inside ``with dest``), or None."""
+    if args.rrd is None:
+        return None
     from ..viz import Recorder
 
-    return Recorder(args.rrd, max_cells=args.rrd_max_cells, mesh=args.rrd_mesh, dx_mm=dx_mm, start_lap=start_lap)
+    path = dest.inside(args.rrd) if claim is None else args.rrd
+    return Recorder(path, max_cells=args.rrd_max_cells, mesh=args.rrd_mesh, dx_mm=dx_mm, start_lap=start_lap,
+                    claim=claim)
 
 
 def default_out(command: str) -> Path:
+    """``wbwarp-out/COMMAND-<date>-<time>`` (see :func:`output_dir` for how it is made unique)."""
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    base = Path("wbwarp-out") / f"{command}-{stamp}"
-    out, k = base, 1
-    while out.exists():
-        k += 1
-        out = base.with_name(f"{base.name}-{k}")
-    return out
+    return Path("wbwarp-out") / f"{command}-{stamp}"
 
 
 def lab_or_demo(args: argparse.Namespace, key: str) -> float | int:

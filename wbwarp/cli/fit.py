@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 import time
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -16,7 +19,7 @@ from ..fit.plots import cost_figure, profile_figure, spectrum_figure
 from ..fit.pso import FitResult, IterationRecord, parse_pso_options
 from ..fit.space import parse_bounds, parse_names
 from ..metrics.objectives import MultiTargetObjective, Target, default_band
-from ..output import atomic_output_dir, write_json
+from ..output import write_record
 from ..params import ModelParams
 from ..progress import bar
 from ..simulation import Simulation, run_with_snapshots
@@ -82,16 +85,29 @@ def _band_for_plot(objective: str, measured: np.ndarray, dx_mm: float, band: tup
     return None
 
 
-def _write_plots(tmp, problem: Problem, evaluator: BatchedObjective, result: FitResult, args: argparse.Namespace) -> None:
+def _write_plots(tmp: Path, problem: Problem, evaluator: BatchedObjective, result: FitResult,
+                 args: argparse.Namespace) -> None:
+    """The figures, each drawn under a hidden name and renamed, so none is left half written."""
+
+    def save(name: str, draw: Callable[..., None], *values: object) -> None:
+        part = tmp / f".{name}"
+        try:
+            draw(part, *values)
+        except BaseException:
+            part.unlink(missing_ok=True)
+            raise
+        os.replace(part, tmp / name)
+
     best = ModelParams.broadcast(1, **result.best)
     profiles = evaluator.profiles_at_laps(best)
     x_mm = np.arange(problem.grid.nx) * problem.grid.dx_mm
     for _, target in problem.targets:
         fitted = profiles[target.lap][0]
-        profile_figure(tmp / f"profile_lap{target.lap:02d}.png", x_mm, target.profile, fitted, target.lap)
+        save(f"profile_lap{target.lap:02d}.png", profile_figure, x_mm, target.profile, fitted, target.lap)
         band = _band_for_plot(args.objective, target.profile, problem.grid.dx_mm, parse_band(args.band))
-        spectrum_figure(tmp / f"spectrum_lap{target.lap:02d}.png", target.profile, fitted, problem.grid.dx_mm, target.lap, band)
-    cost_figure(tmp / "cost_history.png", result.cost_history)
+        save(f"spectrum_lap{target.lap:02d}.png", spectrum_figure, target.profile, fitted, problem.grid.dx_mm,
+             target.lap, band)
+    save("cost_history.png", cost_figure, result.cost_history)
 
 
 def _record_best_run(recorder, problem: Problem, result: FitResult, evaluator: BatchedObjective,
@@ -109,6 +125,48 @@ def _record_best_run(recorder, problem: Problem, result: FitResult, evaluator: B
             recorder.log_surface_frame(step, s.heights(), evaluator.cut_row, measured=targets.get(step))
 
     run_with_snapshots(sim, steps, 1, frame)
+
+
+def _record(args: argparse.Namespace, problem: Problem, space: ParameterSpace, evaluator: BatchedObjective, result: FitResult,
+            synthetic: bool, known: dict[str, float] | None, pso_options: dict[str, float], wall: float) -> dict:
+    """``fit.json``: the result, the problem and everything needed to repeat it (paths absolute)."""
+    return {
+        "command": "fit",
+        "interrupted": result.interrupted,
+        "synthetic": synthetic,
+        "known": known,
+        "best": result.best if np.isfinite(result.best_cost) else None,
+        "best_cost": result.best_cost if np.isfinite(result.best_cost) else None,
+        "L0_mod_nx": float(np.mod(result.best["L0"], problem.grid.nx)) if np.isfinite(result.best_cost) else None,
+        "cost_history": result.cost_history,
+        "iterations_done": len(result.cost_history),
+        "n_evaluations": result.n_evaluations,
+        "wall_s": wall,
+        "evaluations_per_s": result.n_evaluations / wall if wall > 0 else None,
+        "timings_s": {"simulate": evaluator.timings.simulate_s, "transfer": evaluator.timings.transfer_s,
+                      "objective": evaluator.timings.objective_s},
+        "fitted": list(space.names),
+        "bounds": {n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
+        "fixed": space.fixed,
+        "pso": pso_options,
+        "particles": args.particles,
+        "iters": args.iters,
+        "objective": args.objective,
+        "band": args.band,
+        "steps": evaluator.steps,
+        "start_lap": problem.start_lap,
+        "targets": [{"file": str(p.resolve()) if p else "synthetic", "lap": t.lap} for p, t in problem.targets],
+        "initial": problem.initial_source,
+        "grid": vars(problem.grid),
+        "options": common.options_from_args(args).as_dict(),
+        "seed": args.seed,
+        "cut_row": evaluator.cut_row,
+        "rrd": common.recording_path(args),
+        "device": device_description(evaluator.device_used),
+        "versions": common.versions(),
+        "final_positions": result.last_positions,
+        "final_costs": result.last_costs,
+    }
 
 
 def run(args: argparse.Namespace) -> int:
@@ -132,70 +190,41 @@ def run(args: argparse.Namespace) -> int:
     space = ParameterSpace.build(names, bounds, {k: v for k, v in fixed_all.items() if k not in names}, problem.grid.nx)
     pso_options = parse_pso_options(args.pso)
     evaluator = batched_objective(problem, space, args)
-    out = args.out or common.default_out("fit")
+    dest = common.output_dir(args, "fit")
+    rrd_claim = common.recording_claim(args, dest)
+    with dest as tmp:
+        recorder = common.open_recorder(args, problem.grid.dx_mm, problem.start_lap, dest, rrd_claim)
+        with recorder or contextlib.nullcontext():
+            progress = bar(args.iters, "fit", "iter", quiet=args.quiet)
 
-    recorder = common.open_recorder(args, problem.grid.dx_mm, problem.start_lap)
-    with atomic_output_dir(out, overwrite=args.overwrite) as tmp, recorder or contextlib.nullcontext():
-        progress = bar(args.iters, "fit", "iter", quiet=args.quiet)
+            def on_iteration(rec: IterationRecord) -> None:
+                progress.set_postfix(best=f"{rec.best_cost:.4g}", refresh=False)
+                progress.update(1)
+                if recorder is not None:
+                    recorder.log_fit_iteration(rec.iteration, rec.positions, rec.costs, list(space.names),
+                                               rec.best_cost, space.full(rec.best_position))
 
-        def on_iteration(rec: IterationRecord) -> None:
-            progress.set_postfix(best=f"{rec.best_cost:.4g}", refresh=False)
-            progress.update(1)
-            if recorder is not None:
-                recorder.log_fit_iteration(rec.iteration, rec.positions, rec.costs, list(space.names),
-                                           rec.best_cost, space.full(rec.best_position))
-
-        t0 = time.perf_counter()
-        result = run_pso(evaluator, space, args.particles, args.iters, pso_options, args.seed, on_iteration)
-        wall = time.perf_counter() - t0
-        progress.close()
-        if np.isfinite(result.best_cost):
-            _write_plots(tmp, problem, evaluator, result, args)
-            if recorder is not None:
-                _record_best_run(recorder, problem, result, evaluator, args)
-        record = {
-            "command": "fit",
-            "interrupted": result.interrupted,
-            "synthetic": synthetic,
-            "known": known,
-            "best": result.best if np.isfinite(result.best_cost) else None,
-            "best_cost": result.best_cost if np.isfinite(result.best_cost) else None,
-            "L0_mod_nx": float(np.mod(result.best["L0"], problem.grid.nx)) if np.isfinite(result.best_cost) else None,
-            "cost_history": result.cost_history,
-            "iterations_done": len(result.cost_history),
-            "n_evaluations": result.n_evaluations,
-            "wall_s": wall,
-            "evaluations_per_s": result.n_evaluations / wall if wall > 0 else None,
-            "timings_s": {"simulate": evaluator.timings.simulate_s, "transfer": evaluator.timings.transfer_s,
-                          "objective": evaluator.timings.objective_s},
-            "fitted": list(space.names),
-            "bounds": {n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
-            "fixed": space.fixed,
-            "pso": pso_options,
-            "particles": args.particles,
-            "iters": args.iters,
-            "objective": args.objective,
-            "band": args.band,
-            "steps": evaluator.steps,
-            "start_lap": problem.start_lap,
-            "targets": [{"file": str(p) if p else "synthetic", "lap": t.lap} for p, t in problem.targets],
-            "initial": problem.initial_source,
-            "grid": vars(problem.grid),
-            "options": common.options_from_args(args).as_dict(),
-            "seed": args.seed,
-            "cut_row": evaluator.cut_row,
-            "rrd": str(args.rrd) if args.rrd else None,
-            "device": device_description(evaluator.device_used),
-            "versions": common.versions(),
-            "final_positions": result.last_positions,
-            "final_costs": result.last_costs,
-        }
-        write_json(tmp / "fit.json", record)
+            t0 = time.perf_counter()
+            result = run_pso(evaluator, space, args.particles, args.iters, pso_options, args.seed, on_iteration)
+            wall = time.perf_counter() - t0
+            progress.close()
+            write_record(tmp / "fit.json", _record(args, problem, space, evaluator, result, synthetic, known, pso_options,
+                                                   wall))
+            dest.keep()  # from here an interruption still publishes fit.json
+            if np.isfinite(result.best_cost):
+                try:
+                    _write_plots(tmp, problem, evaluator, result, args)
+                    if recorder is not None:
+                        _record_best_run(recorder, problem, result, evaluator, args)
+                except KeyboardInterrupt:
+                    result.interrupted = True
+                    print(f"wbwarp fit: interrupted while drawing the figures; fit.json is kept in {dest.shown}/",
+                          file=sys.stderr)
     if known is not None and np.isfinite(result.best_cost):
         print("synthetic self-check: " + ", ".join(
             f"{n} known {known[n]:g} recovered {result.best[n]:.4g}" for n in space.names))
     state = "interrupted" if result.interrupted else "done"
     best = ", ".join(f"{n}={result.best[n]:.6g}" for n in space.names) if np.isfinite(result.best_cost) else "none"
     print(f"wbwarp fit {state}: {result.n_evaluations} evaluations in {wall:.1f} s, best cost {result.best_cost:.6g} at {best}; "
-          f"results in {out}/", file=sys.stderr if result.interrupted else sys.stdout)
+          f"results in {dest.shown}/", file=sys.stderr if result.interrupted else sys.stdout)
     return 130 if result.interrupted else 0

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..device import device_description
 from ..metrics.spectra import dominant_wavelength, peak_to_peak, rms
-from ..output import atomic_output_dir, write_json
+from ..output import write_record
 from ..params import ModelParams
 from ..profiles import lap_files_beside, load_profile
 from ..progress import bar
@@ -63,10 +63,10 @@ def run(args: argparse.Namespace) -> int:
     h0, source = common.initial_surface(args, grid)
     params = ModelParams.broadcast(1, L0=common.lab_or_demo(args, "L0"), b=common.lab_or_demo(args, "b"), D=args.D, Q=args.Q)
     options = common.options_from_args(args)
-    out = args.out or common.default_out("simulate")
+    dest = common.output_dir(args, "simulate")
+    rrd_claim = common.recording_claim(args, dest)
 
     measured = lap_files_beside(args.initial) if args.initial is not None else {}
-    recorder = common.open_recorder(args, grid.dx_mm, start_lap)
 
     def snapshot(step: int, s: Simulation) -> None:
         if recorder is None:
@@ -78,60 +78,63 @@ def run(args: argparse.Namespace) -> int:
         recorder.log_surface_frame(step, heights, cut_row,
                                    measured=load_profile(lap_file, grid.nx, grid.dx_mm) if lap_file else None)
 
-    with atomic_output_dir(out, overwrite=args.overwrite) as tmp, recorder or contextlib.nullcontext():
-        sim = Simulation(h0, params, options, device=args.device)
-        saved: dict[int, np.ndarray] = {}
-        progress = bar(steps, "simulate", "lap", quiet=args.quiet)
-        interrupted = False
-        t0 = time.perf_counter()
-        try:
-            run_with_snapshots(sim, steps, save_every, on_snapshot=snapshot, on_progress=progress.update)
-        except KeyboardInterrupt:
-            interrupted = True
-        sim.synchronize()
-        wall = time.perf_counter() - t0
-        progress.close()
-        final = sim.heights()[0].astype(np.float64)
-        np.save(tmp / "initial.npy", h0)
-        np.save(tmp / "final.npy", final)
-        if sim.step not in saved:
-            saved[sim.step] = final[cut_row].copy()
-        x_mm = np.arange(grid.nx) * grid.dx_mm
-        _write_profiles(tmp / "profiles.csv", x_mm, saved)
-        z = final[cut_row]
-        wavelength, amplitude = dominant_wavelength(z - z.mean(), grid.dx_mm)
-        record = {
-            "command": "simulate",
-            "interrupted": interrupted,
-            "steps_requested": steps,
-            "steps_done": sim.step,
-            "start_lap": start_lap,
-            "initial": source,
-            "grid": {"nx": grid.nx, "ny": grid.ny, "dx_mm": grid.dx_mm},
-            "params": params.as_dict(0),
-            "options": options.as_dict(),
-            "save_every": save_every,
-            "cut_row": cut_row,
-            "seed": args.seed,
-            "rrd": str(args.rrd) if args.rrd else None,
-            "device": device_description(sim.device),
-            "versions": common.versions(),
-            "wall_s": wall,
-            "site_updates_per_s": sim.site_count * sim.step / wall if wall > 0 else None,
-            "total_height_before_mm": float(h0.sum()),
-            "total_height_after_mm": float(final.sum()),
-            "final_profile": {
-                "rms_mm": float(rms(z)),
-                "peak_to_peak_mm": float(peak_to_peak(z)),
-                "dominant_wavelength_mm": float(wavelength),
-                "dominant_amplitude": float(amplitude),
-            },
-        }
-        write_json(tmp / "run.json", record)
+    with dest as tmp:
+        recorder = common.open_recorder(args, grid.dx_mm, start_lap, dest, rrd_claim)
+        with recorder or contextlib.nullcontext():
+            sim = Simulation(h0, params, options, device=args.device)
+            saved: dict[int, np.ndarray] = {}
+            progress = bar(steps, "simulate", "lap", quiet=args.quiet)
+            interrupted = False
+            t0 = time.perf_counter()
+            try:
+                run_with_snapshots(sim, steps, save_every, on_snapshot=snapshot, on_progress=progress.update)
+            except KeyboardInterrupt:
+                interrupted = True
+            sim.synchronize()
+            wall = time.perf_counter() - t0
+            progress.close()
+            final = sim.heights()[0].astype(np.float64)
+            np.save(tmp / "initial.npy", h0)
+            np.save(tmp / "final.npy", final)
+            if sim.step not in saved:
+                saved[sim.step] = final[cut_row].copy()
+            x_mm = np.arange(grid.nx) * grid.dx_mm
+            _write_profiles(tmp / "profiles.csv", x_mm, saved)
+            z = final[cut_row]
+            wavelength, amplitude = dominant_wavelength(z - z.mean(), grid.dx_mm)
+            record = {
+                "command": "simulate",
+                "interrupted": interrupted,
+                "steps_requested": steps,
+                "steps_done": sim.step,
+                "start_lap": start_lap,
+                "initial": source,
+                "grid": {"nx": grid.nx, "ny": grid.ny, "dx_mm": grid.dx_mm},
+                "params": params.as_dict(0),
+                "options": options.as_dict(),
+                "save_every": save_every,
+                "cut_row": cut_row,
+                "seed": args.seed,
+                "rrd": common.recording_path(args),
+                "device": device_description(sim.device),
+                "versions": common.versions(),
+                "wall_s": wall,
+                "site_updates_per_s": sim.site_count * sim.step / wall if wall > 0 else None,
+                "total_height_before_mm": float(h0.sum()),
+                "total_height_after_mm": float(final.sum()),
+                "final_profile": {
+                    "rms_mm": float(rms(z)),
+                    "peak_to_peak_mm": float(peak_to_peak(z)),
+                    "dominant_wavelength_mm": float(wavelength),
+                    "dominant_amplitude": float(amplitude),
+                },
+            }
+            write_record(tmp / "run.json", record)
+            dest.keep()
     state = "interrupted after" if interrupted else "done:"
     print(
         f"wbwarp simulate {state} {sim.step} laps of {grid.nx} x {grid.ny} on {sim.device} in {wall:.2f} s; "
-        f"dominant wavelength {wavelength:.1f} mm, RMS {rms(z):.3f} mm; results in {out}/",
+        f"dominant wavelength {wavelength:.1f} mm, RMS {rms(z):.3f} mm; results in {dest.shown}/",
         file=sys.stderr if interrupted else sys.stdout,
     )
     return 130 if interrupted else 0

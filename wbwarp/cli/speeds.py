@@ -20,7 +20,7 @@ from ..errors import InputError
 from ..fit.pso import parse_pso_options
 from ..fit.space import ParameterSpace, parse_bounds, parse_names
 from ..metrics.objectives import OBJECTIVES
-from ..output import atomic_output_dir, write_json
+from ..output import write_record
 from ..progress import bar
 from ..studies.speeds import StudyResult, StudySetup, discover, result_rows, run_study, summary
 from ..studies.speeds_plots import speeds_figure
@@ -128,8 +128,8 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
 def run(args: argparse.Namespace) -> int:
     setup = _setup(args)
     pso = parse_pso_options(args.pso)
-    out = args.out or common.default_out("speeds")
-    with atomic_output_dir(out, overwrite=args.overwrite) as tmp:
+    dest = common.output_dir(args, "speeds")
+    with dest as tmp:
         progress = bar(args.iters, "speeds", "iter", quiet=args.quiet)
 
         def on_iteration(i: int, best: list[float]) -> None:
@@ -140,12 +140,13 @@ def run(args: argparse.Namespace) -> int:
         progress.close()
         rows = result_rows(result, setup.nx)
         _write_csv(tmp / "speeds.csv", rows)
-        write_json(tmp / "speeds.json", _record(args, setup, result, rows))
+        write_record(tmp / "speeds.json", _record(args, setup, result, rows))
+        dest.keep()
         if all(np.isfinite(r["cost"]) for r in rows):
             speeds_figure(rows, setup.nx, setup.target_lap, result.wall_s).savefig(tmp / "speeds.png")
     print(format_table(rows))
     state = "interrupted" if result.interrupted else "done"
     print(f"wbwarp speeds {state}: {len(rows)} speeds x {args.particles} particles, {result.evaluations} evaluations "
-          f"in {result.wall_s:.1f} s on {result.device}; results in {out}/",
+          f"in {result.wall_s:.1f} s on {result.device}; results in {dest.shown}/",
           file=sys.stderr if result.interrupted else sys.stdout)
     return 130 if result.interrupted else 0

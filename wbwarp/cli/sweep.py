@@ -26,7 +26,7 @@ from ..fit.problem import parse_target
 from ..metrics.amplitude import crest_to_trough
 from ..metrics.objectives import MultiTargetObjective
 from ..metrics.spectra import rms
-from ..output import write_json
+from ..output import write_record
 from ..profiles import load_profile
 from ..progress import bar
 from ..studies.grid import SweepGrid, parse_initials, parse_vary
@@ -158,8 +158,8 @@ def run(args: argparse.Namespace) -> int:
     chunk = default_chunk(grid.ny, grid.nx) if args.chunk is None else args.chunk
     if chunk < 1:
         raise InputError(f"--chunk {chunk}: must be >= 1")
-    out = args.out or common.default_out("sweep")
-    folder = WorkFolder.open(out, CSV_HEADER, _definition(args, setup, grid), args.resume, args.overwrite)
+    dest = common.output_dir(args, "sweep")
+    folder = WorkFolder.open(dest, CSV_HEADER, _definition(args, setup, grid), args.resume)
     members = setup.grid.members()
     runner = ChunkRunner(setup)
     progress = bar(len(members), "sweep", "member", quiet=args.quiet)
@@ -173,7 +173,7 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         progress.close()
         print(f"wbwarp sweep interrupted: {len(folder.rows)} of {len(members)} members done, rows kept in "
-              f"{work_path(Path(out)) / ROWS}; run the same command with --resume to continue", file=sys.stderr)
+              f"{work_path(dest.shown) / ROWS}; run the same command with --resume to continue", file=sys.stderr)
         return 130
     progress.close()
     table = read_table(folder.path / ROWS)
@@ -195,9 +195,9 @@ def run(args: argparse.Namespace) -> int:
         "sessions": folder.sessions,
         "members_per_s": len(members) / folder.wall_s if folder.wall_s > 0 else None,
     }
-    write_json(folder.path / "sweep.json", record)
-    folder.finish(Path(out), args.overwrite)
+    write_record(folder.path / "sweep.json", record)
+    folder.finish()
     summary = f"lowest cost {best['cost']:.6g} at member {best['member']}; " if best else ""
     print(f"wbwarp sweep done: {len(members)} members in {folder.wall_s:.2f} s on {setup.device}; "
-          f"{summary}results in {out}/")
+          f"{summary}results in {dest.shown}/")
     return 0

@@ -2,8 +2,12 @@
 
 The viewer is the one bundled with the installed rerun-sdk (``python -m rerun_cli FILE``),
 started with Rerun's telemetry and analytics off (:func:`wbwarp.viz.rerun_subprocess_env`).
-On Linux without ``DISPLAY`` or ``WAYLAND_DISPLAY`` (a headless GPU box) it prints how to
-open the file on another machine and exits with status 2.
+The viewer's gRPC server listens on ``--bind`` (default ``127.0.0.1``, this machine only;
+Rerun's own default is every interface), and the path is passed after ``--`` so a file
+named like an option stays a file. On Linux without ``DISPLAY`` or ``WAYLAND_DISPLAY`` (a
+headless GPU box) it prints how to open the file on another machine and exits with
+status 2. A viewer that cannot open (it prints ``Error: ...`` and, in Rerun 0.41, still
+exits 0) is reported on one line and gives status 1.
 """
 
 from __future__ import annotations
@@ -20,6 +24,8 @@ from ..errors import InputError
 from ..viz import rerun_subprocess_env
 
 NO_DISPLAY_STATUS = 2
+VIEWER_FAILED_STATUS = 1
+DEFAULT_BIND = "127.0.0.1"
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -30,16 +36,37 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         description="Open a recording written by `simulate` or `fit` in the Rerun viewer.",
     )
     parser.add_argument("file", type=Path, metavar="FILE.rrd", help="the recording to open")
+    parser.add_argument("--bind", default=DEFAULT_BIND, metavar="ADDRESS",
+                        help=f"address the viewer's server listens on (default {DEFAULT_BIND}: this machine only; "
+                        "0.0.0.0 for every interface)")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Start the viewer on ``args.file`` and return its exit status (2 without a display)."""
+    """Start the viewer on ``args.file``; 0 when it ran, 2 without a display, 1 when it failed."""
     path = check_recording(args.file)
     if not has_display():
         print(f"wbwarp: {no_display_message(path)}", file=sys.stderr)
         return NO_DISPLAY_STATUS
-    return subprocess.call(viewer_command(path), env=rerun_subprocess_env())
+    status, error = run_viewer(viewer_command(path, args.bind))
+    if status != 0 or error:
+        print(f"wbwarp: error: the Rerun viewer could not open {path}: {error or f'exit status {status}'}",
+              file=sys.stderr)
+        return VIEWER_FAILED_STATUS
+    return 0
+
+
+def run_viewer(command: list[str]) -> tuple[int, str | None]:
+    """Run the viewer, passing its stderr through; (exit status, its first ``Error:`` line or None)."""
+    error = None
+    with subprocess.Popen(command, env=rerun_subprocess_env(), stderr=subprocess.PIPE, text=True,
+                          errors="replace") as proc:
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            sys.stderr.write(line)
+            if error is None and line.startswith("Error:"):
+                error = line.removeprefix("Error:").strip()[:200]
+    return proc.returncode, error
 
 
 def check_recording(path: Path) -> Path:
@@ -67,6 +94,6 @@ def no_display_message(path: Path) -> str:
     )
 
 
-def viewer_command(path: Path) -> list[str]:
-    """The command that opens ``path`` in the rerun-sdk's bundled viewer."""
-    return [sys.executable, "-m", "rerun_cli", str(path)]
+def viewer_command(path: Path, bind: str = DEFAULT_BIND) -> list[str]:
+    """The command that opens ``path`` in the rerun-sdk's bundled viewer, its server on ``bind``."""
+    return [sys.executable, "-m", "rerun_cli", "--bind", bind, "--", str(path)]

@@ -2,7 +2,12 @@
 
 The kind of folder comes from its record: ``run.json`` (simulate), ``fit.json`` (fit) or
 ``sweep.json`` (sweep). The report goes to ``DIR/report/`` (written under a temporary
-name and renamed when complete, replacing an earlier report):
+name and renamed when complete, replacing an earlier report that wbwarp wrote, unless
+that one holds figures the new one lacks: then the new one is refused and the earlier
+one kept). ``DIR/report/report.json`` lists the figures and notes. A record that names
+a lab file (initial profile, fit targets) which is not found from here is an error:
+the report cannot re-simulate the run, and says which file is missing. Records store
+absolute paths, so a report can be made from any directory:
 
 - simulate: ``profiles.png`` (the saved cut profiles, against the measured profile of
   the same lap when the run started from a lab file and ``lapNN.txt`` files of that run
@@ -39,7 +44,7 @@ from matplotlib.figure import Figure
 from .. import surfaces
 from ..errors import InputError
 from ..metrics.amplitude import crest_to_trough
-from ..output import atomic_output_dir
+from ..output import OutputDir, is_marked_json, write_record
 from ..params import ModelOptions, ModelParams
 from ..profiles import lap_files_beside, load_profile
 from ..simulation import Simulation
@@ -56,6 +61,9 @@ from .sweep_plots import FILES, METRICS, read_table, sweep_figure
 
 RECORDS = (("run.json", "simulate"), ("fit.json", "fit"), ("sweep.json", "sweep"))
 """Record file -> kind of output folder, in the order they are looked for."""
+
+REPORT_RECORD = "report.json"
+"""The report folder's record: its figures and notes (and wbwarp's marker)."""
 
 RERUN_MAX_UPDATES = 2e9
 """Largest re-simulation (cells x laps) the report runs for the amplitude of every lap."""
@@ -86,10 +94,21 @@ def detect(folder: Path) -> tuple[str, dict[str, Any]]:
 
 
 def initial_file(record: dict[str, Any]) -> Path | None:
-    """The lab file a run started from (its record's ``initial`` is ``"file PATH"``), if it still exists."""
+    """The lab file a run started from (its record's ``initial`` is ``"file PATH"``), None for a built-in surface.
+
+    Raises :class:`InputError` when the record names a file that is not found from here.
+    """
     text = str(record.get("initial", ""))
-    path = Path(text[5:]) if text.startswith("file ") else None
-    return path if path is not None and path.is_file() else None
+    if not text.startswith("file "):
+        return None
+    return _found(Path(text[5:]), "initial profile")
+
+
+def _found(path: Path, what: str) -> Path:
+    if not path.is_file():
+        raise InputError(f"{path}: {what} named in the record not found from {Path.cwd()}; the report cannot "
+                         "re-simulate the run (run it where the file is, or restore the file)")
+    return path
 
 
 def read_profiles(path: Path) -> tuple[np.ndarray, list[int], np.ndarray]:
@@ -189,11 +208,14 @@ def fit_report(folder: Path, report: Report, out: Path, device: str) -> None:
         _save(figs.positions_figure(r["fitted"], r["bounds"], positions, np.asarray(r["final_costs"], dtype=float),
                                     r["best"]), out, "positions.png",
               "Particles' positions at the last iteration within the bounds (colour: cost); star: best found.", report)
+    if r.get("synthetic") or not r.get("best"):
+        report.notes.append("best fit not re-simulated: synthetic fit or no finite cost "
+                            "(the fit folder has its own profile and spectrum figures)")
+        return
     initial = initial_file(r)
-    targets = [(Path(t["file"]), int(t["lap"])) for t in r["targets"]]
-    if r.get("synthetic") or initial is None or not r.get("best") or not all(p.is_file() for p, _ in targets):
-        report.notes.append("best fit not re-simulated: synthetic fit, or the initial or target files are not found "
-                            "from here (the fit folder has its own profile and spectrum figures)")
+    targets = [(_found(Path(t["file"]), "fit target"), int(t["lap"])) for t in r["targets"]]
+    if initial is None:
+        report.notes.append("best fit not re-simulated: the fit started from a built-in surface")
         return
     nx, ny, dx = r["grid"]["nx"], r["grid"]["ny"], r["grid"]["dx_mm"]
     start, row = int(r["start_lap"]), int(r.get("cut_row", ny // 2))
@@ -270,13 +292,29 @@ def render_html(report: Report, out: Path, source: Path) -> str:
     return "\n".join(parts)
 
 
+def earlier_figures(folder: Path) -> set[str]:
+    """The figures of the report wbwarp wrote in ``folder`` before (empty if none)."""
+    path = Path(folder) / REPORT_RECORD
+    if not is_marked_json(path):
+        return set()
+    return {str(name) for name in json.loads(path.read_text()).get("figures", [])}
+
+
 def build_report(folder: Path, device: str = "auto") -> Report:
-    """Write ``folder/report/`` (figures and ``report.html``) and return what it holds."""
+    """Write ``folder/report/`` (figures, ``report.html``, ``report.json``) and return what it holds."""
     folder = Path(folder)
     kind, record = detect(folder)
     report = Report(kind, record)
     style = matplotlib.rc_context(figs.STYLE)  # type: ignore[arg-type]
-    with atomic_output_dir(folder / "report", overwrite=True) as tmp, style:
+    dest = OutputDir(folder / "report", overwrite=True, option="report folder")
+    before = earlier_figures(dest.path)
+    with dest as tmp, style:
         BUILDERS[kind](folder, report, tmp, device)
+        lost = before - {name for name, _ in report.figures}
+        if lost:
+            raise InputError(f"{dest.shown}: the earlier report has {', '.join(sorted(lost))}, which this one cannot "
+                             f"make ({'; '.join(report.notes) or 'see the record'}); kept the earlier report")
         (tmp / "report.html").write_text(render_html(report, tmp, folder))
+        write_record(tmp / REPORT_RECORD, {"command": "report", "kind": kind, "source": str(folder.resolve()),
+                                           "figures": [name for name, _ in report.figures], "notes": report.notes})
     return report

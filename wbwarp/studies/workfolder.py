@@ -9,7 +9,9 @@ A sweep with ``--out DIR`` works in ``DIR.partial/`` beside it:
 
 When the last chunk is done the plots and ``sweep.json`` are written there,
 ``state.json`` is removed and ``DIR.partial`` is renamed to ``DIR``: the finished
-folder appears whole, as every wbwarp output does. After an interruption,
+folder appears whole, as every wbwarp output does (the rules of
+:class:`wbwarp.output.OutputDir`: the destination is claimed and locked before the
+work, and replaced only if it is empty or wbwarp's). After an interruption,
 ``DIR.partial/sweep.csv`` holds the rows computed; the same command with ``--resume``
 checks that the definition is unchanged and continues after the last row.
 """
@@ -24,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError, where
-from ..output import check_output_dir, write_json
+from ..output import OutputDir, is_wbwarp_folder, write_record
 
 ROWS = "sweep.csv"
 STATE = "state.json"
@@ -50,6 +52,7 @@ class WorkFolder:
     """Rows done so far (csv lines without newline) and the bookkeeping of ``DIR.partial``."""
 
     path: Path
+    dest: OutputDir
     header: str
     definition: dict[str, Any]
     rows: list[str]
@@ -57,25 +60,27 @@ class WorkFolder:
     sessions: int
 
     @classmethod
-    def open(cls, out: Path, header: str, definition: dict[str, Any], resume: bool, overwrite: bool) -> WorkFolder:
-        """Start ``DIR.partial`` afresh, or with ``resume`` continue the one there."""
-        out = Path(out)
-        check_output_dir(out, overwrite)
-        work = work_path(out)
+    def open(cls, dest: OutputDir, header: str, definition: dict[str, Any], resume: bool) -> WorkFolder:
+        """Start ``DIR.partial`` afresh, or with ``resume`` continue the one there (``dest`` claims DIR)."""
+        out, overwrite = dest.shown, dest.overwrite
+        work = work_path(dest.path)
         if work.exists() and resume:
-            return cls._resume(work, header, _plain(definition))
-        if work.exists() and not overwrite:
+            return cls._resume(work, dest, header, _plain(definition))
+        if os.path.lexists(work) and not overwrite:
             raise InputError(f"--out {out}: an interrupted sweep is in {work} (pass --resume to continue it, "
                              "or --overwrite to start again)")
-        if work.exists():
+        if os.path.lexists(work):
+            if not work.is_dir() or work.is_symlink() or not is_wbwarp_folder(work):
+                raise InputError(f"--out {out}: {work} holds files wbwarp did not write; refusing to replace it "
+                                 "(move or delete it yourself)")
             shutil.rmtree(work)
-        work.mkdir(parents=True)
-        folder = cls(work, header, _plain(definition), [], 0.0, 1)
+        work.mkdir()
+        folder = cls(work, dest, header, _plain(definition), [], 0.0, 1)
         folder.save()
         return folder
 
     @classmethod
-    def _resume(cls, work: Path, header: str, definition: dict[str, Any]) -> WorkFolder:
+    def _resume(cls, work: Path, dest: OutputDir, header: str, definition: dict[str, Any]) -> WorkFolder:
         state_path, rows_path = work / STATE, work / ROWS
         if not state_path.is_file() or not rows_path.is_file():
             raise InputError(f"--resume: {work} lacks {STATE} or {ROWS} (not an interrupted sweep; use --overwrite)")
@@ -92,14 +97,14 @@ class WorkFolder:
         for k, row in enumerate(rows):
             if row.split(",", 1)[0] != str(k):
                 raise InputError(f"{where(rows_path, k + 2)}: expected the row of member {k}")
-        return cls(work, header, definition, rows, float(state["wall_s"]), int(state["sessions"]) + 1)
+        return cls(work, dest, header, definition, rows, float(state["wall_s"]), int(state["sessions"]) + 1)
 
     def save(self) -> None:
         """Write the rows and the state, each atomically."""
         tmp = self.path / (ROWS + ".tmp")
         tmp.write_text("\n".join([self.header, *self.rows]) + "\n")
         os.replace(tmp, self.path / ROWS)
-        write_json(self.path / STATE, {"definition": self.definition, "wall_s": self.wall_s, "sessions": self.sessions})
+        write_record(self.path / STATE, {"definition": self.definition, "wall_s": self.wall_s, "sessions": self.sessions})
 
     def add(self, rows: list[str], wall_s: float) -> None:
         """Keep the rows of one more chunk, and the seconds it took."""
@@ -107,11 +112,10 @@ class WorkFolder:
         self.wall_s += wall_s
         self.save()
 
-    def finish(self, out: Path, overwrite: bool) -> None:
-        """Drop the state and rename the folder to ``out`` (replacing it with ``overwrite``)."""
-        out = Path(out)
-        check_output_dir(out, overwrite)
+    def finish(self) -> None:
+        """Drop the state and put the folder in place of DIR (old aside, new in, old deleted)."""
         (self.path / STATE).unlink()
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(self.path, out)
+        try:
+            self.dest.publish(self.path)
+        finally:
+            self.dest.release()

@@ -30,6 +30,7 @@ import numpy as np
 import rerun as rr
 
 from ..metrics.spectra import dominant_wavelength, one_sided, rms
+from ..output import OutputError, OutputFile, say, write_bytes_atomic
 from .blueprint import (
     FIT_BEST,
     FIT_BEST_COST,
@@ -70,15 +71,22 @@ _NOT_FINITE_COLOUR = np.array([128, 128, 128], dtype=np.uint8)
 class Recorder:
     """Writes one run to ``path`` (a ``.rrd`` file), through its own ``RecordingStream``.
 
-    Use as a context manager: leaving the block flushes and closes the file, also when
-    the block raises or is interrupted (Ctrl-C), so everything logged before stays
-    readable. The default blueprint (:func:`~wbwarp.viz.blueprint.default_blueprint`) is
+    Use as a context manager: leaving the block writes the file, also when the block
+    raises or is interrupted (Ctrl-C), so everything logged before stays readable. The
+    recording is encoded in memory (Rerun's binary stream; about 4 bytes per logged cell
+    and frame) and written at :meth:`close` through a temporary file renamed into place,
+    so ``path`` is never half written, and a failed write (full disk, ``ulimit -f``)
+    raises :class:`~wbwarp.output.OutputError` instead of hanging in a flush. The default blueprint (:func:`~wbwarp.viz.blueprint.default_blueprint`) is
     sent with the first surface frame (``simulate``) or fit iteration (``fit``).
 
     Parameters
     ----------
     path:
-        The recording to write (parent folders are created).
+        The recording to write (parent folders are created); replaced if it exists.
+    claim:
+        An :class:`~wbwarp.output.OutputFile` for ``path`` taken before the work (the CLI's
+        ``--rrd``): the file is then written through it, so it is checked again and never
+        replaces a file that wbwarp did not write.
     max_cells:
         Most cells per logged height field and member; larger fields are block-averaged.
     mesh:
@@ -104,6 +112,7 @@ class Recorder:
         dx_mm: float = 1.0,
         start_lap: int = 0,
         profile_exaggeration: float = 50.0,
+        claim: OutputFile | None = None,
     ) -> None:
         if max_cells < 1 or mesh_max_cells < 4:
             raise ValueError(f"need max_cells >= 1 and mesh_max_cells >= 4, got {max_cells}, {mesh_max_cells}")
@@ -117,8 +126,9 @@ class Recorder:
         self.start_lap = start_lap
         self.profile_exaggeration = float(profile_exaggeration)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._claim = claim
         self._stream = rr.RecordingStream(APPLICATION_ID)
-        self._stream.save(self.path)
+        self._binary = self._stream.binary_stream()
         self._stream.send_recording_name(self.path.stem)
         self._blueprint_sent = False
         self._static_done: set[str] = set()
@@ -136,15 +146,27 @@ class Recorder:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        self.close()
+        try:
+            self.close()
+        except OutputError as err:
+            if exc_type is None:
+                raise
+            say(f"error: {err}")  # the block's own exception goes on
 
     def close(self) -> None:
-        """Flush everything logged and finish the file (footer included); idempotent."""
+        """Write everything logged to the file (footer included); idempotent.
+
+        Raises :class:`~wbwarp.output.OutputError` when the file cannot be written.
+        """
         if self._closed:
             return
         self._closed = True
-        self._stream.flush()
         self._stream.disconnect()
+        data = self._binary.read(flush=False) or b""
+        if self._claim is not None:
+            self._claim.write_bytes(data)
+        else:
+            write_bytes_atomic(self.path, data)
 
     # -- simulation -----------------------------------------------------------------
 
