@@ -11,11 +11,11 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import re
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -149,11 +149,11 @@ def test_overwrite_replaces_a_folder_wbwarp_wrote_and_an_empty_one(place: Place)
 # -- case 2: concurrent runs ----------------------------------------------------------------
 
 
-def wait_for(predicate, seconds: float = 60) -> None:
+def wait_for(predicate: Callable[[], bool], seconds: float = 60, step: float = 0.05) -> None:
     end = time.monotonic() + seconds
     while not predicate():
         assert time.monotonic() < end, "timed out"
-        time.sleep(0.05)
+        time.sleep(step)
 
 
 def test_a_second_run_at_the_same_place_is_refused_and_default_names_are_unique(place: Place) -> None:
@@ -206,14 +206,15 @@ def test_an_output_moved_aside_by_a_killed_replacement_is_restored(place: Place)
 def test_second_ctrl_c_during_the_figures_keeps_fit_json(place: Place) -> None:
     log = place.root / "fit.err"
     with log.open("w") as err:
-        fit = subprocess.Popen([sys.executable, "-m", "wbwarp.cli.main", "fit", "--nx", "64", "--steps", "3000",
+        fit = subprocess.Popen([sys.executable, "-m", "wbwarp.cli.main", "fit", "--nx", "64", "--steps", "300",
                                 "--iters", "10000", "--particles", "4", "--device", "cpu", "--out", "f",
                                 "--rrd", "f/fit.rrd"], cwd=place.cwd, env=place.env(), stdout=subprocess.DEVNULL,
                                stderr=err, text=True)
-        wait_for(lambda: re.search(r" [1-9]\d*/10000 ", log.read_text()) is not None, 120)  # iterating
+        wait_for(lambda: list(place.cwd.glob(".f.tmp-*")) != [], 120)  # the PSO begins
+        time.sleep(3.0)  # it iterates (an iteration takes about 0.05 s)
         fit.send_signal(signal.SIGINT)
-        time.sleep(0.3)  # it now draws the figures and re-runs the best fit for the recording
-        fit.send_signal(signal.SIGINT)
+        wait_for(lambda: list(place.cwd.glob(".f.tmp-*/fit.json")) != [], 60, step=0.005)
+        fit.send_signal(signal.SIGINT)  # while it draws the figures and re-runs the best fit for the recording
         status = fit.wait(120)
     said = log.read_text()
     assert status == 130 and "Traceback" not in said, said
