@@ -27,7 +27,7 @@ def png_size(path: Path) -> tuple[int, int]:
 def check_report(folder: Path, expected: list[str]) -> str:
     """The report's files are the expected sensible PNGs, embedded in report.html; returns the page."""
     report = folder / "report"
-    assert sorted(p.name for p in report.iterdir()) == sorted([*expected, "report.html"])
+    assert sorted(p.name for p in report.iterdir()) == sorted([*expected, "report.html", "report.json"])
     page = (report / "report.html").read_text()
     embedded = dict(re.findall(r'<img alt="([^"]+)" src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page))
     assert sorted(embedded) == sorted(expected)

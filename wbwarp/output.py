@@ -255,12 +255,9 @@ def _check_place(dest: Path, option: str) -> Path:
     if len(dest.name.encode()) > NAME_MAX:
         raise InputError(f"{option} {dest}: the name is {len(dest.name.encode())} bytes, longer than "
                          f"file names may be ({NAME_MAX})")
-    if dest.is_symlink():
-        target = Path(os.path.realpath(dest))
-        if not target.exists():
-            raise InputError(f"{option} {dest}: is a symbolic link to {target}, which does not exist")
-        dest = target
     resolved = Path(os.path.realpath(dest))
+    if dest.is_symlink() and not resolved.exists():
+        raise InputError(f"{option} {dest}: is a symbolic link to {resolved}, which does not exist")
     cwd = Path.cwd().resolve()
     if resolved == cwd or resolved in cwd.parents:
         raise InputError(f"{option} {dest}: is the current directory or one of its parents ({resolved}); "
@@ -277,8 +274,6 @@ def _check_place(dest: Path, option: str) -> Path:
 
 class _Claim:
     """A checked, locked destination; released when the run ends (also at exit)."""
-
-    kind = "output"
 
     def __init__(self, dest: Path, overwrite: bool, option: str, unique: bool) -> None:
         self.given = Path(dest)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import itertools
-import json
 import os
 from pathlib import Path
 
