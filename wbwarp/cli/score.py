@@ -14,6 +14,7 @@ from ..fit.problem import BatchedObjective, parse_target
 from ..fit.space import ParameterSpace
 from ..metrics.objectives import OBJECTIVES, MultiTargetObjective, Target
 from ..metrics.spectra import dominant_wavelength
+from ..output import plain
 from ..params import PARAM_NAMES, ModelParams
 from . import common
 
@@ -108,5 +109,5 @@ def run(args: argparse.Namespace) -> int:
         "options": common.options_from_args(args).as_dict(), "device": evaluator.device_used,
         "targets": per_lap,
     }
-    print(json.dumps(out))
+    print(json.dumps(plain(out), allow_nan=False))  # strict JSON: a cost that is not finite is null
     return 0
