@@ -304,7 +304,7 @@ def test_bench_json_that_cannot_be_written_is_refused_before_the_benchmark(place
     before = tree(place.root)
     t0 = time.perf_counter()
     proc = place.run("bench", "--device", "cpu", "--fits", "", "--json", "/proc/bench.json")
-    one_line_error(proc, "--json")
+    one_line_error(proc, "--out /proc/bench.json")
     assert proc.stdout == "" and time.perf_counter() - t0 < 30  # no table: nothing was timed
     assert tree(place.root) == before
 

@@ -328,6 +328,8 @@ class OutputFile(_Claim):
     def _check_existing(self, path: Path) -> None:
         if not os.path.lexists(path):
             return
+        if path.is_dir():
+            raise InputError(f"{self.option} {self.given}: is a folder (give a file name)")
         if not path.is_file():
             raise InputError(f"{self.option} {self.given}: exists and is not a file")
         if not self.overwrite:
