@@ -129,11 +129,12 @@ D_MAX = 1.5
 
 
 def default_bounds(nx: int) -> dict[str, tuple[float, float]]:
-    """Fit bounds when none are given: L0 over one track length, b up to 100 cells/mm."""
-    return {"L0": (0.0, float(nx)), "b": (0.0, 100.0), "D": (0.0, 1.49), "Q": (0.0, 1.0)}
+    """Fit bounds when none are given: L0 over one track length, b up to 100 cells/mm, the
+    slope coefficient c within one track length per unit slope either way."""
+    return {"L0": (0.0, float(nx)), "b": (0.0, 100.0), "D": (0.0, 1.49), "Q": (0.0, 1.0), "c": (-float(nx), float(nx))}
 
 
-BOUNDS_HELP = "L0=0:nx, b=0:100, D=0:1.49, Q=0:1"
+BOUNDS_HELP = "L0=0:nx, b=0:100, D=0:1.49, Q=0:1, c=-nx:nx"
 """:func:`default_bounds` as the help text writes it."""
 
 

@@ -6,6 +6,10 @@ Units (the lab track has 1 mm cells, so cells and mm coincide there):
 - ``b``: growth of the saltation length with height, cells per mm of height.
 - ``D``: creep (relaxation) rate, dimensionless, in [0, 1.5) for stability.
 - ``Q``: height of grains each cell ejects per step, mm.
+- ``c``: growth of the saltation length with the local slope along travel, cells per
+  unit slope (mm of height per cell; mm/mm on the 1 mm lab grid). Default 0: the thesis's
+  ``L = L0 + b h``; otherwise ``L = L0 + b h + c s`` with ``s = (h[x+1] - h[x-1]) / 2``
+  of the field whose height enters L (see :mod:`wbwarp.kernels.transport`).
 
 A batch of M members holds one value of each parameter per member.
 """
@@ -20,10 +24,12 @@ from .defaults import D_MAX, THESIS, check_D
 from .errors import InputError
 
 SCHEMES = ("paper", "cellbedform")
+#: Names that say what the schemes do; ModelOptions stores the canonical name.
+SCHEME_ALIASES = {"saltation-first": "paper", "creep-first": "cellbedform"}
 LANDINGS = ("nearest", "floor", "linear")
 BACKWARDS = ("clamp", "allow")
 DTYPES = ("float32", "float64")
-PARAM_NAMES = ("L0", "b", "D", "Q")
+PARAM_NAMES = ("L0", "b", "D", "Q", "c")
 
 #: The thesis's fixed values and its fitted saltation parameters for 2.08 m/s.
 THESIS_D = THESIS.D
@@ -56,7 +62,9 @@ class ModelOptions:
     """How one step is computed (see MODEL.md).
 
     scheme: ``paper`` (saltation, then creep, as the thesis text writes it) or
-        ``cellbedform`` (creep, then saltation from the crept field, as the thesis code).
+        ``cellbedform`` (creep, then saltation from the crept field, as the thesis code);
+        ``saltation-first`` and ``creep-first`` are accepted for them and stored as
+        ``paper`` and ``cellbedform``.
     landing: ``nearest`` (round half to even), ``floor``, or ``linear`` (Q split between
         the two neighbouring cells by the fractional part of the jump).
     backward: ``clamp`` (jump lengths below 0 become 0) or ``allow`` (wrap backwards).
@@ -69,6 +77,7 @@ class ModelOptions:
     dtype: str = "float64"
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "scheme", SCHEME_ALIASES.get(self.scheme, self.scheme))
         _choice(self.scheme, SCHEMES, "--scheme")
         _choice(self.landing, LANDINGS, "--landing")
         _choice(self.backward, BACKWARDS, "--backward")
@@ -97,6 +106,7 @@ class ModelParams:
     b: np.ndarray
     D: np.ndarray
     Q: np.ndarray
+    c: np.ndarray = field(default_factory=lambda: np.zeros(1))
     members: int = field(init=False)
 
     def __post_init__(self) -> None:
@@ -123,9 +133,15 @@ class ModelParams:
         b: float | np.ndarray = THESIS_B,
         D: float | np.ndarray = THESIS_D,
         Q: float | np.ndarray = THESIS_Q,
+        c: float | np.ndarray = 0.0,
     ) -> ModelParams:
         """Parameters for ``members`` members; scalars are repeated for every member."""
-        return cls(*(_as_member_array(n, v, members) for n, v in zip(PARAM_NAMES, (L0, b, D, Q))))
+        return cls(*(_as_member_array(n, v, members) for n, v in zip(PARAM_NAMES, (L0, b, D, Q, c))))
+
+    @property
+    def has_slope(self) -> bool:
+        """Whether some member's jump length depends on the slope (``c != 0``)."""
+        return bool(np.any(self.c != 0))
 
     def member(self, k: int) -> ModelParams:
         """The parameters of member ``k`` alone (a batch of one)."""
@@ -136,3 +152,64 @@ class ModelParams:
         if k is None:
             return {n: getattr(self, n).tolist() for n in PARAM_NAMES}
         return {n: float(getattr(self, n)[k]) for n in PARAM_NAMES}
+
+
+#: Largest integer below which every integer is exact: landing cells stay exact below it.
+EXACT_INTEGER = {"float32": 2.0**24, "float64": 2.0**53}
+
+
+def reachable_height_mm(initial_abs_max_mm: float, q_max_mm: float, nx: int, laps: int) -> float:
+    """A bound (mm) on the heights ``laps`` laps of saltation can reach: the initial
+    surface's largest |h| plus, every lap, the whole row's grains (``nx * Q``) piled onto
+    one cell (creep, which damps the surface for ``0 <= D < 1.5``, is left out)."""
+    return float(initial_abs_max_mm) + max(int(laps), 1) * nx * float(q_max_mm) + float(q_max_mm)
+
+
+def check_representable(params: ModelParams, dtype: str, initial: np.ndarray, steps: int,
+                        labels: dict[str, str] | None = None, surface: str = "initial surface") -> None:
+    """Refuse parameters whose run would overflow or land grains in the wrong cell in ``dtype``.
+
+    - every parameter and initial height must be finite in ``dtype`` (float32 overflows
+      above 3.4e38);
+    - the heights ``steps`` laps can reach (:func:`reachable_height_mm`) must keep the
+      surface's sum of squares, and every jump ``L0 + b * h``, finite;
+    - ``x + L0 + b * h`` over the heights of the first lap must stay below
+      :data:`EXACT_INTEGER` (2**53 in float64, 2**24 in float32), where landing cells are
+      still exact integers (1e16 in float64 would land every grain on a multiple of 2).
+
+    ``labels`` names the option that set each parameter (default ``--L0``, ...);
+    ``initial`` holds the heights (mm) the run starts from, shape (..., nx), and
+    ``surface`` says where they came from (a file name) for the messages.
+    """
+    labels = {n: f"--{n}" for n in PARAM_NAMES} | (labels or {})
+    finfo = np.finfo(dtype)
+    top = float(finfo.max)
+    big = {n: float(np.max(np.abs(getattr(params, n)))) for n in PARAM_NAMES}
+    hint = "; use --dtype float64" if dtype == "float32" else ""
+    for n in PARAM_NAMES:
+        if big[n] > top:
+            raise InputError(f"{labels[n]} {big[n]:g}: overflows {dtype} (largest {top:.3g}){hint}")
+    h = np.asarray(initial)
+    nx = int(h.shape[-1])
+    h_max = float(np.max(np.abs(h))) if h.size else 0.0
+    if h_max > top:
+        raise InputError(f"{surface}: heights up to {h_max:g} mm overflow {dtype}{hint}")
+    reach = reachable_height_mm(h_max, big["Q"], nx, steps)
+    limit = float(np.sqrt(top / max(h.size, 1)))
+    if not h_max < limit:
+        raise InputError(f"{surface}: heights up to {h_max:g} mm, beyond {limit:.3g} mm where {dtype} statistics "
+                         "of the surface overflow")
+    if not reach < limit:
+        raise InputError(f"{labels['Q']} {big['Q']:g}: heights could reach {reach:.3g} mm in {steps} laps "
+                         f"of {nx} cells, beyond {limit:.3g} mm where {dtype} statistics of the surface overflow")
+    for laps, bound in ((steps, top), (1, EXACT_INTEGER[dtype])):
+        reach = reachable_height_mm(h_max, big["Q"], nx, laps)
+        # |s| = |h[x+1] - h[x-1]| / 2 <= reach, so the slope term adds at most |c| * reach
+        terms = {"L0": big["L0"], "b": big["b"] * reach, "c": big["c"] * reach}
+        jump = sum(terms.values()) + nx
+        if not jump < bound:
+            worst = max(terms, key=terms.__getitem__)
+            why = (f"overflows {dtype}" if bound == top else
+                   f"is beyond 2**{int(np.log2(bound))} = {bound:.3g}, where {dtype} cannot represent the "
+                   "landing cell exactly")
+            raise InputError(f"{labels[worst]} {big[worst]:g}: the jump L0 + b*h + c*s (up to {jump:.3g} cells) {why}{hint}")

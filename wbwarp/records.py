@@ -151,6 +151,7 @@ class SimulateRecord(RunRecord):
     steps_requested: int = 0
     steps_done: int = 0
     start_lap: int = 0
+    start_lap_source: str = ""
     initial: str = ""
     initial_file: str | None = None
     grid: dict[str, Any] = field(default_factory=dict)
@@ -196,6 +197,7 @@ class FitRecord(RunRecord):
     band: str | None = None
     steps: int = 0
     start_lap: int = 0
+    start_lap_source: str = ""
     targets: list[dict[str, Any]] = field(default_factory=list)
     initial: str = ""
     initial_file: str | None = None
@@ -224,6 +226,7 @@ class SweepRecord(RunRecord):
     grid: dict[str, Any] = field(default_factory=dict)
     members: int = 0
     chunk: int = 0
+    start_lap_source: str = ""
     initial_surfaces: dict[str, str] = field(default_factory=dict)
     best: dict[str, Any] | None = None
     plots: list[str] = field(default_factory=list)

@@ -12,15 +12,15 @@ import argparse
 import csv
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-
-from typing import TYPE_CHECKING
 
 from ..defaults import OBJECTIVES, PSO, THESIS, THESIS_TARGET_LAP, BOUNDS_HELP, resolve_cut_row
 from ..device import device_description
 from ..errors import InputError
 from ..output import write_record
+from ..profiles import load_profile
 from ..progress import bar
 from ..records import SpeedsRecord, invocation
 from . import common
@@ -29,7 +29,7 @@ from .score import parse_band
 if TYPE_CHECKING:
     from ..studies.speeds import StudyResult, StudySetup
 
-COLUMNS = ("speed", "speed_ms", "L0", "L0_mod_nx", "b", "D", "Q", "cost", "amplitude_data_mm", "amplitude_model_mm",
+COLUMNS = ("speed", "speed_ms", "L0", "L0_mod_nx", "b", "D", "Q", "c", "cost", "amplitude_data_mm", "amplitude_model_mm",
            "amplitude_table_mm", "wavelength_data_mm", "wavelength_model_mm", "evaluations")
 """Columns of ``speeds.csv``."""
 
@@ -55,7 +55,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     f = p.add_argument_group("fit")
     f.add_argument("--objective", choices=sorted(OBJECTIVES), default="direct", help="cost function (default direct)")
     f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
-    f.add_argument("--fit", default="L0,b", help="parameters to fit (default L0,b; the others stay at --L0 ... --Q)")
+    f.add_argument("--fit", default="L0,b", help="parameters to fit (default L0,b; the others stay at --L0 ... --c)")
     f.add_argument("--bounds", default=None, help=f"NAME=lo:hi,... (default {BOUNDS_HELP})")
     f.add_argument("--particles", type=int, default=PSO.particles, help=f"particles per speed (default {PSO.particles})")
     f.add_argument("--iters", type=int, default=PSO.iters, help=f"PSO iterations (default {PSO.iters})")
@@ -66,23 +66,31 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _setup(args: argparse.Namespace) -> StudySetup:
+def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
+    from ..fit.pso import parse_pso_options
     from ..fit.space import ParameterSpace, parse_bounds, parse_names
     from ..studies.speeds import StudySetup, discover
 
     if args.start_lap < 0 or args.target_lap <= args.start_lap:
         raise InputError(f"--target-lap {args.target_lap}: must come after --start-lap {args.start_lap} (>= 0)")
-    grid = common.grid_from_args(args)
+    common.check_seed(args.seed, pso=True)
+    pso = parse_pso_options(args.pso)
     names = None if args.speeds is None else [n.strip() for n in args.speeds.split(",") if n.strip()]
+    grid = common.grid_from_args(args, max(args.particles, 1))
     runs = discover(args.folder, args.start_lap, args.target_lap, names)
+    common.check_run_size(args, grid, max(args.particles, 1) * len(runs))
     fitted = parse_names(args.fit)
     fixed = {"L0": THESIS.L0 if args.L0 is None else args.L0, "b": THESIS.b if args.b is None else args.b,
-             "D": args.D, "Q": args.Q}
+             "D": args.D, "Q": args.Q, "c": args.c}
     space = ParameterSpace.build(fitted, parse_bounds(args.bounds), {k: v for k, v in fixed.items() if k not in fitted},
                                  grid.nx)
+    initials = np.stack([load_profile(r.initial, grid.nx, grid.dx_mm) for r in runs])
+    common.check_params(space.to_params(np.stack([space.lower, space.upper])), args, initials,
+                        args.target_lap - args.start_lap, {n: f"--bounds {n}" for n in space.names})
     resolve_cut_row(args.cut_row, grid.ny)
     return StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
-                      common.options_from_args(args), args.objective, parse_band(args.band), args.device, args.cut_row)
+                      common.options_from_args(args), args.objective, parse_band(args.band), args.device,
+                      args.cut_row), pso
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
@@ -133,12 +141,10 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..fit.pso import parse_pso_options
     from ..studies.speeds import result_rows, run_study
     from ..studies.speeds_plots import speeds_figure
 
-    setup = _setup(args)
-    pso = parse_pso_options(args.pso)
+    setup, pso = _setup(args)
     dest = common.output_dir(args, "speeds")
     with dest as tmp:
         progress = bar(args.iters, "speeds", "iter", quiet=args.quiet)

@@ -46,8 +46,9 @@ from .. import surfaces
 from ..defaults import resolve_cut_row
 from ..errors import InputError
 from ..metrics.amplitude import crest_to_trough
+from ..input_files import read_surface_npy
 from ..output import OutputDir, is_marked_json, write_record
-from ..params import ModelOptions, ModelParams
+from ..params import PARAM_NAMES, ModelOptions, ModelParams
 from ..profiles import lap_files_beside, load_profile
 from ..records import FitRecord, RunRecord, SimulateRecord, SweepRecord, load_record
 from ..simulation import Simulation
@@ -127,7 +128,7 @@ def growth_curve(initial: Path | None) -> tuple[np.ndarray, np.ndarray, str] | N
 def rerun(h0: np.ndarray, params: dict[str, float], options: dict[str, str], device: str, steps: int, row: int,
           dx_mm: float, keep: set[int]) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
     """Run one member from ``h0`` (ny, nx): steps 0..steps, amplitude (mm) at each, cut profiles at ``keep`` steps."""
-    sim = Simulation(h0, ModelParams.broadcast(1, **{k: params[k] for k in ("L0", "b", "D", "Q")}),
+    sim = Simulation(h0, ModelParams.broadcast(1, **{k: params[k] for k in PARAM_NAMES if k in params}),
                      ModelOptions(**options), device=device)
     amplitude = [float(crest_to_trough(h0[row], dx_mm))]
     kept: dict[int, np.ndarray] = {}
@@ -183,7 +184,7 @@ def simulate_report(folder: Path, report: Report, out: Path, device: str) -> Non
           f"Space-time diagram of the {len(laps)} saved cut profiles (row {row}).", report)
     every = None
     if nx * ny * r.steps_done <= RERUN_MAX_UPDATES:
-        h0 = np.load(folder / "initial.npy")
+        h0 = read_surface_npy(folder / "initial.npy")
         s, amp, _ = rerun(h0, r.params, r.options, device, int(r.steps_done), row, dx, set())
         every = (start + s, amp)
     else:
@@ -237,7 +238,7 @@ def sweep_report(folder: Path, report: Report, out: Path, device: str) -> None:
     if r.best:
         best = r.best
         report.notes.append("lowest cost: member " + str(best["member"]) + ", " +
-                            ", ".join(f"{k}={best[k]:.6g}" for k in ("L0", "b", "D", "Q", "cost")))
+                            ", ".join(f"{k}={best[k]:.6g}" for k in (*PARAM_NAMES, "cost") if k in best))
 
 
 BUILDERS: dict[str, Callable[[Path, Report, Path, str], None]] = {
