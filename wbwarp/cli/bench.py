@@ -11,7 +11,7 @@ from pathlib import Path
 
 from ..device import device_description, resolve_device
 from ..errors import InputError
-from ..output import write_json
+from ..output import OutputFile
 from ..params import LANDINGS, SCHEMES, ModelOptions
 from . import common
 
@@ -53,6 +53,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="time the same lap in PyTorch (roll + scatter_add) when torch is present (default auto)")
     p.add_argument("--out", "--json", dest="out", type=Path, default=None, metavar="FILE.json",
                    help="output JSON (default wbwarp-out/bench-<date>-<time>.json; --json is the old name)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out file that wbwarp wrote")
     p.set_defaults(func=run)
 
 
@@ -72,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     seconds = defaults["seconds"] if args.seconds is None else args.seconds
     fit_specs = [_fit_spec(s) for s in filter(None, (defaults["fits"] if args.fits is None else args.fits).split(","))]
     out = args.out or common.default_out("bench").with_suffix(".json")
-    check_output_file(out)
+    output = OutputFile(out, args.overwrite, option="--out")  # checked and claimed before the benchmark runs
     ladder = {"full": throughput.LADDER, "cpu": throughput.CPU_LADDER, "issue12": throughput.ISSUE12_LADDER}[
         args.ladder or defaults["ladder"]]
     data = args.data or Path(os.environ.get("WBWARP_DATA", Path.cwd().parent / "shared" / "data"))
@@ -151,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
               f"{report['thesis_loop']['scaled_to_1000_s']:.0f} s scaled to 1000")
     report["issue12"] = summary.issue12_table(report)
     print(summary.format_table(report["issue12"]))
-    write_json(out, report)
+    output.write_record(report)
     print(f"wrote {out}")
     return 0
 
@@ -165,17 +166,3 @@ def _fit_spec(spec: str) -> tuple[int, int]:
     if p < 1 or i < 1:
         raise InputError(f"--fits {spec}: particles and iterations must be >= 1")
     return p, i
-
-
-def check_output_file(path: Path) -> None:
-    """Refuse, before any work, a JSON output that exists as a folder or whose folder cannot be made or written."""
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(f"--out {path}: is a folder (give a file name ending in .json)")
-    parent = path.parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out {path}: cannot create its folder ({exc.strerror})") from None
-    if not os.access(parent, os.W_OK):
-        raise InputError(f"--out {path}: its folder {parent} is not writable")

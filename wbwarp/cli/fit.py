@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -14,7 +16,7 @@ import numpy as np
 
 from ..defaults import BOUNDS_HELP, PSO, SYNTHETIC, THESIS, check_steps, resolve_cut_row
 from ..errors import InputError
-from ..output import atomic_output_dir, write_json
+from ..output import write_record
 from ..params import ModelParams
 from ..progress import bar
 from ..records import FitRecord, invocation
@@ -130,18 +132,30 @@ def _band_for_plot(objective: str, measured: np.ndarray, dx_mm: float, band: tup
     return None
 
 
-def _write_plots(tmp, problem: Problem, evaluator: Evaluator, result: FitResult, args: argparse.Namespace) -> None:
+def _write_plots(tmp: Path, problem: Problem, evaluator: Evaluator, result: FitResult,
+                 args: argparse.Namespace) -> None:
+    """The figures, each drawn under a hidden name and renamed, so none is left half written."""
     from ..fit.plots import cost_figure, profile_figure, spectrum_figure
+
+    def save(name: str, draw: Callable[..., None], *values: object) -> None:
+        part = tmp / f".{name}"
+        try:
+            draw(part, *values)
+        except BaseException:
+            part.unlink(missing_ok=True)
+            raise
+        os.replace(part, tmp / name)
 
     best = ModelParams.broadcast(1, **result.best)
     profiles = evaluator.profiles(best)
     x_mm = np.arange(problem.grid.nx) * problem.grid.dx_mm
     for target in problem.targets:
         fitted = profiles[target.lap][0]
-        profile_figure(tmp / f"profile_lap{target.lap:02d}.png", x_mm, target.profile, fitted, target.lap)
+        save(f"profile_lap{target.lap:02d}.png", profile_figure, x_mm, target.profile, fitted, target.lap)
         band = _band_for_plot(args.objective, target.profile, problem.grid.dx_mm, parse_band(args.band))
-        spectrum_figure(tmp / f"spectrum_lap{target.lap:02d}.png", target.profile, fitted, problem.grid.dx_mm, target.lap, band)
-    cost_figure(tmp / "cost_history.png", result.cost_history)
+        save(f"spectrum_lap{target.lap:02d}.png", spectrum_figure, target.profile, fitted, problem.grid.dx_mm,
+             target.lap, band)
+    save("cost_history.png", cost_figure, result.cost_history)
 
 
 def _record_best_run(recorder, problem: Problem, result: FitResult, evaluator: Evaluator) -> None:
@@ -245,75 +259,81 @@ def run(args: argparse.Namespace) -> int:
     common.check_params(space.to_params(np.stack([space.lower, space.upper])), args, problem.initial,
                         problem.steps, {n: f"--bounds {n}" for n in space.names})
     method = args.method or ("pso" if synthetic or space.dims > 2 else "global")
-    pso_options = parse_pso_options(args.pso)
     if args.particles < 1:
         raise InputError(f"--particles {args.particles}: must be >= 1")
     settings = strategy_settings(args, space.dims) if method == "global" else None
     evaluator = Evaluator(problem, device=args.device)
-    out = args.out or common.default_out("fit")
-
-    recorder = common.open_recorder(args, problem.grid.dx_mm, problem.start_lap)
-    with atomic_output_dir(out, overwrite=args.overwrite) as tmp, recorder or contextlib.nullcontext():
-        t0 = time.perf_counter()
-        found: GlobalFit | None = None
-        if settings is not None:
-            found = _run_global(evaluator, space, settings, args)
-            result = found.result
-        else:
-            result = _run_pso(evaluator, space, pso_options, recorder, args)
-        wall = time.perf_counter() - t0
-        fitted = bool(np.isfinite(result.best_cost))
-        if fitted:
-            _write_plots(tmp, problem, evaluator, result, args)
-            if recorder is not None:
-                _record_best_run(recorder, problem, result, evaluator)
-        clamp = clamp_report(problem, result.best) if fitted else None
-        check = SYNTHETIC.verdict(known, result.best, space.names) if known is not None and fitted else None
-        record = FitRecord(
-            interrupted=result.interrupted,
-            synthetic=synthetic,
-            known=known,
-            self_check=check,
-            best=result.best if fitted else None,
-            best_cost=result.best_cost if fitted else None,
-            L0_mod_nx=float(np.mod(result.best["L0"], problem.grid.nx)) if fitted else None,
-            cost_history=result.cost_history,
-            iterations_done=len(result.cost_history),
-            n_evaluations=result.n_evaluations,
-            wall_s=wall,
-            evaluations_per_s=result.n_evaluations / wall if wall > 0 else None,
-            timings_s={"simulate": evaluator.timings.simulate_s, "transfer": evaluator.timings.transfer_s,
-                       "objective": evaluator.timings.objective_s},
-            fitted=list(space.names),
-            bounds={n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
-            fixed=space.fixed,
-            pso=pso_options,
-            particles=args.particles,
-            iters=args.iters,
-            objective=args.objective,
-            band=args.band,
-            steps=evaluator.steps,
-            start_lap=problem.start_lap,
-            start_lap_source=problem.start_lap_source,
-            targets=[{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
-            initial=problem.initial_source,
-            initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
-            grid=vars(problem.grid),
-            options=problem.options.as_dict(),
-            seed=args.seed,
-            cut_row=evaluator.cut_row,
-            rrd=str(args.rrd) if args.rrd else None,
-            device=device_description(evaluator.device_used),
-            versions=common.versions(),
-            final_positions=result.last_positions,
-            final_costs=result.last_costs,
-            invocation=invocation(args, "fit"),
-            method=method,
-            stages=_stages(method, found, result, wall),
-            strategy=None if settings is None else {**vars(settings), "coarse": list(settings.counts(space))},
-            clamp=clamp,
-        )
-        write_json(tmp / FitRecord.FILE, record.to_dict())
+    dest = common.output_dir(args, "fit")
+    rrd_claim = common.recording_claim(args, dest)
+    with dest as tmp:
+        recorder = common.open_recorder(args, problem.grid.dx_mm, problem.start_lap, dest, rrd_claim)
+        with recorder or contextlib.nullcontext():
+            t0 = time.perf_counter()
+            found: GlobalFit | None = None
+            if settings is not None:
+                found = _run_global(evaluator, space, settings, args)
+                result = found.result
+            else:
+                result = _run_pso(evaluator, space, pso_options, recorder, args)
+            wall = time.perf_counter() - t0
+            fitted = bool(np.isfinite(result.best_cost))
+            clamp = clamp_report(problem, result.best) if fitted else None
+            check = SYNTHETIC.verdict(known, result.best, space.names) if known is not None and fitted else None
+            record = FitRecord(
+                interrupted=result.interrupted,
+                synthetic=synthetic,
+                known=known,
+                self_check=check,
+                best=result.best if fitted else None,
+                best_cost=result.best_cost if fitted else None,
+                L0_mod_nx=float(np.mod(result.best["L0"], problem.grid.nx)) if fitted else None,
+                cost_history=result.cost_history,
+                iterations_done=len(result.cost_history),
+                n_evaluations=result.n_evaluations,
+                wall_s=wall,
+                evaluations_per_s=result.n_evaluations / wall if wall > 0 else None,
+                timings_s={"simulate": evaluator.timings.simulate_s, "transfer": evaluator.timings.transfer_s,
+                           "objective": evaluator.timings.objective_s},
+                fitted=list(space.names),
+                bounds={n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
+                fixed=space.fixed,
+                pso=pso_options,
+                particles=args.particles,
+                iters=args.iters,
+                objective=args.objective,
+                band=args.band,
+                steps=evaluator.steps,
+                start_lap=problem.start_lap,
+                start_lap_source=problem.start_lap_source,
+                targets=[{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
+                initial=problem.initial_source,
+                initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
+                grid=vars(problem.grid),
+                options=problem.options.as_dict(),
+                seed=args.seed,
+                cut_row=evaluator.cut_row,
+                rrd=common.recording_path(args),
+                device=device_description(evaluator.device_used),
+                versions=common.versions(),
+                final_positions=result.last_positions,
+                final_costs=result.last_costs,
+                invocation=invocation(args, "fit"),
+                method=method,
+                stages=_stages(method, found, result, wall),
+                strategy=None if settings is None else {**vars(settings), "coarse": list(settings.counts(space))},
+                clamp=clamp,
+            )
+            write_record(tmp / FitRecord.FILE, record.to_dict())
+            dest.keep()  # from here an interruption still publishes fit.json
+            if fitted:
+                try:
+                    _write_plots(tmp, problem, evaluator, result, args)
+                    if recorder is not None:
+                        _record_best_run(recorder, problem, result, evaluator)
+                except KeyboardInterrupt:
+                    result.interrupted = True
+                    print(f"wbwarp fit: interrupted while drawing the figures; fit.json is kept in {dest.shown}/",
+                          file=sys.stderr)
     if check is not None:
         print("synthetic self-check: " + ", ".join(
             f"{n} known {known[n]:g} recovered {result.best[n]:.4g} ({100 * check['relative_errors'][n]:.1f} % off)"
@@ -322,7 +342,7 @@ def run(args: argparse.Namespace) -> int:
     state = "interrupted" if result.interrupted else "done"
     best = ", ".join(f"{n}={result.best[n]:.6g}" for n in space.names) if fitted else "none"
     print(f"wbwarp fit {state} ({method}): {result.n_evaluations} evaluations in {wall:.1f} s, best cost "
-          f"{result.best_cost:.6g} at {best}; results in {out}/" + (f", recording in {args.rrd}" if args.rrd else ""),
+          f"{result.best_cost:.6g} at {best}; results in {dest.shown}/" + (f", recording in {args.rrd}" if args.rrd else ""),
           file=sys.stderr if result.interrupted else sys.stdout)
     if clamp is not None and "L0" in space.names:
         print(f"L0 {result.best['L0']:.6g}: {clamp['L0_mod_nx_note']}")

@@ -121,26 +121,26 @@ def _write_basins(path: Path, landscape: Landscape, count: int, separation: int)
     return rows
 
 
-def _record_rrd(path: Path, landscape: Landscape) -> None:
-    """The log10 cost as a Rerun tensor, axes named by the parameters."""
+def _record_rrd(landscape: Landscape) -> bytes:
+    """The log10 cost as a Rerun tensor, axes named by the parameters: the recording's bytes."""
     import rerun as rr
 
-    if path.suffix != ".rrd":
-        raise InputError(f"--rrd {path}: the file name must end in .rrd")
     rec = rr.RecordingStream("wbwarp")
+    binary = rec.binary_stream()
     with np.errstate(divide="ignore", invalid="ignore"):
         log_cost = np.log10(np.where(landscape.costs > 0, landscape.costs, np.nan))
     rec.log("landscape/log10_cost", rr.Tensor(log_cost, dim_names=list(landscape.grid.names)))
     rec.log("landscape/axes", rr.TextDocument("\n".join(
         f"{n}: {a[0]:g} .. {a[-1]:g}, {a.size} values" for n, a in zip(landscape.grid.names, landscape.grid.axes))))
-    rec.save(str(path))
+    rec.disconnect()
+    return binary.read(flush=False) or b""
 
 
 def run(args: argparse.Namespace) -> int:
     from ..device import device_description
     from ..fit.evaluator import Evaluator
     from ..fit.landscape import compute_landscape
-    from ..output import atomic_output_dir, write_json
+    from ..output import write_bytes_atomic, write_record
     from ..progress import bar
 
     if not args.target or args.initial is None:
@@ -153,11 +153,10 @@ def run(args: argparse.Namespace) -> int:
     cells = problem.grid.nx * problem.grid.ny
     chunk = min(4096, max(1, 50_000_000 // cells)) if args.chunk is None else args.chunk
     chunks = grid.chunk_count(chunk)
-    if args.rrd is not None and args.rrd.suffix != ".rrd":
-        raise InputError(f"--rrd {args.rrd}: the file name must end in .rrd")
     evaluator = Evaluator(problem, device=args.device)
-    out = args.out or common.default_out("landscape")
-    with atomic_output_dir(out, overwrite=args.overwrite) as tmp:
+    dest = common.output_dir(args, "landscape")
+    rrd_claim = common.recording_claim(args, dest)
+    with dest as tmp:
         progress = bar(grid.members, "landscape", "run", quiet=args.quiet)
         landscape = compute_landscape(evaluator, grid, chunk, 0, lambda _k, m: progress.update(m.size))
         progress.close()
@@ -169,7 +168,11 @@ def run(args: argparse.Namespace) -> int:
 
             landscape_figure(tmp / "landscape.png", landscape, basins, thesis)
             if args.rrd is not None:
-                _record_rrd(args.rrd, landscape)
+                data = _record_rrd(landscape)
+                if rrd_claim is not None:
+                    rrd_claim.write_bytes(data)
+                else:
+                    write_bytes_atomic(dest.inside(args.rrd), data)
         record = {
             "command": "landscape", "interrupted": landscape.interrupted,
             "axes": {n: {"lo": float(a[0]), "hi": float(a[-1]), "count": int(a.size)}
@@ -181,12 +184,12 @@ def run(args: argparse.Namespace) -> int:
             "initial": problem.initial_source, "targets": list(problem.target_sources), "grid": vars(problem.grid),
             "options": problem.options.as_dict(), "device": device_description(evaluator.device_used),
             "timings_s": vars(evaluator.timings), "versions": common.versions(),
-            "rrd": str(args.rrd) if args.rrd else None,
+            "rrd": common.recording_path(args),
         }
-        write_json(tmp / "landscape.json", record)
+        write_record(tmp / "landscape.json", record)
     state = "interrupted" if landscape.interrupted else "done"
     best = f"best cost {basins[0]['cost']:.6g} at " + ", ".join(f"{n}={basins[0][n]:.6g}" for n in grid.names) \
         if basins else "no cost"
-    print(f"wbwarp landscape {state}: {landscape.evaluations} of {grid.members} runs, {best}; results in {out}/",
+    print(f"wbwarp landscape {state}: {landscape.evaluations} of {grid.members} runs, {best}; results in {dest.shown}/",
           file=sys.stderr if landscape.interrupted else sys.stdout)
     return 130 if landscape.interrupted else 0

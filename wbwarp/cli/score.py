@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
@@ -11,6 +12,7 @@ import numpy as np
 
 from ..defaults import OBJECTIVES, THESIS, resolve_cut_row
 from ..errors import InputError
+from ..output import plain
 from ..params import ModelParams
 from . import common
 
@@ -59,7 +61,7 @@ def build_problem(args: argparse.Namespace, members: int = 1) -> Problem:
     problem = Problem.from_lab(initial, [(t.profile, t.lap) for _, t in targets], grid, start_lap=start,
                                objective=args.objective, band=parse_band(args.band), options=common.options_from_args(args),
                                cut_row=resolve_cut_row(args.cut_row, grid.ny))
-    return replace(problem, initial_source=source, target_sources=tuple(str(p) for p, _ in targets),
+    return replace(problem, initial_source=source, target_sources=tuple(str(Path(p).resolve()) for p, _ in targets),
                    start_lap_source=start_source)
 
 
@@ -101,5 +103,5 @@ def run(args: argparse.Namespace) -> int:
         "options": problem.options.as_dict(), "device": evaluator.device_used,
         "targets": per_lap,
     }
-    print(json.dumps(out))
+    print(json.dumps(plain(out), allow_nan=False))  # strict JSON: a cost that is not finite is null
     return 0

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -19,7 +20,7 @@ import numpy as np
 from ..defaults import BOUNDS_HELP, OBJECTIVES, THESIS, THESIS_TARGET_LAP, resolve_cut_row
 from ..device import device_description
 from ..errors import InputError
-from ..output import atomic_output_dir, write_json
+from ..output import write_record
 from ..profiles import load_profile
 from ..progress import bar
 from ..records import SpeedsRecord, invocation
@@ -198,17 +199,19 @@ def run(args: argparse.Namespace) -> int:
     setup, _ = _setup(args)
     if args.particles < 1:
         raise InputError(f"--particles {args.particles}: must be >= 1")
-    out = args.out or common.default_out("speeds")
-    with atomic_output_dir(out, overwrite=args.overwrite) as tmp:
+    dest = common.output_dir(args, "speeds")
+    with dest as tmp:
         result = _run(args, setup)
         rows = result_rows(result, setup.nx)
         _write_csv(tmp / "speeds.csv", rows)
-        write_json(tmp / SpeedsRecord.FILE, _record(args, setup, result, rows).to_dict())
+        write_record(tmp / SpeedsRecord.FILE, _record(args, setup, result, rows).to_dict())
+        dest.keep()
         if all(np.isfinite(r["cost"]) for r in rows):
-            speeds_figure(rows, setup.nx, setup.target_lap, result.wall_s).savefig(tmp / "speeds.png")
+            speeds_figure(rows, setup.nx, setup.target_lap, result.wall_s).savefig(tmp / ".speeds.png")
+            os.replace(tmp / ".speeds.png", tmp / "speeds.png")
     print(format_table(rows))
     state = "interrupted" if result.interrupted else "done"
     print(f"wbwarp speeds {state} ({result.method}): {len(rows)} speeds, {result.evaluations} evaluations "
-          f"in {result.wall_s:.1f} s on {result.device}; results in {out}/",
+          f"in {result.wall_s:.1f} s on {result.device}; results in {dest.shown}/",
           file=sys.stderr if result.interrupted else sys.stdout)
     return 130 if result.interrupted else 0

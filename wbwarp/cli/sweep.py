@@ -24,7 +24,7 @@ from .. import surfaces
 from ..defaults import DEMO, SURFACES, THESIS, check_steps, resolve_cut_row
 from ..device import device_description, resolve_device
 from ..errors import InputError
-from ..output import write_json
+from ..output import write_record
 from ..params import ModelParams
 from ..profiles import load_profile
 from ..progress import bar
@@ -90,7 +90,7 @@ def _surfaces(args: argparse.Namespace, grid: common.Grid,
         if name == "measured":
             if measured is None:
                 raise InputError("--vary-initial measured: needs --initial FILE")
-            out[name], sources[name] = measured, f"file {args.initial}"
+            out[name], sources[name] = measured, f"file {Path(args.initial).resolve()}"
         elif name == "flat":
             out[name] = surfaces.flat(grid.nx, grid.ny, noise_mm=args.noise_mm, seed=args.seed)
             sources[name] = f"built-in flat noise_mm={args.noise_mm:g}"
@@ -185,9 +185,11 @@ def run(args: argparse.Namespace) -> int:
     if args.resume and args.out is None:
         raise InputError("--resume: give --out DIR, the folder of the interrupted sweep")
     setup, grid, sources, chunk = _setup(args)
-    out = args.out or common.default_out("sweep")
+    if args.resume:
+        WorkFolder.check_resumable(args.out)
+    dest = common.output_dir(args, "sweep")
     members = setup.grid.members()
-    folder = WorkFolder.open(out, CSV_HEADER, _definition(args, setup, grid), args.resume, args.overwrite,
+    folder = WorkFolder.open(dest, CSV_HEADER, _definition(args, setup, grid), args.resume,
                              lambda rows, path: check_rows(rows, members, setup.objective is not None, path))
     runner = ChunkRunner(setup)
     progress = bar(len(members), "sweep", "member", quiet=args.quiet)
@@ -201,7 +203,7 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         progress.close()
         print(f"wbwarp sweep interrupted: {len(folder.rows)} of {len(members)} members done, rows kept in "
-              f"{work_path(Path(out)) / ROWS}; run the same command with --resume to continue", file=sys.stderr)
+              f"{work_path(dest.shown) / ROWS}; run the same command with --resume to continue", file=sys.stderr)
         return 130
     progress.close()
     table = read_table(folder.path / ROWS)
@@ -224,9 +226,9 @@ def run(args: argparse.Namespace) -> int:
         members_per_s=len(members) / folder.wall_s if folder.wall_s > 0 else None,
         invocation=invocation(args, "sweep"),
     )
-    write_json(folder.path / SweepRecord.FILE, record.to_dict())
-    folder.finish(Path(out), args.overwrite)
+    write_record(folder.path / SweepRecord.FILE, record.to_dict())
+    folder.finish()
     summary = f"lowest cost {best['cost']:.6g} at member {best['member']}; " if best else ""
     print(f"wbwarp sweep done: {len(members)} members in {folder.wall_s:.2f} s on {setup.device}; "
-          f"{summary}results in {out}/")
+          f"{summary}results in {dest.shown}/")
     return 0

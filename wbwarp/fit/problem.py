@@ -56,7 +56,7 @@ def _surface(initial: str | Path | np.ndarray, grid: Grid) -> tuple[np.ndarray, 
 
 def _profile(profile: str | Path | np.ndarray, grid: Grid) -> tuple[np.ndarray, str]:
     if isinstance(profile, (str, Path)):
-        return load_profile(profile, grid.nx, grid.dx_mm), str(profile)
+        return load_profile(profile, grid.nx, grid.dx_mm), str(Path(profile).resolve())
     return np.asarray(profile, dtype=np.float64), "array"
 
 

@@ -1,8 +1,14 @@
 """Reports of output folders: a few PNG figures and one self-contained ``report.html``.
 
 The kind of folder comes from its record (:func:`wbwarp.records.load_record`):
-``run.json`` (simulate), ``fit.json`` (fit) or ``sweep.json`` (sweep). The report goes to ``DIR/report/`` (written under a temporary
-name and renamed when complete, replacing an earlier report):
+``run.json`` (simulate), ``fit.json`` (fit) or ``sweep.json`` (sweep). The report goes to
+``DIR/report/`` (written under a temporary name and renamed when complete, replacing an
+earlier report that wbwarp wrote, unless that one holds figures the new one lacks: then
+the new one is refused and the earlier one kept). ``DIR/report/report.json`` lists the
+figures and notes. A record that names a lab file (initial profile, fit targets) which
+is not found from here is an error: the report cannot re-simulate the run, and says
+which file is missing. Records store absolute paths, so a report can be made from any
+directory:
 
 - simulate: ``profiles.png`` (the saved cut profiles, against the measured profile of
   the same lap when the run started from a lab file and ``lapNN.txt`` files of that run
@@ -26,6 +32,7 @@ import base64
 import csv
 import datetime as _dt
 import html
+import json
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,8 +46,8 @@ from .. import surfaces
 from ..defaults import resolve_cut_row
 from ..errors import InputError
 from ..metrics.amplitude import crest_to_trough
-from ..output import atomic_output_dir
 from ..input_files import read_surface_npy
+from ..output import OutputDir, is_marked_json, write_record
 from ..params import PARAM_NAMES, ModelOptions, ModelParams
 from ..profiles import lap_files_beside, load_profile
 from ..records import FitRecord, RunRecord, SimulateRecord, SweepRecord, load_record
@@ -55,6 +62,9 @@ from .amplitude_growth import (
 )
 from .grid import SweepGrid
 from .sweep_plots import FILES, METRICS, read_table, sweep_figure
+
+REPORT_RECORD = "report.json"
+"""The report folder's record: its figures and notes (and wbwarp's marker)."""
 
 RERUN_MAX_UPDATES = 2e9
 """Largest re-simulation (cells x laps) the report runs for the amplitude of every lap."""
@@ -77,6 +87,22 @@ def detect(folder: Path) -> tuple[str, RunRecord]:
         raise InputError(f"{folder}: a {record.COMMAND} folder has no report (its figures are in the folder itself); "
                          f"report takes a {', '.join(BUILDERS)} folder")
     return record.COMMAND, record
+
+
+def lab_initial(record: RunRecord) -> Path | None:
+    """The lab file a run started from, None for a built-in surface.
+
+    Raises :class:`InputError` when the record names a file that is not found from here.
+    """
+    text = getattr(record, "initial_file", None)
+    return _found(Path(text), "initial profile") if text else None
+
+
+def _found(path: Path, what: str) -> Path:
+    if not path.is_file():
+        raise InputError(f"{path}: {what} named in the record not found from {Path.cwd()}; the report cannot "
+                         "re-simulate the run (run it where the file is, or restore the file)")
+    return path
 
 
 def read_profiles(path: Path) -> tuple[np.ndarray, list[int], np.ndarray]:
@@ -149,7 +175,7 @@ def simulate_report(folder: Path, report: Report, out: Path, device: str) -> Non
     x_mm, steps, heights = read_profiles(folder / "profiles.csv")
     nx, ny, dx = r.grid["nx"], r.grid["ny"], r.grid["dx_mm"]
     start, row = int(r.start_lap), int(r.cut_row)
-    initial = r.initial_path()
+    initial = lab_initial(r)
     laps = [start + s for s in steps]
     model = dict(zip(laps, heights))
     beside = lap_files_beside(initial) if initial else {}
@@ -179,11 +205,14 @@ def fit_report(folder: Path, report: Report, out: Path, device: str) -> None:
         costs = np.array([np.inf if c is None else c for c in r.final_costs], dtype=float)
         _save(figs.positions_figure(r.fitted, r.bounds, positions, costs, r.best), out, "positions.png",
               "Particles' positions at the last iteration within the bounds (colour: cost); star: best found.", report)
-    initial = r.initial_path()
-    targets = r.target_files()
-    if r.synthetic or initial is None or not r.best or not all(p.is_file() for p, _ in targets):
-        report.notes.append("best fit not re-simulated: synthetic fit, or the initial or target files are not found "
-                            "from here (the fit folder has its own profile and spectrum figures)")
+    if r.synthetic or not r.best:
+        report.notes.append("best fit not re-simulated: synthetic fit or no finite cost "
+                            "(the fit folder has its own profile and spectrum figures)")
+        return
+    initial = lab_initial(r)
+    targets = [(_found(p, "fit target"), lap) for p, lap in r.target_files()]
+    if initial is None:
+        report.notes.append("best fit not re-simulated: the fit started from a built-in surface")
         return
     nx, ny, dx = r.grid["nx"], r.grid["ny"], r.grid["dx_mm"]
     start, row = int(r.start_lap), resolve_cut_row(r.cut_row, ny)
@@ -262,13 +291,29 @@ def render_html(report: Report, out: Path, source: Path) -> str:
     return "\n".join(parts)
 
 
+def earlier_figures(folder: Path) -> set[str]:
+    """The figures of the report wbwarp wrote in ``folder`` before (empty if none)."""
+    path = Path(folder) / REPORT_RECORD
+    if not is_marked_json(path):
+        return set()
+    return {str(name) for name in json.loads(path.read_text()).get("figures", [])}
+
+
 def build_report(folder: Path, device: str = "auto") -> Report:
-    """Write ``folder/report/`` (figures and ``report.html``) and return what it holds."""
+    """Write ``folder/report/`` (figures, ``report.html``, ``report.json``) and return what it holds."""
     folder = Path(folder)
     kind, record = detect(folder)
     report = Report(kind, record)
     style = matplotlib.rc_context(figs.STYLE)  # type: ignore[arg-type]
-    with atomic_output_dir(folder / "report", overwrite=True) as tmp, style:
+    dest = OutputDir(folder / "report", overwrite=True, option="report folder")
+    before = earlier_figures(dest.path)
+    with dest as tmp, style:
         BUILDERS[kind](folder, report, tmp, device)
+        lost = before - {name for name, _ in report.figures}
+        if lost:
+            raise InputError(f"{dest.shown}: the earlier report has {', '.join(sorted(lost))}, which this one cannot "
+                             f"make ({'; '.join(report.notes) or 'see the record'}); kept the earlier report")
         (tmp / "report.html").write_text(render_html(report, tmp, folder))
+        write_record(tmp / REPORT_RECORD, {"command": "report", "kind": kind, "source": str(folder.resolve()),
+                                           "figures": [name for name, _ in report.figures], "notes": report.notes})
     return report

@@ -32,7 +32,7 @@ from typing import Any
 
 from ..errors import InputError, excerpt, where
 from ..input_files import read_regular_file
-from ..output import check_output_dir, write_json
+from ..output import OutputDir, is_wbwarp_folder, write_record
 
 ROWS = "sweep.csv"
 STATE = "state.json"
@@ -103,6 +103,7 @@ class WorkFolder:
     """Rows done so far (csv lines without newline) and the bookkeeping of ``DIR.partial``."""
 
     path: Path
+    dest: OutputDir
     header: str
     definition: dict[str, Any]
     rows: list[str]
@@ -111,33 +112,44 @@ class WorkFolder:
     digests: list[str] = field(default_factory=list)
 
     @classmethod
-    def open(cls, out: Path, header: str, definition: dict[str, Any], resume: bool, overwrite: bool,
+    @staticmethod
+    def check_resumable(out: Path) -> None:
+        """Refuse ``--resume`` when ``DIR.partial`` is absent (before ``DIR`` is claimed)."""
+        out = Path(out)
+        work = work_path(out)
+        if not (work.exists() or work.is_symlink()):
+            done = f" (the sweep in {out} is finished)" if (out / "sweep.json").is_file() else ""
+            raise InputError(f"--resume: nothing to resume, no interrupted sweep in {work}{done}")
+
+    @classmethod
+    def open(cls, dest: OutputDir, header: str, definition: dict[str, Any], resume: bool,
              check_rows: Callable[[list[str], Path], None] | None = None) -> WorkFolder:
-        """Start ``DIR.partial`` afresh, or with ``resume`` continue the one there.
+        """Start ``DIR.partial`` afresh, or with ``resume`` continue the one there (``dest`` claims DIR).
 
         ``check_rows(rows, csv_path)`` validates resumed rows against the sweep (raising
         :class:`InputError`) before anything is computed.
         """
-        out = Path(out)
-        work = work_path(out)
-        if resume and not (work.exists() or work.is_symlink()):
-            done = f" (the sweep in {out} is finished)" if (out / "sweep.json").is_file() else ""
-            raise InputError(f"--resume: nothing to resume, no interrupted sweep in {work}{done}")
-        check_output_dir(out, overwrite)
+        out, overwrite = dest.shown, dest.overwrite
+        work = work_path(dest.path)
+        if resume:
+            cls.check_resumable(dest.path)
         if work.exists() and resume:
-            return cls._resume(work, header, _plain(definition), check_rows)
-        if work.exists() and not overwrite:
+            return cls._resume(work, dest, header, _plain(definition), check_rows)
+        if os.path.lexists(work) and not overwrite:
             raise InputError(f"--out {out}: an interrupted sweep is in {work} (pass --resume to continue it, "
                              "or --overwrite to start again)")
-        if work.exists():
+        if os.path.lexists(work):
+            if not work.is_dir() or work.is_symlink() or not is_wbwarp_folder(work):
+                raise InputError(f"--out {out}: {work} holds files wbwarp did not write; refusing to replace it "
+                                 "(move or delete it yourself)")
             shutil.rmtree(work)
-        work.mkdir(parents=True)
-        folder = cls(work, header, _plain(definition), [], 0.0, 1)
+        work.mkdir()
+        folder = cls(work, dest, header, _plain(definition), [], 0.0, 1)
         folder.save()
         return folder
 
     @classmethod
-    def _resume(cls, work: Path, header: str, definition: dict[str, Any],
+    def _resume(cls, work: Path, dest: OutputDir, header: str, definition: dict[str, Any],
                 check_rows: Callable[[list[str], Path], None] | None) -> WorkFolder:
         state_path, rows_path = work / STATE, work / ROWS
         if not state_path.is_file() or not rows_path.is_file():
@@ -164,7 +176,8 @@ class WorkFolder:
                                  f"wrote (edited?): {excerpt(row, 60)}; use --overwrite to start again")
         if check_rows is not None:
             check_rows(rows, rows_path)
-        return cls(work, header, definition, rows, float(state["wall_s"]), int(state["sessions"]) + 1, list(digests))
+        return cls(work, dest, header, definition, rows, float(state["wall_s"]), int(state["sessions"]) + 1,
+                   list(digests))
 
     def save(self) -> None:
         """Write the rows and then the state (with the rows' digests), each atomically."""
@@ -172,8 +185,8 @@ class WorkFolder:
         tmp.write_text("\n".join([self.header, *self.rows]) + "\n")
         os.replace(tmp, self.path / ROWS)
         self.digests.extend(row_digest(r) for r in self.rows[len(self.digests):])
-        write_json(self.path / STATE, {"definition": self.definition, "rows_sha256": self.digests,
-                                       "wall_s": self.wall_s, "sessions": self.sessions})
+        write_record(self.path / STATE, {"definition": self.definition, "rows_sha256": self.digests,
+                                         "wall_s": self.wall_s, "sessions": self.sessions})
 
     def add(self, rows: list[str], wall_s: float) -> None:
         """Keep the rows of one more chunk, and the seconds it took."""
@@ -181,11 +194,10 @@ class WorkFolder:
         self.wall_s += wall_s
         self.save()
 
-    def finish(self, out: Path, overwrite: bool) -> None:
-        """Drop the state and rename the folder to ``out`` (replacing it with ``overwrite``)."""
-        out = Path(out)
-        check_output_dir(out, overwrite)
+    def finish(self) -> None:
+        """Drop the state and put the folder in place of DIR (old aside, new in, old deleted)."""
         (self.path / STATE).unlink()
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(self.path, out)
+        try:
+            self.dest.publish(self.path)
+        finally:
+            self.dest.release()
