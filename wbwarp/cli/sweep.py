@@ -35,6 +35,7 @@ from ..studies.sweep import CSV_HEADER, ChunkRunner, SweepSetup, chunk_params, c
 from ..studies.sweep_plots import SweepTable, read_table, write_sweep_plots
 from ..studies.workfolder import ROWS, WorkFolder, work_path
 from . import common
+from .scheduler import add_scheduler_option
 from .score import add_target_options, parse_band
 
 
@@ -61,6 +62,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="members per batched simulation (default: as many as keep a batch under 5e7 cells)")
     g.add_argument("--resume", action="store_true",
                    help="continue the interrupted sweep in DIR.partial (run the same command again with --resume)")
+    add_scheduler_option(p)
     common.add_output_options(p, "sweep")
     p.set_defaults(func=run)
 
@@ -151,6 +153,31 @@ def _best(table: SweepTable) -> dict | None:
     return {"member": k, "initial": table.initial[k], **{n: float(c[k]) for n, c in table.columns.items()}}
 
 
+def _run_on_cluster(address: str, setup: SweepSetup, todo: list, asked: int | None, largest: int, folder: WorkFolder,
+                    progress) -> int:
+    """The members ``todo`` as Dask tasks of one chunk each, their rows added to ``folder`` in
+    member order as they arrive; returns the chunk size used. Without ``--chunk`` the
+    members are cut into at least 4 chunks per worker (at most ``largest`` members each)."""
+    from .. import distributed
+    from ..studies import tasks
+
+    with distributed.connect(address) as client:
+        workers = distributed.worker_count(client)
+        chunk = asked if asked is not None else max(1, min(largest, -(-len(todo) // (4 * workers))))
+        parts = list(chunks(todo, 0, chunk))
+        progress.set_description(f"sweep on {workers} Dask worker{'s' if workers > 1 else ''}")
+        clock = [time.perf_counter()]
+
+        def add(k: int, result: tuple[list[str], float]) -> None:
+            now = time.perf_counter()
+            folder.add(result[0], now - clock[0])
+            clock[0] = now
+
+        distributed.map_in_order(client, tasks.sweep_chunk, setup, parts, add,
+                                 on_done=lambda k: progress.update(len(parts[k])))
+    return chunk
+
+
 def run(args: argparse.Namespace) -> int:
     if args.resume and args.out is None:
         raise InputError("--resume: give --out DIR, the folder of the interrupted sweep")
@@ -161,15 +188,19 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or common.default_out("sweep")
     folder = WorkFolder.open(out, CSV_HEADER, _definition(args, setup, grid), args.resume, args.overwrite)
     members = setup.grid.members()
-    runner = ChunkRunner(setup)
     progress = bar(len(members), "sweep", "member", quiet=args.quiet)
     progress.update(len(folder.rows))
     try:
-        for part in chunks(members, len(folder.rows), chunk):
-            t0 = time.perf_counter()
-            final, costs = runner(part[0].initial, chunk_params(part))
-            folder.add(format_rows(part, final, costs, setup.dx_mm), time.perf_counter() - t0)
-            progress.update(len(part))
+        if args.scheduler is None:
+            runner = ChunkRunner(setup)
+            for part in chunks(members, len(folder.rows), chunk):
+                t0 = time.perf_counter()
+                final, costs = runner(part[0].initial, chunk_params(part))
+                folder.add(format_rows(part, final, costs, setup.dx_mm), time.perf_counter() - t0)
+                progress.update(len(part))
+        else:
+            chunk = _run_on_cluster(args.scheduler, setup, members[len(folder.rows):], args.chunk, chunk, folder,
+                                    progress)
     except KeyboardInterrupt:
         progress.close()
         print(f"wbwarp sweep interrupted: {len(folder.rows)} of {len(members)} members done, rows kept in "

@@ -21,12 +21,33 @@ and :meth:`SpectrumPlanner.import_wisdom` move it in and out.
 from __future__ import annotations
 
 import os
+import sys
 import threading
 
 import numpy as np
-import pyfftw
 
 from wbwarp.errors import InputError
+
+
+def _import_pyfftw():
+    """``import pyfftw`` without the Dask interface it loads when Dask is installed.
+
+    wbwarp never uses ``pyfftw.interfaces.dask_fft``, and a command run without
+    ``--scheduler`` must not import Dask: hiding ``dask.array.fft`` while pyfftw loads
+    makes its optional import fail quietly, as on a machine without Dask.
+    """
+    hide = "dask.array.fft" not in sys.modules
+    if hide:
+        sys.modules["dask.array.fft"] = None  # type: ignore[assignment]
+    try:
+        import pyfftw
+    finally:
+        if hide:
+            del sys.modules["dask.array.fft"]
+    return pyfftw
+
+
+pyfftw = _import_pyfftw()
 
 _COMPLEX_OF = {np.dtype(np.float32): np.complex64, np.dtype(np.float64): np.complex128}
 

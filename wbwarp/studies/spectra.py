@@ -22,6 +22,10 @@ class NumpyPlanner(SpectrumPlanner):
     def __init__(self) -> None:
         super().__init__(threads=1)
 
+    def __reduce__(self) -> str:
+        """Pickled by name (it holds no state but a lock): a Dask worker uses its own :data:`DETERMINISTIC`."""
+        return "DETERMINISTIC"
+
     def rfft_magnitude(self, z: np.ndarray, centre: bool = False) -> np.ndarray:
         """``|rfft(z)|`` along the last axis (float64): shape (..., nx // 2 + 1);
         ``centre`` removes each row's mean first."""

@@ -1,0 +1,189 @@
+"""``--scheduler``: studies on real Dask clusters give the serial results bit for bit.
+
+One LocalCluster of 2 single-threaded worker processes serves most tests; one test
+starts ``dask scheduler`` and two ``dask worker`` processes itself, kills a worker in
+the middle of a sweep and still gets the serial table.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from wbwarp.cli import sweep as cli_sweep
+from wbwarp.cli.main import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = ["sweep", "--nx", "200", "--ny", "2", "--steps", "30", "--device", "cpu", "--quiet"]
+DASK = Path(sys.executable).with_name("dask")
+
+
+def _env() -> dict[str, str]:
+    """This checkout first on the path of every child process (workers import wbwarp)."""
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+
+
+@pytest.fixture(scope="module")
+def cluster() -> Iterator[str]:
+    """The address of a LocalCluster with 2 worker processes of one thread each."""
+    distributed = pytest.importorskip("distributed")
+    old = os.environ.get("PYTHONPATH")
+    os.environ["PYTHONPATH"] = _env()["PYTHONPATH"]
+    try:
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                      dashboard_address="127.0.0.1:0") as local:
+            yield local.scheduler_address
+    finally:
+        if old is None:
+            del os.environ["PYTHONPATH"]
+        else:
+            os.environ["PYTHONPATH"] = old
+
+
+def _serial(argv: list[str], out: Path) -> bytes:
+    assert main([*argv, "--out", str(out)]) == 0
+    return (out / "sweep.csv").read_bytes()
+
+
+@pytest.mark.slow
+def test_sweep_on_two_workers_equals_the_serial_sweep(cluster: str, tmp_path: Path) -> None:
+    argv = [*SMALL, "--vary", "L0=10:40:6", "--vary", "b=1:5:3", "--vary-initial", "flat,random",
+            "--noise-mm", "0.1"]
+    serial = _serial(argv, tmp_path / "serial")
+    assert main([*argv, "--out", str(tmp_path / "dask"), "--scheduler", cluster]) == 0
+    assert (tmp_path / "dask" / "sweep.csv").read_bytes() == serial
+    assert sorted(p.name for p in (tmp_path / "dask").iterdir()) == sorted(p.name for p in (tmp_path / "serial").iterdir())
+
+
+@pytest.mark.slow
+def test_costs_on_two_workers_equal_the_serial_costs(cluster: str, lab_dir: Path, tmp_path: Path) -> None:
+    d = lab_dir / "2.08ms"
+    argv = ["sweep", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--nx", "512",
+            "--vary", "L0=100:400:4", "--vary", "b=20:50:2", "--device", "cpu", "--quiet"]
+    serial = _serial(argv, tmp_path / "serial")
+    assert main([*argv, "--out", str(tmp_path / "dask"), "--scheduler", cluster, "--chunk", "3"]) == 0
+    assert (tmp_path / "dask" / "sweep.csv").read_bytes() == serial
+
+
+class _InterruptAfter:
+    """A progress bar that raises Ctrl-C when told of the third finished chunk."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        self.chunks = 0
+
+    def update(self, n: int) -> None:
+        self.chunks += n > 0
+        if self.chunks == 3:
+            raise KeyboardInterrupt
+
+    def set_description(self, text: str) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+@pytest.mark.slow
+def test_interrupted_distributed_sweep_resumes(cluster: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                               capsys: pytest.CaptureFixture) -> None:
+    argv = [*SMALL, "--vary", "L0=10:40:8", "--vary", "b=1:5:2", "--chunk", "2"]
+    serial = _serial(argv, tmp_path / "serial")
+    out = tmp_path / "dask"
+    with monkeypatch.context() as m:
+        m.setattr(cli_sweep, "bar", _InterruptAfter)
+        assert main([*argv, "--out", str(out), "--scheduler", cluster]) == 130
+    assert "--resume" in capsys.readouterr().err
+    kept = (out.with_name("dask.partial") / "sweep.csv").read_text().count("\n") - 1
+    assert 0 <= kept < 16 and kept % 2 == 0
+    assert main([*argv, "--out", str(out), "--scheduler", cluster, "--resume"]) == 0
+    assert (out / "sweep.csv").read_bytes() == serial
+
+
+def test_a_bad_scheduler_address_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    argv = [*SMALL, "--vary", "L0=10:40:2", "--out", str(tmp_path / "s"), "--scheduler", "foo://nowhere"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("wbwarp: error: --scheduler foo://nowhere: cannot reach a Dask scheduler") and "\n" not in err
+
+
+def test_without_scheduler_dask_is_not_imported(tmp_path: Path) -> None:
+    code = ("import sys; from wbwarp.cli.main import main; "
+            f"assert main({[*SMALL, '--vary', 'L0=10:40:2', '--out', str(tmp_path / 's')]!r}) == 0; "
+            "loaded = sorted(m for m in ('dask', 'distributed', 'zarr', 'xarray') if m in sys.modules); "
+            "print('loaded:', loaded)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "loaded: []" in done.stdout
+
+
+# --- a cluster started from the command line ------------------------------------------------
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _start(args: list[str], log: Path) -> subprocess.Popen:
+    """A process in its own session (so it and its children can be killed together)."""
+    return subprocess.Popen(args, stdout=log.open("w"), stderr=subprocess.STDOUT, env=_env(), start_new_session=True)
+
+
+def _kill(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+
+
+def _wait_for_workers(address: str, count: int, timeout_s: float) -> None:
+    from distributed import Client
+
+    with Client(address, timeout=timeout_s) as client:
+        client.wait_for_workers(count, timeout=timeout_s)
+
+
+@pytest.mark.slow
+def test_killed_worker_loses_nothing(tmp_path: Path) -> None:
+    """``dask scheduler`` + 2 ``dask worker``: one is killed mid-sweep, the table is the serial one."""
+    pytest.importorskip("distributed")
+    if not DASK.is_file():
+        pytest.skip(f"no dask command beside {sys.executable}")
+    argv = ["sweep", "--nx", "1000", "--ny", "8", "--steps", "300", "--device", "cpu", "--quiet",
+            "--vary", "L0=10:40:8", "--vary", "b=2:6:3", "--chunk", "2"]
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = [_start([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                    tmp_path / "scheduler.log")]
+    try:
+        for name in ("a", "b"):
+            procs.append(_start([str(DASK), "worker", address, "--name", name, "--nthreads", "1", "--host",
+                                 "127.0.0.1", "--no-dashboard"], tmp_path / f"worker-{name}.log"))
+        _wait_for_workers(address, 2, timeout_s=60)
+        sweep = subprocess.Popen([sys.executable, "-m", "wbwarp.cli.main", *argv, "--out", str(tmp_path / "dask"),
+                                  "--scheduler", address], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                 env=_env(), start_new_session=True)
+        procs.append(sweep)
+        rows = tmp_path / "dask.partial" / "sweep.csv"
+        deadline = time.monotonic() + 90
+        while not (rows.is_file() and rows.read_text().count("\n") > 1):  # the first chunk is in
+            assert sweep.poll() is None and time.monotonic() < deadline, "the sweep ended or stalled before a row"
+            time.sleep(0.05)
+        assert procs[1].poll() is None
+        _kill(procs[1])
+        out, err = sweep.communicate(timeout=180)
+        assert sweep.returncode == 0, err
+        assert rows.parent.exists() is False
+        serial = _serial(argv, tmp_path / "serial")
+        assert (tmp_path / "dask" / "sweep.csv").read_bytes() == serial
+    finally:
+        for proc in reversed(procs):
+            _kill(proc)
