@@ -253,10 +253,15 @@ class Simulation:
             self._rows[rows] = (dev, host)
         return self._rows[rows]
 
-    def _read_rows(self, row0: int, rows: int) -> np.ndarray:
+    def materialize(self, out: wp.array, row0: int = 0) -> None:
+        """Queue the heights (mm) of rows ``row0 .. row0 + out.shape[1] - 1`` into ``out``
+        (M, rows, nx) on this device; on CUDA the launch is asynchronous (stream order)."""
         g, n, pending = self._state()
-        out, host = self._rows_buffers(rows)
         wp.launch(self._materialize, dim=out.shape, inputs=[g, n, self._par[3], pending, row0, out], device=self.device)
+
+    def _read_rows(self, row0: int, rows: int) -> np.ndarray:
+        out, host = self._rows_buffers(rows)
+        self.materialize(out, row0)
         if host is None:
             return out.numpy().copy()
         wp.copy(host, out)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
+import math
 import sys
 import time
 from pathlib import Path
@@ -17,7 +18,7 @@ from ..output import atomic_output_dir, write_json
 from ..params import ModelParams
 from ..profiles import lap_files_beside, load_profile
 from ..progress import bar
-from ..simulation import Simulation, run_with_snapshots
+from ..simulation import Simulation, run_with_snapshots, snapshot_steps
 from . import common
 
 
@@ -35,6 +36,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--start-lap", type=int, default=None, help="lap number of the initial surface (default 0; 5 with --initial)")
     g.add_argument("--save-every", type=int, default=None, help="save the cut profile every N laps (default: steps/10)")
     g.add_argument("--cut-row", type=int, default=None, help="row (y index) of the saved profile (default ny // 2)")
+    f = p.add_argument_group("fields")
+    f.add_argument("--fields", type=Path, default=None, metavar="DIR.zarr",
+                   help="write the whole height field every --fields-every laps into this Zarr store (dims lap, y, x)")
+    f.add_argument("--fields-every", type=int, default=None, metavar="N",
+                   help="laps between stored fields (default: --save-every); lap 0 and the last lap are always stored")
     common.add_output_options(p, "simulate")
     common.add_recording_options(p)
     p.set_defaults(func=run)
@@ -50,6 +56,23 @@ def _write_profiles(path: Path, x_mm: np.ndarray, saved: dict[int, np.ndarray]) 
             w.writerow([f"{x:.6g}", *(repr(float(c[i])) for c in columns)])
 
 
+def _open_fields(args: argparse.Namespace, grid: common.Grid, sim: Simulation, steps: int, every: int,
+                 start_lap: int, source: str):
+    """The ``--fields`` store and its background writer, or (None, None)."""
+    if args.fields is None:
+        return None, None
+    from ..fields import FieldStore, FieldWriter
+
+    attributes = {"command": "simulate", "initial": source, "start_lap": start_lap, "steps": steps,
+                  "fields_every": every, "grid": {"nx": grid.nx, "ny": grid.ny, "dx_mm": grid.dx_mm},
+                  "params": sim.params.as_dict(0), "options": sim.options.as_dict(), "seed": args.seed,
+                  "device": sim.device, "versions": common.versions()}
+    laps = [start_lap + s for s in snapshot_steps(steps, every)]
+    store = FieldStore.create(args.fields, laps, grid.ny, grid.nx, grid.dx_mm, sim.options.dtype, attributes,
+                              overwrite=args.overwrite)
+    return store, FieldWriter(store, sim)
+
+
 def run(args: argparse.Namespace) -> int:
     grid = common.grid_from_args(args)
     steps = common.check_steps(int(common.lab_or_demo(args, "steps")))
@@ -60,6 +83,15 @@ def run(args: argparse.Namespace) -> int:
     cut_row = grid.ny // 2 if args.cut_row is None else args.cut_row
     if not 0 <= cut_row < grid.ny:
         raise common.InputError(f"--cut-row {cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
+    if args.fields is None and args.fields_every is not None:
+        raise common.InputError("--fields-every: needs --fields DIR.zarr")
+    if args.fields_every is not None and args.fields_every < 1:
+        raise common.InputError(f"--fields-every {args.fields_every}: must be >= 1")
+    fields_every = args.fields_every or save_every
+    if args.fields is not None:
+        from ..fields import check_destination
+
+        check_destination(args.fields, args.overwrite)
     h0, source = common.initial_surface(args, grid)
     params = ModelParams.broadcast(1, L0=common.lab_or_demo(args, "L0"), b=common.lab_or_demo(args, "b"), D=args.D, Q=args.Q)
     options = common.options_from_args(args)
@@ -69,6 +101,10 @@ def run(args: argparse.Namespace) -> int:
     recorder = common.open_recorder(args, grid.dx_mm, start_lap)
 
     def snapshot(step: int, s: Simulation) -> None:
+        if writer is not None and (step % fields_every == 0 or step == steps):
+            writer.capture()
+        if step % save_every and step != steps:
+            return
         if recorder is None:
             saved[step] = s.profiles(cut_row)[0].astype(np.float64)
             return
@@ -81,13 +117,26 @@ def run(args: argparse.Namespace) -> int:
     with atomic_output_dir(out, overwrite=args.overwrite) as tmp, recorder or contextlib.nullcontext():
         sim = Simulation(h0, params, options, device=args.device)
         saved: dict[int, np.ndarray] = {}
+        store, writer = _open_fields(args, grid, sim, steps, fields_every, start_lap, source)
         progress = bar(steps, "simulate", "lap", quiet=args.quiet)
         interrupted = False
         t0 = time.perf_counter()
         try:
-            run_with_snapshots(sim, steps, save_every, on_snapshot=snapshot, on_progress=progress.update)
+            every = save_every if writer is None else math.gcd(save_every, fields_every)
+            run_with_snapshots(sim, steps, every, on_snapshot=snapshot, on_progress=progress.update)
         except KeyboardInterrupt:
             interrupted = True
+        except BaseException:
+            if store is not None:
+                writer.close()
+                store.abandon()
+            raise
+        fields = None
+        if store is not None:
+            frames = writer.close()
+            store.finish(frames, args.overwrite)
+            fields = {"path": str(args.fields), "every": fields_every, "frames": frames,
+                      "complete": frames == len(store.laps), "chunks": list(store.chunks)}
         sim.synchronize()
         wall = time.perf_counter() - t0
         progress.close()
@@ -114,6 +163,7 @@ def run(args: argparse.Namespace) -> int:
             "cut_row": cut_row,
             "seed": args.seed,
             "rrd": str(args.rrd) if args.rrd else None,
+            "fields": fields,
             "device": device_description(sim.device),
             "versions": common.versions(),
             "wall_s": wall,

@@ -1,0 +1,127 @@
+"""``simulate --fields DIR.zarr``: the stored fields are the simulation's, readable by xarray, and safe."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import DEVICE
+from wbwarp import ModelParams, Simulation, surfaces
+from wbwarp.cli import simulate as cli_simulate
+from wbwarp.cli.main import main
+from wbwarp.fields import MARK, TILE, is_wbwarp_store, lap_chunk
+
+xr = pytest.importorskip("xarray")
+pytest.importorskip("zarr")
+
+RUN = ["simulate", "--nx", "300", "--ny", "20", "--steps", "25", "--save-every", "10", "--L0", "30", "--b", "4",
+       "--seed", "3", "--device", DEVICE, "--quiet"]
+
+
+def _reference(steps: list[int]) -> dict[int, np.ndarray]:
+    """Heights (ny, nx) of the same run, stepped alone to each of ``steps``."""
+    sim = Simulation(surfaces.random(300, 20, seed=3), ModelParams.broadcast(1, L0=30.0, b=4.0), device=DEVICE)
+    out = {}
+    for s in steps:
+        sim.run(s - sim.step)
+        out[s] = sim.heights()[0]
+    return out
+
+
+def test_fields_are_the_simulated_heights(tmp_path: Path) -> None:
+    store = tmp_path / "run.zarr"
+    assert main([*RUN, "--fields", str(store), "--fields-every", "4", "--start-lap", "5",
+                 "--out", str(tmp_path / "out")]) == 0
+    ds = xr.open_zarr(store)
+    assert ds.height.dims == ("lap", "y", "x")
+    steps = [0, 4, 8, 12, 16, 20, 24, 25]
+    np.testing.assert_array_equal(ds.lap.values, [5 + s for s in steps])
+    np.testing.assert_array_equal(ds.x.values, np.arange(300.0))
+    np.testing.assert_array_equal(ds.y.values, np.arange(20.0))
+    assert ds.x.attrs["units"] == ds.height.attrs["units"] == "mm"
+    reference = _reference(steps)
+    for s in steps:
+        np.testing.assert_array_equal(ds.height.sel(lap=5 + s).values, reference[s])  # bit for bit
+    np.testing.assert_array_equal(ds.height.isel(lap=-1).values, np.load(tmp_path / "out" / "final.npy"))
+    assert ds.attrs["complete"] is True and ds.attrs["frames"] == 8 and ds.attrs[MARK] == 1
+    assert ds.attrs["params"] == {"L0": 30.0, "b": 4.0, "D": 1.2, "Q": 0.2}
+    assert ds.attrs["grid"] == {"nx": 300, "ny": 20, "dx_mm": 1.0} and ds.attrs["fields_every"] == 4
+    assert ds.height.encoding["chunks"] == (8, 20, min(TILE, 300))
+    record = json.loads((tmp_path / "out" / "run.json").read_text())
+    assert record["fields"]["frames"] == 8 and record["fields"]["complete"] is True
+
+
+def test_the_store_is_compressed(tmp_path: Path) -> None:
+    store = tmp_path / "flat.zarr"
+    assert main([*RUN, "--surface", "sine", "--fields", str(store), "--out", str(tmp_path / "out")]) == 0
+    raw = 20 * 300 * 8 * len(xr.open_zarr(store).lap)
+    stored = sum(p.stat().st_size for p in (store / "height").rglob("*") if p.is_file())
+    assert stored < raw / 2
+
+
+def test_lap_chunk_fits_the_block_memory() -> None:
+    assert lap_chunk(100, 64, 64, 8) == 16
+    assert lap_chunk(3, 64, 64, 8) == 3
+    assert lap_chunk(100, 16384, 16384, 4) == 1
+
+
+class _InterruptAtLap:
+    """A progress bar that raises Ctrl-C once 12 laps are done."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        self.laps = 0
+
+    def update(self, n: int) -> None:
+        self.laps += n
+        if self.laps >= 12:
+            raise KeyboardInterrupt
+
+    def close(self) -> None:
+        pass
+
+
+def test_an_interrupted_run_keeps_its_frames_marked_incomplete(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    store = tmp_path / "cut.zarr"
+    monkeypatch.setattr(cli_simulate, "bar", _InterruptAtLap)
+    assert main([*RUN, "--fields", str(store), "--fields-every", "5", "--out", str(tmp_path / "out")]) == 130
+    ds = xr.open_zarr(store)
+    assert ds.attrs["complete"] is False and ds.attrs["frames"] == 3
+    np.testing.assert_array_equal(ds.lap.values, [0, 5, 10])
+    reference = _reference([10])
+    np.testing.assert_array_equal(ds.height.sel(lap=10).values, reference[10])
+    assert not list(tmp_path.glob(".cut.zarr.tmp-*"))
+
+
+@pytest.mark.parametrize("case", ["not-zarr", "foreign", "ours-no-overwrite", "file"])
+def test_refuses_to_replace_what_it_did_not_write(case: str, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    store = tmp_path / ("data.nc" if case == "not-zarr" else "data.zarr")
+    extra: list[str] = []
+    if case == "foreign":
+        store.mkdir()
+        (store / "mine.txt").write_text("keep me")
+        extra = ["--overwrite"]
+    elif case == "ours-no-overwrite":
+        assert main([*RUN, "--fields", str(store), "--out", str(tmp_path / "first")]) == 0
+        capsys.readouterr()
+    elif case == "file":
+        store.write_text("keep me")
+    before = sorted((p.relative_to(tmp_path), p.stat().st_mtime_ns) for p in tmp_path.rglob("*"))
+    assert main([*RUN, "--fields", str(store), "--out", str(tmp_path / "out"), *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"wbwarp: error: --fields {store}") and err.count("\n") == 1
+    assert sorted((p.relative_to(tmp_path), p.stat().st_mtime_ns) for p in tmp_path.rglob("*")) == before
+
+
+def test_overwrite_replaces_a_wbwarp_store(tmp_path: Path) -> None:
+    store = tmp_path / "again.zarr"
+    assert main([*RUN, "--fields", str(store), "--out", str(tmp_path / "a")]) == 0
+    assert main([*RUN, "--fields", str(store), "--fields-every", "25", "--out", str(tmp_path / "b"), "--overwrite"]) == 0
+    assert is_wbwarp_store(store) and xr.open_zarr(store).sizes["lap"] == 2
+
+
+def test_fields_every_needs_fields(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main([*RUN, "--fields-every", "5", "--out", str(tmp_path / "o")]) == 2
+    assert "--fields-every: needs --fields" in capsys.readouterr().err
