@@ -187,3 +187,12 @@ def test_killed_worker_loses_nothing(tmp_path: Path) -> None:
     finally:
         for proc in reversed(procs):
             _kill(proc)
+
+
+@pytest.mark.slow
+def test_speeds_on_two_workers_equal_the_serial_study(cluster: str, lab_dir: Path, tmp_path: Path) -> None:
+    argv = ["speeds", str(lab_dir), "--speeds", "1.03,1.29,2.08", "--particles", "3", "--iters", "3", "--nx", "600",
+            "--device", "cpu", "--quiet"]
+    assert main([*argv, "--out", str(tmp_path / "serial")]) == 0
+    assert main([*argv, "--out", str(tmp_path / "dask"), "--scheduler", cluster]) == 0
+    assert (tmp_path / "dask" / "speeds.csv").read_bytes() == (tmp_path / "serial" / "speeds.csv").read_bytes()

@@ -27,6 +27,7 @@ import uuid
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
+import numpy as np
 from distributed import Client, LocalCluster, WorkerPlugin, as_completed
 
 from .device import cuda_count
@@ -128,12 +129,28 @@ def map_in_order(client: Client, fn: Callable[..., Any], shared: Any, items: Seq
         client.cancel([shared_future])
 
 
-def gather_in_order(client: Client, fn: Callable[..., Any], shared: Sequence[Any], token: str,
-                    items: Sequence[Any]) -> list[Any]:
-    """``[fn(shared[k], token, items[k])]`` as tasks, the results in order (``shared`` futures
-    or objects, e.g. one scattered evaluator per group)."""
-    futures = [client.submit(fn, s, token, item, retries=RETRIES, pure=False) for s, item in zip(shared, items)]
-    try:
-        return client.gather(futures)
-    finally:
-        client.cancel([f for f in futures if not f.done()])
+class ClusterSwarmObjective:
+    """Lockstep swarms on a cluster: positions (S, P, dims) -> costs (S, P), swarm s against problem s.
+
+    The S problems are cut into ``groups`` contiguous groups (at most one per worker),
+    each scattered once; every call is one task per group, each evaluated on its
+    worker as :class:`~wbwarp.fit.pso.SwarmObjective` does for the whole batch. Member
+    costs do not depend on the batch they ran in, so the costs are those of the serial
+    objective, bit for bit.
+    """
+
+    def __init__(self, client: Client, problems: Sequence[Any], space: Any, device: str, groups: int) -> None:
+        self.client = client
+        self.study = study_token()
+        edges = [round(k * len(problems) / groups) for k in range(groups + 1)]
+        self.bounds = [(a, b) for a, b in zip(edges, edges[1:]) if b > a]
+        self.shared = [client.scatter((list(problems[a:b]), space, device), broadcast=True, hash=False)
+                       for a, b in self.bounds]
+
+    def __call__(self, positions: np.ndarray) -> np.ndarray:
+        futures = [self.client.submit(tasks.swarm_costs, shared, self.study, (g, positions[a:b]), retries=RETRIES,
+                                      pure=False) for g, (shared, (a, b)) in enumerate(zip(self.shared, self.bounds))]
+        try:
+            return np.concatenate(self.client.gather(futures))
+        finally:
+            self.client.cancel([f for f in futures if not f.done()])

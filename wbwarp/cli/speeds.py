@@ -9,6 +9,7 @@ batched job) and ``speeds.png``, and prints the table.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import sys
 from pathlib import Path
@@ -25,6 +26,7 @@ from ..progress import bar
 from ..studies.speeds import StudyResult, StudySetup, discover, result_rows, run_study, summary
 from ..studies.speeds_plots import speeds_figure
 from . import common
+from .scheduler import add_scheduler_option
 from .score import parse_band
 
 COLUMNS = ("speed", "speed_ms", "L0", "L0_mod_nx", "b", "D", "Q", "cost", "amplitude_data_mm", "amplitude_model_mm",
@@ -59,6 +61,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9)")
     f.add_argument("--seed", type=int, default=0,
                    help="seed of every swarm (default 0: each speed as `wbwarp fit --seed 0`)")
+    add_scheduler_option(p)
     common.add_output_options(p, "speeds")
     p.set_defaults(func=run)
 
@@ -125,6 +128,18 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
     }
 
 
+@contextlib.contextmanager
+def _cluster(address: str | None):
+    """A Dask client for ``--scheduler`` (None without it: Dask is not imported)."""
+    if address is None:
+        yield None
+        return
+    from ..distributed import connect
+
+    with connect(address) as client:
+        yield client
+
+
 def run(args: argparse.Namespace) -> int:
     setup = _setup(args)
     pso = parse_pso_options(args.pso)
@@ -136,7 +151,16 @@ def run(args: argparse.Namespace) -> int:
             progress.set_postfix(best=f"{min(best):.4g}", refresh=False)
             progress.update(1)
 
-        result = run_study(setup, args.particles, args.iters, pso, args.seed, on_iteration)
+        with _cluster(args.scheduler) as client:
+            swarm_costs = None
+            if client is not None:
+                from ..distributed import ClusterSwarmObjective, worker_count
+                workers = worker_count(client)
+                progress.set_description(f"speeds on {workers} Dask worker{'s' if workers > 1 else ''}")
+                def swarm_costs(problems):
+                    return ClusterSwarmObjective(client, problems, setup.space, args.device, min(workers, len(problems)))
+
+            result = run_study(setup, args.particles, args.iters, pso, args.seed, on_iteration, swarm_costs)
         progress.close()
         rows = result_rows(result, setup.nx)
         _write_csv(tmp / "speeds.csv", rows)

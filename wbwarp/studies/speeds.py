@@ -148,14 +148,23 @@ def _table_amplitudes(setup: StudySetup) -> list[float]:
             for r in setup.runs]
 
 
+SwarmCosts = Callable[[np.ndarray], np.ndarray]
+"""Positions (S, P, dims) -> costs (S, P), swarm s against problem s."""
+
+
 def run_study(setup: StudySetup, particles: int, iters: int, pso: dict[str, float], seed: int,
-              on_iteration: Callable[[int, list[float]], None] | None = None) -> StudyResult:
-    """Fit every speed in one batched job, then evaluate the amplitude of data and best model."""
+              on_iteration: Callable[[int, list[float]], None] | None = None,
+              swarm_costs: Callable[[list[Problem]], SwarmCosts] | None = None) -> StudyResult:
+    """Fit every speed in one batched job, then evaluate the amplitude of data and best model.
+
+    ``swarm_costs(problems)`` gives the swarms' objective (default: one
+    :class:`~wbwarp.fit.pso.SwarmObjective` batch here; ``--scheduler`` passes a cluster's).
+    """
     problems = build_problems(setup)
     evaluator = Evaluator(problems, device=setup.device)
+    objective = SwarmObjective(evaluator, setup.space) if swarm_costs is None else swarm_costs(problems)
     t0 = time.perf_counter()
-    fits = run_lockstep_pso(SwarmObjective(evaluator, setup.space), len(setup.runs), setup.space, particles, iters, pso,
-                            seed, on_iteration)
+    fits = run_lockstep_pso(objective, len(setup.runs), setup.space, particles, iters, pso, seed, on_iteration)
     wall = time.perf_counter() - t0
     best = np.stack([f.best_position for f in fits])
     data = np.stack([p.targets[0].profile for p in problems])

@@ -16,14 +16,17 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from dataclasses import replace
 from typing import TypeVar
 
 import numpy as np
 
+from ..fit.evaluator import Evaluator
+from ..fit.problem import Problem
+from ..fit.pso import SwarmObjective
+from ..fit.space import ParameterSpace
 from .grid import Member
-from .speeds import MultiSpeedObjective
 from .sweep import ChunkRunner, SweepSetup, chunk_params, format_rows
 
 T = TypeVar("T")
@@ -36,34 +39,42 @@ plugin, one GPU per worker); ``None``: ``cuda`` means the first visible GPU."""
 
 
 def worker_device(device: str) -> str:
-    """The Warp device this worker uses for a study resolved to ``device`` on the client.
+    """The Warp device this worker uses for a study asked to run on ``device``.
 
-    A CUDA study runs on the worker's own GPU (``cuda:WORKER_GPU``); elsewhere on the
-    first GPU the worker sees (give each worker one GPU with ``CUDA_VISIBLE_DEVICES``).
+    A GPU study (``auto``, ``cuda``, ``cuda:N``) runs on the worker's own GPU when the
+    local cluster assigned one (``cuda:WORKER_GPU``), else on the first GPU it sees
+    (give each worker one GPU with ``CUDA_VISIBLE_DEVICES``); ``cpu`` stays ``cpu``.
     """
-    if not device.startswith("cuda"):
+    if device == "cpu":
         return device
-    return "cuda:0" if WORKER_GPU is None else f"cuda:{WORKER_GPU}"
+    if WORKER_GPU is not None:
+        return f"cuda:{WORKER_GPU}"
+    return "cuda:0" if device.startswith("cuda") else device
 
 
-def cached(token: str, build: Callable[[], T]) -> T:
-    """This thread's object for study ``token``, built once; an older study's is dropped."""
+def cached(study: str, part: Hashable, build: Callable[[], T]) -> T:
+    """This thread's object for ``part`` of study ``study``, built once; an older study's are dropped."""
     held = getattr(_local, "held", None)
-    if held is None or held[0] != token:
-        held = _local.held = (token, build())
-    return held[1]
+    if held is None or held[0] != study:
+        held = _local.held = (study, {})
+    if part not in held[1]:
+        held[1][part] = build()
+    return held[1][part]
 
 
-def sweep_chunk(setup: SweepSetup, token: str, members: list[Member]) -> tuple[list[str], float]:
+def sweep_chunk(setup: SweepSetup, study: str, members: list[Member]) -> tuple[list[str], float]:
     """The ``sweep.csv`` lines of ``members`` (one initial surface), and the seconds they took here."""
     t0 = time.perf_counter()
-    runner = cached(token, lambda: ChunkRunner(replace(setup, device=worker_device(setup.device))))
+    runner = cached(study, None, lambda: ChunkRunner(replace(setup, device=worker_device(setup.device))))
     final, costs = runner(members[0].initial, chunk_params(members))
     return format_rows(members, final, costs, setup.dx_mm), time.perf_counter() - t0
 
 
-def speed_costs(objective: MultiSpeedObjective, token: str, positions: np.ndarray) -> np.ndarray:
-    """Costs (S, P) of the particle positions (S, P, dims) of the speeds ``objective`` holds."""
-    local = cached(token, lambda: replace(objective, device=worker_device(objective.device)))
-    return local(positions)
-
+def swarm_costs(group: tuple[list[Problem], ParameterSpace, str], study: str,
+                part: tuple[int, np.ndarray]) -> np.ndarray:
+    """Costs (G, P) of lockstep swarms' positions (G, P, dims), swarm g against problem g of ``group``
+    (problems, parameter space, device); ``part`` is (group index, positions)."""
+    problems, space, device = group
+    index, positions = part
+    objective = cached(study, index, lambda: SwarmObjective(Evaluator(problems, device=worker_device(device)), space))
+    return objective(positions)
