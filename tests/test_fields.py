@@ -125,3 +125,34 @@ def test_overwrite_replaces_a_wbwarp_store(tmp_path: Path) -> None:
 def test_fields_every_needs_fields(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     assert main([*RUN, "--fields-every", "5", "--out", str(tmp_path / "o")]) == 2
     assert "--fields-every: needs --fields" in capsys.readouterr().err
+
+
+# --- report and recording from the store ------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_report_draws_and_records_a_window_at_full_resolution(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from test_recorder import logged_field
+
+    store, out, rrd = tmp_path / "big.zarr", tmp_path / "out", tmp_path / "window.rrd"
+    assert main([*RUN, "--fields", str(store), "--fields-every", "5", "--out", str(out)]) == 0
+    assert main(["report", str(out), "--window", "x=100.5:220,y=4:12", "--rrd", str(rrd)]) == 0
+    assert "fields.png" in capsys.readouterr().out and (out / "report" / "fields.png").is_file()
+    frames = logged_field(rrd, "surface/height")
+    assert sorted(frames) == [0, 5, 10, 15, 20, 25]
+    reference = _reference([0, 5, 10, 15, 20, 25])
+    for step, image in frames.items():  # x 101..219, y 4..11 mm: every cell, not block-averaged
+        np.testing.assert_array_equal(image, reference[step][4:12, 101:220].astype(np.float32))
+    assert main(["report", str(out), "--rrd", str(rrd)]) == 2
+    assert "exists" in capsys.readouterr().err
+
+
+def test_report_refuses_a_bad_window(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main([*RUN, "--fields", str(tmp_path / "s.zarr"), "--out", str(tmp_path / "out")]) == 0
+    capsys.readouterr()
+    for window, message in [("x=5", "expected x=LO:HI"), ("z=1:2", "expected x=LO:HI"), ("x=a:2", "must be numbers"),
+                            ("x=400:500", "holds no cell")]:
+        assert main(["report", str(tmp_path / "out"), "--window", window]) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1
+    assert not (tmp_path / "out" / "report").exists()

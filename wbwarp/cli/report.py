@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
-from ..studies.report import build_report
+from ..errors import InputError
+from ..studies.report import build_report, fields_store
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -16,13 +18,47 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                        "An earlier report is replaced.")
     p.add_argument("folder", type=Path, metavar="DIR", help="output folder of wbwarp simulate, fit or sweep")
     p.add_argument("--device", default="auto", help="device of the short re-simulations (default auto)")
+    f = p.add_argument_group("stored fields (simulate --fields)")
+    f.add_argument("--fields", type=Path, default=None, metavar="DIR.zarr",
+                   help="fields store to draw fields.png from (default: the one the run wrote, if still there)")
+    f.add_argument("--window", default=None, metavar="x=LO:HI,y=LO:HI",
+                   help="part of the field shown and recorded, in mm (default: the whole field)")
+    f.add_argument("--rrd", type=Path, default=None, metavar="FILE.rrd",
+                   help="also write a Rerun recording of the stored fields in --window at full resolution")
     p.set_defaults(func=run)
 
 
+def _record(args: argparse.Namespace, store: Path, cut_row: int | None) -> str:
+    """Write ``--rrd`` from the store (temporary name, then rename); a one-line summary."""
+    from ..studies.fields_view import open_store, record_fields, window_of
+
+    ds = open_store(store)
+    w = window_of(ds, args.window)
+    tmp = args.rrd.with_name(f".{args.rrd.name}.tmp-{os.getpid()}")
+    try:
+        frames = record_fields(ds, w, tmp, cut_row)
+        os.replace(tmp, args.rrd)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return f"{frames} fields of {w.y1 - w.y0} x {w.x1 - w.x0} cells at full resolution in {args.rrd}"
+
+
 def run(args: argparse.Namespace) -> int:
-    report = build_report(args.folder, args.device)
+    if args.rrd is not None:
+        if args.rrd.suffix != ".rrd":
+            raise InputError(f"--rrd {args.rrd}: the file name must end in .rrd")
+        if args.rrd.exists() or args.rrd.is_symlink():
+            raise InputError(f"--rrd {args.rrd}: exists (wbwarp report does not replace it)")
+        if not args.rrd.parent.is_dir():
+            raise InputError(f"--rrd {args.rrd}: the folder {args.rrd.parent} does not exist")
+    report = build_report(args.folder, args.device, args.fields, args.window)
+    store = fields_store(report.record, args.fields) if report.kind == "simulate" else None
+    if args.rrd is not None and store is None:
+        raise InputError("--rrd: needs a fields store (run simulate with --fields, or give --fields DIR.zarr)")
     names = ", ".join(name for name, _ in report.figures)
     print(f"wbwarp report ({report.kind}): {names} and report.html in {Path(args.folder) / 'report'}/")
     for note in report.notes:
         print(f"  note: {note}")
+    if args.rrd is not None:
+        print(f"  recording: {_record(args, store, report.record.get('cut_row'))}")
     return 0

@@ -135,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
         if store is not None:
             frames = writer.close()
             store.finish(frames, args.overwrite)
-            fields = {"path": str(args.fields), "every": fields_every, "frames": frames,
+            fields = {"path": str(Path(args.fields).resolve()), "every": fields_every, "frames": frames,
                       "complete": frames == len(store.laps), "chunks": list(store.chunks)}
         sim.synchronize()
         wall = time.perf_counter() - t0

@@ -270,13 +270,46 @@ def render_html(report: Report, out: Path, source: Path) -> str:
     return "\n".join(parts)
 
 
-def build_report(folder: Path, device: str = "auto") -> Report:
-    """Write ``folder/report/`` (figures and ``report.html``) and return what it holds."""
+def fields_store(record: dict[str, Any], given: Path | None) -> Path | None:
+    """The fields store of a simulate record: ``given``, else the one it wrote if still there."""
+    if given is not None:
+        return Path(given)
+    path = (record.get("fields") or {}).get("path")
+    return Path(path) if path and Path(path).is_dir() else None
+
+
+def fields_part(report: Report, out: Path, store: Path, ds: Any, w: Any) -> None:
+    """``fields.png``: the stored fields ``ds`` in window ``w`` and the cut row at every stored lap."""
+    from .fields_view import fields_figure
+
+    row = int(report.record.get("cut_row", ds.sizes["y"] // 2))
+    row = row if w.y0 <= row < w.y1 else (w.y0 + w.y1) // 2
+    state = "" if ds.attrs.get("complete") else " (incomplete: the run was interrupted)"
+    _save(fields_figure(ds, w, row), out, "fields.png",
+          f"Height fields from {store}{state}: {ds.sizes['lap']} laps stored every {ds.attrs['fields_every']}.", report)
+
+
+def build_report(folder: Path, device: str = "auto", fields: Path | None = None, window: str | None = None) -> Report:
+    """Write ``folder/report/`` (figures and ``report.html``) and return what it holds.
+
+    A simulate folder's report adds ``fields.png`` from its ``--fields`` store (or ``fields``),
+    within ``window`` (``x=LO:HI,y=LO:HI`` mm).
+    """
     folder = Path(folder)
     kind, record = detect(folder)
     report = Report(kind, record)
+    store = fields_store(record, fields) if kind == "simulate" else None
+    if fields is not None and kind != "simulate":
+        raise InputError(f"--fields: only for simulate folders ({folder} is a {kind} folder)")
+    if store is not None:
+        from .fields_view import open_store, window_of
+
+        ds = open_store(store)
+        w = window_of(ds, window)
     style = matplotlib.rc_context(figs.STYLE)  # type: ignore[arg-type]
     with atomic_output_dir(folder / "report", overwrite=True) as tmp, style:
         BUILDERS[kind](folder, report, tmp, device)
+        if store is not None:
+            fields_part(report, tmp, store, ds, w)
         (tmp / "report.html").write_text(render_html(report, tmp, folder))
     return report
