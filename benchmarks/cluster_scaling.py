@@ -3,13 +3,17 @@
 Each cluster is a LocalCluster of single-threaded worker processes (on CUDA one per GPU,
 pinned as ``--scheduler local`` pins them); a small sweep first warms every worker
 (imports, Warp context, kernels), so the timings are of the work, not of starting
-processes. Every run's ``sweep.csv`` is checked to be byte-identical to the serial one.
+processes. Every run's ``sweep.csv`` is checked to be byte-identical to the serial one. Every run
+uses the same ``--chunk`` when it is given. ``CPU s`` adds the CPU time of this process and of the
+workers during the sweep: on a machine shared with other work the wall times carry the
+other load, the CPU seconds much less.
 The time is the sweep's ``wall_s`` (computing the chunks and writing the rows), and
 ``end_to_end_s`` is the whole command. Prints a table and writes JSON.
 
 CPU (this machine)::
 
-    PYTHONPATH=$PWD python benchmarks/cluster_scaling.py --device cpu --workers 1,2 --json cluster_cpu.json
+    PYTHONPATH=$PWD python benchmarks/cluster_scaling.py --device cpu --workers 1,2 --grid 8x4 --chunk 4 \\
+        --json benchmarks/cluster_cpu.json
 
 One GPU, a landscape of 1e6 members (1000 x 1000 in L0, b) scored against lap 80,
 through Dask and without (the overhead); on a multi-GPU host add workers 2,4,8::
@@ -24,6 +28,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import sys
 import tempfile
 import time
@@ -36,6 +41,8 @@ def sweep_argv(args: argparse.Namespace) -> list[str]:
     """The benchmarked sweep: a grid of L0 x b, with lab targets when ``--lab`` is given."""
     n_l0, n_b = (int(v) for v in args.grid.split("x"))
     argv = ["sweep", "--device", args.device, "--quiet", "--vary", f"L0=0:{args.nx}:{n_l0}", "--vary", f"b=0:80:{n_b}"]
+    if args.chunk is not None:
+        argv += ["--chunk", str(args.chunk)]
     if args.lab:
         d = Path(args.lab) / "ibagon2023" / "density1740_mass1200" / "2.08ms"
         argv += ["--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--nx", str(args.nx)]
@@ -44,18 +51,31 @@ def sweep_argv(args: argparse.Namespace) -> list[str]:
     return argv
 
 
-def timed(argv: list[str], out: Path) -> dict:
-    t0 = time.perf_counter()
+def cpu_seconds() -> float:
+    """CPU seconds (user + system) this process has used."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def timed(argv: list[str], out: Path, client=None) -> dict:
+    """Run the sweep; its wall time, and the CPU seconds of this process and of the workers."""
+    workers_before = sum(client.run(cpu_seconds).values()) if client is not None else 0.0
+    cpu0, t0 = cpu_seconds(), time.perf_counter()
     if wbwarp([*argv, "--out", str(out)]) != 0:
         raise SystemExit(f"sweep failed: {' '.join(argv)}")
-    total = time.perf_counter() - t0
+    total, cpu = time.perf_counter() - t0, cpu_seconds() - cpu0
+    workers = sum(client.run(cpu_seconds).values()) - workers_before if client is not None else 0.0
     record = json.loads((out / "sweep.json").read_text())
-    return {"wall_s": record["wall_s"], "end_to_end_s": total, "members": record["members"], "chunk": record["chunk"],
-            "device": record["device"]}
+    return {"wall_s": record["wall_s"], "end_to_end_s": total, "cpu_s": cpu + workers, "members": record["members"],
+            "chunk": record["chunk"], "device": record["device"]}
 
 
 def on_cluster(workers: int, argv: list[str], warm: list[str], out: Path, cuda: bool) -> dict:
+    import logging
+
     from distributed import Client, LocalCluster
+
+    logging.getLogger("distributed").setLevel(logging.ERROR)
 
     from wbwarp.distributed import GpuPerWorker
 
@@ -65,7 +85,7 @@ def on_cluster(workers: int, argv: list[str], warm: list[str], out: Path, cuda: 
             client.register_plugin(GpuPerWorker(workers))
         address = cluster.scheduler_address
         timed([*warm, "--scheduler", address], out.with_name(out.name + "-warm"))
-        return timed([*argv, "--scheduler", address], out)
+        return timed([*argv, "--scheduler", address], out, client)
 
 
 def main() -> int:
@@ -76,6 +96,8 @@ def main() -> int:
     p.add_argument("--nx", type=int, default=2000)
     p.add_argument("--ny", type=int, default=16)
     p.add_argument("--steps", type=int, default=300)
+    p.add_argument("--chunk", type=int, default=None,
+                   help="members per batch (task), the same for every run (default: the sweep's own choice)")
     p.add_argument("--lab", default=None, help="data folder (with ibagon2023/): score against lap 80 instead")
     p.add_argument("--json", type=Path, required=True)
     args = p.parse_args()
@@ -96,7 +118,7 @@ def main() -> int:
             rows.append({"workers": n, **r})
     one = next((r["wall_s"] for r in rows if r["workers"] == 1), None)
     print(f"{'run':>14} {'members':>8} {'chunk':>6} {'wall s':>9} {'members/s':>10} {'vs serial':>9} "
-          f"{'efficiency':>10} {'end-to-end s':>12} {'same bits':>9}")
+          f"{'efficiency':>10} {'end-to-end s':>12} {'CPU s':>8} {'same bits':>9}")
     for r in rows:
         r["members_per_s"] = r["members"] / r["wall_s"]
         r["speedup_vs_serial"] = serial["wall_s"] / r["wall_s"]
@@ -104,10 +126,11 @@ def main() -> int:
         name = "no Dask" if r["workers"] == 0 else f"{r['workers']} worker{'s' if r['workers'] > 1 else ''}"
         eff = "" if r["efficiency_vs_1_worker"] is None else f"{100 * r['efficiency_vs_1_worker']:.0f} %"
         print(f"{name:>14} {r['members']:>8} {r['chunk']:>6} {r['wall_s']:>9.2f} {r['members_per_s']:>10.1f} "
-              f"{r['speedup_vs_serial']:>8.2f}x {eff:>10} {r['end_to_end_s']:>12.2f} {str(r.get('identical', '')):>9}")
+              f"{r['speedup_vs_serial']:>8.2f}x {eff:>10} {r['end_to_end_s']:>12.2f} {r['cpu_s']:>8.1f} "
+              f"{str(r.get('identical', '')):>9}")
     args.json.write_text(json.dumps({
         "command": " ".join([Path(sys.executable).name, *sys.argv]), "sweep": argv, "device": args.device,
-        "cpu": platform.processor() or platform.machine(), "cores": len(os.sched_getaffinity(0)), "runs": rows,
+        "cpu": platform.processor() or platform.machine(), "cores": len(os.sched_getaffinity(0)), "load_average_1_5_15": os.getloadavg(), "runs": rows,
     }, indent=2) + "\n")
     return 0 if all(r.get("identical", True) for r in rows) else 1
 

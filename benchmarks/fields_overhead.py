@@ -78,7 +78,7 @@ def main() -> int:
               f"{r['wall_s'] / plain['wall_s']:>7.2f}x {extra}")
     args.json.write_text(json.dumps({
         "command": " ".join([Path(sys.executable).name, *sys.argv]), "simulate": argv, "device": plain["device"],
-        "cores": len(os.sched_getaffinity(0)), "slowdown": slowdown, "runs": rows,
+        "cores": len(os.sched_getaffinity(0)), "load_average_1_5_15": os.getloadavg(), "slowdown": slowdown, "runs": rows,
     }, indent=2) + "\n")
     return 0
 

@@ -190,9 +190,21 @@ def test_killed_worker_loses_nothing(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_speeds_on_two_workers_equal_the_serial_study(cluster: str, lab_dir: Path, tmp_path: Path) -> None:
+def test_speeds_on_a_local_cluster_equal_the_serial_study(lab_dir: Path, tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    """``--scheduler local``: a cluster of one worker per core (2 here) started and closed by the command."""
+    monkeypatch.setenv("PYTHONPATH", _env()["PYTHONPATH"])
     argv = ["speeds", str(lab_dir), "--speeds", "1.03,1.29,2.08", "--particles", "3", "--iters", "3", "--nx", "600",
             "--device", "cpu", "--quiet"]
     assert main([*argv, "--out", str(tmp_path / "serial")]) == 0
-    assert main([*argv, "--out", str(tmp_path / "dask"), "--scheduler", cluster]) == 0
+    assert main([*argv, "--out", str(tmp_path / "dask"), "--scheduler", "local"]) == 0
     assert (tmp_path / "dask" / "speeds.csv").read_bytes() == (tmp_path / "serial" / "speeds.csv").read_bytes()
+
+
+def test_worker_device_pins_gpu_studies_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    from wbwarp.studies import tasks
+
+    monkeypatch.setattr(tasks, "WORKER_GPU", None)
+    assert [tasks.worker_device(d) for d in ("cpu", "auto", "cuda", "cuda:3")] == ["cpu", "auto", "cuda:0", "cuda:0"]
+    monkeypatch.setattr(tasks, "WORKER_GPU", 2)
+    assert [tasks.worker_device(d) for d in ("cpu", "auto", "cuda", "cuda:0")] == ["cpu", "cuda:2", "cuda:2", "cuda:2"]

@@ -224,6 +224,10 @@ class FieldWriter:
             raise self._error
 
     def _work(self) -> None:
+        with wp.ScopedDevice(self.sim.device):  # this thread's CUDA context, for the event waits
+            self._drain()
+
+    def _drain(self) -> None:
         ended = False
         try:
             while (slot := self._todo.get()) is not None:
