@@ -7,6 +7,7 @@ the middle of a sweep and still gets the serial table.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import socket
@@ -16,6 +17,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from wbwarp.cli import sweep as cli_sweep
@@ -194,11 +196,12 @@ def test_speeds_on_a_local_cluster_equal_the_serial_study(lab_dir: Path, tmp_pat
                                                          monkeypatch: pytest.MonkeyPatch) -> None:
     """``--scheduler local``: a cluster of one worker per core (2 here) started and closed by the command."""
     monkeypatch.setenv("PYTHONPATH", _env()["PYTHONPATH"])
-    argv = ["speeds", str(lab_dir), "--speeds", "1.03,1.29,2.08", "--particles", "3", "--iters", "3", "--nx", "600",
-            "--device", "cpu", "--quiet"]
+    argv = ["speeds", str(lab_dir), "--speeds", "1.03,1.29,2.08", "--method", "pso", "--particles", "3", "--iters", "3",
+            "--nx", "600", "--device", "cpu", "--quiet"]
     assert main([*argv, "--out", str(tmp_path / "serial")]) == 0
     assert main([*argv, "--out", str(tmp_path / "dask"), "--scheduler", "local"]) == 0
     assert (tmp_path / "dask" / "speeds.csv").read_bytes() == (tmp_path / "serial" / "speeds.csv").read_bytes()
+    assert json.loads((tmp_path / "dask" / "speeds.json").read_text())["method"] == "pso"
 
 
 def test_worker_device_pins_gpu_studies_only(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -208,3 +211,24 @@ def test_worker_device_pins_gpu_studies_only(monkeypatch: pytest.MonkeyPatch) ->
     assert [tasks.worker_device(d) for d in ("cpu", "auto", "cuda", "cuda:3")] == ["cpu", "auto", "cuda:0", "cuda:0"]
     monkeypatch.setattr(tasks, "WORKER_GPU", 2)
     assert [tasks.worker_device(d) for d in ("cpu", "auto", "cuda", "cuda:0")] == ["cpu", "cuda:2", "cuda:2", "cuda:2"]
+
+
+@pytest.mark.slow
+def test_landscape_on_two_workers_equals_the_serial_landscape(cluster: str, lab_dir: Path, tmp_path: Path) -> None:
+    d = lab_dir / "2.08ms"
+    argv = ["landscape", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--nx", "512",
+            "--x", "L0=-100:700:9", "--y", "b=0:60:4", "--chunk", "5", "--device", "cpu", "--quiet"]
+    assert main([*argv, "--out", str(tmp_path / "serial")]) == 0
+    assert main([*argv, "--out", str(tmp_path / "dask"), "--scheduler", cluster]) == 0
+    serial = np.load(tmp_path / "serial" / "landscape.npy")
+    assert serial.shape == (9, 4) and np.isfinite(serial).all()
+    assert (tmp_path / "dask" / "landscape.npy").read_bytes() == (tmp_path / "serial" / "landscape.npy").read_bytes()
+    assert (tmp_path / "dask" / "basins.csv").read_bytes() == (tmp_path / "serial" / "basins.csv").read_bytes()
+
+
+def test_speeds_global_method_refuses_a_scheduler(lab_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    argv = ["speeds", str(lab_dir), "--speeds", "1.03", "--nx", "600", "--device", "cpu", "--quiet",
+            "--scheduler", "local", "--out", str(tmp_path / "o")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "--scheduler: runs the lockstep swarms of --method pso" in err and err.count("\n") == 1

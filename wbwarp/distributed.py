@@ -99,34 +99,47 @@ def study_token() -> str:
     return uuid.uuid4().hex
 
 
-def map_in_order(client: Client, fn: Callable[..., Any], shared: Any, items: Sequence[Any],
-                 on_result: Callable[[int, Any], None], on_done: Callable[[int], None] | None = None) -> None:
-    """Run ``fn(shared, token, item)`` for every item as one task each; ``on_result(k, result)``
-    is called in item order (k = 0, 1, ...) as soon as items 0..k are all done, and
-    ``on_done(k)`` when item k finishes (in any order, for progress).
+def map_unordered(client: Client, fn: Callable[..., Any], shared: Any, items: Sequence[Any],
+                  on_result: Callable[[int, Any], None]) -> None:
+    """Run ``fn(shared, study, item)`` for every item as one task each, and call
+    ``on_result(k, result)`` as each item k finishes (in any order).
 
-    ``shared`` goes to every worker once. On any exception (Ctrl-C included) the tasks
-    not yet finished are cancelled.
+    ``shared`` goes to every worker once; ``study`` is a new token under which the
+    workers keep their evaluators. On any exception (Ctrl-C included) the tasks not
+    yet finished are cancelled.
     """
-    token = study_token()
+    study = study_token()
     [shared_future] = client.scatter([shared], broadcast=True, hash=False)
-    futures = [client.submit(fn, shared_future, token, item, retries=RETRIES, pure=False) for item in items]
+    futures = [client.submit(fn, shared_future, study, item, retries=RETRIES, pure=False) for item in items]
     position = {f.key: k for k, f in enumerate(futures)}
-    finished: dict[int, Any] = {}
-    following = 0
     try:
         for future in as_completed(futures):
-            k = position[future.key]
-            finished[k] = future.result()
+            result = future.result()
             future.release()
-            if on_done is not None:
-                on_done(k)
-            while following in finished:
-                on_result(following, finished.pop(following))
-                following += 1
+            on_result(position[future.key], result)
     finally:
         client.cancel([f for f in futures if not f.done()])
         client.cancel([shared_future])
+
+
+def map_in_order(client: Client, fn: Callable[..., Any], shared: Any, items: Sequence[Any],
+                 on_result: Callable[[int, Any], None], on_done: Callable[[int], None] | None = None) -> None:
+    """As :func:`map_unordered`, but ``on_result(k, result)`` is called in item order
+    (k = 0, 1, ...) as soon as items 0..k are all done; ``on_done(k)`` is told when item k
+    finishes (in any order, for progress)."""
+    finished: dict[int, Any] = {}
+    following = 0
+
+    def arrived(k: int, result: Any) -> None:
+        nonlocal following
+        finished[k] = result
+        if on_done is not None:
+            on_done(k)
+        while following in finished:
+            on_result(following, finished.pop(following))
+            following += 1
+
+    map_unordered(client, fn, shared, items, arrived)
 
 
 class ClusterSwarmObjective:

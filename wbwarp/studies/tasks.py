@@ -23,6 +23,7 @@ from typing import TypeVar
 import numpy as np
 
 from ..fit.evaluator import Evaluator
+from ..fit.landscape import LandscapeGrid, chunk_costs
 from ..fit.problem import Problem
 from ..fit.pso import SwarmObjective
 from ..fit.space import ParameterSpace
@@ -78,3 +79,10 @@ def swarm_costs(group: tuple[list[Problem], ParameterSpace, str], study: str,
     index, positions = part
     objective = cached(study, index, lambda: SwarmObjective(Evaluator(problems, device=worker_device(device)), space))
     return objective(positions)
+
+
+def landscape_chunk(study_setup: tuple[Problem, LandscapeGrid, int, str], study: str, chunk: int) -> np.ndarray:
+    """Costs of chunk ``chunk`` of a landscape; ``study_setup`` is (problem, grid, chunk size, device)."""
+    problem, grid, chunk_size, device = study_setup
+    evaluator = cached(study, None, lambda: Evaluator(problem, device=worker_device(device)))
+    return chunk_costs(evaluator, grid, chunk, chunk_size)
