@@ -1,4 +1,4 @@
-"""Scaling of ``wbwarp sweep --scheduler``: the same sweep without Dask and on clusters of 1, 2, ... workers.
+"""Scaling of ``--scheduler``: the same sweep (or landscape) without Dask and on clusters of 1, 2, ... workers.
 
 Each cluster is a LocalCluster of single-threaded worker processes (on CUDA one per GPU,
 pinned as ``--scheduler local`` pins them); a small sweep first warms every worker
@@ -7,8 +7,8 @@ processes. Every run's ``sweep.csv`` is checked to be byte-identical to the seri
 uses the same ``--chunk`` when it is given. ``CPU s`` adds the CPU time of this process and of the
 workers during the sweep: on a machine shared with other work the wall times carry the
 other load, the CPU seconds much less.
-The time is the sweep's ``wall_s`` (computing the chunks and writing the rows), and
-``end_to_end_s`` is the whole command. Prints a table and writes JSON.
+The time is the sweep's ``wall_s`` (computing the chunks and writing the rows; for a
+landscape the whole command), and ``end_to_end_s`` is the whole command. Prints a table and writes JSON.
 
 CPU (this machine)::
 
@@ -18,8 +18,8 @@ CPU (this machine)::
 One GPU, a landscape of 1e6 members (1000 x 1000 in L0, b) scored against lap 80,
 through Dask and without (the overhead); on a multi-GPU host add workers 2,4,8::
 
-    PYTHONPATH=$PWD python benchmarks/cluster_scaling.py --device cuda --workers 1 --lab .dev/data \\
-        --grid 1000x1000 --json cluster_gpu.json
+    PYTHONPATH=$PWD python benchmarks/cluster_scaling.py --study landscape --device cuda --workers 1 \\
+        --lab .dev/data --grid 1000x1000 --json cluster_gpu.json
 """
 
 from __future__ import annotations
@@ -37,17 +37,27 @@ from pathlib import Path
 from wbwarp.cli.main import main as wbwarp
 
 
-def sweep_argv(args: argparse.Namespace) -> list[str]:
-    """The benchmarked sweep: a grid of L0 x b, with lab targets when ``--lab`` is given."""
+RESULT = {"sweep": "sweep.csv", "landscape": "landscape.npy"}
+"""The file each study's runs must agree on, byte for byte."""
+
+
+def study_argv(args: argparse.Namespace) -> list[str]:
+    """The benchmarked study over L0 x b: a sweep (lab targets with ``--lab``), or a landscape."""
     n_l0, n_b = (int(v) for v in args.grid.split("x"))
-    argv = ["sweep", "--device", args.device, "--quiet", "--vary", f"L0=0:{args.nx}:{n_l0}", "--vary", f"b=0:80:{n_b}"]
-    if args.chunk is not None:
-        argv += ["--chunk", str(args.chunk)]
+    lab = []
     if args.lab:
         d = Path(args.lab) / "ibagon2023" / "density1740_mass1200" / "2.08ms"
-        argv += ["--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--nx", str(args.nx)]
+        lab = ["--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--nx", str(args.nx)]
+    if args.study == "landscape":
+        if not lab:
+            raise SystemExit("--study landscape needs --lab (it scores against the lab's lap 80)")
+        argv = ["landscape", *lab, "--x", f"L0={-args.nx / 4:g}:{1.6 * args.nx:g}:{n_l0}", "--y", f"b=0:100:{n_b}"]
     else:
-        argv += ["--nx", str(args.nx), "--ny", str(args.ny), "--steps", str(args.steps)]
+        argv = ["sweep", "--vary", f"L0=0:{args.nx}:{n_l0}", "--vary", f"b=0:80:{n_b}",
+                *(lab or ["--nx", str(args.nx), "--ny", str(args.ny), "--steps", str(args.steps)])]
+    argv += ["--device", args.device, "--quiet"]
+    if args.chunk is not None:
+        argv += ["--chunk", str(args.chunk)]
     return argv
 
 
@@ -62,11 +72,12 @@ def timed(argv: list[str], out: Path, client=None) -> dict:
     workers_before = sum(client.run(cpu_seconds).values()) if client is not None else 0.0
     cpu0, t0 = cpu_seconds(), time.perf_counter()
     if wbwarp([*argv, "--out", str(out)]) != 0:
-        raise SystemExit(f"sweep failed: {' '.join(argv)}")
+        raise SystemExit(f"{argv[0]} failed: {' '.join(argv)}")
     total, cpu = time.perf_counter() - t0, cpu_seconds() - cpu0
     workers = sum(client.run(cpu_seconds).values()) - workers_before if client is not None else 0.0
-    record = json.loads((out / "sweep.json").read_text())
-    return {"wall_s": record["wall_s"], "end_to_end_s": total, "cpu_s": cpu + workers, "members": record["members"],
+    record = json.loads((out / f"{argv[0]}.json").read_text())
+    wall = record["wall_s"] if argv[0] == "sweep" else total  # a landscape records no wall time of its own
+    return {"wall_s": wall, "end_to_end_s": total, "cpu_s": cpu + workers, "members": record["members"],
             "chunk": record["chunk"], "device": record["device"]}
 
 
@@ -90,6 +101,7 @@ def on_cluster(workers: int, argv: list[str], warm: list[str], out: Path, cuda: 
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--study", choices=sorted(RESULT), default="sweep")
     p.add_argument("--device", default="cpu")
     p.add_argument("--workers", default="1,2", help="cluster sizes, e.g. 1,2,4")
     p.add_argument("--grid", default="8x8", help="members as L0 count x b count (default 8x8)")
@@ -102,19 +114,20 @@ def main() -> int:
     p.add_argument("--json", type=Path, required=True)
     args = p.parse_args()
     os.environ["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")])
-    argv = sweep_argv(args)
+    argv = study_argv(args)
     warm = [a if not a.startswith("L0=") else "L0=0:100:2" for a in argv]
     warm = [a if not a.startswith("b=") else "b=0:80:2" for a in warm]
+    result = RESULT[args.study]
     cuda = args.device.startswith("cuda")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         serial = timed(argv, Path(tmp) / "serial")
-        reference = (Path(tmp) / "serial" / "sweep.csv").read_bytes()
+        reference = (Path(tmp) / "serial" / result).read_bytes()
         rows.append({"workers": 0, **serial})
         for n in (int(w) for w in args.workers.split(",")):
             out = Path(tmp) / f"dask{n}"
             r = on_cluster(n, argv, warm, out, cuda)
-            r["identical"] = (out / "sweep.csv").read_bytes() == reference
+            r["identical"] = (out / result).read_bytes() == reference
             rows.append({"workers": n, **r})
     one = next((r["wall_s"] for r in rows if r["workers"] == 1), None)
     print(f"{'run':>14} {'members':>8} {'chunk':>6} {'wall s':>9} {'members/s':>10} {'vs serial':>9} "
@@ -129,7 +142,7 @@ def main() -> int:
               f"{r['speedup_vs_serial']:>8.2f}x {eff:>10} {r['end_to_end_s']:>12.2f} {r['cpu_s']:>8.1f} "
               f"{str(r.get('identical', '')):>9}")
     args.json.write_text(json.dumps({
-        "command": " ".join([Path(sys.executable).name, *sys.argv]), "sweep": argv, "device": args.device,
+        "command": " ".join([Path(sys.executable).name, *sys.argv]), "study": argv, "device": args.device,
         "cpu": platform.processor() or platform.machine(), "cores": len(os.sched_getaffinity(0)), "load_average_1_5_15": os.getloadavg(), "runs": rows,
     }, indent=2) + "\n")
     return 0 if all(r.get("identical", True) for r in rows) else 1
