@@ -1,14 +1,14 @@
 """Cost of ``simulate --fields``: the same run without fields and with a field every N laps.
 
-The time is the run's ``wall_s`` from ``run.json`` (stepping, the saved profiles, and for
+The time is the median over ``--repeat`` alternated runs of each of ``wall_s`` from ``run.json`` (stepping, the saved profiles, and for
 the fields run every frame copied and written: the writer's queue is drained before the
 clock stops). Also reported: the store's size on disk against the raw size of its
 frames. Prints a table and writes JSON.
 
 CPU (this machine)::
 
-    PYTHONPATH=$PWD python benchmarks/fields_overhead.py --device cpu --nx 2048 --ny 2048 --steps 100 \\
-        --every 10 --json benchmarks/fields_cpu.json
+    PYTHONPATH=$PWD python benchmarks/fields_overhead.py --device cpu --nx 1024 --ny 1024 --steps 200 \\
+        --every 10 --repeat 3 --json benchmarks/fields_cpu.json
 
 GPU, 16384^2 float32 (1 GiB a frame; 300 laps keep the store within the machine's
 disk; put --dir on the fastest local disk)::
@@ -26,6 +26,8 @@ import shutil
 import sys
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 from wbwarp.cli.main import main as wbwarp
 
@@ -48,24 +50,31 @@ def main() -> int:
     p.add_argument("--steps", type=int, default=100)
     p.add_argument("--every", type=int, default=10)
     p.add_argument("--dtype", default="float64")
+    p.add_argument("--repeat", type=int, default=1, help="runs of each, alternated; the median is reported")
     p.add_argument("--dir", type=Path, default=None, help="where the runs write (default: a temporary folder)")
     p.add_argument("--json", type=Path, required=True)
     args = p.parse_args()
     argv = ["simulate", "--device", args.device, "--nx", str(args.nx), "--ny", str(args.ny), "--steps",
             str(args.steps), "--dtype", args.dtype, "--save-every", str(args.steps), "--quiet"]
     base = Path(tempfile.mkdtemp(prefix="wbwarp-fields-bench-", dir=args.dir))
+    plain_s, fields_s = [], []
     try:
         run([*argv, "--steps", "2"], base / "warm")  # Warp context and kernels
-        plain = run(argv, base / "plain")
-        store = base / "fields.zarr"
-        stored = run([*argv, "--fields", str(store), "--fields-every", str(args.every)], base / "fields")
+        for k in range(args.repeat):  # alternated, so a change of the machine's load hits both alike
+            plain = run(argv, base / f"plain{k}")
+            plain_s.append(plain["wall_s"])
+            store = base / f"fields{k}.zarr"
+            stored = run([*argv, "--fields", str(store), "--fields-every", str(args.every)], base / f"fields{k}")
+            fields_s.append(stored["wall_s"])
+            disk = size_on_disk(store)
+            shutil.rmtree(store)
         frames = stored["fields"]["frames"]
         raw = frames * args.nx * args.ny * (4 if args.dtype == "float32" else 8)
-        disk = size_on_disk(store)
     finally:
         shutil.rmtree(base, ignore_errors=True)
-    rows = [{"run": "no fields", "wall_s": plain["wall_s"]},
-            {"run": f"fields every {args.every}", "wall_s": stored["wall_s"], "frames": frames,
+    plain["wall_s"], stored["wall_s"] = float(np.median(plain_s)), float(np.median(fields_s))
+    rows = [{"run": "no fields", "wall_s": plain["wall_s"], "wall_s_each": plain_s},
+            {"run": f"fields every {args.every}", "wall_s": stored["wall_s"], "wall_s_each": fields_s, "frames": frames,
              "store_bytes": disk, "raw_bytes": raw, "chunks": stored["fields"]["chunks"]}]
     slowdown = stored["wall_s"] / plain["wall_s"]
     print(f"{args.ny} x {args.nx} {args.dtype}, {args.steps} laps on {plain['device']['name']}")

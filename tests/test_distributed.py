@@ -63,6 +63,9 @@ def test_sweep_on_two_workers_equals_the_serial_sweep(cluster: str, tmp_path: Pa
     assert main([*argv, "--out", str(tmp_path / "dask"), "--scheduler", cluster]) == 0
     assert (tmp_path / "dask" / "sweep.csv").read_bytes() == serial
     assert sorted(p.name for p in (tmp_path / "dask").iterdir()) == sorted(p.name for p in (tmp_path / "serial").iterdir())
+    cluster_record = json.loads((tmp_path / "dask" / "sweep.json").read_text())["cluster"]
+    assert cluster_record["workers"] == 2 and cluster_record["tasks"] == 8  # 36 members, 4 chunks a worker
+    assert json.loads((tmp_path / "serial" / "sweep.json").read_text())["cluster"] is None
 
 
 @pytest.mark.slow

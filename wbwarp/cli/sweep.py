@@ -154,9 +154,10 @@ def _best(table: SweepTable) -> dict | None:
 
 
 def _run_on_cluster(address: str, setup: SweepSetup, todo: list, asked: int | None, largest: int, folder: WorkFolder,
-                    progress) -> int:
+                    progress) -> tuple[int, dict]:
     """The members ``todo`` as Dask tasks of one chunk each, their rows added to ``folder`` in
-    member order as they arrive; returns the chunk size used. Without ``--chunk`` the
+    member order as they arrive. Returns the chunk size used and what the cluster did
+    (workers, and the seconds its workers spent on the chunks). Without ``--chunk`` the
     members are cut into at least 4 chunks per worker (at most ``largest`` members each)."""
     from .. import distributed
     from ..studies import tasks
@@ -167,15 +168,17 @@ def _run_on_cluster(address: str, setup: SweepSetup, todo: list, asked: int | No
         parts = list(chunks(todo, 0, chunk))
         progress.set_description(f"sweep on {workers} Dask worker{'s' if workers > 1 else ''}")
         clock = [time.perf_counter()]
+        cluster = {"scheduler": address, "workers": workers, "tasks": len(parts), "worker_compute_s": 0.0}
 
         def add(k: int, result: tuple[list[str], float]) -> None:
             now = time.perf_counter()
             folder.add(result[0], now - clock[0])
+            cluster["worker_compute_s"] += result[1]
             clock[0] = now
 
         distributed.map_in_order(client, tasks.sweep_chunk, setup, parts, add,
                                  on_done=lambda k: progress.update(len(parts[k])))
-    return chunk
+    return chunk, cluster
 
 
 def run(args: argparse.Namespace) -> int:
@@ -188,6 +191,7 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or common.default_out("sweep")
     folder = WorkFolder.open(out, CSV_HEADER, _definition(args, setup, grid), args.resume, args.overwrite)
     members = setup.grid.members()
+    cluster = None
     progress = bar(len(members), "sweep", "member", quiet=args.quiet)
     progress.update(len(folder.rows))
     try:
@@ -199,7 +203,7 @@ def run(args: argparse.Namespace) -> int:
                 folder.add(format_rows(part, final, costs, setup.dx_mm), time.perf_counter() - t0)
                 progress.update(len(part))
         else:
-            chunk = _run_on_cluster(args.scheduler, setup, members[len(folder.rows):], args.chunk, chunk, folder,
+            chunk, cluster = _run_on_cluster(args.scheduler, setup, members[len(folder.rows):], args.chunk, chunk, folder,
                                     progress)
     except KeyboardInterrupt:
         progress.close()
@@ -217,6 +221,7 @@ def run(args: argparse.Namespace) -> int:
         "grid": setup.grid.as_dict(),
         "members": len(members),
         "chunk": chunk,
+        "cluster": cluster,  # this session's, with --scheduler
         "initial_surfaces": sources,
         "best": best,
         "plots": [p.name for p in plots],
