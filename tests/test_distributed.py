@@ -55,17 +55,31 @@ def _serial(argv: list[str], out: Path) -> bytes:
     return (out / "sweep.csv").read_bytes()
 
 
+def _builds(address: str) -> dict[str, dict[str, int]]:
+    """Evaluators each worker of the cluster has built, by study."""
+    from distributed import Client
+
+    from wbwarp.studies import tasks
+
+    with Client(address) as client:
+        return client.run(lambda: dict(tasks.BUILT))
+
+
 @pytest.mark.slow
 def test_sweep_on_two_workers_equals_the_serial_sweep(cluster: str, tmp_path: Path) -> None:
     argv = [*SMALL, "--vary", "L0=10:40:6", "--vary", "b=1:5:3", "--vary-initial", "flat,random",
             "--noise-mm", "0.1"]
     serial = _serial(argv, tmp_path / "serial")
+    before = _builds(cluster)
     assert main([*argv, "--out", str(tmp_path / "dask"), "--scheduler", cluster]) == 0
     assert (tmp_path / "dask" / "sweep.csv").read_bytes() == serial
     assert sorted(p.name for p in (tmp_path / "dask").iterdir()) == sorted(p.name for p in (tmp_path / "serial").iterdir())
     cluster_record = json.loads((tmp_path / "dask" / "sweep.json").read_text())["cluster"]
     assert cluster_record["workers"] == 2 and cluster_record["tasks"] == 8  # 36 members, 4 chunks a worker
     assert json.loads((tmp_path / "serial" / "sweep.json").read_text())["cluster"] is None
+    new = [{k: v for k, v in b.items() if k not in before[w]} for w, b in _builds(cluster).items()]
+    assert all(len(n) <= 1 and set(n.values()) <= {1} for n in new)  # one runner a worker for all its chunks
+    assert 1 <= sum(v for n in new for v in n.values()) < cluster_record["tasks"]
 
 
 @pytest.mark.slow

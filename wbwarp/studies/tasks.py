@@ -53,6 +53,10 @@ def worker_device(device: str) -> str:
     return "cuda:0" if device.startswith("cuda") else device
 
 
+BUILT: dict[str, int] = {}
+"""Evaluators this process has built, by study token (each worker thread builds one per study part)."""
+
+
 def cached(study: str, part: Hashable, build: Callable[[], T]) -> T:
     """This thread's object for ``part`` of study ``study``, built once; an older study's are dropped."""
     held = getattr(_local, "held", None)
@@ -60,6 +64,7 @@ def cached(study: str, part: Hashable, build: Callable[[], T]) -> T:
         held = _local.held = (study, {})
     if part not in held[1]:
         held[1][part] = build()
+        BUILT[study] = BUILT.get(study, 0) + 1
     return held[1][part]
 
 
