@@ -2,8 +2,8 @@
 
 Each cluster is a LocalCluster of single-threaded worker processes (on CUDA one per GPU,
 pinned as ``--scheduler local`` pins them); a small sweep first warms every worker
-(imports, Warp context, kernels), so the timings are of the work, not of starting
-processes. Every run's ``sweep.csv`` is checked to be byte-identical to the serial one. Every run
+(imports, Warp context, kernels), as one does in this process before the serial run,
+so the timings are of the work, not of starting processes. Every run's ``sweep.csv`` is checked to be byte-identical to the serial one. Every run
 uses the same ``--chunk`` when it is given. ``CPU s`` adds the CPU time of this process and of the
 workers during the sweep: on a machine shared with other work the wall times carry the
 other load, the CPU seconds much less.
@@ -121,6 +121,7 @@ def main() -> int:
     cuda = args.device.startswith("cuda")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
+        timed(warm, Path(tmp) / "serial-warm")  # this process's imports, Warp context and kernels
         serial = timed(argv, Path(tmp) / "serial")
         reference = (Path(tmp) / "serial" / result).read_bytes()
         rows.append({"workers": 0, **serial})
