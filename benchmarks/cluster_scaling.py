@@ -1,14 +1,15 @@
 """Scaling of ``--scheduler``: the same sweep (or landscape) without Dask and on clusters of 1, 2, ... workers.
 
 Each cluster is a LocalCluster of single-threaded worker processes (on CUDA one per GPU,
-pinned as ``--scheduler local`` pins them); a small sweep first warms every worker
-(imports, Warp context, kernels), as one does in this process before the serial run,
-so the timings are of the work, not of starting processes. Every run's ``sweep.csv`` is checked to be byte-identical to the serial one. Every run
-uses the same ``--chunk`` when it is given. ``CPU s`` adds the CPU time of this process and of the
-workers during the sweep: on a machine shared with other work the wall times carry the
-other load, the CPU seconds much less.
-The time is the sweep's ``wall_s`` (computing the chunks and writing the rows; for a
-landscape the whole command), and ``end_to_end_s`` is the whole command. Prints a table and writes JSON.
+pinned as ``--scheduler local`` pins them). A small study first warms every worker
+(imports, Warp context, kernels), and one warms this process before the serial run, so
+the timings are of the work, not of starting processes. Every run's result file is
+checked to be byte-identical to the serial one. Every run uses the same ``--chunk`` when
+it is given. ``CPU s`` adds the CPU time of this process and of the workers during the
+run: on a machine shared with other work the wall times carry the other load, the CPU
+seconds much less. The time is the sweep's ``wall_s`` (computing the chunks and writing
+the rows; for a landscape the whole command), and ``end_to_end_s`` is the whole command.
+Prints a table and writes JSON.
 
 CPU (this machine)::
 
