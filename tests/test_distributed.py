@@ -8,6 +8,7 @@ the middle of a sweep and still gets the serial table.
 from __future__ import annotations
 
 import json
+import logging
 import os
 import signal
 import socket
@@ -37,6 +38,7 @@ def _env() -> dict[str, str]:
 def cluster() -> Iterator[str]:
     """The address of a LocalCluster with 2 worker processes of one thread each."""
     distributed = pytest.importorskip("distributed")
+    logging.getLogger("distributed").setLevel(logging.ERROR)  # pyswarms sends the root logger to ./report.log
     old = os.environ.get("PYTHONPATH")
     os.environ["PYTHONPATH"] = _env()["PYTHONPATH"]
     try:
