@@ -64,14 +64,15 @@ def connect(address: str) -> Iterator[Client]:
     """A client of the cluster at ``address`` (``local``: a new LocalCluster, closed afterwards).
 
     Dask's own log lines below errors are silenced in this process (the scheduler of a
-    local cluster runs here), and its notices about closing connections entirely.
+    local cluster runs here), its notices about closing connections entirely, and a local
+    cluster's workers log nothing (a chunk's error reaches this process as its exception).
     """
     logging.getLogger("distributed").setLevel(logging.ERROR)
     logging.getLogger("distributed.batched").setLevel(logging.CRITICAL)
     if address == "local":
         workers, gpus = local_layout()
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                          dashboard_address="127.0.0.1:0") as local, Client(local) as client:
+                          dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL) as local, Client(local) as client:
             if gpus:
                 client.register_plugin(GpuPerWorker(gpus))
             yield client
