@@ -201,7 +201,7 @@ def test_killed_worker_loses_nothing(tmp_path: Path) -> None:
         assert procs[1].poll() is None
         _kill(procs[1])
         out, err = sweep.communicate(timeout=180)
-        assert sweep.returncode == 0, err
+        assert sweep.returncode == 0, f"exit {sweep.returncode}: {err[-3000:]}"
         assert rows.parent.exists() is False
         serial = _serial(argv, tmp_path / "serial")
         assert (tmp_path / "dask" / "sweep.csv").read_bytes() == serial

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import DEVICE
 from wbwarp import ModelParams, Simulation, surfaces
 from wbwarp.cli import simulate as cli_simulate
 from wbwarp.cli.main import main
@@ -17,13 +16,16 @@ from wbwarp.fields import MARK, TILE, is_wbwarp_store, lap_chunk
 xr = pytest.importorskip("xarray")
 pytest.importorskip("zarr")
 
-RUN = ["simulate", "--nx", "300", "--ny", "20", "--steps", "25", "--save-every", "10", "--L0", "30", "--b", "4",
-       "--seed", "3", "--device", DEVICE, "--quiet"]
+@pytest.fixture
+def run_argv(device: str) -> list[str]:
+    """A small simulate command on the test device (the run :func:`_reference` repeats)."""
+    return ["simulate", "--nx", "300", "--ny", "20", "--steps", "25", "--save-every", "10", "--L0", "30", "--b", "4",
+            "--seed", "3", "--device", device, "--quiet"]
 
 
-def _reference(steps: list[int]) -> dict[int, np.ndarray]:
+def _reference(steps: list[int], device: str) -> dict[int, np.ndarray]:
     """Heights (ny, nx) of the same run, stepped alone to each of ``steps``."""
-    sim = Simulation(surfaces.random(300, 20, seed=3), ModelParams.broadcast(1, L0=30.0, b=4.0), device=DEVICE)
+    sim = Simulation(surfaces.random(300, 20, seed=3), ModelParams.broadcast(1, L0=30.0, b=4.0), device=device)
     out = {}
     for s in steps:
         sim.run(s - sim.step)
@@ -31,9 +33,9 @@ def _reference(steps: list[int]) -> dict[int, np.ndarray]:
     return out
 
 
-def test_fields_are_the_simulated_heights(tmp_path: Path) -> None:
+def test_fields_are_the_simulated_heights(run_argv: list[str], device: str, tmp_path: Path) -> None:
     store = tmp_path / "run.zarr"
-    assert main([*RUN, "--fields", str(store), "--fields-every", "4", "--start-lap", "5",
+    assert main([*run_argv, "--fields", str(store), "--fields-every", "4", "--start-lap", "5",
                  "--out", str(tmp_path / "out")]) == 0
     ds = xr.open_zarr(store)
     assert ds.height.dims == ("lap", "y", "x")
@@ -42,7 +44,7 @@ def test_fields_are_the_simulated_heights(tmp_path: Path) -> None:
     np.testing.assert_array_equal(ds.x.values, np.arange(300.0))
     np.testing.assert_array_equal(ds.y.values, np.arange(20.0))
     assert ds.x.attrs["units"] == ds.height.attrs["units"] == "mm"
-    reference = _reference(steps)
+    reference = _reference(steps, device)
     for s in steps:
         np.testing.assert_array_equal(ds.height.sel(lap=5 + s).values, reference[s])  # bit for bit
     np.testing.assert_array_equal(ds.height.isel(lap=-1).values, np.load(tmp_path / "out" / "final.npy"))
@@ -54,9 +56,9 @@ def test_fields_are_the_simulated_heights(tmp_path: Path) -> None:
     assert record["fields"]["frames"] == 8 and record["fields"]["complete"] is True
 
 
-def test_the_store_is_compressed(tmp_path: Path) -> None:
+def test_the_store_is_compressed(run_argv: list[str], tmp_path: Path) -> None:
     store = tmp_path / "flat.zarr"
-    assert main([*RUN, "--surface", "sine", "--fields", str(store), "--out", str(tmp_path / "out")]) == 0
+    assert main([*run_argv, "--surface", "sine", "--fields", str(store), "--out", str(tmp_path / "out")]) == 0
     raw = 20 * 300 * 8 * len(xr.open_zarr(store).lap)
     stored = sum(p.stat().st_size for p in (store / "height").rglob("*") if p.is_file())
     assert stored < raw / 2
@@ -83,20 +85,22 @@ class _InterruptAtLap:
         pass
 
 
-def test_an_interrupted_run_keeps_its_frames_marked_incomplete(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_an_interrupted_run_keeps_its_frames_marked_incomplete(run_argv: list[str], device: str, tmp_path: Path,
+                                                               monkeypatch: pytest.MonkeyPatch) -> None:
     store = tmp_path / "cut.zarr"
     monkeypatch.setattr(cli_simulate, "bar", _InterruptAtLap)
-    assert main([*RUN, "--fields", str(store), "--fields-every", "5", "--out", str(tmp_path / "out")]) == 130
+    assert main([*run_argv, "--fields", str(store), "--fields-every", "5", "--out", str(tmp_path / "out")]) == 130
     ds = xr.open_zarr(store)
     assert ds.attrs["complete"] is False and ds.attrs["frames"] == 3
     np.testing.assert_array_equal(ds.lap.values, [0, 5, 10])
-    reference = _reference([10])
+    reference = _reference([10], device)
     np.testing.assert_array_equal(ds.height.sel(lap=10).values, reference[10])
     assert not list(tmp_path.glob(".cut.zarr.tmp-*"))
 
 
 @pytest.mark.parametrize("case", ["not-zarr", "foreign", "ours-no-overwrite", "file"])
-def test_refuses_to_replace_what_it_did_not_write(case: str, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+def test_refuses_to_replace_what_it_did_not_write(run_argv: list[str], case: str, tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture) -> None:
     store = tmp_path / ("data.nc" if case == "not-zarr" else "data.zarr")
     extra: list[str] = []
     if case == "foreign":
@@ -104,26 +108,26 @@ def test_refuses_to_replace_what_it_did_not_write(case: str, tmp_path: Path, cap
         (store / "mine.txt").write_text("keep me")
         extra = ["--overwrite"]
     elif case == "ours-no-overwrite":
-        assert main([*RUN, "--fields", str(store), "--out", str(tmp_path / "first")]) == 0
+        assert main([*run_argv, "--fields", str(store), "--out", str(tmp_path / "first")]) == 0
         capsys.readouterr()
     elif case == "file":
         store.write_text("keep me")
     before = sorted((p.relative_to(tmp_path), p.stat().st_mtime_ns) for p in tmp_path.rglob("*"))
-    assert main([*RUN, "--fields", str(store), "--out", str(tmp_path / "out"), *extra]) == 2
+    assert main([*run_argv, "--fields", str(store), "--out", str(tmp_path / "out"), *extra]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"wbwarp: error: --fields {store}") and err.count("\n") == 1
     assert sorted((p.relative_to(tmp_path), p.stat().st_mtime_ns) for p in tmp_path.rglob("*")) == before
 
 
-def test_overwrite_replaces_a_wbwarp_store(tmp_path: Path) -> None:
+def test_overwrite_replaces_a_wbwarp_store(run_argv: list[str], tmp_path: Path) -> None:
     store = tmp_path / "again.zarr"
-    assert main([*RUN, "--fields", str(store), "--out", str(tmp_path / "a")]) == 0
-    assert main([*RUN, "--fields", str(store), "--fields-every", "25", "--out", str(tmp_path / "b"), "--overwrite"]) == 0
+    assert main([*run_argv, "--fields", str(store), "--out", str(tmp_path / "a")]) == 0
+    assert main([*run_argv, "--fields", str(store), "--fields-every", "25", "--out", str(tmp_path / "b"), "--overwrite"]) == 0
     assert is_wbwarp_store(store) and xr.open_zarr(store).sizes["lap"] == 2
 
 
-def test_fields_every_needs_fields(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    assert main([*RUN, "--fields-every", "5", "--out", str(tmp_path / "o")]) == 2
+def test_fields_every_needs_fields(run_argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main([*run_argv, "--fields-every", "5", "--out", str(tmp_path / "o")]) == 2
     assert "--fields-every: needs --fields" in capsys.readouterr().err
 
 
@@ -131,24 +135,25 @@ def test_fields_every_needs_fields(tmp_path: Path, capsys: pytest.CaptureFixture
 
 
 @pytest.mark.slow
-def test_report_draws_and_records_a_window_at_full_resolution(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+def test_report_draws_and_records_a_window_at_full_resolution(run_argv: list[str], device: str, tmp_path: Path,
+                                                              capsys: pytest.CaptureFixture) -> None:
     from test_recorder import logged_field
 
     store, out, rrd = tmp_path / "big.zarr", tmp_path / "out", tmp_path / "window.rrd"
-    assert main([*RUN, "--fields", str(store), "--fields-every", "5", "--out", str(out)]) == 0
+    assert main([*run_argv, "--fields", str(store), "--fields-every", "5", "--out", str(out)]) == 0
     assert main(["report", str(out), "--window", "x=100.5:220,y=4:12", "--rrd", str(rrd)]) == 0
     assert "fields.png" in capsys.readouterr().out and (out / "report" / "fields.png").is_file()
     frames = logged_field(rrd, "surface/height")
     assert sorted(frames) == [0, 5, 10, 15, 20, 25]
-    reference = _reference([0, 5, 10, 15, 20, 25])
+    reference = _reference([0, 5, 10, 15, 20, 25], device)
     for step, image in frames.items():  # x 101..219, y 4..11 mm: every cell, not block-averaged
         np.testing.assert_array_equal(image, reference[step][4:12, 101:220].astype(np.float32))
     assert main(["report", str(out), "--rrd", str(rrd)]) == 2
     assert "exists" in capsys.readouterr().err
 
 
-def test_report_refuses_a_bad_window(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    assert main([*RUN, "--fields", str(tmp_path / "s.zarr"), "--out", str(tmp_path / "out")]) == 0
+def test_report_refuses_a_bad_window(run_argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main([*run_argv, "--fields", str(tmp_path / "s.zarr"), "--out", str(tmp_path / "out")]) == 0
     capsys.readouterr()
     for window, message in [("x=5", "expected x=LO:HI"), ("z=1:2", "expected x=LO:HI"), ("x=a:2", "must be numbers"),
                             ("x=400:500", "holds no cell")]:

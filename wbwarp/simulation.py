@@ -14,14 +14,13 @@ Example::
 
 from __future__ import annotations
 
-import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 import warp as wp
 
-from .device import init_warp, resolve_device
+from .device import available_host_memory, init_warp, resolve_device
 from .errors import InputError
 from .kernels import count_dtype, get_kernels
 from .params import ModelOptions, ModelParams
@@ -69,11 +68,8 @@ def check_fits(shape: tuple[int, int, int], options: ModelOptions, device: str) 
                          "of one batch (32-bit indexing); split the members into several batches")
     need = state_bytes(shape, options.dtype, options.landing)
     d = wp.get_device(device)
-    if d.is_cuda:
-        free = int(d.free_memory)
-    else:
-        free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    if need > free:
+    free = int(d.free_memory) if d.is_cuda else available_host_memory()
+    if free is not None and need > free:
         raise InputError(
             f"shape {shape[0]} x {shape[1]} x {shape[2]} ({options.dtype}, {options.landing} landing) needs "
             f"{need / 2**30:.1f} GiB on {device}, only {free / 2**30:.1f} GiB free: use fewer members, a smaller grid "
@@ -287,9 +283,10 @@ class Simulation:
         return self.heights().astype(np.float64).sum(axis=(1, 2))
 
 
-def snapshot_steps(steps: int, every: int | None) -> list[int]:
-    """Steps at which a run saves: 0, every ``every`` steps, and always the last."""
+def snapshot_steps(steps: int, every: int | None, extra: Iterable[int] = ()) -> list[int]:
+    """Steps at which a run saves: 0, every ``every`` steps, the ``extra`` steps within the run, and the last."""
     marks = set(range(0, steps + 1, every)) if every else {0}
+    marks.update(s for s in extra if 0 <= s <= steps)
     marks.add(steps)
     return sorted(marks)
 
@@ -300,8 +297,10 @@ def run_with_snapshots(
     every: int | None,
     on_snapshot: Callable[[int, Simulation], None],
     on_progress: Callable[[int], None] | None = None,
+    extra: Iterable[int] = (),
 ) -> None:
-    """Run ``steps`` laps, calling ``on_snapshot(step, sim)`` at each of :func:`snapshot_steps`.
+    """Run ``steps`` laps, calling ``on_snapshot(step, sim)`` at each of :func:`snapshot_steps`
+    (every ``every`` steps and at the ``extra`` steps).
 
     ``on_progress(n)`` is told of every ``n`` laps done (for progress bars). A
     KeyboardInterrupt propagates after the last completed snapshot, so the caller can
@@ -309,7 +308,7 @@ def run_with_snapshots(
     """
     start = sim.step
     chunk = max(1, steps // 200)
-    for mark in snapshot_steps(steps, every):
+    for mark in snapshot_steps(steps, every, extra):
         while sim.step - start < mark:
             n = min(chunk, mark - (sim.step - start))
             sim.run(n)

@@ -7,28 +7,27 @@ import contextlib
 import sys
 import time
 from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..device import device_description
+from ..defaults import BOUNDS_HELP, PSO, SYNTHETIC, check_steps, resolve_cut_row
 from ..errors import InputError
-from ..fit.evaluator import Evaluator
-from ..fit.plots import cost_figure, profile_figure, spectrum_figure
-from ..fit.problem import Problem
-from ..fit.pso import FitResult, IterationRecord, SwarmObjective, parse_pso_options, run_pso
-from ..fit.clamp import clamp_report
-from ..fit.space import ParameterSpace, parse_bounds, parse_names
-from ..fit.strategy import GlobalFit, GlobalSettings, global_fit
-from ..metrics.objectives import default_band
 from ..output import atomic_output_dir, write_json
 from ..params import ModelParams
 from ..progress import bar
-from ..simulation import Simulation, run_with_snapshots
+from ..records import FitRecord, invocation
 from . import common
 from .score import add_target_options, build_problem, parse_band
 
-#: The built-in synthetic self-check: known parameters, a 512-cell random track, 100 laps.
-SYNTHETIC = {"L0": 40.0, "b": 5.0, "nx": 512, "steps": 100, "noise_mm": 0.02, "bounds": {"L0": (10.0, 100.0), "b": (1.0, 10.0)}}
+if TYPE_CHECKING:
+    from ..fit.evaluator import Evaluator
+    from ..fit.problem import Problem
+    from ..fit.pso import FitResult
+    from ..fit.space import ParameterSpace
+    from ..fit.strategy import GlobalFit, GlobalSettings
+
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -41,19 +40,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g = p.add_argument_group("fit")
     g.add_argument("--steps", type=int, default=None, help="laps of the synthetic case (with --target the laps come from the targets)")
     g.add_argument("--fit", default="L0,b", help="parameters to fit, any of L0,b,D,Q (default L0,b; the others stay at --L0 ... --Q)")
-    g.add_argument("--bounds", default=None, help=BOUNDS_HELP)
+    g.add_argument("--bounds", default=None, help=f"NAME=lo:hi,... (default {BOUNDS_HELP}; in the synthetic "
+                   f"self-check {SYNTHETIC.bounds_text()})")
     add_strategy_options(g)
     common.add_output_options(p, "fit")
     common.add_recording_options(p)
     p.set_defaults(func=run)
 
 
-BOUNDS_HELP = ("NAME=lo:hi,... (default L0=-nx/4:1.6nx, i.e. -1112.5:7120 on the 4450-cell track, b=0:100, D=0:1.49, "
-               "Q=0:1; they contain every published thesis set, L0 -70.89..6794.85, b 10..68.99)")
-
-
 def add_strategy_options(g: argparse._ArgumentGroup) -> None:
     """``--method`` and the budgets of the global strategy and of plain PSO."""
+    from ..fit.strategy import GlobalSettings
+
     d = GlobalSettings()
     g.add_argument("--method", choices=("global", "pso"), default=None,
                    help="global: a coarse landscape over the bounds, then PSO swarms in its best basins (default with "
@@ -68,13 +66,18 @@ def add_strategy_options(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--refine-particles", type=int, default=d.particles,
                    help=f"global: particles per basin swarm (default {d.particles})")
     g.add_argument("--refine-iters", type=int, default=d.iters, help=f"global: PSO iterations per basin (default {d.iters})")
-    g.add_argument("--particles", type=int, default=10, help="pso: swarm size (default 10, the thesis's)")
-    g.add_argument("--iters", type=int, default=100, help="pso: iterations (default 100, the thesis's)")
-    g.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. of every swarm (default c1=0.5,c2=0.3,w=0.9, the thesis's)")
+    g.add_argument("--particles", type=int, default=PSO.particles,
+                   help=f"pso: swarm size (default {PSO.particles}, the thesis's)")
+    g.add_argument("--iters", type=int, default=PSO.iters, help=f"pso: iterations (default {PSO.iters}, the thesis's)")
+    g.add_argument("--pso", default=None,
+                   help=f"c1=..,c2=..,w=.. of every swarm (default {PSO.coefficients_text()}, the thesis's)")
 
 
 def strategy_settings(args: argparse.Namespace, dims: int) -> GlobalSettings:
     """The global strategy's settings from the options."""
+    from ..fit.pso import parse_pso_options
+    from ..fit.strategy import GlobalSettings
+
     coarse = None
     if args.coarse is not None:
         try:
@@ -91,25 +94,29 @@ def strategy_settings(args: argparse.Namespace, dims: int) -> GlobalSettings:
 
 def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, float]]:
     """A 'measurement' simulated from known parameters plus seeded noise."""
+    from ..fit.problem import Problem
+
     if args.nx is None:
-        args.nx = SYNTHETIC["nx"]
+        args.nx = SYNTHETIC.nx
     if args.ny is None:
-        args.ny = 1
+        args.ny = SYNTHETIC.ny
     grid = common.grid_from_args(args)
     initial, source = common.initial_surface(args, grid)
-    steps = common.check_steps(args.steps if args.steps is not None else int(SYNTHETIC["steps"]))
+    steps = check_steps(args.steps if args.steps is not None else SYNTHETIC.steps)
     if steps < 1:
         raise InputError("--steps: the synthetic case needs at least 1 lap")
-    known = {"L0": SYNTHETIC["L0"] if args.L0 is None else args.L0, "b": SYNTHETIC["b"] if args.b is None else args.b,
+    known = {"L0": SYNTHETIC.L0 if args.L0 is None else args.L0, "b": SYNTHETIC.b if args.b is None else args.b,
              "D": args.D, "Q": args.Q}
     problem = Problem.synthetic(initial, known, [args.start_lap + steps], start_lap=args.start_lap,
-                                noise_mm=SYNTHETIC["noise_mm"], seed=args.seed, dx_mm=grid.dx_mm, objective=args.objective,
-                                band=parse_band(args.band), options=common.options_from_args(args), cut_row=args.cut_row,
-                                device=args.device)
+                                noise_mm=SYNTHETIC.noise_mm, seed=args.seed, dx_mm=grid.dx_mm, objective=args.objective,
+                                band=parse_band(args.band), options=common.options_from_args(args),
+                                cut_row=resolve_cut_row(args.cut_row, grid.ny), device=args.device)
     return replace(problem, initial_source=source), known
 
 
 def _band_for_plot(objective: str, measured: np.ndarray, dx_mm: float, band: tuple[float, float] | None) -> tuple[float, float] | None:
+    from ..metrics.objectives import default_band
+
     if objective in ("band", "logpsd"):
         return band or default_band(measured, dx_mm)
     if objective == "weighted":
@@ -122,6 +129,8 @@ def _band_for_plot(objective: str, measured: np.ndarray, dx_mm: float, band: tup
 
 
 def _write_plots(tmp, problem: Problem, evaluator: Evaluator, result: FitResult, args: argparse.Namespace) -> None:
+    from ..fit.plots import cost_figure, profile_figure, spectrum_figure
+
     best = ModelParams.broadcast(1, **result.best)
     profiles = evaluator.profiles(best)
     x_mm = np.arange(problem.grid.nx) * problem.grid.dx_mm
@@ -135,6 +144,8 @@ def _write_plots(tmp, problem: Problem, evaluator: Evaluator, result: FitResult,
 
 def _record_best_run(recorder, problem: Problem, result: FitResult, evaluator: Evaluator) -> None:
     """The best parameters' evolution on timeline ``lap``, measured targets beside it."""
+    from ..simulation import Simulation, run_with_snapshots
+
     sim = Simulation(problem.initial, ModelParams.broadcast(1, **result.best), problem.options,
                      device=evaluator.device_used)
     targets = {t.lap - problem.start_lap: t.profile for t in problem.targets}
@@ -151,6 +162,8 @@ def _record_best_run(recorder, problem: Problem, result: FitResult, evaluator: E
 
 def _run_pso(evaluator: Evaluator, space: ParameterSpace, pso_options: dict[str, float], recorder,
              args: argparse.Namespace) -> FitResult:
+    from ..fit.pso import IterationRecord, SwarmObjective, run_pso
+
     progress = bar(args.iters, "fit", "iter", quiet=args.quiet)
 
     def on_iteration(rec: IterationRecord) -> None:
@@ -168,6 +181,8 @@ def _run_pso(evaluator: Evaluator, space: ParameterSpace, pso_options: dict[str,
 
 def _run_global(evaluator: Evaluator, space: ParameterSpace, settings: GlobalSettings,
                 args: argparse.Namespace) -> GlobalFit:
+    from ..fit.strategy import global_fit
+
     budget = settings.evaluations(space)
     progress = bar(budget["landscape"] + budget["refine"], "fit (global)", "eval", quiet=args.quiet)
     seen = {"landscape": 0, "refine": 0}
@@ -202,6 +217,12 @@ def _stages(method: str, found: GlobalFit | None, result: FitResult, wall: float
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..device import device_description
+    from ..fit.clamp import clamp_report
+    from ..fit.evaluator import Evaluator
+    from ..fit.pso import parse_pso_options
+    from ..fit.space import ParameterSpace, parse_bounds, parse_names
+
     synthetic = args.initial is None and not args.target
     known: dict[str, float] | None = None
     if synthetic:
@@ -217,7 +238,7 @@ def run(args: argparse.Namespace) -> int:
         "L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
     bounds = parse_bounds(args.bounds)
     if synthetic and not args.bounds:
-        bounds = {k: v for k, v in SYNTHETIC["bounds"].items() if k in names}
+        bounds = {k: v for k, v in SYNTHETIC.bounds.items() if k in names}
     space = ParameterSpace.build(names, bounds, {k: v for k, v in fixed_all.items() if k not in names}, problem.grid.nx)
     method = args.method or ("pso" if synthetic else "global")
     pso_options = parse_pso_options(args.pso)
@@ -237,61 +258,67 @@ def run(args: argparse.Namespace) -> int:
         else:
             result = _run_pso(evaluator, space, pso_options, recorder, args)
         wall = time.perf_counter() - t0
-        fitted = np.isfinite(result.best_cost)
+        fitted = bool(np.isfinite(result.best_cost))
         if fitted:
             _write_plots(tmp, problem, evaluator, result, args)
             if recorder is not None:
                 _record_best_run(recorder, problem, result, evaluator)
         clamp = clamp_report(problem, result.best) if fitted else None
-        record = {
-            "command": "fit",
-            "interrupted": result.interrupted,
-            "synthetic": synthetic,
-            "known": known,
-            "best": result.best if np.isfinite(result.best_cost) else None,
-            "best_cost": result.best_cost if np.isfinite(result.best_cost) else None,
-            "L0_mod_nx": float(np.mod(result.best["L0"], problem.grid.nx)) if np.isfinite(result.best_cost) else None,
-            "clamp": clamp,
-            "method": method,
-            "stages": _stages(method, found, result, wall),
-            "cost_history": result.cost_history,
-            "iterations_done": len(result.cost_history),
-            "n_evaluations": result.n_evaluations,
-            "wall_s": wall,
-            "evaluations_per_s": result.n_evaluations / wall if wall > 0 else None,
-            "timings_s": {"simulate": evaluator.timings.simulate_s, "transfer": evaluator.timings.transfer_s,
-                          "objective": evaluator.timings.objective_s},
-            "fitted": list(space.names),
-            "bounds": {n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
-            "fixed": space.fixed,
-            "pso": pso_options,
-            "particles": args.particles if method == "pso" else None,
-            "iters": args.iters if method == "pso" else None,
-            "global": None if settings is None else {**vars(settings), "coarse": list(settings.counts(space))},
-            "objective": args.objective,
-            "band": args.band,
-            "steps": evaluator.steps,
-            "start_lap": problem.start_lap,
-            "targets": [{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
-            "initial": problem.initial_source,
-            "grid": vars(problem.grid),
-            "options": problem.options.as_dict(),
-            "seed": args.seed,
-            "cut_row": evaluator.cut_row,
-            "rrd": str(args.rrd) if args.rrd else None,
-            "device": device_description(evaluator.device_used),
-            "versions": common.versions(),
-            "final_positions": result.last_positions,
-            "final_costs": result.last_costs,
-        }
-        write_json(tmp / "fit.json", record)
-    if known is not None and np.isfinite(result.best_cost):
+        check = SYNTHETIC.verdict(known, result.best, space.names) if known is not None and fitted else None
+        record = FitRecord(
+            interrupted=result.interrupted,
+            synthetic=synthetic,
+            known=known,
+            self_check=check,
+            best=result.best if fitted else None,
+            best_cost=result.best_cost if fitted else None,
+            L0_mod_nx=float(np.mod(result.best["L0"], problem.grid.nx)) if fitted else None,
+            cost_history=result.cost_history,
+            iterations_done=len(result.cost_history),
+            n_evaluations=result.n_evaluations,
+            wall_s=wall,
+            evaluations_per_s=result.n_evaluations / wall if wall > 0 else None,
+            timings_s={"simulate": evaluator.timings.simulate_s, "transfer": evaluator.timings.transfer_s,
+                       "objective": evaluator.timings.objective_s},
+            fitted=list(space.names),
+            bounds={n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
+            fixed=space.fixed,
+            pso=pso_options,
+            particles=args.particles,
+            iters=args.iters,
+            objective=args.objective,
+            band=args.band,
+            steps=evaluator.steps,
+            start_lap=problem.start_lap,
+            targets=[{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
+            initial=problem.initial_source,
+            initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
+            grid=vars(problem.grid),
+            options=problem.options.as_dict(),
+            seed=args.seed,
+            cut_row=evaluator.cut_row,
+            rrd=str(args.rrd) if args.rrd else None,
+            device=device_description(evaluator.device_used),
+            versions=common.versions(),
+            final_positions=result.last_positions,
+            final_costs=result.last_costs,
+            invocation=invocation(args, "fit"),
+            method=method,
+            stages=_stages(method, found, result, wall),
+            strategy=None if settings is None else {**vars(settings), "coarse": list(settings.counts(space))},
+            clamp=clamp,
+        )
+        write_json(tmp / FitRecord.FILE, record.to_dict())
+    if check is not None:
         print("synthetic self-check: " + ", ".join(
-            f"{n} known {known[n]:g} recovered {result.best[n]:.4g}" for n in space.names))
+            f"{n} known {known[n]:g} recovered {result.best[n]:.4g} ({100 * check['relative_errors'][n]:.1f} % off)"
+            for n in space.names)
+            + f": {'PASS' if check['passed'] else 'FAIL'} (tolerance {SYNTHETIC.tolerance_text(space.names)})")
     state = "interrupted" if result.interrupted else "done"
-    best = ", ".join(f"{n}={result.best[n]:.6g}" for n in space.names) if np.isfinite(result.best_cost) else "none"
+    best = ", ".join(f"{n}={result.best[n]:.6g}" for n in space.names) if fitted else "none"
     print(f"wbwarp fit {state} ({method}): {result.n_evaluations} evaluations in {wall:.1f} s, best cost "
-          f"{result.best_cost:.6g} at {best}; results in {out}/", file=sys.stderr if result.interrupted else sys.stdout)
+          f"{result.best_cost:.6g} at {best}; results in {out}/" + (f", recording in {args.rrd}" if args.rrd else ""),
+          file=sys.stderr if result.interrupted else sys.stdout)
     if clamp is not None and "L0" in space.names:
         print(f"L0 {result.best['L0']:.6g}: {clamp['L0_mod_nx_note']}")
     return 130 if result.interrupted else 0

@@ -7,7 +7,6 @@ import os
 from pathlib import Path
 
 from ..errors import InputError
-from ..studies.report import build_report, fields_store
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -51,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--rrd {args.rrd}: exists (wbwarp report does not replace it)")
         if not args.rrd.parent.is_dir():
             raise InputError(f"--rrd {args.rrd}: the folder {args.rrd.parent} does not exist")
+    from ..studies.report import build_report, fields_store
+
     report = build_report(args.folder, args.device, args.fields, args.window)
     store = fields_store(report.record, args.fields) if report.kind == "simulate" else None
     if args.rrd is not None and store is None:
@@ -60,5 +61,5 @@ def run(args: argparse.Namespace) -> int:
     for note in report.notes:
         print(f"  note: {note}")
     if args.rrd is not None:
-        print(f"  recording: {_record(args, store, report.record.get('cut_row'))}")
+        print(f"  recording: {_record(args, store, getattr(report.record, 'cut_row', None))}")
     return 0

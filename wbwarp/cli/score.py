@@ -5,23 +5,25 @@ from __future__ import annotations
 import argparse
 import json
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..defaults import OBJECTIVES, THESIS, resolve_cut_row
 from ..errors import InputError
-from ..fit.evaluator import Evaluator
-from ..fit.problem import Problem, parse_target
-from ..metrics.objectives import OBJECTIVES
-from ..metrics.spectra import dominant_wavelength
 from ..params import ModelParams
 from . import common
+
+if TYPE_CHECKING:
+    from ..fit.problem import Problem
 
 
 def add_target_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("targets and objective")
     g.add_argument("--target", action="append", default=[], metavar="FILE@LAP",
                    help="measured profile after lap LAP (repeatable: several laps combine into one cost)")
-    g.add_argument("--start-lap", type=int, default=5, help="lap of the initial surface (default 5, the thesis's)")
+    g.add_argument("--start-lap", type=int, default=THESIS.start_lap,
+                   help=f"lap of the initial surface (default {THESIS.start_lap}, the thesis's)")
     g.add_argument("--objective", choices=sorted(OBJECTIVES), default="direct", help="cost function (default direct, the thesis's)")
     g.add_argument("--band", default=None, metavar="LO:HI",
                    help="wavelength band in mm for band/logpsd (default 0.5-2 x the measured peak wavelength)")
@@ -41,7 +43,9 @@ def parse_band(text: str | None) -> tuple[float, float] | None:
 
 
 def build_problem(args: argparse.Namespace) -> Problem:
-    """The options' values as a :class:`Problem` (the lab's grid by default)."""
+    """The options' values as a :class:`~wbwarp.fit.problem.Problem` (the lab's grid by default)."""
+    from ..fit.problem import Problem, parse_target
+
     if args.initial is not None and not args.target:
         raise InputError("--target FILE@LAP is required with --initial")
     if args.target and args.initial is None:
@@ -51,7 +55,7 @@ def build_problem(args: argparse.Namespace) -> Problem:
     targets = [parse_target(t, grid.nx, grid.dx_mm, args.start_lap) for t in args.target]
     problem = Problem.from_lab(initial, [(t.profile, t.lap) for _, t in targets], grid, start_lap=args.start_lap,
                                objective=args.objective, band=parse_band(args.band), options=common.options_from_args(args),
-                               cut_row=args.cut_row)
+                               cut_row=resolve_cut_row(args.cut_row, grid.ny))
     return replace(problem, initial_source=source, target_sources=tuple(str(p) for p, _ in targets))
 
 
@@ -65,6 +69,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..fit.evaluator import Evaluator
+    from ..metrics.spectra import dominant_wavelength
+
     if not args.target:
         raise InputError("--target FILE@LAP is required (and --initial FILE)")
     problem = build_problem(args)

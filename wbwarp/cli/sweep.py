@@ -16,27 +16,27 @@ import hashlib
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .. import surfaces
+from ..defaults import DEMO, SURFACES, THESIS, check_steps, resolve_cut_row
 from ..device import device_description, resolve_device
 from ..errors import InputError
-from ..fit.problem import parse_target
-from ..metrics.amplitude import crest_to_trough
-from ..metrics.objectives import MultiTargetObjective
-from ..metrics.spectra import rms
 from ..output import write_json
 from ..profiles import load_profile
 from ..progress import bar
+from ..records import SweepRecord, invocation
 from ..studies.grid import SweepGrid, parse_initials, parse_vary
-from ..studies.spectra import DETERMINISTIC
-from ..studies.sweep import CSV_HEADER, ChunkRunner, SweepSetup, chunk_params, chunks, default_chunk, format_rows
-from ..studies.sweep_plots import SweepTable, read_table, write_sweep_plots
 from ..studies.workfolder import ROWS, WorkFolder, work_path
 from . import common
 from .scheduler import add_scheduler_option
 from .score import add_target_options, parse_band
+
+if TYPE_CHECKING:
+    from ..studies.sweep import SweepSetup
+    from ..studies.sweep_plots import SweepTable
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -57,7 +57,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="initial surfaces, any of measured,flat,random (measured needs --initial; random is scaled "
                         "to its RMS); every parameter set runs from each")
     g.add_argument("--steps", type=int, default=None,
-                   help="laps without --target (default 300; 75 with --initial); with targets they come from the targets")
+                   help=f"laps without --target (default {DEMO.steps}; {THESIS.steps} with --initial); with targets "
+                        "they come from the targets")
     g.add_argument("--chunk", type=int, default=None,
                    help="members per batched simulation (default: as many as keep a batch under 5e7 cells)")
     g.add_argument("--resume", action="store_true",
@@ -75,9 +76,11 @@ def _digest(a: np.ndarray) -> str:
 def _surfaces(args: argparse.Namespace, grid: common.Grid,
               names: tuple[str, ...] | None) -> tuple[dict[str, np.ndarray], dict[str, str]]:
     """Initial surfaces (ny, nx) in mm by name, and where each came from."""
+    from ..metrics.spectra import rms
+
     if names is None:
         h, source = common.initial_surface(args, grid)
-        name = "measured" if args.initial else (args.surface or "random")
+        name = "measured" if args.initial else (args.surface or SURFACES.surface)
         return {name: h}, {name: source}
     if args.surface is not None:
         raise InputError("--surface: not with --vary-initial (which names the initial surfaces)")
@@ -93,17 +96,23 @@ def _surfaces(args: argparse.Namespace, grid: common.Grid,
             out[name] = surfaces.flat(grid.nx, grid.ny, noise_mm=args.noise_mm, seed=args.seed)
             sources[name] = f"built-in flat noise_mm={args.noise_mm:g}"
         elif measured is None:
-            amplitude = 1.0 if args.amplitude_mm is None else args.amplitude_mm
+            amplitude = SURFACES.amplitude_mm("random", args.amplitude_mm)
             out[name] = surfaces.random(grid.nx, grid.ny, amplitude_mm=amplitude, seed=args.seed)
             sources[name] = f"built-in random amplitude_mm={amplitude:g}"
         else:
-            z = surfaces.random(grid.nx, grid.ny, amplitude_mm=1.0, seed=args.seed)
+            z = surfaces.random(grid.nx, grid.ny, amplitude_mm=SURFACES.random_amplitude_mm, seed=args.seed)
             out[name] = z * (rms(measured.ravel()) / rms(z.ravel()))
             sources[name] = f"built-in random scaled to the RMS of {args.initial} ({rms(measured.ravel()):.4g} mm)"
     return out, sources
 
 
 def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str, str]]:
+    from ..fit.problem import parse_target
+    from ..metrics.amplitude import crest_to_trough
+    from ..metrics.objectives import MultiTargetObjective
+    from ..metrics.spectra import DETERMINISTIC
+    from ..studies.sweep import SweepSetup
+
     initials = parse_initials(args.vary_initial) if args.vary_initial is not None else None
     grid = common.grid_from_args(args)
     objective = None
@@ -116,14 +125,12 @@ def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str,
         if args.steps is not None and args.steps != steps:
             raise InputError(f"--steps {args.steps}: the targets need {steps} laps from --start-lap (drop --steps)")
     else:
-        steps = common.check_steps(int(common.lab_or_demo(args, "steps")))
+        steps = check_steps(int(common.lab_or_demo(args, "steps")))
     found, sources = _surfaces(args, grid, initials)
     base = {"L0": float(common.lab_or_demo(args, "L0")), "b": float(common.lab_or_demo(args, "b")),
             "D": float(args.D), "Q": float(args.Q)}
     sweep_grid = SweepGrid(tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, base, tuple(found))
-    cut_row = grid.ny // 2 if args.cut_row is None else args.cut_row
-    if not 0 <= cut_row < grid.ny:
-        raise InputError(f"--cut-row {cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
+    cut_row = resolve_cut_row(args.cut_row, grid.ny)
     for h in found.values():
         crest_to_trough(h[cut_row], grid.dx_mm)  # refuses a grid too short for the amplitude filter
     setup = SweepSetup(sweep_grid, found, common.options_from_args(args), resolve_device(args.device), cut_row,
@@ -161,6 +168,7 @@ def _run_on_cluster(address: str, setup: SweepSetup, todo: list, asked: int | No
     members are cut into at least 4 chunks per worker (at most ``largest`` members each)."""
     from .. import distributed
     from ..studies import tasks
+    from ..studies.sweep import chunks
 
     with distributed.connect(address) as client:
         workers = distributed.worker_count(client)
@@ -182,6 +190,9 @@ def _run_on_cluster(address: str, setup: SweepSetup, todo: list, asked: int | No
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..studies.sweep import CSV_HEADER, ChunkRunner, chunk_params, chunks, default_chunk, format_rows
+    from ..studies.sweep_plots import read_table, write_sweep_plots
+
     if args.resume and args.out is None:
         raise InputError("--resume: give --out DIR, the folder of the interrupted sweep")
     setup, grid, sources = _setup(args)
@@ -203,8 +214,8 @@ def run(args: argparse.Namespace) -> int:
                 folder.add(format_rows(part, final, costs, setup.dx_mm), time.perf_counter() - t0)
                 progress.update(len(part))
         else:
-            chunk, cluster = _run_on_cluster(args.scheduler, setup, members[len(folder.rows):], args.chunk, chunk, folder,
-                                    progress)
+            chunk, cluster = _run_on_cluster(args.scheduler, setup, members[len(folder.rows):], args.chunk, chunk,
+                                             folder, progress)
     except KeyboardInterrupt:
         progress.close()
         print(f"wbwarp sweep interrupted: {len(folder.rows)} of {len(members)} members done, rows kept in "
@@ -214,24 +225,24 @@ def run(args: argparse.Namespace) -> int:
     table = read_table(folder.path / ROWS)
     plots = write_sweep_plots(folder.path, setup.grid, table)
     best = _best(table)
-    record = {
-        "command": "sweep",
-        "options": {k: v for k, v in vars(args).items() if k != "func"},
-        "definition": folder.definition,
-        "grid": setup.grid.as_dict(),
-        "members": len(members),
-        "chunk": chunk,
-        "cluster": cluster,  # this session's, with --scheduler
-        "initial_surfaces": sources,
-        "best": best,
-        "plots": [p.name for p in plots],
-        "device": device_description(setup.device),
-        "versions": common.versions(),
-        "wall_s": folder.wall_s,  # computing the chunks, all sessions together
-        "sessions": folder.sessions,
-        "members_per_s": len(members) / folder.wall_s if folder.wall_s > 0 else None,
-    }
-    write_json(folder.path / "sweep.json", record)
+    record = SweepRecord(
+        options={k: v for k, v in vars(args).items() if k != "func"},
+        definition=folder.definition,
+        grid=setup.grid.as_dict(),
+        members=len(members),
+        chunk=chunk,
+        cluster=cluster,  # this session's, with --scheduler
+        initial_surfaces=sources,
+        best=best,
+        plots=[p.name for p in plots],
+        device=device_description(setup.device),
+        versions=common.versions(),
+        wall_s=folder.wall_s,  # computing the chunks, all sessions together
+        sessions=folder.sessions,
+        members_per_s=len(members) / folder.wall_s if folder.wall_s > 0 else None,
+        invocation=invocation(args, "sweep"),
+    )
+    write_json(folder.path / SweepRecord.FILE, record.to_dict())
     folder.finish(Path(out), args.overwrite)
     summary = f"lowest cost {best['cost']:.6g} at member {best['member']}; " if best else ""
     print(f"wbwarp sweep done: {len(members)} members in {folder.wall_s:.2f} s on {setup.device}; "

@@ -20,12 +20,12 @@ and :meth:`SpectrumPlanner.import_wisdom` move it in and out.
 
 from __future__ import annotations
 
-import os
 import sys
 import threading
 
 import numpy as np
 
+from wbwarp.device import usable_cpu_count
 from wbwarp.errors import InputError
 
 
@@ -81,7 +81,7 @@ class SpectrumPlanner:
 
     def __init__(self, threads: int | None = None, effort: str = "FFTW_ESTIMATE") -> None:
         """``threads``: FFTW threads per plan (default: the CPUs this process may use)."""
-        self.threads = threads if threads is not None else len(os.sched_getaffinity(0))
+        self.threads = threads if threads is not None else usable_cpu_count()
         self.effort = effort
         self._plans: dict[tuple[int, int, np.dtype], pyfftw.FFTW] = {}
         self._lock = threading.Lock()
@@ -138,6 +138,37 @@ class SpectrumPlanner:
 
 PLANNER = SpectrumPlanner()
 """The process-wide planner used when a function is given no ``planner``."""
+
+
+class NumpyPlanner(SpectrumPlanner):
+    """A :class:`SpectrumPlanner` computing ``|rfft(z)|`` with numpy: each row's bits depend
+    on nothing else.
+
+    FFTW plans (even ``FFTW_ESTIMATE`` ones, which give the same bits from run to run) are
+    made per batch shape and may use several threads, so a profile's spectrum can round
+    differently in a batch of another size. A sweep that is interrupted and resumed with
+    other chunks must reproduce an uninterrupted run's rows bit for bit, so its metrics use
+    ``numpy.fft.rfft`` (pocketfft), row by row independent of the batch.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(threads=1)
+
+    def __reduce__(self) -> str:
+        """Pickled by name (it holds no state but a lock): a Dask worker uses its own :data:`DETERMINISTIC`."""
+        return "DETERMINISTIC"
+
+    def rfft_magnitude(self, z: np.ndarray, centre: bool = False) -> np.ndarray:
+        """``|rfft(z)|`` along the last axis (float64): shape (..., nx // 2 + 1);
+        ``centre`` removes each row's mean first."""
+        rows = np.asarray(z, dtype=np.float64)
+        if centre:
+            rows = rows - rows.mean(axis=-1, keepdims=True)
+        return np.abs(np.fft.rfft(rows, axis=-1))
+
+
+DETERMINISTIC = NumpyPlanner()
+"""The planner of the studies' metrics (batch-independent bits)."""
 
 
 def _planner(planner: SpectrumPlanner | None) -> SpectrumPlanner:

@@ -6,8 +6,7 @@
   thesis model's growth table (simulated, row n = lap 5 + n);
 - :mod:`.speeds`, :mod:`.speeds_plots`: ``wbwarp speeds`` (one fit per wheel speed, all
   speeds in one evaluator);
-- :mod:`.report`, :mod:`.report_figures`: ``wbwarp report``;
-- :mod:`.spectra`: process-independent spectra for the sweep's metrics.
+- :mod:`.report`, :mod:`.report_figures`: ``wbwarp report``.
 
 Importing this package imports none of them (the command modules import what they use).
 """
