@@ -151,6 +151,7 @@ class SimulateRecord(RunRecord):
     steps_requested: int = 0
     steps_done: int = 0
     start_lap: int = 0
+    start_lap_source: str = ""
     initial: str = ""
     initial_file: str | None = None
     grid: dict[str, Any] = field(default_factory=dict)
@@ -197,6 +198,7 @@ class FitRecord(RunRecord):
     band: str | None = None
     steps: int = 0
     start_lap: int = 0
+    start_lap_source: str = ""
     targets: list[dict[str, Any]] = field(default_factory=list)
     initial: str = ""
     initial_file: str | None = None
@@ -230,6 +232,7 @@ class SweepRecord(RunRecord):
     members: int = 0
     chunk: int = 0
     cluster: dict[str, Any] | None = None
+    start_lap_source: str = ""
     initial_surfaces: dict[str, str] = field(default_factory=dict)
     best: dict[str, Any] | None = None
     plots: list[str] = field(default_factory=list)

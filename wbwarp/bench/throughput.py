@@ -21,6 +21,8 @@ from ..params import ModelOptions, ModelParams
 from ..simulation import Simulation, state_bytes
 
 LADDER = [(1, 1, 4450), (10, 1, 4450), (1000, 1, 4450), (10, 40, 4450), (4, 4096, 4096), (1, 16384, 16384), (1, 32768, 32768)]
+#: The shapes issue 12's table needs, for a short GPU campaign (``--ladder issue12``).
+ISSUE12_LADDER = [(10, 1, 4450), (1000, 1, 4450), (4, 4096, 4096), (1, 16384, 16384)]
 CPU_LADDER = [(1, 1, 4450), (10, 1, 4450), (1, 512, 512), (10, 40, 4450)]
 
 
@@ -50,6 +52,8 @@ class StepResult:
     bound_fraction: float | None
     state_bytes: int
     peak_mempool_bytes: int | None
+    stencil: str = "auto"
+    landing_pass: bool = False
 
 
 def copy_bandwidth(device: str, nbytes: int = 1 << 31, repeats: int = 20) -> float:
@@ -73,7 +77,7 @@ def copy_bandwidth(device: str, nbytes: int = 1 << 31, repeats: int = 20) -> flo
 
 
 def time_steps(shape: tuple[int, int, int], options: ModelOptions, device: str, seconds: float = 1.0,
-               copy_Bps: float | None = None) -> StepResult:
+               copy_Bps: float | None = None, stencil: str = "auto", landing_pass: bool = False) -> StepResult:
     """Median-free simple timing: warm up, then run enough steps to fill ``seconds``."""
     m, ny, nx = shape
     rng = np.random.default_rng(0)
@@ -81,7 +85,8 @@ def time_steps(shape: tuple[int, int, int], options: ModelOptions, device: str, 
     col = rng.normal(0, 0.5, size=ny).astype(options.dtype)
     h = (row[None, :] + col[:, None])[None]  # cheap to build at 1e9 cells, still 2-D
     params = ModelParams.broadcast(m, L0=np.linspace(300, 400, m), b=50.0, D=1.2, Q=0.2)
-    sim = Simulation(np.broadcast_to(h, shape), params, options, device=device)
+    sim = Simulation(np.broadcast_to(h, shape), params, options, device=device, stencil=stencil,
+                     landing_pass=landing_pass)
     del h
     sim.run(13)
     sim.synchronize()
@@ -101,7 +106,7 @@ def time_steps(shape: tuple[int, int, int], options: ModelOptions, device: str, 
         peak = int(wp.get_mempool_used_mem_high(device))
     result = StepResult(shape, options.dtype, options.scheme, options.landing, steps, dt, rate, gbps,
                         rate * minimum_bytes(options.dtype) / copy_Bps if copy_Bps else None,
-                        state_bytes(shape, options.dtype, options.landing), peak)
+                        state_bytes(shape, options.dtype, options.landing), peak, stencil, landing_pass)
     del sim
     return result
 
@@ -123,29 +128,19 @@ def as_row(r: StepResult) -> dict:
 
 def breakdown(shape: tuple[int, int, int], dtype: str, device: str, steps: int = 50) -> dict[str, float]:
     """Seconds per launch of the fused kernel, of creep alone and of saltation alone."""
-    from ..kernels import get_kernels
-
     m, ny, nx = shape
     sim = Simulation(np.zeros((ny, nx), dtype=dtype) + np.arange(nx, dtype=dtype) % 7 * 0.1,
                      ModelParams.broadcast(m, L0=350.0, b=50.0), ModelOptions(dtype=dtype), device=device)
-    step, _ = get_kernels(dtype, "nearest")
     out = {}
-    for name, flags in {"fused": (1, 1, 1), "creep_only": (1, 1, 0), "saltation_only": (1, 0, 1), "copy_only": (0, 0, 0)}.items():
-        args = [sim._flat_g[0], sim._flat_n[0], sim._flat_g[1], sim._flat_n[1], sim._flat_n[2], *sim._par, nx, ny, *flags, 0, 1]
-        wp.launch(step, dim=sim.site_count, inputs=args, device=device)
-        wp.synchronize_device(device)
+    variants = {name: (flags, 256) for name, flags in
+                {"fused": (1, 1, 1), "creep_only": (1, 1, 0), "saltation_only": (1, 0, 1), "copy_only": (0, 0, 0)}.items()}
+    variants |= {f"fused_block{block}": ((1, 1, 1), block) for block in (128, 512, 1024)}
+    for name, (flags, block) in variants.items():
+        sim.launch(1, flags, block)
+        sim.synchronize()
         t0 = time.perf_counter()
         for _ in range(steps):
-            wp.launch(step, dim=sim.site_count, inputs=args, device=device)
-        wp.synchronize_device(device)
+            sim.launch(1, flags, block)
+        sim.synchronize()
         out[name] = (time.perf_counter() - t0) / steps
-    fused = [sim._flat_g[0], sim._flat_n[0], sim._flat_g[1], sim._flat_n[1], sim._flat_n[2], *sim._par, nx, ny, 1, 1, 1, 0, 1]
-    for block in (128, 512, 1024):
-        wp.launch(step, dim=sim.site_count, inputs=fused, device=device, block_dim=block)
-        wp.synchronize_device(device)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            wp.launch(step, dim=sim.site_count, inputs=fused, device=device, block_dim=block)
-        wp.synchronize_device(device)
-        out[f"fused_block{block}"] = (time.perf_counter() - t0) / steps
     return out

@@ -28,9 +28,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                        "achieved fraction of the copy bandwidth measured in the same run, and whole PSO fits; print a "
                        "table and write JSON. On the CPU the defaults take about a minute; on CUDA a few minutes.")
     p.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:N (default auto)")
-    p.add_argument("--ladder", choices=["full", "cpu"], default=None,
-                   help="shapes to time: full (up to 32768 x 32768) or cpu (small shapes) (default: full on CUDA, cpu "
-                        "on the CPU)")
+    p.add_argument("--ladder", choices=["full", "cpu", "issue12"], default=None,
+                   help="shapes to time: full (up to 32768 x 32768), cpu (small shapes) or issue12 (only the shapes of "
+                        "issue 12's table) (default: full on CUDA, cpu on the CPU)")
     p.add_argument("--dtypes", default="float32,float64", help="height precisions to time, comma-separated "
                    "(default float32,float64)")
     p.add_argument("--schemes", default=",".join(SCHEMES), help=f"step orders to time (default {','.join(SCHEMES)})")
@@ -45,6 +45,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reference", action="store_true", help="also time the numpy reference on each small shape")
     p.add_argument("--data", type=Path, default=None, help="lab data folder (default $WBWARP_DATA or ../shared/data)")
     p.add_argument("--breakdown", action="store_true", help="time creep-only / saltation-only launches on a large shape")
+    p.add_argument("--landscape", type=int, default=None,
+                   help="members of the timed L0 x b landscape of the thesis problem (default 1e6 on CUDA, 256 on the "
+                        "CPU; 0: none)")
+    p.add_argument("--landscape-chunk", type=int, default=62_500, help="members per batched simulation of the landscape")
+    p.add_argument("--peer", choices=["auto", "none"], default="auto",
+                   help="time the same lap in PyTorch (roll + scatter_add) when torch is present (default auto)")
     p.add_argument("--out", "--json", dest="out", type=Path, default=None, metavar="FILE.json",
                    help="output JSON (default wbwarp-out/bench-<date>-<time>.json; --json is the old name)")
     p.set_defaults(func=run)
@@ -57,7 +63,7 @@ def _fmt_rate(r: float) -> str:
 def run(args: argparse.Namespace) -> int:
     import warp as wp
 
-    from ..bench import fits, throughput
+    from ..bench import fits, landscape, summary, throughput, torch_peer
     from ..simulation import state_bytes
 
     device = resolve_device(args.device)
@@ -67,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
     fit_specs = [_fit_spec(s) for s in filter(None, (defaults["fits"] if args.fits is None else args.fits).split(","))]
     out = args.out or common.default_out("bench").with_suffix(".json")
     check_output_file(out)
-    ladder = throughput.LADDER if (args.ladder or defaults["ladder"]) == "full" else throughput.CPU_LADDER
+    ladder = {"full": throughput.LADDER, "cpu": throughput.CPU_LADDER, "issue12": throughput.ISSUE12_LADDER}[
+        args.ladder or defaults["ladder"]]
     data = args.data or Path(os.environ.get("WBWARP_DATA", Path.cwd().parent / "shared" / "data"))
     copy_Bps = throughput.copy_bandwidth(device, nbytes=int(defaults["copy_bytes"]))
     info = device_description(device)
@@ -102,17 +109,48 @@ def run(args: argparse.Namespace) -> int:
             rate = throughput.time_reference(shape)
             report["reference"].append({"shape": shape, "site_updates_per_s": rate})
             print(f"numpy reference {shape}: {_fmt_rate(rate)} site-updates/s")
-    for p, i in fit_specs:
+    runs = [(p, i, "auto") for p, i in fit_specs]
+    if is_cuda and fit_specs:
+        runs.append((max(p for p, _ in fit_specs), 10, "host"))  # the host pyFFTW path, same run, for the split
+    for p, i, spectra in runs:
         if sys.stdout.isatty():
             print(f"fit {p} x {i}: running ...", end="\r", flush=True)
-        f = fits.time_fit(p, i, data, device)
+        f = fits.time_fit(p, i, data, device, spectra)
         report["fits"].append(f)
         share = ", ".join(f"{k} {100 * v:.0f}%" for k, v in f["share"].items())
-        print(f"fit {p} x {i}: {f['wall_s']:.2f} s, {f['evaluations_per_s']:.0f} evaluations/s, best cost {f['best_cost']:.3f} ({share})")
+        print(f"fit {p} x {i} (spectra on {f['spectra']}): {f['wall_s']:.2f} s, {f['evaluations_per_s']:.0f} "
+              f"evaluations/s, best cost {f['best_cost']:.3f} ({share})", flush=True)
+    report["variants"] = []
+    thin, wide = ((1000, 1, 4450), (4, 4096, 4096)) if is_cuda else ((10, 1, 4450), (1, 512, 512))
+    for shape, dtype, stencil, landing_pass in ((thin, "float64", "auto", False), (thin, "float64", "9-point", False),
+                                                (thin, "float64", "auto", True), (wide, "float32", "auto", False),
+                                                (wide, "float32", "auto", True)):
+        r = throughput.as_row(throughput.time_steps(shape, ModelOptions(dtype=dtype), device, seconds, copy_Bps,
+                                                    stencil, landing_pass))
+        report["variants"].append(r)
+        print(f"kernel variant {shape} {dtype} stencil {stencil}, landing {'own pass' if landing_pass else 'fused'}: "
+              f"{_fmt_rate(r['site_updates_per_s'])} site-updates/s, {100 * (r['bound_fraction'] or 0):.1f}% of bound",
+              flush=True)
+    members = args.landscape if args.landscape is not None else (1_000_000 if is_cuda else 256)
+    if members:
+        report["landscape"] = landscape.time_landscape(members, data, device, args.landscape_chunk)
+        ls = report["landscape"]
+        print(f"landscape {ls['members']} members x {ls['laps']} laps (chunks of {ls['chunk']}, spectra on "
+              f"{ls['spectra']}): {ls['wall_s']:.2f} s, {_fmt_rate(ls['site_updates_per_s'])} site-updates/s, "
+              f"best cost {ls['best_cost']:.3f}", flush=True)
+    if args.peer == "auto":
+        report["peer"] = [torch_peer.time_torch_step(shape, "float32" if shape[1] > 1 else "float64", device, seconds)
+                          for shape in ((1000, 1, 4450), (4, 4096, 4096))]
+        for r in report["peer"]:
+            print("pytorch peer: " + (r["skipped"] if "skipped" in r else
+                  f"{tuple(r['shape'])} {r['dtype']}: {_fmt_rate(r['site_updates_per_s'])} site-updates/s "
+                  f"(torch {r['torch']}, max error vs reference {r['max_error_vs_reference_mm']:.1e} mm)"))
     if args.thesis_loop:
         report["thesis_loop"] = fits.time_thesis_loop(data, args.thesis_loop)
         print(f"thesis-style loop: {report['thesis_loop']['seconds_per_evaluation']:.2f} s per evaluation, "
               f"{report['thesis_loop']['scaled_to_1000_s']:.0f} s scaled to 1000")
+    report["issue12"] = summary.issue12_table(report)
+    print(summary.format_table(report["issue12"]))
     write_json(out, report)
     print(f"wrote {out}")
     return 0

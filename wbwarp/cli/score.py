@@ -22,8 +22,9 @@ def add_target_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("targets and objective")
     g.add_argument("--target", action="append", default=[], metavar="FILE@LAP",
                    help="measured profile after lap LAP (repeatable: several laps combine into one cost)")
-    g.add_argument("--start-lap", type=int, default=THESIS.start_lap,
-                   help=f"lap of the initial surface (default {THESIS.start_lap}, the thesis's)")
+    g.add_argument("--start-lap", type=int, default=None,
+                   help="lap of the initial surface (default: the lap in the --initial file's name, lapNN or "
+                        f"VueltaNN, else {THESIS.start_lap}, the thesis's)")
     g.add_argument("--objective", choices=sorted(OBJECTIVES), default="direct", help="cost function (default direct, the thesis's)")
     g.add_argument("--band", default=None, metavar="LO:HI",
                    help="wavelength band in mm for band/logpsd (default 0.5-2 x the measured peak wavelength)")
@@ -42,21 +43,24 @@ def parse_band(text: str | None) -> tuple[float, float] | None:
     return lo, hi
 
 
-def build_problem(args: argparse.Namespace) -> Problem:
-    """The options' values as a :class:`~wbwarp.fit.problem.Problem` (the lab's grid by default)."""
+def build_problem(args: argparse.Namespace, members: int = 1) -> Problem:
+    """The options' values as a :class:`~wbwarp.fit.problem.Problem` (the lab's grid by
+    default); the grid is refused when ``members`` surfaces of it cannot fit."""
     from ..fit.problem import Problem, parse_target
 
     if args.initial is not None and not args.target:
         raise InputError("--target FILE@LAP is required with --initial")
     if args.target and args.initial is None:
         raise InputError("--initial FILE is required with --target")
-    grid = common.grid_from_args(args)
+    start, start_source = common.start_lap(args, default=THESIS.start_lap)
+    grid = common.grid_from_args(args, members)
     initial, source = common.initial_surface(args, grid)
-    targets = [parse_target(t, grid.nx, grid.dx_mm, args.start_lap) for t in args.target]
-    problem = Problem.from_lab(initial, [(t.profile, t.lap) for _, t in targets], grid, start_lap=args.start_lap,
+    targets = [parse_target(t, grid.nx, grid.dx_mm, start) for t in args.target]
+    problem = Problem.from_lab(initial, [(t.profile, t.lap) for _, t in targets], grid, start_lap=start,
                                objective=args.objective, band=parse_band(args.band), options=common.options_from_args(args),
                                cut_row=resolve_cut_row(args.cut_row, grid.ny))
-    return replace(problem, initial_source=source, target_sources=tuple(str(p) for p, _ in targets))
+    return replace(problem, initial_source=source, target_sources=tuple(str(p) for p, _ in targets),
+                   start_lap_source=start_source)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -75,8 +79,9 @@ def run(args: argparse.Namespace) -> int:
     if not args.target:
         raise InputError("--target FILE@LAP is required (and --initial FILE)")
     problem = build_problem(args)
-    values = {"L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
+    values = {"L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q, "c": args.c}
     params = ModelParams.broadcast(1, **values)
+    common.check_params(params, args, problem.initial, problem.steps)
     evaluator = Evaluator(problem, device=args.device)
     result = evaluator.evaluate(params)
     cost = float(result.costs[0])
@@ -91,7 +96,8 @@ def run(args: argparse.Namespace) -> int:
     out = {
         "cost": cost, "objective": args.objective, "params": params.as_dict(0),
         "L0_mod_nx": float(np.mod(params.L0[0], problem.grid.nx)),
-        "steps": evaluator.steps, "start_lap": problem.start_lap, "grid": vars(problem.grid),
+        "steps": evaluator.steps, "start_lap": problem.start_lap,
+        "start_lap_source": problem.start_lap_source, "grid": vars(problem.grid),
         "options": problem.options.as_dict(), "device": evaluator.device_used,
         "targets": per_lap,
     }

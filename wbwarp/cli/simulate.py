@@ -39,7 +39,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--steps", type=int, default=None,
                    help=f"laps to simulate (default {DEMO.steps}; {THESIS.steps} with --initial)")
     g.add_argument("--start-lap", type=int, default=None,
-                   help=f"lap number of the initial surface (default {DEMO.start_lap}; {THESIS.start_lap} with --initial)")
+                   help="lap number of the initial surface (default: the lap in the --initial file's name, lapNN "
+                        f"or VueltaNN, else {THESIS.start_lap} with --initial and {DEMO.start_lap} without)")
     g.add_argument("--save-every", type=int, default=None,
                    help="save the cut profile every N laps (default: steps/10, and the laps of the measured "
                         "lapNN.txt files beside --initial)")
@@ -92,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
     if args.save_every is not None and args.save_every < 1:
         raise FieldError("save_every", args.save_every, "must be >= 1")
     save_every = args.save_every or max(1, steps // 10)
-    start_lap = int(common.lab_or_demo(args, "start_lap"))
+    start_lap, start_lap_source = common.start_lap(args, default=DEMO.start_lap)
     cut_row = resolve_cut_row(args.cut_row, grid.ny)
     if args.fields is None and args.fields_every is not None:
         raise InputError("--fields-every: needs --fields DIR.zarr")
@@ -104,7 +105,9 @@ def run(args: argparse.Namespace) -> int:
 
         check_destination(args.fields, args.overwrite)
     h0, source = common.initial_surface(args, grid)
-    params = ModelParams.broadcast(1, L0=common.lab_or_demo(args, "L0"), b=common.lab_or_demo(args, "b"), D=args.D, Q=args.Q)
+    params = ModelParams.broadcast(1, L0=common.lab_or_demo(args, "L0"), b=common.lab_or_demo(args, "b"), D=args.D, Q=args.Q,
+                                    c=args.c)
+    common.check_params(params, args, h0, steps)
     options = common.options_from_args(args)
     out = args.out or common.default_out("simulate")
 
@@ -169,6 +172,7 @@ def run(args: argparse.Namespace) -> int:
             steps_requested=steps,
             steps_done=sim.step,
             start_lap=start_lap,
+            start_lap_source=start_lap_source,
             initial=source,
             initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
             grid={"nx": grid.nx, "ny": grid.ny, "dx_mm": grid.dx_mm},

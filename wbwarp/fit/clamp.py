@@ -16,7 +16,7 @@ from .problem import Problem
 
 
 def clamp_fraction(problem: Problem, params: ModelParams) -> np.ndarray:
-    """Per member: jumps whose length L0 + b*h was negative, over all cells and laps of the
+    """Per member: jumps whose length L0 + b*h (+ c*slope) was negative, over all cells and laps of the
     problem's run (from its start lap to its last target lap), as a fraction in [0, 1].
 
     The run is the float64 numpy reference of the problem's scheme; h is the field the
@@ -25,10 +25,10 @@ def clamp_fraction(problem: Problem, params: ModelParams) -> np.ndarray:
     """
     h = np.repeat(problem.initial[None], params.members, axis=0)
     cut = np.zeros(params.members)
-    L0, b = params.L0[:, None, None], params.b[:, None, None]
     for _ in range(problem.steps):
-        source = h - params.Q[:, None, None] if problem.options.scheme == "paper" else reference.creep(h, params.D)
-        cut += np.count_nonzero(L0 + b * source < 0, axis=(1, 2))
+        height = h if problem.options.scheme == "paper" else reference.creep(h, params.D)
+        source = h - params.Q[:, None, None] if problem.options.scheme == "paper" else height
+        cut += np.count_nonzero(reference.jump_length(source, params, "allow", height) < 0, axis=(1, 2))
         h = reference.step(h, params, problem.options)
     return cut / max(problem.steps * h[0].size, 1)
 
@@ -37,7 +37,7 @@ def clamp_report(problem: Problem, best: dict[str, float]) -> dict[str, float | 
     """The clamp fraction of the run at ``best`` and at L0 mod nx, and whether the two agree."""
     nx = problem.initial.shape[1]
     mod = float(np.mod(best["L0"], nx))
-    both = ModelParams.broadcast(2, L0=[best["L0"], mod], b=best["b"], D=best["D"], Q=best["Q"])
+    both = ModelParams.broadcast(2, **{**best, "L0": np.array([best["L0"], mod])})
     f, f_mod = (float(v) for v in clamp_fraction(problem, both))
     same = problem.options.backward == "allow" or (f == 0.0 and f_mod == 0.0)
     note = ("L0 and L0 mod nx give the same run (no jump is clamped in either)" if same else

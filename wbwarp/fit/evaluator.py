@@ -43,10 +43,19 @@ class Evaluation:
 class Evaluator:
     """Profiles and costs of batches of parameters for one or several problems.
 
-    ``device``: ``auto``, ``cpu``, ``cuda`` or ``cuda:N``.
+    ``device``: ``auto``, ``cpu``, ``cuda`` or ``cuda:N``. ``spectra``: where the costs
+    of :meth:`costs` are computed: ``device`` (the cut profiles stay on the device and
+    only the M costs come back, :class:`~wbwarp.metrics.device_spectra.DeviceCosts`;
+    for batches whose members share one problem), ``host`` (pyFFTW), or ``auto``
+    (the device when the simulation runs on CUDA).
     """
 
-    def __init__(self, problems: Problem | Sequence[Problem], device: str = "auto") -> None:
+    def __init__(self, problems: Problem | Sequence[Problem], device: str = "auto", spectra: str = "auto") -> None:
+        if spectra not in ("auto", "host", "device"):
+            raise InputError(f"spectra {spectra!r}: must be auto, host or device")
+        self.spectra = spectra
+        self._device_costs: dict[int, object] = {}
+        self._profile_buffers: dict[int, dict[int, object]] = {}
         self.problems: tuple[Problem, ...] = (problems,) if isinstance(problems, Problem) else tuple(problems)
         if not self.problems:
             raise InputError("problems: need at least one")
@@ -101,6 +110,30 @@ class Evaluator:
             return self.problems[int(assign[0])].initial
         return np.stack([self.problems[int(k)].initial for k in assign])
 
+    def spectra_on_device(self) -> bool:
+        """Whether :meth:`costs` computes the costs on the simulation's device."""
+        if self.spectra == "auto":
+            import warp as wp
+
+            from ..device import resolve_device
+
+            return wp.get_device(self._sim.device if self._sim is not None else resolve_device(self.device)).is_cuda
+        return self.spectra == "device"
+
+    def _start(self, params: ModelParams, a: np.ndarray, initial: np.ndarray | None):
+        """The simulation of this batch at the start lap (buffers reused while M stays)."""
+        from ..simulation import Simulation
+
+        h0 = self._surfaces(a, initial)
+        if self._sim is None or self._sim.members != params.members:
+            self._sim = Simulation(h0, params, self.problems[0].options, device=self.device)
+        elif self._uploaded is not None and self._uploaded.shape == h0.shape and np.array_equal(self._uploaded, h0):
+            self._sim.reset(params=params)
+        else:
+            self._sim.reset(heights=h0, params=params)
+        self._uploaded = h0
+        return self._sim
+
     def profiles(self, params: ModelParams, assign: int | Sequence[int] | np.ndarray | None = None,
                  initial: np.ndarray | None = None) -> dict[int, np.ndarray]:
         """Run every member; {lap: cut profiles (M, nx) float64 mm} at each target lap.
@@ -108,18 +141,9 @@ class Evaluator:
         ``assign``: the problem of each member (an index, or one per member; default 0);
         ``initial``: per-member initial surfaces (M, ny, nx) mm instead of the problems'.
         """
-        from ..simulation import Simulation
-
         a = self._assign(assign, params.members)
-        h0 = self._surfaces(a, initial)
+        self._start(params, a, initial)
         first = self.problems[0]
-        if self._sim is None or self._sim.members != params.members:
-            self._sim = Simulation(h0, params, first.options, device=self.device)
-        elif self._uploaded is not None and self._uploaded.shape == h0.shape and np.array_equal(self._uploaded, h0):
-            self._sim.reset(params=params)
-        else:
-            self._sim.reset(heights=h0, params=params)
-        self._uploaded = h0
         out: dict[int, np.ndarray] = {}
         for lap in self.laps:
             t0 = time.perf_counter()
@@ -155,5 +179,34 @@ class Evaluator:
 
     def costs(self, params: ModelParams, assign: int | Sequence[int] | np.ndarray | None = None,
               initial: np.ndarray | None = None) -> np.ndarray:
-        """Costs (M,) of a batch (see :meth:`profiles`)."""
-        return self.evaluate(params, assign, initial).costs
+        """Costs (M,) of a batch (see :meth:`profiles`); on the device when
+        :meth:`spectra_on_device` and every member has the same problem."""
+        a = self._assign(assign, params.members)
+        if a.size and np.all(a == a[0]) and self.spectra_on_device():
+            return self._costs_on_device(params, int(a[0]), a, initial)
+        return self.evaluate(params, a, initial).costs
+
+    def _costs_on_device(self, params: ModelParams, k: int, a: np.ndarray, initial: np.ndarray | None) -> np.ndarray:
+        """Costs against problem ``k`` with the cut profiles kept on the device."""
+        from ..metrics.device_spectra import DeviceCosts
+
+        sim = self._start(params, a, initial)
+        problem = self.problems[k]
+        dc = self._device_costs.get(k)
+        if dc is None or dc.device != sim.device:
+            dc = self._device_costs[k] = DeviceCosts(problem.objective, problem.initial.shape[1], sim.device)
+            self._profile_buffers[k] = {}
+        buffers = self._profile_buffers[k]
+        if any(b.shape[0] < sim.members for b in buffers.values()) or len(buffers) != len(set(dc.laps)):
+            buffers = self._profile_buffers[k] = {lap: dc.profile_buffer(sim.members) for lap in set(dc.laps)}
+        t0 = time.perf_counter()
+        for lap in sorted(buffers):
+            sim.run(lap - problem.start_lap - sim.step)
+            sim.cut_profiles_into(buffers[lap], self.cut_row)
+        sim.synchronize()
+        t1 = time.perf_counter()
+        c = dc.costs(buffers, sim.members)
+        self.timings.simulate_s += t1 - t0
+        self.timings.objective_s += time.perf_counter() - t1
+        self.timings.evaluations += params.members
+        return c

@@ -67,7 +67,8 @@ class Problem:
     ``initial``: (ny, nx) mm at lap ``start_lap``; ``objective``: the targets and how
     they are compared; ``cut_row``: the simulated row compared with the targets
     (``None``: ny // 2); ``initial_source`` / ``target_sources``: where the surface and
-    each target came from (for records); ``name``: a label (e.g. the speed folder).
+    each target came from (for records); ``name``: a label (e.g. the speed folder);
+    ``start_lap_source``: where the start lap came from (for records).
     """
 
     initial: np.ndarray
@@ -79,6 +80,7 @@ class Problem:
     initial_source: str = "array"
     target_sources: tuple[str, ...] = ()
     name: str = ""
+    start_lap_source: str = "given"
 
     def __post_init__(self) -> None:
         h = np.asarray(self.initial, dtype=np.float64)
