@@ -49,7 +49,7 @@ def test_fields_are_the_simulated_heights(run_argv: list[str], device: str, tmp_
         np.testing.assert_array_equal(ds.height.sel(lap=5 + s).values, reference[s])  # bit for bit
     np.testing.assert_array_equal(ds.height.isel(lap=-1).values, np.load(tmp_path / "out" / "final.npy"))
     assert ds.attrs["complete"] is True and ds.attrs["frames"] == 8 and ds.attrs[MARK] == 1
-    assert ds.attrs["params"] == {"L0": 30.0, "b": 4.0, "D": 1.2, "Q": 0.2}
+    assert ds.attrs["params"] == {"L0": 30.0, "b": 4.0, "D": 1.2, "Q": 0.2, "c": 0.0}
     assert ds.attrs["grid"] == {"nx": 300, "ny": 20, "dx_mm": 1.0} and ds.attrs["fields_every"] == 4
     assert ds.height.encoding["chunks"] == (8, 20, min(TILE, 300))
     record = json.loads((tmp_path / "out" / "run.json").read_text())

@@ -142,6 +142,7 @@ def _on_cluster(address: str, problem, grid: LandscapeGrid, chunk: int, device: 
     """The landscape's chunks as Dask tasks (the same chunks as here, so the same costs);
     Ctrl-C keeps every chunk finished, as :func:`compute_landscape` does."""
     from .. import distributed
+    from ..fit.landscape import Landscape
     from ..studies import tasks
 
     flat = np.full(grid.members, np.nan)
