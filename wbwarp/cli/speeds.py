@@ -179,10 +179,11 @@ def _run(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
     from ..studies.speeds import run_global_study, run_study
 
     pso = parse_pso_options(args.pso)
-    if args.scheduler is not None and (args.method or "global") != "pso":
+    method = args.method or ("global" if setup.space.dims <= 2 else "pso")
+    if args.scheduler is not None and method != "pso":
         raise InputError("--scheduler: runs the lockstep swarms of --method pso on a cluster; the global method "
                          "runs here (drop --scheduler, or add --method pso)")
-    if (args.method or "global") == "pso":
+    if method == "pso":
         progress = bar(args.iters, "speeds", "iter", quiet=args.quiet)
 
         def on_iteration(i: int, best: list[float]) -> None:
