@@ -162,6 +162,7 @@ class SimulateRecord(RunRecord):
     cut_row: int = 0
     seed: int = 0
     rrd: str | None = None
+    fields: dict[str, Any] | None = None
     site_updates_per_s: float | None = None
     total_height_before_mm: float | None = None
     total_height_after_mm: float | None = None
@@ -230,6 +231,7 @@ class SweepRecord(RunRecord):
     grid: dict[str, Any] = field(default_factory=dict)
     members: int = 0
     chunk: int = 0
+    cluster: dict[str, Any] | None = None
     start_lap_source: str = ""
     initial_surfaces: dict[str, str] = field(default_factory=dict)
     best: dict[str, Any] | None = None

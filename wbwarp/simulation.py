@@ -14,7 +14,6 @@ Example::
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Iterable
 
 import numpy as np
@@ -306,11 +305,17 @@ class Simulation:
             self._rows[rows] = (dev, host)
         return self._rows[rows]
 
-    def _read_rows(self, row0: int, rows: int) -> np.ndarray:
+    def materialize(self, out: wp.array, row0: int = 0) -> None:
+        """Queue the heights (mm) of rows ``row0 .. row0 + out.shape[1] - 1`` into ``out``
+        (M, rows, nx) on this device; on CUDA the launch is asynchronous (stream order)."""
         g, n, pending = self._state()
-        out, host = self._rows_buffers(rows)
-        wp.launch(self._materialize, dim=out.shape, inputs=[g.reshape(-1), n.reshape(-1), self._par[3], pending, self.shape[1], row0, out],
+        wp.launch(self._materialize, dim=out.shape,
+                  inputs=[g.reshape(-1), n.reshape(-1), self._par[3], pending, self.shape[1], row0, out],
                   device=self.device)
+
+    def _read_rows(self, row0: int, rows: int) -> np.ndarray:
+        out, host = self._rows_buffers(rows)
+        self.materialize(out, row0)
         if host is None:
             return out.numpy().copy()
         wp.copy(host, out)

@@ -24,6 +24,7 @@ from ..defaults import default_bounds
 from ..errors import InputError
 from ..params import PARAM_NAMES, ModelParams
 from . import common
+from .scheduler import add_scheduler_option
 from .score import add_target_options, build_problem
 
 if TYPE_CHECKING:
@@ -52,6 +53,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--basins", type=int, default=10, help="distinct local minima listed (default 10)")
     g.add_argument("--separation", type=int, default=2, help="grid steps between two distinct minima (default 2)")
     g.add_argument("--margin", type=float, default=0.05, help="confidence region: relative cost margin (default 0.05)")
+    add_scheduler_option(p)
     common.add_output_options(p, "landscape")
     g2 = p.add_argument_group("Rerun recording")
     g2.add_argument("--rrd", type=Path, default=None, metavar="FILE", help="also write the heatmap as a Rerun recording")
@@ -136,6 +138,32 @@ def _record_rrd(landscape: Landscape) -> bytes:
     return binary.read(flush=False) or b""
 
 
+def _on_cluster(address: str, problem, grid: LandscapeGrid, chunk: int, device: str, progress) -> Landscape:
+    """The landscape's chunks as Dask tasks (the same chunks as here, so the same costs);
+    Ctrl-C keeps every chunk finished, as :func:`compute_landscape` does."""
+    from .. import distributed
+    from ..fit.landscape import Landscape
+    from ..studies import tasks
+
+    flat = np.full(grid.members, np.nan)
+
+    def arrived(k: int, costs: np.ndarray) -> None:
+        members = grid.chunk_members(k, chunk)
+        flat[members] = costs
+        progress.update(members.size)
+
+    interrupted = False
+    with distributed.connect(address) as client:
+        workers = distributed.worker_count(client)
+        progress.set_description(f"landscape on {workers} Dask worker{'s' if workers > 1 else ''}")
+        try:
+            distributed.map_unordered(client, tasks.landscape_chunk, (problem, grid, chunk, device),
+                                      range(grid.chunk_count(chunk)), arrived)
+        except KeyboardInterrupt:
+            interrupted = True
+    return Landscape(grid, flat.reshape(grid.shape), interrupted)
+
+
 def run(args: argparse.Namespace) -> int:
     from ..device import device_description
     from ..fit.evaluator import Evaluator
@@ -158,7 +186,10 @@ def run(args: argparse.Namespace) -> int:
     rrd_claim = common.recording_claim(args, dest)
     with dest as tmp:
         progress = bar(grid.members, "landscape", "run", quiet=args.quiet)
-        landscape = compute_landscape(evaluator, grid, chunk, 0, lambda _k, m: progress.update(m.size))
+        if args.scheduler is None:
+            landscape = compute_landscape(evaluator, grid, chunk, 0, lambda _k, m: progress.update(m.size))
+        else:
+            landscape = _on_cluster(args.scheduler, problem, grid, chunk, args.device, progress)
         progress.close()
         np.save(tmp / "landscape.npy", landscape.costs)
         basins = _write_basins(tmp / "basins.csv", landscape, args.basins, args.separation)
@@ -184,7 +215,7 @@ def run(args: argparse.Namespace) -> int:
             "initial": problem.initial_source, "targets": list(problem.target_sources), "grid": vars(problem.grid),
             "options": problem.options.as_dict(), "device": device_description(evaluator.device_used),
             "timings_s": vars(evaluator.timings), "versions": common.versions(),
-            "rrd": common.recording_path(args),
+            "rrd": common.recording_path(args), "scheduler": args.scheduler,
         }
         write_record(tmp / "landscape.json", record)
     state = "interrupted" if landscape.interrupted else "done"

@@ -8,18 +8,22 @@ import csv
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..output import write_record
 from ..defaults import DEMO, THESIS, check_steps
 from ..defaults import resolve_cut_row
-from ..errors import FieldError
+from ..errors import FieldError, InputError
 from ..params import ModelParams
 from ..profiles import lap_files_beside, load_profile
 from ..progress import bar
 from ..records import SimulateRecord, invocation
 from . import common
+
+if TYPE_CHECKING:
+    from ..simulation import Simulation
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -41,6 +45,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="save the cut profile every N laps (default: steps/10, and the laps of the measured "
                         "lapNN.txt files beside --initial)")
     g.add_argument("--cut-row", type=int, default=None, help="row (y index) of the saved profile (default ny // 2)")
+    f = p.add_argument_group("fields")
+    f.add_argument("--fields", type=Path, default=None, metavar="DIR.zarr",
+                   help="write the whole height field every --fields-every laps into this Zarr store (dims lap, y, x)")
+    f.add_argument("--fields-every", type=int, default=None, metavar="N",
+                   help="laps between stored fields (default: --save-every); lap 0 and the last lap are always stored")
     common.add_output_options(p, "simulate")
     common.add_recording_options(p)
     p.set_defaults(func=run)
@@ -56,10 +65,28 @@ def _write_profiles(path: Path, x_mm: np.ndarray, saved: dict[int, np.ndarray]) 
             w.writerow([f"{x:.6g}", *(repr(float(c[i])) for c in columns)])
 
 
+def _open_fields(args: argparse.Namespace, grid: common.Grid, sim: Simulation, steps: int, every: int,
+                 start_lap: int, source: str):
+    """The ``--fields`` store and its background writer, or (None, None)."""
+    if args.fields is None:
+        return None, None
+    from ..fields import FieldStore, FieldWriter
+    from ..simulation import snapshot_steps
+
+    attributes = {"command": "simulate", "initial": source, "start_lap": start_lap, "steps": steps,
+                  "fields_every": every, "grid": {"nx": grid.nx, "ny": grid.ny, "dx_mm": grid.dx_mm},
+                  "params": sim.params.as_dict(0), "options": sim.options.as_dict(), "seed": args.seed,
+                  "device": sim.device, "versions": common.versions()}
+    laps = [start_lap + s for s in snapshot_steps(steps, every)]
+    store = FieldStore.create(args.fields, laps, grid.ny, grid.nx, grid.dx_mm, sim.options.dtype, attributes,
+                              overwrite=args.overwrite)
+    return store, FieldWriter(store, sim)
+
+
 def run(args: argparse.Namespace) -> int:
     from ..device import device_description
     from ..metrics.spectra import dominant_wavelength, peak_to_peak, rms
-    from ..simulation import Simulation, run_with_snapshots
+    from ..simulation import Simulation, run_with_snapshots, snapshot_steps
 
     grid = common.grid_from_args(args)
     steps = check_steps(int(common.lab_or_demo(args, "steps")))
@@ -68,6 +95,15 @@ def run(args: argparse.Namespace) -> int:
     save_every = args.save_every or max(1, steps // 10)
     start_lap, start_lap_source = common.start_lap(args, default=DEMO.start_lap)
     cut_row = resolve_cut_row(args.cut_row, grid.ny)
+    if args.fields is None and args.fields_every is not None:
+        raise InputError("--fields-every: needs --fields DIR.zarr")
+    if args.fields_every is not None and args.fields_every < 1:
+        raise InputError(f"--fields-every {args.fields_every}: must be >= 1")
+    fields_every = args.fields_every or save_every
+    if args.fields is not None:
+        from ..fields import check_destination
+
+        check_destination(args.fields, args.overwrite)
     h0, source = common.initial_surface(args, grid)
     params = ModelParams.broadcast(1, L0=common.lab_or_demo(args, "L0"), b=common.lab_or_demo(args, "b"), D=args.D, Q=args.Q,
                                     c=args.c)
@@ -79,7 +115,14 @@ def run(args: argparse.Namespace) -> int:
     measured = lap_files_beside(args.initial) if args.initial is not None else {}
     measured_steps = [lap - start_lap for lap in measured] if args.save_every is None else []
 
+    profile_steps = set(snapshot_steps(steps, save_every, measured_steps))
+    field_steps = snapshot_steps(steps, fields_every) if args.fields is not None else []
+
     def snapshot(step: int, s: Simulation) -> None:
+        if writer is not None and step in field_steps:
+            writer.capture()
+        if step not in profile_steps:
+            return
         if recorder is None:
             saved[step] = s.profiles(cut_row)[0].astype(np.float64)
             return
@@ -94,14 +137,26 @@ def run(args: argparse.Namespace) -> int:
         with recorder or contextlib.nullcontext():
             sim = Simulation(h0, params, options, device=args.device)
             saved: dict[int, np.ndarray] = {}
+            store, writer = _open_fields(args, grid, sim, steps, fields_every, start_lap, source)
             progress = bar(steps, "simulate", "lap", quiet=args.quiet)
             interrupted = False
             t0 = time.perf_counter()
             try:
                 run_with_snapshots(sim, steps, save_every, on_snapshot=snapshot, on_progress=progress.update,
-                                   extra=measured_steps)
+                                   extra=[*measured_steps, *field_steps])
             except KeyboardInterrupt:
                 interrupted = True
+            except BaseException:
+                if store is not None:
+                    writer.close()
+                    store.abandon()
+                raise
+            fields = None
+            if store is not None:
+                frames = writer.close()
+                store.finish(frames, args.overwrite)
+                fields = {"path": str(Path(args.fields).resolve()), "every": fields_every, "frames": frames,
+                          "complete": frames == len(store.laps), "chunks": list(store.chunks)}
             sim.synchronize()
             wall = time.perf_counter() - t0
             progress.close()
@@ -130,6 +185,7 @@ def run(args: argparse.Namespace) -> int:
                 cut_row=cut_row,
                 seed=args.seed,
                 rrd=common.recording_path(args),
+                fields=fields,
                 device=device_description(sim.device),
                 versions=common.versions(),
                 wall_s=wall,

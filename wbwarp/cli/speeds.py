@@ -9,6 +9,7 @@ batched job) and ``speeds.png``, and prints the table.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import os
 import sys
@@ -26,6 +27,7 @@ from ..progress import bar
 from ..records import SpeedsRecord, invocation
 from . import common
 from .fit import add_strategy_options, strategy_settings
+from .scheduler import add_scheduler_option
 from .score import parse_band
 
 if TYPE_CHECKING:
@@ -64,6 +66,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_strategy_options(f)
     f.add_argument("--seed", type=int, default=0,
                    help="seed of every swarm (default 0: each speed as `wbwarp fit --seed 0`)")
+    add_scheduler_option(p)
     common.add_output_options(p, "speeds")
     p.set_defaults(func=run)
 
@@ -150,6 +153,18 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
     )
 
 
+@contextlib.contextmanager
+def _cluster(address: str | None):
+    """A Dask client for ``--scheduler`` (None without it: Dask is not imported)."""
+    if address is None:
+        yield None
+        return
+    from ..distributed import connect
+
+    with connect(address) as client:
+        yield client
+
+
 def _global_details(r) -> dict:
     g = r.global_fit
     if g is None:
@@ -165,14 +180,29 @@ def _run(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
     from ..studies.speeds import run_global_study, run_study
 
     pso = parse_pso_options(args.pso)
-    if (args.method or ("global" if setup.space.dims <= 2 else "pso")) == "pso":
+    method = args.method or ("global" if setup.space.dims <= 2 else "pso")
+    if args.scheduler is not None and method != "pso":
+        raise InputError("--scheduler: runs the lockstep swarms of --method pso on a cluster; the global method "
+                         "runs here (drop --scheduler, or add --method pso)")
+    if method == "pso":
         progress = bar(args.iters, "speeds", "iter", quiet=args.quiet)
 
         def on_iteration(i: int, best: list[float]) -> None:
             progress.set_postfix(best=f"{min(best):.4g}", refresh=False)
             progress.update(1)
 
-        result = run_study(setup, args.particles, args.iters, pso, args.seed, on_iteration)
+        with _cluster(args.scheduler) as client:
+            swarm_costs = None
+            if client is not None:
+                from ..distributed import ClusterSwarmObjective, worker_count
+
+                workers = worker_count(client)
+                progress.set_description(f"speeds on {workers} Dask worker{'s' if workers > 1 else ''}")
+
+                def swarm_costs(problems):
+                    return ClusterSwarmObjective(client, problems, setup.space, args.device, min(workers, len(problems)))
+
+            result = run_study(setup, args.particles, args.iters, pso, args.seed, on_iteration, swarm_costs)
         progress.close()
         return result
     settings = strategy_settings(args, setup.space.dims)

@@ -32,6 +32,7 @@ from ..records import SweepRecord, invocation
 from ..studies.grid import SweepGrid, parse_initials, parse_vary
 from ..studies.workfolder import ROWS, WorkFolder, work_path
 from . import common
+from .scheduler import add_scheduler_option
 from .score import add_target_options, parse_band
 
 if TYPE_CHECKING:
@@ -63,6 +64,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="members per batched simulation (default: as many as keep a batch under 5e7 cells)")
     g.add_argument("--resume", action="store_true",
                    help="continue the interrupted sweep in DIR.partial (run the same command again with --resume)")
+    add_scheduler_option(p)
     common.add_output_options(p, "sweep")
     p.set_defaults(func=run)
 
@@ -178,6 +180,35 @@ def _best(table: SweepTable) -> dict | None:
     return {"member": k, "initial": table.initial[k], **{n: float(c[k]) for n, c in table.columns.items()}}
 
 
+def _run_on_cluster(address: str, setup: SweepSetup, todo: list, asked: int | None, largest: int, folder: WorkFolder,
+                    progress) -> tuple[int, dict]:
+    """The members ``todo`` as Dask tasks of one chunk each, their rows added to ``folder`` in
+    member order as they arrive. Returns the chunk size used and what the cluster did
+    (workers, and the seconds its workers spent on the chunks). Without ``--chunk`` the
+    members are cut into at least 4 chunks per worker (at most ``largest`` members each)."""
+    from .. import distributed
+    from ..studies import tasks
+    from ..studies.sweep import chunks
+
+    with distributed.connect(address) as client:
+        workers = distributed.worker_count(client)
+        chunk = asked if asked is not None else max(1, min(largest, -(-len(todo) // (4 * workers))))
+        parts = list(chunks(todo, 0, chunk))
+        progress.set_description(f"sweep on {workers} Dask worker{'s' if workers > 1 else ''}")
+        clock = [time.perf_counter()]
+        cluster = {"scheduler": address, "workers": workers, "tasks": len(parts), "worker_compute_s": 0.0}
+
+        def add(k: int, result: tuple[list[str], float]) -> None:
+            now = time.perf_counter()
+            folder.add(result[0], now - clock[0])
+            cluster["worker_compute_s"] += result[1]
+            clock[0] = now
+
+        distributed.map_in_order(client, tasks.sweep_chunk, setup, parts, add,
+                                 on_done=lambda k: progress.update(len(parts[k])))
+    return chunk, cluster
+
+
 def run(args: argparse.Namespace) -> int:
     from ..studies.sweep import CSV_HEADER, ChunkRunner, check_rows, chunk_params, chunks, format_rows
     from ..studies.sweep_plots import read_table, write_sweep_plots
@@ -191,15 +222,20 @@ def run(args: argparse.Namespace) -> int:
     members = setup.grid.members()
     folder = WorkFolder.open(dest, CSV_HEADER, _definition(args, setup, grid), args.resume,
                              lambda rows, path: check_rows(rows, members, setup.objective is not None, path))
-    runner = ChunkRunner(setup)
+    cluster = None
     progress = bar(len(members), "sweep", "member", quiet=args.quiet)
     progress.update(len(folder.rows))
     try:
-        for part in chunks(members, len(folder.rows), chunk):
-            t0 = time.perf_counter()
-            final, costs = runner(part[0].initial, chunk_params(part))
-            folder.add(format_rows(part, final, costs, setup.dx_mm), time.perf_counter() - t0)
-            progress.update(len(part))
+        if args.scheduler is None:
+            runner = ChunkRunner(setup)
+            for part in chunks(members, len(folder.rows), chunk):
+                t0 = time.perf_counter()
+                final, costs = runner(part[0].initial, chunk_params(part))
+                folder.add(format_rows(part, final, costs, setup.dx_mm), time.perf_counter() - t0)
+                progress.update(len(part))
+        else:
+            chunk, cluster = _run_on_cluster(args.scheduler, setup, members[len(folder.rows):], args.chunk, chunk,
+                                             folder, progress)
     except KeyboardInterrupt:
         progress.close()
         print(f"wbwarp sweep interrupted: {len(folder.rows)} of {len(members)} members done, rows kept in "
@@ -215,6 +251,7 @@ def run(args: argparse.Namespace) -> int:
         grid=setup.grid.as_dict(),
         members=len(members),
         chunk=chunk,
+        cluster=cluster,  # this session's, with --scheduler
         start_lap_source=setup.start_lap_source,
         initial_surfaces=sources,
         best=best,

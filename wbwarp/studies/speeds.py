@@ -182,14 +182,23 @@ def _table_amplitudes(setup: StudySetup) -> list[float]:
     return [table.at_lap(r.name, setup.target_lap) for r in setup.runs]
 
 
+SwarmCosts = Callable[[np.ndarray], np.ndarray]
+"""Positions (S, P, dims) -> costs (S, P), swarm s against problem s."""
+
+
 def run_study(setup: StudySetup, particles: int, iters: int, pso: dict[str, float], seed: int,
-              on_iteration: Callable[[int, list[float]], None] | None = None) -> StudyResult:
-    """Fit every speed by plain PSO (``--method pso``) in one batched job, then evaluate the results."""
+              on_iteration: Callable[[int, list[float]], None] | None = None,
+              swarm_costs: Callable[[list[Problem]], SwarmCosts] | None = None) -> StudyResult:
+    """Fit every speed by plain PSO (``--method pso``) in one batched job, then evaluate the results.
+
+    ``swarm_costs(problems)`` gives the swarms' objective (default: one
+    :class:`~wbwarp.fit.pso.SwarmObjective` batch here; ``--scheduler`` passes a cluster's).
+    """
     problems = build_problems(setup)
     evaluator = Evaluator(problems, device=setup.device)
+    objective = SwarmObjective(evaluator, setup.space) if swarm_costs is None else swarm_costs(problems)
     t0 = time.perf_counter()
-    fits = run_lockstep_pso(SwarmObjective(evaluator, setup.space), len(setup.runs), setup.space, particles, iters, pso,
-                            seed, on_iteration)
+    fits = run_lockstep_pso(objective, len(setup.runs), setup.space, particles, iters, pso, seed, on_iteration)
     wall = time.perf_counter() - t0
     return _finish(setup, problems, evaluator, fits, [None] * len(fits), wall, "pso")
 
