@@ -14,7 +14,7 @@ import sys
 
 from ..errors import InputError
 
-COMMANDS = ["simulate", "score", "fit", "sweep", "speeds", "report", "view", "bench"]
+COMMANDS = ["simulate", "score", "fit", "sweep", "speeds", "validate", "joint", "report", "view", "bench"]
 
 
 def build_parser() -> argparse.ArgumentParser:

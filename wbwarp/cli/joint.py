@@ -1,0 +1,166 @@
+"""``wbwarp joint DIR``: one law across speeds against per-speed free fits.
+
+Every speed of DIR (``<speed>ms/lapSS.txt`` -> ``lapTT.txt``) is fitted freely (its own
+L0 and shared-law names), then each law (L0 = a0 + a1 v, or a0 + a1 v^2, with b and c
+shared) is fitted to all speeds at once, every speed a member of one batch (see
+:mod:`wbwarp.studies.joint`). Writes ``joint.csv`` (one row per speed), ``models.csv``
+(cost, k, AIC, BIC per model), ``joint.json`` (the record, with the onset answer),
+``profiles.npz`` (measured and predicted target-lap profiles) and ``tables.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..device import device_description, resolve_device
+from ..errors import InputError
+from ..fit.pso import parse_pso_options
+from ..fit.space import ParameterSpace, parse_bounds
+from ..metrics.objectives import OBJECTIVES
+from ..output import atomic_output_dir, write_json
+from ..params import PARAM_NAMES, parse_name_list
+from ..progress import bar
+from ..studies.joint import LAWS, JointResult, JointSetup, run_joint, shared_names, table_models, table_speeds
+from ..studies.speeds import StudySetup, discover
+from . import common
+from .score import parse_band
+from .validate import fixed_params, int_list
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("joint", help="one law L0(v) with shared b (and c) across all speeds, against free fits",
+                       description="Fit every speed of DIR freely, then laws of the wheel speed v for L0 "
+                       "(linear: a0 + a1 v; kinetic: a0 + a1 v^2) with the other parameters shared, all speeds in "
+                       "one batch. Compares the models by total cost, AIC and BIC, and answers whether a law "
+                       "reproduces the washboard onset between 1.03 and 1.29 m/s.")
+    p.add_argument("folder", type=Path, metavar="DIR", help="lab folder with <speed>ms/ subfolders")
+    g = p.add_argument_group("speeds and grid")
+    g.add_argument("--speeds", default=None, metavar="LIST", help="speeds, e.g. 0.78,2.08 (default every <speed>ms/)")
+    g.add_argument("--start-lap", type=int, default=5, help="lap of the initial surface lapSS.txt (default 5)")
+    g.add_argument("--target-lap", type=int, default=80, help="lap of the target lapTT.txt (default 80)")
+    g.add_argument("--nx", type=int, default=common.LAB["nx"], help="cells along the track (default 4450)")
+    g.add_argument("--ny", type=int, default=common.LAB["ny"], help="cells across (default 1)")
+    g.add_argument("--dx-mm", type=float, default=1.0, help="cell width, mm (default 1)")
+    g.add_argument("--cut-row", type=int, default=None, help="row of the simulated profile (default ny // 2)")
+    common.add_model_options(p)
+    f = p.add_argument_group("fits")
+    f.add_argument("--shared", default=",".join(shared_names()), metavar="NAMES",
+                   help=f"parameters one value for all speeds under a law (default {','.join(shared_names())})")
+    f.add_argument("--laws", default=",".join(LAWS), metavar="LIST",
+                   help="laws of L0: linear (a0 + a1 v), kinetic (a0 + a1 v^2) (default both)")
+    f.add_argument("--objective", choices=sorted(OBJECTIVES), default="direct", help="cost function (default direct)")
+    f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
+    f.add_argument("--bounds", default=None, help="NAME=lo:hi,... for L0 and the shared names (default: wbwarp fit's)")
+    f.add_argument("--particles", type=int, default=20, help="particles per swarm (default 20)")
+    f.add_argument("--iters", type=int, default=60, help="PSO iterations per seed (default 60)")
+    f.add_argument("--seeds", default="0,1,2", metavar="LIST", help="PSO seeds, best kept (default 0,1,2)")
+    f.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9)")
+    common.add_output_options(p, "joint")
+    p.set_defaults(func=run)
+
+
+def _setup(args: argparse.Namespace) -> JointSetup:
+    if args.start_lap < 0 or args.target_lap <= args.start_lap:
+        raise InputError(f"--target-lap {args.target_lap}: must come after --start-lap {args.start_lap} (>= 0)")
+    grid = common.grid_from_args(args)
+    names = None if args.speeds is None else [n.strip() for n in args.speeds.split(",") if n.strip()]
+    runs = discover(args.folder, args.start_lap, args.target_lap, names)
+    if len(runs) < 3:
+        raise InputError(f"--speeds: a law of two coefficients needs at least 3 speeds, got {len(runs)}")
+    shared = parse_name_list(args.shared, tuple(n for n in PARAM_NAMES if n != "L0"), "--shared", "parameter")
+    laws = list(parse_name_list(args.laws, tuple(LAWS), "--laws", "law"))
+    fitted = ("L0", *shared)
+    fixed = fixed_params(args)
+    space = ParameterSpace.build(fitted, parse_bounds(args.bounds), {k: v for k, v in fixed.items() if k not in fitted},
+                                 grid.nx)
+    if args.cut_row is not None and not 0 <= args.cut_row < grid.ny:
+        raise InputError(f"--cut-row {args.cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
+    if args.particles < 1 or args.iters < 1:
+        raise InputError(f"--particles {args.particles} / --iters {args.iters}: must be >= 1")
+    study = StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
+                       common.options_from_args(args), args.objective, parse_band(args.band), args.device, args.cut_row)
+    return JointSetup(study, laws, args.particles, args.iters, parse_pso_options(args.pso), int_list(args.seeds, "--seeds"))
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(columns)
+        for r in rows:
+            w.writerow([r.get(c, "") if isinstance(r.get(c, ""), (str, int)) else repr(float(r[c])) for c in columns])
+
+
+def tables(setup: JointSetup, result: JointResult) -> str:
+    s = setup.study
+    return (f"### Per-speed free fits against laws across speeds (lap {s.start_lap} -> {s.target_lap}, "
+            f"objective {s.objective})\n\n{table_models(result, s.objective)}\n\n### Per speed\n\n"
+            f"{table_speeds(result)}\n")
+
+
+def _record(args: argparse.Namespace, setup: JointSetup, result: JointResult, wall_s: float) -> dict:
+    s = setup.study
+    return {
+        "command": "joint",
+        "interrupted": result.interrupted,
+        "options": {k: v for k, v in vars(args).items() if k != "func"},
+        "speeds": [{"speed": r.name, "speed_ms": r.speed_ms, "initial": r.initial, "target": r.target} for r in s.runs],
+        "start_lap": s.start_lap,
+        "target_lap": s.target_lap,
+        "objective": s.objective,
+        "shared": list(s.space.names[1:]),
+        "laws": setup.laws,
+        "models": [m.model for m in result.models],
+        "bounds": {n: [float(lo), float(hi)] for n, lo, hi in zip(s.space.names, s.space.lower, s.space.upper)},
+        "fixed": s.space.fixed,
+        "fit_budget": {"particles": setup.particles, "iters": setup.iters, "seeds": setup.seeds, "pso": setup.pso,
+                       "strategy": "lockstep PSO per seed, best of seeds, then the pure-creep point b = 0"},
+        "fits": {m.model: [{"source": f.source, "seed_costs": f.seed_costs, "pure_creep_cost": f.pure_creep_cost}
+                           for f in m.fits] for m in result.models},
+        "grid": {"nx": s.nx, "ny": s.ny, "dx_mm": s.dx_mm},
+        "model_options": s.options.as_dict(),
+        "rows": result.rows,
+        "comparison": result.comparison,
+        "likelihood": "per speed, independent Gaussian residuals at each independent spectral bin with that speed's "
+                      "own unknown variance (maximised out): -2 ln L = sum_s n_s ln(RSS_s / n_s); AIC = -2 ln L + 2k, "
+                      "BIC = -2 ln L + k ln N, N = sum_s n_s; k counts fitted model parameters only",
+        "onset": result.onset,
+        "device": device_description(resolve_device(s.device)),
+        "versions": common.versions(),
+        "evaluations": result.evaluations,
+        "wall_s": wall_s,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    setup = _setup(args)
+    out = args.out or common.default_out("joint")
+    with atomic_output_dir(out, overwrite=args.overwrite) as tmp:
+        progress = bar(setup.iterations, "joint", "iter", quiet=args.quiet)
+
+        def on_iteration(i: int, best: list[float]) -> None:
+            progress.set_postfix(best=f"{min(best):.4g}", refresh=False)
+            progress.update(i - progress.n)
+
+        t0 = time.perf_counter()
+        result = run_joint(setup, on_iteration)
+        wall = time.perf_counter() - t0
+        progress.close()
+        _write_csv(tmp / "joint.csv", result.rows)
+        _write_csv(tmp / "models.csv", result.comparison)
+        np.savez(tmp / "profiles.npz", measured=result.measured, predicted=result.predicted)
+        text = tables(setup, result)
+        (tmp / "tables.md").write_text(text)
+        write_json(tmp / "joint.json", _record(args, setup, result, wall))
+    print(text)
+    state = "interrupted" if result.interrupted else "done"
+    print(f"wbwarp joint {state}: {len(setup.study.runs)} speeds, free fits and {len(setup.laws)} laws, "
+          f"{result.evaluations} evaluations in {wall:.1f} s; results in {out}/",
+          file=sys.stderr if result.interrupted else sys.stdout)
+    return 130 if result.interrupted else 0

@@ -1,0 +1,207 @@
+"""``wbwarp validate DIR``: fit laps 10, 20, 40 together and predict lap 80, which the fit never saw.
+
+Per speed with a ``laps/`` folder, per model variant (``--fit``, repeatable) and per
+training objective, the fit's training cost and held-out cost, next to the thesis's
+parameters and pure creep (see :mod:`wbwarp.studies.validate`). Writes ``validate.csv``
+(one row per speed and candidate), ``validate.json`` (the record), ``heldout.npz`` (the
+measured and predicted held-out profiles) and ``tables.md`` (the per-speed table and the
+objectives compared by held-out cost), and prints the tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..device import device_description, resolve_device
+from ..errors import InputError
+from ..fit.pso import parse_pso_options
+from ..fit.space import parse_bounds, parse_names
+from ..metrics.objectives import OBJECTIVES
+from ..output import atomic_output_dir, write_json
+from ..params import PARAM_NAMES, parse_name_list
+from ..progress import bar
+from ..studies.validate import (
+    ALL_OBJECTIVES,
+    HELDOUT_LAP,
+    TRAIN_LAPS,
+    ValidateResult,
+    ValidateSetup,
+    discover_evolutions,
+    objective_summary,
+    run_validate,
+    table_objectives,
+    table_per_speed,
+)
+from . import common
+from .score import parse_band
+
+PARAM_COLUMNS = tuple(PARAM_NAMES)
+COLUMNS = ("speed", "speed_ms", "model", "objective", *PARAM_COLUMNS, "train_cost", "heldout_cost",
+           *(f"train_{o}" for o in ALL_OBJECTIVES), *(f"heldout_{o}" for o in ALL_OBJECTIVES), "amplitude_data_mm",
+           "amplitude_model_mm", "wavelength_data_mm", "wavelength_model_mm", "fit_source", "seed_spread")
+"""Columns of ``validate.csv``."""
+
+
+def default_variants() -> list[str]:
+    """``L0,b``, and the slope law ``L0,b,c`` where the model has the slope term c."""
+    return ["L0,b", "L0,b,c"] if "c" in PARAM_NAMES else ["L0,b"]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("validate", help="fit laps 10, 20, 40 together and predict the unseen lap 80, per speed",
+                       description="Fit each model variant with each objective to the training laps of every "
+                       "DIR/<speed>ms/laps/ run (all speeds' swarms in one batch, several seeds, checked against "
+                       "pure creep b = 0), then predict the held-out lap. Reports per speed the training and "
+                       "held-out cost of each fit, of the thesis's parameters and of pure creep, and compares the "
+                       "objectives by the held-out cost.")
+    p.add_argument("folder", type=Path, metavar="DIR", help="lab folder with <speed>ms/laps/lapNN.txt")
+    g = p.add_argument_group("speeds, laps and grid")
+    g.add_argument("--speeds", default=None, metavar="LIST", help="speeds, e.g. 0.78,2.08 (default every <speed>ms/laps/)")
+    g.add_argument("--start-lap", type=int, default=5, help="lap of the initial surface (default 5)")
+    g.add_argument("--train-laps", default=",".join(map(str, TRAIN_LAPS)), metavar="LIST",
+                   help="laps fitted together (default 10,20,40)")
+    g.add_argument("--heldout-lap", type=int, default=HELDOUT_LAP, help="lap predicted, never fitted (default 80)")
+    g.add_argument("--nx", type=int, default=common.LAB["nx"], help="cells along the track (default 4450)")
+    g.add_argument("--ny", type=int, default=common.LAB["ny"], help="cells across (default 1)")
+    g.add_argument("--dx-mm", type=float, default=1.0, help="cell width, mm (default 1)")
+    g.add_argument("--cut-row", type=int, default=None, help="row of the simulated profile (default ny // 2)")
+    common.add_model_options(p)
+    f = p.add_argument_group("fits")
+    f.add_argument("--fit", action="append", default=None, metavar="NAMES",
+                   help=f"a model variant: the parameters fitted, repeatable (default {' and '.join(default_variants())})")
+    f.add_argument("--objectives", default=",".join(ALL_OBJECTIVES), metavar="LIST",
+                   help=f"training objectives compared (default {','.join(ALL_OBJECTIVES)})")
+    f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
+    f.add_argument("--bounds", default=None, help="NAME=lo:hi,... (default: those of wbwarp fit)")
+    f.add_argument("--particles", type=int, default=20, help="particles per speed (default 20)")
+    f.add_argument("--iters", type=int, default=60, help="PSO iterations per seed (default 60)")
+    f.add_argument("--seeds", default="0,1,2", metavar="LIST", help="PSO seeds, best kept, spread reported (default 0,1,2)")
+    f.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9)")
+    common.add_output_options(p, "validate")
+    p.set_defaults(func=run)
+
+
+def int_list(text: str, option: str) -> list[int]:
+    """``"10,20,40"`` -> [10, 20, 40]; refuses non-integers, an empty list and repeats."""
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise InputError(f"{option} {text}: expected integers separated by commas") from None
+    if not values or len(set(values)) != len(values):
+        raise InputError(f"{option} {text}: give at least one value, none twice")
+    return values
+
+
+def fixed_params(args: argparse.Namespace) -> dict[str, float]:
+    """Every model parameter's value where it is not fitted: the options, L0 and b defaulting to the lab's."""
+    out = {n: getattr(args, n) for n in PARAM_NAMES if getattr(args, n, None) is not None}
+    out.setdefault("L0", common.LAB["L0"])
+    out.setdefault("b", common.LAB["b"])
+    return out
+
+
+def _setup(args: argparse.Namespace) -> ValidateSetup:
+    grid = common.grid_from_args(args)
+    names = None if args.speeds is None else [n.strip() for n in args.speeds.split(",") if n.strip()]
+    train = tuple(sorted(int_list(args.train_laps, "--train-laps")))
+    runs = discover_evolutions(args.folder, args.start_lap, train, args.heldout_lap, names)
+    variants = list(dict.fromkeys(parse_names(v) for v in (args.fit or default_variants())))
+    objectives = list(parse_name_list(args.objectives, tuple(sorted(OBJECTIVES)), "--objectives", "objective"))
+    bounds = parse_bounds(args.bounds)
+    fitted = {n for v in variants for n in v}
+    extra = set(bounds) - fitted
+    if extra:
+        raise InputError(f"--bounds: {', '.join(sorted(extra))} is not fitted by any --fit variant")
+    if args.cut_row is not None and not 0 <= args.cut_row < grid.ny:
+        raise InputError(f"--cut-row {args.cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
+    setup = ValidateSetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, train, args.heldout_lap, variants,
+                          objectives, bounds, fixed_params(args), common.options_from_args(args), parse_band(args.band),
+                          args.device, args.cut_row, args.particles, args.iters, parse_pso_options(args.pso),
+                          int_list(args.seeds, "--seeds"))
+    for v in variants:
+        setup.space(v)
+    if args.particles < 1 or args.iters < 1:
+        raise InputError(f"--particles {args.particles} / --iters {args.iters}: must be >= 1")
+    return setup
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(COLUMNS)
+        for r in rows:
+            w.writerow(["" if r.get(c) is None else r[c] if isinstance(r[c], (str, int)) else repr(float(r[c]))
+                        for c in COLUMNS])
+
+
+def tables(setup: ValidateSetup, result: ValidateResult) -> str:
+    """``tables.md``: table (a) for each objective, then table (b)."""
+    parts = []
+    for objective in setup.objectives:
+        parts.append(f"### Training laps {','.join(map(str, setup.train_laps))}, held-out lap {setup.heldout_lap}: "
+                     f"objective {objective}\n\n{table_per_speed(result.rows, objective)}\n")
+    parts.append(f"### Objectives compared by held-out cost (lap {setup.heldout_lap}, summed over "
+                 f"{len(setup.runs)} speeds)\n\n{table_objectives(objective_summary(result.rows))}\n")
+    return "\n".join(parts)
+
+
+def _record(args: argparse.Namespace, setup: ValidateSetup, result: ValidateResult, wall_s: float) -> dict:
+    return {
+        "command": "validate",
+        "interrupted": result.interrupted,
+        "options": {k: v for k, v in vars(args).items() if k != "func"},
+        "speeds": [{"speed": r.name, "speed_ms": r.speed_ms, "initial": r.initial, "heldout": r.heldout,
+                    "train": {str(k): v for k, v in r.train.items()}} for r in setup.runs],
+        "start_lap": setup.start_lap,
+        "train_laps": list(setup.train_laps),
+        "heldout_lap": setup.heldout_lap,
+        "variants": [",".join(v) for v in setup.variants],
+        "objectives": setup.objectives,
+        "fixed": setup.fixed,
+        "bounds": {",".join(v): {n: [float(lo), float(hi)] for n, lo, hi in
+                                 zip(setup.space(v).names, setup.space(v).lower, setup.space(v).upper)}
+                   for v in setup.variants},
+        "fit_budget": {"particles": setup.particles, "iters": setup.iters, "seeds": setup.seeds, "pso": setup.pso,
+                       "strategy": "lockstep PSO per seed, best of seeds, then the pure-creep point b = 0"},
+        "grid": {"nx": setup.nx, "ny": setup.ny, "dx_mm": setup.dx_mm},
+        "model_options": setup.options.as_dict(),
+        "rows": result.rows,
+        "objective_summary": objective_summary(result.rows),
+        "device": device_description(resolve_device(setup.device)),
+        "versions": common.versions(),
+        "evaluations": result.evaluations,
+        "wall_s": wall_s,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    setup = _setup(args)
+    out = args.out or common.default_out("validate")
+    with atomic_output_dir(out, overwrite=args.overwrite) as tmp:
+        progress = bar(setup.iterations, "validate", "iter", quiet=args.quiet)
+
+        def on_iteration(i: int, best: list[float]) -> None:
+            progress.set_postfix(best=f"{min(best):.4g}", refresh=False)
+            progress.update(i - progress.n)
+
+        t0 = time.perf_counter()
+        result = run_validate(setup, on_iteration)
+        wall = time.perf_counter() - t0
+        progress.close()
+        _write_csv(tmp / "validate.csv", result.rows)
+        np.savez(tmp / "heldout.npz", measured=result.measured, predicted=result.predicted)
+        text = tables(setup, result)
+        (tmp / "tables.md").write_text(text)
+        write_json(tmp / "validate.json", _record(args, setup, result, wall))
+    print(text)
+    state = "interrupted" if result.interrupted else "done"
+    print(f"wbwarp validate {state}: {len(setup.runs)} speeds, {len(setup.variants)} variants x "
+          f"{len(setup.objectives)} objectives, {result.evaluations} evaluations in {wall:.1f} s; results in {out}/",
+          file=sys.stderr if result.interrupted else sys.stdout)
+    return 130 if result.interrupted else 0

@@ -1,0 +1,267 @@
+"""One law across speeds: a joint fit of every speed of a lab folder with a law L0(v).
+
+Per-speed free fits give every speed its own L0 and shared-law names (b, and c where the
+model has the slope term): S x (1 + len(shared)) fitted parameters. A *law* instead
+shares b (and c) across speeds and gives the saltation length by the wheel speed v (m/s):
+
+- ``linear``: L0 = a0 + a1 v (a0 in cells, a1 in cells per m/s);
+- ``kinetic``: L0 = a0 + a1 v^2, as a kinetic-energy argument would suggest (a1 in cells per (m/s)^2);
+
+2 + len(shared) fitted parameters. The law is searched through the L0 it gives at the
+slowest and at the fastest speed (both within the L0 bounds; a monotone law then keeps
+every speed's L0 within them), so PSO works in a box of the same scale as the free fits.
+All speeds are members of one batch: a particle of the law swarm is S members, one per
+speed, each from its own initial surface, and its cost is the sum of the speeds' costs.
+
+Comparison by an information criterion, assuming each speed's spectral residuals at its
+n_s independent bins (nx // 2 + 1 one-sided bins per target for direct and weighted,
+the band's bins for band and logpsd) are independent Gaussian with an unknown variance of
+that speed (maximised out): -2 ln L = sum_s n_s ln(RSS_s / n_s) + const, RSS_s the
+speed's sum of squared residuals (the cost itself for direct and weighted, the cost times
+n_s for the band means), AIC = -2 ln L + 2 k, BIC = -2 ln L + k ln N with N = sum_s n_s.
+The S variances are the same in every model and left out of k.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..fit.space import ParameterSpace
+from ..metrics.amplitude import crest_to_trough
+from ..metrics.objectives import default_band
+from ..metrics.spectra import wavelengths_mm
+from ..params import PARAM_NAMES
+from .candidates import BAND_OBJECTIVES, candidate_profiles
+from .restarts import RobustFit, fit_swarms
+from .speeds import ONSET_MS, MultiSpeedObjective, SpeedRun, StudySetup, build_objective
+
+LAWS = {"linear": 1, "kinetic": 2}
+"""Law name -> power p of L0 = a0 + a1 v^p."""
+
+FREE = "free"
+
+
+@dataclass(frozen=True)
+class LawSpace:
+    """A law's search box: L0 at the slowest and at the fastest speed, then the shared names."""
+
+    law: str
+    speeds_ms: np.ndarray
+    base: ParameterSpace  # names ("L0", *shared), the per-speed space
+
+    @property
+    def power(self) -> int:
+        return LAWS[self.law]
+
+    @property
+    def space(self) -> ParameterSpace:
+        """The PSO space: ``L0@slowest``, ``L0@fastest``, then the shared names with their bounds."""
+        names = ("L0@slowest", "L0@fastest", *self.base.names[1:])
+        lower = np.concatenate([[self.base.lower[0]] * 2, self.base.lower[1:]])
+        upper = np.concatenate([[self.base.upper[0]] * 2, self.base.upper[1:]])
+        return ParameterSpace(names, lower, upper, self.base.fixed)
+
+    def coefficients(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(a0, a1) of each position (P, dims) of :attr:`space`."""
+        pos = np.atleast_2d(positions)
+        lo, hi = self.speeds_ms.min() ** self.power, self.speeds_ms.max() ** self.power
+        a1 = (pos[:, 1] - pos[:, 0]) / (hi - lo)
+        return pos[:, 0] - a1 * lo, a1
+
+    def per_speed(self, positions: np.ndarray) -> np.ndarray:
+        """Positions (P, dims) of the law -> positions (S, P, 1 + shared) of :attr:`base`, one per speed."""
+        pos = np.atleast_2d(positions)
+        a0, a1 = self.coefficients(pos)
+        l0 = a0[None, :] + a1[None, :] * self.speeds_ms[:, None] ** self.power
+        shared = np.broadcast_to(pos[None, :, 2:], (len(self.speeds_ms), *pos[:, 2:].shape))
+        return np.concatenate([l0[..., None], shared], axis=-1)
+
+
+@dataclass(frozen=True)
+class JointSetup:
+    """The speeds, grid and model of the study, the shared names, the laws and the fit budget."""
+
+    study: StudySetup  # its space: ("L0", *shared), the per-speed free fit
+    laws: list[str]
+    particles: int
+    iters: int
+    pso: dict[str, float]
+    seeds: list[int]
+
+    @property
+    def speeds_ms(self) -> np.ndarray:
+        return np.array([r.speed_ms for r in self.study.runs])
+
+    @property
+    def iterations(self) -> int:
+        return (1 + len(self.laws)) * len(self.seeds) * self.iters
+
+
+@dataclass
+class ModelFit:
+    """One model's answer: per speed its parameters and cost, and the fitted-parameter count k."""
+
+    model: str
+    k: int
+    params: list[dict[str, float]]
+    costs: np.ndarray  # (S,)
+    fits: list[RobustFit]
+    coefficients: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class JointResult:
+    models: list[ModelFit]
+    rows: list[dict[str, Any]]
+    comparison: list[dict[str, Any]]
+    onset: dict[str, Any]
+    measured: np.ndarray  # (S, nx) target profiles
+    predicted: np.ndarray  # (S, models, nx) at the target lap
+    interrupted: bool
+    evaluations: int
+
+
+def data_points(objective: str, measured: np.ndarray, dx_mm: float, band: tuple[float, float] | None) -> int:
+    """Independent spectral values one target contributes (n_s of the likelihood)."""
+    nx = measured.shape[-1]
+    if objective not in BAND_OBJECTIVES:
+        return nx // 2 + 1
+    lo, hi = band if band is not None else default_band(measured, dx_mm)
+    lam = wavelengths_mm(nx, dx_mm)
+    return int(np.count_nonzero((lam >= lo) & (lam <= hi)))
+
+
+def information(costs: np.ndarray, n: np.ndarray, k: int, objective: str) -> dict[str, float]:
+    """-2 ln L, AIC and BIC of per-speed costs (S,) with n (S,) data points and k fitted parameters."""
+    rss = costs * n if objective in BAND_OBJECTIVES else costs
+    m2ll = float(np.sum(n * np.log(rss / n)))
+    total = int(np.sum(n))
+    return {"minus_2_log_likelihood": m2ll, "aic": m2ll + 2 * k, "bic": m2ll + k * np.log(total), "n": total}
+
+
+def onset_answer(speeds_ms: np.ndarray, amplitudes: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Does each source show the onset between 1.03 and 1.29 m/s?
+
+    Per source (``data``, ``free``, each law): the mean amplitude (mm) at or below 1.03 and
+    at or above 1.29 m/s, their ratio, and ``jump``: every amplitude above exceeds every
+    one below. A model *reproduces* the onset when it has the jump and its ratio is at
+    least half the measured ratio.
+    """
+    below, above = speeds_ms <= ONSET_MS[0], speeds_ms >= ONSET_MS[1]
+    out: dict[str, Any] = {"criterion": "every amplitude above the onset exceeds every one below, and the ratio "
+                                        "mean(above)/mean(below) is at least half the measured one"}
+    for source, amp in amplitudes.items():
+        ok = below.any() and above.any() and np.all(np.isfinite(amp))
+        lo = float(np.mean(amp[below])) if ok else float("nan")
+        hi = float(np.mean(amp[above])) if ok else float("nan")
+        out[source] = {"below_mm": lo, "above_mm": hi, "ratio": hi / lo if ok and lo > 0 else float("nan"),
+                       "jump": bool(ok and amp[above].min() > amp[below].max())}
+    measured = out.get("data", {}).get("ratio", float("nan"))
+    for source in amplitudes:
+        if source != "data":
+            s = out[source]
+            s["reproduces_onset"] = bool(s["jump"] and np.isfinite(measured) and s["ratio"] >= 0.5 * measured)
+    return out
+
+
+def run_joint(setup: JointSetup, on_iteration: Callable[[int, list[float]], None] | None = None) -> JointResult:
+    """Free per-speed fits and every law, each by :func:`fit_swarms`; then costs, information criteria and amplitudes."""
+    study = setup.study
+    objective: MultiSpeedObjective = build_objective(study)
+    speeds = setup.speeds_ms
+    s_count = len(study.runs)
+    done = 0
+
+    def progress(offset: int) -> Callable[[int, list[float]], None]:
+        return lambda i, best: on_iteration(offset + i, best) if on_iteration is not None else None
+
+    free = fit_swarms(objective, s_count, study.space, setup.particles, setup.iters, setup.pso, setup.seeds,
+                      progress(done))
+    done += len(setup.seeds) * setup.iters
+    models = [ModelFit(FREE, s_count * study.space.dims, [study.space.full(f.position) for f in free],
+                       np.array([f.cost for f in free]), free)]
+    interrupted = free[0].interrupted
+    for law in setup.laws:
+        if interrupted:
+            break
+        ls = LawSpace(law, speeds, study.space)
+
+        def evaluate(positions: np.ndarray, ls: LawSpace = ls) -> np.ndarray:
+            return objective(ls.per_speed(positions[0])).sum(axis=0)[None, :]
+
+        fit = fit_swarms(evaluate, 1, ls.space, setup.particles, setup.iters, setup.pso, setup.seeds, progress(done))[0]
+        done += len(setup.seeds) * setup.iters
+        interrupted = fit.interrupted
+        per = ls.per_speed(fit.position[None])  # (S, 1, dims)
+        costs = objective(per)[:, 0]
+        a0, a1 = ls.coefficients(fit.position[None])
+        models.append(ModelFit(law, ls.space.dims, [study.space.full(p[0]) for p in per], costs, [fit],
+                               {"a0": float(a0[0]), "a1": float(a1[0]), "power": ls.power}))
+    measured = np.stack([o.targets[0].profile for o in objective.objectives])
+    profiles = candidate_profiles(objective.initials, [[m.params[s] for m in models] for s in range(s_count)],
+                                  {study.target_lap}, study.start_lap, study.options, study.device, study.cut_row)
+    predicted = profiles[study.target_lap]
+    amp_data = np.asarray(crest_to_trough(measured, study.dx_mm))
+    amp = {m.model: np.asarray(crest_to_trough(predicted[:, j], study.dx_mm)) for j, m in enumerate(models)}
+    n = np.array([data_points(study.objective, measured[s], study.dx_mm, study.band) for s in range(s_count)])
+    comparison = [{"model": m.model, "k": m.k, "total_cost": float(m.costs.sum()), **m.coefficients,
+                   **information(m.costs, n, m.k, study.objective)} for m in models]
+    best_aic = min(c["aic"] for c in comparison)
+    best_bic = min(c["bic"] for c in comparison)
+    for c in comparison:
+        c["delta_aic"], c["delta_bic"] = c["aic"] - best_aic, c["bic"] - best_bic
+    rows = []
+    for s, run in enumerate(study.runs):
+        row: dict[str, Any] = {"speed": run.name, "speed_ms": run.speed_ms, "amplitude_data_mm": float(amp_data[s]),
+                               "data_points": int(n[s])}
+        for m in models:
+            row |= {f"{m.model}_{k}": v for k, v in m.params[s].items() if k in study.space.names}
+            row |= {f"{m.model}_cost": float(m.costs[s]), f"{m.model}_amplitude_mm": float(amp[m.model][s])}
+        rows.append(row)
+    onset = onset_answer(speeds, {"data": amp_data, **amp})
+    evaluations = sum(f.evaluations for m in models for f in m.fits)
+    return JointResult(models, rows, comparison, onset, measured, predicted, interrupted, evaluations)
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.4g}" if np.isfinite(v) else "-"
+
+
+def table_models(result: JointResult, objective: str) -> str:
+    """Table (c), markdown: free fits against each law by total cost, k, AIC and BIC; then the onset."""
+    lines = [f"| model | k | total cost ({objective}) | N | -2 ln L | AIC | dAIC | BIC | dBIC | law |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for c in result.comparison:
+        law = (f"L0 = {c['a0']:.4g} + {c['a1']:.4g} v^{c['power']}" if "a0" in c else "each speed its own")
+        lines.append(f"| {c['model']} | {c['k']} | {_fmt(c['total_cost'])} | {c['n']} | "
+                     f"{_fmt(c['minus_2_log_likelihood'])} | {_fmt(c['aic'])} | {_fmt(c['delta_aic'])} | "
+                     f"{_fmt(c['bic'])} | {_fmt(c['delta_bic'])} | {law} |")
+    lines += ["", f"Onset ({ONSET_MS[0]}-{ONSET_MS[1]} m/s), crest-to-trough amplitude at the target lap: "
+              + result.onset["criterion"] + ".", "",
+              "| source | mean below (mm) | mean above (mm) | ratio | jump | reproduces onset |", "|---|---|---|---|---|---|"]
+    for source, s in result.onset.items():
+        if isinstance(s, dict):
+            lines.append(f"| {source} | {_fmt(s['below_mm'])} | {_fmt(s['above_mm'])} | {_fmt(s['ratio'])} | "
+                         f"{s['jump']} | {s.get('reproduces_onset', '-')} |")
+    return "\n".join(lines)
+
+
+def table_speeds(result: JointResult) -> str:
+    """Per speed, markdown: the free fit and each law's L0, b, cost and amplitude, against the data's amplitude."""
+    models = [m.model for m in result.models]
+    head = " | ".join(f"{m} L0 | {m} b | {m} cost | {m} amp" for m in models)
+    lines = [f"| speed | data amp (mm) | {head} |", "|---" * (2 + 4 * len(models)) + "|"]
+    for r in result.rows:
+        cells = " | ".join(f"{_fmt(r[f'{m}_L0'])} | {_fmt(r.get(f'{m}_b', np.nan))} | {_fmt(r[f'{m}_cost'])} | "
+                           f"{_fmt(r[f'{m}_amplitude_mm'])}" for m in models)
+        lines.append(f"| {r['speed']} | {_fmt(r['amplitude_data_mm'])} | {cells} |")
+    return "\n".join(lines)
+
+
+def shared_names() -> tuple[str, ...]:
+    """The names a law shares across speeds by default: b, and c where the model has the slope term."""
+    return ("b", "c") if "c" in PARAM_NAMES else ("b",)

@@ -1,0 +1,291 @@
+"""Fits over the whole evolution: fit laps 10, 20 and 40 together, predict lap 80, never seen.
+
+A lab folder's ``<speed>ms/laps/`` subfolders hold one run's profiles after laps 5, 10,
+20, 40 and 80. For each speed with such a folder, each training objective and each model
+variant (the fitted names, e.g. ``L0,b`` for L = L0 + b h), the protocol:
+
+1. starts every member from the run's lap-5 profile and fits the variant to the training
+   laps (the objective summed over laps 10, 20, 40), all speeds' swarms in one batch
+   (:func:`wbwarp.studies.restarts.fit_swarms`: several seeds, pure-creep check);
+2. runs the fitted parameters, the thesis's parameters for that speed
+   (:data:`~wbwarp.studies.thesis_sets.THESIS_SETS`) and pure creep (b = 0) on to the
+   held-out lap (80), in one batched simulation, and scores each under every objective on
+   the training laps and on the held-out lap, with the crest-to-trough amplitude
+   (:func:`wbwarp.metrics.amplitude.crest_to_trough`) and dominant wavelength there.
+
+The held-out cost is what the comparison is about: an objective or a model variant is
+better when its fit predicts the unseen lap 80 better, not when it fits the training laps
+better.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import surfaces
+from ..errors import InputError
+from ..fit.space import ParameterSpace
+from ..metrics.amplitude import crest_to_trough
+from ..metrics.objectives import OBJECTIVES, MultiTargetObjective, Target
+from ..metrics.spectra import dominant_wavelength
+from ..params import ModelOptions
+from ..profiles import load_profile
+from .amplitude_growth import speed_of, speed_value
+from .candidates import BAND_OBJECTIVES, candidate_profiles, objective_costs
+from .restarts import RobustFit, fit_swarms
+from .speeds import MultiSpeedObjective
+from .thesis_sets import THESIS_SETS
+
+TRAIN_LAPS = (10, 20, 40)
+HELDOUT_LAP = 80
+ALL_OBJECTIVES = tuple(OBJECTIVES)
+"""Every objective a candidate is scored under (direct, weighted, band, logpsd)."""
+
+THESIS = "thesis"
+PURE_CREEP = "pure creep"
+
+
+@dataclass(frozen=True)
+class EvolutionRun:
+    """One speed's run: folder name (``2.08ms``), speed (m/s), initial file, training files by lap, held-out file."""
+
+    name: str
+    speed_ms: float
+    initial: Path
+    train: dict[int, Path]
+    heldout: Path
+
+
+def discover_evolutions(folder: Path, start_lap: int = 5, train_laps: tuple[int, ...] = TRAIN_LAPS,
+                        heldout_lap: int = HELDOUT_LAP, names: list[str] | None = None) -> list[EvolutionRun]:
+    """The ``<speed>ms/laps/`` runs of ``folder`` (every one, or ``names``), slowest first."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(f"{folder}: no such folder (expected a lab folder with <speed>ms/laps/ subfolders)")
+    if heldout_lap in train_laps or min(train_laps) <= start_lap or heldout_lap <= start_lap:
+        raise InputError(f"--train-laps {','.join(map(str, train_laps))} / --heldout-lap {heldout_lap}: laps must come "
+                         f"after --start-lap {start_lap}, and the held-out lap must not be a training lap")
+    if names is None:
+        found = sorted(p.name for p in folder.iterdir() if (p / "laps").is_dir() and speed_of(p / "laps") == p.name)
+    else:
+        found = [n if n.endswith("ms") else f"{n}ms" for n in names]
+    if not found:
+        raise InputError(f"{folder}: no <speed>ms/laps/ subfolders (the runs with the evolution laps 5..80)")
+    if len(set(found)) != len(found):
+        raise InputError("--speeds: a speed is named twice")
+    runs = []
+    for name in found:
+        laps = folder / name / "laps"
+        files = {lap: laps / f"lap{lap:02d}.txt" for lap in (start_lap, *train_laps, heldout_lap)}
+        for path in files.values():
+            if not path.is_file():
+                raise InputError(f"{path}: no such file (choose speeds with --speeds, or laps with --start-lap, "
+                                 "--train-laps and --heldout-lap)")
+        runs.append(EvolutionRun(name, speed_value(name), files[start_lap], {lap: files[lap] for lap in train_laps},
+                                 files[heldout_lap]))
+    return sorted(runs, key=lambda r: r.speed_ms)
+
+
+@dataclass(frozen=True)
+class ValidateSetup:
+    """Speeds, grid, laps, model variants, objectives and fit budget of one validation."""
+
+    runs: list[EvolutionRun]
+    nx: int
+    ny: int
+    dx_mm: float
+    start_lap: int
+    train_laps: tuple[int, ...]
+    heldout_lap: int
+    variants: list[tuple[str, ...]]
+    objectives: list[str]
+    bounds: dict[str, tuple[float, float]]
+    fixed: dict[str, float]
+    options: ModelOptions
+    band: tuple[float, float] | None
+    device: str
+    cut_row: int | None
+    particles: int
+    iters: int
+    pso: dict[str, float]
+    seeds: list[int]
+
+    def space(self, variant: tuple[str, ...]) -> ParameterSpace:
+        """The fitted space of one variant: its names within the bounds, the rest at ``fixed``."""
+        return ParameterSpace.build(variant, {n: b for n, b in self.bounds.items() if n in variant},
+                                    {n: v for n, v in self.fixed.items() if n not in variant}, self.nx)
+
+    @property
+    def iterations(self) -> int:
+        """PSO iterations of the whole protocol (every objective, variant and seed)."""
+        return len(self.objectives) * len(self.variants) * len(self.seeds) * self.iters
+
+
+@dataclass(frozen=True)
+class FitEntry:
+    """The fit of one (training objective, variant): per speed its robust fit and full parameters."""
+
+    objective: str
+    variant: tuple[str, ...]
+    fits: list[RobustFit]
+    params: list[dict[str, float]]
+
+
+@dataclass
+class ValidateResult:
+    """The fits, one row per (speed, candidate), the measured and predicted held-out profiles."""
+
+    fits: list[FitEntry]
+    rows: list[dict[str, Any]]
+    measured: np.ndarray  # (S, nx) mm, held-out lap
+    predicted: np.ndarray  # (S, K, nx) mm, held-out lap, candidates in row order
+    interrupted: bool
+    evaluations: int = 0
+    notes: list[str] = field(default_factory=list)
+
+
+def _load(setup: ValidateSetup) -> tuple[np.ndarray, list[list[Target]], list[Target]]:
+    initials = np.stack([surfaces.extrude(load_profile(r.initial, setup.nx, setup.dx_mm), setup.ny) for r in setup.runs])
+    train = [[Target(load_profile(r.train[lap], setup.nx, setup.dx_mm), lap) for lap in setup.train_laps]
+             for r in setup.runs]
+    heldout = [Target(load_profile(r.heldout, setup.nx, setup.dx_mm), setup.heldout_lap) for r in setup.runs]
+    return initials, train, heldout
+
+
+def _band(setup: ValidateSetup, objective: str) -> tuple[float, float] | None:
+    return setup.band if objective in BAND_OBJECTIVES else None
+
+
+def fit_all(setup: ValidateSetup, initials: np.ndarray, train: list[list[Target]],
+            on_iteration: Callable[[int, list[float]], None] | None = None) -> tuple[list[FitEntry], bool]:
+    """Every (objective, variant) fitted to the training laps; stops at Ctrl-C (second value True)."""
+    entries: list[FitEntry] = []
+    done = 0
+    for objective in setup.objectives:
+        for variant in setup.variants:
+            space = setup.space(variant)
+            evaluate = MultiSpeedObjective(
+                initials, [MultiTargetObjective(t, objective, setup.dx_mm, _band(setup, objective)) for t in train],
+                space, setup.start_lap, setup.options, setup.device, setup.cut_row)
+
+            def progress(i: int, best: list[float], offset: int = done) -> None:
+                if on_iteration is not None:
+                    on_iteration(offset + i, best)
+
+            fits = fit_swarms(evaluate, len(setup.runs), space, setup.particles, setup.iters, setup.pso, setup.seeds,
+                              progress)
+            done += len(setup.seeds) * setup.iters
+            if all(np.all(np.isfinite(f.position)) for f in fits):
+                entries.append(FitEntry(objective, variant, fits, [space.full(f.position) for f in fits]))
+            if fits[0].interrupted:
+                return entries, True
+    return entries, False
+
+
+def candidates_of(setup: ValidateSetup, entries: list[FitEntry]) -> list[list[tuple[str, str, dict[str, float]]]]:
+    """Per speed: (model, training objective, parameters) of every fit, the thesis set (where
+    published) and pure creep."""
+    base = {n: v for n, v in setup.fixed.items()}
+    out = []
+    for s, run in enumerate(setup.runs):
+        rows = [(",".join(e.variant), e.objective, e.params[s]) for e in entries]
+        if run.name in THESIS_SETS:
+            rows.append((THESIS, "", base | THESIS_SETS[run.name]))
+        rows.append((PURE_CREEP, "", base | {"L0": 0.0, "b": 0.0}))
+        out.append(rows)
+    return out
+
+
+def run_validate(setup: ValidateSetup, on_iteration: Callable[[int, list[float]], None] | None = None) -> ValidateResult:
+    """Fit every (objective, variant) on the training laps, then score every candidate on the held-out lap."""
+    initials, train, heldout = _load(setup)
+    entries, interrupted = fit_all(setup, initials, train, on_iteration)
+    cands = candidates_of(setup, entries)
+    width = max(len(c) for c in cands)
+    padded = [[p for _, _, p in c] + [c[-1][2]] * (width - len(c)) for c in cands]
+    laps = {*setup.train_laps, setup.heldout_lap}
+    profiles = candidate_profiles(initials, padded, laps, setup.start_lap, setup.options, setup.device, setup.cut_row)
+    measured = np.stack([t.profile for t in heldout])
+    amp_data = np.asarray(crest_to_trough(measured, setup.dx_mm))
+    wl_data = np.asarray(dominant_wavelength(measured, setup.dx_mm)[0])
+    rows: list[dict[str, Any]] = []
+    predicted = []
+    fit_by_key = {(",".join(e.variant), e.objective): e for e in entries}
+    for s, (run, cand) in enumerate(zip(setup.runs, cands)):
+        k = len(cand)
+        train_costs = objective_costs(train[s], {lap: profiles[lap][s, :k] for lap in setup.train_laps},
+                                      ALL_OBJECTIVES, setup.dx_mm, setup.band)
+        last = profiles[setup.heldout_lap][s, :k]
+        held_costs = objective_costs([heldout[s]], {setup.heldout_lap: last}, ALL_OBJECTIVES, setup.dx_mm, setup.band)
+        amp = np.asarray(crest_to_trough(last, setup.dx_mm))
+        wl = np.asarray(dominant_wavelength(last - last.mean(axis=1, keepdims=True), setup.dx_mm)[0])
+        predicted.append(np.concatenate([last, np.full((width - k, setup.nx), np.nan)]))
+        for j, (model, objective, params) in enumerate(cand):
+            entry = fit_by_key.get((model, objective))
+            fit = entry.fits[s] if entry is not None else None
+            rows.append({
+                "speed": run.name, "speed_ms": run.speed_ms, "model": model, "objective": objective, **params,
+                "train_cost": float(train_costs[objective][j]) if objective else None,
+                "heldout_cost": float(held_costs[objective][j]) if objective else None,
+                **{f"train_{o}": float(train_costs[o][j]) for o in ALL_OBJECTIVES},
+                **{f"heldout_{o}": float(held_costs[o][j]) for o in ALL_OBJECTIVES},
+                "amplitude_data_mm": float(amp_data[s]), "amplitude_model_mm": float(amp[j]),
+                "wavelength_data_mm": float(wl_data[s]), "wavelength_model_mm": float(wl[j]),
+                "fit_source": fit.source if fit else None, "seed_costs": fit.seed_costs if fit else None,
+                "seed_spread": fit.seed_spread if fit else None,
+                "pure_creep_train_cost": fit.pure_creep_cost if fit else None,
+                "candidate": j,
+            })
+    evaluations = sum(f.evaluations for e in entries for f in e.fits)
+    return ValidateResult(entries, rows, measured, np.stack(predicted), interrupted, evaluations)
+
+
+def _fmt(value: float | None) -> str:
+    return "-" if value is None or not np.isfinite(value) else f"{value:.4g}"
+
+
+def table_per_speed(rows: list[dict[str, Any]], objective: str) -> str:
+    """Table (a), markdown: per speed, every model's training and held-out cost under ``objective``."""
+    lines = [f"| speed | model | trained with | train cost ({objective}) | held-out lap cost ({objective}) | "
+             "amplitude model / data (mm) | params |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["objective"] not in ("", objective):
+            continue
+        params = ", ".join(f"{n}={r[n]:.4g}" for n in ("L0", "b", "c") if n in r)
+        lines.append(f"| {r['speed']} | {r['model']} | {r['objective'] or '-'} | {_fmt(r[f'train_{objective}'])} | "
+                     f"{_fmt(r[f'heldout_{objective}'])} | {_fmt(r['amplitude_model_mm'])} / "
+                     f"{_fmt(r['amplitude_data_mm'])} | {params} |")
+    return "\n".join(lines)
+
+
+def objective_summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (training objective, model), summed over speeds: held-out cost under every objective,
+    and the mean absolute error of the held-out amplitude and wavelength (mm); thesis and pure creep too."""
+    keys = list(dict.fromkeys((r["objective"], r["model"]) for r in rows))
+    out = []
+    for objective, model in keys:
+        sel = [r for r in rows if r["objective"] == objective and r["model"] == model]
+        out.append({"objective": objective or "-", "model": model, "speeds": len(sel),
+                    **{f"heldout_{o}": float(sum(r[f"heldout_{o}"] for r in sel)) for o in ALL_OBJECTIVES},
+                    "amplitude_abs_error_mm": float(np.mean([abs(r["amplitude_model_mm"] - r["amplitude_data_mm"])
+                                                             for r in sel])),
+                    "wavelength_abs_error_mm": float(np.mean([abs(r["wavelength_model_mm"] - r["wavelength_data_mm"])
+                                                              for r in sel]))})
+    return out
+
+
+def table_objectives(summary: list[dict[str, Any]]) -> str:
+    """Table (b), markdown: the training objectives compared by what their fits predict on the held-out lap."""
+    head = " | ".join(f"held-out {o} (sum)" for o in ALL_OBJECTIVES)
+    lines = [f"| trained with | model | {head} | amplitude error (mm) | wavelength error (mm) |",
+             "|---" * (4 + len(ALL_OBJECTIVES)) + "|"]
+    for r in summary:
+        cells = " | ".join(_fmt(r[f"heldout_{o}"]) for o in ALL_OBJECTIVES)
+        lines.append(f"| {r['objective']} | {r['model']} | {cells} | {_fmt(r['amplitude_abs_error_mm'])} | "
+                     f"{_fmt(r['wavelength_abs_error_mm'])} |")
+    return "\n".join(lines)
