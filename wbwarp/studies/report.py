@@ -44,6 +44,7 @@ from ..params import ModelOptions, ModelParams
 from ..profiles import lap_files_beside, load_profile
 from ..simulation import Simulation
 from . import report_figures as figs
+from .prediction_report import joint_report, validate_report
 from .amplitude_growth import (
     amplitude_development,
     find_growth_table,
@@ -54,7 +55,8 @@ from .amplitude_growth import (
 from .grid import SweepGrid
 from .sweep_plots import FILES, METRICS, read_table, sweep_figure
 
-RECORDS = (("run.json", "simulate"), ("fit.json", "fit"), ("sweep.json", "sweep"))
+RECORDS = (("run.json", "simulate"), ("fit.json", "fit"), ("sweep.json", "sweep"), ("validate.json", "validate"),
+           ("joint.json", "joint"))
 """Record file -> kind of output folder, in the order they are looked for."""
 
 RERUN_MAX_UPDATES = 2e9
@@ -82,7 +84,8 @@ def detect(folder: Path) -> tuple[str, dict[str, Any]]:
                 return kind, json.loads((folder / name).read_text())
             except json.JSONDecodeError as exc:
                 raise InputError(f"{folder / name}:{exc.lineno}: not valid JSON ({exc.msg})") from None
-    raise InputError(f"{folder}: no run.json, fit.json or sweep.json (not a simulate, fit or sweep output folder)")
+    raise InputError(f"{folder}: no run.json, fit.json, sweep.json, validate.json or joint.json "
+                     "(not a simulate, fit, sweep, validate or joint output folder)")
 
 
 def initial_file(record: dict[str, Any]) -> Path | None:
@@ -222,7 +225,8 @@ def sweep_report(folder: Path, report: Report, out: Path, device: str) -> None:
 
 
 BUILDERS: dict[str, Callable[[Path, Report, Path, str], None]] = {
-    "simulate": simulate_report, "fit": fit_report, "sweep": sweep_report}
+    "simulate": simulate_report, "fit": fit_report, "sweep": sweep_report, "validate": validate_report,
+    "joint": joint_report}
 
 
 def _cell(value: Any) -> str:
