@@ -126,7 +126,7 @@ def test_validate_cli_writes_the_folder_and_refuses_bad_laps(lab_dir: Path, tmp_
     assert record["command"] == "validate" and record["train_laps"] == [10, 20, 40]
     with (out / "validate.csv").open() as f:
         rows = list(csv.DictReader(f))
-    assert [r["model"] for r in rows] == ["L0,b", THESIS, PURE_CREEP]
+    assert [r["model"] for r in rows] == ["L0,b", "L0,b,c", THESIS, PURE_CREEP]  # the slope law by default
     assert main(["validate", str(lab_dir), "--heldout-lap", "40", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "held-out lap must not be a training lap" in err

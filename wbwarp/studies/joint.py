@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from ..fit.evaluator import Evaluator
+from ..fit.pso import SwarmObjective
 from ..fit.space import ParameterSpace
 from ..metrics.amplitude import crest_to_trough
 from ..metrics.objectives import default_band
@@ -37,7 +39,7 @@ from ..metrics.spectra import wavelengths_mm
 from ..params import PARAM_NAMES
 from .candidates import BAND_OBJECTIVES, candidate_profiles
 from .restarts import RobustFit, fit_swarms
-from .speeds import ONSET_MS, MultiSpeedObjective, SpeedRun, StudySetup, build_objective
+from .speeds import ONSET_MS, StudySetup, build_problems
 
 LAWS = {"linear": 1, "kinetic": 2}
 """Law name -> power p of L0 = a0 + a1 v^p."""
@@ -171,7 +173,9 @@ def onset_answer(speeds_ms: np.ndarray, amplitudes: dict[str, np.ndarray]) -> di
 def run_joint(setup: JointSetup, on_iteration: Callable[[int, list[float]], None] | None = None) -> JointResult:
     """Free per-speed fits and every law, each by :func:`fit_swarms`; then costs, information criteria and amplitudes."""
     study = setup.study
-    objective: MultiSpeedObjective = build_objective(study)
+    problems = build_problems(study)
+    evaluator = Evaluator(problems, device=study.device)
+    objective = SwarmObjective(evaluator, study.space)
     speeds = setup.speeds_ms
     s_count = len(study.runs)
     done = 0
@@ -201,9 +205,8 @@ def run_joint(setup: JointSetup, on_iteration: Callable[[int, list[float]], None
         a0, a1 = ls.coefficients(fit.position[None])
         models.append(ModelFit(law, ls.space.dims, [study.space.full(p[0]) for p in per], costs, [fit],
                                {"a0": float(a0[0]), "a1": float(a1[0]), "power": ls.power}))
-    measured = np.stack([o.targets[0].profile for o in objective.objectives])
-    profiles = candidate_profiles(objective.initials, [[m.params[s] for m in models] for s in range(s_count)],
-                                  {study.target_lap}, study.start_lap, study.options, study.device, study.cut_row)
+    measured = np.stack([p.targets[0].profile for p in problems])
+    profiles = candidate_profiles(evaluator, [[m.params[s] for m in models] for s in range(s_count)])
     predicted = profiles[study.target_lap]
     amp_data = np.asarray(crest_to_trough(measured, study.dx_mm))
     amp = {m.model: np.asarray(crest_to_trough(predicted[:, j], study.dx_mm)) for j, m in enumerate(models)}

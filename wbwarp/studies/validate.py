@@ -27,18 +27,19 @@ from typing import Any
 
 import numpy as np
 
-from .. import surfaces
 from ..errors import InputError
+from ..fit.evaluator import Evaluator
+from ..fit.problem import Problem
+from ..fit.pso import SwarmObjective
 from ..fit.space import ParameterSpace
+from ..grid import Grid
 from ..metrics.amplitude import crest_to_trough
-from ..metrics.objectives import OBJECTIVES, MultiTargetObjective, Target
+from ..metrics.objectives import OBJECTIVES
 from ..metrics.spectra import dominant_wavelength
-from ..params import ModelOptions
-from ..profiles import load_profile
+from ..params import ModelOptions, ModelParams
 from .amplitude_growth import speed_of, speed_value
 from .candidates import BAND_OBJECTIVES, candidate_profiles, objective_costs
 from .restarts import RobustFit, fit_swarms
-from .speeds import MultiSpeedObjective
 from .thesis_sets import THESIS_SETS
 
 TRAIN_LAPS = (10, 20, 40)
@@ -149,29 +150,25 @@ class ValidateResult:
     notes: list[str] = field(default_factory=list)
 
 
-def _load(setup: ValidateSetup) -> tuple[np.ndarray, list[list[Target]], list[Target]]:
-    initials = np.stack([surfaces.extrude(load_profile(r.initial, setup.nx, setup.dx_mm), setup.ny) for r in setup.runs])
-    train = [[Target(load_profile(r.train[lap], setup.nx, setup.dx_mm), lap) for lap in setup.train_laps]
-             for r in setup.runs]
-    heldout = [Target(load_profile(r.heldout, setup.nx, setup.dx_mm), setup.heldout_lap) for r in setup.runs]
-    return initials, train, heldout
+def problems(setup: ValidateSetup, objective: str, laps: tuple[int, ...]) -> list[Problem]:
+    """One problem per speed: its lap-5 surface and its profiles of ``laps`` as targets under ``objective``."""
+    grid = Grid(setup.nx, setup.ny, setup.dx_mm)
+    return [Problem.from_lab(r.initial, [(r.train.get(lap, r.heldout), lap) for lap in laps], grid,
+                             start_lap=setup.start_lap, objective=objective,
+                             band=setup.band if objective in BAND_OBJECTIVES else None, options=setup.options,
+                             cut_row=setup.cut_row, name=r.name) for r in setup.runs]
 
 
-def _band(setup: ValidateSetup, objective: str) -> tuple[float, float] | None:
-    return setup.band if objective in BAND_OBJECTIVES else None
-
-
-def fit_all(setup: ValidateSetup, initials: np.ndarray, train: list[list[Target]],
-            on_iteration: Callable[[int, list[float]], None] | None = None) -> tuple[list[FitEntry], bool]:
+def fit_all(setup: ValidateSetup, on_iteration: Callable[[int, list[float]], None] | None = None
+            ) -> tuple[list[FitEntry], bool]:
     """Every (objective, variant) fitted to the training laps; stops at Ctrl-C (second value True)."""
     entries: list[FitEntry] = []
     done = 0
     for objective in setup.objectives:
+        evaluator = Evaluator(problems(setup, objective, setup.train_laps), device=setup.device)
         for variant in setup.variants:
             space = setup.space(variant)
-            evaluate = MultiSpeedObjective(
-                initials, [MultiTargetObjective(t, objective, setup.dx_mm, _band(setup, objective)) for t in train],
-                space, setup.start_lap, setup.options, setup.device, setup.cut_row)
+            evaluate = SwarmObjective(evaluator, space)
 
             def progress(i: int, best: list[float], offset: int = done) -> None:
                 if on_iteration is not None:
@@ -190,26 +187,29 @@ def fit_all(setup: ValidateSetup, initials: np.ndarray, train: list[list[Target]
 def candidates_of(setup: ValidateSetup, entries: list[FitEntry]) -> list[list[tuple[str, str, dict[str, float]]]]:
     """Per speed: (model, training objective, parameters) of every fit, the thesis set (where
     published) and pure creep."""
-    base = {n: v for n, v in setup.fixed.items()}
+    def full(values: dict[str, float]) -> dict[str, float]:
+        return ModelParams.broadcast(1, **(setup.fixed | values)).as_dict(0)  # type: ignore[return-value]
+
     out = []
     for s, run in enumerate(setup.runs):
-        rows = [(",".join(e.variant), e.objective, e.params[s]) for e in entries]
+        rows = [(",".join(e.variant), e.objective, full(e.params[s])) for e in entries]
         if run.name in THESIS_SETS:
-            rows.append((THESIS, "", base | THESIS_SETS[run.name]))
-        rows.append((PURE_CREEP, "", base | {"L0": 0.0, "b": 0.0}))
+            rows.append((THESIS, "", full(THESIS_SETS[run.name] | {"c": 0.0})))
+        rows.append((PURE_CREEP, "", full({"L0": 0.0, "b": 0.0, "c": 0.0})))
         out.append(rows)
     return out
 
 
 def run_validate(setup: ValidateSetup, on_iteration: Callable[[int, list[float]], None] | None = None) -> ValidateResult:
     """Fit every (objective, variant) on the training laps, then score every candidate on the held-out lap."""
-    initials, train, heldout = _load(setup)
-    entries, interrupted = fit_all(setup, initials, train, on_iteration)
+    entries, interrupted = fit_all(setup, on_iteration)
     cands = candidates_of(setup, entries)
     width = max(len(c) for c in cands)
     padded = [[p for _, _, p in c] + [c[-1][2]] * (width - len(c)) for c in cands]
-    laps = {*setup.train_laps, setup.heldout_lap}
-    profiles = candidate_profiles(initials, padded, laps, setup.start_lap, setup.options, setup.device, setup.cut_row)
+    every = problems(setup, "direct", (*setup.train_laps, setup.heldout_lap))
+    profiles = candidate_profiles(Evaluator(every, device=setup.device), padded)
+    train = [list(p.targets[:-1]) for p in every]
+    heldout = [p.targets[-1] for p in every]
     measured = np.stack([t.profile for t in heldout])
     amp_data = np.asarray(crest_to_trough(measured, setup.dx_mm))
     wl_data = np.asarray(dominant_wavelength(measured, setup.dx_mm)[0])
