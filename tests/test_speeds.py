@@ -20,7 +20,7 @@ from wbwarp.fit.space import ParameterSpace
 from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.params import ModelOptions
 from wbwarp.profiles import load_profile
-from wbwarp.studies.lockstep import run_lockstep_pso
+from wbwarp.fit.lockstep import run_lockstep_pso
 from wbwarp.studies.speeds import StudySetup, discover, run_study
 
 NX = 800
@@ -87,7 +87,8 @@ def test_discover_refuses_missing_runs(lab_dir: Path, tmp_path: Path) -> None:
 
 def test_cli_writes_table_json_and_plot(lab_dir: Path, tmp_path: Path, main, capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / "sp"
-    assert main(["speeds", str(lab_dir), "--speeds", "1.03,1.29", "--particles", "3", "--iters", "2", "--nx", str(NX),
+    assert main(["speeds", str(lab_dir), "--speeds", "1.03,1.29", "--method", "pso", "--particles", "3", "--iters", "2",
+                 "--nx", str(NX),
                  "--device", "cpu", "--quiet", "--out", str(out)]) == 0
     said = capsys.readouterr().out
     assert "1.03ms" in said and "1.29ms" in said and str(out) in said
@@ -131,8 +132,28 @@ def test_cli_interrupted_keeps_the_iterations_done(lab_dir: Path, tmp_path: Path
 
     monkeypatch.setattr(SwarmObjective, "__call__", interrupt_second)
     out = tmp_path / "sp"
-    assert main(["speeds", str(lab_dir), "--speeds", "1.29,2.08", "--particles", "2", "--iters", "5", "--nx", str(NX),
+    assert main(["speeds", str(lab_dir), "--speeds", "1.29,2.08", "--method", "pso", "--particles", "2", "--iters", "5",
+                 "--nx", str(NX),
                  "--device", "cpu", "--quiet", "--out", str(out)]) == 130
     record = json.loads((out / "speeds.json").read_text())
     assert record["interrupted"] and [len(s["cost_history"]) for s in record["speeds"]] == [1, 1]
     assert (out / "speeds.csv").is_file() and (out / "speeds.png").is_file()
+
+
+def test_cli_global_method_beats_pure_creep_and_labels_amplitudes(lab_dir: Path, tmp_path: Path, main) -> None:
+    """The default (global) method: its landscape includes b = 0, so no speed ends worse than
+    pure creep; the record names which amplitude is measured and which is a model's."""
+    out = tmp_path / "sp"
+    assert main(["speeds", str(lab_dir), "--speeds", "0.52,2.08", "--nx", str(NX), "--coarse", "5x3", "--basins", "1",
+                 "--refine-particles", "2", "--refine-iters", "2", "--device", "cpu", "--quiet", "--out", str(out)]) == 0
+    with (out / "speeds.csv").open(newline="") as f:
+        table = list(csv.DictReader(f))
+    for r in table:
+        assert r["method"] == "global" and r["regime"] in ("none", "partial", "full")
+        assert float(r["cost"]) <= float(r["cost_pure_creep"])
+        assert int(r["evaluations"]) == 15 + 4
+    assert table[0]["regime"] == "none"  # 0.52 m/s: no ripples, b = 0 wins
+    record = json.loads((out / "speeds.json").read_text())
+    assert "not a measurement" in record["amplitude_metric"]
+    assert record["speeds"][1]["thesis_costs"]["thesis best fit"] > 0
+    assert record["speeds"][0]["stage_evaluations"] == {"landscape": 15, "refine": 4}

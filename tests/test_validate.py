@@ -17,7 +17,7 @@ from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.params import ModelOptions, ModelParams
 from wbwarp.profiles import load_profile
 from wbwarp.studies.restarts import fit_swarms, pure_creep_position
-from wbwarp.studies.thesis_sets import THESIS_SETS
+from wbwarp.fit.thesis import GROWTH_TABLE_PARAMS
 from wbwarp.studies.validate import (
     PURE_CREEP,
     THESIS,
@@ -30,6 +30,7 @@ from wbwarp.studies.validate import (
 )
 
 NX = 400
+GROWTH = f"{THESIS}: growth table"
 
 
 def _setup(lab: Path, objectives: list[str], seeds: list[int], names: list[str] | None = None) -> ValidateSetup:
@@ -65,7 +66,8 @@ def test_validate_scores_match_the_fits_and_the_numpy_reference(lab_dir: Path) -
     rows = result.rows
     assert [(r["speed"], r["model"], r["objective"]) for r in rows] == [
         (s, m, o) for s in ("0.78ms", "2.08ms")
-        for m, o in (("L0,b", "direct"), ("L0,b", "logpsd"), (THESIS, ""), (PURE_CREEP, ""))]
+        for m, o in (("L0,b", "direct"), ("L0,b", "logpsd"), (GROWTH, ""),
+                     *([("thesis: thesis best fit", "")] if s == "2.08ms" else []), (PURE_CREEP, ""))]
     fits = {(e.objective, s): f for e in result.fits for s, f in enumerate(e.fits)}
     for r in rows:
         if r["model"] == "L0,b":
@@ -75,8 +77,8 @@ def test_validate_scores_match_the_fits_and_the_numpy_reference(lab_dir: Path) -
             assert len(fit.seed_costs) == 2 and fit.cost <= min(fit.seed_costs)
             assert fit.cost <= fit.pure_creep_cost
             assert r["train_cost"] == r[f"train_{r['objective']}"]
-        if r["model"] == THESIS:
-            assert (r["L0"], r["b"]) == (THESIS_SETS[r["speed"]]["L0"], THESIS_SETS[r["speed"]]["b"])
+        if r["model"] == GROWTH:
+            assert (r["L0"], r["b"], r["c"]) == (*GROWTH_TABLE_PARAMS[r["speed"]].values(), 0.0)
     # pure creep's held-out cost from a plain numpy run of the model (b = 0) to lap 80
     d = lab_dir / "2.08ms" / "laps"
     h = reference.run(surfaces.extrude(load_profile(d / "lap05.txt", NX), 1)[None],
@@ -85,13 +87,14 @@ def test_validate_scores_match_the_fits_and_the_numpy_reference(lab_dir: Path) -
     creep = next(r for r in rows if r["speed"] == "2.08ms" and r["model"] == PURE_CREEP)
     assert creep["heldout_direct"] == pytest.approx(float(expected[0]), rel=1e-9)
     assert np.array_equal(result.measured[1], load_profile(d / "lap80.txt", NX))
-    assert np.allclose(result.predicted[1, 3], h[0, 0], atol=1e-9)
+    assert np.allclose(result.predicted[1, 4], h[0, 0], atol=1e-9)
     summary = objective_summary(rows)
-    assert [(s["objective"], s["model"]) for s in summary] == [("direct", "L0,b"), ("logpsd", "L0,b"), ("-", THESIS),
-                                                              ("-", PURE_CREEP)]
-    assert summary[2]["heldout_direct"] == pytest.approx(sum(r["heldout_direct"] for r in rows if r["model"] == THESIS))
-    assert "| 2.08ms | thesis | - |" in table_per_speed(rows, "direct")
-    assert table_objectives(summary).count("\n") == 5
+    assert [(s["objective"], s["model"], s["speeds"]) for s in summary] == [
+        ("direct", "L0,b", 2), ("logpsd", "L0,b", 2), ("-", GROWTH, 2), ("-", PURE_CREEP, 2),
+        ("-", "thesis: thesis best fit", 1)]
+    assert summary[2]["heldout_direct"] == pytest.approx(sum(r["heldout_direct"] for r in rows if r["model"] == GROWTH))
+    assert "| 2.08ms | thesis: growth table | - |" in table_per_speed(rows, "direct")
+    assert table_objectives(summary).count("\n") == 6
 
 
 def _bowl(positions: np.ndarray) -> np.ndarray:
@@ -126,7 +129,7 @@ def test_validate_cli_writes_the_folder_and_refuses_bad_laps(lab_dir: Path, tmp_
     assert record["command"] == "validate" and record["train_laps"] == [10, 20, 40]
     with (out / "validate.csv").open() as f:
         rows = list(csv.DictReader(f))
-    assert [r["model"] for r in rows] == ["L0,b", "L0,b,c", THESIS, PURE_CREEP]  # the slope law by default
+    assert [r["model"] for r in rows] == ["L0,b", "L0,b,c", GROWTH, PURE_CREEP]  # the slope law by default
     assert main(["validate", str(lab_dir), "--heldout-lap", "40", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "held-out lap must not be a training lap" in err

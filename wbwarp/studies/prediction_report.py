@@ -49,7 +49,8 @@ def validate_report(folder: Path, report: Report, out: Path, device: str) -> Non
     speeds = [s["speed"] for s in r["speeds"]]
     lap, dx, nx = int(r["heldout_lap"]), float(r["grid"]["dx_mm"]), int(r["grid"]["nx"])
     first = r["objectives"][0]
-    shown = [(v, first) for v in r["variants"]] + [(THESIS, "")]
+    thesis = [m for m in dict.fromkeys(row["model"] for row in rows) if m.startswith(THESIS)]
+    shown = [(v, first) for v in r["variants"]] + [(m, "") for m in thesis[:1]]
     predicted: dict[str, np.ndarray] = {}
     for model, objective in shown:
         z = np.full((len(speeds), nx), np.nan)

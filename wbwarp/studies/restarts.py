@@ -2,7 +2,7 @@
 
 A PSO run with a small budget depends on its seed (the trustworthy-fits issue measured a
 factor of two between seeds). :func:`fit_swarms` runs S lockstep swarms (one batch of
-S x P members per iteration, :mod:`wbwarp.studies.lockstep`) once per seed, keeps each
+S x P members per iteration, :mod:`wbwarp.fit.lockstep`) once per seed, keeps each
 swarm's best over the seeds, and then scores the pure-creep point (b = 0, exactly no
 ripple growth for any L0; MODEL.md) when it lies inside the bounds: where a swarm's best
 is worse than pure creep, the optimiser missed the trivial solution and the pure-creep
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..fit.space import ParameterSpace
-from .lockstep import run_lockstep_pso
+from ..fit.lockstep import run_lockstep_pso
 
 
 @dataclass(frozen=True)

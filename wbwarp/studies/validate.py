@@ -8,7 +8,7 @@ variant (the fitted names, e.g. ``L0,b`` for L = L0 + b h), the protocol:
    laps (the objective summed over laps 10, 20, 40), all speeds' swarms in one batch
    (:func:`wbwarp.studies.restarts.fit_swarms`: several seeds, pure-creep check);
 2. runs the fitted parameters, the thesis's parameters for that speed
-   (:data:`~wbwarp.studies.thesis_sets.THESIS_SETS`) and pure creep (b = 0) on to the
+   (:func:`wbwarp.fit.thesis.published_sets`) and pure creep (b = 0) on to the
    held-out lap (80), in one batched simulation, and scores each under every objective on
    the training laps and on the held-out lap, with the crest-to-trough amplitude
    (:func:`wbwarp.metrics.amplitude.crest_to_trough`) and dominant wavelength there.
@@ -32,6 +32,7 @@ from ..fit.evaluator import Evaluator
 from ..fit.problem import Problem
 from ..fit.pso import SwarmObjective
 from ..fit.space import ParameterSpace
+from ..fit.thesis import published_sets
 from ..grid import Grid
 from ..metrics.amplitude import crest_to_trough
 from ..metrics.objectives import OBJECTIVES
@@ -40,7 +41,6 @@ from ..params import ModelOptions, ModelParams
 from .amplitude_growth import speed_of, speed_value
 from .candidates import BAND_OBJECTIVES, candidate_profiles, objective_costs
 from .restarts import RobustFit, fit_swarms
-from .thesis_sets import THESIS_SETS
 
 TRAIN_LAPS = (10, 20, 40)
 HELDOUT_LAP = 80
@@ -185,16 +185,16 @@ def fit_all(setup: ValidateSetup, on_iteration: Callable[[int, list[float]], Non
 
 
 def candidates_of(setup: ValidateSetup, entries: list[FitEntry]) -> list[list[tuple[str, str, dict[str, float]]]]:
-    """Per speed: (model, training objective, parameters) of every fit, the thesis set (where
-    published) and pure creep."""
+    """Per speed: (model, training objective, parameters) of every fit, the thesis's published
+    sets for that speed (model ``thesis: <label>``) and pure creep."""
     def full(values: dict[str, float]) -> dict[str, float]:
         return ModelParams.broadcast(1, **(setup.fixed | values)).as_dict(0)  # type: ignore[return-value]
 
     out = []
     for s, run in enumerate(setup.runs):
         rows = [(",".join(e.variant), e.objective, full(e.params[s])) for e in entries]
-        if run.name in THESIS_SETS:
-            rows.append((THESIS, "", full(THESIS_SETS[run.name] | {"c": 0.0})))
+        for label, values in published_sets(run.name).items():
+            rows.append((f"{THESIS}: {label}", "", full(values | {"c": 0.0})))
         rows.append((PURE_CREEP, "", full({"L0": 0.0, "b": 0.0, "c": 0.0})))
         out.append(rows)
     return out
@@ -282,10 +282,10 @@ def objective_summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def table_objectives(summary: list[dict[str, Any]]) -> str:
     """Table (b), markdown: the training objectives compared by what their fits predict on the held-out lap."""
     head = " | ".join(f"held-out {o} (sum)" for o in ALL_OBJECTIVES)
-    lines = [f"| trained with | model | {head} | amplitude error (mm) | wavelength error (mm) |",
-             "|---" * (4 + len(ALL_OBJECTIVES)) + "|"]
+    lines = [f"| trained with | model | speeds | {head} | amplitude error (mm) | wavelength error (mm) |",
+             "|---" * (5 + len(ALL_OBJECTIVES)) + "|"]
     for r in summary:
         cells = " | ".join(_fmt(r[f"heldout_{o}"]) for o in ALL_OBJECTIVES)
-        lines.append(f"| {r['objective']} | {r['model']} | {cells} | {_fmt(r['amplitude_abs_error_mm'])} | "
+        lines.append(f"| {r['objective']} | {r['model']} | {r['speeds']} | {cells} | {_fmt(r['amplitude_abs_error_mm'])} | "
                      f"{_fmt(r['wavelength_abs_error_mm'])} |")
     return "\n".join(lines)
