@@ -25,7 +25,7 @@ PROBE = """<script>
 window.__failed = [];
 window.addEventListener('error', function (e) {
   var t = e.target;
-  if (t && t !== window) { window.__failed.push((t.tagName || '?') + ' ' + String(t.src || t.href || '').slice(0, 80)); }
+  if (t && t !== window) { window.__failed.push((t.tagName || '?') + ' ' + String(t.src || t.href || '').slice(0, 300)); }
 }, true);
 window.addEventListener('load', function () {
   var images = Array.prototype.slice.call(document.images);

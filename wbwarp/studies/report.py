@@ -84,7 +84,7 @@ def detect(folder: Path) -> tuple[str, dict[str, Any]]:
                 return kind, json.loads((folder / name).read_text())
             except json.JSONDecodeError as exc:
                 raise InputError(f"{folder / name}:{exc.lineno}: not valid JSON ({exc.msg})") from None
-    raise InputError(f"{folder}: no run.json, fit.json, sweep.json, validate.json or joint.json "
+    raise InputError(f"{folder}: no run.json, fit.json or sweep.json, nor validate.json or joint.json "
                      "(not a simulate, fit, sweep, validate or joint output folder)")
 
 
