@@ -18,19 +18,21 @@ from pathlib import Path
 
 import numpy as np
 
-from ..device import device_description, resolve_device
+from typing import TYPE_CHECKING
+
 from ..errors import InputError
-from ..fit.pso import parse_pso_options
 from ..fit.space import ParameterSpace, parse_bounds
 from ..metrics.objectives import OBJECTIVES
 from ..output import atomic_output_dir, write_json
 from ..params import PARAM_NAMES, parse_name_list
 from ..progress import bar
-from ..studies.joint import LAWS, JointResult, JointSetup, run_joint, shared_names, table_models, table_speeds
-from ..studies.speeds import StudySetup, discover
+from ..studies.protocols import LAWS, shared_names
 from . import common
 from .score import parse_band
 from .validate import fixed_params, int_list
+
+if TYPE_CHECKING:
+    from ..studies.joint import JointResult, JointSetup
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -66,6 +68,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _setup(args: argparse.Namespace) -> JointSetup:
+    from ..fit.pso import parse_pso_options
+    from ..studies.joint import JointSetup
+    from ..studies.speeds import StudySetup, discover
+
     if args.start_lap < 0 or args.target_lap <= args.start_lap:
         raise InputError(f"--target-lap {args.target_lap}: must come after --start-lap {args.start_lap} (>= 0)")
     grid = common.grid_from_args(args)
@@ -98,6 +104,8 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
 
 
 def tables(setup: JointSetup, result: JointResult) -> str:
+    from ..studies.joint import table_models, table_speeds
+
     s = setup.study
     return (f"### Per-speed free fits against laws across speeds (lap {s.start_lap} -> {s.target_lap}, "
             f"objective {s.objective})\n\n{table_models(result, s.objective)}\n\n### Per speed\n\n"
@@ -105,6 +113,8 @@ def tables(setup: JointSetup, result: JointResult) -> str:
 
 
 def _record(args: argparse.Namespace, setup: JointSetup, result: JointResult, wall_s: float) -> dict:
+    from ..device import device_description, resolve_device
+
     s = setup.study
     return {
         "command": "joint",
@@ -139,6 +149,8 @@ def _record(args: argparse.Namespace, setup: JointSetup, result: JointResult, wa
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..studies.joint import run_joint
+
     setup = _setup(args)
     out = args.out or common.default_out("joint")
     with atomic_output_dir(out, overwrite=args.overwrite) as tmp:

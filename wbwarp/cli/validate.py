@@ -18,39 +18,27 @@ from pathlib import Path
 
 import numpy as np
 
-from ..device import device_description, resolve_device
+from typing import TYPE_CHECKING
+
 from ..errors import InputError
-from ..fit.pso import parse_pso_options
 from ..fit.space import parse_bounds, parse_names
 from ..metrics.objectives import OBJECTIVES
 from ..output import atomic_output_dir, write_json
 from ..params import PARAM_NAMES, parse_name_list
 from ..progress import bar
-from ..studies.validate import (
-    ALL_OBJECTIVES,
-    HELDOUT_LAP,
-    TRAIN_LAPS,
-    ValidateResult,
-    ValidateSetup,
-    discover_evolutions,
-    objective_summary,
-    run_validate,
-    table_objectives,
-    table_per_speed,
-)
+from ..studies.protocols import HELDOUT_LAP, TRAIN_LAPS, default_variants
 from . import common
 from .score import parse_band
 
+if TYPE_CHECKING:
+    from ..studies.validate import ValidateResult, ValidateSetup
+
+ALL_OBJECTIVES = tuple(OBJECTIVES)
 PARAM_COLUMNS = tuple(PARAM_NAMES)
 COLUMNS = ("speed", "speed_ms", "model", "objective", *PARAM_COLUMNS, "train_cost", "heldout_cost",
            *(f"train_{o}" for o in ALL_OBJECTIVES), *(f"heldout_{o}" for o in ALL_OBJECTIVES), "amplitude_data_mm",
            "amplitude_model_mm", "wavelength_data_mm", "wavelength_model_mm", "fit_source", "seed_spread")
 """Columns of ``validate.csv``."""
-
-
-def default_variants() -> list[str]:
-    """``L0,b``, and the slope law ``L0,b,c`` where the model has the slope term c."""
-    return ["L0,b", "L0,b,c"] if "c" in PARAM_NAMES else ["L0,b"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -107,6 +95,9 @@ def fixed_params(args: argparse.Namespace) -> dict[str, float]:
 
 
 def _setup(args: argparse.Namespace) -> ValidateSetup:
+    from ..fit.pso import parse_pso_options
+    from ..studies.validate import ValidateSetup, discover_evolutions
+
     grid = common.grid_from_args(args)
     names = None if args.speeds is None else [n.strip() for n in args.speeds.split(",") if n.strip()]
     train = tuple(sorted(int_list(args.train_laps, "--train-laps")))
@@ -142,6 +133,8 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
 
 def tables(setup: ValidateSetup, result: ValidateResult) -> str:
     """``tables.md``: table (a) for each objective, then table (b)."""
+    from ..studies.validate import objective_summary, table_objectives, table_per_speed
+
     parts = []
     for objective in setup.objectives:
         parts.append(f"### Training laps {','.join(map(str, setup.train_laps))}, held-out lap {setup.heldout_lap}: "
@@ -152,6 +145,9 @@ def tables(setup: ValidateSetup, result: ValidateResult) -> str:
 
 
 def _record(args: argparse.Namespace, setup: ValidateSetup, result: ValidateResult, wall_s: float) -> dict:
+    from ..device import device_description, resolve_device
+    from ..studies.validate import objective_summary
+
     return {
         "command": "validate",
         "interrupted": result.interrupted,
@@ -181,6 +177,8 @@ def _record(args: argparse.Namespace, setup: ValidateSetup, result: ValidateResu
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..studies.validate import run_validate
+
     setup = _setup(args)
     out = args.out or common.default_out("validate")
     with atomic_output_dir(out, overwrite=args.overwrite) as tmp:

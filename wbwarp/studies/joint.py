@@ -36,13 +36,10 @@ from ..fit.space import ParameterSpace
 from ..metrics.amplitude import crest_to_trough
 from ..metrics.objectives import default_band
 from ..metrics.spectra import wavelengths_mm
-from ..params import PARAM_NAMES
 from .candidates import BAND_OBJECTIVES, candidate_profiles
+from .protocols import LAWS
 from .restarts import RobustFit, fit_swarms
 from .speeds import ONSET_MS, StudySetup, build_problems
-
-LAWS = {"linear": 1, "kinetic": 2}
-"""Law name -> power p of L0 = a0 + a1 v^p."""
 
 FREE = "free"
 
@@ -263,8 +260,3 @@ def table_speeds(result: JointResult) -> str:
                            f"{_fmt(r[f'{m}_amplitude_mm'])}" for m in models)
         lines.append(f"| {r['speed']} | {_fmt(r['amplitude_data_mm'])} | {cells} |")
     return "\n".join(lines)
-
-
-def shared_names() -> tuple[str, ...]:
-    """The names a law shares across speeds by default: b, and c where the model has the slope term."""
-    return ("b", "c") if "c" in PARAM_NAMES else ("b",)

@@ -40,10 +40,9 @@ from ..metrics.spectra import dominant_wavelength
 from ..params import ModelOptions, ModelParams
 from .amplitude_growth import speed_of, speed_value
 from .candidates import BAND_OBJECTIVES, candidate_profiles, objective_costs
+from .protocols import HELDOUT_LAP, TRAIN_LAPS
 from .restarts import RobustFit, fit_swarms
 
-TRAIN_LAPS = (10, 20, 40)
-HELDOUT_LAP = 80
 ALL_OBJECTIVES = tuple(OBJECTIVES)
 """Every objective a candidate is scored under (direct, weighted, band, logpsd)."""
 

@@ -1,0 +1,28 @@
+"""Defaults of the validation protocol and of the laws across speeds.
+
+Light on purpose (numpy and wbwarp.params only): the command-line help of
+``wbwarp validate`` and ``wbwarp joint`` shows them without importing Warp or pyswarms.
+"""
+
+from __future__ import annotations
+
+from ..params import PARAM_NAMES
+
+TRAIN_LAPS = (10, 20, 40)
+"""Laps fitted together by ``wbwarp validate``."""
+
+HELDOUT_LAP = 80
+"""The lap ``wbwarp validate`` predicts and never fits."""
+
+LAWS = {"linear": 1, "kinetic": 2}
+"""Law name -> power p of L0 = a0 + a1 v^p (v the wheel speed, m/s)."""
+
+
+def shared_names() -> tuple[str, ...]:
+    """The names a law shares across speeds by default: b, and c where the model has the slope term."""
+    return ("b", "c") if "c" in PARAM_NAMES else ("b",)
+
+
+def default_variants() -> list[str]:
+    """``wbwarp validate``'s model variants: ``L0,b``, and the slope law ``L0,b,c`` where the model has c."""
+    return ["L0,b", "L0,b,c"] if "c" in PARAM_NAMES else ["L0,b"]
