@@ -34,8 +34,8 @@ from .lockstep import run_lockstep_pso
 from .pso import THESIS_PSO, FitResult, SwarmObjective
 from .space import ParameterSpace
 
-COARSE_STEP = {"L0": 50.0, "b": 5.0, "D": 0.15, "Q": 0.1}
-"""Default spacing of the coarse landscape per parameter (cells, cells/mm, -, mm)."""
+COARSE_STEP = {"L0": 50.0, "b": 5.0, "D": 0.15, "Q": 0.1, "c": 500.0}
+"""Default spacing of the coarse landscape per parameter (cells, cells/mm, -, mm, cells per unit slope)."""
 
 CHUNK = 256
 """Members per batched simulation of the landscape stage."""

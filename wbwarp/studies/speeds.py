@@ -225,9 +225,10 @@ def _finish(setup: StudySetup, problems: list[Problem], evaluator: Evaluator, fi
         sets = published_sets(r.name)
         thesis = {}
         if sets and not interrupted:
-            params = ModelParams.broadcast(len(sets), **{**setup.space.fixed, **{k: v for k, v in f.best.items()
-                                                                                   if k in ("D", "Q")}},
-                                           L0=[v["L0"] for v in sets.values()], b=[v["b"] for v in sets.values()])
+            # a thesis set is L0 and b of the thesis's law (c = 0), with the fit's D and Q
+            held = {k: v for k, v in f.best.items() if k in ("D", "Q")}
+            params = ModelParams.broadcast(len(sets), **held, c=0.0, L0=[v["L0"] for v in sets.values()],
+                                           b=[v["b"] for v in sets.values()])
             thesis = dict(zip(sets, (float(c) for c in evaluator.costs(params, s))))
         results.append(SpeedResult(r, f, amp_data[s], amp_model[s], table, float(wl_data[s]), float(wl_model[s]), clamp,
                                    regime(f.best, clamp["clamp_fraction"]) if ok else "", float(cost_creep[s]), thesis,
