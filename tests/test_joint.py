@@ -54,10 +54,11 @@ def test_information_criteria_follow_their_definition() -> None:
 def test_onset_answer() -> None:
     speeds = np.array([0.5, 1.0, 1.3, 2.0])
     answer = onset_answer(speeds, {"data": np.array([1.0, 2.0, 10.0, 12.0]), "good": np.array([1.0, 1.5, 6.0, 9.0]),
-                                   "flat": np.array([5.0, 6.0, 6.5, 7.0]), "crossed": np.array([1.0, 8.0, 6.0, 9.0])})
+                                   "late": np.array([1.0, 1.1, 1.2, 20.0]), "crossed": np.array([1.0, 8.0, 6.0, 9.0])})
     assert answer["data"]["ratio"] == pytest.approx(11.0 / 1.5) and answer["data"]["jump"]
-    assert answer["good"]["reproduces_onset"]
-    assert answer["flat"]["jump"] and not answer["flat"]["reproduces_onset"]  # ratio 1.25 < half of 7.3
+    assert answer["good"]["jump"] and answer["good"]["reproduces_onset"]
+    # a large mean ratio from the fastest speed alone is not a step at the onset: 1.2 < 2 x 1.1
+    assert answer["late"]["ratio"] > 7 and not answer["late"]["jump"] and not answer["late"]["reproduces_onset"]
     assert not answer["crossed"]["jump"] and not answer["crossed"]["reproduces_onset"]
 
 

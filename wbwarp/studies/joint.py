@@ -43,6 +43,9 @@ from .speeds import ONSET_MS, StudySetup, build_problems
 
 FREE = "free"
 
+JUMP_FACTOR = 2.0
+"""How many times the largest amplitude below the onset the smallest one above must reach."""
+
 
 @dataclass(frozen=True)
 class LawSpace:
@@ -146,19 +149,21 @@ def onset_answer(speeds_ms: np.ndarray, amplitudes: dict[str, np.ndarray]) -> di
     """Does each source show the onset between 1.03 and 1.29 m/s?
 
     Per source (``data``, ``free``, each law): the mean amplitude (mm) at or below 1.03 and
-    at or above 1.29 m/s, their ratio, and ``jump``: every amplitude above exceeds every
-    one below. A model *reproduces* the onset when it has the jump and its ratio is at
-    least half the measured ratio.
+    at or above 1.29 m/s, their ratio, and ``jump``: the smallest amplitude above is at
+    least :data:`JUMP_FACTOR` times the largest one below (a step, not any increase). A
+    model *reproduces* the onset when it has the jump and its ratio is at least half the
+    measured ratio.
     """
     below, above = speeds_ms <= ONSET_MS[0], speeds_ms >= ONSET_MS[1]
-    out: dict[str, Any] = {"criterion": "every amplitude above the onset exceeds every one below, and the ratio "
-                                        "mean(above)/mean(below) is at least half the measured one"}
+    out: dict[str, Any] = {"criterion": f"the smallest amplitude above the onset is at least {JUMP_FACTOR:g} times the "
+                                        "largest below, and the ratio mean(above)/mean(below) is at least half the "
+                                        "measured one"}
     for source, amp in amplitudes.items():
         ok = below.any() and above.any() and np.all(np.isfinite(amp))
         lo = float(np.mean(amp[below])) if ok else float("nan")
         hi = float(np.mean(amp[above])) if ok else float("nan")
         out[source] = {"below_mm": lo, "above_mm": hi, "ratio": hi / lo if ok and lo > 0 else float("nan"),
-                       "jump": bool(ok and amp[above].min() > amp[below].max())}
+                       "jump": bool(ok and amp[above].min() >= JUMP_FACTOR * amp[below].max())}
     measured = out.get("data", {}).get("ratio", float("nan"))
     for source in amplitudes:
         if source != "data":
