@@ -22,6 +22,7 @@ from matplotlib.figure import Figure
 
 from ..errors import InputError
 from . import prediction_figures as figs
+from .joint import onset_answer
 from .validate import ALL_OBJECTIVES, THESIS
 
 if TYPE_CHECKING:
@@ -125,8 +126,10 @@ def joint_report(folder: Path, report: Report, out: Path, device: str) -> None:
           f"One-sided amplitude spectra at lap {lap}: measured, free fit and each law.", report)
     best = min(r["comparison"], key=lambda c: c["aic"])
     report.notes.append(f"lowest AIC: {best['model']} (k = {best['k']}); {r['likelihood']}")
-    for source, s in r["onset"].items():
+    onset = onset_answer(speeds_ms, {"data": amps["measured"], **{m: amps[m] for m in models}})
+    report.notes.append(f"onset criterion (recomputed from the amplitudes): {onset['criterion']}")
+    for source, s in onset.items():
         if isinstance(s, dict) and "reproduces_onset" in s:
             report.notes.append(f"onset, {source}: amplitude {s['below_mm']:.3g} mm below, {s['above_mm']:.3g} mm "
-                                f"above (measured {r['onset']['data']['below_mm']:.3g} / "
-                                f"{r['onset']['data']['above_mm']:.3g}); reproduces the onset: {s['reproduces_onset']}")
+                                f"above (measured {onset['data']['below_mm']:.3g} / {onset['data']['above_mm']:.3g}); "
+                                f"reproduces the onset: {s['reproduces_onset']}")
