@@ -44,7 +44,7 @@ from matplotlib.figure import Figure
 
 from .. import surfaces
 from ..defaults import resolve_cut_row
-from ..errors import InputError
+from ..errors import InputError, excerpt
 from ..metrics.amplitude import crest_to_trough
 from ..input_files import read_surface_npy
 from ..output import OutputDir, is_marked_json, write_record
@@ -53,6 +53,7 @@ from ..profiles import lap_files_beside, load_profile
 from ..records import FitRecord, RunRecord, SimulateRecord, SweepRecord, load_record
 from ..simulation import Simulation
 from . import report_figures as figs
+from .prediction_report import joint_report, validate_report
 from .amplitude_growth import (
     amplitude_development,
     find_growth_table,
@@ -65,6 +66,16 @@ from .sweep_plots import FILES, METRICS, read_table, sweep_figure
 
 REPORT_RECORD = "report.json"
 """The report folder's record: its figures and notes (and wbwarp's marker)."""
+
+STUDY_RECORDS = {"validate.json": "validate", "joint.json": "joint"}
+"""Record files of the prediction studies (plain JSON records) -> kind of output folder."""
+
+
+class StudyRecord(dict):
+    """The plain-JSON record of a ``validate`` or ``joint`` folder, read like the typed records."""
+
+    def to_dict(self) -> dict:
+        return dict(self)
 
 RERUN_MAX_UPDATES = 2e9
 """Largest re-simulation (cells x laps) the report runs for the amplitude of every lap."""
@@ -82,6 +93,14 @@ class Report:
 
 def detect(folder: Path) -> tuple[str, RunRecord]:
     """The kind of output folder and its record."""
+    folder = Path(folder)
+    for name, kind in STUDY_RECORDS.items():
+        path = folder / name
+        if path.is_file():
+            try:
+                return kind, StudyRecord(json.loads(path.read_text()))
+            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+                raise InputError(f"{path}: not valid JSON ({excerpt(str(exc))})") from None
     record = load_record(folder)
     if record.COMMAND not in BUILDERS:
         raise InputError(f"{folder}: a {record.COMMAND} folder has no report (its figures are in the folder itself); "
@@ -243,7 +262,8 @@ def sweep_report(folder: Path, report: Report, out: Path, device: str) -> None:
 
 
 BUILDERS: dict[str, Callable[[Path, Report, Path, str], None]] = {
-    "simulate": simulate_report, "fit": fit_report, "sweep": sweep_report}
+    "simulate": simulate_report, "fit": fit_report, "sweep": sweep_report, "validate": validate_report,
+    "joint": joint_report}
 
 
 def _cell(value: Any) -> str:
