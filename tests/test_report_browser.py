@@ -97,7 +97,7 @@ EXPECTED = {
 @pytest.mark.parametrize("kind", sorted(EXPECTED))
 def test_report_renders_in_chromium(browser: str, reports: Path, kind: str, tmp_path: Path) -> None:
     page = reports / kind / "report" / "report.html"
-    assert sorted(p.name for p in page.parent.iterdir()) == sorted([*EXPECTED[kind], "report.html"])
+    assert sorted(p.name for p in page.parent.iterdir()) == sorted([*EXPECTED[kind], "report.html", "report.json"])
     found = probe(browser, page, tmp_path)
     assert found["images"] == len(EXPECTED[kind])
     assert found["broken"] == [] and found["failed"] == []

@@ -11,9 +11,6 @@ shared) is fitted to all speeds at once, every speed a member of one batch (see
 from __future__ import annotations
 
 import argparse
-import csv
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -23,13 +20,11 @@ from typing import TYPE_CHECKING
 from ..errors import InputError
 from ..fit.space import ParameterSpace, parse_bounds
 from ..metrics.objectives import OBJECTIVES
-from ..output import write_record
 from ..params import PARAM_NAMES, parse_name_list
-from ..progress import bar
 from ..studies.protocols import LAWS, shared_names
 from . import common
 from .score import parse_band
-from .validate import fixed_params, int_list
+from .protocol import fixed_params, int_list, run_protocol, write_rows
 
 if TYPE_CHECKING:
     from ..studies.joint import JointResult, JointSetup
@@ -94,15 +89,6 @@ def _setup(args: argparse.Namespace) -> JointSetup:
     return JointSetup(study, laws, args.particles, args.iters, parse_pso_options(args.pso), int_list(args.seeds, "--seeds"))
 
 
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    columns = list(dict.fromkeys(k for r in rows for k in r))
-    with path.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(columns)
-        for r in rows:
-            w.writerow([r.get(c, "") if isinstance(r.get(c, ""), (str, int)) else repr(float(r[c])) for c in columns])
-
-
 def tables(setup: JointSetup, result: JointResult) -> str:
     from ..studies.joint import table_models, table_speeds
 
@@ -152,27 +138,12 @@ def run(args: argparse.Namespace) -> int:
     from ..studies.joint import run_joint
 
     setup = _setup(args)
-    dest = common.output_dir(args, "joint")
-    with dest as tmp:
-        progress = bar(setup.iterations, "joint", "iter", quiet=args.quiet)
 
-        def on_iteration(i: int, best: list[float]) -> None:
-            progress.set_postfix(best=f"{min(best):.4g}", refresh=False)
-            progress.update(i - progress.n)
-
-        t0 = time.perf_counter()
-        result = run_joint(setup, on_iteration)
-        wall = time.perf_counter() - t0
-        progress.close()
-        _write_csv(tmp / "joint.csv", result.rows)
-        _write_csv(tmp / "models.csv", result.comparison)
+    def write(tmp: Path, result: JointResult, wall: float) -> tuple[str, dict]:
+        write_rows(tmp / "joint.csv", result.rows)
+        write_rows(tmp / "models.csv", result.comparison)
         np.savez(tmp / "profiles.npz", measured=result.measured, predicted=result.predicted)
-        text = tables(setup, result)
-        (tmp / "tables.md").write_text(text)
-        write_record(tmp / "joint.json", _record(args, setup, result, wall))
-    print(text)
-    state = "interrupted" if result.interrupted else "done"
-    print(f"wbwarp joint {state}: {len(setup.study.runs)} speeds, free fits and {len(setup.laws)} laws, "
-          f"{result.evaluations} evaluations in {wall:.1f} s; results in {dest.shown}/",
-          file=sys.stderr if result.interrupted else sys.stdout)
-    return 130 if result.interrupted else 0
+        return tables(setup, result), _record(args, setup, result, wall)
+
+    return run_protocol(args, "joint", setup.iterations, lambda on_iteration: run_joint(setup, on_iteration), write,
+                        lambda r: f"{len(setup.study.runs)} speeds, free fits and {len(setup.laws)} laws")

@@ -11,9 +11,6 @@ objectives compared by held-out cost), and prints the tables.
 from __future__ import annotations
 
 import argparse
-import csv
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -23,11 +20,10 @@ from typing import TYPE_CHECKING
 from ..errors import InputError
 from ..fit.space import parse_bounds, parse_names
 from ..metrics.objectives import OBJECTIVES
-from ..output import write_record
 from ..params import PARAM_NAMES, parse_name_list
-from ..progress import bar
 from ..studies.protocols import HELDOUT_LAP, TRAIN_LAPS, default_variants
 from . import common
+from .protocol import fixed_params, int_list, run_protocol, write_rows
 from .score import parse_band
 
 if TYPE_CHECKING:
@@ -75,25 +71,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def int_list(text: str, option: str) -> list[int]:
-    """``"10,20,40"`` -> [10, 20, 40]; refuses non-integers, an empty list and repeats."""
-    try:
-        values = [int(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise InputError(f"{option} {text}: expected integers separated by commas") from None
-    if not values or len(set(values)) != len(values):
-        raise InputError(f"{option} {text}: give at least one value, none twice")
-    return values
-
-
-def fixed_params(args: argparse.Namespace) -> dict[str, float]:
-    """Every model parameter's value where it is not fitted: the options, L0 and b defaulting to the lab's."""
-    out = {n: getattr(args, n) for n in PARAM_NAMES if getattr(args, n, None) is not None}
-    out.setdefault("L0", common.LAB["L0"])
-    out.setdefault("b", common.LAB["b"])
-    return out
-
-
 def _setup(args: argparse.Namespace) -> ValidateSetup:
     from ..fit.pso import parse_pso_options
     from ..studies.validate import ValidateSetup, discover_evolutions
@@ -120,15 +97,6 @@ def _setup(args: argparse.Namespace) -> ValidateSetup:
     if args.particles < 1 or args.iters < 1:
         raise InputError(f"--particles {args.particles} / --iters {args.iters}: must be >= 1")
     return setup
-
-
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    with path.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(COLUMNS)
-        for r in rows:
-            w.writerow(["" if r.get(c) is None else r[c] if isinstance(r[c], (str, int)) else repr(float(r[c]))
-                        for c in COLUMNS])
 
 
 def tables(setup: ValidateSetup, result: ValidateResult) -> str:
@@ -180,26 +148,12 @@ def run(args: argparse.Namespace) -> int:
     from ..studies.validate import run_validate
 
     setup = _setup(args)
-    dest = common.output_dir(args, "validate")
-    with dest as tmp:
-        progress = bar(setup.iterations, "validate", "iter", quiet=args.quiet)
 
-        def on_iteration(i: int, best: list[float]) -> None:
-            progress.set_postfix(best=f"{min(best):.4g}", refresh=False)
-            progress.update(i - progress.n)
-
-        t0 = time.perf_counter()
-        result = run_validate(setup, on_iteration)
-        wall = time.perf_counter() - t0
-        progress.close()
-        _write_csv(tmp / "validate.csv", result.rows)
+    def write(tmp: Path, result: ValidateResult, wall: float) -> tuple[str, dict]:
+        write_rows(tmp / "validate.csv", result.rows, COLUMNS)
         np.savez(tmp / "heldout.npz", measured=result.measured, predicted=result.predicted)
-        text = tables(setup, result)
-        (tmp / "tables.md").write_text(text)
-        write_record(tmp / "validate.json", _record(args, setup, result, wall))
-    print(text)
-    state = "interrupted" if result.interrupted else "done"
-    print(f"wbwarp validate {state}: {len(setup.runs)} speeds, {len(setup.variants)} variants x "
-          f"{len(setup.objectives)} objectives, {result.evaluations} evaluations in {wall:.1f} s; results in {dest.shown}/",
-          file=sys.stderr if result.interrupted else sys.stdout)
-    return 130 if result.interrupted else 0
+        return tables(setup, result), _record(args, setup, result, wall)
+
+    return run_protocol(args, "validate", setup.iterations, lambda on_iteration: run_validate(setup, on_iteration),
+                        write, lambda r: f"{len(setup.runs)} speeds, {len(setup.variants)} variants x "
+                                         f"{len(setup.objectives)} objectives")

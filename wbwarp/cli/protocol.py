@@ -1,0 +1,82 @@
+"""Pieces shared by the prediction-study commands (``validate``, ``joint``).
+
+Both run lockstep swarms with a progress bar into a claimed ``--out`` folder, write
+their rows as CSV, a ``tables.md`` and a marked record, then print the tables and one
+done-line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError
+from ..output import write_record
+from ..params import PARAM_NAMES
+from ..progress import bar
+from . import common
+
+
+def int_list(text: str, option: str) -> list[int]:
+    """``"10,20,40"`` -> [10, 20, 40]; refuses non-integers, an empty list and repeats."""
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise InputError(f"{option} {text}: expected integers separated by commas") from None
+    if not values or len(set(values)) != len(values):
+        raise InputError(f"{option} {text}: give at least one value, none twice")
+    return values
+
+
+def fixed_params(args: argparse.Namespace) -> dict[str, float]:
+    """Every model parameter's value where it is not fitted: the options, L0 and b defaulting to the lab's."""
+    out = {n: getattr(args, n) for n in PARAM_NAMES if getattr(args, n, None) is not None}
+    out.setdefault("L0", common.LAB["L0"])
+    out.setdefault("b", common.LAB["b"])
+    return out
+
+
+def write_rows(path: Path, rows: list[dict], columns: Sequence[str] | None = None) -> None:
+    """``rows`` as CSV: ``columns`` (default: every key, first seen first); floats as repr, None as empty."""
+    columns = list(columns) if columns is not None else list(dict.fromkeys(k for r in rows for k in r))
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(columns)
+        for r in rows:
+            w.writerow(["" if r.get(c) is None else r[c] if isinstance(r[c], (str, int)) else repr(float(r[c]))
+                        for c in columns])
+
+
+def run_protocol(args: argparse.Namespace, command: str, iterations: int, compute: Callable[[Callable], Any],
+                 write: Callable[[Path, Any, float], tuple[str, dict]], summary: Callable[[Any], str]) -> int:
+    """Run ``compute(on_iteration)`` into the claimed ``--out`` folder.
+
+    ``write(folder, result, wall_s)`` writes the command's files and returns the tables'
+    text and the record (written last, as ``COMMAND.json``); ``summary(result)`` is the
+    done-line's middle. Exit 0, or 130 when the swarms were interrupted.
+    """
+    dest = common.output_dir(args, command)
+    with dest as tmp:
+        progress = bar(iterations, command, "iter", quiet=args.quiet)
+
+        def on_iteration(i: int, best: list[float]) -> None:
+            progress.set_postfix(best=f"{min(best):.4g}", refresh=False)
+            progress.update(i - progress.n)
+
+        t0 = time.perf_counter()
+        result = compute(on_iteration)
+        wall = time.perf_counter() - t0
+        progress.close()
+        text, record = write(tmp, result, wall)
+        (tmp / "tables.md").write_text(text)
+        write_record(tmp / f"{command}.json", record)
+    print(text)
+    state = "interrupted" if result.interrupted else "done"
+    print(f"wbwarp {command} {state}: {summary(result)}, {result.evaluations} evaluations in {wall:.1f} s; "
+          f"results in {dest.shown}/", file=sys.stderr if result.interrupted else sys.stdout)
+    return 130 if result.interrupted else 0
