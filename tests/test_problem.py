@@ -84,7 +84,7 @@ def test_from_lab_files_equal_arrays(lab_dir: Path) -> None:
     np.testing.assert_array_equal(from_files.initial, arrays.initial)
     np.testing.assert_array_equal(from_files.targets[0].profile, arrays.targets[0].profile)
     assert from_files.initial.shape == (2, 800) and from_files.cut_row == 1 and from_files.steps == 75
-    assert from_files.target_sources == (str(d / "lap80.txt"),) and from_files.initial_source.startswith("file ")
+    assert from_files.target_sources == (str((d / "lap80.txt").resolve()),) and from_files.initial_source.startswith("file ")
 
 
 def test_synthetic_measurement_is_the_simulation_plus_noise() -> None:

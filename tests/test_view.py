@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import subprocess
 import sys
 from pathlib import Path
@@ -69,4 +70,5 @@ def test_viewer_entry_point_is_the_bundled_rerun(recording: Path) -> None:
     version = subprocess.run(
         [*command[:3], "--version"], env=rerun_subprocess_env(), capture_output=True, text=True, timeout=60
     )
-    assert version.returncode == 0 and "0.41" in version.stdout
+    installed = importlib.metadata.version("rerun-sdk")  # the viewer is the one the installed SDK bundles
+    assert version.returncode == 0 and f"rerun-cli {installed}" in version.stdout, version.stdout
