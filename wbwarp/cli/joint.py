@@ -24,7 +24,7 @@ from ..params import PARAM_NAMES, parse_name_list
 from ..studies.protocols import LAWS, shared_names
 from . import common
 from .score import parse_band
-from .protocol import fixed_params, int_list, run_protocol, write_rows
+from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, write_rows
 
 if TYPE_CHECKING:
     from ..studies.joint import JointResult, JointSetup
@@ -41,10 +41,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--speeds", default=None, metavar="LIST", help="speeds, e.g. 0.78,2.08 (default every <speed>ms/)")
     g.add_argument("--start-lap", type=int, default=5, help="lap of the initial surface lapSS.txt (default 5)")
     g.add_argument("--target-lap", type=int, default=80, help="lap of the target lapTT.txt (default 80)")
-    g.add_argument("--nx", type=int, default=common.LAB["nx"], help="cells along the track (default 4450)")
-    g.add_argument("--ny", type=int, default=common.LAB["ny"], help="cells across (default 1)")
-    g.add_argument("--dx-mm", type=float, default=1.0, help="cell width, mm (default 1)")
-    g.add_argument("--cut-row", type=int, default=None, help="row of the simulated profile (default ny // 2)")
+    add_grid_options(g)
     common.add_model_options(p)
     f = p.add_argument_group("fits")
     f.add_argument("--shared", default=",".join(shared_names()), metavar="NAMES",
@@ -54,10 +51,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--objective", choices=sorted(OBJECTIVES), default="direct", help="cost function (default direct)")
     f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
     f.add_argument("--bounds", default=None, help="NAME=lo:hi,... for L0 and the shared names (default: wbwarp fit's)")
-    f.add_argument("--particles", type=int, default=20, help="particles per swarm (default 20)")
-    f.add_argument("--iters", type=int, default=60, help="PSO iterations per seed (default 60)")
-    f.add_argument("--seeds", default="0,1,2", metavar="LIST", help="PSO seeds, best kept (default 0,1,2)")
-    f.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9)")
+    add_swarm_options(f, "per swarm")
     common.add_output_options(p, "joint")
     p.set_defaults(func=run)
 
@@ -98,7 +92,7 @@ def tables(setup: JointSetup, result: JointResult) -> str:
             f"{table_speeds(result)}\n")
 
 
-def _record(args: argparse.Namespace, setup: JointSetup, result: JointResult, wall_s: float) -> dict:
+def _record(args: argparse.Namespace, setup: JointSetup, result: JointResult) -> dict:
     from ..device import device_description, resolve_device
 
     s = setup.study
@@ -128,9 +122,6 @@ def _record(args: argparse.Namespace, setup: JointSetup, result: JointResult, wa
                       "BIC = -2 ln L + k ln N, N = sum_s n_s; k counts fitted model parameters only",
         "onset": result.onset,
         "device": device_description(resolve_device(s.device)),
-        "versions": common.versions(),
-        "evaluations": result.evaluations,
-        "wall_s": wall_s,
     }
 
 
@@ -143,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
         write_rows(tmp / "joint.csv", result.rows)
         write_rows(tmp / "models.csv", result.comparison)
         np.savez(tmp / "profiles.npz", measured=result.measured, predicted=result.predicted)
-        return tables(setup, result), _record(args, setup, result, wall)
+        return tables(setup, result), _record(args, setup, result)
 
     return run_protocol(args, "joint", setup.iterations, lambda on_iteration: run_joint(setup, on_iteration), write,
                         lambda r: f"{len(setup.study.runs)} speeds, free fits and {len(setup.laws)} laws")

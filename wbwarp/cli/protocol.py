@@ -22,6 +22,22 @@ from ..progress import bar
 from . import common
 
 
+def add_grid_options(g: argparse._ArgumentGroup) -> None:
+    """The lab grid: --nx, --ny, --dx-mm and --cut-row."""
+    g.add_argument("--nx", type=int, default=common.LAB["nx"], help="cells along the track (default 4450)")
+    g.add_argument("--ny", type=int, default=common.LAB["ny"], help="cells across (default 1)")
+    g.add_argument("--dx-mm", type=float, default=1.0, help="cell width, mm (default 1)")
+    g.add_argument("--cut-row", type=int, default=None, help="row of the simulated profile (default ny // 2)")
+
+
+def add_swarm_options(f: argparse._ArgumentGroup, particles: str) -> None:
+    """The swarms: --particles (``particles`` says per what), --iters, --seeds and --pso."""
+    f.add_argument("--particles", type=int, default=20, help=f"particles {particles} (default 20)")
+    f.add_argument("--iters", type=int, default=60, help="PSO iterations per seed (default 60)")
+    f.add_argument("--seeds", default="0,1,2", metavar="LIST", help="PSO seeds, best kept, spread reported (default 0,1,2)")
+    f.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9)")
+
+
 def int_list(text: str, option: str) -> list[int]:
     """``"10,20,40"`` -> [10, 20, 40]; refuses non-integers, an empty list and repeats."""
     try:
@@ -57,7 +73,8 @@ def run_protocol(args: argparse.Namespace, command: str, iterations: int, comput
     """Run ``compute(on_iteration)`` into the claimed ``--out`` folder.
 
     ``write(folder, result, wall_s)`` writes the command's files and returns the tables'
-    text and the record (written last, as ``COMMAND.json``); ``summary(result)`` is the
+    text and the record (written last, as ``COMMAND.json``, with the package versions,
+    evaluations and wall time added); ``summary(result)`` is the
     done-line's middle. Exit 0, or 130 when the swarms were interrupted.
     """
     dest = common.output_dir(args, command)
@@ -74,6 +91,7 @@ def run_protocol(args: argparse.Namespace, command: str, iterations: int, comput
         progress.close()
         text, record = write(tmp, result, wall)
         (tmp / "tables.md").write_text(text)
+        record |= {"versions": common.versions(), "evaluations": result.evaluations, "wall_s": wall}
         write_record(tmp / f"{command}.json", record)
     print(text)
     state = "interrupted" if result.interrupted else "done"

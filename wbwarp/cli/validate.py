@@ -23,7 +23,7 @@ from ..metrics.objectives import OBJECTIVES
 from ..params import PARAM_NAMES, parse_name_list
 from ..studies.protocols import HELDOUT_LAP, TRAIN_LAPS, default_variants
 from . import common
-from .protocol import fixed_params, int_list, run_protocol, write_rows
+from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, write_rows
 from .score import parse_band
 
 if TYPE_CHECKING:
@@ -51,10 +51,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--train-laps", default=",".join(map(str, TRAIN_LAPS)), metavar="LIST",
                    help="laps fitted together (default 10,20,40)")
     g.add_argument("--heldout-lap", type=int, default=HELDOUT_LAP, help="lap predicted, never fitted (default 80)")
-    g.add_argument("--nx", type=int, default=common.LAB["nx"], help="cells along the track (default 4450)")
-    g.add_argument("--ny", type=int, default=common.LAB["ny"], help="cells across (default 1)")
-    g.add_argument("--dx-mm", type=float, default=1.0, help="cell width, mm (default 1)")
-    g.add_argument("--cut-row", type=int, default=None, help="row of the simulated profile (default ny // 2)")
+    add_grid_options(g)
     common.add_model_options(p)
     f = p.add_argument_group("fits")
     f.add_argument("--fit", action="append", default=None, metavar="NAMES",
@@ -63,10 +60,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help=f"training objectives compared (default {','.join(ALL_OBJECTIVES)})")
     f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
     f.add_argument("--bounds", default=None, help="NAME=lo:hi,... (default: those of wbwarp fit)")
-    f.add_argument("--particles", type=int, default=20, help="particles per speed (default 20)")
-    f.add_argument("--iters", type=int, default=60, help="PSO iterations per seed (default 60)")
-    f.add_argument("--seeds", default="0,1,2", metavar="LIST", help="PSO seeds, best kept, spread reported (default 0,1,2)")
-    f.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9)")
+    add_swarm_options(f, "per speed")
     common.add_output_options(p, "validate")
     p.set_defaults(func=run)
 
@@ -112,7 +106,7 @@ def tables(setup: ValidateSetup, result: ValidateResult) -> str:
     return "\n".join(parts)
 
 
-def _record(args: argparse.Namespace, setup: ValidateSetup, result: ValidateResult, wall_s: float) -> dict:
+def _record(args: argparse.Namespace, setup: ValidateSetup, result: ValidateResult) -> dict:
     from ..device import device_description, resolve_device
     from ..studies.validate import objective_summary
 
@@ -138,9 +132,6 @@ def _record(args: argparse.Namespace, setup: ValidateSetup, result: ValidateResu
         "rows": result.rows,
         "objective_summary": objective_summary(result.rows),
         "device": device_description(resolve_device(setup.device)),
-        "versions": common.versions(),
-        "evaluations": result.evaluations,
-        "wall_s": wall_s,
     }
 
 
@@ -152,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
     def write(tmp: Path, result: ValidateResult, wall: float) -> tuple[str, dict]:
         write_rows(tmp / "validate.csv", result.rows, COLUMNS)
         np.savez(tmp / "heldout.npz", measured=result.measured, predicted=result.predicted)
-        return tables(setup, result), _record(args, setup, result, wall)
+        return tables(setup, result), _record(args, setup, result)
 
     return run_protocol(args, "validate", setup.iterations, lambda on_iteration: run_validate(setup, on_iteration),
                         write, lambda r: f"{len(setup.runs)} speeds, {len(setup.variants)} variants x "
