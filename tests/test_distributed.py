@@ -63,7 +63,7 @@ def _builds(address: str) -> dict[str, dict[str, int]]:
 
     from wbwarp.studies import tasks
 
-    with Client(address) as client:
+    with Client(address, set_as_default=False) as client:
         return client.run(lambda: dict(tasks.BUILT))
 
 
@@ -75,6 +75,9 @@ def test_sweep_on_two_workers_equals_the_serial_sweep(cluster: str, tmp_path: Pa
     before = _builds(cluster)
     assert main([*argv, "--out", str(tmp_path / "dask"), "--scheduler", cluster]) == 0
     assert (tmp_path / "dask" / "sweep.csv").read_bytes() == serial
+    from distributed.client import _get_global_client
+
+    assert _get_global_client() is None  # the run leaves dask's default client (and scheduler) as it was
     assert sorted(p.name for p in (tmp_path / "dask").iterdir()) == sorted(p.name for p in (tmp_path / "serial").iterdir())
     cluster_record = json.loads((tmp_path / "dask" / "sweep.json").read_text())["cluster"]
     assert cluster_record["workers"] == 2 and cluster_record["tasks"] == 8  # 36 members, 4 chunks a worker
@@ -168,7 +171,7 @@ def _kill(proc: subprocess.Popen) -> None:
 def _wait_for_workers(address: str, count: int, timeout_s: float) -> None:
     from distributed import Client
 
-    with Client(address, timeout=timeout_s) as client:
+    with Client(address, timeout=timeout_s, set_as_default=False) as client:
         client.wait_for_workers(count, timeout=timeout_s)
 
 

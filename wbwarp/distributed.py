@@ -72,13 +72,14 @@ def connect(address: str) -> Iterator[Client]:
     if address == "local":
         workers, gpus = local_layout()
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                          dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL) as local, Client(local) as client:
+                          dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL) as local, \
+                Client(local, set_as_default=False) as client:  # the user's own dask setup stays as it was
             if gpus:
                 client.register_plugin(GpuPerWorker(gpus))
             yield client
         return
     try:
-        client = Client(address, timeout=CONNECT_TIMEOUT_S)
+        client = Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
     except (OSError, TimeoutError, ValueError, TypeError) as exc:
         raise InputError(f"--scheduler {address}: cannot reach a Dask scheduler there ({exc})") from None
     with client:
@@ -114,10 +115,11 @@ def map_unordered(client: Client, fn: Callable[..., Any], shared: Any, items: Se
     futures = [client.submit(fn, shared_future, study, item, retries=RETRIES, pure=False) for item in items]
     position = {f.key: k for k, f in enumerate(futures)}
     try:
-        for future in as_completed(futures):
-            result = future.result()
-            future.release()
-            on_result(position[future.key], result)
+        with client.as_current():  # as_completed finds the client here, not in dask's global default
+            for future in as_completed(futures):
+                result = future.result()
+                future.release()
+                on_result(position[future.key], result)
     finally:
         client.cancel([f for f in futures if not f.done()])
         client.cancel([shared_future])

@@ -29,7 +29,7 @@ def open_store(path: Path) -> Any:
         raise InputError(f"--fields {path}: not a wbwarp fields store (made by `wbwarp simulate --fields`)")
     import xarray as xr
 
-    ds = xr.open_zarr(path)
+    ds = xr.open_zarr(path, chunks=None)  # lazy without dask: no scheduler is involved
     if ds.attrs.get(MARK) != 1 or "height" not in ds:
         raise InputError(f"--fields {path}: a fields store of another layout version ({ds.attrs.get(MARK)})")
     if ds.sizes["lap"] == 0:
