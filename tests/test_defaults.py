@@ -58,7 +58,7 @@ def test_parsers_take_their_defaults_from_the_presets() -> None:
 def test_objective_names_match_the_library() -> None:
     from wbwarp.metrics.objectives import OBJECTIVES
 
-    assert sorted(OBJECTIVES) == sorted(defaults.OBJECTIVES)
+    assert OBJECTIVES == defaults.OBJECTIVES  # the same names in the same order (validate lists them so)
 
 
 def test_self_check_verdict() -> None:

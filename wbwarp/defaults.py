@@ -120,7 +120,7 @@ class SwarmPreset:
 
 PSO = SwarmPreset()
 
-OBJECTIVES = ("band", "direct", "logpsd", "weighted")
+OBJECTIVES = ("direct", "weighted", "band", "logpsd")
 """Names of the fitting objectives of :data:`wbwarp.metrics.objectives.OBJECTIVES`, for
 parsers that must not import the FFT stack (a test keeps the two equal)."""
 

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import InputError
 from ..fit.space import ParameterSpace, parse_bounds
-from ..metrics.objectives import OBJECTIVES
+from ..defaults import OBJECTIVES
 from ..params import PARAM_NAMES, parse_name_list
 from ..studies.protocols import LAWS, shared_names
 from . import common

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import InputError
 from ..fit.space import parse_bounds, parse_names
-from ..metrics.objectives import OBJECTIVES
+from ..defaults import OBJECTIVES
 from ..params import PARAM_NAMES, parse_name_list
 from ..studies.protocols import HELDOUT_LAP, TRAIN_LAPS, default_variants
 from . import common

@@ -15,14 +15,16 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy import ndimage
 
 from ..errors import InputError
 from ..params import ModelParams
-from .evaluator import Evaluator
 from .space import ParameterSpace
+
+if TYPE_CHECKING:
+    from .evaluator import Evaluator
 
 
 @dataclass(frozen=True)
@@ -126,6 +128,8 @@ class Landscape:
         connected points of the same cost to 1e-9, e.g. the flat pure-creep region), so a noisy
         basin counts once.
         """
+        from scipy import ndimage
+
         c = np.where(np.isnan(self.costs), np.inf, self.costs)
         if not np.isfinite(c).any():
             return []
@@ -150,6 +154,8 @@ class Landscape:
     def confidence_region(self, margin: float = 0.05) -> dict[str, object]:
         """The points whose cost is within ``margin`` (relative) of the best: per parameter
         the range (lo, hi) they span, how many points, and in how many connected pieces."""
+        from scipy import ndimage
+
         c = np.where(np.isnan(self.costs), np.inf, self.costs)
         best = float(np.min(c))
         inside = c <= best * (1.0 + margin) if best >= 0 else c <= best * (1.0 - margin)
