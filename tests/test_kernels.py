@@ -11,20 +11,9 @@ from wbwarp import reference
 from wbwarp.params import BACKWARDS, LANDINGS, SCHEMES, ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
 
+from support import random_case
+
 COMBOS = list(itertools.product(SCHEMES, LANDINGS, BACKWARDS))
-
-
-def random_case(rng: np.random.Generator, members: int = 4, ny: int = 6, nx: int = 48):
-    """Random surfaces and per-member parameters, with some backward jumps."""
-    h = rng.normal(0.0, 0.6, size=(members, ny, nx))
-    params = ModelParams.broadcast(
-        members,
-        L0=rng.uniform(-3.0, 2.5 * nx, members),
-        b=rng.uniform(-8.0, 8.0, members),
-        D=rng.uniform(0.0, 1.45, members),
-        Q=rng.uniform(0.0, 0.6, members),
-    )
-    return h, params
 
 
 @pytest.mark.parametrize("scheme,landing,backward", COMBOS)

@@ -25,6 +25,8 @@ from wbwarp.cli import sweep as cli_sweep
 from wbwarp.cli.main import main
 from wbwarp.studies.workfolder import row_digest
 
+from support import InterruptAfterFirstChunk
+
 ROOT = Path(__file__).resolve().parents[1]
 #: pyswarms writes report.log into the working folder when imported (issue 9 case 15,
 #: fixed on its own); it is the one file these tests let appear.
@@ -200,20 +202,6 @@ def test_case9_report_refuses_a_pickled_initial_surface(work: Path) -> None:
     refused(work, "report", "sim", "--device", "cpu", names=("initial.npy", "not a plain numpy array"))
 
 
-class _InterruptAfterFirstChunk:
-    """A progress bar that raises Ctrl-C when told of the first finished chunk."""
-
-    def __init__(self, *args: object, **kwargs: object) -> None:
-        pass
-
-    def update(self, n: int) -> None:
-        if n:
-            raise KeyboardInterrupt
-
-    def close(self) -> None:
-        pass
-
-
 SWEEP = ["sweep", "--nx", "200", "--ny", "2", "--steps", "10", "--device", "cpu", "--quiet", "--chunk", "2",
          "--vary", "L0=15:45:4", "--out", "s"]
 
@@ -226,7 +214,7 @@ def interrupted_sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
     saved = cli_sweep.bar
     try:
         os.chdir(folder)
-        cli_sweep.bar = _InterruptAfterFirstChunk
+        cli_sweep.bar = InterruptAfterFirstChunk
         assert main(SWEEP) == 130
     finally:
         cli_sweep.bar = saved

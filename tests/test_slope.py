@@ -12,22 +12,14 @@ from wbwarp import reference
 from wbwarp.params import BACKWARDS, LANDINGS, SCHEMES, ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
 
+from support import random_case
+
 COMBOS = list(itertools.product(SCHEMES, LANDINGS, BACKWARDS))
 
 
 def slope_case(seed: int, members: int = 4, ny: int = 5, nx: int = 40):
     """Random surfaces and parameters with slope coefficients of both signs."""
-    rng = np.random.default_rng(seed)
-    h = rng.normal(0.0, 0.6, size=(members, ny, nx))
-    params = ModelParams.broadcast(
-        members,
-        L0=rng.uniform(-3.0, 2.5 * nx, members),
-        b=rng.uniform(-8.0, 8.0, members),
-        D=rng.uniform(0.0, 1.45, members),
-        Q=rng.uniform(0.0, 0.6, members),
-        c=rng.uniform(-30.0, 30.0, members),
-    )
-    return h, params
+    return random_case(np.random.default_rng(seed), members, ny, nx, slope=True)
 
 
 def test_reference_slope_is_the_centred_periodic_difference() -> None:

@@ -26,6 +26,8 @@ from wbwarp.metrics.spectra import DETERMINISTIC
 from wbwarp.studies.sweep import CSV_HEADER
 from wbwarp.studies.sweep_plots import curves_figure, heatmap_figure, read_table
 
+from support import InterruptAfterFirstChunk
+
 SMALL = ["sweep", "--nx", "200", "--ny", "2", "--steps", "30", "--device", "cpu", "--quiet"]
 
 
@@ -196,24 +198,10 @@ def test_one_at_a_time_curves(tmp_path: Path) -> None:
 # --- interruption and resume --------------------------------------------------------------
 
 
-class _InterruptAfterFirstChunk:
-    """A progress bar that raises Ctrl-C when told of the first finished chunk."""
-
-    def __init__(self, *args: object, **kwargs: object) -> None:
-        pass
-
-    def update(self, n: int) -> None:
-        if n:
-            raise KeyboardInterrupt
-
-    def close(self) -> None:
-        pass
-
-
 def _interrupt_then_resume(argv: list[str], out: Path, monkeypatch: pytest.MonkeyPatch,
                            capsys: pytest.CaptureFixture, chunk: int, in_subprocess: bool) -> None:
     with monkeypatch.context() as m:
-        m.setattr(cli_sweep, "bar", _InterruptAfterFirstChunk)
+        m.setattr(cli_sweep, "bar", InterruptAfterFirstChunk)
         assert main([*argv, "--out", str(out)]) == 130
     assert "--resume" in capsys.readouterr().err
     partial = out.with_name(out.name + ".partial")
@@ -255,7 +243,7 @@ def test_resume_refuses_a_changed_sweep(tmp_path: Path, monkeypatch: pytest.Monk
                                         capsys: pytest.CaptureFixture) -> None:
     argv = [*SMALL, "--vary", "L0=15:45:4", "--chunk", "3", "--out", str(tmp_path / "s")]
     with monkeypatch.context() as m:
-        m.setattr(cli_sweep, "bar", _InterruptAfterFirstChunk)
+        m.setattr(cli_sweep, "bar", InterruptAfterFirstChunk)
         assert main(argv) == 130
     assert main([*argv, "--resume", "--vary", "b=1:2:2"]) == 2
     assert "--resume: grid.axes[1] differs from the interrupted sweep" in capsys.readouterr().err

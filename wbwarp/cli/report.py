@@ -1,4 +1,4 @@
-"""``wbwarp report DIR``: figures and a self-contained HTML page of a simulate, fit or sweep folder."""
+"""``wbwarp report DIR``: figures and a self-contained HTML page of a simulate, fit, sweep, validate or joint folder."""
 
 from __future__ import annotations
 
