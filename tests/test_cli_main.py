@@ -14,7 +14,7 @@ import pytest
 from wbwarp.cli.main import COMMANDS, main, with_default_command
 
 ROOT = Path(__file__).resolve().parents[1]
-HEAVY = ("warp", "matplotlib", "rerun", "pyswarms")
+HEAVY = ("warp", "matplotlib", "rerun", "pyswarms", "scipy", "pyfftw")
 
 
 def _env() -> dict[str, str]:
