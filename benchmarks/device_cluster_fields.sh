@@ -17,7 +17,7 @@ workers=1
 [ "$gpus" -ge 4 ] && workers=1,2,4
 [ "$gpus" -ge 8 ] && workers=1,2,4,8
 timeout "${CLUSTER_S:-420}" python benchmarks/cluster_scaling.py --study landscape --device cuda --workers "$workers" --lab .dev/data \
-    --grid "${GRID:-1000x1000}" --json "$OUT/cluster_gpu.json" 2>&1 | grep -v ' - distributed\.' | tee "$OUT/cluster_gpu.txt"
+    --grid "${GRID:-1000x1000}" --chunk "${CHUNK:-8192}" --json "$OUT/cluster_gpu.json" 2>&1 | grep -v ' - distributed\.' | tee "$OUT/cluster_gpu.txt"
 timeout "${FIELDS_S:-420}" python benchmarks/fields_overhead.py --device cuda --nx 16384 --ny 16384 \
-    --steps "${STEPS_FIELDS:-300}" --every 10 --dtype float32 --dir /tmp --json "$OUT/fields_gpu.json" 2>&1 \
+    --steps "${STEPS_FIELDS:-300}" --every 10 --dtype float32 --repeat "${REPEAT:-1}" --dir /tmp --json "$OUT/fields_gpu.json" 2>&1 \
     | tee "$OUT/fields_gpu.txt"

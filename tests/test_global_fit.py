@@ -11,6 +11,7 @@ import pytest
 
 from wbwarp import surfaces
 from wbwarp.cli.main import main
+from wbwarp.errors import InputError
 from wbwarp.fit import Evaluator, ParameterSpace, Problem
 from wbwarp.fit.clamp import clamp_fraction, clamp_report
 from wbwarp.fit.landscape import Landscape, LandscapeGrid, chunk_costs, compute_landscape
@@ -159,6 +160,34 @@ def test_landscape_cli(lab_dir: Path, tmp_path: Path) -> None:
     assert record["confidence_region"]["best_cost"] == costs.min()
     assert (out / "landscape.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (tmp_path / "ls.rrd").stat().st_size > 0
+
+
+def test_fine_resolution_is_one_cell_of_L0_within_the_budget() -> None:
+    from wbwarp.device import cuda_count
+    from wbwarp.fit.strategy import FINE_BUDGET
+
+    assert GlobalSettings().counts(SPACE) == (166, 21)
+    assert GlobalSettings(resolution="fine").counts(SPACE) == (8234, 101)  # -1112.5..7120 by 1 cell, b 0..100 by 1
+    grid = LandscapeGrid.over(SPACE, (8234, 101))
+    assert np.diff(grid.axes[0]).max() <= 1.0 and np.diff(grid.axes[1]).max() <= 1.0
+    space3 = ParameterSpace.build(("L0", "b", "c"), {}, {"D": 1.2, "Q": 0.2}, 4450)
+    counts = GlobalSettings(resolution="fine").counts(space3)
+    assert int(np.prod(counts)) <= FINE_BUDGET and min(counts) >= 2
+    assert int(np.prod(counts)) > 0.9 * FINE_BUDGET  # the budget is used, not wasted
+    expected = "fine" if cuda_count() else "coarse"
+    assert GlobalSettings.for_device("auto").resolution == expected
+    assert GlobalSettings.for_device("cpu") == GlobalSettings()
+    with pytest.raises(InputError, match="resolution"):
+        GlobalSettings(resolution="medium").check()
+
+
+def test_fine_landscape_lands_in_the_narrow_well_before_refining() -> None:
+    landscape = AnalyticLandscape()
+    fit = global_fit(landscape, SPACE, GlobalSettings(resolution="fine", chunk=65536), seed=0)[0]  # type: ignore[arg-type]
+    best = fit.landscape.best().position
+    assert abs(best["L0"] - WELL[0]) <= 1.0 and abs(best["b"] - WELL[1]) <= 1.0
+    assert fit.stage_evaluations["landscape"] == 8234 * 101
+    assert fit.result.best_cost <= float(np.min(fit.landscape.costs))
 
 
 def test_fit_help_states_the_default_bounds(capsys: pytest.CaptureFixture) -> None:

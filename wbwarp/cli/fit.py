@@ -60,8 +60,9 @@ def add_strategy_options(g: argparse._ArgumentGroup) -> None:
                         "measured targets and at most two fitted parameters); pso: one GlobalBestPSO over the bounds, "
                         "the thesis's method (default of the synthetic self-check and of three or more fitted parameters)")
     g.add_argument("--coarse", default=None, metavar="NxM",
-                   help="global: landscape points per fitted parameter, e.g. 166x21 (default one per 50 cells of L0, "
-                        "5 cells/mm of b, 0.15 of D, 0.1 mm of Q: 166x21 for L0,b on the lab track)")
+                   help="global: landscape points per fitted parameter, e.g. 166x21 (default on the CPU one per 50 cells "
+                        "of L0, 5 cells/mm of b, 0.15 of D, 0.1 mm of Q: 166x21 for L0,b on the lab track; on CUDA one "
+                        "per cell of L0 and 1 cell/mm of b, 8234x101, at most 1e6 points)")
     g.add_argument("--basins", type=int, default=d.basins, help=f"global: basins refined (default {d.basins})")
     g.add_argument("--box", type=float, default=d.box,
                    help=f"global: half-width of a basin's swarm bounds, in landscape steps (default {d.box:g})")
@@ -88,8 +89,9 @@ def strategy_settings(args: argparse.Namespace, dims: int) -> GlobalSettings:
             raise InputError(f"--coarse {args.coarse}: expected counts like 166x21") from None
         if len(coarse) != dims:
             raise InputError(f"--coarse {args.coarse}: give one count per fitted parameter ({dims})")
-    settings = GlobalSettings(coarse, args.basins, GlobalSettings().separation, args.box, args.refine_particles,
-                              args.refine_iters, parse_pso_options(args.pso))
+    settings = GlobalSettings.for_device(args.device, coarse=coarse, basins=args.basins, box=args.box,
+                                         particles=args.refine_particles, iters=args.refine_iters,
+                                         pso=parse_pso_options(args.pso))
     settings.check()
     return settings
 

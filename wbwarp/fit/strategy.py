@@ -4,7 +4,8 @@
 
 1. **landscape**: the cost on a regular grid over the bounds (:class:`GlobalSettings`
    ``coarse`` counts per fitted parameter; by default one point per
-   :data:`COARSE_STEP` of each parameter). Deterministic: no seed.
+   :data:`COARSE_STEP` of each parameter on the CPU, and per :data:`FINE_STEP` (one cell
+   of L0) on CUDA, :meth:`GlobalSettings.for_device`). Deterministic: no seed.
 2. **basins**: its ``basins`` lowest distinct local minima
    (:meth:`~wbwarp.fit.landscape.Landscape.basins`).
 3. **refine**: one PSO swarm per basin, bounded to a box of ``box`` grid steps either
@@ -40,15 +41,25 @@ if TYPE_CHECKING:
 COARSE_STEP = {"L0": 50.0, "b": 5.0, "D": 0.15, "Q": 0.1, "c": 500.0}
 """Default spacing of the coarse landscape per parameter (cells, cells/mm, -, mm, cells)."""
 
+FINE_STEP = {"L0": 1.0, "b": 1.0, "D": 0.01, "Q": 0.01, "c": 10.0}
+"""Spacing of the fine (GPU) landscape per parameter: one cell of L0, 1 cell/mm of b."""
+
+FINE_BUDGET = 1_000_000
+"""Most points of a fine landscape; with more fitted parameters every step grows alike."""
+
 CHUNK = 256
 """Members per batched simulation of the landscape stage."""
+
+FINE_CHUNK = 8192
+"""Members per batch of the fine landscape: enough cells (36 M on the lab track) to fill a GPU."""
 
 
 @dataclass(frozen=True)
 class GlobalSettings:
     """Budget of the global strategy (see the module docstring).
 
-    ``coarse``: grid counts per fitted parameter (``None``: by :data:`COARSE_STEP`);
+    ``coarse``: grid counts per fitted parameter (``None``: by the steps of
+    ``resolution``, ``coarse`` :data:`COARSE_STEP` or ``fine`` :data:`FINE_STEP`);
     ``basins``: swarms refined per problem; ``separation``: grid steps between two
     distinct basins; ``box``: half-width of a swarm's bounds in grid steps;
     ``particles`` x ``iters``: each swarm's PSO; ``pso``: its c1, c2, w.
@@ -62,11 +73,28 @@ class GlobalSettings:
     iters: int = 40
     pso: dict[str, float] = field(default_factory=lambda: dict(PSO.coefficients))
     chunk: int = CHUNK
+    resolution: str = "coarse"
+
+    @classmethod
+    def for_device(cls, device: str, **overrides: object) -> GlobalSettings:
+        """The default on ``device`` (``auto`` resolved): the fine landscape on CUDA, else coarse."""
+        from ..device import resolve_device
+
+        if resolve_device(device).startswith("cuda"):
+            return cls(**{"resolution": "fine", "chunk": FINE_CHUNK, **overrides})
+        return cls(**overrides)
 
     def counts(self, space: ParameterSpace) -> tuple[int, ...]:
         if self.coarse is not None:
             return tuple(self.coarse)
-        return tuple(int(math.ceil((hi - lo) / COARSE_STEP[n])) + 1 for n, lo, hi in zip(space.names, space.lower, space.upper))
+        step = COARSE_STEP if self.resolution == "coarse" else FINE_STEP
+        spans = [hi - lo for lo, hi in zip(space.lower, space.upper)]
+        counts = [int(math.ceil(w / step[n])) + 1 for n, w in zip(space.names, spans)]
+        grow = (math.prod(counts) / FINE_BUDGET) ** (1.0 / len(counts))
+        while self.resolution == "fine" and math.prod(counts) > FINE_BUDGET:
+            counts = [max(2, int(math.ceil(w / (step[n] * grow))) + 1) for n, w in zip(space.names, spans)]
+            grow *= 1.01
+        return tuple(counts)
 
     def evaluations(self, space: ParameterSpace) -> dict[str, int]:
         """Evaluations per problem of each stage."""
@@ -78,6 +106,8 @@ class GlobalSettings:
                 raise InputError(f"--{name.replace('_', '-')} {getattr(self, name)}: must be >= 1")
         if self.box <= 0:
             raise InputError(f"--box {self.box}: must be > 0 (grid steps)")
+        if self.resolution not in ("coarse", "fine"):
+            raise InputError(f"resolution {self.resolution!r}: must be coarse or fine")
         if self.coarse is not None and min(self.coarse) < 2:
             raise InputError(f"--coarse {'x'.join(map(str, self.coarse))}: every axis needs at least 2 values")
 
