@@ -4,8 +4,9 @@ Per speed: the direct cost at a centre point (the best of a ``fit_seeds.py`` rec
 under tiny shifts of L0 (1e-6, 1e-3 and 1 cell steps: is the cost continuous?), and on N
 points drawn uniformly in a box around it (the region one refinement swarm searches). From
 those N costs, by resampling: the expected seed-to-seed spread ``(max - min) / min`` of the
-best of three independent searches of n evaluations each, for n up to N, i.e. the spread that
-any optimiser of that budget would show if the costs in the box behave like independent draws.
+best of three independent searches of n evaluations each, i.e. the spread that a search of n
+random evaluations in that box shows. Only n <= N / 10 is resampled: at larger n the draws
+repeat the same few lowest costs and the spread is an artefact of the finite sample.
 
     python benchmarks/fit_roughness.py --lab ../shared/data/ibagon2023/density1740_mass1200 \
         --seeds-json fit_seeds_cpu.json --speeds 1.29ms,2.08ms --draws 4000 --json roughness.json
@@ -26,8 +27,8 @@ from wbwarp.studies.speeds import StudySetup, build_problems, discover
 SHIFT_STEPS = (1e-6, 1e-3, 1.0)
 """L0 steps (cells) of the continuity probe."""
 
-BUDGETS = (10, 30, 100, 300, 1000, 1920, 4000)
-"""Evaluations per search in the resampled seed spread (1920 = the CPU default's refinement)."""
+BUDGETS = (10, 30, 100, 300, 1000, 3000)
+"""Evaluations per search in the resampled seed spread (those <= draws / 10 are used)."""
 
 
 def _costs(ev: Evaluator, L0: np.ndarray, b: np.ndarray, chunk: int = 512) -> np.ndarray:
@@ -61,7 +62,7 @@ def main() -> None:
     rng = np.random.default_rng(0)
     out = []
     print("speed   centre cost  shift 1e-6  shift 1e-3  shift 1   box: min   q05    median  | seed spread "
-          + " ".join(f"n={n}" for n in BUDGETS if n <= args.draws), flush=True)
+          + " ".join(f"n={n}" for n in BUDGETS if n <= args.draws // 10), flush=True)
     for name in args.speeds.split(","):
         rec = next(r for r in records if r["speed"] == name and r["seed"] == 0)
         centre = np.array([rec["best"]["L0"], rec["best"]["b"]])
@@ -77,7 +78,7 @@ def main() -> None:
         pts = rng.uniform(lo, hi, size=(args.draws, 2))
         costs = _costs(ev, pts[:, 0], pts[:, 1])
         centre_cost = float(_costs(ev, centre[:1], centre[1:])[0])
-        spreads = {n: seed_spread(costs, n, rng) for n in BUDGETS if n <= args.draws}
+        spreads = {n: seed_spread(costs, n, rng) for n in BUDGETS if n <= args.draws // 10}
         out.append({"speed": name, "centre": centre.tolist(), "centre_cost": centre_cost, "landing": args.landing,
                     "median_relative_step": {str(k): v for k, v in shifts.items()}, "box_lower": lo.tolist(),
                     "box_upper": hi.tolist(), "draws": args.draws, "box_min": float(costs.min()),

@@ -212,3 +212,5 @@ def test_fit_default_is_global_and_says_so(lab_dir: Path, tmp_path: Path) -> Non
     assert fit["best_cost"] <= stages["landscape"]["best_cost"]
     assert fit["bounds"]["L0"] == [-375.0, 2400.0]
     assert set(fit["clamp"]) >= {"clamp_fraction", "clamp_fraction_L0_mod_nx", "L0_mod_nx_equivalent"}
+    around = fit["neighbourhood"]
+    assert around["points"] == 32 and around["cost_at_best"] == pytest.approx(fit["best_cost"], rel=1e-12)

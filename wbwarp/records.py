@@ -213,6 +213,7 @@ class FitRecord(RunRecord):
     stages: list[dict[str, Any]] = field(default_factory=list)
     strategy: dict[str, Any] | None = None
     clamp: dict[str, Any] | None = None
+    neighbourhood: dict[str, Any] | None = None
 
     def target_files(self) -> list[tuple[Path, int]]:
         """(file, lap) of each lab target (none for synthetic fits)."""

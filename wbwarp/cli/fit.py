@@ -238,6 +238,7 @@ def run(args: argparse.Namespace) -> int:
     from ..device import device_description
     from ..fit.clamp import clamp_report
     from ..fit.evaluator import Evaluator
+    from ..fit.roughness import describe, neighbourhood
     from ..fit.pso import parse_pso_options
     from ..fit.space import ParameterSpace, parse_bounds, parse_names
 
@@ -280,6 +281,8 @@ def run(args: argparse.Namespace) -> int:
             wall = time.perf_counter() - t0
             fitted = bool(np.isfinite(result.best_cost))
             clamp = clamp_report(problem, result.best) if fitted else None
+            around = neighbourhood(evaluator, result.best, space.names, seed=args.seed) \
+                if fitted and not result.interrupted else None
             check = SYNTHETIC.verdict(known, result.best, space.names) if known is not None and fitted else None
             record = FitRecord(
                 interrupted=result.interrupted,
@@ -324,6 +327,7 @@ def run(args: argparse.Namespace) -> int:
                 stages=_stages(method, found, result, wall),
                 strategy=None if settings is None else {**vars(settings), "coarse": list(settings.counts(space))},
                 clamp=clamp,
+                neighbourhood=around,
             )
             write_record(tmp / FitRecord.FILE, record.to_dict())
             dest.keep()  # from here an interruption still publishes fit.json
@@ -348,4 +352,6 @@ def run(args: argparse.Namespace) -> int:
           file=sys.stderr if result.interrupted else sys.stdout)
     if clamp is not None and "L0" in space.names:
         print(f"L0 {result.best['L0']:.6g}: {clamp['L0_mod_nx_note']}")
+    if around is not None:
+        print(f"around the best point: {describe(around)}")
     return 130 if result.interrupted else 0
