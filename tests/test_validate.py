@@ -86,6 +86,13 @@ def test_validate_scores_match_the_fits_and_the_numpy_reference(lab_dir: Path) -
     expected = MultiTargetObjective([Target(load_profile(d / "lap80.txt", NX), 80)], "direct").cost({80: h[:, 0, :]})
     creep = next(r for r in rows if r["speed"] == "2.08ms" and r["model"] == PURE_CREEP)
     assert creep["heldout_direct"] == pytest.approx(float(expected[0]), rel=1e-9)
+    # pure creep's neighbours (|L| < 0.5 cell) land where pure creep does: the same held-out cost
+    assert creep["neighbour_objective"] == "direct"
+    assert creep["neighbour_heldout_median"] == creep["heldout_direct"]
+    for r in rows:
+        assert r["neighbour_heldout_q10"] <= r["neighbour_heldout_median"] <= r["neighbour_heldout_q90"]
+        assert r["neighbour_objective"] == (r["objective"] or "direct")
+    assert "held-out, 16 neighbours" in table_per_speed(rows, "direct")
     assert np.array_equal(result.measured[1], load_profile(d / "lap80.txt", NX))
     assert np.allclose(result.predicted[1, 4], h[0, 0], atol=1e-9)
     summary = objective_summary(rows)

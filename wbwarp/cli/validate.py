@@ -33,7 +33,9 @@ ALL_OBJECTIVES = tuple(OBJECTIVES)
 PARAM_COLUMNS = tuple(PARAM_NAMES)
 COLUMNS = ("speed", "speed_ms", "model", "objective", *PARAM_COLUMNS, "train_cost", "heldout_cost",
            *(f"train_{o}" for o in ALL_OBJECTIVES), *(f"heldout_{o}" for o in ALL_OBJECTIVES), "amplitude_data_mm",
-           "amplitude_model_mm", "wavelength_data_mm", "wavelength_model_mm", "fit_source", "seed_spread")
+           "amplitude_model_mm", "wavelength_data_mm", "wavelength_model_mm", "fit_source", "seed_spread",
+           "neighbour_objective", "neighbour_train_median", "neighbour_heldout_median", "neighbour_heldout_q10",
+           "neighbour_heldout_q90")
 """Columns of ``validate.csv``."""
 
 

@@ -16,6 +16,14 @@ variant (the fitted names, e.g. ``L0,b`` for L = L0 + b h), the protocol:
 The held-out cost is what the comparison is about: an objective or a model variant is
 better when its fit predicts the unseen lap 80 better, not when it fits the training laps
 better.
+
+3. runs :data:`NEIGHBOURS` neighbours of every candidate too, within
+   :data:`~wbwarp.fit.roughness.SHIFT` of its L0 and b (1e-3 cell, 1e-4 cell/mm), in the
+   same batch, and reports their median and 10-90 % range of the training and held-out
+   cost under the training objective. Above the onset the model is chaotic over these laps
+   (:mod:`wbwarp.fit.roughness`): parameter sets that close are indistinguishable, yet
+   their held-out costs spread by tens of percent. Two candidates' held-out costs differ
+   meaningfully only where their neighbour ranges do not overlap.
 """
 
 from __future__ import annotations
@@ -30,6 +38,7 @@ import numpy as np
 from ..errors import InputError
 from ..fit.evaluator import Evaluator
 from ..fit.problem import Problem
+from ..fit.roughness import SHIFT
 from ..fit.pso import SwarmObjective
 from ..fit.space import ParameterSpace
 from ..fit.thesis import published_sets
@@ -45,6 +54,9 @@ from .restarts import RobustFit, fit_swarms
 
 ALL_OBJECTIVES = tuple(OBJECTIVES)
 """Every objective a candidate is scored under (direct, weighted, band, logpsd)."""
+
+NEIGHBOURS = 16
+"""Neighbours run per candidate (item 3 of the module docstring)."""
 
 THESIS = "thesis"
 PURE_CREEP = "pure creep"
@@ -206,7 +218,11 @@ def run_validate(setup: ValidateSetup, on_iteration: Callable[[int, list[float]]
     width = max(len(c) for c in cands)
     padded = [[p for _, _, p in c] + [c[-1][2]] * (width - len(c)) for c in cands]
     every = problems(setup, "direct", (*setup.train_laps, setup.heldout_lap))
-    profiles = candidate_profiles(Evaluator(every, device=setup.device), padded)
+    with_neighbours = [[q for j, p in enumerate(row) for q in _neighbours(p, s, j)] for s, row in enumerate(padded)]
+    runs = candidate_profiles(Evaluator(every, device=setup.device), with_neighbours)
+    group = NEIGHBOURS + 1
+    profiles = {lap: p[:, ::group] for lap, p in runs.items()}
+    around = {lap: p.reshape(p.shape[0], width, group, -1)[:, :, 1:] for lap, p in runs.items()}
     train = [list(p.targets[:-1]) for p in every]
     heldout = [p.targets[-1] for p in every]
     measured = np.stack([t.profile for t in heldout])
@@ -221,6 +237,8 @@ def run_validate(setup: ValidateSetup, on_iteration: Callable[[int, list[float]]
                                       ALL_OBJECTIVES, setup.dx_mm, setup.band)
         last = profiles[setup.heldout_lap][s, :k]
         held_costs = objective_costs([heldout[s]], {setup.heldout_lap: last}, ALL_OBJECTIVES, setup.dx_mm, setup.band)
+        spread = _neighbour_costs(train[s], heldout[s], {lap: around[lap][s, :k] for lap in around},
+                                  [objective or "direct" for _, objective, _ in cand], setup)
         amp = np.asarray(crest_to_trough(last, setup.dx_mm))
         wl = np.asarray(dominant_wavelength(last - last.mean(axis=1, keepdims=True), setup.dx_mm)[0])
         predicted.append(np.concatenate([last, np.full((width - k, setup.nx), np.nan)]))
@@ -238,10 +256,35 @@ def run_validate(setup: ValidateSetup, on_iteration: Callable[[int, list[float]]
                 "fit_source": fit.source if fit else None, "seed_costs": fit.seed_costs if fit else None,
                 "seed_spread": fit.seed_spread if fit else None,
                 "pure_creep_train_cost": fit.pure_creep_cost if fit else None,
-                "candidate": j,
+                "candidate": j, **spread[j],
             })
     evaluations = sum(f.evaluations for e in entries for f in e.fits)
     return ValidateResult(entries, rows, measured, np.stack(predicted), interrupted, evaluations)
+
+
+def _neighbours(params: dict[str, float], speed: int, candidate: int) -> list[dict[str, float]]:
+    """``params`` and its :data:`NEIGHBOURS` neighbours (L0 and b shifted within SHIFT), seeded by position."""
+    rng = np.random.default_rng([speed, candidate, 0x6E62])
+    out = [params]
+    for _ in range(NEIGHBOURS):
+        out.append(params | {n: params[n] + rng.uniform(-SHIFT[n], SHIFT[n]) for n in ("L0", "b")})
+    return out
+
+
+def _neighbour_costs(train: list, heldout: object, around: dict[int, np.ndarray], objectives: list[str],
+                     setup: ValidateSetup) -> list[dict[str, float]]:
+    """Per candidate: median and 10/90 % quantiles of its neighbours' training and held-out cost
+    (under the candidate's training objective; ``direct`` for thesis and pure creep)."""
+    out = []
+    for j, objective in enumerate(objectives):
+        tr = objective_costs(train, {lap: around[lap][j] for lap in setup.train_laps}, [objective], setup.dx_mm,
+                             setup.band)[objective]
+        ho = objective_costs([heldout], {setup.heldout_lap: around[setup.heldout_lap][j]}, [objective], setup.dx_mm,
+                             setup.band)[objective]
+        out.append({"neighbour_objective": objective, "neighbour_train_median": float(np.median(tr)),
+                    "neighbour_heldout_median": float(np.median(ho)), "neighbour_heldout_q10": float(np.quantile(ho, 0.1)),
+                    "neighbour_heldout_q90": float(np.quantile(ho, 0.9))})
+    return out
 
 
 def _fmt(value: float | None) -> str:
@@ -251,15 +294,23 @@ def _fmt(value: float | None) -> str:
 def table_per_speed(rows: list[dict[str, Any]], objective: str) -> str:
     """Table (a), markdown: per speed, every model's training and held-out cost under ``objective``."""
     lines = [f"| speed | model | trained with | train cost ({objective}) | held-out lap cost ({objective}) | "
-             "amplitude model / data (mm) | params |", "|---|---|---|---|---|---|---|"]
+             f"held-out, {NEIGHBOURS} neighbours: median [10-90 %] | amplitude model / data (mm) | params |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["objective"] not in ("", objective):
             continue
         params = ", ".join(f"{n}={r[n]:.4g}" for n in ("L0", "b", "c") if n in r)
         lines.append(f"| {r['speed']} | {r['model']} | {r['objective'] or '-'} | {_fmt(r[f'train_{objective}'])} | "
-                     f"{_fmt(r[f'heldout_{objective}'])} | {_fmt(r['amplitude_model_mm'])} / "
+                     f"{_fmt(r[f'heldout_{objective}'])} | {_neighbour_cell(r, objective)} | {_fmt(r['amplitude_model_mm'])} / "
                      f"{_fmt(r['amplitude_data_mm'])} | {params} |")
     return "\n".join(lines)
+
+
+def _neighbour_cell(row: dict[str, Any], objective: str) -> str:
+    if row.get("neighbour_objective") != objective:
+        return "-"
+    return (f"{_fmt(row['neighbour_heldout_median'])} [{_fmt(row['neighbour_heldout_q10'])}-"
+            f"{_fmt(row['neighbour_heldout_q90'])}]")
 
 
 def objective_summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
