@@ -82,6 +82,11 @@ def test_joint_costs_are_the_batch_costs_of_each_speed(lab_dir: Path) -> None:
                        linear.coefficients["a0"] + linear.coefficients["a1"] * np.array([0.78, 1.29, 2.08]))
     assert len({p["b"] for p in kinetic.params}) == 1
     assert all(f.cost <= min(f.seed_costs) for f in free.fits)
+    # with L0 and b only, the free fits are the global default's, the same as fitting each speed alone
+    assert all(f.source.startswith("global, seed ") and len(f.seed_costs) == 2 for f in free.fits)
+    from wbwarp.fit.strategy import GlobalSettings, global_fit
+    alone = global_fit(Evaluator(build_problems(study)[1:2], device="cpu"), space, GlobalSettings(), 0)[0]
+    assert free.fits[1].seed_costs[0] == pytest.approx(alone.result.best_cost, rel=1e-12)
     by_model = {c["model"]: c for c in result.comparison}
     assert by_model["free"]["n"] == 3 * (NX // 2 + 1)
     assert min(c["delta_aic"] for c in result.comparison) == 0.0

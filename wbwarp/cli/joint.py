@@ -110,7 +110,9 @@ def _record(args: argparse.Namespace, setup: JointSetup, result: JointResult) ->
         "bounds": {n: [float(lo), float(hi)] for n, lo, hi in zip(s.space.names, s.space.lower, s.space.upper)},
         "fixed": s.space.fixed,
         "fit_budget": {"particles": setup.particles, "iters": setup.iters, "seeds": setup.seeds, "pso": setup.pso,
-                       "strategy": "lockstep PSO per seed, best of seeds, then the pure-creep point b = 0"},
+                       "strategy": "laws: lockstep PSO per seed, best of seeds, then the pure-creep point b = 0",
+                       "free": ("the global default of wbwarp fit per seed (landscape, then swarms in its best basins), "
+                                "best of seeds" if s.space.dims <= 2 else "as the laws")},
         "fits": {m.model: [{"source": f.source, "seed_costs": f.seed_costs, "pure_creep_cost": f.pure_creep_cost}
                            for f in m.fits] for m in result.models},
         "grid": {"nx": s.nx, "ny": s.ny, "dx_mm": s.dx_mm},

@@ -82,7 +82,8 @@ def run_protocol(args: argparse.Namespace, command: str, iterations: int, comput
         progress = bar(iterations, command, "iter", quiet=args.quiet)
 
         def on_iteration(i: int, best: list[float]) -> None:
-            progress.set_postfix(best=f"{min(best):.4g}", refresh=False)
+            if best:
+                progress.set_postfix(best=f"{min(best):.4g}", refresh=False)
             progress.update(i - progress.n)
 
         t0 = time.perf_counter()
