@@ -11,4 +11,6 @@ for i in 1 2; do
       --quiet --out /tmp/fit208-$i; } 2>&1 | tee -a "$OUT/fit_cli_gpu.txt"
 done
 cp /tmp/fit208-2/fit.json "$OUT/fit_cli_gpu.json" 2>/dev/null
+{ time timeout 120 python3 -m wbwarp.cli.main landscape --initial $d/lap05.txt --target $d/lap80.txt@80 --device cuda \
+    --quiet --out "$OUT/landscape_2.08"; } 2>&1 | tee "$OUT/landscape_gpu.txt"
 bash benchmarks/device_cluster_fields.sh
