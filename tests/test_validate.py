@@ -141,3 +141,18 @@ def test_validate_cli_writes_the_folder_and_refuses_bad_laps(lab_dir: Path, tmp_
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "held-out lap must not be a training lap" in err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow
+def test_the_slope_law_starts_from_the_plain_fit_and_is_never_worse(lab_dir: Path) -> None:
+    runs = discover_evolutions(lab_dir, names=["1.29", "2.08"])
+    setup = ValidateSetup(runs, NX, 1, 1.0, 5, (10, 20, 40), 80, [("L0", "b", "c"), ("L0", "b")], ["direct"],
+                          {"L0": (-200.0, 800.0), "b": (0.0, 80.0), "c": (-100.0, 100.0)},
+                          {"L0": 4808.85, "b": 50.94, "D": 1.2, "Q": 0.2, "c": 0.0}, ModelOptions(), None, "cpu",
+                          None, 3, 2, dict(THESIS_PSO), [0])
+    result = run_validate(setup)
+    slope, plain = result.fits  # in the order asked for, though the plain variant is fitted first
+    assert slope.variant == ("L0", "b", "c") and plain.variant == ("L0", "b")
+    for s in range(2):
+        assert plain.fits[s].source.startswith("global, seed 0")
+        assert slope.fits[s].cost <= plain.fits[s].cost  # its first particle is the plain fit with c = 0

@@ -40,7 +40,7 @@ from ..metrics.objectives import default_band
 from ..metrics.spectra import wavelengths_mm
 from .candidates import BAND_OBJECTIVES, candidate_profiles
 from .protocols import LAWS
-from .restarts import RobustFit, fit_swarms
+from .restarts import RobustFit, fit_swarms, global_fits
 from .speeds import ONSET_MS, StudySetup, build_problems
 
 FREE = "free"
@@ -174,44 +174,6 @@ def onset_answer(speeds_ms: np.ndarray, amplitudes: dict[str, np.ndarray]) -> di
     return out
 
 
-def global_free_fits(evaluator: Evaluator, space: ParameterSpace, seeds: list[int], units: int,
-                     on_iteration: Callable[[int, list[float]], None]) -> list[RobustFit]:
-    """Per-speed free fits by the global default of ``wbwarp fit`` (:func:`~wbwarp.fit.strategy.global_fit`,
-    its settings on the evaluator's device), once per seed on the same landscape; each speed keeps its best seed.
-
-    Progress is told in ``units`` steps per seed, as for a PSO of ``units`` iterations.
-    """
-    from ..fit.strategy import GlobalSettings, global_fit
-
-    settings = GlobalSettings.for_device(evaluator.device)
-    budget = settings.evaluations(space)
-    share = budget["landscape"] / (budget["landscape"] + budget["refine"])
-    landscapes = None
-    results: list[list[Any]] = []
-    for k, seed in enumerate(seeds):
-        def tell(stage: str, done: int, total: int, k: int = k, first: bool = landscapes is None) -> None:
-            part = (share if first else 0.0) * done / total if stage == "landscape" else \
-                (share if first else 0.0) + (1.0 - (share if first else 0.0)) * done / total
-            on_iteration(k * units + int(units * part), [])
-
-        fits = global_fit(evaluator, space, settings, seed, tell, landscapes)
-        landscapes = [f.landscape for f in fits]
-        results.append(fits)
-        if any(f.result.interrupted for f in fits):
-            break
-    out = []
-    for p in range(len(evaluator.problems)):
-        runs = [r[p] for r in results]
-        best = min(range(len(runs)), key=lambda i: runs[i].result.best_cost)
-        fit = runs[best].result
-        position = np.array([fit.best[n] for n in space.names])
-        evaluations = sum(r.stage_evaluations["refine"] for r in runs) + runs[0].stage_evaluations["landscape"]
-        out.append(RobustFit(position, fit.best_cost, [r.result.best_cost for r in runs], None,
-                             f"global, seed {seeds[best]}", evaluations,
-                             any(r.result.interrupted for r in runs)))
-    return out
-
-
 def run_joint(setup: JointSetup, on_iteration: Callable[[int, list[float]], None] | None = None) -> JointResult:
     """Free per-speed fits (the global default of ``wbwarp fit`` for L0, b; :func:`fit_swarms` with more
     fitted names) and every law (:func:`fit_swarms`); then costs, information criteria and amplitudes."""
@@ -227,7 +189,7 @@ def run_joint(setup: JointSetup, on_iteration: Callable[[int, list[float]], None
         return lambda i, best: on_iteration(offset + i, best) if on_iteration is not None else None
 
     if study.space.dims <= 2:
-        free = global_free_fits(evaluator, study.space, setup.seeds, setup.iters, progress(done))
+        free = global_fits(evaluator, study.space, setup.seeds, setup.iters, progress(done))
     else:
         free = fit_swarms(objective, s_count, study.space, setup.particles, setup.iters, setup.pso, setup.seeds,
                           progress(done))

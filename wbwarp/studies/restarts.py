@@ -1,5 +1,8 @@
 """Fits that can be trusted more than one PSO run: several seeds, and the pure-creep check.
 
+:func:`global_fits` does the same with ``wbwarp fit``'s global default (a landscape, then
+swarms in its best basins) for spaces of at most two fitted names.
+
 A PSO run with a small budget depends on its seed (the trustworthy-fits issue measured a
 factor of two between seeds). :func:`fit_swarms` runs S lockstep swarms (one batch of
 S x P members per iteration, :mod:`wbwarp.fit.lockstep`) once per seed, keeps each
@@ -12,13 +15,17 @@ reported next to the result.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..fit.space import ParameterSpace
 from ..fit.lockstep import run_lockstep_pso
+
+if TYPE_CHECKING:
+    from ..fit.evaluator import Evaluator
 
 
 @dataclass(frozen=True)
@@ -67,10 +74,13 @@ def fit_swarms(
     pso: dict[str, float],
     seeds: list[int],
     on_iteration: Callable[[int, list[float]], None] | None = None,
+    starts: Sequence[np.ndarray | None] | None = None,
 ) -> list[RobustFit]:
     """Minimise ``swarms`` objectives over ``space``: one lockstep PSO per seed, then the pure-creep check.
 
     ``evaluate``: positions (swarms, particles, dims) -> costs (swarms, particles).
+    ``starts``: per swarm a position (dims,) given to the first particle of every seed's
+    swarm (e.g. a nested model's fit), the others drawn uniformly from the seed.
     ``on_iteration(i, best)`` counts iterations over all seeds (1 .. len(seeds) * iters).
     Ctrl-C stops after the last finished iteration; the results say ``interrupted``.
     """
@@ -85,7 +95,8 @@ def fit_swarms(
             if on_iteration is not None:
                 on_iteration(offset + i, best)
 
-        fits = run_lockstep_pso(evaluate, swarms, space, particles, iters, pso, seed, counted)
+        init = None if starts is None else [_first_at(space, start, particles, seed, s) for s, start in enumerate(starts)]
+        fits = run_lockstep_pso(evaluate, swarms, space, particles, iters, pso, seed, counted, init)
         for s, f in enumerate(fits):
             seed_costs[s].append(f.best_cost)
             evaluations += f.n_evaluations
@@ -105,3 +116,65 @@ def fit_swarms(
                 best_cost[s], best_pos[s], source[s] = float(costs[s]), creep.copy(), "pure creep"
     return [RobustFit(best_pos[s], float(best_cost[s]), seed_costs[s], creep_costs[s], source[s], evaluations // swarms,
                       interrupted) for s in range(swarms)]
+
+
+def _first_at(space: ParameterSpace, start: np.ndarray | None, particles: int, seed: int, swarm: int
+              ) -> np.ndarray | None:
+    """Initial positions (particles, dims): ``start`` (clipped to the bounds) first, the rest uniform from the seed."""
+    if start is None:
+        return None
+    rng = np.random.default_rng([seed, swarm, 0x7374])
+    pos = rng.uniform(space.lower, space.upper, size=(particles, space.dims))
+    pos[0] = np.clip(start, space.lower, space.upper)
+    return pos
+
+
+def global_fits(evaluator: Evaluator, space: ParameterSpace, seeds: list[int], units: int,
+                on_iteration: Callable[[int, list[float]], None] | None = None) -> list[RobustFit]:
+    """One fit per problem of ``evaluator`` by the global default of ``wbwarp fit``
+    (:func:`~wbwarp.fit.strategy.global_fit`, its settings on the evaluator's device), once
+    per seed on the same landscape; each problem keeps its best seed. The pure-creep cost
+    is scored as in :func:`fit_swarms` (b = 0 lies on the landscape's grid, so it never wins).
+
+    Progress is told in ``units`` steps per seed, as for a PSO of ``units`` iterations.
+    """
+    from ..fit.strategy import GlobalSettings, global_fit
+
+    settings = GlobalSettings.for_device(evaluator.device)
+    budget = settings.evaluations(space)
+    share = budget["landscape"] / (budget["landscape"] + budget["refine"])
+    landscapes = None
+    results: list[list[Any]] = []
+    for k, seed in enumerate(seeds):
+        first = share if landscapes is None else 0.0
+
+        def tell(stage: str, done: int, total: int, k: int = k, first: float = first) -> None:
+            part = first * done / total if stage == "landscape" else first + (1.0 - first) * done / total
+            if on_iteration is not None:
+                on_iteration(k * units + int(units * part), [])
+
+        fits = global_fit(evaluator, space, settings, seed, tell, landscapes)
+        landscapes = [f.landscape for f in fits]
+        results.append(fits)
+        if any(f.result.interrupted for f in fits):
+            break
+    interrupted = any(f.result.interrupted for r in results for f in r)
+    creep = pure_creep_position(space)
+    creep_costs: list[float | None] = [None] * len(evaluator.problems)
+    if creep is not None and not interrupted:
+        params = space.to_params(np.broadcast_to(creep, (len(evaluator.problems), space.dims)))
+        costs = np.asarray(evaluator.costs(params, np.arange(len(evaluator.problems))), dtype=np.float64)
+        creep_costs = [float(c) for c in costs]
+    out = []
+    for p in range(len(evaluator.problems)):
+        runs = [r[p] for r in results]
+        best = min(range(len(runs)), key=lambda i: runs[i].result.best_cost)
+        fit = runs[best].result
+        position = np.array([fit.best[n] for n in space.names])
+        evaluations = sum(r.stage_evaluations["refine"] for r in runs) + runs[0].stage_evaluations["landscape"]
+        cost, source = fit.best_cost, f"global, seed {seeds[best]}"
+        if creep_costs[p] is not None and creep_costs[p] < cost:
+            position, cost, source = creep.copy(), creep_costs[p], "pure creep"
+        out.append(RobustFit(position, cost, [r.result.best_cost for r in runs], creep_costs[p], source,
+                             evaluations + (creep_costs[p] is not None), interrupted))
+    return out

@@ -5,8 +5,12 @@ A lab folder's ``<speed>ms/laps/`` subfolders hold one run's profiles after laps
 variant (the fitted names, e.g. ``L0,b`` for L = L0 + b h), the protocol:
 
 1. starts every member from the run's lap-5 profile and fits the variant to the training
-   laps (the objective summed over laps 10, 20, 40), all speeds' swarms in one batch
-   (:func:`wbwarp.studies.restarts.fit_swarms`: several seeds, pure-creep check);
+   laps (the objective summed over laps 10, 20, 40), all speeds in one batch: with two
+   fitted names by ``wbwarp fit``'s global default
+   (:func:`wbwarp.studies.restarts.global_fits`), with more by lockstep PSO
+   (:func:`wbwarp.studies.restarts.fit_swarms`) whose first particle starts from the
+   nested smaller variant's fit (L0, b with c = 0 for the slope law); several seeds, the
+   pure-creep check;
 2. runs the fitted parameters, the thesis's parameters for that speed
    (:func:`wbwarp.fit.thesis.published_sets`) and pure creep (b = 0) on to the
    held-out lap (80), in one batched simulation, and scores each under every objective on
@@ -50,7 +54,7 @@ from ..params import ModelOptions, ModelParams
 from .amplitude_growth import speed_of, speed_value
 from .candidates import BAND_OBJECTIVES, candidate_profiles, objective_costs
 from .protocols import HELDOUT_LAP, TRAIN_LAPS
-from .restarts import RobustFit, fit_swarms
+from .restarts import RobustFit, fit_swarms, global_fits
 
 ALL_OBJECTIVES = tuple(OBJECTIVES)
 """Every objective a candidate is scored under (direct, weighted, band, logpsd)."""
@@ -177,22 +181,39 @@ def fit_all(setup: ValidateSetup, on_iteration: Callable[[int, list[float]], Non
     done = 0
     for objective in setup.objectives:
         evaluator = Evaluator(problems(setup, objective, setup.train_laps), device=setup.device)
-        for variant in setup.variants:
+        fitted: dict[tuple[str, ...], FitEntry] = {}
+        for variant in sorted(setup.variants, key=len):
             space = setup.space(variant)
-            evaluate = SwarmObjective(evaluator, space)
 
             def progress(i: int, best: list[float], offset: int = done) -> None:
                 if on_iteration is not None:
                     on_iteration(offset + i, best)
 
-            fits = fit_swarms(evaluate, len(setup.runs), space, setup.particles, setup.iters, setup.pso, setup.seeds,
-                              progress)
+            if space.dims <= 2:
+                fits = global_fits(evaluator, space, setup.seeds, setup.iters, progress)
+            else:
+                fits = fit_swarms(SwarmObjective(evaluator, space), len(setup.runs), space, setup.particles,
+                                  setup.iters, setup.pso, setup.seeds, progress, _nested_starts(space, fitted))
             done += len(setup.seeds) * setup.iters
             if all(np.all(np.isfinite(f.position)) for f in fits):
-                entries.append(FitEntry(objective, variant, fits, [space.full(f.position) for f in fits]))
+                fitted[variant] = FitEntry(objective, variant, fits, [space.full(f.position) for f in fits])
             if fits[0].interrupted:
-                return entries, True
+                break
+        entries += [fitted[v] for v in setup.variants if v in fitted]
+        if fits[0].interrupted:
+            return entries, True
     return entries, False
+
+
+def _nested_starts(space: ParameterSpace, fitted: dict[tuple[str, ...], FitEntry]) -> list[np.ndarray | None] | None:
+    """Per speed, the best fit of the largest already fitted variant nested in ``space`` (its names a
+    subset), as a position of ``space`` with the other names at their fixed values (c = 0): the
+    larger model's swarms then start from the smaller model's answer, so its fit is never worse."""
+    nested = [e for v, e in fitted.items() if set(v) < set(space.names)]
+    if not nested:
+        return None
+    best = max(nested, key=lambda e: len(e.variant))
+    return [np.array([params[n] for n in space.names]) for params in best.params]
 
 
 def candidates_of(setup: ValidateSetup, entries: list[FitEntry]) -> list[list[tuple[str, str, dict[str, float]]]]:
