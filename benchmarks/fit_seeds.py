@@ -24,7 +24,7 @@ import numpy as np
 
 from wbwarp.fit import Evaluator, ParameterSpace
 from wbwarp.fit.clamp import clamp_report
-from wbwarp.fit.landscape import Landscape, LandscapeGrid
+from wbwarp.fit.landscape import Landscape
 from wbwarp.fit.strategy import GlobalSettings, global_fit
 from wbwarp.fit.thesis import published_sets
 from wbwarp.metrics.amplitude import growth_table_metric

@@ -152,6 +152,9 @@ def test_cli_global_method_beats_pure_creep_and_labels_amplitudes(lab_dir: Path,
         assert r["method"] == "global" and r["regime"] in ("none", "partial", "full")
         assert float(r["cost"]) <= float(r["cost_pure_creep"])
         assert int(r["evaluations"]) == 15 + 4
+        assert float(r["cost_neighbours_q10"]) <= float(r["cost_neighbours_median"]) <= float(r["cost_neighbours_q90"])
+    # no ripples at 0.52 m/s: the neighbours of b = 0 score the best cost itself
+    assert float(table[0]["cost_neighbours_median"]) == pytest.approx(float(table[0]["cost"]), rel=1e-9)
     assert table[0]["regime"] == "none"  # 0.52 m/s: no ripples, b = 0 wins
     record = json.loads((out / "speeds.json").read_text())
     assert "not a measurement" in record["amplitude_metric"]

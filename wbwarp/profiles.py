@@ -191,9 +191,9 @@ def lap_files_beside(path: str | Path) -> dict[int, Path]:
     folder of ``path`` and in its ``laps/`` subfolder (the lab data's layout)."""
     folder = Path(path).parent
     found: dict[int, Path] = {}
-    for where in (folder, folder / "laps"):
-        if where.is_dir():
-            for f in sorted(where.iterdir()):
+    for place in (folder, folder / "laps"):
+        if place.is_dir():
+            for f in sorted(place.iterdir()):
                 m = _LAP_FILE.match(f.name)
                 if m:
                     found.setdefault(int(m.group(1)), f)

@@ -36,7 +36,8 @@ if TYPE_CHECKING:
 COLUMNS = ("speed", "speed_ms", "L0", "L0_mod_nx", "b", "D", "Q", "c", "cost", "amplitude_data_mm", "amplitude_model_mm",
            "amplitude_table_mm", "wavelength_data_mm", "wavelength_model_mm", "evaluations", "method", "regime",
            "clamp_fraction", "L0_mod_nx_equivalent", "cost_pure_creep", "pure_creep_within_5pct", "cost_thesis",
-           "best_basin", "conf5_L0_lo", "conf5_L0_hi", "conf5_b_lo", "conf5_b_hi")
+           "best_basin", "conf5_L0_lo", "conf5_L0_hi", "conf5_b_lo", "conf5_b_hi", "cost_neighbours_median",
+           "cost_neighbours_q10", "cost_neighbours_q90")
 """Columns of ``speeds.csv``."""
 
 

@@ -29,12 +29,14 @@ POINTS = 32
 
 
 class Costs(Protocol):
-    def costs(self, params: ModelParams) -> np.ndarray: ...
+    def costs(self, params: ModelParams, *assign: int) -> np.ndarray: ...
 
 
 def neighbourhood(evaluator: Costs, best: dict[str, float], fitted: tuple[str, ...] | list[str],
-                  points: int = POINTS, seed: int = 0) -> dict[str, float | int | dict[str, float]]:
-    """The cost at ``best`` and at ``points`` neighbours within :data:`SHIFT` of each fitted parameter.
+                  points: int = POINTS, seed: int = 0, problem: int | None = None
+                  ) -> dict[str, float | int | dict[str, float]]:
+    """The cost at ``best`` and at ``points`` neighbours within :data:`SHIFT` of each fitted parameter
+    (on problem ``problem`` of a several-problem evaluator).
 
     Returns the shifts used, the cost at the best point, the neighbours' median and 10 % /
     90 % quantiles, ``median_excess`` (median / best - 1) and the fraction of neighbours
@@ -45,7 +47,9 @@ def neighbourhood(evaluator: Costs, best: dict[str, float], fitted: tuple[str, .
     shifts = {n: SHIFT[n] for n in fitted}
     for n, w in shifts.items():
         values[n][1:] += rng.uniform(-w, w, size=points)
-    costs = np.asarray(evaluator.costs(ModelParams.broadcast(points + 1, **values)), dtype=np.float64)
+    params = ModelParams.broadcast(points + 1, **values)
+    costs = np.asarray(evaluator.costs(params) if problem is None else evaluator.costs(params, problem),
+                       dtype=np.float64)
     at_best, around = float(costs[0]), costs[1:]
     median = float(np.median(around))
     return {"points": points, "shift": shifts, "cost_at_best": at_best, "median": median,

@@ -35,6 +35,7 @@ from scipy.stats import spearmanr
 
 from ..errors import InputError
 from ..fit.clamp import clamp_report
+from ..fit.roughness import neighbourhood
 from ..fit.evaluator import Evaluator, Timings
 from ..fit.lockstep import run_lockstep_pso
 from ..fit.problem import Problem
@@ -126,7 +127,8 @@ class SpeedResult:
     saltation), the trivial solution every fit must beat or match (a fit within 5 % of it
     does not need saltation to explain the data); ``thesis_costs``:
     the published thesis sets scored on this problem; ``global_fit``: the stages of
-    the global strategy (None for ``--method pso``).
+    the global strategy (None for ``--method pso``); ``neighbourhood``: the costs around
+    the best point (:func:`~wbwarp.fit.roughness.neighbourhood`).
     """
 
     run: SpeedRun
@@ -141,6 +143,7 @@ class SpeedResult:
     cost_pure_creep: float = float("nan")
     thesis_costs: dict[str, float] = field(default_factory=dict)
     global_fit: GlobalFit | None = None
+    neighbourhood: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -245,9 +248,10 @@ def _finish(setup: StudySetup, problems: list[Problem], evaluator: Evaluator, fi
                       "b": np.array([v["b"] for v in sets.values()]), "c": 0.0}  # the thesis model has no slope term
             params = ModelParams.broadcast(len(sets), **values)
             thesis = dict(zip(sets, (float(c) for c in evaluator.costs(params, s))))
+        around = neighbourhood(evaluator, f.best, setup.space.names, problem=s) if ok and not interrupted else {}
         results.append(SpeedResult(r, f, amp_data[s], amp_model[s], table, float(wl_data[s]), float(wl_model[s]), clamp,
                                    regime(f.best, clamp["clamp_fraction"]) if ok else "", float(cost_creep[s]), thesis,
-                                   found[s]))
+                                   found[s], around))
     return StudyResult(results, wall, evaluations, evaluator.device_used, evaluator.timings, interrupted, method)
 
 
@@ -269,6 +273,7 @@ def result_rows(result: StudyResult, nx: int) -> list[dict[str, Any]]:
                      "pure_creep_within_5pct": bool(r.cost_pure_creep <= 1.05 * r.fit.best_cost),
                      "cost_thesis": min(r.thesis_costs.values()) if r.thesis_costs else float("nan"),
                      "best_basin": "" if g is None else (g.best_basin or ""),
+                     **{f"cost_neighbours_{k}": r.neighbourhood.get(k, float("nan")) for k in ("median", "q10", "q90")},
                      **{f"conf5_{n}_{end}": (float("nan") if conf is None else conf["ranges"][n][k])
                         for n in ("L0", "b") for k, end in ((0, "lo"), (1, "hi"))}})
     return rows
