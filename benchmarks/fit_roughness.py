@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from wbwarp.fit import Evaluator, ParameterSpace
+from wbwarp.output import write_json
 from wbwarp.params import ModelOptions, ModelParams
 from wbwarp.studies.speeds import StudySetup, build_problems, discover
 
@@ -87,9 +88,7 @@ def main() -> None:
         print(f"{name:7s} {centre_cost:10.3f}  " + "  ".join(f"{shifts[s]:9.1%}" for s in SHIFT_STEPS)
               + f"  {costs.min():8.2f} {np.quantile(costs, 0.05):7.2f} {np.median(costs):7.2f}  | "
               + " ".join(f"{m:.1%}({p:.0%})" for m, p in spreads.values()), flush=True)
-        tmp = args.json.with_name(f".{args.json.name}.tmp")
-        tmp.write_text(json.dumps(out, indent=1))
-        tmp.replace(args.json)
+        write_json(args.json, out)
 
 
 if __name__ == "__main__":

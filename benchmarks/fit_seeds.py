@@ -14,7 +14,6 @@ speed, so an interrupted study keeps what it finished).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from dataclasses import replace
@@ -28,6 +27,7 @@ from wbwarp.fit.landscape import Landscape
 from wbwarp.fit.strategy import GlobalSettings, global_fit
 from wbwarp.fit.thesis import published_sets
 from wbwarp.metrics.amplitude import growth_table_metric
+from wbwarp.output import write_json
 from wbwarp.params import ModelOptions, ModelParams
 from wbwarp.studies.amplitude_growth import load_growth_table
 from wbwarp.studies.speeds import StudySetup, build_problems, discover, regime
@@ -88,10 +88,8 @@ def main() -> None:
                    "amplitude_measured_mm": float(growth_table_metric(name)(problem.targets[0].profile)),
                    "amplitude_growth_table_lap80_mm": table.at_lap(name, 80), "load_average": os.getloadavg()}
             records.append(rec)
-            tmp = args.json.with_name(f".{args.json.name}.tmp")
-            tmp.write_text(json.dumps({"settings": {**vars(settings), "coarse": list(settings.counts(space))},
-                                       "records": records}, indent=1, default=float))
-            tmp.replace(args.json)
+            write_json(args.json, {"settings": {**vars(settings), "coarse": list(settings.counts(space))},
+                                   "records": records})
             print(f"{name:6s} {seed:4d} {basins:>2d}x{particles:>3d}x{iters:>3d} {g.result.best_cost:10.4f} {best['L0']:9.2f} {best['b']:6.2f} "
                   f"{g.stage_wall_s['landscape']:11.2f} {g.stage_wall_s['refine']:8.2f} {wall:8.2f}  {rec['regime']}",
                   flush=True)

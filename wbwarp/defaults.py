@@ -121,6 +121,19 @@ class SwarmPreset:
 PSO = SwarmPreset()
 
 OBJECTIVES = ("direct", "weighted", "band", "logpsd")
+
+BATCH_CELLS = 50_000_000
+"""Cells (members x ny x nx) of the largest default batch: about 1.4 GB of float64 state."""
+
+LANDSCAPE_MEMBERS = 8192
+"""Most members of a default landscape batch (8192 members of the 4450-cell lab track: 36 M cells)."""
+
+
+def batch_members(cells: int, most: int | None = None) -> int:
+    """Members per default batch of members of ``cells`` cells each: at most :data:`BATCH_CELLS`
+    cells (and at most ``most`` members), at least one member."""
+    members = max(1, BATCH_CELLS // cells)
+    return members if most is None else min(most, members)
 """Names of the fitting objectives of :data:`wbwarp.metrics.objectives.OBJECTIVES`, for
 parsers that must not import the FFT stack (a test keeps the two equal)."""
 

@@ -161,6 +161,11 @@ MIN_NX = 2
 SURFACE_COPIES = 6
 
 
+def speed_names(text: str | None) -> list[str] | None:
+    """``--speeds 0.78,2.08`` as a list of names (``None``: every speed of the folder)."""
+    return None if text is None else [n.strip() for n in text.split(",") if n.strip()]
+
+
 def check_seed(seed: int, pso: bool = False) -> int:
     """``--seed``: what numpy accepts. ``default_rng`` takes any integer >= 0; pyswarms draws
     from numpy's legacy global generator (``pso``), which takes 0 .. 2**32 - 1."""

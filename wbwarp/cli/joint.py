@@ -64,7 +64,7 @@ def _setup(args: argparse.Namespace) -> JointSetup:
     if args.start_lap < 0 or args.target_lap <= args.start_lap:
         raise InputError(f"--target-lap {args.target_lap}: must come after --start-lap {args.start_lap} (>= 0)")
     grid = common.grid_from_args(args)
-    names = None if args.speeds is None else [n.strip() for n in args.speeds.split(",") if n.strip()]
+    names = common.speed_names(args.speeds)
     runs = discover(args.folder, args.start_lap, args.target_lap, names)
     if len(runs) < 3:
         raise InputError(f"--speeds: a law of two coefficients needs at least 3 speeds, got {len(runs)}")

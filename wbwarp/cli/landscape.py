@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..defaults import default_bounds
+from ..defaults import LANDSCAPE_MEMBERS, batch_members, default_bounds
 from ..errors import InputError
 from ..params import PARAM_NAMES, ModelParams
 from . import common
@@ -49,7 +49,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="first parameter (default L0=-nx/4:1.6nx at one cell: 8233 values on the lab track)")
     g.add_argument("--y", default=None, metavar="NAME=LO:HI:COUNT", help="second parameter (default b=0:100:101)")
     g.add_argument("--chunk", type=int, default=None, help="members per batched simulation (default: 5e7 cells a batch, "
-                                                            "at most 4096 members)")
+                                                            "at most 8192 members)")
     g.add_argument("--basins", type=int, default=10, help="distinct local minima listed (default 10)")
     g.add_argument("--separation", type=int, default=2, help="grid steps between two distinct minima (default 2)")
     g.add_argument("--margin", type=float, default=0.05, help="confidence region: relative cost margin (default 0.05)")
@@ -179,7 +179,7 @@ def run(args: argparse.Namespace) -> int:
     fixed = {"L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
     grid = _grid(args, problem.grid.nx, fixed)
     cells = problem.grid.nx * problem.grid.ny
-    chunk = min(4096, max(1, 50_000_000 // cells)) if args.chunk is None else args.chunk
+    chunk = batch_members(cells, LANDSCAPE_MEMBERS) if args.chunk is None else args.chunk
     chunks = grid.chunk_count(chunk)
     evaluator = Evaluator(problem, device=args.device)
     dest = common.output_dir(args, "landscape")

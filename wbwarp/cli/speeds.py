@@ -81,7 +81,7 @@ def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
         raise InputError(f"--target-lap {args.target_lap}: must come after --start-lap {args.start_lap} (>= 0)")
     common.check_seed(args.seed, pso=True)
     pso = parse_pso_options(args.pso)
-    names = None if args.speeds is None else [n.strip() for n in args.speeds.split(",") if n.strip()]
+    names = common.speed_names(args.speeds)
     grid = common.grid_from_args(args, max(args.particles, 1))
     runs = discover(args.folder, args.start_lap, args.target_lap, names)
     common.check_run_size(args, grid, max(args.particles, 1) * len(runs))

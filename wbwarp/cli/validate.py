@@ -72,7 +72,7 @@ def _setup(args: argparse.Namespace) -> ValidateSetup:
     from ..studies.validate import ValidateSetup, discover_evolutions
 
     grid = common.grid_from_args(args)
-    names = None if args.speeds is None else [n.strip() for n in args.speeds.split(",") if n.strip()]
+    names = common.speed_names(args.speeds)
     train = tuple(sorted(int_list(args.train_laps, "--train-laps")))
     runs = discover_evolutions(args.folder, args.start_lap, train, args.heldout_lap, names)
     variants = list(dict.fromkeys(parse_names(v) for v in (args.fit or default_variants())))

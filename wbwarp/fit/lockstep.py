@@ -78,6 +78,15 @@ def _step(opt: GlobalBestPSO, costs: np.ndarray, i: int, iters: int) -> None:
     sw.position = opt.top.compute_position(sw, opt.bounds, opt.bh)
 
 
+def first_particle_at(space: ParameterSpace, start: np.ndarray, particles: int, rng: np.random.Generator
+                      ) -> np.ndarray:
+    """Initial positions (particles, dims) for :func:`run_lockstep_pso`'s ``init_pos``: ``start``
+    (clipped to the bounds) for the first particle, the others uniform over ``space`` from ``rng``."""
+    pos = rng.uniform(space.lower, space.upper, size=(particles, space.dims))
+    pos[0] = np.clip(start, space.lower, space.upper)
+    return pos
+
+
 def run_lockstep_pso(
     evaluate: Callable[[np.ndarray], np.ndarray],
     swarms: int,

@@ -32,6 +32,16 @@ class Costs(Protocol):
     def costs(self, params: ModelParams, *assign: int) -> np.ndarray: ...
 
 
+def neighbour_values(best: dict[str, float], shifted: tuple[str, ...] | list[str], points: int,
+                     rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """``best`` (member 0) and ``points`` neighbours (members 1..): each name of ``shifted``
+    moved uniformly within :data:`SHIFT` of it, the other names as in ``best``; (points + 1,) arrays."""
+    values = {n: np.full(points + 1, float(v)) for n, v in best.items()}
+    for n in shifted:
+        values[n][1:] += rng.uniform(-SHIFT[n], SHIFT[n], size=points)
+    return values
+
+
 def neighbourhood(evaluator: Costs, best: dict[str, float], fitted: tuple[str, ...] | list[str],
                   points: int = POINTS, seed: int = 0, problem: int | None = None
                   ) -> dict[str, float | int | dict[str, float]]:
@@ -42,11 +52,8 @@ def neighbourhood(evaluator: Costs, best: dict[str, float], fitted: tuple[str, .
     90 % quantiles, ``median_excess`` (median / best - 1) and the fraction of neighbours
     that score below the best point.
     """
-    rng = np.random.default_rng([seed, 0x6E65696768])
-    values = {n: np.full(points + 1, float(v)) for n, v in best.items()}
+    values = neighbour_values(best, fitted, points, np.random.default_rng([seed, 0x6E65696768]))
     shifts = {n: SHIFT[n] for n in fitted}
-    for n, w in shifts.items():
-        values[n][1:] += rng.uniform(-w, w, size=points)
     params = ModelParams.broadcast(points + 1, **values)
     costs = np.asarray(evaluator.costs(params) if problem is None else evaluator.costs(params, problem),
                        dtype=np.float64)

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..defaults import PSO
+from ..defaults import LANDSCAPE_MEMBERS, PSO, batch_members
 from ..errors import InputError
 from .landscape import Basin, Landscape, LandscapeGrid, compute_landscape
 from .space import ParameterSpace
@@ -48,10 +48,7 @@ FINE_BUDGET = 1_000_000
 """Most points of a fine landscape; with more fitted parameters every step grows alike."""
 
 CHUNK = 256
-"""Members per batched simulation of the landscape stage."""
-
-FINE_CHUNK = 8192
-"""Members per batch of the fine landscape: enough cells (36 M on the lab track) to fill a GPU."""
+"""Members per batched simulation of the coarse (CPU) landscape stage."""
 
 
 @dataclass(frozen=True)
@@ -62,7 +59,9 @@ class GlobalSettings:
     ``resolution``, ``coarse`` :data:`COARSE_STEP` or ``fine`` :data:`FINE_STEP`);
     ``basins``: swarms refined per problem; ``separation``: grid steps between two
     distinct basins; ``box``: half-width of a swarm's bounds in grid steps;
-    ``particles`` x ``iters``: each swarm's PSO; ``pso``: its c1, c2, w.
+    ``particles`` x ``iters``: each swarm's PSO; ``pso``: its c1, c2, w; ``chunk``: members per
+    landscape batch (``None``: as ``wbwarp landscape`` batches, :func:`~wbwarp.defaults.batch_members`
+    with at most :data:`~wbwarp.defaults.LANDSCAPE_MEMBERS`, the default on CUDA).
     """
 
     coarse: tuple[int, ...] | None = None
@@ -72,7 +71,7 @@ class GlobalSettings:
     particles: int = 12
     iters: int = 40
     pso: dict[str, float] = field(default_factory=lambda: dict(PSO.coefficients))
-    chunk: int = CHUNK
+    chunk: int | None = CHUNK
     resolution: str = "coarse"
 
     @classmethod
@@ -81,19 +80,22 @@ class GlobalSettings:
         from ..device import resolve_device
 
         if resolve_device(device).startswith("cuda"):
-            return cls(**{"resolution": "fine", "chunk": FINE_CHUNK, **overrides})
+            return cls(**{"resolution": "fine", "chunk": None, **overrides})
         return cls(**overrides)
 
     def counts(self, space: ParameterSpace) -> tuple[int, ...]:
         if self.coarse is not None:
             return tuple(self.coarse)
-        step = COARSE_STEP if self.resolution == "coarse" else FINE_STEP
+        step = FINE_STEP if self.resolution == "fine" else COARSE_STEP
         spans = [hi - lo for lo, hi in zip(space.lower, space.upper)]
         counts = [int(math.ceil(w / step[n])) + 1 for n, w in zip(space.names, spans)]
-        grow = (math.prod(counts) / FINE_BUDGET) ** (1.0 / len(counts))
-        while self.resolution == "fine" and math.prod(counts) > FINE_BUDGET:
-            counts = [max(2, int(math.ceil(w / (step[n] * grow))) + 1) for n, w in zip(space.names, spans)]
-            grow *= 1.01
+        if self.resolution == "fine" and math.prod(counts) > FINE_BUDGET:  # coarsen every axis alike
+            grow = (math.prod(counts) / FINE_BUDGET) ** (1.0 / len(counts))
+            while True:
+                counts = [max(2, int(math.ceil(w / (step[n] * grow))) + 1) for n, w in zip(space.names, spans)]
+                if math.prod(counts) <= FINE_BUDGET:
+                    break
+                grow *= 1.01
         return tuple(counts)
 
     def evaluations(self, space: ParameterSpace) -> dict[str, int]:
@@ -102,7 +104,7 @@ class GlobalSettings:
 
     def check(self) -> None:
         for name in ("basins", "particles", "iters", "chunk"):
-            if getattr(self, name) < 1:
+            if getattr(self, name) is not None and getattr(self, name) < 1:
                 raise InputError(f"--{name.replace('_', '-')} {getattr(self, name)}: must be >= 1")
         if self.box <= 0:
             raise InputError(f"--box {self.box}: must be > 0 (grid steps)")
@@ -145,13 +147,6 @@ def _box(space: ParameterSpace, grid: LandscapeGrid, basin: Basin, half_steps: f
     return ParameterSpace(space.names, lower, upper, dict(space.fixed))
 
 
-def _starts(box: ParameterSpace, centre: np.ndarray, particles: int, seed: int, k: int) -> np.ndarray:
-    rng = np.random.default_rng([seed, k])
-    pos = rng.uniform(box.lower, box.upper, size=(particles, box.dims))
-    pos[0] = np.clip(centre, box.lower, box.upper)
-    return pos
-
-
 def global_fit(
     evaluator: Evaluator,
     space: ParameterSpace,
@@ -168,7 +163,7 @@ def global_fit(
     Ctrl-C stops the current stage; the results keep the best found and are marked
     ``interrupted``.
     """
-    from .lockstep import run_lockstep_pso
+    from .lockstep import first_particle_at, run_lockstep_pso
     from .pso import SwarmObjective
 
     settings.check()
@@ -176,19 +171,20 @@ def global_fit(
     grid = LandscapeGrid.over(space, settings.counts(space))
     t0 = time.perf_counter()
     done: list[Landscape] = []
-    chunks = grid.chunk_count(settings.chunk)
+    sizes = [settings.chunk or batch_members(problem.initial.size, LANDSCAPE_MEMBERS) for problem in evaluator.problems]
     for p in range(problems):
+        chunks = grid.chunk_count(sizes[p])
         if landscapes is not None:
             if landscapes[p].grid.shape != grid.shape:
                 raise InputError(f"landscape of problem {p}: grid {landscapes[p].grid.shape} differs from {grid.shape}")
             done.append(landscapes[p])
             continue
 
-        def tick(chunk: int, _members: np.ndarray, p: int = p) -> None:
+        def tick(chunk: int, _members: np.ndarray, p: int = p, chunks: int = chunks) -> None:
             if on_progress is not None:
                 on_progress("landscape", p * chunks + chunk + 1, problems * chunks)
 
-        done.append(compute_landscape(evaluator, grid, settings.chunk, p, tick))
+        done.append(compute_landscape(evaluator, grid, sizes[p], p, tick))
         if done[-1].interrupted:
             break
     landscape_wall = time.perf_counter() - t0
@@ -204,7 +200,8 @@ def global_fit(
                 swarm_problem.append(p)
                 boxes.append(box)
                 seeds.append(int(np.random.SeedSequence([seed, k]).generate_state(1)[0]))
-                starts.append(_starts(box, np.array([basin.position[n] for n in space.names]), settings.particles, seed, k))
+                starts.append(first_particle_at(box, np.array([basin.position[n] for n in space.names]),
+                                                settings.particles, np.random.default_rng([seed, k])))
         objective = SwarmObjective(evaluator, space, tuple(swarm_problem))
         fits = run_lockstep_pso(objective, len(boxes), boxes, settings.particles, settings.iters, settings.pso, seeds,
                                 None if on_progress is None else lambda i, _b: on_progress("refine", i, settings.iters),

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..fit.space import ParameterSpace
-from ..fit.lockstep import run_lockstep_pso
+from ..fit.lockstep import first_particle_at, run_lockstep_pso
 
 if TYPE_CHECKING:
     from ..fit.evaluator import Evaluator
@@ -95,7 +95,9 @@ def fit_swarms(
             if on_iteration is not None:
                 on_iteration(offset + i, best)
 
-        init = None if starts is None else [_first_at(space, start, particles, seed, s) for s, start in enumerate(starts)]
+        init = None if starts is None else [
+            None if start is None else first_particle_at(space, start, particles, np.random.default_rng([seed, s, 0x7374]))
+            for s, start in enumerate(starts)]
         fits = run_lockstep_pso(evaluate, swarms, space, particles, iters, pso, seed, counted, init)
         for s, f in enumerate(fits):
             seed_costs[s].append(f.best_cost)
@@ -116,17 +118,6 @@ def fit_swarms(
                 best_cost[s], best_pos[s], source[s] = float(costs[s]), creep.copy(), "pure creep"
     return [RobustFit(best_pos[s], float(best_cost[s]), seed_costs[s], creep_costs[s], source[s], evaluations // swarms,
                       interrupted) for s in range(swarms)]
-
-
-def _first_at(space: ParameterSpace, start: np.ndarray | None, particles: int, seed: int, swarm: int
-              ) -> np.ndarray | None:
-    """Initial positions (particles, dims): ``start`` (clipped to the bounds) first, the rest uniform from the seed."""
-    if start is None:
-        return None
-    rng = np.random.default_rng([seed, swarm, 0x7374])
-    pos = rng.uniform(space.lower, space.upper, size=(particles, space.dims))
-    pos[0] = np.clip(start, space.lower, space.upper)
-    return pos
 
 
 def global_fits(evaluator: Evaluator, space: ParameterSpace, seeds: list[int], units: int,

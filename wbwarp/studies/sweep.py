@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..defaults import batch_members
 from ..errors import InputError, excerpt, where
 from ..fit.evaluator import Evaluator
 from ..fit.problem import Problem
@@ -39,13 +40,9 @@ from .grid import Member, SweepGrid
 CSV_HEADER = "member,initial," + ",".join(PARAM_NAMES) + ",cost,wavelength_mm,amplitude_mm,rms_mm"
 """Header line of ``sweep.csv``."""
 
-MAX_CELLS = 50_000_000
-"""Cells (members x ny x nx) of the largest default chunk: about 1.4 GB of float64 state."""
-
-
 def default_chunk(ny: int, nx: int) -> int:
-    """Members per batch when ``--chunk`` is not given: at most :data:`MAX_CELLS` cells."""
-    return max(1, MAX_CELLS // (ny * nx))
+    """Members per batch when ``--chunk`` is not given: at most :data:`~wbwarp.defaults.BATCH_CELLS` cells."""
+    return batch_members(ny * nx)
 
 
 @dataclass

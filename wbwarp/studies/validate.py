@@ -42,7 +42,7 @@ import numpy as np
 from ..errors import InputError
 from ..fit.evaluator import Evaluator
 from ..fit.problem import Problem
-from ..fit.roughness import SHIFT
+from ..fit.roughness import neighbour_values
 from ..fit.pso import SwarmObjective
 from ..fit.space import ParameterSpace
 from ..fit.thesis import published_sets
@@ -284,12 +284,10 @@ def run_validate(setup: ValidateSetup, on_iteration: Callable[[int, list[float]]
 
 
 def _neighbours(params: dict[str, float], speed: int, candidate: int) -> list[dict[str, float]]:
-    """``params`` and its :data:`NEIGHBOURS` neighbours (L0 and b shifted within SHIFT), seeded by position."""
-    rng = np.random.default_rng([speed, candidate, 0x6E62])
-    out = [params]
-    for _ in range(NEIGHBOURS):
-        out.append(params | {n: params[n] + rng.uniform(-SHIFT[n], SHIFT[n]) for n in ("L0", "b")})
-    return out
+    """``params`` and its :data:`NEIGHBOURS` neighbours (:func:`~wbwarp.fit.roughness.neighbour_values`,
+    L0 and b shifted), seeded by the candidate's position in the batch."""
+    values = neighbour_values(params, ("L0", "b"), NEIGHBOURS, np.random.default_rng([speed, candidate, 0x6E62]))
+    return [{n: float(v[i]) for n, v in values.items()} for i in range(NEIGHBOURS + 1)]
 
 
 def _neighbour_costs(train: list, heldout: object, around: dict[int, np.ndarray], objectives: list[str],
