@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from wbwarp.params import ModelParams
+from wbwarp import reference
+from wbwarp.params import ModelOptions, ModelParams
+from wbwarp.simulation import Simulation
 
 
 def random_case(rng: np.random.Generator, members: int = 4, ny: int = 6, nx: int = 48,
@@ -21,6 +23,32 @@ def random_case(rng: np.random.Generator, members: int = 4, ny: int = 6, nx: int
     if slope:
         values["c"] = rng.uniform(-30.0, 30.0, members)
     return h, ModelParams.broadcast(members, **values)
+
+
+def assert_steps_match_reference(sim: Simulation, h: np.ndarray, params: ModelParams, options: ModelOptions,
+                                 laps: int) -> None:
+    """Step ``sim`` lap by lap against the float64 numpy reference from ``h``, checking every lap.
+
+    Linear landing keeps fractions in fixed point (6e-14 of a grain); the continuous map can
+    amplify that by up to 1 + (|b| + |c|) Q per lap, so its tolerance grows by that factor."""
+    expected = h.copy()
+    growth = float(np.max(1 + (np.abs(params.b) + np.abs(params.c)) * params.Q))
+    for lap in range(1, laps + 1):
+        sim.run_one_step()
+        expected = reference.step(expected, params, options)
+        tol = 1e-12 if options.landing != "linear" else 1e-13 * growth ** lap
+        np.testing.assert_allclose(sim.heights(), expected, rtol=0, atol=tol, err_msg=f"lap {lap}")
+
+
+def heights_of_variants(h: np.ndarray, params: ModelParams, options: ModelOptions, device: str, laps: int,
+                        variants: list[dict[str, object]]) -> list[np.ndarray]:
+    """Heights after ``laps`` laps of one Simulation per keyword set of ``variants`` (kernel variants)."""
+    out = []
+    for kwargs in variants:
+        sim = Simulation(h, params, options, device=device, **kwargs)
+        sim.run(laps)
+        out.append(sim.heights())
+    return out
 
 
 class InterruptAfterFirstChunk:

@@ -11,7 +11,7 @@ from wbwarp import reference
 from wbwarp.params import BACKWARDS, LANDINGS, SCHEMES, ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
 
-from support import random_case
+from support import assert_steps_match_reference, heights_of_variants, random_case
 
 COMBOS = list(itertools.product(SCHEMES, LANDINGS, BACKWARDS))
 
@@ -22,14 +22,7 @@ def test_float64_matches_reference(scheme: str, landing: str, backward: str, dev
     h, params = random_case(rng)
     options = ModelOptions(scheme, landing, backward, "float64")
     sim = Simulation(h, params, options, device=device)
-    expected = h.copy()
-    for lap in range(1, 9):
-        sim.run_one_step()
-        expected = reference.step(expected, params, options)
-        # linear landing keeps fractions in fixed point (6e-14 of a grain); the
-        # continuous map can amplify that by about (1 + b Q) per lap.
-        tol = 1e-12 if landing != "linear" else 1e-13 * float(np.max(1 + np.abs(params.b) * params.Q)) ** lap
-        np.testing.assert_allclose(sim.heights(), expected, rtol=0, atol=tol, err_msg=f"lap {lap}")
+    assert_steps_match_reference(sim, h, params, options, 8)
     assert sim.step == 8
 
 
@@ -73,12 +66,8 @@ def test_thin_stencil_has_the_bits_of_the_9_point_stencil(scheme: str, landing: 
     rng = np.random.default_rng(31)
     h, params = random_case(rng, members=3, ny=1, nx=64)
     options = ModelOptions(scheme, landing, "clamp", "float64")
-    runs = []
-    for stencil in ("auto", "9-point"):
-        sim = Simulation(h, params, options, device=device, stencil=stencil)
-        sim.run(20)
-        runs.append(sim.heights())
-    np.testing.assert_array_equal(runs[0], runs[1])
+    auto, nine = heights_of_variants(h, params, options, device, 20, [{"stencil": "auto"}, {"stencil": "9-point"}])
+    np.testing.assert_array_equal(auto, nine)
 
 
 def test_launch_inputs_follow_the_buffer_rotation(device: str) -> None:
@@ -102,9 +91,6 @@ def test_landing_pass_has_the_bits_of_the_fused_landing(scheme: str, landing: st
     rng = np.random.default_rng(33)
     h, params = random_case(rng, members=3, ny=4, nx=40)
     options = ModelOptions(scheme, landing, "clamp", "float64")
-    runs = []
-    for landing_pass in (False, True):
-        sim = Simulation(h, params, options, device=device, landing_pass=landing_pass)
-        sim.run(30)
-        runs.append(sim.heights())
-    np.testing.assert_array_equal(runs[0], runs[1])
+    fused, separate = heights_of_variants(h, params, options, device, 30,
+                                          [{"landing_pass": False}, {"landing_pass": True}])
+    np.testing.assert_array_equal(fused, separate)

@@ -12,7 +12,7 @@ from wbwarp import reference
 from wbwarp.params import BACKWARDS, LANDINGS, SCHEMES, ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
 
-from support import random_case
+from support import assert_steps_match_reference, random_case
 
 COMBOS = list(itertools.product(SCHEMES, LANDINGS, BACKWARDS))
 
@@ -37,15 +37,7 @@ def test_reference_slope_is_the_centred_periodic_difference() -> None:
 def test_slope_kernel_matches_reference(scheme: str, landing: str, backward: str, device: str) -> None:
     h, params = slope_case(11)
     options = ModelOptions(scheme, landing, backward, "float64")
-    sim = Simulation(h, params, options, device=device)
-    expected = h.copy()
-    for lap in range(1, 7):
-        sim.run_one_step()
-        expected = reference.step(expected, params, options)
-        # linear landing: fixed-point fractions amplified by up to 1 + (|b| + |c|) Q per lap
-        growth = float(np.max(1 + (np.abs(params.b) + np.abs(params.c)) * params.Q))
-        tol = 1e-12 if landing != "linear" else 1e-13 * growth ** lap
-        np.testing.assert_allclose(sim.heights(), expected, rtol=0, atol=tol, err_msg=f"lap {lap}")
+    assert_steps_match_reference(Simulation(h, params, options, device=device), h, params, options, 6)
 
 
 @pytest.mark.parametrize("scheme,landing", list(itertools.product(SCHEMES, LANDINGS)))
