@@ -161,3 +161,17 @@ def test_report_refuses_a_bad_window(run_argv: list[str], tmp_path: Path, capsys
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1
     assert not (tmp_path / "out" / "report").exists()
+
+
+def test_a_look_alike_temporary_folder_is_left_alone(run_argv: list[str], tmp_path: Path) -> None:
+    """The store is built in a new, exclusively created hidden folder: a folder that merely has a
+    temporary-looking name (here the one this process's id would give) is not deleted or used."""
+    import os
+
+    look_alike = tmp_path / f".run.zarr.tmp-{os.getpid()}"
+    look_alike.mkdir()
+    (look_alike / "notes.txt").write_text("mine")
+    assert main([*run_argv, "--fields", str(tmp_path / "run.zarr"), "--out", str(tmp_path / "out")]) == 0
+    assert (look_alike / "notes.txt").read_text() == "mine" and sorted(p.name for p in look_alike.iterdir()) == ["notes.txt"]
+    assert xr.open_zarr(tmp_path / "run.zarr").attrs["complete"] is True
+    assert [p.name for p in tmp_path.glob(".run.zarr.tmp-*")] == [look_alike.name]

@@ -41,6 +41,7 @@ import numpy as np
 import warp as wp
 
 from .errors import InputError
+from .output import new_sibling
 
 MARK = "wbwarp_fields"
 """Attribute naming the store's writer and layout version."""
@@ -106,9 +107,7 @@ class FieldStore:
         from zarr.codecs import BloscCodec, BloscShuffle
 
         path = check_destination(path, overwrite)
-        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-        if tmp.exists():
-            shutil.rmtree(tmp)
+        tmp = new_sibling(path, "tmp", directory=True)
         itemsize = np.dtype(dtype).itemsize
         attrs = json.loads(json.dumps({**attributes, MARK: VERSION, "complete": False, "frames": 0}))
         group = zarr.open_group(tmp, mode="w", zarr_format=3, attributes=attrs)

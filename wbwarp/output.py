@@ -156,6 +156,14 @@ def _unique_sibling(path: Path, kind: str, make: Callable[[Path], None]) -> Path
             continue
 
 
+def new_sibling(path: Path, kind: str, directory: bool = False) -> Path:
+    """A new, empty ``.NAME.kind-XXXX`` file (or folder) beside ``path``, created exclusively,
+    so that nothing already there (ours or a user's) is written over."""
+    if directory:
+        return _unique_sibling(Path(path), kind, lambda p: p.mkdir())
+    return _unique_sibling(Path(path), kind, lambda p: os.close(os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)))
+
+
 def _failed(exc: OSError, path: Path | None = None, note: str = "") -> OutputError:
     why = exc.strerror or f"{exc}: is the disk full, or a file size limit (ulimit -f) reached?"
     return OutputError(f"{path if path is not None else exc.filename}: cannot write ({why}){note}")

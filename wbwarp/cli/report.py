@@ -29,11 +29,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def _record(args: argparse.Namespace, store: Path, cut_row: int | None) -> str:
     """Write ``--rrd`` from the store (temporary name, then rename); a one-line summary."""
+    from ..output import new_sibling
     from ..studies.fields_view import open_store, record_fields, window_of
 
     ds = open_store(store)
     w = window_of(ds, args.window)
-    tmp = args.rrd.with_name(f".{args.rrd.name}.tmp-{os.getpid()}")
+    tmp = new_sibling(args.rrd, "tmp")
     try:
         frames = record_fields(ds, w, tmp, cut_row)
         os.replace(tmp, args.rrd)
