@@ -143,6 +143,10 @@ class ModelParams:
         """Whether some member's jump length depends on the slope (``c != 0``)."""
         return bool(np.any(self.c != 0))
 
+    def repeat(self, count: int) -> ModelParams:
+        """Each member ``count`` times in a row: member ``m * count + r`` is member ``m`` (replica ``r``)."""
+        return ModelParams(*(np.repeat(getattr(self, n), count) for n in PARAM_NAMES))
+
     def member(self, k: int) -> ModelParams:
         """The parameters of member ``k`` alone (a batch of one)."""
         return ModelParams(*(getattr(self, n)[k : k + 1] for n in PARAM_NAMES))

@@ -7,6 +7,12 @@ member count stays the same), copies only the cut rows at each target lap, and s
 each member against the targets of its own problem. Member ``k`` starts from the
 initial surface of problem ``assign[k]``, or from ``initial[k]`` when per-member
 surfaces are given.
+
+When the problems' replica ensemble (:mod:`wbwarp.fit.replicas`) has K > 1 noisy
+replicas, :meth:`Evaluator.costs` is the expected cost: every candidate runs as K members
+(candidate-major, one batch), each from its problem's surface plus that replica's noise,
+and its cost is the mean of the K costs. :meth:`Evaluator.replica_costs` gives the K costs
+themselves, for any ensemble (e.g. fresh replicas from another seed).
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ import numpy as np
 from ..errors import InputError
 from ..params import ModelParams
 from .problem import Problem
+from .replicas import Replicas
 
 
 @dataclass
@@ -63,7 +70,7 @@ class Evaluator:
         for p in self.problems[1:]:
             for what, a, b in (("grid", p.initial.shape, first.initial.shape), ("model options", p.options, first.options),
                                ("start lap", p.start_lap, first.start_lap), ("cut row", p.cut_row, first.cut_row),
-                               ("dx_mm", p.dx_mm, first.dx_mm)):
+                               ("dx_mm", p.dx_mm, first.dx_mm), ("replica ensemble", p.ensemble, first.ensemble)):
                 if a != b:
                     raise InputError(f"problem {p.name or '?'}: its {what} {a} differs from {first.name or 'the first'}'s "
                                      f"{b}; one batch needs one")
@@ -71,6 +78,8 @@ class Evaluator:
         self.timings = Timings()
         self._sim = None
         self._uploaded: np.ndarray | None = None
+        self._uploaded_key: tuple | None = None
+        self._noise: dict[tuple[Replicas, tuple[int, int]], np.ndarray] = {}
 
     @property
     def device_used(self) -> str:
@@ -86,6 +95,11 @@ class Evaluator:
     def steps(self) -> int:
         """Laps each evaluation runs: from the start lap to the last target lap."""
         return self.laps[-1] - self.problems[0].start_lap
+
+    @property
+    def replicas(self) -> Replicas:
+        """The problems' replica ensemble (the one :meth:`costs` averages over)."""
+        return self.problems[0].ensemble
 
     @property
     def cut_row(self) -> int:
@@ -120,29 +134,86 @@ class Evaluator:
             return wp.get_device(self._sim.device if self._sim is not None else resolve_device(self.device)).is_cuda
         return self.spectra == "device"
 
-    def _start(self, params: ModelParams, a: np.ndarray, initial: np.ndarray | None):
-        """The simulation of this batch at the start lap (buffers reused while M stays)."""
+    def _start(self, params: ModelParams, a: np.ndarray, initial: np.ndarray | None,
+               replicas: Replicas | None = None):
+        """The simulation of this batch at the start lap (buffers reused while M stays).
+
+        With ``replicas``, ``params`` and ``a`` are already repeated per replica and the
+        surfaces are the replicas' (built only when the batch's layout changed).
+        """
         from ..simulation import Simulation
 
-        h0 = self._surfaces(a, initial)
+        key = None if replicas is None else (replicas, a.tobytes())
+        if key is not None and key == self._uploaded_key and self._sim is not None \
+                and self._sim.members == params.members:
+            self._sim.reset(params=params)
+            return self._sim
+        h0 = self._surfaces(a, initial) if replicas is None else self._replica_surfaces(a, replicas)
         if self._sim is None or self._sim.members != params.members:
             self._sim = Simulation(h0, params, self.problems[0].options, device=self.device)
-        elif self._uploaded is not None and self._uploaded.shape == h0.shape and np.array_equal(self._uploaded, h0):
+        elif (key is None and self._uploaded_key is None and self._uploaded is not None
+              and self._uploaded.shape == h0.shape and np.array_equal(self._uploaded, h0)):
             self._sim.reset(params=params)
         else:
             self._sim.reset(heights=h0, params=params)
-        self._uploaded = h0
+        self._uploaded, self._uploaded_key = (None, key) if key is not None else (h0, None)
         return self._sim
+
+    def _replica_noise(self, replicas: Replicas) -> np.ndarray:
+        shape = self.problems[0].initial.shape
+        noise = self._noise.get((replicas, shape))
+        if noise is None:
+            self._noise.clear()
+            noise = self._noise[(replicas, shape)] = replicas.noise(shape)
+        return noise
+
+    def _replica_surfaces(self, a: np.ndarray, replicas: Replicas) -> np.ndarray:
+        """Surfaces (M K, ny, nx) of members ``a`` (already repeated K times, candidate-major)."""
+        noise = self._replica_noise(replicas)
+        k = replicas.count
+        owners = a[::k]
+        if np.all(owners == owners[0]):
+            one = self.problems[int(owners[0])].initial[None] + noise
+            return np.tile(one, (owners.size, 1, 1))
+        return np.concatenate([self.problems[int(p)].initial[None] + noise for p in owners])
+
+    def _expand(self, params: ModelParams, assign: int | Sequence[int] | np.ndarray | None,
+                replicas: Replicas) -> tuple[ModelParams, np.ndarray]:
+        a = self._assign(assign, params.members)
+        return params.repeat(replicas.count), np.repeat(a, replicas.count)
+
+    def replica_costs(self, params: ModelParams, assign: int | Sequence[int] | np.ndarray | None = None,
+                      replicas: Replicas | None = None) -> np.ndarray:
+        """Costs (M, K) of every candidate on each of the K replicas of ``replicas``
+        (default: the problems' ensemble), all M K members in one batch."""
+        replicas = replicas or self.replicas
+        rep, a = self._expand(params, assign, replicas)
+        if a.size and np.all(a == a[0]) and self.spectra_on_device():
+            costs = self._costs_on_device(rep, int(a[0]), a, None, replicas)
+        else:
+            costs = self.score(self._run(rep, a, None, replicas), a)
+        return costs.reshape(params.members, replicas.count)
+
+    def replica_profiles(self, params: ModelParams, assign: int | Sequence[int] | np.ndarray | None = None,
+                         replicas: Replicas | None = None) -> dict[int, np.ndarray]:
+        """Cut profiles {lap: (M, K, nx) float64 mm} of every candidate's K replicas."""
+        replicas = replicas or self.replicas
+        rep, a = self._expand(params, assign, replicas)
+        out = self._run(rep, a, None, replicas)
+        return {lap: z.reshape(params.members, replicas.count, -1) for lap, z in out.items()}
 
     def profiles(self, params: ModelParams, assign: int | Sequence[int] | np.ndarray | None = None,
                  initial: np.ndarray | None = None) -> dict[int, np.ndarray]:
-        """Run every member; {lap: cut profiles (M, nx) float64 mm} at each target lap.
+        """Run every member once, unperturbed; {lap: cut profiles (M, nx) float64 mm} at each target lap.
 
         ``assign``: the problem of each member (an index, or one per member; default 0);
         ``initial``: per-member initial surfaces (M, ny, nx) mm instead of the problems'.
         """
-        a = self._assign(assign, params.members)
-        self._start(params, a, initial)
+        return self._run(params, self._assign(assign, params.members), initial, None)
+
+    def _run(self, params: ModelParams, a: np.ndarray, initial: np.ndarray | None,
+             replicas: Replicas | None) -> dict[int, np.ndarray]:
+        self._start(params, a, initial, replicas)
         first = self.problems[0]
         out: dict[int, np.ndarray] = {}
         for lap in self.laps:
@@ -180,17 +251,22 @@ class Evaluator:
     def costs(self, params: ModelParams, assign: int | Sequence[int] | np.ndarray | None = None,
               initial: np.ndarray | None = None) -> np.ndarray:
         """Costs (M,) of a batch (see :meth:`profiles`); on the device when
-        :meth:`spectra_on_device` and every member has the same problem."""
+        :meth:`spectra_on_device` and every member has the same problem. With a noisy
+        replica ensemble (and no per-member ``initial``) the expected cost: the mean of
+        :meth:`replica_costs`."""
+        if initial is None and not self.replicas.plain:
+            return self.replica_costs(params, assign).mean(axis=1)
         a = self._assign(assign, params.members)
         if a.size and np.all(a == a[0]) and self.spectra_on_device():
             return self._costs_on_device(params, int(a[0]), a, initial)
         return self.evaluate(params, a, initial).costs
 
-    def _costs_on_device(self, params: ModelParams, k: int, a: np.ndarray, initial: np.ndarray | None) -> np.ndarray:
+    def _costs_on_device(self, params: ModelParams, k: int, a: np.ndarray, initial: np.ndarray | None,
+                         replicas: Replicas | None = None) -> np.ndarray:
         """Costs against problem ``k`` with the cut profiles kept on the device."""
         from ..metrics.device_spectra import DeviceCosts
 
-        sim = self._start(params, a, initial)
+        sim = self._start(params, a, initial, replicas)
         problem = self.problems[k]
         dc = self._device_costs.get(k)
         if dc is None or dc.device != sim.device:

@@ -11,7 +11,7 @@ from lab files or arrays with :meth:`Problem.from_lab`, or from known parameters
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +23,7 @@ from ..metrics.objectives import MultiTargetObjective, Target
 from ..metrics.spectra import SpectrumPlanner
 from ..params import ModelOptions, ModelParams
 from ..profiles import load_profile
+from .replicas import REPLICA_NOISE_MM, Replicas
 
 TargetSpec = tuple["str | Path | np.ndarray", int]
 """A measured profile (a lab file, or heights (nx,) in mm on the grid) and its lap."""
@@ -68,7 +69,9 @@ class Problem:
     they are compared; ``cut_row``: the simulated row compared with the targets
     (``None``: ny // 2); ``initial_source`` / ``target_sources``: where the surface and
     each target came from (for records); ``name``: a label (e.g. the speed folder);
-    ``start_lap_source``: where the start lap came from (for records).
+    ``start_lap_source``: where the start lap came from (for records); ``replicas``,
+    ``replica_noise_mm`` (mm), ``replica_seed``: the replica ensemble whose mean cost is the
+    problem's cost (:mod:`wbwarp.fit.replicas`; 1 replica: the plain, unperturbed run).
     """
 
     initial: np.ndarray
@@ -81,8 +84,12 @@ class Problem:
     target_sources: tuple[str, ...] = ()
     name: str = ""
     start_lap_source: str = "given"
+    replicas: int = 1
+    replica_noise_mm: float = REPLICA_NOISE_MM
+    replica_seed: int = 0
 
     def __post_init__(self) -> None:
+        Replicas(self.replicas, self.replica_noise_mm, self.replica_seed)  # raises FieldError on a bad value
         h = np.asarray(self.initial, dtype=np.float64)
         if h.ndim != 2:
             raise InputError(f"initial: expected a surface (ny, nx), got shape {h.shape}")
@@ -118,12 +125,14 @@ class Problem:
         cut_row: int | None = None,
         planner: SpectrumPlanner | None = None,
         name: str = "",
+        replicas: Replicas = Replicas(),
     ) -> Problem:
         """A problem from measured profiles: lab files (resampled onto ``grid``) or arrays.
 
         ``initial``: the lap-``start_lap`` surface, a file (extruded across ny) or heights
         (nx,) / (ny, nx) mm; ``targets``: (file or heights (nx,) mm, lap) pairs;
-        ``objective`` / ``band`` (mm): see :mod:`wbwarp.metrics.objectives`.
+        ``objective`` / ``band`` (mm): see :mod:`wbwarp.metrics.objectives`; ``replicas``:
+        the ensemble whose mean cost is scored (default one plain run).
         """
         if not targets:
             raise InputError("targets: need at least one measured profile (--target FILE@LAP)")
@@ -131,7 +140,8 @@ class Problem:
         profiles = [(*_profile(p, grid), int(lap)) for p, lap in targets]
         objective_ = MultiTargetObjective([Target(z, lap) for z, _, lap in profiles], objective, grid.dx_mm, band, planner)
         return cls(h0, objective_, start_lap, options or ModelOptions(), grid.dx_mm, cut_row, source,
-                   tuple(s for _, s, _ in profiles), name)
+                   tuple(s for _, s, _ in profiles), name, replicas=replicas.count,
+                   replica_noise_mm=replicas.noise_mm, replica_seed=replicas.seed)
 
     @classmethod
     def synthetic(
@@ -173,6 +183,15 @@ class Problem:
             targets.append(Target(z - z.mean(), lap))
         return cls(h0, MultiTargetObjective(targets, objective, dx_mm, band), start_lap, options, dx_mm, cut_row,
                    "array", ("synthetic",) * len(targets))
+
+    @property
+    def ensemble(self) -> Replicas:
+        """The replica ensemble of this problem's cost."""
+        return Replicas(self.replicas, self.replica_noise_mm, self.replica_seed)
+
+    def with_replicas(self, replicas: Replicas) -> Problem:
+        """This problem with another replica ensemble."""
+        return replace(self, replicas=replicas.count, replica_noise_mm=replicas.noise_mm, replica_seed=replicas.seed)
 
     @property
     def grid(self) -> Grid:
