@@ -171,7 +171,14 @@ class SimulateRecord(RunRecord):
 
 @dataclass
 class FitRecord(RunRecord):
-    """``fit.json`` of ``wbwarp fit``: best parameters and cost, history, swarm, problem and timings."""
+    """``fit.json`` of ``wbwarp fit``: best parameters and cost, history, swarm, problem and timings.
+
+    ``best`` is the answer (the candidate of lowest fresh expected cost); ``best_cost`` is the
+    search's own cost there (one run, or the mean over the search's K replicas: biased low);
+    ``expected_cost`` its fresh estimate (mean, se, sd, q10, q90, replicas, noise_mm, seed);
+    ``single_run_cost`` one unperturbed run there (one draw); ``region``, ``regime``,
+    ``candidates`` and ``replicas`` (the search's ensemble): see :mod:`wbwarp.studies.fitting`.
+    """
 
     FILE: ClassVar[str] = "fit.json"
     COMMAND: ClassVar[str] = "fit"
@@ -214,6 +221,12 @@ class FitRecord(RunRecord):
     strategy: dict[str, Any] | None = None
     clamp: dict[str, Any] | None = None
     neighbourhood: dict[str, Any] | None = None
+    replicas: dict[str, Any] | None = None
+    regime: dict[str, Any] | None = None
+    expected_cost: dict[str, Any] | None = None
+    single_run_cost: float | None = None
+    region: dict[str, Any] | None = None
+    candidates: list[dict[str, Any]] = field(default_factory=list)
 
     def target_files(self) -> list[tuple[Path, int]]:
         """(file, lap) of each lab target (none for synthetic fits)."""

@@ -1,4 +1,8 @@
-"""``wbwarp fit``: batched PSO of the model's parameters to measured (or synthetic) profiles."""
+"""``wbwarp fit``: parse the options -> :class:`~wbwarp.studies.fitting.FitSetup` -> the fit driver -> write.
+
+The protocol itself (first pass, regime probe, expected-cost search, fresh re-scoring,
+region) lives in :mod:`wbwarp.studies.fitting`; this module only turns options into a
+setup and an outcome into ``fit.json``, figures, a recording and the terminal's lines."""
 
 from __future__ import annotations
 
@@ -6,7 +10,6 @@ import argparse
 import contextlib
 import os
 import sys
-import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -21,15 +24,13 @@ from ..params import ModelParams
 from ..progress import bar
 from ..records import FitRecord, invocation
 from . import common
-from .score import add_target_options, build_problem, parse_band
+from .score import add_replica_options, add_target_options, build_problem, parse_band, replicas_from_args
 
 if TYPE_CHECKING:
     from ..fit.evaluator import Evaluator
     from ..fit.problem import Problem
-    from ..fit.pso import FitResult
-    from ..fit.space import ParameterSpace
-    from ..fit.strategy import GlobalFit, GlobalSettings
-
+    from ..fit.strategy import GlobalSettings
+    from ..studies.fitting import FitOutcome, FitSetup
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -45,16 +46,33 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--bounds", default=None, help=f"NAME=lo:hi,... (default {BOUNDS_HELP}; in the synthetic "
                    f"self-check {SYNTHETIC.bounds_text()})")
     add_strategy_options(g)
+    add_expected_cost_options(p)
     common.add_output_options(p, "fit")
     common.add_recording_options(p)
     p.set_defaults(func=run)
 
 
+def add_expected_cost_options(p: argparse.ArgumentParser) -> None:
+    """``--replicas``, ``--replica-noise-mm``, ``--fresh-replicas``, ``--regime``."""
+    from ..fit.replicas import FRESH_REPLICAS, PROBE_REPLICAS, SEARCH_REPLICAS
+    from ..studies.fitting import REGIMES
+
+    g = add_replica_options(p, SEARCH_REPLICAS)
+    g.add_argument("--fresh-replicas", type=int, default=FRESH_REPLICAS,
+                   help=f"N fresh replicas (another seed) on which the best point of every basin is re-scored; the "
+                        f"answer is the lowest fresh expected cost (default {FRESH_REPLICAS})")
+    g.add_argument("--regime", choices=REGIMES, default="auto",
+                   help=f"auto: {PROBE_REPLICAS} replicas at the first pass's best decide whether the problem is "
+                        "chaotic (expected cost over --replicas) or regular (one plain run is exact); or force one")
+
+
 def add_strategy_options(g: argparse._ArgumentGroup) -> None:
     """``--method`` and the budgets of the global strategy and of plain PSO."""
-    from ..fit.strategy import GlobalSettings
+    from ..fit.strategy import REPLICA_REFINE, GlobalSettings
 
     d = GlobalSettings()
+    rp, ri = REPLICA_REFINE["replica-coarse"]
+    fp, fi = REPLICA_REFINE["replica-fine"]
     g.add_argument("--method", choices=("global", "pso"), default=None,
                    help="global: a coarse landscape over the bounds, then PSO swarms in its best basins (default with "
                         "measured targets and at most two fitted parameters); pso: one GlobalBestPSO over the bounds, "
@@ -63,12 +81,15 @@ def add_strategy_options(g: argparse._ArgumentGroup) -> None:
                    help="global: landscape points per fitted parameter, e.g. 166x21 (default on the CPU one per 50 cells "
                         "of L0, 5 cells/mm of b, 0.15 of D, 0.1 mm of Q: 166x21 for L0,b on the lab track; on CUDA one "
                         "per cell of L0 and 1 cell/mm of b, 8234x101, at most 1e6 points)")
-    g.add_argument("--basins", type=int, default=d.basins, help=f"global: basins refined (default {d.basins})")
-    g.add_argument("--box", type=float, default=d.box,
+    g.add_argument("--basins", type=int, default=None, help=f"global: basins refined (default {d.basins})")
+    g.add_argument("--box", type=float, default=None,
                    help=f"global: half-width of a basin's swarm bounds, in landscape steps (default {d.box:g})")
-    g.add_argument("--refine-particles", type=int, default=d.particles,
-                   help=f"global: particles per basin swarm (default {d.particles})")
-    g.add_argument("--refine-iters", type=int, default=d.iters, help=f"global: PSO iterations per basin (default {d.iters})")
+    g.add_argument("--refine-particles", type=int, default=None,
+                   help=f"global: particles per basin swarm (default {d.particles}; on the expected cost {rp} on the "
+                        f"CPU, {fp} on CUDA)")
+    g.add_argument("--refine-iters", type=int, default=None,
+                   help=f"global: PSO iterations per basin (default {d.iters}; on the expected cost {ri} on the CPU, "
+                        f"{fi} on CUDA)")
     g.add_argument("--particles", type=int, default=PSO.particles,
                    help=f"pso: swarm size (default {PSO.particles}, the thesis's)")
     g.add_argument("--iters", type=int, default=PSO.iters, help=f"pso: iterations (default {PSO.iters}, the thesis's)")
@@ -76,8 +97,14 @@ def add_strategy_options(g: argparse._ArgumentGroup) -> None:
                    help=f"c1=..,c2=..,w=.. of every swarm (default {PSO.coefficients_text()}, the thesis's)")
 
 
-def strategy_settings(args: argparse.Namespace, dims: int) -> GlobalSettings:
-    """The global strategy's settings from the options."""
+def _budget_given(args: argparse.Namespace) -> bool:
+    """Whether any option of the global strategy's budget was given (else the driver picks it per regime)."""
+    return any(getattr(args, n) is not None for n in ("coarse", "basins", "box", "refine_particles", "refine_iters",
+                                                       "pso"))
+
+
+def strategy_settings(args: argparse.Namespace, dims: int, replicas: int = 1) -> GlobalSettings:
+    """The global strategy's settings from the options (the device's default for ``replicas`` where not given)."""
     from ..fit.pso import parse_pso_options
     from ..fit.strategy import GlobalSettings
 
@@ -89,7 +116,7 @@ def strategy_settings(args: argparse.Namespace, dims: int) -> GlobalSettings:
             raise InputError(f"--coarse {args.coarse}: expected counts like 166x21") from None
         if len(coarse) != dims:
             raise InputError(f"--coarse {args.coarse}: give one count per fitted parameter ({dims})")
-    settings = GlobalSettings.for_device(args.device, coarse=coarse, basins=args.basins, box=args.box,
+    settings = GlobalSettings.for_device(args.device, replicas, coarse=coarse, basins=args.basins, box=args.box,
                                          particles=args.refine_particles, iters=args.refine_iters,
                                          pso=parse_pso_options(args.pso))
     settings.check()
@@ -117,7 +144,8 @@ def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, flo
                                 noise_mm=SYNTHETIC.noise_mm, seed=args.seed, dx_mm=grid.dx_mm, objective=args.objective,
                                 band=parse_band(args.band), options=common.options_from_args(args),
                                 cut_row=resolve_cut_row(args.cut_row, grid.ny), device=args.device)
-    return replace(problem, initial_source=source, start_lap_source=start_source), known
+    return replace(problem, initial_source=source, start_lap_source=start_source).with_replicas(
+        replicas_from_args(args)), known
 
 
 def _band_for_plot(objective: str, measured: np.ndarray, dx_mm: float, band: tuple[float, float] | None) -> tuple[float, float] | None:
@@ -134,8 +162,8 @@ def _band_for_plot(objective: str, measured: np.ndarray, dx_mm: float, band: tup
     return None
 
 
-def _write_plots(tmp: Path, problem: Problem, evaluator: Evaluator, result: FitResult,
-                 args: argparse.Namespace) -> None:
+def _write_plots(tmp: Path, problem: Problem, evaluator: Evaluator, best: dict[str, float],
+                 args: argparse.Namespace, history: list[float]) -> None:
     """The figures, each drawn under a hidden name and renamed, so none is left half written."""
     from ..fit.plots import cost_figure, profile_figure, spectrum_figure
 
@@ -148,8 +176,7 @@ def _write_plots(tmp: Path, problem: Problem, evaluator: Evaluator, result: FitR
             raise
         os.replace(part, tmp / name)
 
-    best = ModelParams.broadcast(1, **result.best)
-    profiles = evaluator.profiles(best)
+    profiles = evaluator.profiles(ModelParams.broadcast(1, **best))
     x_mm = np.arange(problem.grid.nx) * problem.grid.dx_mm
     for target in problem.targets:
         fitted = profiles[target.lap][0]
@@ -157,14 +184,14 @@ def _write_plots(tmp: Path, problem: Problem, evaluator: Evaluator, result: FitR
         band = _band_for_plot(args.objective, target.profile, problem.grid.dx_mm, parse_band(args.band))
         save(f"spectrum_lap{target.lap:02d}.png", spectrum_figure, target.profile, fitted, problem.grid.dx_mm,
              target.lap, band)
-    save("cost_history.png", cost_figure, result.cost_history)
+    save("cost_history.png", cost_figure, history)
 
 
-def _record_best_run(recorder, problem: Problem, result: FitResult, evaluator: Evaluator) -> None:
+def _record_best_run(recorder, problem: Problem, best: dict[str, float], evaluator: Evaluator) -> None:
     """The best parameters' evolution on timeline ``lap``, measured targets beside it."""
     from ..simulation import Simulation, run_with_snapshots
 
-    sim = Simulation(problem.initial, ModelParams.broadcast(1, **result.best), problem.options,
+    sim = Simulation(problem.initial, ModelParams.broadcast(1, **best), problem.options,
                      device=evaluator.device_used)
     targets = {t.lap - problem.start_lap: t.profile for t in problem.targets}
     steps = evaluator.steps
@@ -178,69 +205,55 @@ def _record_best_run(recorder, problem: Problem, result: FitResult, evaluator: E
     run_with_snapshots(sim, steps, 1, frame)
 
 
-def _run_pso(evaluator: Evaluator, space: ParameterSpace, pso_options: dict[str, float], recorder,
-             args: argparse.Namespace) -> FitResult:
-    from ..fit.pso import IterationRecord, SwarmObjective, run_pso
-
-    progress = bar(args.iters, "fit", "iter", quiet=args.quiet)
-
-    def on_iteration(rec: IterationRecord) -> None:
-        progress.set_postfix(best=f"{rec.best_cost:.4g}", refresh=False)
-        progress.update(1)
-        if recorder is not None:
-            recorder.log_fit_iteration(rec.iteration, rec.positions, rec.costs, list(space.names),
-                                       rec.best_cost, space.full(rec.best_position))
-
-    result = run_pso(SwarmObjective(evaluator, space), space, args.particles, args.iters, pso_options, args.seed,
-                     on_iteration)
-    progress.close()
-    return result
-
-
-def _run_global(evaluator: Evaluator, space: ParameterSpace, settings: GlobalSettings,
-                args: argparse.Namespace) -> GlobalFit:
-    from ..fit.strategy import global_fit
-
-    budget = settings.evaluations(space)
-    progress = bar(budget["landscape"] + budget["refine"], "fit (global)", "eval", quiet=args.quiet)
-    seen = {"landscape": 0, "refine": 0}
+def _progress(setup: FitSetup, recorder, args: argparse.Namespace):
+    """``(on_progress, on_iteration)`` for the driver: one bar over every stage's runs, and the recording's swarm."""
+    budget = setup.budget()
+    progress = bar(sum(budget.values()), f"fit ({setup.method})", "run", quiet=args.quiet)
+    seen: dict[str, int] = {}
 
     def on_progress(stage: str, done: int, total: int) -> None:
-        now = round(budget[stage] * done / total)
-        progress.update(now - seen[stage])
-        seen[stage] = now
+        now = round(budget.get(stage, total) * done / max(total, 1))
+        progress.update(max(0, now - seen.get(stage, 0)))
+        seen[stage] = max(now, seen.get(stage, 0))
         progress.set_postfix(stage=stage, refresh=False)
 
-    found = global_fit(evaluator, space, settings, args.seed, on_progress)[0]
-    progress.close()
-    return found
+    def on_iteration(rec) -> None:
+        if recorder is not None:
+            recorder.log_fit_iteration(rec.iteration, rec.positions, rec.costs, list(setup.space.names),
+                                       rec.best_cost, setup.space.full(rec.best_position))
+
+    return on_progress, on_iteration
 
 
-def _stages(method: str, found: GlobalFit | None, result: FitResult, wall: float) -> list[dict]:
-    """What ran, stage by stage: evaluations and wall seconds (the record's ``stages``)."""
+def _stages(outcome: FitOutcome) -> list[dict]:
+    """What ran, stage by stage: runs (evaluations) and wall seconds (the record's ``stages``)."""
+    walls, evals = outcome.stage_wall_s, outcome.stage_evaluations
+    out = [{"stage": s, "evaluations": evals.get(s, 0), "wall_s": walls.get(s, 0.0)} for s in ("first pass", "probe")
+           if s in evals]
+    found = outcome.found
     if found is None:
-        return [{"stage": "pso", "evaluations": result.n_evaluations, "wall_s": wall}]
-    conf = found.landscape.confidence_region()
-    return [
-        {"stage": "landscape", "evaluations": found.stage_evaluations["landscape"],
-         "wall_s": found.stage_wall_s["landscape"], "best_cost": float(np.nanmin(found.landscape.costs)),
-         "confidence_region_5pct": conf,
-         "basins": [{"rank": b.rank, **b.position, "cost": b.cost} for b in found.basins]},
-        {"stage": "refine", "evaluations": found.stage_evaluations["refine"], "wall_s": found.stage_wall_s["refine"],
-         "swarms": [{"basin": b.rank, "best_cost": f.best_cost, "best": f.best, "bounds": {
-             n: [float(lo), float(hi)] for n, lo, hi in zip(f.space.names, f.space.lower, f.space.upper)}}
-             for b, f in zip(found.basins, found.refinements)],
-         "best_basin": found.best_basin},
-    ]
+        out.append({"stage": "pso", "evaluations": evals.get("refine", 0), "wall_s": walls.get("refine", 0.0)})
+    else:
+        out += [
+            {"stage": "landscape", "evaluations": evals.get("landscape", 0), "wall_s": walls.get("landscape", 0.0),
+             "replicas": outcome.evaluator.replicas.count, "best_cost": float(np.nanmin(found.landscape.costs)),
+             "basins": [{"rank": b.rank, **b.position, "cost": b.cost} for b in found.basins]},
+            {"stage": "refine", "evaluations": evals.get("refine", 0), "wall_s": walls.get("refine", 0.0),
+             "swarms": [{"basin": b.rank, "best_cost": f.best_cost, "best": f.best, "bounds": {
+                 n: [float(lo), float(hi)] for n, lo, hi in zip(f.space.names, f.space.lower, f.space.upper)}}
+                 for b, f in zip(found.basins, found.refinements)],
+             "best_basin": found.best_basin}]
+    if "fresh" in evals:
+        out.append({"stage": "fresh", "evaluations": evals["fresh"], "wall_s": walls["fresh"],
+                    "candidates": len(outcome.candidates)})
+    return out
 
 
-def run(args: argparse.Namespace) -> int:
-    from ..device import device_description
-    from ..fit.clamp import clamp_report
-    from ..fit.evaluator import Evaluator
-    from ..fit.roughness import describe, neighbourhood
+def _setup(args: argparse.Namespace) -> tuple[FitSetup, bool]:
+    """The options as a :class:`~wbwarp.studies.fitting.FitSetup` (and whether it is the synthetic self-check)."""
     from ..fit.pso import parse_pso_options
     from ..fit.space import ParameterSpace, parse_bounds, parse_names
+    from ..studies.fitting import FitSetup
 
     synthetic = args.initial is None and not args.target
     known: dict[str, float] | None = None
@@ -262,96 +275,100 @@ def run(args: argparse.Namespace) -> int:
     common.check_params(space.to_params(np.stack([space.lower, space.upper])), args, problem.initial,
                         problem.steps, {n: f"--bounds {n}" for n in space.names})
     method = args.method or ("pso" if synthetic or space.dims > 2 else "global")
-    if args.particles < 1:
-        raise InputError(f"--particles {args.particles}: must be >= 1")
-    settings = strategy_settings(args, space.dims) if method == "global" else None
-    evaluator = Evaluator(problem, device=args.device)
+    settings = strategy_settings(args, space.dims, problem.replicas) if method == "global" and _budget_given(args) \
+        else None
+    return FitSetup(problem, space, method, settings, args.particles, args.iters, pso_options, args.seed,
+                    args.device, args.regime, args.fresh_replicas, known=known), synthetic
+
+
+def _record(setup: FitSetup, outcome: FitOutcome, args: argparse.Namespace, synthetic: bool) -> FitRecord:
+    """``fit.json`` of an outcome."""
+    from ..device import device_description
+
+    problem, space, result, ev = setup.problem, setup.space, outcome.search, outcome.evaluator
+    fitted = outcome.fitted
+    best = outcome.best if fitted else None
+    chosen = outcome.chosen
+    settings = setup.search_settings(outcome.regime.chaotic) if setup.method == "global" else None
+    return FitRecord(
+        interrupted=outcome.interrupted, synthetic=synthetic, known=setup.known, self_check=outcome.self_check,
+        best=best, best_cost=(chosen.search_cost if chosen is not None else result.best_cost) if fitted else None,
+        L0_mod_nx=float(np.mod(best["L0"], problem.grid.nx)) if best else None,
+        cost_history=result.cost_history, iterations_done=len(result.cost_history), n_evaluations=outcome.evaluations,
+        wall_s=outcome.wall_s,
+        evaluations_per_s=outcome.evaluations / outcome.wall_s if outcome.wall_s > 0 else None,
+        timings_s={"simulate": ev.timings.simulate_s, "transfer": ev.timings.transfer_s,
+                   "objective": ev.timings.objective_s, **{f"stage {k}": v for k, v in outcome.stage_wall_s.items()}},
+        fitted=list(space.names),
+        bounds={n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
+        fixed=space.fixed, pso=setup.pso, particles=setup.particles, iters=setup.iters, objective=args.objective,
+        band=args.band, steps=problem.steps, start_lap=problem.start_lap, start_lap_source=problem.start_lap_source,
+        targets=[{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
+        initial=problem.initial_source,
+        initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
+        grid=vars(problem.grid), options=problem.options.as_dict(), seed=setup.seed, cut_row=int(problem.cut_row),
+        rrd=common.recording_path(args), device=device_description(ev.device_used), versions=common.versions(),
+        final_positions=result.last_positions, final_costs=result.last_costs, invocation=invocation(args, "fit"),
+        method=setup.method, stages=_stages(outcome), clamp=outcome.clamp, neighbourhood=outcome.neighbourhood,
+        strategy=None if settings is None else {**vars(settings), "coarse": list(settings.counts(space))},
+        replicas={**setup.search_replicas.as_dict(), "search": outcome.regime.search_replicas,
+                  "fresh": setup.fresh().as_dict() if outcome.regime.chaotic else None},
+        regime=outcome.regime.as_dict(), expected_cost=None if chosen is None else chosen.expected.as_dict(),
+        single_run_cost=outcome.single_run_cost, region=outcome.region,
+        candidates=[c.as_dict() for c in outcome.candidates],
+    )
+
+
+def _done_lines(setup: FitSetup, outcome: FitOutcome, shown: str, rrd: str | None) -> list[str]:
+    """What the terminal is told at the end."""
+    from ..fit.expected import describe_region
+    from ..fit.roughness import describe
+
+    names = setup.space.names
+    state = "interrupted" if outcome.interrupted else "done"
+    best = ", ".join(f"{n}={outcome.best[n]:.6g}" for n in names) if outcome.fitted else "none"
+    lines = [f"wbwarp fit {state} ({setup.method}, regime {outcome.regime.name}): {outcome.evaluations} runs in "
+             f"{outcome.wall_s:.1f} s; best {best}; results in {shown}/" + (f", recording in {rrd}" if rrd else "")]
+    if outcome.expected is not None:
+        lines.append(f"{outcome.expected.describe()}; one unperturbed run there scores {outcome.single_run_cost:.6g} "
+                     f"(one draw); search cost {outcome.chosen.search_cost:.6g}")
+        lines.append(f"region: {describe_region(outcome.region)}")
+    lines.append(f"regime: {outcome.regime.reason}")
+    if outcome.self_check is not None:
+        check = outcome.self_check
+        lines.append("synthetic self-check: " + ", ".join(
+            f"{n} known {setup.known[n]:g} recovered {outcome.best[n]:.4g} ({100 * check['relative_errors'][n]:.1f} % off)"
+            for n in names) + f": {'PASS' if check['passed'] else 'FAIL'} (tolerance {SYNTHETIC.tolerance_text(names)})")
+    if outcome.clamp is not None and "L0" in names:
+        lines.append(f"L0 {outcome.best['L0']:.6g}: {outcome.clamp['L0_mod_nx_note']}")
+    if outcome.neighbourhood is not None:
+        lines.append(f"around the best point: {describe(outcome.neighbourhood)}")
+    return lines
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..studies.fitting import run_fit
+
+    setup, synthetic = _setup(args)
     dest = common.output_dir(args, "fit")
     rrd_claim = common.recording_claim(args, dest)
     with dest as tmp:
-        recorder = common.open_recorder(args, problem.grid.dx_mm, problem.start_lap, dest, rrd_claim)
+        recorder = common.open_recorder(args, setup.problem.grid.dx_mm, setup.problem.start_lap, dest, rrd_claim)
         with recorder or contextlib.nullcontext():
-            t0 = time.perf_counter()
-            found: GlobalFit | None = None
-            if settings is not None:
-                found = _run_global(evaluator, space, settings, args)
-                result = found.result
-            else:
-                result = _run_pso(evaluator, space, pso_options, recorder, args)
-            wall = time.perf_counter() - t0
-            fitted = bool(np.isfinite(result.best_cost))
-            clamp = clamp_report(problem, result.best) if fitted else None
-            around = neighbourhood(evaluator, result.best, space.names, seed=args.seed) \
-                if fitted and not result.interrupted else None
-            check = SYNTHETIC.verdict(known, result.best, space.names) if known is not None and fitted else None
-            record = FitRecord(
-                interrupted=result.interrupted,
-                synthetic=synthetic,
-                known=known,
-                self_check=check,
-                best=result.best if fitted else None,
-                best_cost=result.best_cost if fitted else None,
-                L0_mod_nx=float(np.mod(result.best["L0"], problem.grid.nx)) if fitted else None,
-                cost_history=result.cost_history,
-                iterations_done=len(result.cost_history),
-                n_evaluations=result.n_evaluations,
-                wall_s=wall,
-                evaluations_per_s=result.n_evaluations / wall if wall > 0 else None,
-                timings_s={"simulate": evaluator.timings.simulate_s, "transfer": evaluator.timings.transfer_s,
-                           "objective": evaluator.timings.objective_s},
-                fitted=list(space.names),
-                bounds={n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
-                fixed=space.fixed,
-                pso=pso_options,
-                particles=args.particles,
-                iters=args.iters,
-                objective=args.objective,
-                band=args.band,
-                steps=evaluator.steps,
-                start_lap=problem.start_lap,
-                start_lap_source=problem.start_lap_source,
-                targets=[{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
-                initial=problem.initial_source,
-                initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
-                grid=vars(problem.grid),
-                options=problem.options.as_dict(),
-                seed=args.seed,
-                cut_row=evaluator.cut_row,
-                rrd=common.recording_path(args),
-                device=device_description(evaluator.device_used),
-                versions=common.versions(),
-                final_positions=result.last_positions,
-                final_costs=result.last_costs,
-                invocation=invocation(args, "fit"),
-                method=method,
-                stages=_stages(method, found, result, wall),
-                strategy=None if settings is None else {**vars(settings), "coarse": list(settings.counts(space))},
-                clamp=clamp,
-                neighbourhood=around,
-            )
-            write_record(tmp / FitRecord.FILE, record.to_dict())
+            outcome = run_fit(setup, *_progress(setup, recorder, args))
+            write_record(tmp / FitRecord.FILE, _record(setup, outcome, args, synthetic).to_dict())
             dest.keep()  # from here an interruption still publishes fit.json
-            if fitted:
+            if outcome.fitted:
                 try:
-                    _write_plots(tmp, problem, evaluator, result, args)
+                    _write_plots(tmp, setup.problem, outcome.evaluator, outcome.best, args, outcome.search.cost_history)
                     if recorder is not None:
-                        _record_best_run(recorder, problem, result, evaluator)
+                        _record_best_run(recorder, setup.problem, outcome.best, outcome.evaluator)
                 except KeyboardInterrupt:
-                    result.interrupted = True
+                    outcome.interrupted = True
                     print(f"wbwarp fit: interrupted while drawing the figures; fit.json is kept in {dest.shown}/",
                           file=sys.stderr)
-    if check is not None:
-        print("synthetic self-check: " + ", ".join(
-            f"{n} known {known[n]:g} recovered {result.best[n]:.4g} ({100 * check['relative_errors'][n]:.1f} % off)"
-            for n in space.names)
-            + f": {'PASS' if check['passed'] else 'FAIL'} (tolerance {SYNTHETIC.tolerance_text(space.names)})")
-    state = "interrupted" if result.interrupted else "done"
-    best = ", ".join(f"{n}={result.best[n]:.6g}" for n in space.names) if fitted else "none"
-    print(f"wbwarp fit {state} ({method}): {result.n_evaluations} evaluations in {wall:.1f} s, best cost "
-          f"{result.best_cost:.6g} at {best}; results in {dest.shown}/" + (f", recording in {args.rrd}" if args.rrd else ""),
-          file=sys.stderr if result.interrupted else sys.stdout)
-    if clamp is not None and "L0" in space.names:
-        print(f"L0 {result.best['L0']:.6g}: {clamp['L0_mod_nx_note']}")
-    if around is not None:
-        print(f"around the best point: {describe(around)}")
-    return 130 if result.interrupted else 0
+    lines = _done_lines(setup, outcome, dest.shown, args.rrd)
+    print(lines[0], file=sys.stderr if outcome.interrupted else sys.stdout)
+    for line in lines[1:]:
+        print(line)
+    return 130 if outcome.interrupted else 0

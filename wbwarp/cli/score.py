@@ -33,6 +33,27 @@ def add_target_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--cut-row", type=int, default=None, help="row of the simulated profile (default ny // 2)")
 
 
+def add_replica_options(p: argparse.ArgumentParser, default: int) -> argparse._ArgumentGroup:
+    """``--replicas``, ``--replica-noise-mm``: the ensemble whose mean cost is scored (see wbwarp.fit.replicas)."""
+    from ..fit.replicas import REPLICA_NOISE_MM
+
+    g = p.add_argument_group("replicas (the expected cost of a chaotic model)")
+    g.add_argument("--replicas", type=int, default=default,
+                   help=f"K replicas per candidate: the cost is the mean over K runs whose initial surface gets "
+                        f"independent Gaussian noise (1: one plain run; default {default})")
+    g.add_argument("--replica-noise-mm", type=float, default=REPLICA_NOISE_MM,
+                   help=f"sd of the replicas' initial noise, mm (default {REPLICA_NOISE_MM:g}, on the plateau "
+                        "1e-4..5e-2 mm where the expectation does not depend on it)")
+    return g
+
+
+def replicas_from_args(args: argparse.Namespace):
+    """The search ensemble of the options (its noise seeded by --seed); one plain run without the options."""
+    from ..fit.replicas import Replicas
+
+    return Replicas(getattr(args, "replicas", 1), getattr(args, "replica_noise_mm", 0.0), args.seed)
+
+
 def parse_band(text: str | None) -> tuple[float, float] | None:
     if text is None:
         return None
@@ -62,7 +83,7 @@ def build_problem(args: argparse.Namespace, members: int = 1) -> Problem:
                                objective=args.objective, band=parse_band(args.band), options=common.options_from_args(args),
                                cut_row=resolve_cut_row(args.cut_row, grid.ny))
     return replace(problem, initial_source=source, target_sources=tuple(str(Path(p).resolve()) for p, _ in targets),
-                   start_lap_source=start_source)
+                   start_lap_source=start_source).with_replicas(replicas_from_args(args))
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

@@ -44,6 +44,18 @@ COARSE_STEP = {"L0": 50.0, "b": 5.0, "D": 0.15, "Q": 0.1, "c": 500.0}
 FINE_STEP = {"L0": 1.0, "b": 1.0, "D": 0.01, "Q": 0.01, "c": 10.0}
 """Spacing of the fine (GPU) landscape per parameter: one cell of L0, 1 cell/mm of b."""
 
+REPLICA_STEP = {
+    "replica-coarse": {"L0": 100.0, "b": 10.0, "D": 0.3, "Q": 0.2, "c": 1000.0},
+    "replica-fine": {"L0": 20.0, "b": 2.0, "D": 0.05, "Q": 0.05, "c": 100.0},
+}
+"""Spacing of the expected-cost landscape (K replicas a point) on the CPU (``replica-coarse``)
+and on CUDA (``replica-fine``). The expected cost is smooth: its wells are tens of cells of
+L0 wide (MODEL.md measured the eight lab speeds on a 20-cell x 2 cell/mm grid), so it needs
+no one-cell grid, and each point costs K runs."""
+
+REPLICA_REFINE = {"replica-coarse": (8, 8), "replica-fine": (12, 20)}
+"""(particles, iterations) of each basin's swarm on the expected cost, CPU and CUDA."""
+
 FINE_BUDGET = 1_000_000
 """Most points of a fine landscape; with more fitted parameters every step grows alike."""
 
@@ -59,9 +71,12 @@ class GlobalSettings:
     ``resolution``, ``coarse`` :data:`COARSE_STEP` or ``fine`` :data:`FINE_STEP`);
     ``basins``: swarms refined per problem; ``separation``: grid steps between two
     distinct basins; ``box``: half-width of a swarm's bounds in grid steps;
-    ``particles`` x ``iters``: each swarm's PSO; ``pso``: its c1, c2, w; ``chunk``: members per
+    ``particles`` x ``iters``: each swarm's PSO; ``pso``: its c1, c2, w; ``chunk``: grid points per
     landscape batch (``None``: as ``wbwarp landscape`` batches, :func:`~wbwarp.defaults.batch_members`
-    with at most :data:`~wbwarp.defaults.LANDSCAPE_MEMBERS`, the default on CUDA).
+    with at most :data:`~wbwarp.defaults.LANDSCAPE_MEMBERS` members, the default on CUDA; with K
+    replicas a point is K members, so the default holds K times fewer points);
+    ``resolution``: ``coarse``, ``fine``, or the expected cost's ``replica-coarse`` / ``replica-fine``
+    (:data:`REPLICA_STEP`).
     """
 
     coarse: tuple[int, ...] | None = None
@@ -75,18 +90,27 @@ class GlobalSettings:
     resolution: str = "coarse"
 
     @classmethod
-    def for_device(cls, device: str, **overrides: object) -> GlobalSettings:
-        """The default on ``device`` (``auto`` resolved): the fine landscape on CUDA, else coarse."""
+    def for_device(cls, device: str, replicas: int = 1, **overrides: object) -> GlobalSettings:
+        """The default on ``device`` (``auto`` resolved): the fine landscape on CUDA, else coarse;
+        for an expected cost over ``replicas`` > 1 replicas, the replica resolution and swarms
+        of :data:`REPLICA_STEP` and :data:`REPLICA_REFINE`. ``overrides`` that are ``None`` keep the default."""
         from ..device import resolve_device
 
-        if resolve_device(device).startswith("cuda"):
-            return cls(**{"resolution": "fine", "chunk": None, **overrides})
-        return cls(**overrides)
+        cuda = resolve_device(device).startswith("cuda")
+        given = {k: v for k, v in overrides.items() if v is not None}
+        if replicas > 1:
+            resolution = "replica-fine" if cuda else "replica-coarse"
+            particles, iters = REPLICA_REFINE[resolution]
+            base: dict[str, object] = {"resolution": resolution, "particles": particles, "iters": iters,
+                                       "chunk": None if cuda else max(1, CHUNK // replicas)}
+        else:
+            base = {"resolution": "fine", "chunk": None} if cuda else {}
+        return cls(**{**base, **given})
 
     def counts(self, space: ParameterSpace) -> tuple[int, ...]:
         if self.coarse is not None:
             return tuple(self.coarse)
-        step = FINE_STEP if self.resolution == "fine" else COARSE_STEP
+        step = REPLICA_STEP.get(self.resolution) or (FINE_STEP if self.resolution == "fine" else COARSE_STEP)
         spans = [hi - lo for lo, hi in zip(space.lower, space.upper)]
         counts = [int(math.ceil(w / step[n])) + 1 for n, w in zip(space.names, spans)]
         if self.resolution == "fine" and math.prod(counts) > FINE_BUDGET:  # coarsen every axis alike
@@ -108,8 +132,8 @@ class GlobalSettings:
                 raise InputError(f"--{name.replace('_', '-')} {getattr(self, name)}: must be >= 1")
         if self.box <= 0:
             raise InputError(f"--box {self.box}: must be > 0 (grid steps)")
-        if self.resolution not in ("coarse", "fine"):
-            raise InputError(f"resolution {self.resolution!r}: must be coarse or fine")
+        if self.resolution not in ("coarse", "fine", *REPLICA_STEP):
+            raise InputError(f"resolution {self.resolution!r}: must be coarse, fine, {' or '.join(REPLICA_STEP)}")
         if self.coarse is not None and min(self.coarse) < 2:
             raise InputError(f"--coarse {'x'.join(map(str, self.coarse))}: every axis needs at least 2 values")
 
@@ -171,7 +195,9 @@ def global_fit(
     grid = LandscapeGrid.over(space, settings.counts(space))
     t0 = time.perf_counter()
     done: list[Landscape] = []
-    sizes = [settings.chunk or batch_members(problem.initial.size, LANDSCAPE_MEMBERS) for problem in evaluator.problems]
+    k = evaluator.replicas.count
+    sizes = [settings.chunk or max(1, batch_members(problem.initial.size, LANDSCAPE_MEMBERS) // k)
+             for problem in evaluator.problems]
     for p in range(problems):
         chunks = grid.chunk_count(sizes[p])
         if landscapes is not None:

@@ -131,7 +131,7 @@ def global_fits(evaluator: Evaluator, space: ParameterSpace, seeds: list[int], u
     """
     from ..fit.strategy import GlobalSettings, global_fit
 
-    settings = GlobalSettings.for_device(evaluator.device)
+    settings = GlobalSettings.for_device(evaluator.device, evaluator.replicas.count)
     budget = settings.evaluations(space)
     share = budget["landscape"] / (budget["landscape"] + budget["refine"])
     landscapes = None

@@ -1,0 +1,414 @@
+"""The fit driver: a :class:`FitSetup` of values in, a :class:`FitOutcome` out (no argparse).
+
+The protocol (issue 18, MODEL.md's last section), for ``method="global"`` (the default):
+
+1. **first pass**: the landscape of the plain (one-run) cost over the bounds;
+2. **regime probe** (``regime="auto"``): K = :data:`~wbwarp.fit.replicas.PROBE_REPLICAS`
+   replicas at the first pass's best point. Regular (sd / mean < 1e-3): the fit goes on with
+   one run per point, refining the first pass's basins. Chaotic: the search is redone on the
+   expected cost over the problem's K replicas (common random numbers from the seed):
+   landscape, basins, one swarm per basin;
+3. **fresh re-scoring**: the best point of every basin (its grid point and its swarm's best)
+   on N fresh replicas from an independent seed; the answer is the lowest fresh expected
+   cost, and its **region** holds every candidate within two combined standard errors.
+
+``method="pso"`` runs one swarm over the bounds instead (the first pass is the swarm's
+initial positions, one run each), then re-scores its best and the distinct final positions.
+A problem whose ensemble has one replica (``replicas=1``) is fitted on the plain cost, with
+no probe. The search's own best cost stays in the outcome as ``search_cost`` (one draw of a
+noisy function, or a mean of K: biased low either way); the single unperturbed run at the
+answer is reported too, labelled as one draw.
+
+Example (a small synthetic track, two fitted parameters)::
+
+    >>> import numpy as np
+    >>> from wbwarp.fit.problem import Problem
+    >>> from wbwarp.fit.replicas import Replicas
+    >>> from wbwarp.fit.space import ParameterSpace
+    >>> from wbwarp.fit.strategy import GlobalSettings
+    >>> from wbwarp.studies.fitting import FitSetup, run_fit
+    >>> h0 = np.random.default_rng(0).normal(0.0, 1.0, (1, 128))
+    >>> problem = Problem.synthetic(h0, {"L0": 20.0, "b": 4.0}, [30], device="cpu").with_replicas(Replicas(4))
+    >>> space = ParameterSpace.build(("L0", "b"), {"L0": (5.0, 40.0), "b": (1.0, 8.0)},
+    ...                              {"D": 1.2, "Q": 0.2, "c": 0.0}, 128)
+    >>> setup = FitSetup(problem, space, settings=GlobalSettings(coarse=(8, 4), basins=1, particles=4, iters=2),
+    ...                  device="cpu", neighbours=False)
+    >>> outcome = run_fit(setup)
+    >>> outcome.regime.name in ("regular", "chaotic"), sorted(outcome.best)
+    (True, ['D', 'L0', 'Q', 'b', 'c'])
+    >>> e = outcome.expected
+    >>> e.q10 <= e.q90 and abs(e.se - e.sd / e.replicas ** 0.5) < 1e-12
+    True
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..defaults import PSO
+from ..errors import FieldError
+from ..fit.evaluator import Evaluator
+from ..fit.expected import (
+    Candidate,
+    Regime,
+    best_candidate,
+    distinct,
+    forced_regime,
+    probe_regime,
+    region,
+    rescore,
+)
+from ..fit.replicas import (
+    FRESH_REPLICAS,
+    PROBE_REPLICAS,
+    ExpectedCost,
+    Replicas,
+    fresh_seed,
+)
+from ..fit.strategy import GlobalSettings
+
+if TYPE_CHECKING:
+    from ..fit.problem import Problem
+    from ..fit.pso import FitResult
+    from ..fit.space import ParameterSpace
+    from ..fit.strategy import GlobalFit
+
+REGIMES = ("auto", "chaotic", "regular")
+METHODS = ("global", "pso")
+CANDIDATES_PER_PSO = 4
+"""Distinct final positions of a plain PSO (besides its best) re-scored on fresh replicas."""
+
+Progress = Callable[[str, int, int], None]
+"""``on_progress(stage, done, total)`` in evaluations (runs) of that stage."""
+
+
+@dataclass(frozen=True)
+class FitSetup:
+    """Everything a fit needs, as values.
+
+    ``problem``: what is fitted, with its search ensemble (``problem.replicas`` K, noise,
+    and the seed of its noise); ``space``: fitted names, bounds (cells, cells/mm, -, mm,
+    cells) and fixed values; ``method``: ``global`` or ``pso``; ``settings``: the global
+    strategy's budget (``None``: :meth:`GlobalSettings.for_device` for the device and K);
+    ``particles`` x ``iters`` and ``pso`` (c1, c2, w): the swarm of ``method="pso"``;
+    ``seed``: every random choice of the search; ``regime``: ``auto`` (probe), ``chaotic``
+    or ``regular``; ``fresh_replicas``: N of the fresh re-scoring; ``probe_replicas``: K of
+    the probe; ``known``: the true parameters of a synthetic problem; ``neighbours``:
+    also score 32 neighbours within 1e-3 cell of the answer
+    (:func:`~wbwarp.fit.roughness.neighbourhood`).
+    """
+
+    problem: Problem
+    space: ParameterSpace
+    method: str = "global"
+    settings: GlobalSettings | None = None
+    particles: int = PSO.particles
+    iters: int = PSO.iters
+    pso: dict[str, float] = field(default_factory=lambda: dict(PSO.coefficients))
+    seed: int = 0
+    device: str = "auto"
+    regime: str = "auto"
+    fresh_replicas: int = FRESH_REPLICAS
+    probe_replicas: int = PROBE_REPLICAS
+    known: dict[str, float] | None = None
+    neighbours: bool = True
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise FieldError("method", self.method, f"must be one of {', '.join(METHODS)}")
+        if self.regime not in REGIMES:
+            raise FieldError("regime", self.regime, f"must be one of {', '.join(REGIMES)}")
+        for name in ("particles", "iters", "fresh_replicas", "probe_replicas"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise FieldError(name, value, "must be an integer >= 1")
+        if self.probe_replicas < 2:
+            raise FieldError("probe_replicas", self.probe_replicas, "must be >= 2 (a spread needs two runs)")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < 2**32:
+            raise FieldError("seed", self.seed, "must be an integer in [0, 2^32 - 1] (pyswarms's generator)")
+        if self.settings is not None:
+            self.settings.check()
+
+    @property
+    def search_replicas(self) -> Replicas:
+        """The search's ensemble (the problem's)."""
+        return self.problem.ensemble
+
+    def search_settings(self, chaotic: bool) -> GlobalSettings:
+        """The global strategy's settings (``settings`` when given). Chaotic: the expected cost's
+        grid and swarms for K replicas (:meth:`GlobalSettings.for_device`). Regular: the same
+        grid (the first pass's) with the plain cost's swarms and chunks; with K = 1 the plain default."""
+        if self.settings is not None:
+            return self.settings
+        noisy = GlobalSettings.for_device(self.device, self.problem.replicas)
+        if chaotic:
+            return noisy
+        plain = GlobalSettings.for_device(self.device)
+        if self.problem.replicas == 1:
+            return plain
+        return replace(noisy, particles=plain.particles, iters=plain.iters, chunk=plain.chunk)
+
+    def fresh(self) -> Replicas:
+        """The fresh ensemble: N replicas, the search's noise, an independent seed."""
+        return self.search_replicas.fresh(self.fresh_replicas, fresh_seed(self.seed))
+
+    def probe(self) -> Replicas:
+        """The probe's ensemble: its own seed, the search's noise (at least 1e-3 mm when the search is plain)."""
+        noise = self.search_replicas.noise_mm if self.search_replicas.noise_mm > 0 else 1e-3
+        return Replicas(self.probe_replicas, noise, fresh_seed(self.seed + 1))
+
+    def budget(self) -> dict[str, int]:
+        """Evaluations (runs) of each stage at most, for a progress bar."""
+        k = self.search_replicas.count
+        if self.method == "global":
+            regular = self.search_settings(False).evaluations(self.space)
+            chaotic = self.search_settings(True).evaluations(self.space)
+            candidates = 1 + 2 * self.search_settings(True).basins
+            out = {"first pass": regular["landscape"], "probe": self.probe_replicas if k > 1 and self.regime == "auto" else 0,
+                   "landscape": chaotic["landscape"] * k if k > 1 else 0,
+                   "refine": max(chaotic["refine"] * k, regular["refine"])}
+        else:
+            candidates = 1 + CANDIDATES_PER_PSO
+            out = {"first pass": self.particles, "probe": self.probe_replicas if k > 1 else 0,
+                   "refine": self.particles * self.iters * k}
+        out["fresh"] = candidates * (self.fresh_replicas if k > 1 else self.probe_replicas)
+        return out
+
+
+@dataclass
+class FitOutcome:
+    """What a fit found.
+
+    ``search``: the search's result (its ``best_cost`` is the search's own value);
+    ``found``: the global strategy's stages (``None`` for PSO); ``regime``; ``candidates``:
+    the fresh-scored points; ``chosen``: the one of lowest fresh expected cost (``None``
+    when interrupted before the re-scoring); ``region``: the candidates tied with it;
+    ``single_run_cost``: one unperturbed run at the answer (one draw); ``clamp`` and
+    ``neighbourhood``: see :mod:`wbwarp.fit.clamp` and :mod:`wbwarp.fit.roughness`.
+    """
+
+    setup: FitSetup
+    search: FitResult
+    found: GlobalFit | None
+    regime: Regime
+    evaluator: Evaluator
+    candidates: list[Candidate] = field(default_factory=list)
+    chosen: Candidate | None = None
+    region: dict[str, Any] | None = None
+    single_run_cost: float | None = None
+    clamp: dict[str, Any] | None = None
+    neighbourhood: dict[str, Any] | None = None
+    self_check: dict[str, Any] | None = None
+    stage_wall_s: dict[str, float] = field(default_factory=dict)
+    stage_evaluations: dict[str, int] = field(default_factory=dict)
+    wall_s: float = 0.0
+    interrupted: bool = False
+
+    @property
+    def fitted(self) -> bool:
+        """Whether the search found a finite cost."""
+        return bool(np.isfinite(self.search.best_cost))
+
+    @property
+    def best(self) -> dict[str, float]:
+        """The answer's parameters: the chosen candidate's, else the search's best."""
+        return dict(self.chosen.position) if self.chosen is not None else self.search.best
+
+    @property
+    def expected(self) -> ExpectedCost | None:
+        return None if self.chosen is None else self.chosen.expected
+
+    @property
+    def evaluations(self) -> int:
+        return int(sum(self.stage_evaluations.values()))
+
+
+def _stage(outcome_walls: dict[str, float], evals: dict[str, int], name: str, t0: float, evaluations: int) -> None:
+    outcome_walls[name] = outcome_walls.get(name, 0.0) + time.perf_counter() - t0
+    evals[name] = evals.get(name, 0) + int(evaluations)
+
+
+def _first_pass_global(setup: FitSetup, plain: Evaluator, tell: Progress):
+    from ..defaults import LANDSCAPE_MEMBERS, batch_members
+    from ..fit.landscape import LandscapeGrid, compute_landscape
+
+    settings = setup.search_settings(False)
+    grid = LandscapeGrid.over(setup.space, settings.counts(setup.space))
+    size = settings.chunk or batch_members(setup.problem.initial.size, LANDSCAPE_MEMBERS)
+    chunks = grid.chunk_count(size)
+    return compute_landscape(plain, grid, size, 0, lambda k, _m: tell("first pass", k + 1, chunks))
+
+
+def _global_search(setup: FitSetup, evaluator: Evaluator, tell: Progress, landscape=None):
+    from ..fit.strategy import global_fit
+
+    replicas = evaluator.replicas.count
+    settings = setup.search_settings(replicas > 1)
+    budget = settings.evaluations(setup.space)
+
+    def on_progress(stage: str, done: int, total: int) -> None:
+        tell(stage, round(budget[stage] * replicas * done / total), budget[stage] * replicas)
+
+    return global_fit(evaluator, setup.space, settings, setup.seed, on_progress,
+                      None if landscape is None else [landscape])[0]
+
+
+def _pso_search(setup: FitSetup, evaluator: Evaluator, tell: Progress,
+                on_iteration: Callable[[Any], None] | None) -> FitResult:
+    from ..fit.pso import SwarmObjective, run_pso
+
+    k = evaluator.replicas.count
+
+    def each(rec: Any) -> None:
+        tell("refine", rec.iteration * setup.particles * k, setup.iters * setup.particles * k)
+        if on_iteration is not None:
+            on_iteration(rec)
+
+    return run_pso(SwarmObjective(evaluator, setup.space), setup.space, setup.particles, setup.iters, setup.pso,
+                   setup.seed, each)
+
+
+def _candidates_global(found: GlobalFit) -> list[tuple[str, np.ndarray, float]]:
+    names = found.landscape.grid.names
+    points = [("search best", found.result.best_position, found.result.best_cost)]
+    for basin, swarm in zip(found.basins, found.refinements):
+        points.append((f"basin {basin.rank} swarm", swarm.best_position, swarm.best_cost))
+        points.append((f"basin {basin.rank} grid point", np.array([basin.position[n] for n in names]), basin.cost))
+    if not found.refinements:
+        points += [(f"basin {b.rank} grid point", np.array([b.position[n] for n in names]), b.cost)
+                   for b in found.basins]
+    return points
+
+
+def _candidates_pso(result: FitResult) -> list[tuple[str, np.ndarray, float]]:
+    points = [("search best", result.best_position, result.best_cost)]
+    order = np.argsort(result.last_costs, kind="stable")
+    points += [(f"final particle {int(i)}", result.last_positions[i], float(result.last_costs[i]))
+               for i in order[: CANDIDATES_PER_PSO]]
+    return points
+
+
+def run_fit(setup: FitSetup, on_progress: Progress | None = None,
+            on_iteration: Callable[[Any], None] | None = None) -> FitOutcome:
+    """Fit ``setup.problem`` by the protocol of the module docstring.
+
+    ``on_progress(stage, done, total)``: evaluations finished in each stage (see
+    :meth:`FitSetup.budget`); ``on_iteration``: each PSO iteration's record (``method="pso"``).
+    Ctrl-C ends the current stage: the outcome keeps what finished and is ``interrupted``.
+    """
+    from ..fit.pso import FitResult
+
+    tell: Progress = on_progress or (lambda _s, _d, _t: None)
+    problem, space = setup.problem, setup.space
+    k = problem.replicas
+    plain = Evaluator(problem.with_replicas(Replicas(1, problem.replica_noise_mm, problem.replica_seed)),
+                      device=setup.device)
+    walls: dict[str, float] = {}
+    evals: dict[str, int] = {}
+    t_start = time.perf_counter()
+    found: GlobalFit | None = None
+    interrupted = False
+    regime = Regime("plain", None, 0, 0.0, 1, "one replica: the plain, unperturbed run is the cost (no probe)") \
+        if k == 1 else None
+    if regime is None and setup.regime != "auto":
+        regime = forced_regime(setup.regime, k)
+    first_landscape = None
+    first_best: dict[str, float] | None = None
+    if k > 1 and (regime is None or not regime.chaotic):
+        t0 = time.perf_counter()
+        if setup.method == "global":
+            first_landscape = _first_pass_global(setup, plain, tell)
+            interrupted = first_landscape.interrupted
+            first_best = None if interrupted else first_landscape.best().position
+            _stage(walls, evals, "first pass", t0, first_landscape.evaluations)
+        else:
+            rng = np.random.default_rng([setup.seed, 0x6669727374])
+            start = rng.uniform(space.lower, space.upper, (setup.particles, space.dims))
+            try:
+                costs = plain.costs(space.to_params(start))
+                first_best = space.full(start[int(np.argmin(np.where(np.isfinite(costs), costs, np.inf)))])
+                tell("first pass", setup.particles, setup.particles)
+            except KeyboardInterrupt:
+                interrupted = True
+            _stage(walls, evals, "first pass", t0, setup.particles)
+    if regime is None and not interrupted and first_best is not None:
+        t0 = time.perf_counter()
+        try:
+            regime = probe_regime(plain, first_best, space, setup.probe(), k)
+            tell("probe", setup.probe_replicas, setup.probe_replicas)
+        except KeyboardInterrupt:
+            interrupted = True
+        _stage(walls, evals, "probe", t0, setup.probe_replicas)
+    if regime is None:
+        regime = Regime("unknown", None, 0, 0.0, k, "interrupted before the regime probe")
+    search_eval = Evaluator(problem, device=setup.device) if regime.chaotic else plain
+    search: FitResult | None = None
+    if not interrupted:
+        t0 = time.perf_counter()
+        if setup.method == "global":
+            found = _global_search(setup, search_eval, tell, None if regime.chaotic else first_landscape)
+            search = found.result
+            for stage, n in found.stage_evaluations.items():
+                evals[stage] = evals.get(stage, 0) + n * search_eval.replicas.count
+                walls[stage] = walls.get(stage, 0.0) + found.stage_wall_s[stage]
+        else:
+            search = _pso_search(setup, search_eval, tell, on_iteration)
+            evals["refine"] = search.n_evaluations * search_eval.replicas.count
+            walls["refine"] = time.perf_counter() - t0
+        interrupted = search.interrupted
+    if search is None:  # interrupted during the first pass: its best, if any, is the answer so far
+        pos = np.full(space.dims, np.nan)
+        cost = float("inf")
+        if first_landscape is not None and np.isfinite(first_landscape.costs).any():
+            b = first_landscape.best()
+            pos, cost = np.array([b.position[n] for n in space.names]), b.cost
+        search = FitResult(space, pos, cost, [cost], evals.get("first pass", 0), time.perf_counter() - t_start, True,
+                           np.empty((0, space.dims)), np.empty(0))
+    outcome = FitOutcome(setup, search, found, regime, search_eval, stage_wall_s=walls, stage_evaluations=evals,
+                         interrupted=interrupted)
+    if outcome.fitted and not interrupted:
+        try:
+            _finish(setup, outcome, plain, tell)
+        except KeyboardInterrupt:
+            outcome.interrupted = True
+    outcome.wall_s = time.perf_counter() - t_start
+    if setup.known is not None and outcome.fitted:
+        from ..defaults import SYNTHETIC
+
+        outcome.self_check = SYNTHETIC.verdict(setup.known, outcome.best, space.names)
+    return outcome
+
+
+def _finish(setup: FitSetup, outcome: FitOutcome, plain: Evaluator, tell: Progress) -> None:
+    """Fresh re-scoring, region, single run, clamp and neighbourhood (each stage kept as it finishes)."""
+    from ..fit.clamp import clamp_report
+    from ..fit.roughness import neighbourhood
+
+    space = setup.space
+    t0 = time.perf_counter()
+    if outcome.found is not None:
+        points = _candidates_global(outcome.found)
+    else:
+        points = _candidates_pso(outcome.search)
+    points = distinct(points, space)
+    if outcome.regime.chaotic:
+        fresh = setup.fresh()
+    else:  # regular: the plain run is exact; the fresh ensemble only confirms it at the answer
+        points = points[:1]
+        fresh = setup.probe().fresh(setup.probe_replicas, fresh_seed(setup.seed))
+    outcome.candidates = rescore(plain, points, space, fresh)
+    tell("fresh", len(points) * fresh.count, len(points) * fresh.count)
+    _stage(outcome.stage_wall_s, outcome.stage_evaluations, "fresh", t0, len(points) * fresh.count)
+    outcome.chosen = best_candidate(outcome.candidates)
+    outcome.region = region(outcome.candidates, space.names)
+    best = outcome.chosen.position
+    params = space.to_params(np.array([[best[n] for n in space.names]]))
+    outcome.single_run_cost = float(plain.costs(params)[0])
+    outcome.clamp = clamp_report(setup.problem, best)
+    if setup.neighbours:
+        outcome.neighbourhood = neighbourhood(outcome.evaluator, best, space.names, seed=setup.seed)
