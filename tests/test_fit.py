@@ -117,7 +117,10 @@ def test_synthetic_self_check_recovers_known_parameters(tmp_path: Path, capsys: 
     assert fit["synthetic"] and not fit["interrupted"]
     assert fit["best"]["L0"] == pytest.approx(fit["known"]["L0"], rel=0.05)
     assert fit["best"]["b"] == pytest.approx(fit["known"]["b"], rel=0.15)
-    assert len(fit["cost_history"]) == 100 and fit["n_evaluations"] == 1000
+    assert len(fit["cost_history"]) == 100
+    # the synthetic case is chaotic: a first pass of 10 runs, the probe's 8, 10 x 100 x 16 replicas, fresh re-scoring
+    assert fit["regime"]["name"] == "chaotic" and fit["replicas"]["search"] == 16
+    assert fit["n_evaluations"] == sum(s["evaluations"] for s in fit["stages"]) >= 10 + 8 + 1000 * 16 + 256
     for key in ("best_cost", "wall_s", "evaluations_per_s", "device", "L0_mod_nx", "pso", "bounds", "options"):
         assert key in fit
     for name in ("cost_history.png", "profile_lap105.png", "spectrum_lap105.png"):  # start lap 5 + 100

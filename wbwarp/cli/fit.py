@@ -24,7 +24,13 @@ from ..params import ModelParams
 from ..progress import bar
 from ..records import FitRecord, invocation
 from . import common
-from .score import add_replica_options, add_target_options, build_problem, parse_band, replicas_from_args
+from .score import (
+    add_replica_options,
+    add_target_options,
+    build_problem,
+    parse_band,
+    replicas_from_args,
+)
 
 if TYPE_CHECKING:
     from ..fit.evaluator import Evaluator
@@ -97,7 +103,7 @@ def add_strategy_options(g: argparse._ArgumentGroup) -> None:
                    help=f"c1=..,c2=..,w=.. of every swarm (default {PSO.coefficients_text()}, the thesis's)")
 
 
-def _budget_given(args: argparse.Namespace) -> bool:
+def budget_given(args: argparse.Namespace) -> bool:
     """Whether any option of the global strategy's budget was given (else the driver picks it per regime)."""
     return any(getattr(args, n) is not None for n in ("coarse", "basins", "box", "refine_particles", "refine_iters",
                                                        "pso"))
@@ -275,7 +281,7 @@ def _setup(args: argparse.Namespace) -> tuple[FitSetup, bool]:
     common.check_params(space.to_params(np.stack([space.lower, space.upper])), args, problem.initial,
                         problem.steps, {n: f"--bounds {n}" for n in space.names})
     method = args.method or ("pso" if synthetic or space.dims > 2 else "global")
-    settings = strategy_settings(args, space.dims, problem.replicas) if method == "global" and _budget_given(args) \
+    settings = strategy_settings(args, space.dims, problem.replicas) if method == "global" and budget_given(args) \
         else None
     return FitSetup(problem, space, method, settings, args.particles, args.iters, pso_options, args.seed,
                     args.device, args.regime, args.fresh_replicas, known=known), synthetic

@@ -23,7 +23,8 @@ from ..defaults import OBJECTIVES
 from ..params import PARAM_NAMES, parse_name_list
 from ..studies.protocols import LAWS, shared_names
 from . import common
-from .score import parse_band
+from ..fit.replicas import SEARCH_REPLICAS
+from .score import add_replica_options, parse_band, replicas_from_args
 from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, write_rows
 
 if TYPE_CHECKING:
@@ -52,6 +53,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
     f.add_argument("--bounds", default=None, help="NAME=lo:hi,... for L0 and the shared names (default: wbwarp fit's)")
     add_swarm_options(f, "per swarm")
+    add_replica_options(p, SEARCH_REPLICAS)
     common.add_output_options(p, "joint")
     p.set_defaults(func=run)
 
@@ -79,7 +81,8 @@ def _setup(args: argparse.Namespace) -> JointSetup:
     if args.particles < 1 or args.iters < 1:
         raise InputError(f"--particles {args.particles} / --iters {args.iters}: must be >= 1")
     study = StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
-                       common.options_from_args(args), args.objective, parse_band(args.band), args.device, args.cut_row)
+                       common.options_from_args(args), args.objective, parse_band(args.band), args.device, args.cut_row,
+                       replicas_from_args(args))
     return JointSetup(study, laws, args.particles, args.iters, parse_pso_options(args.pso), int_list(args.seeds, "--seeds"))
 
 

@@ -5,8 +5,15 @@ second)), ``basins.csv`` (the distinct local minima, best first), ``landscape.pn
 (log-colour heatmap with the best point and the thesis's points marked),
 ``landscape.json`` (axes, best, basins, the ranges within ``--margin`` of the best,
 the thesis points' costs, device, wall time) and, with ``--rrd``, a Rerun recording of
-the heatmap. The grid is evaluated in chunks of ``--chunk`` members
+the heatmap. The grid is evaluated in chunks of ``--chunk`` grid points
 (:func:`wbwarp.fit.landscape.chunk_costs`); Ctrl-C keeps the finished chunks.
+
+With ``--replicas K`` > 1 (the default, 16) each point's cost is the expected cost over K
+replicas (:mod:`wbwarp.fit.replicas`), the default grid is the expected cost's
+(:data:`wbwarp.fit.strategy.REPLICA_STEP`: 20 cells of L0 x 2 cells/mm of b on CUDA, 100 x
+10 on the CPU), and the listed basins' points are re-scored on ``--fresh-replicas`` fresh
+replicas: ``region`` in landscape.json holds those within two combined standard errors of
+the best (the 5 % margin region of a single-run landscape is only given with K = 1).
 """
 
 from __future__ import annotations
@@ -15,7 +22,6 @@ import argparse
 import csv
 import sys
 from pathlib import Path
-
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -25,7 +31,7 @@ from ..errors import InputError
 from ..params import PARAM_NAMES, ModelParams
 from . import common
 from .scheduler import add_scheduler_option
-from .score import add_target_options, build_problem
+from .score import add_replica_options, add_target_options, build_problem
 
 if TYPE_CHECKING:
     from ..fit.evaluator import Evaluator
@@ -37,22 +43,33 @@ DEFAULT_B_COUNT = 101
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("landscape", help="the fitting cost over a grid of two parameters: basins, confidence region, heatmap",
-                       description="Evaluate the objective on a grid of two parameters (default L0 at one cell of "
-                       "resolution over the default fit bounds, -nx/4 to 1.6 nx, x b from 0 to 100 in steps of 1), in "
-                       "batched chunks. Lists the distinct local minima and the ranges within --margin of the best. "
-                       "The default grid is about 831 500 runs: meant for a GPU; on a CPU give coarser --x/--y.")
+                       description="Evaluate the objective on a grid of two parameters over the default fit bounds "
+                       "(L0 -nx/4 to 1.6 nx, b 0 to 100), in batched chunks. With --replicas K > 1 (default 16) each "
+                       "point is the expected cost over K replicas, on a grid of 20 cells of L0 x 2 cells/mm of b on "
+                       "CUDA (100 x 10 on the CPU), and the basins are re-scored on fresh replicas: their statistical "
+                       "region is reported. With --replicas 1: the plain cost at one cell of L0 x 1 cell/mm of b "
+                       "(831 500 runs, meant for a GPU) and the ranges within --margin of the best.")
     common.add_surface_options(p, "measured initial profile (the lap --start-lap surface)")
     common.add_model_options(p)
     add_target_options(p)
     g = p.add_argument_group("landscape")
     g.add_argument("--x", default=None, metavar="NAME=LO:HI:COUNT",
-                   help="first parameter (default L0=-nx/4:1.6nx at one cell: 8233 values on the lab track)")
-    g.add_argument("--y", default=None, metavar="NAME=LO:HI:COUNT", help="second parameter (default b=0:100:101)")
-    g.add_argument("--chunk", type=int, default=None, help="members per batched simulation (default: 5e7 cells a batch, "
-                                                            "at most 8192 members)")
+                   help="first parameter (default L0 over -nx/4:1.6nx, every 20 cells with replicas on CUDA, 100 on the "
+                        "CPU, every cell with --replicas 1)")
+    g.add_argument("--y", default=None, metavar="NAME=LO:HI:COUNT",
+                   help="second parameter (default b over 0:100, every 2 with replicas on CUDA, 10 on the CPU, every 1 "
+                        "with --replicas 1)")
+    g.add_argument("--chunk", type=int, default=None,
+                   help="grid points per batched simulation (default: 5e7 cells a batch, at most 8192 members, a "
+                        "point being K members)")
     g.add_argument("--basins", type=int, default=10, help="distinct local minima listed (default 10)")
     g.add_argument("--separation", type=int, default=2, help="grid steps between two distinct minima (default 2)")
     g.add_argument("--margin", type=float, default=0.05, help="confidence region: relative cost margin (default 0.05)")
+    from ..fit.replicas import FRESH_REPLICAS, SEARCH_REPLICAS
+
+    r = add_replica_options(p, SEARCH_REPLICAS)
+    r.add_argument("--fresh-replicas", type=int, default=FRESH_REPLICAS,
+                   help=f"fresh replicas on which the basins are re-scored for the region (default {FRESH_REPLICAS})")
     add_scheduler_option(p)
     common.add_output_options(p, "landscape")
     g2 = p.add_argument_group("Rerun recording")
@@ -77,16 +94,23 @@ def parse_axis(text: str, option: str) -> tuple[str, np.ndarray]:
     return name, np.linspace(lo, hi, count)
 
 
-def default_axes(nx: int) -> tuple[tuple[str, np.ndarray], tuple[str, np.ndarray]]:
-    """L0 at one cell over the default bounds, b from 0 to 100 in steps of 1."""
+def default_axes(nx: int, step: dict[str, float] | None = None) -> tuple[tuple[str, np.ndarray], tuple[str, np.ndarray]]:
+    """L0 and b over the default bounds: by ``step`` (cells, cells/mm; e.g. a
+    :data:`~wbwarp.fit.strategy.REPLICA_STEP` entry), else at one cell of L0 and b in steps of 1."""
     lo, hi = default_bounds(nx)["L0"]
-    return ("L0", np.arange(np.ceil(lo), np.floor(hi) + 1.0)), ("b", np.linspace(0.0, 100.0, DEFAULT_B_COUNT))
+    if step is None:
+        return ("L0", np.arange(np.ceil(lo), np.floor(hi) + 1.0)), ("b", np.linspace(0.0, 100.0, DEFAULT_B_COUNT))
+    b_lo, b_hi = default_bounds(nx)["b"]
+    return (("L0", np.linspace(lo, hi, int(np.ceil((hi - lo) / step["L0"])) + 1)),
+            ("b", np.linspace(b_lo, b_hi, int(np.ceil((b_hi - b_lo) / step["b"])) + 1)))
 
 
 def _grid(args: argparse.Namespace, nx: int, fixed: dict[str, float]) -> LandscapeGrid:
     from ..fit.landscape import LandscapeGrid
+    from ..fit.strategy import REPLICA_STEP, GlobalSettings
 
-    dx, dy = default_axes(nx)
+    step = REPLICA_STEP[GlobalSettings.for_device(args.device, args.replicas).resolution] if args.replicas > 1 else None
+    dx, dy = default_axes(nx, step)
     x = parse_axis(args.x, "--x") if args.x else dx
     y = parse_axis(args.y, "--y") if args.y else dy
     if x[0] == y[0]:
@@ -138,6 +162,23 @@ def _record_rrd(landscape: Landscape) -> bytes:
     return binary.read(flush=False) or b""
 
 
+def _region(problem, evaluator: Evaluator, landscape: Landscape, basins: list[dict], args: argparse.Namespace) -> dict:
+    """The listed basins' points on fresh replicas, and those within two combined SE of the best."""
+    from ..fit.expected import best_candidate, region, rescore
+    from ..fit.replicas import fresh_seed
+    from ..fit.space import ParameterSpace
+
+    names = landscape.grid.names
+    space = ParameterSpace(names, np.array([a[0] for a in landscape.grid.axes]),
+                           np.array([a[-1] for a in landscape.grid.axes]), dict(landscape.grid.fixed))
+    fresh = evaluator.replicas.fresh(args.fresh_replicas, fresh_seed(args.seed))
+    points = [(f"basin {b['rank']}", np.array([b[n] for n in names]), b["cost"]) for b in basins]
+    candidates = rescore(evaluator, points, space, fresh)
+    best = best_candidate(candidates)
+    return {**region(candidates, names), "best": {"source": best.source, **best.position},
+            "expected_cost": best.expected.as_dict(), "candidates_scored": [c.as_dict() for c in candidates]}
+
+
 def _on_cluster(address: str, problem, grid: LandscapeGrid, chunk: int, device: str, progress) -> Landscape:
     """The landscape's chunks as Dask tasks (the same chunks as here, so the same costs);
     Ctrl-C keeps every chunk finished, as :func:`compute_landscape` does."""
@@ -179,13 +220,13 @@ def run(args: argparse.Namespace) -> int:
     fixed = {"L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
     grid = _grid(args, problem.grid.nx, fixed)
     cells = problem.grid.nx * problem.grid.ny
-    chunk = batch_members(cells, LANDSCAPE_MEMBERS) if args.chunk is None else args.chunk
+    chunk = max(1, batch_members(cells, LANDSCAPE_MEMBERS) // args.replicas) if args.chunk is None else args.chunk
     chunks = grid.chunk_count(chunk)
     evaluator = Evaluator(problem, device=args.device)
     dest = common.output_dir(args, "landscape")
     rrd_claim = common.recording_claim(args, dest)
     with dest as tmp:
-        progress = bar(grid.members, "landscape", "run", quiet=args.quiet)
+        progress = bar(grid.members, "landscape", "point", quiet=args.quiet)
         if args.scheduler is None:
             landscape = compute_landscape(evaluator, grid, chunk, 0, lambda _k, m: progress.update(m.size))
         else:
@@ -194,6 +235,9 @@ def run(args: argparse.Namespace) -> int:
         np.save(tmp / "landscape.npy", landscape.costs)
         basins = _write_basins(tmp / "basins.csv", landscape, args.basins, args.separation)
         thesis = [] if landscape.interrupted else _thesis_points(problem, evaluator, grid, args.initial)
+        noisy = not evaluator.replicas.plain
+        stat_region = _region(problem, evaluator, landscape, basins, args) if noisy and basins and \
+            not landscape.interrupted else None
         if np.isfinite(landscape.costs).any():
             from ..fit.plots import landscape_figure
 
@@ -210,7 +254,9 @@ def run(args: argparse.Namespace) -> int:
                      for n, a in zip(grid.names, grid.axes)},
             "fixed": grid.fixed, "evaluations": landscape.evaluations, "members": grid.members, "chunk": chunk,
             "chunks": chunks, "basins": basins,
-            "confidence_region": landscape.confidence_region(args.margin) if np.isfinite(landscape.costs).any() else None,
+            "confidence_region": landscape.confidence_region(args.margin)
+            if np.isfinite(landscape.costs).any() and not noisy else None,
+            "replicas": evaluator.replicas.as_dict(), "region": stat_region,
             "thesis_points": thesis, "objective": args.objective, "steps": problem.steps,
             "initial": problem.initial_source, "targets": list(problem.target_sources), "grid": vars(problem.grid),
             "options": problem.options.as_dict(), "device": device_description(evaluator.device_used),

@@ -1,7 +1,9 @@
-"""``wbwarp speeds DIR``: fit every wheel speed of a lab folder in one batched PSO job.
+"""``wbwarp speeds DIR``: fit every wheel speed of a lab folder.
 
-All speeds' swarms are members of one batched simulation per iteration (see
-:mod:`wbwarp.studies.speeds`). Writes ``speeds.csv`` (one row per speed), ``speeds.json``
+By default each speed is fitted by the expected-cost protocol of ``wbwarp fit`` (K = 16
+replicas, fresh re-scoring, region; :func:`wbwarp.studies.speeds.run_expected_study`);
+with ``--replicas 1`` all speeds' swarms are members of one batched simulation per
+iteration on the plain cost (see :mod:`wbwarp.studies.speeds`). Writes ``speeds.csv`` (one row per speed), ``speeds.json``
 (options, per-speed fits and histories, summary, device, versions, wall time of the
 batched job) and ``speeds.png``, and prints the table.
 """
@@ -13,12 +15,19 @@ import contextlib
 import csv
 import os
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..defaults import BOUNDS_HELP, OBJECTIVES, THESIS, THESIS_TARGET_LAP, resolve_cut_row
+from ..defaults import (
+    BOUNDS_HELP,
+    OBJECTIVES,
+    THESIS,
+    THESIS_TARGET_LAP,
+    resolve_cut_row,
+)
 from ..device import device_description
 from ..errors import InputError
 from ..output import write_record
@@ -26,9 +35,14 @@ from ..profiles import load_profile
 from ..progress import bar
 from ..records import SpeedsRecord, invocation
 from . import common
-from .fit import add_strategy_options, strategy_settings
+from .fit import (
+    add_expected_cost_options,
+    add_strategy_options,
+    budget_given,
+    strategy_settings,
+)
 from .scheduler import add_scheduler_option
-from .score import parse_band
+from .score import parse_band, replicas_from_args
 
 if TYPE_CHECKING:
     from ..studies.speeds import StudyResult, StudySetup
@@ -38,13 +52,15 @@ COLUMNS = ("speed", "speed_ms", "L0", "L0_mod_nx", "b", "D", "Q", "c", "cost", "
            "clamp_fraction", "L0_mod_nx_equivalent", "cost_pure_creep", "pure_creep_within_5pct", "cost_thesis",
            "best_basin", "conf5_L0_lo", "conf5_L0_hi", "conf5_b_lo", "conf5_b_hi", "cost_neighbours_median",
            "cost_neighbours_q10", "cost_neighbours_q90")
-"""Columns of ``speeds.csv``."""
+"""Columns of ``speeds.csv`` (and :data:`wbwarp.studies.speeds.EXPECTED_COLUMNS` after them)."""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("speeds", help="fit L0, b for every wheel speed of a lab folder in one batched PSO job",
-                       description="Fit the model to each wheel speed's run (DIR/<speed>ms/lapSS.txt -> lapTT.txt), "
-                       "all speeds' swarms batched into one simulation per iteration. Does L0 track the speed, and "
+    p = sub.add_parser("speeds", help="fit L0, b for every wheel speed of a lab folder (expected cost over replicas)",
+                       description="Fit the model to each wheel speed's run (DIR/<speed>ms/lapSS.txt -> lapTT.txt) "
+                       "as `wbwarp fit` does: the expected cost over --replicas replicas where the speed is chaotic, "
+                       "re-scored on fresh replicas beside the thesis's sets. With --replicas 1 the plain cost, all "
+                       "speeds' swarms batched into one simulation per iteration. Does L0 track the speed, and "
                        "does the model reproduce the washboard onset between 1.03 and 1.29 m/s?")
     p.add_argument("folder", type=Path, metavar="DIR", help="lab folder with <speed>ms/ subfolders")
     g = p.add_argument_group("speeds and grid")
@@ -66,7 +82,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--bounds", default=None, help=f"NAME=lo:hi,... (default {BOUNDS_HELP})")
     add_strategy_options(f)
     f.add_argument("--seed", type=int, default=0,
-                   help="seed of every swarm (default 0: each speed as `wbwarp fit --seed 0`)")
+                   help="seed of every swarm and replica (default 0: each speed as `wbwarp fit --seed 0`)")
+    add_expected_cost_options(p)
     add_scheduler_option(p)
     common.add_output_options(p, "speeds")
     p.set_defaults(func=run)
@@ -96,19 +113,23 @@ def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
     resolve_cut_row(args.cut_row, grid.ny)
     return StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
                       common.options_from_args(args), args.objective, parse_band(args.band), args.device,
-                      args.cut_row), pso
+                      args.cut_row, replicas_from_args(args)), pso
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
     with path.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(COLUMNS)
+        from ..studies.speeds import EXPECTED_COLUMNS
+
+        w.writerow(COLUMNS + EXPECTED_COLUMNS)
         for r in rows:
-            w.writerow([r[c] if isinstance(r[c], (str, int)) else repr(float(r[c])) for c in COLUMNS])
+            w.writerow([r[c] if isinstance(r[c], (str, int)) else repr(float(r[c])) for c in COLUMNS + EXPECTED_COLUMNS])
 
 
 def format_table(rows: list[dict]) -> str:
     """The table as aligned text, for the terminal."""
+    if rows and rows[0].get("dynamics"):
+        return _format_expected(rows)
     head = (f"{'speed':>7} {'L0':>9} {'L0 mod nx':>9} {'b':>7} {'cost':>10} {'b=0 cost':>9} {'thesis':>9} "
             f"{'regime':>8} {'clamped':>8} {'amp meas':>8} {'amp model':>9} {'amp thesis':>10}")
     lines = [head + "   (cells, cells/mm, mm; amp thesis = the growth table, a model run)"]
@@ -116,6 +137,26 @@ def format_table(rows: list[dict]) -> str:
         lines.append(f"{r['speed']:>7} {r['L0']:9.2f} {r['L0_mod_nx']:9.2f} {r['b']:7.3f} {r['cost']:10.4g} "
                      f"{r['cost_pure_creep']:9.4g} {r['cost_thesis']:9.4g} {r['regime']:>8} {r['clamp_fraction']:8.2%} "
                      f"{r['amplitude_data_mm']:8.2f} {r['amplitude_model_mm']:9.2f} {r['amplitude_table_mm']:10.2f}")
+    return "\n".join(lines)
+
+
+def _format_expected(rows: list[dict]) -> str:
+    """The expected-cost study's table: fresh expected cost +- SE, region, thesis on the same replicas, amplitudes."""
+    def cost(mean: object, se: object) -> str:
+        return f"{mean:.4g} +- {se:.2g}" if isinstance(mean, float) else "-"
+
+    head = (f"{'speed':>7} {'dynamics':>8} {'L0':>9} {'b':>6} {'expected cost':>16} {'region L0':>15} {'region b':>11} "
+            f"{'thesis (same)':>16} {'amp meas':>8} {'amp model 10-50-90 %':>22}")
+    lines = [head + "   (cells, cells/mm, mm)"]
+    for r in rows:
+        region_l0 = f"{r['region_L0_lo']:.0f}-{r['region_L0_hi']:.0f}" if r["region_L0_lo"] != "" else "-"
+        region_b = f"{r['region_b_lo']:.1f}-{r['region_b_hi']:.1f}" if r["region_b_lo"] != "" else "-"
+        amp = (f"{r['amplitude_model_q10_mm']:.2f}-{r['amplitude_model_median_mm']:.2f}-"
+               f"{r['amplitude_model_q90_mm']:.2f}") if r["amplitude_model_median_mm"] != "" else "-"
+        lines.append(f"{r['speed']:>7} {r['dynamics']:>8} {r['L0']:9.2f} {r['b']:6.2f} "
+                     f"{cost(r['expected_cost'], r['expected_se']):>16} {region_l0:>15} {region_b:>11} "
+                     f"{cost(r['thesis_expected_cost'], r['thesis_expected_se']):>16} {r['amplitude_data_mm']:8.2f} "
+                     f"{amp:>22}")
     return "\n".join(lines)
 
 
@@ -127,7 +168,7 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
         options={k: v for k, v in vars(args).items() if k != "func"},
         speeds=[{**row, "initial": r.run.initial, "target": r.run.target, "cost_history": r.fit.cost_history,
                  "final_positions": r.fit.last_positions, "final_costs": r.fit.last_costs, "clamp": r.clamp,
-                 "thesis_costs": r.thesis_costs, **_global_details(r)}
+                 "thesis_costs": r.thesis_costs, "expected": r.expected, **_global_details(r)}
                 for row, r in zip(rows, result.results)],
         summary=summary(rows),
         fitted=list(setup.space.names),
@@ -139,8 +180,7 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
         model_options=setup.options.as_dict(),
         device=device_description(result.device),
         versions=common.versions(),
-        members_per_iteration=len(setup.runs) * (args.particles if result.method == "pso"
-                                                 else args.basins * args.refine_particles),
+        members_per_iteration=len(setup.runs) * args.particles if result.method == "pso" else 0,
         evaluations=result.evaluations,
         wall_s=result.wall_s,
         evaluations_per_s=result.evaluations / result.wall_s if result.wall_s > 0 else None,
@@ -182,6 +222,8 @@ def _run(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
 
     pso = parse_pso_options(args.pso)
     method = args.method or ("global" if setup.space.dims <= 2 else "pso")
+    if method == "global" and args.replicas > 1:
+        return _run_expected(args, setup)
     if args.scheduler is not None and method != "pso":
         raise InputError("--scheduler: runs the lockstep swarms of --method pso on a cluster; the global method "
                          "runs here (drop --scheduler, or add --method pso)")
@@ -219,6 +261,33 @@ def _run(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
         progress.set_postfix(stage=stage, refresh=False)
 
     result = run_global_study(setup, settings, args.seed, on_progress)
+    progress.close()
+    return result
+
+
+def _run_expected(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
+    """Every speed by the expected-cost protocol, one bar over every speed's stages."""
+    from ..studies.fitting import FitSetup
+    from ..studies.speeds import build_problems, run_expected_study
+
+    if args.scheduler is not None:
+        raise InputError("--scheduler: runs the lockstep swarms of --method pso --replicas 1 on a cluster; the "
+                         "expected-cost fits run here (drop --scheduler)")
+    settings = strategy_settings(args, setup.space.dims, args.replicas) if budget_given(args) else None
+    problem = build_problems(replace(setup, runs=setup.runs[:1]))[0]
+    budget = FitSetup(problem, setup.space, "global", settings, seed=args.seed, device=setup.device,
+                      regime=args.regime, fresh_replicas=args.fresh_replicas).budget()
+    per_speed = sum(budget.values())
+    progress = bar(len(setup.runs) * per_speed, "speeds (expected cost)", "run", quiet=args.quiet)
+    seen: dict[tuple[int, str], int] = {}
+
+    def on_progress(speed: int, stage: str, done: int, total: int) -> None:
+        now = round(budget.get(stage, total) * done / max(total, 1))
+        progress.update(max(0, now - seen.get((speed, stage), 0)))
+        seen[(speed, stage)] = max(now, seen.get((speed, stage), 0))
+        progress.set_postfix(speed=setup.runs[speed].name, stage=stage, refresh=False)
+
+    result = run_expected_study(setup, args.seed, args.fresh_replicas, args.regime, settings, on_progress)
     progress.close()
     return result
 

@@ -24,7 +24,8 @@ from ..params import PARAM_NAMES, parse_name_list
 from ..studies.protocols import HELDOUT_LAP, TRAIN_LAPS, default_variants
 from . import common
 from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, write_rows
-from .score import parse_band
+from ..fit.replicas import SEARCH_REPLICAS
+from .score import add_replica_options, parse_band, replicas_from_args
 
 if TYPE_CHECKING:
     from ..studies.validate import ValidateResult, ValidateSetup
@@ -35,8 +36,8 @@ COLUMNS = ("speed", "speed_ms", "model", "objective", *PARAM_COLUMNS, "train_cos
            *(f"train_{o}" for o in ALL_OBJECTIVES), *(f"heldout_{o}" for o in ALL_OBJECTIVES), "amplitude_data_mm",
            "amplitude_model_mm", "wavelength_data_mm", "wavelength_model_mm", "fit_source", "seed_spread",
            "neighbour_objective", "neighbour_train_median", "neighbour_heldout_median", "neighbour_heldout_q10",
-           "neighbour_heldout_q90")
-"""Columns of ``validate.csv``."""
+           "neighbour_heldout_q90", "heldout_expected_cost", "heldout_expected_se")
+"""Columns of ``validate.csv`` (the held-out expected cost is empty with ``--replicas 1``)."""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -63,6 +64,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
     f.add_argument("--bounds", default=None, help="NAME=lo:hi,... (default: those of wbwarp fit)")
     add_swarm_options(f, "per speed")
+    add_replica_options(p, SEARCH_REPLICAS)
     common.add_output_options(p, "validate")
     p.set_defaults(func=run)
 
@@ -87,7 +89,7 @@ def _setup(args: argparse.Namespace) -> ValidateSetup:
     setup = ValidateSetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, train, args.heldout_lap, variants,
                           objectives, bounds, fixed_params(args), common.options_from_args(args), parse_band(args.band),
                           args.device, args.cut_row, args.particles, args.iters, parse_pso_options(args.pso),
-                          int_list(args.seeds, "--seeds"))
+                          int_list(args.seeds, "--seeds"), replicas_from_args(args))
     for v in variants:
         setup.space(v)
     if args.particles < 1 or args.iters < 1:

@@ -10,7 +10,9 @@ The protocol (issue 18, MODEL.md's last section), for ``method="global"`` (the d
    landscape, basins, one swarm per basin;
 3. **fresh re-scoring**: the best point of every basin (its grid point and its swarm's best)
    on N fresh replicas from an independent seed; the answer is the lowest fresh expected
-   cost, and its **region** holds every candidate within two combined standard errors.
+   cost. Then the :data:`REGION_POINTS` final swarm positions nearest it are scored on the
+   same fresh replicas, and its **region** holds every candidate within two combined
+   standard errors of the best of all.
 
 ``method="pso"`` runs one swarm over the bounds instead (the first pass is the swarm's
 initial positions, one run each), then re-scores its best and the distinct final positions.
@@ -82,6 +84,9 @@ REGIMES = ("auto", "chaotic", "regular")
 METHODS = ("global", "pso")
 CANDIDATES_PER_PSO = 4
 """Distinct final positions of a plain PSO (besides its best) re-scored on fresh replicas."""
+
+REGION_POINTS = 8
+"""Final swarm positions nearest the fresh answer re-scored too: they map its region within its basin."""
 
 Progress = Callable[[str, int, int], None]
 """``on_progress(stage, done, total)`` in evaluations (runs) of that stage."""
@@ -168,12 +173,12 @@ class FitSetup:
         if self.method == "global":
             regular = self.search_settings(False).evaluations(self.space)
             chaotic = self.search_settings(True).evaluations(self.space)
-            candidates = 1 + 2 * self.search_settings(True).basins
+            candidates = 1 + 2 * self.search_settings(True).basins + REGION_POINTS
             out = {"first pass": regular["landscape"], "probe": self.probe_replicas if k > 1 and self.regime == "auto" else 0,
                    "landscape": chaotic["landscape"] * k if k > 1 else 0,
                    "refine": max(chaotic["refine"] * k, regular["refine"])}
         else:
-            candidates = 1 + CANDIDATES_PER_PSO
+            candidates = 1 + CANDIDATES_PER_PSO + REGION_POINTS
             out = {"first pass": self.particles, "probe": self.probe_replicas if k > 1 else 0,
                    "refine": self.particles * self.iters * k}
         out["fresh"] = candidates * (self.fresh_replicas if k > 1 else self.probe_replicas)
@@ -293,6 +298,21 @@ def _candidates_pso(result: FitResult) -> list[tuple[str, np.ndarray, float]]:
     return points
 
 
+def _nearest_final(search: FitResult, centre: dict[str, float], space: ParameterSpace,
+                   taken: list[tuple[str, np.ndarray, float]]) -> list[tuple[str, np.ndarray, float]]:
+    """Up to :data:`REGION_POINTS` final swarm positions nearest ``centre`` (in units of the bounds' span),
+    not already in ``taken``."""
+    pos = np.asarray(search.last_positions, dtype=np.float64)
+    if pos.size == 0:
+        return []
+    span = np.maximum(space.upper - space.lower, 1e-300)
+    c = np.array([centre[n] for n in space.names])
+    order = np.argsort(np.linalg.norm((pos - c) / span, axis=1), kind="stable")
+    found = distinct(taken + [(f"final particle {int(i)}", pos[i], float(search.last_costs[i])) for i in order],
+                     space)
+    return found[len(distinct(taken, space)):][:REGION_POINTS]
+
+
 def run_fit(setup: FitSetup, on_progress: Progress | None = None,
             on_iteration: Callable[[Any], None] | None = None) -> FitOutcome:
     """Fit ``setup.problem`` by the protocol of the module docstring.
@@ -347,6 +367,8 @@ def run_fit(setup: FitSetup, on_progress: Progress | None = None,
     if regime is None:
         regime = Regime("unknown", None, 0, 0.0, k, "interrupted before the regime probe")
     search_eval = Evaluator(problem, device=setup.device) if regime.chaotic else plain
+    if not regime.chaotic:
+        tell("landscape", 1, 1)  # the expected cost's landscape is not needed: the bar skips it
     search: FitResult | None = None
     if not interrupted:
         t0 = time.perf_counter()
@@ -402,7 +424,12 @@ def _finish(setup: FitSetup, outcome: FitOutcome, plain: Evaluator, tell: Progre
         points = points[:1]
         fresh = setup.probe().fresh(setup.probe_replicas, fresh_seed(setup.seed))
     outcome.candidates = rescore(plain, points, space, fresh)
-    tell("fresh", len(points) * fresh.count, len(points) * fresh.count)
+    tell("fresh", len(points) * fresh.count, setup.budget()["fresh"])
+    if outcome.regime.chaotic:
+        around = _nearest_final(outcome.search, best_candidate(outcome.candidates).position, space, points)
+        outcome.candidates += rescore(plain, around, space, fresh)
+        points = points + around
+    tell("fresh", setup.budget()["fresh"], setup.budget()["fresh"])
     _stage(outcome.stage_wall_s, outcome.stage_evaluations, "fresh", t0, len(points) * fresh.count)
     outcome.chosen = best_candidate(outcome.candidates)
     outcome.region = region(outcome.candidates, space.names)

@@ -42,6 +42,9 @@ class RobustFit:
     source: str
     evaluations: int
     interrupted: bool
+    expected: dict[str, Any] | None = None
+    """With a noisy replica ensemble: the answer's fresh expected cost (``ExpectedCost.as_dict``);
+    ``cost`` is then its mean, and ``seed_costs`` every seed's fresh mean."""
 
     @property
     def seed_spread(self) -> float:
@@ -126,6 +129,9 @@ def global_fits(evaluator: Evaluator, space: ParameterSpace, seeds: list[int], u
     (:func:`~wbwarp.fit.strategy.global_fit`, its settings on the evaluator's device), once
     per seed on the same landscape; each problem keeps its best seed. The pure-creep cost
     is scored as in :func:`fit_swarms` (b = 0 lies on the landscape's grid, so it never wins).
+    With a noisy replica ensemble (the expected cost) every seed's answer and pure creep are
+    re-scored on :data:`~wbwarp.fit.replicas.FRESH_REPLICAS` fresh replicas (a seed independent
+    of the search's), and the lowest fresh mean is kept: the best of several noisy means is biased low.
 
     Progress is told in ``units`` steps per seed, as for a PSO of ``units`` iterations.
     """
@@ -156,6 +162,8 @@ def global_fits(evaluator: Evaluator, space: ParameterSpace, seeds: list[int], u
         params = space.to_params(np.broadcast_to(creep, (len(evaluator.problems), space.dims)))
         costs = np.asarray(evaluator.costs(params, np.arange(len(evaluator.problems))), dtype=np.float64)
         creep_costs = [float(c) for c in costs]
+    if not evaluator.replicas.plain and not interrupted:
+        return _rescored(evaluator, space, seeds, results, creep)
     out = []
     for p in range(len(evaluator.problems)):
         runs = [r[p] for r in results]
@@ -168,4 +176,29 @@ def global_fits(evaluator: Evaluator, space: ParameterSpace, seeds: list[int], u
             position, cost, source = creep.copy(), creep_costs[p], "pure creep"
         out.append(RobustFit(position, cost, [r.result.best_cost for r in runs], creep_costs[p], source,
                              evaluations + (creep_costs[p] is not None), interrupted))
+    return out
+
+
+def _rescored(evaluator: Evaluator, space: ParameterSpace, seeds: list[int], results: list[list[Any]],
+              creep: np.ndarray | None) -> list[RobustFit]:
+    """Per problem: every seed's answer (and pure creep) on one fresh ensemble; the lowest fresh mean wins."""
+    from ..fit.replicas import FRESH_REPLICAS, ExpectedCost, fresh_seed
+
+    fresh = evaluator.replicas.fresh(FRESH_REPLICAS, fresh_seed(seeds[0]))
+    out = []
+    for p in range(len(evaluator.problems)):
+        runs = [r[p] for r in results]
+        points = [np.array([f.result.best[n] for n in space.names]) for f in runs]
+        labels = [f"global, seed {s}" for s in seeds[: len(runs)]]
+        if creep is not None:
+            points.append(creep.copy())
+            labels.append("pure creep")
+        costs = evaluator.replica_costs(space.to_params(np.stack(points)), p, fresh)
+        expected = [ExpectedCost.of(c, fresh) for c in costs]
+        k = min(range(len(points)), key=lambda i: expected[i].mean)
+        evaluations = sum(r.stage_evaluations["refine"] for r in runs) + runs[0].stage_evaluations["landscape"]
+        out.append(RobustFit(points[k], expected[k].mean, [e.mean for e in expected[: len(runs)]],
+                             expected[-1].mean if creep is not None else None, labels[k],
+                             evaluations * evaluator.replicas.count + len(points) * fresh.count, False,
+                             expected[k].as_dict()))
     return out

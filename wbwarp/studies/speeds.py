@@ -6,7 +6,12 @@ Each speed is one :class:`~wbwarp.fit.problem.Problem` of one
 :class:`~wbwarp.fit.evaluator.Evaluator`, each member starting from its own speed's
 initial surface and scored against its own target (the problem ``wbwarp fit`` builds).
 
-- ``global`` (:func:`run_global_study`, the default): the strategy of
+- ``expected`` (:func:`run_expected_study`, the default with replicas): per speed the fit
+  driver's protocol (:mod:`wbwarp.studies.fitting`: regime probe, expected cost over K
+  replicas, fresh re-scoring, region), then the answer and the thesis's sets scored on
+  one fresh ensemble per speed (paired), and the lap-``target`` amplitude distribution of
+  the model over that ensemble against the measured amplitude.
+- ``global`` (:func:`run_global_study`, with one replica): the strategy of
   :mod:`wbwarp.fit.strategy` per speed (its own landscape and basins); the refinement
   swarms of all speeds step in lockstep, one batch per iteration.
 - ``pso`` (:func:`run_study`): S swarms of P particles in lockstep
@@ -26,7 +31,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,11 +40,12 @@ from scipy.stats import spearmanr
 
 from ..errors import InputError
 from ..fit.clamp import clamp_report
-from ..fit.roughness import neighbourhood
 from ..fit.evaluator import Evaluator, Timings
 from ..fit.lockstep import run_lockstep_pso
 from ..fit.problem import Problem
 from ..fit.pso import FitResult, SwarmObjective
+from ..fit.replicas import FRESH_REPLICAS, ExpectedCost, Replicas, fresh_seed
+from ..fit.roughness import neighbourhood
 from ..fit.space import ParameterSpace
 from ..fit.strategy import GlobalFit, GlobalSettings, global_fit
 from ..fit.thesis import published_sets
@@ -112,6 +118,8 @@ class StudySetup:
     band: tuple[float, float] | None
     device: str
     cut_row: int | None
+    replicas: Replicas = field(default_factory=Replicas)
+    """The ensemble whose mean cost every speed's problem scores (default: one plain run)."""
 
 
 @dataclass(frozen=True)
@@ -144,6 +152,10 @@ class SpeedResult:
     thesis_costs: dict[str, float] = field(default_factory=dict)
     global_fit: GlobalFit | None = None
     neighbourhood: dict[str, Any] = field(default_factory=dict)
+    expected: dict[str, Any] = field(default_factory=dict)
+    """With replicas: ``fit`` (the fit driver's expected cost, region, regime), ``common``
+    (the answer and the thesis sets on one fresh ensemble: ExpectedCost dicts by label) and
+    ``amplitude_model_mm`` (median, q10, q90 of the model's amplitude over that ensemble)."""
 
 
 @dataclass(frozen=True)
@@ -173,7 +185,7 @@ def build_problems(setup: StudySetup) -> list[Problem]:
     grid = Grid(setup.nx, setup.ny, setup.dx_mm)
     return [Problem.from_lab(r.initial, [(r.target, setup.target_lap)], grid, start_lap=setup.start_lap,
                              objective=setup.objective, band=setup.band, options=setup.options, cut_row=setup.cut_row,
-                             name=r.name) for r in setup.runs]
+                             name=r.name, replicas=setup.replicas) for r in setup.runs]
 
 
 def _table_amplitudes(setup: StudySetup) -> list[float]:
@@ -216,6 +228,72 @@ def run_global_study(setup: StudySetup, settings: GlobalSettings, seed: int,
     found = global_fit(evaluator, setup.space, settings, seed, on_progress)
     wall = time.perf_counter() - t0
     return _finish(setup, problems, evaluator, [g.result for g in found], found, wall, "global")
+
+
+def run_expected_study(setup: StudySetup, seed: int, fresh_replicas: int = FRESH_REPLICAS,
+                       regime_choice: str = "auto", settings: GlobalSettings | None = None,
+                       on_progress: Callable[[int, str, int, int], None] | None = None) -> StudyResult:
+    """Fit every speed by the expected-cost protocol (:func:`wbwarp.studies.fitting.run_fit`,
+    the same as ``wbwarp fit`` on that speed alone with ``seed``), then evaluate the results.
+
+    ``setup.replicas``: the search ensemble; ``on_progress(speed, stage, done, total)`` is told
+    each speed's stages. Ctrl-C keeps the speeds finished.
+    """
+    from .fitting import FitSetup, run_fit
+
+    problems = build_problems(setup)
+    t0 = time.perf_counter()
+    outcomes = []
+    for s, problem in enumerate(problems):
+        fit_setup = FitSetup(problem, setup.space, "global", settings, seed=seed, device=setup.device,
+                             regime=regime_choice, fresh_replicas=fresh_replicas)
+        outcomes.append(run_fit(fit_setup, None if on_progress is None else
+                                (lambda stage, done, total, s=s: on_progress(s, stage, done, total))))
+        if outcomes[-1].interrupted:
+            break
+    wall = time.perf_counter() - t0
+    evaluator = Evaluator(problems, device=setup.device)
+    fits = [_as_answer(o) for o in outcomes]
+    fits += [FitResult(setup.space, np.full(setup.space.dims, np.nan), float("inf"), [], 0, 0.0, True,
+                       np.empty((0, setup.space.dims)), np.empty(0))] * (len(problems) - len(outcomes))
+    result = _finish(setup, problems, evaluator, fits, [o.found for o in outcomes] + [None] * (len(problems) - len(outcomes)),
+                     wall, "expected")
+    common = setup.replicas.fresh(fresh_replicas, fresh_seed(seed))
+    for s, (r, o) in enumerate(zip(result.results, outcomes)):
+        if o.chosen is None:
+            continue
+        r.expected.update(_expected_details(setup, evaluator, s, o, common))
+    evaluations = sum(o.evaluations for o in outcomes)
+    return replace(result, evaluations=evaluations, interrupted=result.interrupted or any(o.interrupted for o in outcomes))
+
+
+def _as_answer(outcome: Any) -> FitResult:
+    """The fit driver's answer as a FitResult: the chosen point and the search's cost there."""
+    search = outcome.search
+    if outcome.chosen is None:
+        return search
+    pos = np.array([outcome.chosen.position[n] for n in search.space.names])
+    return replace(search, best_position=pos, best_cost=outcome.chosen.search_cost)
+
+
+def _expected_details(setup: StudySetup, evaluator: Evaluator, s: int, outcome: Any, common: Replicas) -> dict:
+    """The answer and the thesis sets on the ``common`` fresh ensemble, and the model's amplitude spread there."""
+    labels = ["fit", *published_sets(setup.runs[s].name)]
+    sets = published_sets(setup.runs[s].name)
+    base = {**setup.space.fixed, **outcome.best}
+    points = [base] + [{**base, "L0": v["L0"], "b": v["b"], "c": 0.0} for v in sets.values()]
+    params = ModelParams.broadcast(len(points), **{n: np.array([p[n] for p in points]) for n in PARAM_NAMES})
+    profiles = evaluator.replica_profiles(params, s, common)
+    flat = {lap: z.reshape(-1, z.shape[-1]) for lap, z in profiles.items()}
+    costs = evaluator.score(flat, s).reshape(len(points), common.count)
+    metric = growth_table_metric(setup.runs[s].name)
+    amps = np.array([metric(z, setup.dx_mm) for z in profiles[setup.target_lap][0]])
+    return {"fit": {"expected_cost": outcome.expected.as_dict(), "single_run_cost": outcome.single_run_cost,
+                    "region": outcome.region, "regime": outcome.regime.as_dict(),
+                    "candidates": [c.as_dict() for c in outcome.candidates]},
+            "common": {k: ExpectedCost.of(c, common).as_dict() for k, c in zip(labels, costs)},
+            "amplitude_model_mm": {"median": float(np.nanmedian(amps)), "q10": float(np.nanquantile(amps, 0.1)),
+                                   "q90": float(np.nanquantile(amps, 0.9))}}
 
 
 def _finish(setup: StudySetup, problems: list[Problem], evaluator: Evaluator, fits: list[FitResult],
@@ -274,9 +352,40 @@ def result_rows(result: StudyResult, nx: int) -> list[dict[str, Any]]:
                      "cost_thesis": min(r.thesis_costs.values()) if r.thesis_costs else float("nan"),
                      "best_basin": "" if g is None else (g.best_basin or ""),
                      **{f"cost_neighbours_{k}": r.neighbourhood.get(k, float("nan")) for k in ("median", "q10", "q90")},
-                     **{f"conf5_{n}_{end}": (float("nan") if conf is None else conf["ranges"][n][k])
-                        for n in ("L0", "b") for k, end in ((0, "lo"), (1, "hi"))}})
+                     **{f"conf5_{n}_{end}": (float("nan") if conf is None or result.method == "expected"
+                                            else conf["ranges"][n][k])
+                        for n in ("L0", "b") for k, end in ((0, "lo"), (1, "hi"))},
+                     **_expected_columns(r)})
     return rows
+
+
+EXPECTED_COLUMNS = ("dynamics", "expected_cost", "expected_se", "expected_sd", "expected_q10", "expected_q90",
+                    "single_run_cost", "region_L0_lo", "region_L0_hi", "region_b_lo", "region_b_hi",
+                    "region_candidates", "thesis_expected_cost", "thesis_expected_se", "amplitude_model_median_mm",
+                    "amplitude_model_q10_mm", "amplitude_model_q90_mm")
+"""The columns of an expected-cost study (empty without replicas): the fit's fresh expected cost,
+region and regime (``dynamics``: chaotic or regular), the best thesis set on the same fresh ensemble,
+and the model's amplitude distribution there."""
+
+
+def _expected_columns(r: SpeedResult) -> dict[str, Any]:
+    e = r.expected
+    if not e:
+        return dict.fromkeys(EXPECTED_COLUMNS, "")
+    fit, common = e["fit"], e["common"]
+    thesis = [v for k, v in common.items() if k != "fit"]
+    best_thesis = min(thesis, key=lambda v: v["mean"]) if thesis else None
+    reg = fit["region"]["ranges"]
+    out = {"dynamics": fit["regime"]["name"], "expected_cost": common["fit"]["mean"], "expected_se": common["fit"]["se"],
+           "expected_sd": common["fit"]["sd"], "expected_q10": common["fit"]["q10"], "expected_q90": common["fit"]["q90"],
+           "single_run_cost": fit["single_run_cost"], "region_candidates": fit["region"]["candidates"],
+           "thesis_expected_cost": "" if best_thesis is None else best_thesis["mean"],
+           "thesis_expected_se": "" if best_thesis is None else best_thesis["se"],
+           **{f"amplitude_model_{k}_mm": v for k, v in e["amplitude_model_mm"].items()}}
+    for n in ("L0", "b"):
+        lo, hi = reg.get(n, ("", ""))
+        out[f"region_{n}_lo"], out[f"region_{n}_hi"] = lo, hi
+    return out
 
 
 def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:

@@ -44,6 +44,7 @@ from ..fit.evaluator import Evaluator
 from ..fit.problem import Problem
 from ..fit.roughness import neighbour_values
 from ..fit.pso import SwarmObjective
+from ..fit.replicas import FRESH_REPLICAS, ExpectedCost, Replicas, fresh_seed
 from ..fit.space import ParameterSpace
 from ..fit.thesis import published_sets
 from ..grid import Grid
@@ -130,6 +131,8 @@ class ValidateSetup:
     iters: int
     pso: dict[str, float]
     seeds: list[int]
+    replicas: Replicas = field(default_factory=Replicas)
+    """The ensemble whose mean cost the fits minimise (default: one plain run)."""
 
     def space(self, variant: tuple[str, ...]) -> ParameterSpace:
         """The fitted space of one variant: its names within the bounds, the rest at ``fixed``."""
@@ -171,7 +174,7 @@ def problems(setup: ValidateSetup, objective: str, laps: tuple[int, ...]) -> lis
     return [Problem.from_lab(r.initial, [(r.train.get(lap, r.heldout), lap) for lap in laps], grid,
                              start_lap=setup.start_lap, objective=objective,
                              band=setup.band if objective in BAND_OBJECTIVES else None, options=setup.options,
-                             cut_row=setup.cut_row, name=r.name) for r in setup.runs]
+                             cut_row=setup.cut_row, name=r.name, replicas=setup.replicas) for r in setup.runs]
 
 
 def fit_all(setup: ValidateSetup, on_iteration: Callable[[int, list[float]], None] | None = None
@@ -279,8 +282,33 @@ def run_validate(setup: ValidateSetup, on_iteration: Callable[[int, list[float]]
                 "pure_creep_train_cost": fit.pure_creep_cost if fit else None,
                 "candidate": j, **spread[j],
             })
+    if not setup.replicas.plain and not interrupted:
+        expected = _heldout_expected(setup, cands)
+        for row in rows:
+            e = expected[(row["speed"], row["candidate"])]
+            row["heldout_expected_cost"], row["heldout_expected_se"] = e.mean, e.se
     evaluations = sum(f.evaluations for e in entries for f in e.fits)
     return ValidateResult(entries, rows, measured, np.stack(predicted), interrupted, evaluations)
+
+
+def _heldout_expected(setup: ValidateSetup, cands: list[list[tuple[str, str, dict[str, float]]]]
+                      ) -> dict[tuple[str, int], ExpectedCost]:
+    """Every candidate's expected held-out cost (its training objective; ``direct`` for thesis and
+    pure creep) on one fresh ensemble of :data:`~wbwarp.fit.replicas.FRESH_REPLICAS` replicas."""
+    fresh = setup.replicas.fresh(FRESH_REPLICAS, fresh_seed(setup.seeds[0]))
+    groups: dict[str, list[tuple[int, int, dict[str, float]]]] = {}
+    for s, cand in enumerate(cands):
+        for j, (_, objective, params) in enumerate(cand):
+            groups.setdefault(objective or "direct", []).append((s, j, params))
+    out: dict[tuple[str, int], ExpectedCost] = {}
+    for objective, items in groups.items():
+        evaluator = Evaluator(problems(setup, objective, (setup.heldout_lap,)), device=setup.device)
+        params = ModelParams.broadcast(len(items), **{n: np.array([p[n] for _, _, p in items])
+                                                       for n in ("L0", "b", "D", "Q", "c")})
+        costs = evaluator.replica_costs(params, np.array([s for s, _, _ in items]), fresh)
+        for (s, j, _), c in zip(items, costs):
+            out[(setup.runs[s].name, j)] = ExpectedCost.of(c, fresh)
+    return out
 
 
 def _neighbours(params: dict[str, float], speed: int, candidate: int) -> list[dict[str, float]]:
