@@ -218,7 +218,7 @@ def test_speeds_on_a_local_cluster_equal_the_serial_study(lab_dir: Path, tmp_pat
                                                          monkeypatch: pytest.MonkeyPatch) -> None:
     """``--scheduler local``: a cluster of one worker per core (2 here) started and closed by the command."""
     monkeypatch.setenv("PYTHONPATH", _env()["PYTHONPATH"])
-    argv = ["speeds", str(lab_dir), "--speeds", "1.03,1.29,2.08", "--method", "pso", "--particles", "3", "--iters", "3",
+    argv = ["speeds", "--replicas", "1", str(lab_dir), "--speeds", "1.03,1.29,2.08", "--method", "pso", "--particles", "3", "--iters", "3",
             "--nx", "600", "--device", "cpu", "--quiet"]
     assert main([*argv, "--out", str(tmp_path / "serial")]) == 0
     assert main([*argv, "--out", str(tmp_path / "dask"), "--scheduler", "local"]) == 0
@@ -238,7 +238,7 @@ def test_worker_device_pins_gpu_studies_only(monkeypatch: pytest.MonkeyPatch) ->
 @pytest.mark.slow
 def test_landscape_on_two_workers_equals_the_serial_landscape(cluster: str, lab_dir: Path, tmp_path: Path) -> None:
     d = lab_dir / "2.08ms"
-    argv = ["landscape", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--nx", "512",
+    argv = ["landscape", "--replicas", "1", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--nx", "512",
             "--x", "L0=-100:700:9", "--y", "b=0:60:4", "--chunk", "5", "--device", "cpu", "--quiet"]
     assert main([*argv, "--out", str(tmp_path / "serial")]) == 0
     assert main([*argv, "--out", str(tmp_path / "dask"), "--scheduler", cluster]) == 0
@@ -249,7 +249,7 @@ def test_landscape_on_two_workers_equals_the_serial_landscape(cluster: str, lab_
 
 
 def test_speeds_global_method_refuses_a_scheduler(lab_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    argv = ["speeds", str(lab_dir), "--speeds", "1.03", "--nx", "600", "--device", "cpu", "--quiet",
+    argv = ["speeds", "--replicas", "1", str(lab_dir), "--speeds", "1.03", "--nx", "600", "--device", "cpu", "--quiet",
             "--scheduler", "local", "--out", str(tmp_path / "o")]
     assert main(argv) == 2
     err = capsys.readouterr().err

@@ -131,7 +131,7 @@ def test_fit_on_lab_data_is_no_worse_than_the_thesis(lab_dir: Path, tmp_path: Pa
     """64 particles x 100 iterations, direct, cellbedform float64 on 4450 x 1: the thesis's
     best cost was 139.54 with 10 x 100 (on 4450 x 40, the same numbers)."""
     out = tmp_path / "fit"
-    argv = ["fit", *thesis_args(lab_dir), "--method", "pso", "--particles", "64", "--iters", "100", "--seed", "0",
+    argv = ["fit", "--replicas", "1", *thesis_args(lab_dir), "--method", "pso", "--particles", "64", "--iters", "100", "--seed", "0",
             "--bounds", "L0=0:4450,b=0:100", "--out", str(out), "--quiet"]
     assert main(argv) == 0
     fit = json.loads((out / "fit.json").read_text())
@@ -176,7 +176,7 @@ def test_mismatched_grids_are_refused(device: str) -> None:
 ])
 def test_bad_fit_options(extra: list[str], expected: str, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / "o"
-    code = main(["fit", "--nx", "64", "--steps", "5", "--iters", "2", "--quiet", "--device", "cpu", "--out", str(out), *extra])
+    code = main(["fit", "--replicas", "1", "--nx", "64", "--steps", "5", "--iters", "2", "--quiet", "--device", "cpu", "--out", str(out), *extra])
     err = capsys.readouterr().err.strip()
     assert code == 2 and expected in err and "\n" not in err
     assert not out.exists()
@@ -204,7 +204,7 @@ def test_same_seed_same_fit_in_separate_processes(tmp_path: Path) -> None:
 def test_synthetic_case_keeps_given_fixed_values(tmp_path: Path) -> None:
     """--L0 0 is a value, not 'unset': the synthetic measurement and the fit both use it."""
     out = tmp_path / "f"
-    assert main(["fit", "--fit", "b", "--L0", "0", "--nx", "64", "--steps", "5", "--iters", "2", "--particles", "3",
+    assert main(["fit", "--replicas", "1", "--fit", "b", "--L0", "0", "--nx", "64", "--steps", "5", "--iters", "2", "--particles", "3",
                  "--quiet", "--device", "cpu", "--out", str(out)]) == 0
     fit = json.loads((out / "fit.json").read_text())
     assert fit["known"]["L0"] == 0.0 and fit["fixed"]["L0"] == 0.0 and fit["best"]["L0"] == 0.0

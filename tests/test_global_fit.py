@@ -145,7 +145,7 @@ def test_basins_and_confidence_region() -> None:
 def test_landscape_cli(lab_dir: Path, tmp_path: Path) -> None:
     d = lab_dir / "2.08ms"
     out = tmp_path / "ls"
-    assert main(["landscape", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80",
+    assert main(["landscape", "--replicas", "1", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80",
                  "--x", "L0=4700:4900:5", "--y", "b=40:60:3", "--device", "cpu", "--quiet", "--chunk", "4",
                  "--out", str(out), "--rrd", str(tmp_path / "ls.rrd")]) == 0
     costs = np.load(out / "landscape.npy")
@@ -201,14 +201,15 @@ def test_fit_help_states_the_default_bounds(capsys: pytest.CaptureFixture) -> No
 def test_fit_default_is_global_and_says_so(lab_dir: Path, tmp_path: Path) -> None:
     d = lab_dir / "1.29ms"
     out = tmp_path / "f"
-    assert main(["fit", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--nx", "1500",
+    assert main(["fit", "--replicas", "1", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--nx", "1500",
                  "--coarse", "9x5", "--basins", "2", "--refine-particles", "4", "--refine-iters", "3",
                  "--device", "cpu", "--quiet", "--out", str(out)]) == 0
     fit = json.loads((out / "fit.json").read_text())
     assert fit["method"] == "global"
     stages = {s["stage"]: s for s in fit["stages"]}
     assert stages["landscape"]["evaluations"] == 45 and stages["refine"]["evaluations"] == 2 * 4 * 3
-    assert fit["n_evaluations"] == 45 + 24
+    assert stages["fresh"]["evaluations"] == 8  # one replica: the answer on the probe's 8 fresh replicas
+    assert fit["n_evaluations"] == 45 + 24 + 8 and fit["regime"]["name"] == "plain"
     assert fit["best_cost"] <= stages["landscape"]["best_cost"]
     assert fit["bounds"]["L0"] == [-375.0, 2400.0]
     assert set(fit["clamp"]) >= {"clamp_fraction", "clamp_fraction_L0_mod_nx", "L0_mod_nx_equivalent"}

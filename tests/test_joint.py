@@ -107,7 +107,7 @@ def test_joint_cli_refuses_two_speeds_and_unknown_laws(lab_dir: Path, tmp_path: 
 
 def test_joint_cli_writes_its_record(lab_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "j"
-    assert main(["joint", str(lab_dir), "--speeds", "0.78,1.03,1.29", "--shared", "b", "--laws", "linear", "--nx",
+    assert main(["joint", "--replicas", "1", str(lab_dir), "--speeds", "0.78,1.03,1.29", "--shared", "b", "--laws", "linear", "--nx",
                  str(NX), "--particles", "2", "--iters", "1", "--seeds", "0", "--device", "cpu", "--quiet",
                  "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["joint.csv", "joint.json", "models.csv", "profiles.npz",

@@ -40,7 +40,7 @@ def test_simulate_recording_logs_measured_profiles_beside(lab_dir: Path, tmp_pat
 
 def test_fit_recording_has_iterations_and_best_run(tmp_path: Path) -> None:
     rrd = tmp_path / "fit.rrd"
-    argv = ["fit", "--iters", "6", "--particles", "5", "--nx", "128", "--steps", "20", "--out", str(tmp_path / "f"),
+    argv = ["fit", "--replicas", "1", "--iters", "6", "--particles", "5", "--nx", "128", "--steps", "20", "--out", str(tmp_path / "f"),
             "--rrd", str(rrd), "--quiet", "--device", "cpu"]
     assert main(argv) == 0
     fit = json.loads((tmp_path / "f" / "fit.json").read_text())

@@ -87,7 +87,7 @@ def test_rerun_simulate_gives_the_same_bits(tmp_path: Path, monkeypatch: pytest.
 
 
 def test_rerun_fit_gives_the_same_fit(tmp_path: Path) -> None:
-    args = ["fit", "--nx", "64", "--steps", "5", "--iters", "3", "--particles", "4", "--seed", "2", "--quiet"]
+    args = ["fit", "--replicas", "1", "--nx", "64", "--steps", "5", "--iters", "3", "--particles", "4", "--seed", "2", "--quiet"]
     assert main([*args, "--out", str(tmp_path / "fit")]) == 0
     assert main(["rerun", str(tmp_path / "fit"), "--out", str(tmp_path / "again"), "--quiet"]) == 0
     a, b = load_record(tmp_path / "fit"), load_record(tmp_path / "again")
@@ -111,7 +111,7 @@ def test_rerun_refuses_a_record_without_invocation(tmp_path: Path, capsys: pytes
 
 
 def test_rerun_speeds_gives_the_same_table(lab_dir: Path, tmp_path: Path) -> None:
-    args = ["speeds", str(lab_dir), "--speeds", "1.03,2.08", "--particles", "3", "--iters", "2", "--nx", "1000",
+    args = ["speeds", "--replicas", "1", str(lab_dir), "--speeds", "1.03,2.08", "--particles", "3", "--iters", "2", "--nx", "1000",
             "--device", "cpu", "--quiet"]
     assert main([*args, "--out", str(tmp_path / "sp")]) == 0
     assert main(["rerun", str(tmp_path / "sp"), "--out", str(tmp_path / "sp2"), "--quiet"]) == 0

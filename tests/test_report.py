@@ -45,7 +45,7 @@ def outputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     base = tmp_path_factory.mktemp("outputs")
     small = ["--nx", "256", "--device", "cpu", "--quiet"]
     assert main(["simulate", *small, "--ny", "4", "--steps", "30", "--out", str(base / "simulate")]) == 0
-    assert main(["fit", *small, "--steps", "20", "--iters", "2", "--particles", "3", "--out", str(base / "fit")]) == 0
+    assert main(["fit", "--replicas", "1", *small, "--steps", "20", "--iters", "2", "--particles", "3", "--out", str(base / "fit")]) == 0
     assert main(["sweep", *small, "--ny", "1", "--steps", "30", "--vary", "L0=20:50:4", "--vary", "b=2:6:3",
                  "--out", str(base / "sweep")]) == 0
     return base
@@ -59,7 +59,7 @@ def lab_outputs(lab_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path
                  "--out", str(base / "simulate")]) == 0
     lab = ["--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--nx", "1000", "--device", "cpu",
            "--quiet"]
-    assert main(["fit", *lab, "--iters", "2", "--particles", "3", "--out", str(base / "fit")]) == 0
+    assert main(["fit", "--replicas", "1", *lab, "--iters", "2", "--particles", "3", "--out", str(base / "fit")]) == 0
     assert main(["sweep", *lab, "--vary", "L0=100:900:3", "--out", str(base / "sweep")]) == 0
     return base
 

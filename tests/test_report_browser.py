@@ -78,9 +78,9 @@ def probe(browser: str, page: Path, work: Path) -> dict:
 def reports(lab_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     base = tmp_path_factory.mktemp("browser")
     small = ["--nx", "400", "--particles", "2", "--iters", "1", "--seeds", "0", "--device", "cpu", "--quiet"]
-    assert main(["validate", str(lab_dir), "--speeds", "0.78,2.08", "--objectives", "direct,logpsd", "--fit", "L0,b",
+    assert main(["validate", "--replicas", "1", str(lab_dir), "--speeds", "0.78,2.08", "--objectives", "direct,logpsd", "--fit", "L0,b",
                  *small, "--out", str(base / "validate")]) == 0
-    assert main(["joint", str(lab_dir), "--speeds", "0.78,1.29,2.08", "--shared", "b", *small,
+    assert main(["joint", "--replicas", "1", str(lab_dir), "--speeds", "0.78,1.29,2.08", "--shared", "b", *small,
                  "--out", str(base / "joint")]) == 0
     for kind in ("validate", "joint"):
         assert main(["report", str(base / kind), "--device", "cpu"]) == 0

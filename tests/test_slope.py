@@ -128,7 +128,7 @@ def test_score_fit_sweep_speeds_take_c(lab_dir, tmp_path, capsys) -> None:
         costs.append(json.loads(capsys.readouterr().out)["cost"])
     assert costs[0] == pytest.approx(139.536, rel=1e-3) and costs[1] != costs[0]
     out = tmp_path / "f"
-    assert main(["fit", *lab, "--fit", "L0,b,c", "--method", "pso", "--particles", "3", "--iters", "1", "--out", str(out), "--quiet"]) == 0
+    assert main(["fit", "--replicas", "1", *lab, "--fit", "L0,b,c", "--method", "pso", "--particles", "3", "--iters", "1", "--out", str(out), "--quiet"]) == 0
     best = json.loads((out / "fit.json").read_text())["best"]
     assert -4450 <= best["c"] <= 4450 and best["c"] != 0
     out = tmp_path / "w"
@@ -138,7 +138,7 @@ def test_score_fit_sweep_speeds_take_c(lab_dir, tmp_path, capsys) -> None:
     assert [float(r["c"]) for r in rows] == [-100.0, 0.0, 100.0]
     assert float(rows[1]["cost"]) == pytest.approx(costs[0], rel=1e-12)
     out = tmp_path / "sp"
-    assert main(["speeds", str(lab_dir), "--speeds", "2.08", "--fit", "L0,c", "--method", "pso", "--particles", "2",
+    assert main(["speeds", "--replicas", "1", str(lab_dir), "--speeds", "2.08", "--fit", "L0,c", "--method", "pso", "--particles", "2",
                  "--iters", "1",
                  "--device", "cpu", "--quiet", "--out", str(out)]) == 0
     with (out / "speeds.csv").open(newline="") as f:

@@ -87,7 +87,7 @@ def test_discover_refuses_missing_runs(lab_dir: Path, tmp_path: Path) -> None:
 
 def test_cli_writes_table_json_and_plot(lab_dir: Path, tmp_path: Path, main, capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / "sp"
-    assert main(["speeds", str(lab_dir), "--speeds", "1.03,1.29", "--method", "pso", "--particles", "3", "--iters", "2",
+    assert main(["speeds", "--replicas", "1", str(lab_dir), "--speeds", "1.03,1.29", "--method", "pso", "--particles", "3", "--iters", "2",
                  "--nx", str(NX),
                  "--device", "cpu", "--quiet", "--out", str(out)]) == 0
     said = capsys.readouterr().out
@@ -132,7 +132,7 @@ def test_cli_interrupted_keeps_the_iterations_done(lab_dir: Path, tmp_path: Path
 
     monkeypatch.setattr(SwarmObjective, "__call__", interrupt_second)
     out = tmp_path / "sp"
-    assert main(["speeds", str(lab_dir), "--speeds", "1.29,2.08", "--method", "pso", "--particles", "2", "--iters", "5",
+    assert main(["speeds", "--replicas", "1", str(lab_dir), "--speeds", "1.29,2.08", "--method", "pso", "--particles", "2", "--iters", "5",
                  "--nx", str(NX),
                  "--device", "cpu", "--quiet", "--out", str(out)]) == 130
     record = json.loads((out / "speeds.json").read_text())
@@ -144,7 +144,7 @@ def test_cli_global_method_beats_pure_creep_and_labels_amplitudes(lab_dir: Path,
     """The default (global) method: its landscape includes b = 0, so no speed ends worse than
     pure creep; the record names which amplitude is measured and which is a model's."""
     out = tmp_path / "sp"
-    assert main(["speeds", str(lab_dir), "--speeds", "0.52,2.08", "--nx", str(NX), "--coarse", "5x3", "--basins", "1",
+    assert main(["speeds", "--replicas", "1", str(lab_dir), "--speeds", "0.52,2.08", "--nx", str(NX), "--coarse", "5x3", "--basins", "1",
                  "--refine-particles", "2", "--refine-iters", "2", "--device", "cpu", "--quiet", "--out", str(out)]) == 0
     with (out / "speeds.csv").open(newline="") as f:
         table = list(csv.DictReader(f))

@@ -127,7 +127,7 @@ def test_fit_swarms_keeps_the_best_seed_and_falls_back_to_pure_creep() -> None:
 def test_validate_cli_writes_the_folder_and_refuses_bad_laps(lab_dir: Path, tmp_path: Path,
                                                              capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / "v"
-    assert main(["validate", str(lab_dir), "--speeds", "0.78", "--nx", str(NX), "--particles", "2", "--iters", "1",
+    assert main(["validate", "--replicas", "1", str(lab_dir), "--speeds", "0.78", "--nx", str(NX), "--particles", "2", "--iters", "1",
                  "--seeds", "0", "--objectives", "band", "--bounds", "L0=-100:400,b=0:60", "--device", "cpu",
                  "--quiet", "--out", str(out)]) == 0
     assert "held-out lap cost (band)" in capsys.readouterr().out

@@ -231,30 +231,6 @@ def _progress(setup: FitSetup, recorder, args: argparse.Namespace):
     return on_progress, on_iteration
 
 
-def _stages(outcome: FitOutcome) -> list[dict]:
-    """What ran, stage by stage: runs (evaluations) and wall seconds (the record's ``stages``)."""
-    walls, evals = outcome.stage_wall_s, outcome.stage_evaluations
-    out = [{"stage": s, "evaluations": evals.get(s, 0), "wall_s": walls.get(s, 0.0)} for s in ("first pass", "probe")
-           if s in evals]
-    found = outcome.found
-    if found is None:
-        out.append({"stage": "pso", "evaluations": evals.get("refine", 0), "wall_s": walls.get("refine", 0.0)})
-    else:
-        out += [
-            {"stage": "landscape", "evaluations": evals.get("landscape", 0), "wall_s": walls.get("landscape", 0.0),
-             "replicas": outcome.evaluator.replicas.count, "best_cost": float(np.nanmin(found.landscape.costs)),
-             "basins": [{"rank": b.rank, **b.position, "cost": b.cost} for b in found.basins]},
-            {"stage": "refine", "evaluations": evals.get("refine", 0), "wall_s": walls.get("refine", 0.0),
-             "swarms": [{"basin": b.rank, "best_cost": f.best_cost, "best": f.best, "bounds": {
-                 n: [float(lo), float(hi)] for n, lo, hi in zip(f.space.names, f.space.lower, f.space.upper)}}
-                 for b, f in zip(found.basins, found.refinements)],
-             "best_basin": found.best_basin}]
-    if "fresh" in evals:
-        out.append({"stage": "fresh", "evaluations": evals["fresh"], "wall_s": walls["fresh"],
-                    "candidates": len(outcome.candidates)})
-    return out
-
-
 def _setup(args: argparse.Namespace) -> tuple[FitSetup, bool]:
     """The options as a :class:`~wbwarp.studies.fitting.FitSetup` (and whether it is the synthetic self-check)."""
     from ..fit.pso import parse_pso_options
@@ -287,42 +263,11 @@ def _setup(args: argparse.Namespace) -> tuple[FitSetup, bool]:
                     args.device, args.regime, args.fresh_replicas, known=known), synthetic
 
 
-def _record(setup: FitSetup, outcome: FitOutcome, args: argparse.Namespace, synthetic: bool) -> FitRecord:
-    """``fit.json`` of an outcome."""
-    from ..device import device_description
-
-    problem, space, result, ev = setup.problem, setup.space, outcome.search, outcome.evaluator
-    fitted = outcome.fitted
-    best = outcome.best if fitted else None
-    chosen = outcome.chosen
-    settings = setup.search_settings(outcome.regime.chaotic) if setup.method == "global" else None
-    return FitRecord(
-        interrupted=outcome.interrupted, synthetic=synthetic, known=setup.known, self_check=outcome.self_check,
-        best=best, best_cost=(chosen.search_cost if chosen is not None else result.best_cost) if fitted else None,
-        L0_mod_nx=float(np.mod(best["L0"], problem.grid.nx)) if best else None,
-        cost_history=result.cost_history, iterations_done=len(result.cost_history), n_evaluations=outcome.evaluations,
-        wall_s=outcome.wall_s,
-        evaluations_per_s=outcome.evaluations / outcome.wall_s if outcome.wall_s > 0 else None,
-        timings_s={"simulate": ev.timings.simulate_s, "transfer": ev.timings.transfer_s,
-                   "objective": ev.timings.objective_s, **{f"stage {k}": v for k, v in outcome.stage_wall_s.items()}},
-        fitted=list(space.names),
-        bounds={n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
-        fixed=space.fixed, pso=setup.pso, particles=setup.particles, iters=setup.iters, objective=args.objective,
-        band=args.band, steps=problem.steps, start_lap=problem.start_lap, start_lap_source=problem.start_lap_source,
-        targets=[{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
-        initial=problem.initial_source,
-        initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
-        grid=vars(problem.grid), options=problem.options.as_dict(), seed=setup.seed, cut_row=int(problem.cut_row),
-        rrd=common.recording_path(args), device=device_description(ev.device_used), versions=common.versions(),
-        final_positions=result.last_positions, final_costs=result.last_costs, invocation=invocation(args, "fit"),
-        method=setup.method, stages=_stages(outcome), clamp=outcome.clamp, neighbourhood=outcome.neighbourhood,
-        strategy=None if settings is None else {**vars(settings), "coarse": list(settings.counts(space))},
-        replicas={**setup.search_replicas.as_dict(), "search": outcome.regime.search_replicas,
-                  "fresh": setup.fresh().as_dict() if outcome.regime.chaotic else None},
-        regime=outcome.regime.as_dict(), expected_cost=None if chosen is None else chosen.expected.as_dict(),
-        single_run_cost=outcome.single_run_cost, region=outcome.region,
-        candidates=[c.as_dict() for c in outcome.candidates],
-    )
+def _record(outcome: FitOutcome, args: argparse.Namespace, synthetic: bool) -> FitRecord:
+    """``fit.json`` of an outcome, with what only the command line knows."""
+    return outcome.record(band=args.band, invocation=invocation(args, "fit"), rrd=common.recording_path(args),
+                          initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
+                          synthetic=synthetic, versions=common.versions())
 
 
 def _done_lines(setup: FitSetup, outcome: FitOutcome, shown: str, rrd: str | None) -> list[str]:
@@ -362,7 +307,7 @@ def run(args: argparse.Namespace) -> int:
         recorder = common.open_recorder(args, setup.problem.grid.dx_mm, setup.problem.start_lap, dest, rrd_claim)
         with recorder or contextlib.nullcontext():
             outcome = run_fit(setup, *_progress(setup, recorder, args))
-            write_record(tmp / FitRecord.FILE, _record(setup, outcome, args, synthetic).to_dict())
+            write_record(tmp / FitRecord.FILE, _record(outcome, args, synthetic).to_dict())
             dest.keep()  # from here an interruption still publishes fit.json
             if outcome.fitted:
                 try:

@@ -3,7 +3,10 @@
 - :class:`Problem` (:mod:`wbwarp.fit.problem`): initial surface, targets, objective, model;
 - :class:`Evaluator` (:mod:`wbwarp.fit.evaluator`): a batch of parameters -> profiles, costs;
 - :class:`ParameterSpace` (:mod:`wbwarp.fit.space`): fitted names, bounds, fixed values;
-- :func:`run_pso` and :class:`SwarmObjective` (:mod:`wbwarp.fit.pso`): pyswarms over an evaluator.
+- :func:`run_pso` and :class:`SwarmObjective` (:mod:`wbwarp.fit.pso`): pyswarms over an evaluator;
+- :class:`Replicas` and :class:`ExpectedCost` (:mod:`wbwarp.fit.replicas`): the expected cost of a chaotic model.
+
+The fit driver (the protocol of ``wbwarp fit``) is :func:`wbwarp.studies.fitting.run_fit`.
 
 Names are imported on first use, so ``import wbwarp.fit`` loads neither warp nor pyswarms.
 """
@@ -18,6 +21,7 @@ _HOMES = {
     "Evaluator": "evaluator", "Evaluation": "evaluator", "Timings": "evaluator",
     "ParameterSpace": "space",
     "FitResult": "pso", "SwarmObjective": "pso", "run_pso": "pso",
+    "Replicas": "replicas", "ExpectedCost": "replicas",
 }
 
 __all__ = sorted(_HOMES)

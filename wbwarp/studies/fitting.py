@@ -79,6 +79,7 @@ if TYPE_CHECKING:
     from ..fit.pso import FitResult
     from ..fit.space import ParameterSpace
     from ..fit.strategy import GlobalFit
+    from ..records import FitRecord
 
 REGIMES = ("auto", "chaotic", "regular")
 METHODS = ("global", "pso")
@@ -231,6 +232,69 @@ class FitOutcome:
     @property
     def evaluations(self) -> int:
         return int(sum(self.stage_evaluations.values()))
+
+    def stages(self) -> list[dict[str, Any]]:
+        """What ran, stage by stage: runs (evaluations) and wall seconds (the record's ``stages``)."""
+        walls, evals = self.stage_wall_s, self.stage_evaluations
+        out = [{"stage": s, "evaluations": evals.get(s, 0), "wall_s": walls.get(s, 0.0)}
+               for s in ("first pass", "probe") if s in evals]
+        found = self.found
+        if found is None:
+            out.append({"stage": "pso", "evaluations": evals.get("refine", 0), "wall_s": walls.get("refine", 0.0)})
+        else:
+            out += [
+                {"stage": "landscape", "evaluations": evals.get("landscape", 0), "wall_s": walls.get("landscape", 0.0),
+                 "replicas": self.evaluator.replicas.count, "best_cost": float(np.nanmin(found.landscape.costs)),
+                 "basins": [{"rank": b.rank, **b.position, "cost": b.cost} for b in found.basins]},
+                {"stage": "refine", "evaluations": evals.get("refine", 0), "wall_s": walls.get("refine", 0.0),
+                 "swarms": [{"basin": b.rank, "best_cost": f.best_cost, "best": f.best, "bounds": {
+                     n: [float(lo), float(hi)] for n, lo, hi in zip(f.space.names, f.space.lower, f.space.upper)}}
+                     for b, f in zip(found.basins, found.refinements)],
+                 "best_basin": found.best_basin}]
+        if "fresh" in evals:
+            out.append({"stage": "fresh", "evaluations": evals["fresh"], "wall_s": walls["fresh"],
+                        "candidates": len(self.candidates)})
+        return out
+
+    def record(self, *, band: str | None = None, invocation: dict[str, Any] | None = None, rrd: str | None = None,
+               initial_file: str | None = None, synthetic: bool = False,
+               versions: dict[str, str] | None = None) -> FitRecord:
+        """The outcome as ``fit.json``'s :class:`~wbwarp.records.FitRecord`; the arguments are what
+        only the caller knows (the band as given, the command line, the recording, the initial file)."""
+        from ..device import device_description
+        from ..records import FitRecord
+
+        setup, result, ev = self.setup, self.search, self.evaluator
+        problem, space = setup.problem, setup.space
+        best = self.best if self.fitted else None
+        chosen = self.chosen
+        settings = setup.search_settings(self.regime.chaotic) if setup.method == "global" else None
+        return FitRecord(
+            interrupted=self.interrupted, synthetic=synthetic, known=setup.known, self_check=self.self_check,
+            best=best, best_cost=(chosen.search_cost if chosen is not None else result.best_cost) if best else None,
+            L0_mod_nx=float(np.mod(best["L0"], problem.grid.nx)) if best else None,
+            cost_history=result.cost_history, iterations_done=len(result.cost_history), n_evaluations=self.evaluations,
+            wall_s=self.wall_s, evaluations_per_s=self.evaluations / self.wall_s if self.wall_s > 0 else None,
+            timings_s={"simulate": ev.timings.simulate_s, "transfer": ev.timings.transfer_s,
+                       "objective": ev.timings.objective_s, **{f"stage {k}": v for k, v in self.stage_wall_s.items()}},
+            fitted=list(space.names),
+            bounds={n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
+            fixed=space.fixed, pso=setup.pso, particles=setup.particles, iters=setup.iters,
+            objective=problem.objective.objective, band=band, steps=problem.steps, start_lap=problem.start_lap,
+            start_lap_source=problem.start_lap_source,
+            targets=[{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
+            initial=problem.initial_source, initial_file=initial_file, grid=vars(problem.grid),
+            options=problem.options.as_dict(), seed=setup.seed, cut_row=int(problem.cut_row), rrd=rrd,
+            device=device_description(ev.device_used), versions=versions or {},
+            final_positions=result.last_positions, final_costs=result.last_costs, invocation=invocation,
+            method=setup.method, stages=self.stages(), clamp=self.clamp, neighbourhood=self.neighbourhood,
+            strategy=None if settings is None else {**vars(settings), "coarse": list(settings.counts(space))},
+            replicas={**setup.search_replicas.as_dict(), "search": self.regime.search_replicas,
+                      "fresh": setup.fresh().as_dict() if self.regime.chaotic else None},
+            regime=self.regime.as_dict(), expected_cost=None if chosen is None else chosen.expected.as_dict(),
+            single_run_cost=self.single_run_cost, region=self.region,
+            candidates=[c.as_dict() for c in self.candidates],
+        )
 
 
 def _stage(outcome_walls: dict[str, float], evals: dict[str, int], name: str, t0: float, evaluations: int) -> None:
