@@ -33,6 +33,7 @@ from wbwarp.fit.replicas import (
     fresh_seed,
 )
 from wbwarp.fit.space import ParameterSpace
+from wbwarp.fit.strategy import GlobalSettings
 from wbwarp.fit.thesis import published_sets
 from wbwarp.metrics.amplitude import growth_table_metric
 from wbwarp.output import write_json
@@ -67,11 +68,12 @@ def _amplitudes(problem: Problem, best: dict[str, float], speed: str, common: Re
             "model_q90_mm": float(np.nanquantile(amps, 0.9)), "measured_mm": measured}
 
 
-def _fits(problem: Problem, seeds: list[int], device: str) -> list[dict]:
+def _fits(problem: Problem, seeds: list[int], device: str, budget: dict) -> list[dict]:
     out = []
     for seed in seeds:
-        setup = FitSetup(problem.with_replicas(Replicas(SEARCH_REPLICAS, REPLICA_NOISE_MM, seed)), _space(problem.grid.nx),
-                         seed=seed, device=device, neighbours=False)
+        setup = FitSetup(problem.with_replicas(Replicas(budget["replicas"], REPLICA_NOISE_MM, seed)),
+                         _space(problem.grid.nx), settings=budget["settings"], seed=seed, device=device,
+                         fresh_replicas=budget["fresh"], neighbours=False)
         t0 = time.perf_counter()
         o = run_fit(setup)
         out.append({"seed": seed, "wall_s": time.perf_counter() - t0, "best": {k: o.best[k] for k in ("L0", "b")},
@@ -103,19 +105,30 @@ def main() -> None:
     ap.add_argument("--heldout", action="store_true", help="also fit laps 10+20+40 and judge lap 80 (0.78, 1.29, 2.08)")
     ap.add_argument("--heldout-only", action="store_true")
     ap.add_argument("--json", type=Path, required=True)
+    ap.add_argument("--replicas", type=int, default=SEARCH_REPLICAS, help="search replicas K (default: wbwarp fit's)")
+    ap.add_argument("--fresh", type=int, default=FRESH_REPLICAS, help="fresh replicas N (default: wbwarp fit's)")
+    ap.add_argument("--budget", default=None, metavar="NxM,BASINS,PARTICLES,ITERS",
+                    help="a smaller global budget, for a smoke run (default: wbwarp fit's on the device)")
     args = ap.parse_args()
+    settings = None
+    if args.budget:
+        grid, basins, particles, iters = args.budget.split(",")
+        settings = GlobalSettings(coarse=tuple(int(v) for v in grid.split("x")), basins=int(basins),
+                                  particles=int(particles), iters=int(iters))
+    budget = {"replicas": args.replicas, "fresh": args.fresh, "settings": settings}
     seeds = [int(s) for s in args.seeds.split(",")]
     speeds = args.speeds.split(",") if args.speeds else sorted(
         p.name for p in args.lab.iterdir() if (p / "lap80.txt").exists())
-    common = Replicas(FRESH_REPLICAS, REPLICA_NOISE_MM, fresh_seed(COMMON_SEED))
+    common = Replicas(args.fresh, REPLICA_NOISE_MM, fresh_seed(COMMON_SEED))
     out: dict = {"device": device_description(args.device), "seeds": seeds, "common_fresh": common.as_dict(),
+                 "budget": {"replicas": args.replicas, "fresh": args.fresh, "global": args.budget or "default"},
                  "speeds": [], "heldout": []}
     print(f"device {out['device'].get('name', args.device)}", flush=True)
     print("speed  regime   " + "  ".join(f"seed{s}: L0 b fresh(own) common [s]" for s in seeds) + "  | thesis common",
           flush=True)
     for speed in ([] if args.heldout_only else speeds):
         problem = _lab(args.lab, speed, [80])
-        fits = _fits(problem, seeds, args.device)
+        fits = _fits(problem, seeds, args.device, budget)
         points = {f"seed {f['seed']}": f["best"] for f in fits} | published_sets(speed)
         scored = _score(problem, points, _space(problem.grid.nx), common, args.device)
         amps = _amplitudes(problem, fits[0]["best"], speed, common, args.device)
@@ -132,7 +145,7 @@ def main() -> None:
                 continue
             train = _lab(args.lab, speed, [10, 20, 40])
             test = _lab(args.lab, speed, [80])
-            fits = _fits(train, seeds[:1], args.device)
+            fits = _fits(train, seeds[:1], args.device, budget)
             points = {"fit 10+20+40": fits[0]["best"]} | published_sets(speed)
             scored = _score(test, points, _space(test.grid.nx), common, args.device)
             out["heldout"].append({"speed": speed, "fits": fits, "lap80": scored})

@@ -165,3 +165,17 @@ def test_speed_study_on_the_expected_cost_equals_each_fit_alone(lab_dir: Path) -
         assert all(v["replicas"] == 16 for v in common.values())
         amp = result.expected["amplitude_model_mm"]
         assert amp["q10"] <= amp["median"] <= amp["q90"]
+
+
+def test_replica_costs_on_the_test_device_agree_with_host_spectra_and_are_deterministic(device: str) -> None:
+    """On the test device (``WBWARP_TEST_DEVICE``), the replicas' costs computed where the profiles are
+    (device spectra) equal pyFFTW's on the host, and a second call gives the same bits."""
+    problem = _chaotic_problem(Replicas(6, 1e-3, 4))
+    params = ModelParams.broadcast(3, L0=np.array([30.0, 40.0, 50.0]), b=np.array([3.0, 5.0, 7.0]))
+    on_device = Evaluator(problem, device=device, spectra="device")
+    first = on_device.replica_costs(params)
+    np.testing.assert_array_equal(first, on_device.replica_costs(params))
+    host = Evaluator(problem, device=device, spectra="host").replica_costs(params)
+    np.testing.assert_allclose(first, host, rtol=1e-9, atol=1e-12)
+    plain = Evaluator(problem.with_replicas(Replicas(1)), device=device).costs(params)
+    assert not np.allclose(first.mean(axis=1), plain)  # above the onset the replicas' mean is not one run
