@@ -55,10 +55,15 @@ def test_parsers_take_their_defaults_from_the_presets() -> None:
     assert defaults.SYNTHETIC.bounds_text() in helps and defaults.BOUNDS_HELP in helps
 
 
-def test_objective_names_match_the_library() -> None:
-    from wbwarp.metrics.objectives import OBJECTIVES
+def test_one_objective_registry() -> None:
+    """Every objective named in defaults has its cost in the registry, a band cost exactly when it uses
+    a band, and the registry has no other."""
+    from wbwarp.metrics.objectives import REGISTRY, uses_band
 
-    assert OBJECTIVES == defaults.OBJECTIVES  # the same names in the same order (validate lists them so)
+    assert tuple(REGISTRY) == defaults.OBJECTIVES
+    for name, entry in REGISTRY.items():
+        assert entry.info in defaults.OBJECTIVE_INFO and entry.name == name and entry.info.description
+        assert (entry.band_cost is not None) == entry.uses_band == uses_band(name)
 
 
 def test_self_check_verdict() -> None:

@@ -15,6 +15,7 @@ from wbwarp.errors import InputError
 from wbwarp.fit import Evaluator, ParameterSpace, Problem
 from wbwarp.fit.clamp import clamp_fraction, clamp_report
 from wbwarp.fit.landscape import Landscape, LandscapeGrid, chunk_costs, compute_landscape
+from wbwarp.fit.replicas import Replicas
 from wbwarp.fit.strategy import GlobalSettings, global_fit
 from wbwarp.fit.thesis import BEST_2_08, GROWTH_TABLE_PARAMS
 from wbwarp.grid import Grid
@@ -30,6 +31,7 @@ class AnalyticLandscape:
     decoy basin (cost 0.3) that wins on the coarse grid, and ripples everywhere else."""
 
     problems = ("analytic",)
+    replicas = Replicas()  # a deterministic cost: one plain "run" a point
 
     def __init__(self) -> None:
         self.evaluations = 0

@@ -112,9 +112,21 @@ def case() -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_registry() -> None:
-    from wbwarp.defaults import OBJECTIVES as PARSER_NAMES
+    """The library registers exactly the objectives the reference implementations here cover."""
+    assert sorted(objectives.REGISTRY) == sorted(OBJECTIVES)
+    with pytest.raises(InputError, match="unknown objective"):
+        objectives.registered("nope")
 
-    assert sorted(objectives.OBJECTIVES) == sorted(OBJECTIVES) == sorted(PARSER_NAMES)
+
+def test_compared_band_is_the_objectives_window() -> None:
+    """``weighted``: the doubled window's wavelengths around the measured peak; ``band``: the default band;
+    ``direct``: none."""
+    nx, k = 1000, 25
+    measured = np.sin(2 * np.pi * k * np.arange(nx) / nx)
+    lo, hi = objectives.compared_band("weighted", measured)
+    assert (lo, hi) == pytest.approx((nx / (k + 100), nx / 1))  # margin int(0.1 nx) = 100 > k: up to bin 1
+    assert objectives.compared_band("band", measured) == pytest.approx((0.5 * nx / k, 2 * nx / k))
+    assert objectives.compared_band("direct", measured) is None
 
 
 def test_direct_matches_reference(case: tuple[np.ndarray, np.ndarray]) -> None:

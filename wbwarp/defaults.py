@@ -120,7 +120,29 @@ class SwarmPreset:
 
 PSO = SwarmPreset()
 
-OBJECTIVES = ("direct", "weighted", "band", "logpsd")
+@dataclass(frozen=True)
+class ObjectiveInfo:
+    """What an objective is, without its FFT code: name, whether it compares a wavelength band,
+    whether it doubles the thesis's window around the measured peak, and a one-line description."""
+
+    name: str
+    uses_band: bool
+    weighted: bool
+    description: str
+
+
+OBJECTIVE_INFO: tuple[ObjectiveInfo, ...] = (
+    ObjectiveInfo("direct", False, False, "sum over all two-sided bins of (S_meas - S_sim)^2 (the thesis's)"),
+    ObjectiveInfo("weighted", False, True, "direct, with the differences within +-10 % of nx bins of the measured "
+                                           "peak doubled (the thesis's)"),
+    ObjectiveInfo("band", True, False, "mean of (S_meas - S_sim)^2 over the bins of a wavelength band"),
+    ObjectiveInfo("logpsd", True, False, "mean of (log10 P_meas - log10 P_sim)^2 over the bins of a wavelength band"),
+)
+"""The fitting objectives (their costs: :data:`wbwarp.metrics.objectives.REGISTRY`), here so that
+parsers and help texts need not import the FFT stack."""
+
+OBJECTIVES: tuple[str, ...] = tuple(o.name for o in OBJECTIVE_INFO)
+"""The objectives' names (``--objective``), in the order tables list them."""
 
 BATCH_CELLS = 50_000_000
 """Cells (members x ny x nx) of the largest default batch: about 1.4 GB of float64 state."""
@@ -134,9 +156,6 @@ def batch_members(cells: int, most: int | None = None) -> int:
     cells (and at most ``most`` members), at least one member."""
     members = max(1, BATCH_CELLS // cells)
     return members if most is None else min(most, members)
-"""Names of the fitting objectives of :data:`wbwarp.metrics.objectives.OBJECTIVES`, for
-parsers that must not import the FFT stack (a test keeps the two equal)."""
-
 D_MAX = 1.5
 """Creep is stable for 0 <= D < D_MAX."""
 

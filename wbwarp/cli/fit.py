@@ -154,24 +154,11 @@ def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, flo
         replicas_from_args(args)), known
 
 
-def _band_for_plot(objective: str, measured: np.ndarray, dx_mm: float, band: tuple[float, float] | None) -> tuple[float, float] | None:
-    from ..metrics.objectives import default_band
-
-    if objective in ("band", "logpsd"):
-        return band or default_band(measured, dx_mm)
-    if objective == "weighted":
-        nx = measured.size
-        k = int(np.argmax(np.abs(np.fft.fft(measured))))
-        k = min(k, nx - k) or 1
-        margin = int(0.1 * nx)
-        return nx * dx_mm / (k + margin), nx * dx_mm / max(k - margin, 1)
-    return None
-
-
 def _write_plots(tmp: Path, problem: Problem, evaluator: Evaluator, best: dict[str, float],
                  args: argparse.Namespace, history: list[float]) -> None:
     """The figures, each drawn under a hidden name and renamed, so none is left half written."""
     from ..fit.plots import cost_figure, profile_figure, spectrum_figure
+    from ..metrics.objectives import compared_band
 
     def save(name: str, draw: Callable[..., None], *values: object) -> None:
         part = tmp / f".{name}"
@@ -187,7 +174,7 @@ def _write_plots(tmp: Path, problem: Problem, evaluator: Evaluator, best: dict[s
     for target in problem.targets:
         fitted = profiles[target.lap][0]
         save(f"profile_lap{target.lap:02d}.png", profile_figure, x_mm, target.profile, fitted, target.lap)
-        band = _band_for_plot(args.objective, target.profile, problem.grid.dx_mm, parse_band(args.band))
+        band = compared_band(args.objective, target.profile, problem.grid.dx_mm, parse_band(args.band))
         save(f"spectrum_lap{target.lap:02d}.png", spectrum_figure, target.profile, fitted, problem.grid.dx_mm,
              target.lap, band)
     save("cost_history.png", cost_figure, history)

@@ -45,8 +45,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wbwarp.defaults import OBJECTIVE_INFO, ObjectiveInfo
+from wbwarp.defaults import OBJECTIVES as OBJECTIVES
 from wbwarp.errors import InputError
-from wbwarp.metrics.spectra import SpectrumPlanner, amplitude_spectrum, half_spectrum, wavelengths_mm
+from wbwarp.metrics.spectra import (
+    SpectrumPlanner,
+    amplitude_spectrum,
+    half_spectrum,
+    wavelengths_mm,
+)
 
 Band = tuple[float, float]
 """A wavelength band (lo, hi), mm."""
@@ -67,12 +74,15 @@ def _checked(simulated: np.ndarray, nx: int) -> np.ndarray:
     return sim
 
 
-def _weighted_window(s_meas: np.ndarray) -> tuple[int, int]:
+def _peak_and_margin(s_meas: np.ndarray) -> tuple[int, int]:
+    """The measured peak bin (numpy argmax, first occurrence, all bins) and the thesis's margin, int(0.1 nx)."""
+    return int(np.argmax(s_meas)), int(0.1 * s_meas.shape[-1])
+
+
+def weighted_window(s_meas: np.ndarray) -> tuple[int, int]:
     """The thesis's doubled bins ``[start, end)``: +-10 % of nx around the measured peak."""
-    nx = s_meas.shape[-1]
-    peak = int(np.argmax(s_meas))
-    margin = int(0.1 * nx)
-    return max(0, peak - margin), min(nx, peak + margin)
+    peak, margin = _peak_and_margin(s_meas)
+    return max(0, peak - margin), min(s_meas.shape[-1], peak + margin)
 
 
 def _fold_weights(s_meas: np.ndarray, weighted: bool) -> np.ndarray:
@@ -82,7 +92,7 @@ def _fold_weights(s_meas: np.ndarray, weighted: bool) -> np.ndarray:
     nx = s_meas.shape[-1]
     w2 = np.ones(nx)
     if weighted:
-        start, end = _weighted_window(s_meas)
+        start, end = weighted_window(s_meas)
         w2[start:end] = 4.0
     k = np.arange(nx)
     return np.bincount(np.minimum(k, nx - k), weights=w2, minlength=nx // 2 + 1)
@@ -124,18 +134,9 @@ def default_band(measured: np.ndarray, dx_mm: float = 1.0,
     return _band_around_peak(amplitude_spectrum(_measured(measured), dx_mm, planner), dx_mm)
 
 
-# Costs from precomputed spectra: s_meas (nx,), s_sim (M, nx), bins (band objectives).
-
-def _direct_cost(s_meas: np.ndarray, s_sim: np.ndarray, bins: np.ndarray | None) -> np.ndarray:
-    return np.sum((s_meas - s_sim) ** 2, axis=-1)
-
-
-def _weighted_cost(s_meas: np.ndarray, s_sim: np.ndarray, bins: np.ndarray | None) -> np.ndarray:
-    start, end = _weighted_window(s_meas)
-    diff = s_meas - s_sim
-    diff[:, start:end] *= 2.0
-    return np.sum(diff ** 2, axis=-1)
-
+# Costs of the band objectives from precomputed half spectra: s_meas (nx // 2 + 1,), s_sim (M, ...), bins.
+# ``direct`` and ``weighted`` have no such function: they fold onto the half spectrum with
+# :func:`_fold_weights` (the weighted window :func:`weighted_window` doubled).
 
 def _band_cost(s_meas: np.ndarray, s_sim: np.ndarray, bins: np.ndarray) -> np.ndarray:
     return np.mean((s_meas[bins] - s_sim[:, bins]) ** 2, axis=-1)
@@ -149,28 +150,48 @@ def _logpsd_cost(s_meas: np.ndarray, s_sim: np.ndarray, bins: np.ndarray) -> np.
 
 
 @dataclass(frozen=True)
-class _Kind:
-    cost: Callable[[np.ndarray, np.ndarray, np.ndarray | None], np.ndarray]
-    uses_band: bool
+class Objective:
+    """One registered objective: what it is (:class:`~wbwarp.defaults.ObjectiveInfo`) and its band
+    cost (``None`` for ``direct``/``weighted``: the folded two-sided sum)."""
+
+    info: ObjectiveInfo
+    band_cost: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None
+
+    @property
+    def name(self) -> str:
+        return self.info.name
+
+    @property
+    def uses_band(self) -> bool:
+        return self.info.uses_band
+
+    @property
+    def weighted(self) -> bool:
+        return self.info.weighted
 
 
-_KINDS: dict[str, _Kind] = {
-    "direct": _Kind(_direct_cost, False),
-    "weighted": _Kind(_weighted_cost, False),
-    "band": _Kind(_band_cost, True),
-    "logpsd": _Kind(_logpsd_cost, True),
-}
+_BAND_COSTS = {"band": _band_cost, "logpsd": _logpsd_cost}
+
+REGISTRY: dict[str, Objective] = {info.name: Objective(info, _BAND_COSTS.get(info.name)) for info in OBJECTIVE_INFO}
+"""Every objective, by name: the one registry (names, band use and descriptions from
+:data:`wbwarp.defaults.OBJECTIVE_INFO`)."""
 
 
-def _kind(name: str) -> _Kind:
+def registered(name: str) -> Objective:
+    """The registered objective ``name``."""
     try:
-        return _KINDS[name]
+        return REGISTRY[name]
     except KeyError:
         raise InputError(f"--objective: unknown objective {name!r}; choose one of "
-                         f"{', '.join(_KINDS)}") from None
+                         f"{', '.join(REGISTRY)}") from None
 
 
-def _bins_for(kind: _Kind, s_meas: np.ndarray, dx_mm: float, band: Band | None
+def uses_band(name: str) -> bool:
+    """Whether the objective ``name`` compares a wavelength band (``band``, ``logpsd``)."""
+    return registered(name).uses_band
+
+
+def _bins_for(kind: Objective, s_meas: np.ndarray, dx_mm: float, band: Band | None
               ) -> np.ndarray | None:
     if not kind.uses_band:
         return None
@@ -179,8 +200,22 @@ def _bins_for(kind: _Kind, s_meas: np.ndarray, dx_mm: float, band: Band | None
     return _band_bins(band, s_meas.shape[-1], dx_mm)
 
 
-OBJECTIVES: tuple[str, ...] = tuple(_KINDS)
-"""The objectives' names (``--objective``)."""
+def compared_band(name: str, measured: np.ndarray, dx_mm: float = 1.0, band: Band | None = None) -> Band | None:
+    """The wavelength band (mm) the objective ``name`` looks at for ``measured``: the given or
+    default band of ``band``/``logpsd``, the doubled window of ``weighted`` as wavelengths,
+    ``None`` for ``direct``."""
+    kind = registered(name)
+    if kind.uses_band:
+        return band or default_band(measured, dx_mm)
+    if not kind.weighted:
+        return None
+    s = amplitude_spectrum(_measured(measured), dx_mm)
+    nx = s.shape[-1]
+    peak, margin = _peak_and_margin(s)
+    k = min(peak, nx - peak) or 1  # the window's centre as a positive frequency
+    return nx * dx_mm / (k + margin), nx * dx_mm / max(k - margin, 1)
+
+
 
 
 @dataclass(frozen=True)
@@ -226,7 +261,7 @@ class MultiTargetObjective:
             if not (np.isfinite(t.weight) and t.weight > 0):
                 raise InputError(f"targets: weight of lap {t.lap} must be positive, "
                                  f"got {t.weight}")
-        self._kind = _kind(objective)
+        self._kind = registered(objective)
         if band is not None and not self._kind.uses_band:
             raise InputError(f"--band: only applies to --objective band or logpsd, "
                              f"not {objective!r}")
@@ -237,7 +272,7 @@ class MultiTargetObjective:
         spectra = [amplitude_spectrum(_measured(t.profile), dx_mm, planner) for t in self.targets]
         self._bins = [_bins_for(self._kind, s, dx_mm, band) for s in spectra]
         self._halves = [s[: s.shape[0] // 2 + 1] for s in spectra]
-        self._folds = [None if self._kind.uses_band else _fold_weights(s, objective == "weighted") for s in spectra]
+        self._folds = [None if self._kind.uses_band else _fold_weights(s, self._kind.weighted) for s in spectra]
 
     @property
     def laps(self) -> tuple[int, ...]:
@@ -266,7 +301,7 @@ class MultiTargetObjective:
             sim = _checked(simulated_by_lap[target.lap], target.profile.shape[0])
             h_sim = half_spectrum(sim, self.dx_mm, self.planner, centre=True)
             if fold is None:
-                part = self._kind.cost(h_meas, h_sim, bins)
+                part = self._kind.band_cost(h_meas, h_sim, bins)
             else:
                 diff = h_sim - h_meas
                 diff *= diff

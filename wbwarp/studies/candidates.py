@@ -15,11 +15,8 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ..fit.evaluator import Evaluator
-from ..metrics.objectives import MultiTargetObjective, Target
+from ..metrics.objectives import MultiTargetObjective, Target, uses_band
 from ..params import PARAM_NAMES, ModelParams
-
-BAND_OBJECTIVES = ("band", "logpsd")
-"""The objectives that compare a wavelength band (``band`` applies only to them)."""
 
 
 def candidate_profiles(evaluator: Evaluator, candidates: Sequence[Sequence[Mapping[str, float]]]) -> dict[int, np.ndarray]:
@@ -41,5 +38,5 @@ def candidate_profiles(evaluator: Evaluator, candidates: Sequence[Sequence[Mappi
 def objective_costs(targets: Sequence[Target], profiles: Mapping[int, np.ndarray], objectives: Sequence[str],
                     dx_mm: float, band: tuple[float, float] | None = None) -> dict[str, np.ndarray]:
     """{objective: (K,) costs} of K simulated profiles per lap (``profiles[lap]`` (K, nx)) against ``targets``."""
-    return {name: MultiTargetObjective(targets, name, dx_mm, band if name in BAND_OBJECTIVES else None).cost(profiles)
+    return {name: MultiTargetObjective(targets, name, dx_mm, band if uses_band(name) else None).cost(profiles)
             for name in objectives}

@@ -36,9 +36,9 @@ from ..fit.evaluator import Evaluator
 from ..fit.pso import SwarmObjective
 from ..fit.space import ParameterSpace
 from ..metrics.amplitude import crest_to_trough
-from ..metrics.objectives import default_band
+from ..metrics.objectives import default_band, uses_band
 from ..metrics.spectra import wavelengths_mm
-from .candidates import BAND_OBJECTIVES, candidate_profiles
+from .candidates import candidate_profiles
 from .protocols import LAWS
 from .restarts import RobustFit, fit_swarms, global_fits
 from .speeds import ONSET_MS, StudySetup, build_problems
@@ -132,7 +132,7 @@ class JointResult:
 def data_points(objective: str, measured: np.ndarray, dx_mm: float, band: tuple[float, float] | None) -> int:
     """Independent spectral values one target contributes (n_s of the likelihood)."""
     nx = measured.shape[-1]
-    if objective not in BAND_OBJECTIVES:
+    if not uses_band(objective):
         return nx // 2 + 1
     lo, hi = band if band is not None else default_band(measured, dx_mm)
     lam = wavelengths_mm(nx, dx_mm)
@@ -141,7 +141,7 @@ def data_points(objective: str, measured: np.ndarray, dx_mm: float, band: tuple[
 
 def information(costs: np.ndarray, n: np.ndarray, k: int, objective: str) -> dict[str, float]:
     """-2 ln L, AIC and BIC of per-speed costs (S,) with n (S,) data points and k fitted parameters."""
-    rss = costs * n if objective in BAND_OBJECTIVES else costs
+    rss = costs * n if uses_band(objective) else costs
     m2ll = float(np.sum(n * np.log(rss / n)))
     total = int(np.sum(n))
     return {"minus_2_log_likelihood": m2ll, "aic": m2ll + 2 * k, "bic": m2ll + k * np.log(total), "n": total}

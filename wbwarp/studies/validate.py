@@ -42,18 +42,18 @@ import numpy as np
 from ..errors import InputError
 from ..fit.evaluator import Evaluator
 from ..fit.problem import Problem
-from ..fit.roughness import neighbour_values
 from ..fit.pso import SwarmObjective
 from ..fit.replicas import FRESH_REPLICAS, ExpectedCost, Replicas, fresh_seed
+from ..fit.roughness import neighbour_values
 from ..fit.space import ParameterSpace
 from ..fit.thesis import published_sets
 from ..grid import Grid
 from ..metrics.amplitude import crest_to_trough
-from ..metrics.objectives import OBJECTIVES
+from ..metrics.objectives import OBJECTIVES, uses_band
 from ..metrics.spectra import dominant_wavelength
 from ..params import ModelOptions, ModelParams
 from .amplitude_growth import speed_of, speed_value
-from .candidates import BAND_OBJECTIVES, candidate_profiles, objective_costs
+from .candidates import candidate_profiles, objective_costs
 from .protocols import HELDOUT_LAP, TRAIN_LAPS
 from .restarts import RobustFit, fit_swarms, global_fits
 
@@ -173,7 +173,7 @@ def problems(setup: ValidateSetup, objective: str, laps: tuple[int, ...]) -> lis
     grid = Grid(setup.nx, setup.ny, setup.dx_mm)
     return [Problem.from_lab(r.initial, [(r.train.get(lap, r.heldout), lap) for lap in laps], grid,
                              start_lap=setup.start_lap, objective=objective,
-                             band=setup.band if objective in BAND_OBJECTIVES else None, options=setup.options,
+                             band=setup.band if uses_band(objective) else None, options=setup.options,
                              cut_row=setup.cut_row, name=r.name, replicas=setup.replicas) for r in setup.runs]
 
 
