@@ -208,3 +208,28 @@ def test_synthetic_case_keeps_given_fixed_values(tmp_path: Path) -> None:
                  "--quiet", "--device", "cpu", "--out", str(out)]) == 0
     fit = json.loads((out / "fit.json").read_text())
     assert fit["known"]["L0"] == 0.0 and fit["fixed"]["L0"] == 0.0 and fit["best"]["L0"] == 0.0
+
+
+def test_the_one_pso_driver_follows_pyswarms_optimize_bit_for_bit() -> None:
+    """run_pso (the lockstep driver with one swarm) visits exactly the positions that pyswarms's own
+    GlobalBestPSO.optimize visits after the same seed, and finds the same best."""
+    from pyswarms.single import GlobalBestPSO
+
+    space = ParameterSpace.build(("L0", "b"), {"L0": (0.0, 10.0), "b": (-5.0, 5.0)}, {}, 100)
+
+    def bowl(x: np.ndarray) -> np.ndarray:
+        return np.sum((x - np.array([3.0, -1.0])) ** 2, axis=-1) + np.sin(5 * x[:, 0])
+
+    seen: list[np.ndarray] = []
+
+    def recorded(x: np.ndarray) -> np.ndarray:
+        seen.append(x.copy())
+        return bowl(x)
+
+    np.random.seed(7)
+    opt = GlobalBestPSO(n_particles=6, dimensions=2, options={"c1": 0.5, "c2": 0.3, "w": 0.9},
+                        bounds=(space.lower, space.upper))
+    best_cost, best_pos = opt.optimize(recorded, 20, verbose=False)
+    ours = run_pso(bowl, space, particles=6, iters=20, seed=7)
+    assert [r.positions.tolist() for r in ours.iterations] == [x.tolist() for x in seen]
+    assert ours.best_cost == best_cost and ours.best_position.tolist() == list(best_pos)

@@ -1,4 +1,4 @@
-"""Several particle swarms advanced in lockstep, each iteration evaluated as one batch.
+"""Several particle swarms advanced in lockstep, each iteration evaluated as one batch: the one PSO driver.
 
 Every swarm is a pyswarms 1.3 ``GlobalBestPSO``, stepped through its backend one
 iteration at a time in the order ``GlobalBestPSO.optimize`` uses: cost of the current
@@ -8,10 +8,10 @@ one ``evaluate`` call per iteration, so S fits cost one batched simulation per
 iteration instead of S.
 
 pyswarms draws its random numbers from numpy's global generator. Each swarm is seeded
-with ``np.random.seed(seed)`` before it is made, exactly as
-:func:`wbwarp.fit.pso.run_pso` does, and keeps its own generator state, which is swapped
-into the global generator around its draws. Swarm s therefore follows the same
-trajectory, bit for bit, as ``run_pso`` with the same seed on its own objective.
+with ``np.random.seed(seed)`` before it is made, as ``GlobalBestPSO.optimize`` after a
+seed would be, and keeps its own generator state, which is swapped into the global
+generator around its draws. Swarm s therefore follows the same trajectory, bit for bit, as
+one swarm (:func:`wbwarp.fit.pso.run_pso`) with the same seed on its own objective.
 
 This copies the loop of pyswarms's ``GlobalBestPSO.optimize`` and relies on its draws
 from the global generator, so it is tied to the pyswarms versions it was tested with
@@ -29,7 +29,7 @@ from pyswarms.backend.operators import compute_pbest
 from pyswarms.single import GlobalBestPSO
 
 from ..errors import InputError
-from .pso import THESIS_PSO, FitResult
+from .pso import THESIS_PSO, FitResult, IterationRecord
 from .space import ParameterSpace
 
 TESTED_PYSWARMS = ((1, 3),)
@@ -48,7 +48,7 @@ def check_pyswarms_version() -> None:
 
 
 class _Track:
-    """What :func:`run_pso`'s wrapper records for one swarm: best so far, history, last batch."""
+    """What the driver records for one swarm: best so far, history, last batch."""
 
     def __init__(self, dims: int) -> None:
         self.best_cost = np.inf
@@ -97,6 +97,7 @@ def run_lockstep_pso(
     seed: int | Sequence[int] = 0,
     on_iteration: Callable[[int, list[float]], None] | None = None,
     init_pos: Sequence[np.ndarray | None] | None = None,
+    on_records: Callable[[list[IterationRecord]], None] | None = None,
 ) -> list[FitResult]:
     """Minimise ``swarms`` objectives over ``space`` at once; one :class:`FitResult` per swarm.
 
@@ -105,8 +106,9 @@ def run_lockstep_pso(
     be one per swarm (each swarm then searches its own bounds), ``init_pos`` gives
     swarms their initial positions (particles, dims) (``None``: pyswarms's uniform
     draw). ``on_iteration(i, best)`` is told each finished iteration and every swarm's
-    best cost. Ctrl-C stops after the last finished iteration and marks the results
-    ``interrupted``.
+    best cost; ``on_records`` each iteration's :class:`~wbwarp.fit.pso.IterationRecord` of every
+    swarm (positions, costs, best so far). Ctrl-C stops after the last finished iteration and
+    marks the results ``interrupted``. With one swarm this is :func:`wbwarp.fit.pso.run_pso`.
     """
     check_pyswarms_version()
     spaces = [space] * swarms if isinstance(space, ParameterSpace) else list(space)
@@ -146,6 +148,9 @@ def run_lockstep_pso(
                 states[s] = np.random.get_state()
             if on_iteration is not None:
                 on_iteration(i + 1, [t.best_cost for t in tracks])
+            if on_records is not None:
+                on_records([IterationRecord(i + 1, t.last_pos, t.last_cost, t.best_cost, t.best_pos.copy())
+                            for t in tracks])
     except KeyboardInterrupt:
         interrupted = True
     wall = time.perf_counter() - t0

@@ -2,20 +2,17 @@
 
 Each PSO iteration is one call of the objective with the whole swarm, i.e. one batched
 simulation. :class:`SwarmObjective` is the thin adapter from pyswarms's positions to an
-:class:`~wbwarp.fit.evaluator.Evaluator`. The wrapper in :func:`run_pso` tracks the best
-position itself, so an interrupted fit (Ctrl-C) still returns the best found so far.
+:class:`~wbwarp.fit.evaluator.Evaluator`. :func:`run_pso` is the lockstep driver
+(:mod:`wbwarp.fit.lockstep`) with one swarm; the driver tracks the best position itself,
+so an interrupted fit (Ctrl-C) still returns the best found so far.
 """
 
 from __future__ import annotations
 
-import contextlib
-import logging
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from pyswarms.single import GlobalBestPSO
 
 from ..defaults import PSO
 from ..errors import InputError, excerpt
@@ -104,17 +101,6 @@ class FitResult:
         return self.space.full(self.best_position)
 
 
-@contextlib.contextmanager
-def _quiet_pyswarms() -> Iterator[None]:
-    log = logging.getLogger("pyswarms")
-    level = log.level
-    log.setLevel(logging.WARNING)
-    try:
-        yield
-    finally:
-        log.setLevel(level)
-
-
 def run_pso(
     objective: Callable[[np.ndarray], np.ndarray],
     space: ParameterSpace,
@@ -125,50 +111,26 @@ def run_pso(
     on_iteration: Callable[[IterationRecord], None] | None = None,
     keep_history: bool = True,
 ) -> FitResult:
-    """Minimise ``objective`` over ``space`` with GlobalBestPSO.
+    """Minimise ``objective`` over ``space`` with one GlobalBestPSO swarm.
 
-    ``objective`` takes (particles, dims) positions and returns (particles,) costs.
-    pyswarms draws from numpy's global generator; it is seeded with ``seed`` here, so
-    the same seed gives the same fit on the same device.
+    ``objective`` takes (particles, dims) positions and returns (particles,) costs. This is
+    :func:`~wbwarp.fit.lockstep.run_lockstep_pso` with one swarm (the one PSO driver):
+    pyswarms's generator is seeded with ``seed``, so the same seed gives the same fit on the
+    same device, and Ctrl-C keeps the best found so far (``interrupted``).
+    ``on_iteration`` is told each iteration's record; ``keep_history`` keeps them in
+    :attr:`FitResult.iterations`.
     """
-    if particles < 1:
-        raise InputError(f"--particles {particles}: must be >= 1")
-    if iters < 1:
-        raise InputError(f"--iters {iters}: must be >= 1")
-    opts = options or dict(THESIS_PSO)
-    best_cost = np.inf
-    best_pos = np.full(space.dims, np.nan)
-    history: list[float] = []
+    from .lockstep import run_lockstep_pso
+
     records: list[IterationRecord] = []
-    last_pos = np.empty((0, space.dims))
-    last_cost = np.empty(0)
-    n_eval = 0
 
-    def wrapped(positions: np.ndarray) -> np.ndarray:
-        nonlocal best_cost, best_pos, last_pos, last_cost, n_eval
-        costs = np.asarray(objective(positions), dtype=np.float64)
-        costs = np.where(np.isfinite(costs), costs, np.inf)
-        n_eval += len(costs)
-        k = int(np.argmin(costs))
-        if costs[k] < best_cost:
-            best_cost, best_pos = float(costs[k]), positions[k].copy()
-        history.append(best_cost)
-        last_pos, last_cost = positions.copy(), costs.copy()
-        record = IterationRecord(len(history), last_pos, last_cost, best_cost, best_pos.copy())
+    def each(swarm_records: list[IterationRecord]) -> None:
         if keep_history:
-            records.append(record)
+            records.append(swarm_records[0])
         if on_iteration is not None:
-            on_iteration(record)
-        return costs
+            on_iteration(swarm_records[0])
 
-    np.random.seed(seed)
-    optimizer = GlobalBestPSO(n_particles=particles, dimensions=space.dims, options=opts, bounds=(space.lower, space.upper))
-    t0 = time.perf_counter()
-    interrupted = False
-    try:
-        with _quiet_pyswarms():
-            optimizer.optimize(wrapped, iters, verbose=False)
-    except KeyboardInterrupt:
-        interrupted = True
-    return FitResult(space, best_pos, best_cost, history, n_eval, time.perf_counter() - t0, interrupted,
-                     last_pos, last_cost, records)
+    [result] = run_lockstep_pso(lambda positions: np.asarray(objective(positions[0]), dtype=np.float64)[None], 1,
+                                space, particles, iters, options, seed, on_records=each)
+    result.iterations = records
+    return result
