@@ -13,6 +13,22 @@ replicas, :meth:`Evaluator.costs` is the expected cost: every candidate runs as 
 (candidate-major, one batch), each from its problem's surface plus that replica's noise,
 and its cost is the mean of the K costs. :meth:`Evaluator.replica_costs` gives the K costs
 themselves, for any ensemble (e.g. fresh replicas from another seed).
+
+Example (three candidates in one batch; with replicas each is K members)::
+
+    >>> import numpy as np
+    >>> from wbwarp.fit.evaluator import Evaluator
+    >>> from wbwarp.fit.problem import Problem
+    >>> from wbwarp.fit.replicas import Replicas
+    >>> from wbwarp.params import ModelParams
+    >>> h0 = np.random.default_rng(0).normal(0.0, 1.0, (1, 64))
+    >>> problem = Problem.synthetic(h0, {"L0": 10.0, "b": 2.0}, [20], device="cpu")
+    >>> params = ModelParams.broadcast(3, L0=np.array([8.0, 10.0, 12.0]), b=2.0)
+    >>> ev = Evaluator(problem, device="cpu")
+    >>> ev.costs(params).shape, round(float(ev.costs(params)[1]), 12)  # the known pair reproduces its target
+    ((3,), 0.0)
+    >>> ev.replica_costs(params, replicas=Replicas(4, 1e-3, 0)).shape
+    (3, 4)
 """
 
 from __future__ import annotations

@@ -6,6 +6,19 @@ no reference to the command line: the initial surface (ny, nx) in mm at lap
 compares them, the model options and the cut row the profiles are read from. Build it
 from lab files or arrays with :meth:`Problem.from_lab`, or from known parameters with
 :meth:`Problem.synthetic`; evaluate it with :class:`wbwarp.fit.evaluator.Evaluator`.
+
+Example (a 64-cell track whose target is simulated from known parameters)::
+
+    >>> import numpy as np
+    >>> from wbwarp.fit.problem import Problem
+    >>> from wbwarp.fit.replicas import Replicas
+    >>> h0 = np.random.default_rng(0).normal(0.0, 1.0, (1, 64))
+    >>> problem = Problem.synthetic(h0, {"L0": 10.0, "b": 2.0}, [20], device="cpu")
+    >>> problem.grid.nx, problem.laps, problem.steps
+    (64, (20,), 20)
+    >>> noisy = problem.with_replicas(Replicas(8, noise_mm=1e-3, seed=1))
+    >>> noisy.ensemble.count, noisy.ensemble.surfaces(noisy.initial).shape
+    (8, (8, 1, 64))
 """
 
 from __future__ import annotations

@@ -12,6 +12,20 @@ same K replicas (common random numbers: differences between candidates are paire
 an ensemble drawn from another seed is independent of it (fresh re-scoring).
 ``count == 1`` is the plain, unperturbed run (exact, and the right answer below the
 onset, where nothing is chaotic); ``noise_mm == 0`` makes every replica the plain run.
+
+Example::
+
+    >>> import numpy as np
+    >>> from wbwarp.fit.replicas import ExpectedCost, Replicas, fresh_seed
+    >>> search = Replicas(16, noise_mm=1e-3, seed=0)
+    >>> bool(np.array_equal(search.noise((1, 8)), Replicas(16, 1e-3, 0).noise((1, 8))))  # common random numbers
+    True
+    >>> fresh = search.fresh(256, fresh_seed(0))  # an independent ensemble for re-scoring
+    >>> fresh.count, fresh.seed != search.seed
+    (256, True)
+    >>> e = ExpectedCost.of(np.array([1.0, 2.0, 3.0, 4.0]), Replicas(4))
+    >>> e.mean, e.se
+    (2.5, 0.6454972243679028)
 """
 
 from __future__ import annotations

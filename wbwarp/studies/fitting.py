@@ -377,6 +377,84 @@ def _nearest_final(search: FitResult, centre: dict[str, float], space: Parameter
     return found[len(distinct(taken, space)):][:REGION_POINTS]
 
 
+@dataclass
+class _Pass:
+    """The first pass and the probe: the regime found, the first landscape, and the bookkeeping."""
+
+    regime: Regime | None = None
+    landscape: Any = None
+    interrupted: bool = False
+    walls: dict[str, float] = field(default_factory=dict)
+    evals: dict[str, int] = field(default_factory=dict)
+
+
+def _first_pass_and_probe(setup: FitSetup, plain: Evaluator, tell: Progress) -> _Pass:
+    """Stages 1 and 2: the plain first pass and, with ``regime="auto"``, the probe at its best."""
+    space, k = setup.space, setup.problem.replicas
+    out = _Pass()
+    if k == 1:
+        out.regime = Regime("plain", None, 0, 0.0, 1, "one replica: the plain, unperturbed run is the cost (no probe)")
+    elif setup.regime != "auto":
+        out.regime = forced_regime(setup.regime, k)
+    if out.regime is not None and (k == 1 or out.regime.chaotic):
+        return out
+    first_best: dict[str, float] | None = None
+    t0 = time.perf_counter()
+    if setup.method == "global":
+        out.landscape = _first_pass_global(setup, plain, tell)
+        out.interrupted = out.landscape.interrupted
+        first_best = None if out.interrupted else out.landscape.best().position
+        _stage(out.walls, out.evals, "first pass", t0, out.landscape.evaluations)
+    else:
+        start = np.random.default_rng([setup.seed, 0x6669727374]).uniform(space.lower, space.upper,
+                                                                          (setup.particles, space.dims))
+        try:
+            costs = plain.costs(space.to_params(start))
+            first_best = space.full(start[int(np.argmin(np.where(np.isfinite(costs), costs, np.inf)))])
+            tell("first pass", setup.particles, setup.particles)
+        except KeyboardInterrupt:
+            out.interrupted = True
+        _stage(out.walls, out.evals, "first pass", t0, setup.particles)
+    if out.regime is None and first_best is not None:
+        t0 = time.perf_counter()
+        try:
+            out.regime = probe_regime(plain, first_best, space, setup.probe(), k)
+            tell("probe", setup.probe_replicas, setup.probe_replicas)
+        except KeyboardInterrupt:
+            out.interrupted = True
+        _stage(out.walls, out.evals, "probe", t0, setup.probe_replicas)
+    return out
+
+
+def _search(setup: FitSetup, evaluator: Evaluator, first: _Pass, tell: Progress,
+            on_iteration: Callable[[Any], None] | None) -> tuple[FitResult, GlobalFit | None]:
+    """Stage 3: the global strategy (reusing a regular problem's first landscape) or one PSO swarm."""
+    t0 = time.perf_counter()
+    if setup.method == "pso":
+        search = _pso_search(setup, evaluator, tell, on_iteration)
+        first.evals["refine"] = search.n_evaluations * evaluator.replicas.count
+        first.walls["refine"] = time.perf_counter() - t0
+        return search, None
+    found = _global_search(setup, evaluator, tell, None if first.regime.chaotic else first.landscape)
+    for stage, n in found.stage_evaluations.items():
+        first.evals[stage] = first.evals.get(stage, 0) + n * evaluator.replicas.count
+        first.walls[stage] = first.walls.get(stage, 0.0) + found.stage_wall_s[stage]
+    return found.result, found
+
+
+def _first_pass_answer(setup: FitSetup, first: _Pass, wall: float) -> FitResult:
+    """The answer so far when interrupted before the search: the first landscape's best, if any."""
+    from ..fit.pso import FitResult
+
+    space = setup.space
+    pos, cost = np.full(space.dims, np.nan), float("inf")
+    if first.landscape is not None and np.isfinite(first.landscape.costs).any():
+        b = first.landscape.best()
+        pos, cost = np.array([b.position[n] for n in space.names]), b.cost
+    return FitResult(space, pos, cost, [cost], first.evals.get("first pass", 0), wall, True,
+                     np.empty((0, space.dims)), np.empty(0))
+
+
 def run_fit(setup: FitSetup, on_progress: Progress | None = None,
             on_iteration: Callable[[Any], None] | None = None) -> FitOutcome:
     """Fit ``setup.problem`` by the protocol of the module docstring.
@@ -385,77 +463,23 @@ def run_fit(setup: FitSetup, on_progress: Progress | None = None,
     :meth:`FitSetup.budget`); ``on_iteration``: each PSO iteration's record (``method="pso"``).
     Ctrl-C ends the current stage: the outcome keeps what finished and is ``interrupted``.
     """
-    from ..fit.pso import FitResult
-
     tell: Progress = on_progress or (lambda _s, _d, _t: None)
-    problem, space = setup.problem, setup.space
-    k = problem.replicas
+    problem = setup.problem
+    t_start = time.perf_counter()
     plain = Evaluator(problem.with_replicas(Replicas(1, problem.replica_noise_mm, problem.replica_seed)),
                       device=setup.device)
-    walls: dict[str, float] = {}
-    evals: dict[str, int] = {}
-    t_start = time.perf_counter()
-    found: GlobalFit | None = None
-    interrupted = False
-    regime = Regime("plain", None, 0, 0.0, 1, "one replica: the plain, unperturbed run is the cost (no probe)") \
-        if k == 1 else None
-    if regime is None and setup.regime != "auto":
-        regime = forced_regime(setup.regime, k)
-    first_landscape = None
-    first_best: dict[str, float] | None = None
-    if k > 1 and (regime is None or not regime.chaotic):
-        t0 = time.perf_counter()
-        if setup.method == "global":
-            first_landscape = _first_pass_global(setup, plain, tell)
-            interrupted = first_landscape.interrupted
-            first_best = None if interrupted else first_landscape.best().position
-            _stage(walls, evals, "first pass", t0, first_landscape.evaluations)
-        else:
-            rng = np.random.default_rng([setup.seed, 0x6669727374])
-            start = rng.uniform(space.lower, space.upper, (setup.particles, space.dims))
-            try:
-                costs = plain.costs(space.to_params(start))
-                first_best = space.full(start[int(np.argmin(np.where(np.isfinite(costs), costs, np.inf)))])
-                tell("first pass", setup.particles, setup.particles)
-            except KeyboardInterrupt:
-                interrupted = True
-            _stage(walls, evals, "first pass", t0, setup.particles)
-    if regime is None and not interrupted and first_best is not None:
-        t0 = time.perf_counter()
-        try:
-            regime = probe_regime(plain, first_best, space, setup.probe(), k)
-            tell("probe", setup.probe_replicas, setup.probe_replicas)
-        except KeyboardInterrupt:
-            interrupted = True
-        _stage(walls, evals, "probe", t0, setup.probe_replicas)
-    if regime is None:
-        regime = Regime("unknown", None, 0, 0.0, k, "interrupted before the regime probe")
+    first = _first_pass_and_probe(setup, plain, tell)
+    regime = first.regime or Regime("unknown", None, 0, 0.0, problem.replicas, "interrupted before the regime probe")
+    first.regime = regime
     search_eval = Evaluator(problem, device=setup.device) if regime.chaotic else plain
     if not regime.chaotic:
         tell("landscape", 1, 1)  # the expected cost's landscape is not needed: the bar skips it
-    search: FitResult | None = None
+    search, found, interrupted = None, None, first.interrupted
     if not interrupted:
-        t0 = time.perf_counter()
-        if setup.method == "global":
-            found = _global_search(setup, search_eval, tell, None if regime.chaotic else first_landscape)
-            search = found.result
-            for stage, n in found.stage_evaluations.items():
-                evals[stage] = evals.get(stage, 0) + n * search_eval.replicas.count
-                walls[stage] = walls.get(stage, 0.0) + found.stage_wall_s[stage]
-        else:
-            search = _pso_search(setup, search_eval, tell, on_iteration)
-            evals["refine"] = search.n_evaluations * search_eval.replicas.count
-            walls["refine"] = time.perf_counter() - t0
+        search, found = _search(setup, search_eval, first, tell, on_iteration)
         interrupted = search.interrupted
-    if search is None:  # interrupted during the first pass: its best, if any, is the answer so far
-        pos = np.full(space.dims, np.nan)
-        cost = float("inf")
-        if first_landscape is not None and np.isfinite(first_landscape.costs).any():
-            b = first_landscape.best()
-            pos, cost = np.array([b.position[n] for n in space.names]), b.cost
-        search = FitResult(space, pos, cost, [cost], evals.get("first pass", 0), time.perf_counter() - t_start, True,
-                           np.empty((0, space.dims)), np.empty(0))
-    outcome = FitOutcome(setup, search, found, regime, search_eval, stage_wall_s=walls, stage_evaluations=evals,
+    outcome = FitOutcome(setup, search or _first_pass_answer(setup, first, time.perf_counter() - t_start), found,
+                         regime, search_eval, stage_wall_s=first.walls, stage_evaluations=first.evals,
                          interrupted=interrupted)
     if outcome.fitted and not interrupted:
         try:
@@ -466,7 +490,7 @@ def run_fit(setup: FitSetup, on_progress: Progress | None = None,
     if setup.known is not None and outcome.fitted:
         from ..defaults import SYNTHETIC
 
-        outcome.self_check = SYNTHETIC.verdict(setup.known, outcome.best, space.names)
+        outcome.self_check = SYNTHETIC.verdict(setup.known, outcome.best, setup.space.names)
     return outcome
 
 
