@@ -179,3 +179,24 @@ def test_replica_costs_on_the_test_device_agree_with_host_spectra_and_are_determ
     np.testing.assert_allclose(first, host, rtol=1e-9, atol=1e-12)
     plain = Evaluator(problem.with_replicas(Replicas(1)), device=device).costs(params)
     assert not np.allclose(first.mean(axis=1), plain)  # above the onset the replicas' mean is not one run
+
+
+@pytest.mark.slow
+def test_validate_and_joint_fit_the_expected_cost_by_default(lab_dir: Path, tmp_path: Path) -> None:
+    """With replicas (the default) validate's fits are re-scored on fresh replicas and every candidate gets a
+    held-out expected cost with its SE; joint's fits carry the expected cost too."""
+    import csv
+
+    small = ["--nx", "600", "--particles", "2", "--iters", "1", "--seeds", "0", "--device", "cpu", "--quiet",
+             "--replicas", "2"]
+    assert main(["validate", str(lab_dir), "--speeds", "2.08", "--objectives", "direct", "--fit", "L0,b",
+                 "--bounds", "L0=0:600,b=0:60", *small, "--out", str(tmp_path / "v")]) == 0
+    with (tmp_path / "v" / "validate.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert rows and all(float(r["heldout_expected_se"]) > 0 and float(r["heldout_expected_cost"]) > 0 for r in rows)
+    fit = json.loads((tmp_path / "v" / "validate.json").read_text())
+    assert fit["command"] == "validate"
+    assert main(["joint", str(lab_dir), "--speeds", "0.78,1.03,1.29", "--shared", "b", "--laws", "linear",
+                 "--bounds", "L0=-200:600,b=0:60", *small, "--out", str(tmp_path / "j")]) == 0
+    record = json.loads((tmp_path / "j" / "joint.json").read_text())
+    assert record["models"] == ["free", "linear"]

@@ -21,7 +21,7 @@ from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.params import ModelOptions
 from wbwarp.profiles import load_profile
 from wbwarp.fit.lockstep import run_lockstep_pso
-from wbwarp.studies.speeds import StudySetup, discover, run_study
+from wbwarp.studies.speeds import EXPECTED_COLUMNS, StudySetup, discover, run_study
 
 NX = 800
 
@@ -94,7 +94,8 @@ def test_cli_writes_table_json_and_plot(lab_dir: Path, tmp_path: Path, main, cap
     assert "1.03ms" in said and "1.29ms" in said and str(out) in said
     with (out / "speeds.csv").open(newline="") as f:
         table = list(csv.DictReader(f))
-    assert tuple(table[0]) == COLUMNS and [r["speed"] for r in table] == ["1.03ms", "1.29ms"]
+    assert tuple(table[0]) == COLUMNS + EXPECTED_COLUMNS and [r["speed"] for r in table] == ["1.03ms", "1.29ms"]
+    assert all(r[c] == "" for r in table for c in EXPECTED_COLUMNS)  # one plain run: no expected cost
     for r in table:
         assert float(r["L0_mod_nx"]) == pytest.approx(float(r["L0"]) % NX)
         assert float(r["amplitude_data_mm"]) > 0 and float(r["amplitude_model_mm"]) >= 0

@@ -60,8 +60,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def add_expected_cost_options(p: argparse.ArgumentParser) -> None:
     """``--replicas``, ``--replica-noise-mm``, ``--fresh-replicas``, ``--regime``."""
-    from ..fit.replicas import FRESH_REPLICAS, PROBE_REPLICAS, SEARCH_REPLICAS
-    from ..studies.fitting import REGIMES
+    from ..fit.replicas import FRESH_REPLICAS, PROBE_REPLICAS, REGIMES, SEARCH_REPLICAS
 
     g = add_replica_options(p, SEARCH_REPLICAS)
     g.add_argument("--fresh-replicas", type=int, default=FRESH_REPLICAS,

@@ -82,7 +82,7 @@ def _setup(args: argparse.Namespace) -> JointSetup:
         raise InputError(f"--particles {args.particles} / --iters {args.iters}: must be >= 1")
     study = StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
                        common.options_from_args(args), args.objective, parse_band(args.band), args.device, args.cut_row,
-                       replicas_from_args(args))
+                       replicas_from_args(args, int_list(args.seeds, "--seeds")[0]))
     return JointSetup(study, laws, args.particles, args.iters, parse_pso_options(args.pso), int_list(args.seeds, "--seeds"))
 
 

@@ -47,11 +47,13 @@ def add_replica_options(p: argparse.ArgumentParser, default: int) -> argparse._A
     return g
 
 
-def replicas_from_args(args: argparse.Namespace):
-    """The search ensemble of the options (its noise seeded by --seed); one plain run without the options."""
+def replicas_from_args(args: argparse.Namespace, seed: int | None = None):
+    """The search ensemble of the options, its noise seeded by ``seed`` (default ``--seed``); one plain run
+    without the options."""
     from ..fit.replicas import Replicas
 
-    return Replicas(getattr(args, "replicas", 1), getattr(args, "replica_noise_mm", 0.0), args.seed)
+    return Replicas(getattr(args, "replicas", 1), getattr(args, "replica_noise_mm", 0.0),
+                    args.seed if seed is None else seed)
 
 
 def parse_band(text: str | None) -> tuple[float, float] | None:

@@ -89,7 +89,7 @@ def _setup(args: argparse.Namespace) -> ValidateSetup:
     setup = ValidateSetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, train, args.heldout_lap, variants,
                           objectives, bounds, fixed_params(args), common.options_from_args(args), parse_band(args.band),
                           args.device, args.cut_row, args.particles, args.iters, parse_pso_options(args.pso),
-                          int_list(args.seeds, "--seeds"), replicas_from_args(args))
+                          int_list(args.seeds, "--seeds"), replicas_from_args(args, int_list(args.seeds, "--seeds")[0]))
     for v in variants:
         setup.space(v)
     if args.particles < 1 or args.iters < 1:

@@ -53,6 +53,9 @@ PROBE_REPLICAS = 8
 CHAOS_THRESHOLD = 1e-3
 """The probe's sd / mean below which the problem is regular (not chaotic): K = 1 is exact."""
 
+REGIMES = ("auto", "chaotic", "regular")
+"""``regime`` of a fit: ``auto`` (the probe decides), or forced chaotic (expected cost) / regular (one run)."""
+
 _NOISE_STREAM = 0x7265706C69636173
 """Spawn key of the replica noise, so that it never coincides with another seeded stream."""
 

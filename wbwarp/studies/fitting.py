@@ -81,7 +81,6 @@ if TYPE_CHECKING:
     from ..fit.strategy import GlobalFit
     from ..records import FitRecord
 
-REGIMES = ("auto", "chaotic", "regular")
 METHODS = ("global", "pso")
 CANDIDATES_PER_PSO = 4
 """Distinct final positions of a plain PSO (besides its best) re-scored on fresh replicas."""
