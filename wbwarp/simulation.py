@@ -22,6 +22,7 @@ import warp as wp
 from .device import available_host_memory, init_warp, resolve_device
 from .errors import InputError
 from .kernels import count_dtype, get_kernels
+from .kernels.track import BLOCK_DIM, get_track_kernel, shared_bytes, shared_limit
 from .params import PARAM_NAMES, ModelOptions, ModelParams
 
 _NP_DTYPES = {"float32": np.float32, "float64": np.float64}
@@ -76,6 +77,35 @@ def check_fits(shape: tuple[int, int, int], options: ModelOptions, device: str) 
         )
 
 
+#: Transport kernels a Simulation can run (``kernel=``): ``auto`` chooses (:func:`choose_kernel`).
+KERNELS = ("auto", "global", "track")
+
+
+def choose_kernel(shape: tuple[int, int, int], options: ModelOptions, device: str, requested: str = "auto",
+                  variant: bool = False) -> str:
+    """The transport kernel a run uses: ``track`` (shared memory, all laps of a member in one
+    block, :mod:`wbwarp.kernels.track`) or ``global`` (one thread per cell and lap).
+
+    ``auto`` takes ``track`` for ny = 1 tracks whose tiles fit one block's shared memory,
+    on CUDA only: Warp's CPU backend runs a block as one thread and there the global
+    kernel is as fast (benchmarks/NOTES.md has the CPU figures). ``variant`` (a
+    global-kernel variant was asked for: the 9-point stencil or the landing pass) keeps
+    ``global``. An explicit ``track`` that cannot run is refused.
+    """
+    if requested not in KERNELS:
+        raise InputError(f"kernel {requested!r}: must be one of {', '.join(KERNELS)}")
+    fits = shape[1] == 1 and shared_bytes(shape[2], options.dtype, options.landing) <= shared_limit(device)
+    if requested == "track":
+        if not fits or variant:
+            raise InputError(f"kernel 'track': needs ny = 1 and a track whose tiles fit one block's shared memory "
+                             f"({shared_limit(device)} B on {device}), and neither the 9-point stencil nor the "
+                             f"landing pass; got shape {shape} {options.dtype} {options.landing}")
+        return "track"
+    if requested == "global" or variant:
+        return "global"
+    return "track" if fits and wp.get_device(device).is_cuda else "global"
+
+
 class Simulation:
     """M periodic surfaces ``h[m, y, x]`` (mm) evolving under saltation and creep.
 
@@ -100,6 +130,10 @@ class Simulation:
         apply the pending landing once per cell in its own pass before each transport
         launch (which then reads plain heights) instead of at every neighbour read:
         the same bits, one more pass (see benchmarks/NOTES.md for which is faster).
+    kernel:
+        ``auto`` (:func:`choose_kernel`), ``global`` or ``track`` (all laps of a ny = 1
+        member in one block's shared memory, one launch per :meth:`run`; the same bits).
+        :attr:`kernel_name` says which one runs.
     """
 
     def __init__(
@@ -110,6 +144,7 @@ class Simulation:
         device: str = "auto",
         stencil: str = "auto",
         landing_pass: bool = False,
+        kernel: str = "auto",
     ) -> None:
         if stencil not in ("auto", "9-point"):
             raise InputError(f"stencil {stencil!r}: must be 'auto' or '9-point'")
@@ -122,6 +157,11 @@ class Simulation:
         h0 = as_batch(heights, params.members)
         self.shape: tuple[int, int, int] = tuple(int(s) for s in h0.shape)  # type: ignore[assignment]
         self._np_dtype = _NP_DTYPES[self.options.dtype]
+        #: The transport kernel this run uses: ``global`` or ``track``.
+        self.kernel_name = choose_kernel(self.shape, self.options, self.device, kernel,
+                                         variant=stencil != "auto" or landing_pass)
+        #: Threads per block of the track kernel.
+        self.track_block_dim = BLOCK_DIM
         self._select_kernels()
         check_fits(self.shape, self.options, self.device)
         counts_t = count_dtype(self.options.landing)
@@ -147,6 +187,8 @@ class Simulation:
             self._slope = slope
             self._step_kernel, self._materialize, self._cut_profile, self._apply_landing = get_kernels(self.options.dtype, self.options.landing, slope,
                                                                thin=self.shape[1] == 1 and self.stencil == "auto")
+            self._track = (get_track_kernel(self.options.dtype, self.options.landing, slope, self.shape[2])
+                           if self.kernel_name == "track" else None)
             self._graphs: dict[tuple[int, int], object] = {}
 
     def _reset_counters(self) -> None:
@@ -257,8 +299,28 @@ class Simulation:
             raise InputError(f"--steps {steps}: must be >= 0")
         self._advance(steps)
 
+    def _run_track(self, steps: int) -> None:
+        """``steps`` laps as one launch of the track kernel: launches ``k0 .. k1 - 1`` of the
+        global kernel (:meth:`run_one_step`'s table) done in shared memory, then the state
+        launch ``k1 - 1`` would leave (the buffers of :meth:`launch_inputs`)."""
+        k0 = self._launches
+        k1 = k0 + steps + int(self.options.scheme == "paper" and k0 == 0)
+        pending, do_creep, _ = self.launch_flags(k0)
+        g, n = self._flat_g, self._flat_n
+        wp.launch_tiled(self._track, dim=[self.members],
+                        inputs=[g[k0 % 2], n[k0 % 3], g[k1 % 2], n[k1 % 3], n[(k1 + 1) % 3], *self._par,
+                                k1 - k0, pending, do_creep, self._lift, self._clamp],
+                        block_dim=self.track_block_dim, device=self.device)
+        self._launches = k1
+        self.step += steps
+
     def _advance(self, steps: int) -> None:
-        """``steps`` laps; on CUDA the steady part replays captured graphs (:data:`GRAPH_LENGTHS`)."""
+        """``steps`` laps: one track-kernel launch, or global-kernel launches of which, on CUDA,
+        the steady part replays captured graphs (:data:`GRAPH_LENGTHS`)."""
+        if self._track is not None:
+            if steps > 0:
+                self._run_track(steps)
+            return
         while steps > 0 and (self._launches == 0 or not self.use_graphs or steps < 2 * self.GRAPH_CYCLE):
             self.run_one_step()
             steps -= 1

@@ -39,16 +39,9 @@ import functools
 
 import warp as wp
 
-#: Fixed-point resolution of ``linear`` landing: a grain is 2**44 units, so a cell can
-#: receive up to 2**19 grains per step without overflow and fractions are kept to 6e-14.
-FIXED_POINT_BITS = 44
+from .cells import FIXED_POINT_BITS, cell_funcs, count_dtype
 
-_WARP_DTYPES = {"float32": wp.float32, "float64": wp.float64}
-
-
-def count_dtype(landing: str) -> type:
-    """Warp dtype of the landing counts for a landing mode."""
-    return wp.int64 if landing == "linear" else wp.int32
+__all__ = ["FIXED_POINT_BITS", "count_dtype", "get_kernels"]
 
 
 @functools.cache
@@ -61,99 +54,22 @@ def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = Fals
     stencil reads only 3 distinct cells there, so it reads each once and sums the same
     values in the same order as the 9-point code (the same bits, tested).
     """
-    real = _WARP_DTYPES[dtype]
-    count_t = count_dtype(landing)
-    linear = landing == "linear"
-    nearest = landing == "nearest"
-    # Constants are built as values of the height type: a bare Python float in a
-    # kernel would be a float32 literal.
-    unit_inv = real(1.0 / float(1 << FIXED_POINT_BITS) if linear else 1.0)
-    grain = real(float(1 << FIXED_POINT_BITS))
-    grain_units = wp.int64(1 << FIXED_POINT_BITS)
-    sixth = real(1.0 / 6.0)
-    twelfth = real(1.0 / 12.0)
-    half = real(0.5)
-    zero = real(0.0)
-
-    @wp.func
-    def wrap(i: int, size: int):
-        if i >= size:
-            return i - size
-        if i < 0:
-            return i + size
-        return i
-
-    @wp.func
-    def periodic_index(t: real, size: int):
-        """Integer-valued ``t`` reduced modulo ``size`` (exact for |t| < 2**53 in float64).
-
-        Always in [0, size): a NaN, infinite or too large ``t`` (refused by the parameter
-        checks) gives 0 rather than an index outside the row.
-        """
-        s = real(size)
-        r = t - wp.floor(t / s) * s
-        i = int(0)
-        if r >= -s and r < s:  # false for NaN
-            i = wrap(int(r), size)
-        return i
-
-    @wp.func
-    def flat_height(g: wp.array(dtype=real), n: wp.array(dtype=count_t), i: int, q: real, pending: int):
-        """Height at flat index i, the pending landing ``n`` applied when ``pending``."""
-        h = g[i]
-        if pending != 0:
-            h = h - q + q * (real(n[i]) * unit_inv)
-        return h
-
-    @wp.func
-    def crept(g: wp.array(dtype=real), n: wp.array(dtype=count_t), i: int, x: int, y: int,
-              nx: int, ny: int, q: real, d: real, pending: int):
-        """Creep at flat index i = (m * ny + y) * nx + x, neighbours wrapped in x and y."""
-        xp = i + 1
-        if x == nx - 1:
-            xp = i + 1 - nx
-        xm = i - 1
-        if x == 0:
-            xm = i - 1 + nx
-        dy_p = nx
-        if y == ny - 1:
-            dy_p = nx - ny * nx
-        dy_m = -nx
-        if y == 0:
-            dy_m = ny * nx - nx
-        h = flat_height(g, n, i, q, pending)
-        if wp.static(thin):
-            hp = flat_height(g, n, xp, q, pending)
-            hm = flat_height(g, n, xm, q, pending)
-            nn_thin = hp + hm + h + h
-            nnn_thin = hp + hp + hm + hm
-            return h + d * (-h + sixth * nn_thin + twelfth * nnn_thin)
-        nn = flat_height(g, n, xp, q, pending) + flat_height(g, n, xm, q, pending)
-        nn = nn + flat_height(g, n, i + dy_p, q, pending) + flat_height(g, n, i + dy_m, q, pending)
-        nnn = flat_height(g, n, xp + dy_p, q, pending) + flat_height(g, n, xp + dy_m, q, pending)
-        nnn = nnn + flat_height(g, n, xm + dy_p, q, pending) + flat_height(g, n, xm + dy_m, q, pending)
-        return h + d * (-h + sixth * nn + twelfth * nnn)
+    f = cell_funcs(dtype, landing, thin)
+    real, count_t = f.real, f.count_t
+    flat_height, crept, wrap, grain_units = f.flat_height, f.crept, f.wrap, f.grain_units
+    jump_length, with_slope, clamped = f.jump_length, f.with_slope, f.clamped
+    grain_cell, linear_split = f.grain_cell, f.linear_split
+    linear = f.linear
 
     @wp.func
     def land(counts: wp.array(dtype=count_t), row: int, x: int, jump: real, nx: int):
         """Count the grain of cell x of the row starting at flat index ``row``."""
         if wp.static(linear):
-            # split by the fraction of the jump itself, the same for every source cell
-            whole = wp.floor(jump)
-            frac = jump - whole
-            if not (frac >= zero and frac < real(1.0)):  # NaN or infinite jump
-                frac = zero
-            upper = wp.int64(wp.rint(frac * grain))
-            i0 = periodic_index(real(x) + whole, nx)
+            i0, upper = linear_split(x, jump, nx)
             wp.atomic_add(counts, row + i0, grain_units - upper)
             wp.atomic_add(counts, row + wrap(i0 + 1, nx), upper)
         else:
-            target = real(x) + jump
-            if wp.static(nearest):
-                dest = wp.rint(target)
-            else:
-                dest = wp.floor(target)
-            wp.atomic_add(counts, row + periodic_index(dest, nx), count_t(1))
+            wp.atomic_add(counts, row + grain_cell(x, jump, nx), count_t(1))
 
     @wp.kernel(module="unique")
     def transport_step(
@@ -188,10 +104,7 @@ def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = Fals
             u = flat_height(g_in, n_in, i, q, pending)
         g_out[i] = u
         if do_saltation != 0:
-            source = u
-            if lift != 0:
-                source = u - q
-            jump = L0[m] + b[m] * source
+            jump = jump_length(u, q, L0[m], b[m], lift)
             if wp.static(slope):
                 ip = i + 1
                 xp = x + 1
@@ -209,10 +122,8 @@ def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = Fals
                 else:
                     up = flat_height(g_in, n_in, ip, q, pending)
                     um = flat_height(g_in, n_in, im, q, pending)
-                jump = jump + c[m] * (half * (up - um))
-            if clamp != 0 and jump < zero:
-                jump = zero
-            land(n_out, i - x, x, jump, nx)
+                jump = with_slope(jump, c[m], up, um)
+            land(n_out, i - x, x, clamped(jump, clamp), nx)
         n_clear[i] = count_t(0)
 
     @wp.kernel(module="unique")

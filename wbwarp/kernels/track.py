@@ -1,0 +1,165 @@
+"""The track kernel: every lap of a ``ny = 1`` member in one block's shared memory.
+
+The fit workload is many short periodic tracks (ny = 1, nx = 4450, tens of laps). The
+global-memory kernel (:mod:`.transport`) reads and writes every cell of the batch once
+per lap; here one block per member loads the member's heights and pending landing counts
+into shared-memory tiles once, runs all the requested laps there, and writes back only
+the state after the last lap. One lap (launch ``k`` of the global kernel) is:
+
+1. clear the count tile this lap lands into (the pending counts of the lap before);
+2. creep: each thread takes cells ``x = lane, lane + B, ...`` (``B`` = block_dim) and
+   writes ``u = creep(h)``, ``h`` the height with the pending landing applied, into the
+   other height tile;
+3. saltation: after the block has written ``u``, each thread lands the grains of its
+   cells into the cleared count tile with shared-memory integer atomics.
+
+The arithmetic is that of the global kernel, from the same ``@wp.func`` s
+(:mod:`.cells`): the same floating-point operations on the same values. The slope term
+reads ``u[x +- 1]`` from the tile, the very values the global kernel recomputes.
+Landings are integer counts (whole grains, or fixed-point fractions for ``linear``),
+whose sums do not depend on the order of the atomics. So the kernel gives the global
+kernel's bits for every landing, scheme, backward rule and dtype (tested), and the
+driver can mix the two.
+
+Buffers: the kernel continues the global kernel's rotation. Running launches
+``k0 .. k1 - 1`` it reads heights ``g[k0 % 2]`` and pending counts ``n[k0 % 3]``,
+and leaves what launch ``k1 - 1`` would: heights in ``g[k1 % 2]``, counts in
+``n[k1 % 3]`` and ``n[(k1 + 1) % 3]`` cleared.
+
+Shared memory per block: two height tiles and two count tiles of ``nx`` cells,
+(2 x 4|8 + 2 x 4|8) B per cell (:func:`shared_bytes`): 71 KB for a float32 track of 4450
+cells, 107 KB in float64 (142 KB with ``linear`` landing's int64 counts); a block can
+hold up to the device's opt-in limit per block (227 KB on an H100), Warp's CPU tiles
+256 KiB. On the CPU Warp runs a block as one thread (``B = 1``) unless
+``wp.config.enable_cpu_blocks`` is set, which the tests use to run the cooperative path.
+"""
+
+
+import functools
+from typing import Any
+
+import warp as wp
+
+from .cells import cell_funcs
+
+#: Threads per block of the track kernel (one block per member).
+BLOCK_DIM = 256
+
+#: Shared-memory bytes Warp's CPU tiles may use per block (its fixed CPU arena).
+CPU_SHARED_BYTES = 256 * 1024
+
+
+def shared_bytes(nx: int, dtype: str, landing: str, block_dim: int = BLOCK_DIM) -> int:
+    """Shared memory one block needs: 2 height and 2 count tiles (16-byte aligned) and
+    Warp's per-thread allocation slots."""
+    real = 4 if dtype == "float32" else 8
+    count = 8 if landing == "linear" else 4
+    tile = lambda size: -(-nx * size // 16) * 16  # noqa: E731
+    return 2 * tile(real) + 2 * tile(count) + 4 * block_dim
+
+
+def shared_limit(device: str) -> int:
+    """Shared-memory bytes a block may use on ``device``."""
+    d = wp.get_device(device)
+    return int(d.max_shared_memory_per_block) if d.is_cuda else CPU_SHARED_BYTES
+
+
+@functools.cache
+def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int) -> wp.Kernel:
+    """The track kernel for a height dtype, landing mode, slope term and track length ``nx``.
+
+    Tile shapes are compile-time constants, so each ``nx`` is its own kernel. Launch it
+    with ``wp.launch_tiled(kernel, dim=[M], block_dim=B)`` on (M, 1, nx) buffers.
+    """
+    f = cell_funcs(dtype, landing, True)
+    real, count_t = f.real, f.count_t
+    flat_height, crept, wrap, grain_units = f.flat_height, f.crept, f.wrap, f.grain_units
+    jump_length, with_slope, clamped = f.jump_length, f.with_slope, f.clamped
+    grain_cell, linear_split = f.grain_cell, f.linear_split
+    linear = f.linear
+    NX = nx
+
+    @wp.func
+    def lap(g_s: Any, n_s: Any, g_d: Any, n_d: Any, lane: int, q: real, d: real, l0: real, bm: real, cm: real,
+            pending: int, do_creep: int, lift: int, clamp: int):
+        """One lap from heights ``g_s`` (pending counts ``n_s``) into ``g_d``, landing into ``n_d``.
+
+        Every thread of the block calls it: the tile writes are cooperative (each ends with
+        a block barrier), so the round loops run the same count on every thread.
+        """
+        block = wp.block_dim()
+        rounds = (NX + block - 1) / block
+        wp.tile_assign(n_d, wp.tile_zeros(shape=(NX,), dtype=count_t))
+        for r in range(rounds):
+            x = r * block + lane
+            live = x < NX
+            u = real(0.0)
+            if live:
+                if do_creep != 0:
+                    u = crept(g_s, n_s, x, x, 0, NX, 1, q, d, pending)
+                else:
+                    u = flat_height(g_s, n_s, x, q, pending)
+            wp.tile_scatter_masked(g_d, x, u, live)
+        for r in range(rounds):
+            x = r * block + lane
+            live = x < NX
+            jump = real(0.0)
+            if live:
+                jump = jump_length(g_d[x], q, l0, bm, lift)
+                if wp.static(slope):
+                    jump = with_slope(jump, cm, g_d[wrap(x + 1, NX)], g_d[wrap(x - 1, NX)])
+                jump = clamped(jump, clamp)
+            if wp.static(linear):
+                i0 = int(0)
+                upper = wp.int64(0)
+                if live:
+                    i0, upper = linear_split(x, jump, NX)
+                wp.tile_scatter_add(n_d, i0, grain_units - upper, live)
+                wp.tile_scatter_add(n_d, wrap(i0 + 1, NX), upper, live)
+            else:
+                dest = int(0)
+                if live:
+                    dest = grain_cell(x, jump, NX)
+                wp.tile_scatter_add(n_d, dest, count_t(1), live)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def track_laps(
+        g_in: wp.array(dtype=real),
+        n_in: wp.array(dtype=count_t),
+        g_out: wp.array(dtype=real),
+        n_out: wp.array(dtype=count_t),
+        n_clear: wp.array(dtype=count_t),
+        L0: wp.array(dtype=real),
+        b: wp.array(dtype=real),
+        D: wp.array(dtype=real),
+        Q: wp.array(dtype=real),
+        c: wp.array(dtype=real),
+        laps: int,
+        pending: int,
+        do_creep: int,
+        lift: int,
+        clamp: int,
+    ):
+        """``laps`` >= 1 launches of the global kernel for member m; the first with the flags
+        ``pending`` and ``do_creep``, the rest with both set (as every launch after launch 0)."""
+        m, lane = wp.tid()
+        row = m * NX
+        g_a = wp.tile_load(g_in, shape=(NX,), offset=(row,), storage="shared")
+        n_a = wp.tile_load(n_in, shape=(NX,), offset=(row,), storage="shared")
+        g_b = wp.tile_zeros(shape=(NX,), dtype=real, storage="shared")
+        n_b = wp.tile_zeros(shape=(NX,), dtype=count_t, storage="shared")
+        q, d, l0, bm, cm = Q[m], D[m], L0[m], b[m], c[m]
+        lap(g_a, n_a, g_b, n_b, lane, q, d, l0, bm, cm, pending, do_creep, lift, clamp)
+        for _ in range((laps - 1) / 2):
+            lap(g_b, n_b, g_a, n_a, lane, q, d, l0, bm, cm, 1, 1, lift, clamp)
+            lap(g_a, n_a, g_b, n_b, lane, q, d, l0, bm, cm, 1, 1, lift, clamp)
+        if laps % 2 == 0:
+            lap(g_b, n_b, g_a, n_a, lane, q, d, l0, bm, cm, 1, 1, lift, clamp)
+            wp.tile_store(g_out, g_a, offset=(row,))
+            wp.tile_store(n_out, n_a, offset=(row,))
+        else:
+            wp.tile_store(g_out, g_b, offset=(row,))
+            wp.tile_store(n_out, n_b, offset=(row,))
+        wp.tile_store(n_clear, wp.tile_zeros(shape=(NX,), dtype=count_t), offset=(row,))
+
+    return track_laps
