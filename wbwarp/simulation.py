@@ -86,11 +86,12 @@ def choose_kernel(shape: tuple[int, int, int], options: ModelOptions, device: st
     """The transport kernel a run uses: ``track`` (shared memory, all laps of a member in one
     block, :mod:`wbwarp.kernels.track`) or ``global`` (one thread per cell and lap).
 
-    ``auto`` takes ``track`` for ny = 1 tracks whose tiles fit one block's shared memory,
-    on CUDA only: Warp's CPU backend runs a block as one thread and there the global
-    kernel is as fast (benchmarks/NOTES.md has the CPU figures). ``variant`` (a
-    global-kernel variant was asked for: the 9-point stencil or the landing pass) keeps
-    ``global``. An explicit ``track`` that cannot run is refused.
+    ``auto`` takes ``track`` for ny = 1 tracks whose tiles fit one block's shared memory
+    (:func:`wbwarp.kernels.track.shared_bytes`), on CUDA and on the CPU alike (where it
+    is about 4x faster than the global kernel on the fit workload, benchmarks/NOTES.md),
+    ``global`` otherwise. ``variant`` (a global-kernel variant was asked for: the
+    9-point stencil or the landing pass) keeps ``global``. An explicit ``track`` that
+    cannot run is refused.
     """
     if requested not in KERNELS:
         raise InputError(f"kernel {requested!r}: must be one of {', '.join(KERNELS)}")
@@ -103,7 +104,7 @@ def choose_kernel(shape: tuple[int, int, int], options: ModelOptions, device: st
         return "track"
     if requested == "global" or variant:
         return "global"
-    return "track" if fits and wp.get_device(device).is_cuda else "global"
+    return "track" if fits else "global"
 
 
 class Simulation:
@@ -301,14 +302,14 @@ class Simulation:
 
     def _run_track(self, steps: int) -> None:
         """``steps`` laps as one launch of the track kernel: launches ``k0 .. k1 - 1`` of the
-        global kernel (:meth:`run_one_step`'s table) done in shared memory, then the state
-        launch ``k1 - 1`` would leave (the buffers of :meth:`launch_inputs`)."""
+        global kernel (:meth:`run_one_step`'s table) done in shared memory, leaving heights
+        and pending counts where launch ``k1 - 1`` would (:meth:`launch_inputs`)."""
         k0 = self._launches
         k1 = k0 + steps + int(self.options.scheme == "paper" and k0 == 0)
         pending, do_creep, _ = self.launch_flags(k0)
         g, n = self._flat_g, self._flat_n
         wp.launch_tiled(self._track, dim=[self.members],
-                        inputs=[g[k0 % 2], n[k0 % 3], g[k1 % 2], n[k1 % 3], n[(k1 + 1) % 3], *self._par,
+                        inputs=[g[k0 % 2], n[k0 % 3], g[k1 % 2], n[k1 % 3], *self._par,
                                 k1 - k0, pending, do_creep, self._lift, self._clamp],
                         block_dim=self.track_block_dim, device=self.device)
         self._launches = k1

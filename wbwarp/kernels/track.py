@@ -21,10 +21,11 @@ whose sums do not depend on the order of the atomics. So the kernel gives the gl
 kernel's bits for every landing, scheme, backward rule and dtype (tested), and the
 driver can mix the two.
 
-Buffers: the kernel continues the global kernel's rotation. Running launches
-``k0 .. k1 - 1`` it reads heights ``g[k0 % 2]`` and pending counts ``n[k0 % 3]``,
-and leaves what launch ``k1 - 1`` would: heights in ``g[k1 % 2]``, counts in
-``n[k1 % 3]`` and ``n[(k1 + 1) % 3]`` cleared.
+Buffers: the kernel follows the global kernel's rotation, so the read-back paths of the
+driver apply unchanged. Running launches ``k0 .. k1 - 1`` it reads heights ``g[k0 % 2]``
+and pending counts ``n[k0 % 3]`` and leaves, as launch ``k1 - 1`` would, the heights in
+``g[k1 % 2]`` and the counts in ``n[k1 % 3]`` (it has no use for the third count buffer,
+which the global kernel clears for its next launch).
 
 Shared memory per block: two height tiles and two count tiles of ``nx`` cells,
 (2 x 4|8 + 2 x 4|8) B per cell (:func:`shared_bytes`): 71 KB for a float32 track of 4450
@@ -128,7 +129,6 @@ def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int) -> wp.Kerne
         n_in: wp.array(dtype=count_t),
         g_out: wp.array(dtype=real),
         n_out: wp.array(dtype=count_t),
-        n_clear: wp.array(dtype=count_t),
         L0: wp.array(dtype=real),
         b: wp.array(dtype=real),
         D: wp.array(dtype=real),
@@ -160,6 +160,5 @@ def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int) -> wp.Kerne
         else:
             wp.tile_store(g_out, g_b, offset=(row,))
             wp.tile_store(n_out, n_b, offset=(row,))
-        wp.tile_store(n_clear, wp.tile_zeros(shape=(NX,), dtype=count_t), offset=(row,))
 
     return track_laps
