@@ -27,6 +27,14 @@ def test_bench_writes_its_json_where_told_and_nothing_in_cwd(tmp_path: Path, mon
     report = json.loads(out.read_text())
     assert len(report["steps"]) == 4 and report["fits"] == []
     assert report["copy_bandwidth_Bps"] > 0
+    runs = report["fit_workload"]["runs"]
+    assert {(r["dtype"], r["kernel"]) for r in runs} == {(d, k) for d in ("float32", "float64") for k in ("global", "track")}
+    assert all(r["site_updates_per_s"] > 0 and r["runs"] >= 3 for r in runs)
+    assert {r["kernel"] for r in report["steps"] if r["shape"][1] == 1} == {"track"}
+    fit64 = report["issue21"]["fit_workload_float64"]
+    assert fit64["value"] == max(r["site_updates_per_s"] for r in runs if r["dtype"] == "float64"
+                                 and r["kernel"] == "track" and r["shape"] == fit64["shape"])
+    assert "fit workload (>= 1000, 1, 4450) float64" in said
     assert sorted(p.name for p in work.iterdir()) in ([], ["report.log"])  # report.log: pyswarms (issue 9, case 15)
 
 

@@ -54,6 +54,7 @@ class StepResult:
     peak_mempool_bytes: int | None
     stencil: str = "auto"
     landing_pass: bool = False
+    kernel: str = "global"
 
 
 def copy_bandwidth(device: str, nbytes: int = 1 << 31, repeats: int = 20) -> float:
@@ -77,8 +78,10 @@ def copy_bandwidth(device: str, nbytes: int = 1 << 31, repeats: int = 20) -> flo
 
 
 def time_steps(shape: tuple[int, int, int], options: ModelOptions, device: str, seconds: float = 1.0,
-               copy_Bps: float | None = None, stencil: str = "auto", landing_pass: bool = False) -> StepResult:
-    """Median-free simple timing: warm up, then run enough steps to fill ``seconds``."""
+               copy_Bps: float | None = None, stencil: str = "auto", landing_pass: bool = False,
+               kernel: str = "auto") -> StepResult:
+    """Median-free simple timing: warm up, then run enough steps to fill ``seconds`` (one
+    ``run``: a single launch on the track kernel, graph replays on the global kernel)."""
     m, ny, nx = shape
     rng = np.random.default_rng(0)
     row = rng.normal(0, 0.5, size=nx).astype(options.dtype)
@@ -86,7 +89,7 @@ def time_steps(shape: tuple[int, int, int], options: ModelOptions, device: str, 
     h = (row[None, :] + col[:, None])[None]  # cheap to build at 1e9 cells, still 2-D
     params = ModelParams.broadcast(m, L0=np.linspace(300, 400, m), b=50.0, D=1.2, Q=0.2)
     sim = Simulation(np.broadcast_to(h, shape), params, options, device=device, stencil=stencil,
-                     landing_pass=landing_pass)
+                     landing_pass=landing_pass, kernel=kernel)
     del h
     sim.run(13)
     sim.synchronize()
@@ -106,7 +109,8 @@ def time_steps(shape: tuple[int, int, int], options: ModelOptions, device: str, 
         peak = int(wp.get_mempool_used_mem_high(device))
     result = StepResult(shape, options.dtype, options.scheme, options.landing, steps, dt, rate, gbps,
                         rate * minimum_bytes(options.dtype) / copy_Bps if copy_Bps else None,
-                        state_bytes(shape, options.dtype, options.landing), peak, stencil, landing_pass)
+                        state_bytes(shape, options.dtype, options.landing), peak, stencil, landing_pass,
+                        sim.kernel_name)
     del sim
     return result
 

@@ -64,7 +64,7 @@ def _fmt_rate(r: float) -> str:
 def run(args: argparse.Namespace) -> int:
     import warp as wp
 
-    from ..bench import fits, landscape, summary, throughput, torch_peer
+    from ..bench import fit_workload, fits, landscape, summary, throughput, torch_peer
     from ..simulation import state_bytes
 
     device = resolve_device(args.device)
@@ -85,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
               "copy_bandwidth_Bps": copy_Bps, "bytes_per_site_minimum": {"float32": 16, "float64": 24},
               "steps": [], "reference": [], "fits": [], "thesis_loop": None}
     print(f"device {info['name']} ({device}); copy bandwidth {copy_Bps / 1e12:.3f} TB/s (read + write)")
-    print(f"{'shape':>20} {'dtype':>7} {'scheme':>11} {'landing':>7} {'site-upd/s':>11} {'GB/s':>8} {'of bound':>8} {'state GiB':>9}")
+    print(f"{'shape':>20} {'dtype':>7} {'scheme':>11} {'landing':>7} {'kernel':>6} {'site-upd/s':>11} {'GB/s':>8} "
+          f"{'of bound':>8} {'state GiB':>9}")
     free = wp.get_device(device).free_memory if is_cuda else None
     configs = [c for c in itertools.product(ladder, args.dtypes.split(","), args.schemes.split(","), args.landings.split(","))
                if throughput.wanted(c[0], c[1], c[3])]
@@ -98,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
             continue
         r = throughput.time_steps(shape, opts, device, seconds, copy_Bps)
         report["steps"].append(throughput.as_row(r))
-        print(f"{str(shape):>20} {dtype:>7} {scheme:>11} {landing:>7} {_fmt_rate(r.site_updates_per_s):>11} "
+        print(f"{str(shape):>20} {dtype:>7} {scheme:>11} {landing:>7} {r.kernel:>6} {_fmt_rate(r.site_updates_per_s):>11} "
               f"{r.achieved_GBps:8.1f} {100 * (r.bound_fraction or 0):7.1f}% {need / 2**30:9.2f}", flush=True)
     if args.breakdown:
         shape = (1, 8192, 8192) if is_cuda else (1, 512, 512)
@@ -132,6 +133,19 @@ def run(args: argparse.Namespace) -> int:
         print(f"kernel variant {shape} {dtype} stencil {stencil}, landing {'own pass' if landing_pass else 'fused'}: "
               f"{_fmt_rate(r['site_updates_per_s'])} site-updates/s, {100 * (r['bound_fraction'] or 0):.1f}% of bound",
               flush=True)
+    report["fit_workload"] = {"runs": [], "shared_memory_bound": {}}
+    for shape, dtype, kernel, block in fit_workload.configurations(is_cuda):
+        r = fit_workload.time_runs(shape, dtype, device, kernel, seconds, block_dim=block)
+        report["fit_workload"]["runs"].append(r)
+        print(f"fit workload {tuple(shape)} {dtype} nearest, runs of {r['laps_per_run']} laps, {r['kernel']} kernel"
+              + (f" (block {r['block_dim']})" if r["block_dim"] else "") + f": {_fmt_rate(r['site_updates_per_s'])} "
+              "site-updates/s", flush=True)
+    for dtype in ("float32", "float64"):
+        bound = fit_workload.shared_memory_bound(dtype, "nearest", device)
+        report["fit_workload"]["shared_memory_bound"][dtype] = bound
+        if bound:
+            print(f"track kernel shared-memory bound, {dtype} nearest: {_fmt_rate(bound['site_updates_per_s'])} "
+                  f"site-updates/s ({bound['derivation']})")
     members = args.landscape if args.landscape is not None else (1_000_000 if is_cuda else 256)
     if members:
         report["landscape"] = landscape.time_landscape(members, data, device, args.landscape_chunk)
@@ -142,6 +156,7 @@ def run(args: argparse.Namespace) -> int:
     if args.peer == "auto":
         report["peer"] = [torch_peer.time_torch_step(shape, "float32" if shape[1] > 1 else "float64", device, seconds)
                           for shape in ((1000, 1, 4450), (4, 4096, 4096))]
+        report["peer"].append(torch_peer.time_torch_step((1000, 1, 4450), "float32", device, seconds))
         for r in report["peer"]:
             print("pytorch peer: " + (r["skipped"] if "skipped" in r else
                   f"{tuple(r['shape'])} {r['dtype']}: {_fmt_rate(r['site_updates_per_s'])} site-updates/s "
@@ -152,6 +167,8 @@ def run(args: argparse.Namespace) -> int:
               f"{report['thesis_loop']['scaled_to_1000_s']:.0f} s scaled to 1000")
     report["issue12"] = summary.issue12_table(report)
     print(summary.format_table(report["issue12"]))
+    report["issue21"] = summary.issue21_table(report)
+    print(summary.format_table(report["issue21"], summary.GOALS21))
     output.write_record(report)
     print(f"wrote {out}")
     return 0
