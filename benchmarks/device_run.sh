@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The whole GPU campaign in one device call: CUDA test suite (kernels, properties,
-# CPU/CUDA agreement, slope term, device spectra vs pyFFTW, thesis reproduction), one
-# `wbwarp bench` run with every figure of issue 12, then the wp.tile_fft probe for
+# CPU/CUDA agreement, slope term, device spectra vs pyFFTW, thesis reproduction, track
+# kernel), one `wbwarp bench` run with every figure of issues 12 and 21 (the fit
+# workload on both kernels, track block sizes, shared-memory bound), then the wp.tile_fft probe for
 # nx = 4450. Writes gpu.txt, cuda_tests.txt, tile_fft_probe.txt, bench_gpu.json and
 # bench_gpu.txt to $OUT.
 #
@@ -18,7 +19,7 @@ set -u -o pipefail
 export PYTHONPATH=/tmp/site:$PWD WBWARP_DATA=$PWD/.dev/data PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv | tee "$OUT/gpu.txt"
 tests=${TESTS:-"tests/test_kernels.py tests/test_properties.py tests/test_cuda.py tests/test_seed_reference.py
-    tests/test_slope.py tests/test_device_spectra.py"}
+    tests/test_slope.py tests/test_device_spectra.py tests/test_track.py"}
 # shellcheck disable=SC2086
 WBWARP_TEST_DEVICE=cuda timeout "${TEST_S:-250}" python3 -m pytest -q -p no:cacheprovider $tests 2>&1 \
     | tee "$OUT/cuda_tests.txt" | tail -15

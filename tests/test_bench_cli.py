@@ -30,6 +30,7 @@ def test_bench_writes_its_json_where_told_and_nothing_in_cwd(tmp_path: Path, mon
     runs = report["fit_workload"]["runs"]
     assert {(r["dtype"], r["kernel"]) for r in runs} == {(d, k) for d in ("float32", "float64") for k in ("global", "track")}
     assert all(r["site_updates_per_s"] > 0 and r["runs"] >= 3 for r in runs)
+    assert all(r["same_bits_as_global"] is (True if r["kernel"] == "track" else None) for r in runs)
     assert {r["kernel"] for r in report["steps"] if r["shape"][1] == 1} == {"track"}
     fit64 = report["issue21"]["fit_workload_float64"]
     assert fit64["value"] == max(r["site_updates_per_s"] for r in runs if r["dtype"] == "float64"

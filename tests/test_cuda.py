@@ -96,3 +96,32 @@ def test_cuda_agrees_with_cpu_with_slope(scheme: str, landing: str) -> None:
         sim.run(laps)
         runs.append(sim.heights())
     assert np.abs(runs[0] - runs[1]).max() < 1e-9
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_cuda_track_kernel_at_the_fit_size_has_the_bits_of_the_global_kernel(dtype: str) -> None:
+    """The bench's configurations on the card: (64, 1, 4450), every block size it times, the
+    track kernel against the global kernel (both on CUDA), nearest and linear landing."""
+    rng = np.random.default_rng(2110)
+    h, params = case(rng, members=64, ny=1, nx=4450)
+    for landing in ("nearest", "linear"):
+        options = ModelOptions("cellbedform", landing, "clamp", dtype)
+        plain = Simulation(h, params, options, device="cuda:0", kernel="global")
+        plain.run(75)
+        for block in (128, 256, 512, 1024):
+            track = Simulation(h, params, options, device="cuda:0", kernel="track", track_block_dim=block)
+            track.run(75)
+            np.testing.assert_array_equal(track.heights(), plain.heights(), err_msg=f"{landing}, block {block}")
+
+
+def test_cuda_track_kernel_agrees_with_cpu() -> None:
+    """The same track kernel on both devices, float64, within the FMA tolerance of the global kernel's test."""
+    rng = np.random.default_rng(2111)
+    h, params = case(rng, members=8, ny=1, nx=4450)
+    runs = []
+    for device in ("cpu", "cuda:0"):
+        sim = Simulation(h, params, ModelOptions("paper", "nearest", "allow", "float64"), device=device)
+        assert sim.kernel_name == "track"
+        sim.run(20)
+        runs.append(sim.heights())
+    assert np.abs(runs[0] - runs[1]).max() < 1e-9

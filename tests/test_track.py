@@ -32,9 +32,8 @@ def run_both(h: np.ndarray, params: ModelParams, options: ModelOptions, device: 
     """Heights after ``sum(chunks)`` laps, global kernel (one run) and track kernel (one run per chunk)."""
     plain = Simulation(h, params, options, device=device, kernel="global")
     plain.run(sum(chunks))
-    track = Simulation(h, params, options, device=device, kernel="track")
-    if block_dim is not None:
-        track.track_block_dim = block_dim
+    track = Simulation(h, params, options, device=device, kernel="track",
+                       **({} if block_dim is None else {"track_block_dim": block_dim}))
     for n in chunks:
         track.run(n)
     assert track.step == plain.step == sum(chunks)
@@ -73,11 +72,11 @@ def test_track_has_the_bits_of_the_global_kernel(landing: str, slope: bool, dtyp
         np.testing.assert_array_equal(track, plain)
 
 
-@pytest.mark.parametrize("block_dim", [7, 32, 64])
+@pytest.mark.parametrize("block_dim", [20, 32, 64])
 def test_cooperative_blocks_have_the_bits_of_the_global_kernel(block_dim: int, device: str,
                                                                monkeypatch: pytest.MonkeyPatch) -> None:
-    """Several lanes per block: 48 cells in rounds of 7 (a ragged last round), of 32, and
-    in one round with idle lanes (64)."""
+    """Several lanes per block: 48 cells in rounds of 20 (less than a warp), of 32 (a
+    ragged last round), and in one round with idle lanes (64)."""
     if device == "cpu":
         monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
     rng = np.random.default_rng(2104)

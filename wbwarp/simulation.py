@@ -135,6 +135,9 @@ class Simulation:
         ``auto`` (:func:`choose_kernel`), ``global`` or ``track`` (all laps of a ny = 1
         member in one block's shared memory, one launch per :meth:`run`; the same bits).
         :attr:`kernel_name` says which one runs.
+    track_block_dim:
+        threads per block of the track kernel (for benchmarks; the CPU runs a block as
+        one thread unless ``wp.config.enable_cpu_blocks`` is set).
     """
 
     def __init__(
@@ -146,6 +149,7 @@ class Simulation:
         stencil: str = "auto",
         landing_pass: bool = False,
         kernel: str = "auto",
+        track_block_dim: int = BLOCK_DIM,
     ) -> None:
         if stencil not in ("auto", "9-point"):
             raise InputError(f"stencil {stencil!r}: must be 'auto' or '9-point'")
@@ -161,8 +165,9 @@ class Simulation:
         #: The transport kernel this run uses: ``global`` or ``track``.
         self.kernel_name = choose_kernel(self.shape, self.options, self.device, kernel,
                                          variant=stencil != "auto" or landing_pass)
-        #: Threads per block of the track kernel.
-        self.track_block_dim = BLOCK_DIM
+        if not 1 <= track_block_dim <= 1024:
+            raise InputError(f"track_block_dim {track_block_dim}: must lie in [1, 1024]")
+        self.track_block_dim = track_block_dim
         self._select_kernels()
         check_fits(self.shape, self.options, self.device)
         counts_t = count_dtype(self.options.landing)
@@ -188,7 +193,8 @@ class Simulation:
             self._slope = slope
             self._step_kernel, self._materialize, self._cut_profile, self._apply_landing = get_kernels(self.options.dtype, self.options.landing, slope,
                                                                thin=self.shape[1] == 1 and self.stencil == "auto")
-            self._track = (get_track_kernel(self.options.dtype, self.options.landing, slope, self.shape[2])
+            self._track = (get_track_kernel(self.options.dtype, self.options.landing, slope, self.shape[2],
+                                            self.track_block_dim)
                            if self.kernel_name == "track" else None)
             self._graphs: dict[tuple[int, int], object] = {}
 

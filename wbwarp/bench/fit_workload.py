@@ -21,22 +21,29 @@ from ..simulation import Simulation
 #: Laps per run of the fit workload (the thesis problem's target lap).
 LAPS = 75
 
-#: Issue 21's goals for the fit workload (>= 1000, 1, 4450), nearest landing, site-updates/s.
-GOALS = {"float32": 300e9, "float64": 200e9}
-
 
 def time_runs(shape: tuple[int, int, int], dtype: str, device: str, kernel: str, seconds: float,
               laps: int = LAPS, block_dim: int | None = None, landing: str = "nearest") -> dict:
     """Site-updates/s of repeated ``run(laps)`` on ``shape`` (cellbedform, clamp), each waited
-    for, after one warm-up run; ``kernel`` and ``block_dim`` as :class:`Simulation` takes them."""
+    for, after one warm-up run; ``kernel`` and ``block_dim`` as :class:`Simulation` takes them.
+
+    The warm-up run of the track kernel is checked against the global kernel's
+    (``same_bits_as_global``), so a launch that failed is not reported as a fast one.
+    """
     m, _, nx = shape
     rng = np.random.default_rng(0)
     h = rng.normal(0.0, 0.5, size=(m, 1, nx)).astype(dtype)
     params = ModelParams.broadcast(m, L0=np.linspace(300, 400, m), b=50.0, D=1.2, Q=0.2)
-    sim = Simulation(h, params, ModelOptions("cellbedform", landing, "clamp", dtype), device=device, kernel=kernel)
-    if block_dim is not None:
-        sim.track_block_dim = block_dim
+    options = ModelOptions("cellbedform", landing, "clamp", dtype)
+    sim = Simulation(h, params, options, device=device, kernel=kernel,
+                     **({} if block_dim is None else {"track_block_dim": block_dim}))
     sim.run(laps)
+    same_bits = None
+    if sim.kernel_name == "track":  # a timed launch must be a correct one
+        plain = Simulation(h, params, options, device=device, kernel="global")
+        plain.run(laps)
+        same_bits = bool(np.array_equal(sim.heights(), plain.heights()))
+        del plain
     sim.synchronize()
     runs, elapsed = 0, 0.0
     t0 = time.perf_counter()
@@ -48,7 +55,8 @@ def time_runs(shape: tuple[int, int, int], dtype: str, device: str, kernel: str,
     lanes = sim.track_block_dim if wp.get_device(device).is_cuda or wp.config.enable_cpu_blocks else 1
     return {"shape": list(shape), "dtype": dtype, "landing": landing, "kernel": sim.kernel_name,
             "block_dim": lanes if sim.kernel_name == "track" else None, "laps_per_run": laps,
-            "runs": runs, "seconds": elapsed, "site_updates_per_s": sim.site_count * laps * runs / elapsed}
+            "runs": runs, "seconds": elapsed, "site_updates_per_s": sim.site_count * laps * runs / elapsed,
+            "same_bits_as_global": same_bits}
 
 
 def shared_bytes_per_site(dtype: str, landing: str) -> int:

@@ -55,8 +55,9 @@ def issue12_table(report: dict) -> dict[str, Any]:
 
 
 def _fit_runs(report: dict, dtype: str, kernel: str) -> list[dict]:
+    """Timed fit-workload runs of one dtype and kernel, less any that did not give the global kernel's bits."""
     return [r for r in (report.get("fit_workload") or {}).get("runs", []) if r["dtype"] == dtype
-            and r["kernel"] == kernel]
+            and r["kernel"] == kernel and r.get("same_bits_as_global") is not False]
 
 
 def _best(runs: list[dict], members: int) -> dict | None:

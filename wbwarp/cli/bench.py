@@ -139,7 +139,8 @@ def run(args: argparse.Namespace) -> int:
         report["fit_workload"]["runs"].append(r)
         print(f"fit workload {tuple(shape)} {dtype} nearest, runs of {r['laps_per_run']} laps, {r['kernel']} kernel"
               + (f" (block {r['block_dim']})" if r["block_dim"] else "") + f": {_fmt_rate(r['site_updates_per_s'])} "
-              "site-updates/s", flush=True)
+              "site-updates/s" + ("" if r["same_bits_as_global"] is not False else
+                                  "  NOT the global kernel's bits: left out of the table"), flush=True)
     for dtype in ("float32", "float64"):
         bound = fit_workload.shared_memory_bound(dtype, "nearest", device)
         report["fit_workload"]["shared_memory_bound"][dtype] = bound

@@ -66,11 +66,13 @@ def shared_limit(device: str) -> int:
 
 
 @functools.cache
-def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int) -> wp.Kernel:
-    """The track kernel for a height dtype, landing mode, slope term and track length ``nx``.
+def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int, block_dim: int = BLOCK_DIM) -> wp.Kernel:
+    """The track kernel for a height dtype, landing mode, slope term, track length ``nx`` and block size.
 
-    Tile shapes are compile-time constants, so each ``nx`` is its own kernel. Launch it
-    with ``wp.launch_tiled(kernel, dim=[M], block_dim=B)`` on (M, 1, nx) buffers.
+    Tile shapes are compile-time constants, so each ``nx`` is its own kernel; the block
+    size is compiled in as CUDA launch bounds (so the compiler keeps to the registers a
+    block of that size may use). Launch it with
+    ``wp.launch_tiled(kernel, dim=[M], block_dim=block_dim)`` on (M, 1, nx) buffers.
     """
     f = cell_funcs(dtype, landing, True)
     real, count_t = f.real, f.count_t
@@ -123,7 +125,7 @@ def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int) -> wp.Kerne
                     dest = grain_cell(x, jump, NX)
                 wp.tile_scatter_add(n_d, dest, count_t(1), live)
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @wp.kernel(module="unique", enable_backward=False, launch_bounds=block_dim)
     def track_laps(
         g_in: wp.array(dtype=real),
         n_in: wp.array(dtype=count_t),
