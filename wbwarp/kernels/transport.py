@@ -32,6 +32,9 @@ inputs give the same bits on every run, on the CPU and on CUDA. ``nearest`` and
 ``floor`` count whole grains (int32, UNIT = 1); ``linear`` splits each grain between two
 cells in fixed point (int64, UNIT = 2**FIXED_POINT_BITS). Counts of grains are exact, so
 the total height is conserved up to the rounding of the final float update.
+
+The per-cell arithmetic (pending landing, creep, jump, landing cells) lives in
+:mod:`.cells`, shared with the shared-memory track kernel (:mod:`.track`).
 """
 
 
