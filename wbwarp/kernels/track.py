@@ -6,20 +6,23 @@ per lap; here one block per member loads the member's heights and pending landin
 into shared-memory tiles once, runs all the requested laps there, and writes back only
 the state after the last lap. One lap (launch ``k`` of the global kernel) is:
 
-1. clear the count tile this lap lands into (the pending counts of the lap before);
+1. clear the count row this lap lands into (the pending counts of the lap before);
 2. creep: each thread takes cells ``x = lane, lane + B, ...`` (``B`` = block_dim) and
    writes ``u = creep(h)``, ``h`` the height with the pending landing applied, into the
-   other height tile;
+   other height row;
 3. saltation: after the block has written ``u``, each thread lands the grains of its
-   cells into the cleared count tile with shared-memory integer atomics.
+   cells into the cleared count row with shared-memory integer atomics.
+
+Warp exposes per-thread writes to a shared tile only as cooperative calls that end with
+a block barrier (``wp.tile_scatter_masked``, ``wp.tile_scatter_add``), so a lap has
+2 ceil(nx / B) barriers, plus nx / 4B + 1 for the clearing.
 
 The arithmetic is that of the global kernel, from the same ``@wp.func`` s
 (:mod:`.cells`): the same floating-point operations on the same values. The slope term
 reads ``u[x +- 1]`` from the tile, the very values the global kernel recomputes.
 Landings are integer counts (whole grains, or fixed-point fractions for ``linear``),
 whose sums do not depend on the order of the atomics. So the kernel gives the global
-kernel's bits for every landing, scheme, backward rule and dtype (tested), and the
-driver can mix the two.
+kernel's bits for every landing, scheme, backward rule and dtype (tested).
 
 Buffers: the kernel follows the global kernel's rotation, so the read-back paths of the
 driver apply unchanged. Running launches ``k0 .. k1 - 1`` it reads heights ``g[k0 % 2]``
@@ -27,14 +30,13 @@ and pending counts ``n[k0 % 3]`` and leaves, as launch ``k1 - 1`` would, the hei
 ``g[k1 % 2]`` and the counts in ``n[k1 % 3]`` (it has no use for the third count buffer,
 which the global kernel clears for its next launch).
 
-Shared memory per block: two height tiles and two count tiles of ``nx`` cells,
+Shared memory per block: a (2, nx) height tile and a (2, nx) count tile,
 (2 x 4|8 + 2 x 4|8) B per cell (:func:`shared_bytes`): 71 KB for a float32 track of 4450
 cells, 107 KB in float64 (142 KB with ``linear`` landing's int64 counts); a block can
 hold up to the device's opt-in limit per block (227 KB on an H100), Warp's CPU tiles
 256 KiB. On the CPU Warp runs a block as one thread (``B = 1``) unless
 ``wp.config.enable_cpu_blocks`` is set, which the tests use to run the cooperative path.
 """
-
 
 import functools
 from typing import Any
@@ -43,20 +45,23 @@ import warp as wp
 
 from .cells import cell_funcs
 
-#: Threads per block of the track kernel (one block per member).
-BLOCK_DIM = 256
+#: Threads per block of the track kernel (one block per member). 1024: two blocks of a
+#: float32 or float64 track of 4450 cells fill an H100 SM (2048 threads) within its shared
+#: memory and 64 registers per thread (ptxas: 62 in float32, 64 with a few spills in
+#: float64); 256 and 512 leave it at 512-768 threads. `wbwarp bench` times 128-1024.
+BLOCK_DIM = 1024
 
 #: Shared-memory bytes Warp's CPU tiles may use per block (its fixed CPU arena).
 CPU_SHARED_BYTES = 256 * 1024
 
 
 def shared_bytes(nx: int, dtype: str, landing: str, block_dim: int = BLOCK_DIM) -> int:
-    """Shared memory one block needs: 2 height and 2 count tiles (16-byte aligned) and
-    Warp's per-thread allocation slots."""
+    """Shared memory one block needs: the (2, nx) height and count tiles (16-byte aligned)
+    and Warp's per-thread allocation slots."""
     real = 4 if dtype == "float32" else 8
     count = 8 if landing == "linear" else 4
     tile = lambda size: -(-nx * size // 16) * 16  # noqa: E731
-    return 2 * tile(real) + 2 * tile(count) + 4 * block_dim
+    return tile(2 * real) + tile(2 * count) + 4 * block_dim
 
 
 def shared_limit(device: str) -> int:
@@ -81,6 +86,8 @@ def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int, block_dim: 
     grain_cell, linear_split = f.grain_cell, f.linear_split
     linear = f.linear
     NX = nx
+    CHUNK = 4 * block_dim  # cells of a count row cleared per tile write
+    TAIL = NX % CHUNK
 
     @wp.func
     def lap(g_s: Any, n_s: Any, g_d: Any, n_d: Any, lane: int, q: real, d: real, l0: real, bm: real, cm: real,
@@ -88,11 +95,16 @@ def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int, block_dim: 
         """One lap from heights ``g_s`` (pending counts ``n_s``) into ``g_d``, landing into ``n_d``.
 
         Every thread of the block calls it: the tile writes are cooperative (each ends with
-        a block barrier), so the round loops run the same count on every thread.
+        a block barrier), so the round loops run the same count on every thread. The count
+        row is cleared in chunks of ``CHUNK`` cells (a few registers per thread, not a
+        whole row's).
         """
         block = wp.block_dim()
         rounds = (NX + block - 1) / block
-        wp.tile_assign(n_d, wp.tile_zeros(shape=(NX,), dtype=count_t))
+        for k in range(NX / CHUNK):
+            wp.tile_assign(n_d, wp.tile_zeros(shape=(CHUNK,), dtype=count_t), offset=(k * CHUNK,))
+        if wp.static(TAIL > 0):
+            wp.tile_assign(n_d, wp.tile_zeros(shape=(TAIL,), dtype=count_t), offset=(NX - TAIL,))
         for r in range(rounds):
             x = r * block + lane
             live = x < NX
@@ -143,24 +155,37 @@ def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int, block_dim: 
         clamp: int,
     ):
         """``laps`` >= 1 launches of the global kernel for member m; the first with the flags
-        ``pending`` and ``do_creep``, the rest with both set (as every launch after launch 0)."""
+        ``pending`` and ``do_creep``, the rest with both set (as every launch after launch 0).
+
+        Rows 0 and 1 of the (2, nx) height and count tiles alternate: lap j reads row
+        j % 2 and writes row (j + 1) % 2, so one copy of the lap's code serves every lap.
+        """
         m, lane = wp.tid()
         row = m * NX
-        g_a = wp.tile_load(g_in, shape=(NX,), offset=(row,), storage="shared")
-        n_a = wp.tile_load(n_in, shape=(NX,), offset=(row,), storage="shared")
-        g_b = wp.tile_zeros(shape=(NX,), dtype=real, storage="shared")
-        n_b = wp.tile_zeros(shape=(NX,), dtype=count_t, storage="shared")
+        block = wp.block_dim()
+        rounds = (NX + block - 1) / block
+        g = wp.tile_zeros(shape=(2, NX), dtype=real, storage="shared")
+        n = wp.tile_zeros(shape=(2, NX), dtype=count_t, storage="shared")
+        for r in range(rounds):
+            x = r * block + lane
+            live = x < NX
+            gv = real(0.0)
+            nv = count_t(0)
+            if live:
+                gv = g_in[row + x]
+                nv = n_in[row + x]
+            wp.tile_scatter_masked(g, 0, x, gv, live)
+            wp.tile_scatter_masked(n, 0, x, nv, live)
         q, d, l0, bm, cm = Q[m], D[m], L0[m], b[m], c[m]
-        lap(g_a, n_a, g_b, n_b, lane, q, d, l0, bm, cm, pending, do_creep, lift, clamp)
-        for _ in range((laps - 1) / 2):
-            lap(g_b, n_b, g_a, n_a, lane, q, d, l0, bm, cm, 1, 1, lift, clamp)
-            lap(g_a, n_a, g_b, n_b, lane, q, d, l0, bm, cm, 1, 1, lift, clamp)
-        if laps % 2 == 0:
-            lap(g_b, n_b, g_a, n_a, lane, q, d, l0, bm, cm, 1, 1, lift, clamp)
-            wp.tile_store(g_out, g_a, offset=(row,))
-            wp.tile_store(n_out, n_a, offset=(row,))
-        else:
-            wp.tile_store(g_out, g_b, offset=(row,))
-            wp.tile_store(n_out, n_b, offset=(row,))
+        for j in range(laps):  # lap j: rows j % 2 -> (j + 1) % 2
+            p = j % 2
+            lap(g[p], n[p], g[1 - p], n[1 - p], lane, q, d, l0, bm, cm, wp.where(j == 0, pending, 1),
+                wp.where(j == 0, do_creep, 1), lift, clamp)
+        last = laps % 2
+        for r in range(rounds):
+            x = r * block + lane
+            if x < NX:
+                g_out[row + x] = g[last, x]
+                n_out[row + x] = n[last, x]
 
     return track_laps
