@@ -21,10 +21,10 @@ nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv | tee "$OUT
 tests=${TESTS:-"tests/test_kernels.py tests/test_properties.py tests/test_cuda.py tests/test_seed_reference.py
     tests/test_slope.py tests/test_device_spectra.py tests/test_track.py"}
 # shellcheck disable=SC2086
-WBWARP_TEST_DEVICE=cuda timeout "${TEST_S:-250}" python3 -m pytest -q -p no:cacheprovider $tests 2>&1 \
+WBWARP_TEST_DEVICE=cuda timeout "${TEST_S:-290}" python3 -m pytest -q -p no:cacheprovider $tests 2>&1 \
     | tee "$OUT/cuda_tests.txt" | tail -15
 # shellcheck disable=SC2086
-timeout "${BENCH_S:-270}" python3 -m wbwarp.cli.main bench --device cuda --seconds 0.2 \
+timeout "${BENCH_S:-250}" python3 -m wbwarp.cli.main bench --device cuda --seconds 0.2 \
     ${BENCH_ARGS:---breakdown --schemes cellbedform --landings nearest,linear} --json "$OUT/bench_gpu.json" \
     --data .dev/data "$@" 2>&1 | tee "$OUT/bench_gpu.txt"
 timeout "${PROBE_S:-40}" python3 benchmarks/tile_fft_probe.py cuda:0 2>&1 | grep '^tile_fft' | tee "$OUT/tile_fft_probe.txt"

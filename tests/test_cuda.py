@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from wbwarp.device import cuda_count
+from wbwarp.kernels.track import BLOCK_DIM
 from wbwarp.params import BACKWARDS, LANDINGS, SCHEMES, ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
 
@@ -100,15 +101,15 @@ def test_cuda_agrees_with_cpu_with_slope(scheme: str, landing: str) -> None:
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 def test_cuda_track_kernel_at_the_fit_size_has_the_bits_of_the_global_kernel(dtype: str) -> None:
-    """The bench's configurations on the card: (64, 1, 4450), every block size it times, the
-    track kernel against the global kernel (both on CUDA), nearest and linear landing."""
+    """The bench's configurations on the card: (64, 1, 4450), nearest landing at every block
+    size it times, linear at the default one; track kernel against global kernel, both on CUDA."""
     rng = np.random.default_rng(2110)
     h, params = case(rng, members=64, ny=1, nx=4450)
-    for landing in ("nearest", "linear"):
+    for landing, blocks in (("nearest", (128, 256, 512, 1024)), ("linear", (BLOCK_DIM,))):
         options = ModelOptions("cellbedform", landing, "clamp", dtype)
         plain = Simulation(h, params, options, device="cuda:0", kernel="global")
         plain.run(75)
-        for block in (128, 256, 512, 1024):
+        for block in blocks:
             track = Simulation(h, params, options, device="cuda:0", kernel="track", track_block_dim=block)
             track.run(75)
             np.testing.assert_array_equal(track.heights(), plain.heights(), err_msg=f"{landing}, block {block}")

@@ -171,7 +171,7 @@ def test_track_lands_every_grain_in_its_row_for_any_float(landing: str, slope: b
     """Non-finite and huge jumps (the parameter checks bypassed): every grain is counted in
     its own member's row, none lands outside the tile."""
     from wbwarp.kernels.cells import FIXED_POINT_BITS, count_dtype
-    from wbwarp.kernels.track import get_track_kernel
+    from wbwarp.kernels.track import BLOCK_DIM, get_track_kernel
 
     for dtype in ("float32", "float64"):
         top = float(np.finfo(dtype).max)
@@ -179,14 +179,14 @@ def test_track_lands_every_grain_in_its_row_for_any_float(landing: str, slope: b
         b = np.array([0, 0, 0, top, 0, 0, 0, np.inf, -top], dtype)
         m = len(L0)
         real = wp.float32 if dtype == "float32" else wp.float64
-        kernel = get_track_kernel(dtype, landing, slope, NX, 32)
+        kernel = get_track_kernel(dtype, landing, slope, NX)
         g = wp.array(np.random.default_rng(1).normal(size=m * NX).astype(dtype), dtype=real, device=device)
         c = L0[::-1].copy() if slope else np.zeros(m, dtype)
         par = [wp.array(a, dtype=real, device=device) for a in (L0, b, np.full(m, 1.2, dtype), np.full(m, 0.2, dtype), c)]
         for clamp in (0, 1):
             counts = [wp.zeros(m * NX, dtype=count_dtype(landing), device=device) for _ in range(2)]
             wp.launch_tiled(kernel, dim=[m], inputs=[g, counts[0], wp.zeros_like(g), counts[1], *par, 1, 0, 1, 0, clamp],
-                            block_dim=32, device=device)
+                            block_dim=BLOCK_DIM, device=device)
             n = counts[1].numpy().reshape(m, NX).astype(np.int64)
             unit = 2**FIXED_POINT_BITS if landing == "linear" else 1
             assert (n.sum(axis=1) == NX * unit).all(), (dtype, landing, clamp, n.sum(axis=1))
