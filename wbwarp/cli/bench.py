@@ -130,7 +130,8 @@ def run(args: argparse.Namespace) -> int:
         r = throughput.as_row(throughput.time_steps(shape, ModelOptions(dtype=dtype), device, seconds, copy_Bps,
                                                     stencil, landing_pass))
         report["variants"].append(r)
-        print(f"kernel variant {shape} {dtype} stencil {stencil}, landing {'own pass' if landing_pass else 'fused'}: "
+        print(f"kernel variant {shape} {dtype} {r['kernel']} kernel, stencil {stencil}, landing "
+              f"{'own pass' if landing_pass else 'fused'}: "
               f"{_fmt_rate(r['site_updates_per_s'])} site-updates/s, {100 * (r['bound_fraction'] or 0):.1f}% of bound",
               flush=True)
     report["fit_workload"] = {"runs": [], "shared_memory_bound": {}}
