@@ -162,6 +162,8 @@ def test_kernel_choice(device: str) -> None:
     assert Simulation(h, params, opts, device=device).kernel_name == "track"
     assert Simulation(h, params, opts, device=device, stencil="9-point").kernel_name == "global"
     assert Simulation(h, params, opts, device=device, landing_pass=True).kernel_name == "global"
+    with pytest.raises(InputError, match="track_block_dim 0"):
+        Simulation(h, params, opts, device=device, track_block_dim=0)
     wide, params = random_case(rng, members=2, ny=3, nx=NX)
     assert Simulation(wide, params, opts, device=device).kernel_name == "global"
 
