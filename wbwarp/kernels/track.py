@@ -47,8 +47,8 @@ from .cells import cell_funcs
 
 #: Threads per block of the track kernel (one block per member). 1024: two blocks of a
 #: float32 or float64 track of 4450 cells fill an H100 SM (2048 threads) within its shared
-#: memory and 64 registers per thread (ptxas: 62 in float32, 64 with a few spills in
-#: float64); 256 and 512 leave it at 512-768 threads. `wbwarp bench` times 128-1024.
+#: memory and 64 registers per thread (ptxas: no spills in float32, a few in float64);
+#: 256 and 512 leave it at 512-768 threads. `wbwarp bench` times 128-1024.
 BLOCK_DIM = 1024
 
 #: Shared-memory bytes Warp's CPU tiles may use per block (its fixed CPU arena).
@@ -158,7 +158,8 @@ def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int, block_dim: 
         ``pending`` and ``do_creep``, the rest with both set (as every launch after launch 0).
 
         Rows 0 and 1 of the (2, nx) height and count tiles alternate: lap j reads row
-        j % 2 and writes row (j + 1) % 2, so one copy of the lap's code serves every lap.
+        j % 2 and writes row (j + 1) % 2. The laps are unrolled by two so that the rows and,
+        after the first lap, the flags are compile-time constants in each copy.
         """
         m, lane = wp.tid()
         row = m * NX
@@ -177,10 +178,12 @@ def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int, block_dim: 
             wp.tile_scatter_masked(g, 0, x, gv, live)
             wp.tile_scatter_masked(n, 0, x, nv, live)
         q, d, l0, bm, cm = Q[m], D[m], L0[m], b[m], c[m]
-        for j in range(laps):  # lap j: rows j % 2 -> (j + 1) % 2
-            p = j % 2
-            lap(g[p], n[p], g[1 - p], n[1 - p], lane, q, d, l0, bm, cm, wp.where(j == 0, pending, 1),
-                wp.where(j == 0, do_creep, 1), lift, clamp)
+        lap(g[0], n[0], g[1], n[1], lane, q, d, l0, bm, cm, pending, do_creep, lift, clamp)
+        for _ in range((laps - 1) / 2):
+            lap(g[1], n[1], g[0], n[0], lane, q, d, l0, bm, cm, 1, 1, lift, clamp)
+            lap(g[0], n[0], g[1], n[1], lane, q, d, l0, bm, cm, 1, 1, lift, clamp)
+        if laps % 2 == 0:
+            lap(g[1], n[1], g[0], n[0], lane, q, d, l0, bm, cm, 1, 1, lift, clamp)
         last = laps % 2
         for r in range(rounds):
             x = r * block + lane
