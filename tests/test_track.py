@@ -15,14 +15,13 @@ import itertools
 import numpy as np
 import pytest
 import warp as wp
+from support import assert_steps_match_reference, random_case
 
 from wbwarp import reference
 from wbwarp.errors import InputError
 from wbwarp.kernels.track import shared_bytes, shared_limit
 from wbwarp.params import BACKWARDS, LANDINGS, SCHEMES, ModelOptions, ModelParams
 from wbwarp.simulation import Simulation, choose_kernel
-
-from support import assert_steps_match_reference, random_case
 
 NX = 48
 

@@ -77,7 +77,7 @@ def sm_clock_hz(device: str) -> float | None:
     ordinal = wp.get_device(device).ordinal
     try:
         done = subprocess.run(["nvidia-smi", "--query-gpu=clocks.max.sm", "--format=csv,noheader,nounits",
-                               "-i", str(ordinal)], capture_output=True, text=True, timeout=20)
+                               "-i", str(ordinal)], capture_output=True, text=True, timeout=20, check=False)
         return float(done.stdout.strip()) * 1e6 if done.returncode == 0 else None
     except (OSError, ValueError, subprocess.TimeoutExpired):
         return None

@@ -154,7 +154,7 @@ def cell_funcs(dtype: str, landing: str, thin: bool) -> SimpleNamespace:
         upper = wp.int64(wp.rint(frac * grain))
         return periodic_index(real(x) + whole, nx), upper
 
-    return SimpleNamespace(real=real, count_t=count_t, linear=linear, zero=zero,
+    return SimpleNamespace(real=real, count_t=count_t, linear=linear,
                            grain_units=wp.int64(1 << FIXED_POINT_BITS), wrap=wrap, flat_height=flat_height,
                            crept=crept, jump_length=jump_length, with_slope=with_slope, clamped=clamped,
                            grain_cell=grain_cell, linear_split=linear_split)

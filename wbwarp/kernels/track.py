@@ -60,7 +60,10 @@ def shared_bytes(nx: int, dtype: str, landing: str, block_dim: int = BLOCK_DIM) 
     and Warp's per-thread allocation slots."""
     real = 4 if dtype == "float32" else 8
     count = 8 if landing == "linear" else 4
-    tile = lambda size: -(-nx * size // 16) * 16  # noqa: E731
+
+    def tile(bytes_per_cell: int) -> int:
+        return -(-nx * bytes_per_cell // 16) * 16
+
     return tile(2 * real) + tile(2 * count) + 4 * block_dim
 
 
@@ -125,14 +128,14 @@ def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int, block_dim: 
                     jump = with_slope(jump, cm, g_d[wrap(x + 1, NX)], g_d[wrap(x - 1, NX)])
                 jump = clamped(jump, clamp)
             if wp.static(linear):
-                i0 = int(0)
+                i0 = 0
                 upper = wp.int64(0)
                 if live:
                     i0, upper = linear_split(x, jump, NX)
                 wp.tile_scatter_add(n_d, i0, grain_units - upper, live)
                 wp.tile_scatter_add(n_d, wrap(i0 + 1, NX), upper, live)
             else:
-                dest = int(0)
+                dest = 0
                 if live:
                     dest = grain_cell(x, jump, NX)
                 wp.tile_scatter_add(n_d, dest, count_t(1), live)
