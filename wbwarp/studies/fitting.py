@@ -68,6 +68,7 @@ from ..fit.expected import (
 from ..fit.replicas import (
     FRESH_REPLICAS,
     PROBE_REPLICAS,
+    REGIMES,
     ExpectedCost,
     Replicas,
     fresh_seed,
