@@ -267,13 +267,51 @@ class SpeedsRecord(RunRecord):
     amplitude_metric: str = ""
 
 
+@dataclass
+class PosteriorRecord(RunRecord):
+    """``posterior.json`` of ``wbwarp posterior``: per-parameter posterior summary, diagnostics, the stop
+    reason, the statistics and their checks, the sampler's settings and the state a ``--resume`` continues."""
+
+    FILE: ClassVar[str] = "posterior.json"
+    COMMAND: ClassVar[str] = "posterior"
+
+    interrupted: bool = False
+    synthetic: bool = False
+    known: dict[str, float] | None = None
+    self_check: dict[str, Any] | None = None
+    parameters: dict[str, dict[str, float]] = field(default_factory=dict)
+    sampled: list[str] = field(default_factory=list)
+    fixed: dict[str, float] = field(default_factory=dict)
+    prior: dict[str, Any] = field(default_factory=dict)
+    start: dict[str, Any] = field(default_factory=dict)
+    stop: dict[str, Any] = field(default_factory=dict)
+    steps: int = 0
+    acceptance_fraction: dict[str, Any] = field(default_factory=dict)
+    likelihood: dict[str, Any] = field(default_factory=dict)
+    statistics: dict[str, Any] = field(default_factory=dict)
+    statistics_check: dict[str, Any] | None = None
+    sampler: dict[str, Any] = field(default_factory=dict)
+    checks: list[dict[str, Any]] = field(default_factory=list)
+    sampler_state: dict[str, Any] = field(default_factory=dict)
+    chain_file: str = "chain.nc"
+    resumed_from: str | None = None
+    evaluations: int = 0
+    start_lap: int = 0
+    targets: list[dict[str, Any]] = field(default_factory=list)
+    initial: str = ""
+    grid: dict[str, Any] = field(default_factory=dict)
+    options: dict[str, str] = field(default_factory=dict)
+    seed: int = 0
+    marks: dict[str, dict[str, float]] = field(default_factory=dict)
+
+
 RECORD_FILES: dict[str, type[RunRecord]] = {
-    cls.FILE: cls for cls in (SimulateRecord, FitRecord, SweepRecord, SpeedsRecord)}
+    cls.FILE: cls for cls in (SimulateRecord, FitRecord, SweepRecord, SpeedsRecord, PosteriorRecord)}
 """Record file name -> record class, in the order a folder is searched."""
 
 
 def load_record(folder: str | Path) -> RunRecord:
-    """The record of a ``simulate``, ``fit``, ``sweep`` or ``speeds`` output folder."""
+    """The record of a ``simulate``, ``fit``, ``sweep``, ``speeds`` or ``posterior`` output folder."""
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError(f"{folder}: no such folder")
@@ -281,5 +319,5 @@ def load_record(folder: str | Path) -> RunRecord:
         path = folder / name
         if path.is_file():
             return cls.from_json(path.read_text(), path)
-    raise InputError(f"{folder}: no run.json, fit.json or sweep.json, nor speeds.json (not a simulate, fit, sweep or "
-                     "speeds output folder)")
+    raise InputError(f"{folder}: no run.json, fit.json or sweep.json, nor speeds.json or posterior.json (not a "
+                     "simulate, fit, sweep, speeds or posterior output folder)")

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import sys
 
-COMMANDS = ["simulate", "score", "fit", "landscape", "sweep", "speeds", "validate", "joint", "report", "rerun", "view",
-            "bench"]
+COMMANDS = ["simulate", "score", "fit", "landscape", "sweep", "speeds", "validate", "joint", "posterior", "report",
+            "rerun", "view", "bench"]
 DEFAULT_COMMAND = "simulate"
 
 FLAGS: dict[str, str] = {}

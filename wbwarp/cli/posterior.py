@@ -1,0 +1,368 @@
+"""``wbwarp posterior``: the posterior of L0 and b (or any parameters) by synthetic likelihood, with emcee.
+
+See :mod:`wbwarp.studies.posterior` for the sampler and :mod:`wbwarp.fit.synthetic_likelihood`
+for the likelihood. Without ``--initial/--target``, like ``fit``, a synthetic self-check:
+the 'measurement' is one replica of known parameters (stored as ``known``), and the check
+passes when each known value lies within its 90 % interval.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..defaults import BOUNDS_HELP, SYNTHETIC, THESIS, check_steps, resolve_cut_row
+from ..errors import InputError
+from ..fit.replicas import REPLICA_NOISE_MM
+from ..metrics.statistics import DEFAULT_STATISTICS, SHORTEST_BAND_MM, STATISTICS
+from ..output import write_record
+from ..params import PARAM_NAMES, ModelParams, parse_name_list
+from ..progress import bar
+from . import common
+
+if TYPE_CHECKING:
+    from ..fit.problem import Problem
+    from ..fit.space import ParameterSpace
+
+REPLICAS = 32
+"""Replicas per evaluation with measured targets (10 statistics per lap on the lab track)."""
+
+SELF_CHECK = {"replicas": 16, "max_steps": 400, "walkers": 16}
+"""The self-check's size: 16 walkers x 16 replicas of the 512-cell, 100-lap synthetic track
+(about 0.5 s a step on a 2-core CPU), at most 400 steps."""
+
+MAX_STEPS = 2000
+WALKERS = 16
+_DATA_STREAM = 0x64617461
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("posterior", help="posterior of L0, b (credible intervals) by synthetic likelihood and emcee",
+                       description="Sample the posterior of the model's parameters given measured profiles: Wood's "
+                       "synthetic likelihood of phase-insensitive statistics over replica ensembles, flat priors over "
+                       "the bounds, emcee's ensemble sampler (all walkers x replicas one batch). Without "
+                       "--initial/--target: a synthetic self-check with known parameters.")
+    common.add_surface_options(p, "measured initial profile (the lap --start-lap surface)")
+    common.add_model_options(p)
+    g = p.add_argument_group("targets")
+    g.add_argument("--target", action="append", default=[], metavar="FILE@LAP",
+                   help="measured profile after lap LAP (repeatable: the statistics of every lap are combined)")
+    g.add_argument("--start-lap", type=int, default=None,
+                   help="lap of the initial surface (default: the lap in the --initial file's name, else "
+                        f"{THESIS.start_lap})")
+    g.add_argument("--cut-row", type=int, default=None, help="row of the simulated profile (default ny // 2)")
+    g = p.add_argument_group("posterior")
+    g.add_argument("--steps", type=int, default=None,
+                   help=f"laps of the synthetic case (default {SYNTHETIC.steps}; with --target the laps come from the targets)")
+    g.add_argument("--sample", default="L0,b", help="parameters to sample, any of L0,b,D,Q,c (default L0,b; the others "
+                   "stay at --L0 ... --c)")
+    g.add_argument("--bounds", default=None, help=f"the flat prior's box, NAME=lo:hi,... (default {BOUNDS_HELP}; in "
+                   f"the synthetic self-check {SYNTHETIC.bounds_text()})")
+    src = g.add_mutually_exclusive_group()
+    src.add_argument("--start", default=None, metavar="L0=..,b=..",
+                     help="centre of the walkers' start ball (default: the expected-cost fit's best via --from-fit; "
+                          "else --L0/--b, i.e. the thesis's 2.08 m/s set with --initial; the known values in the "
+                          "self-check)")
+    src.add_argument("--from-fit", type=Path, default=None, metavar="DIR",
+                     help="start from the best point of a wbwarp fit folder (its fit.json)")
+    g.add_argument("--replicas", type=int, default=None,
+                   help=f"replicas K per evaluation (default {REPLICAS}; {SELF_CHECK['replicas']} in the self-check)")
+    g.add_argument("--replica-noise-mm", type=float, default=REPLICA_NOISE_MM,
+                   help=f"sd of the replicas' initial noise, mm (default {REPLICA_NOISE_MM:g})")
+    g.add_argument("--walkers", type=int, default=None,
+                   help=f"emcee walkers, even, >= 2 x parameters (default {WALKERS})")
+    g.add_argument("--max-steps", type=int, default=None,
+                   help=f"step budget (default {MAX_STEPS}; {SELF_CHECK['max_steps']} in the self-check; with --resume "
+                        "the recorded one)")
+    g.add_argument("--check-every", type=int, default=100, help="steps between convergence checks (default 100)")
+    g.add_argument("--rhat", type=float, default=1.01, help="stop when every R-hat < this (default 1.01) ...")
+    g.add_argument("--ess", type=float, default=400.0, help="... and every bulk ESS >= this (default 400)")
+    g.add_argument("--ball", type=float, default=0.01,
+                   help="sd of the start ball, as a fraction of the prior's width (default 0.01)")
+    g.add_argument("--statistics", default=",".join(DEFAULT_STATISTICS),
+                   help=f"summary statistics, any of {','.join(STATISTICS)} (default all)")
+    g.add_argument("--shortest-band-mm", type=float, default=SHORTEST_BAND_MM,
+                   help=f"short edge of the shortest octave band of band_power, mm (default {SHORTEST_BAND_MM:g})")
+    g.add_argument("--check-repeats", type=int, default=8,
+                   help="ensembles of K replicas at the start point for the normality and conditioning checks "
+                        "(default 8)")
+    g.add_argument("--resume", type=Path, default=None, metavar="DIR",
+                   help="continue the chain of a posterior folder (its options are reused; --max-steps may raise the "
+                        "budget); the result goes to --out")
+    common.add_output_options(p, "posterior")
+    p.set_defaults(func=run, objective="direct", band=None)
+
+
+def _resumed_args(args: argparse.Namespace) -> argparse.Namespace:
+    """The recorded run's options, writing to this run's --out, with this run's --max-steps if given."""
+    from ..records import PosteriorRecord, load_record
+    from .rerun import replay_args
+
+    folder = Path(args.resume)
+    record = load_record(folder)
+    if not isinstance(record, PosteriorRecord):
+        raise InputError(f"--resume {folder}: not a wbwarp posterior folder (no posterior.json)")
+    replay = replay_args(record, folder, args.out, args.quiet)
+    replay.overwrite = args.overwrite
+    replay.resume = folder
+    if args.max_steps is not None:
+        replay.max_steps = args.max_steps
+    elif replay.max_steps is None:
+        replay.max_steps = record.sampler.get("max_steps")
+    return replay
+
+
+def _synthetic_problem(args: argparse.Namespace, members: int) -> tuple[Problem, dict[str, float]]:
+    """One replica of known parameters as the 'measurement' (data exactly from the model)."""
+    from ..fit.problem import Problem
+    from ..fit.replicas import Replicas
+
+    start, start_source = common.start_lap(args, default=THESIS.start_lap)
+    args.nx = SYNTHETIC.nx if args.nx is None else args.nx
+    args.ny = SYNTHETIC.ny if args.ny is None else args.ny
+    grid = common.grid_from_args(args, members)
+    initial, source = common.initial_surface(args, grid)
+    steps = check_steps(args.steps if args.steps is not None else SYNTHETIC.steps)
+    if steps < 1:
+        raise InputError("--steps: the synthetic case needs at least 1 lap")
+    known = {"L0": SYNTHETIC.L0 if args.L0 is None else args.L0, "b": SYNTHETIC.b if args.b is None else args.b,
+             "D": args.D, "Q": args.Q, "c": args.c}
+    common.check_params(ModelParams.broadcast(1, **known), args, initial, steps)
+    data_seed = int(np.random.SeedSequence([args.seed, _DATA_STREAM]).generate_state(1)[0])
+    data_noise = Replicas(2, args.replica_noise_mm, data_seed).noise(initial.shape)[0]
+    problem = Problem.synthetic(initial + data_noise, known, [start + steps], start_lap=start,
+                                options=common.options_from_args(args), dx_mm=grid.dx_mm,
+                                cut_row=resolve_cut_row(args.cut_row, grid.ny), device=args.device)
+    problem = replace(problem, initial=initial, initial_source=source, start_lap_source=start_source,
+                      target_sources=(f"synthetic: one replica (noise seed {data_seed}) of the known parameters",))
+    return problem, known
+
+
+def _parse_point(text: str, names: tuple[str, ...]) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or name not in PARAM_NAMES:
+            raise InputError(f"--start {text}: expected NAME=value,... with names among {', '.join(PARAM_NAMES)}")
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise InputError(f"--start {text}: {value!r} is not a number") from None
+    missing = [n for n in names if n not in out]
+    if missing:
+        raise InputError(f"--start {text}: give a value for every sampled parameter ({', '.join(missing)} missing)")
+    return out
+
+
+def _fit_best(folder: Path) -> dict[str, float]:
+    path = Path(folder) / "fit.json"
+    try:
+        best = json.loads(path.read_text()).get("best")
+    except (OSError, ValueError) as exc:
+        raise InputError(f"--from-fit {folder}: cannot read {path} ({exc})") from None
+    if not isinstance(best, dict):
+        raise InputError(f"--from-fit {folder}: {path} has no best point (an interrupted or failed fit?)")
+    return {k: float(v) for k, v in best.items()}
+
+
+def _start(args: argparse.Namespace, space: ParameterSpace, default: dict[str, float]) -> tuple[dict[str, float], str]:
+    if args.start:
+        return {n: _parse_point(args.start, space.names)[n] for n in space.names}, "--start"
+    if args.from_fit is not None:
+        best = _fit_best(args.from_fit)
+        missing = [n for n in space.names if n not in best]
+        if missing:
+            raise InputError(f"--from-fit {args.from_fit}: its best point has no {', '.join(missing)}")
+        return {n: best[n] for n in space.names}, f"--from-fit {Path(args.from_fit).resolve()}"
+    return {n: float(default[n]) for n in space.names}, "known values (self-check)" if args.synthetic else \
+        "--L0/--b (default: the thesis's 2.08 m/s set)"
+
+
+def _previous(folder: Path, names: tuple[str, ...]):
+    """The chain and sampler state of a posterior folder, as a PosteriorResult to continue."""
+    from ..records import load_record
+    from ..studies.posterior import PosteriorResult, SamplerState, read_chain
+
+    record = load_record(folder)
+    chain, lp = read_chain(folder / record.chain_file, names)
+    if not record.sampler_state:
+        raise InputError(f"--resume {folder}: posterior.json holds no sampler state")
+    state = SamplerState.from_dict(record.sampler_state)
+    if chain.shape[1] != record.steps:
+        raise InputError(f"--resume {folder}: {record.chain_file} holds {chain.shape[1]} steps, posterior.json "
+                         f"{record.steps}")
+    return PosteriorResult(names, chain, lp, state, record.stop.get("reason", ""), record.checks, {},
+                           record.statistics_check, float(record.wall_s or 0.0), record.evaluations)
+
+
+def _versions() -> dict[str, str]:
+    import importlib.metadata
+
+    out = common.versions()
+    for dist in ("emcee", "arviz", "corner", "scipy"):
+        try:
+            out[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            out[dist] = "not installed"
+    return out
+
+
+def _need_packages() -> None:
+    missing = []
+    for mod in ("emcee", "arviz", "corner"):
+        try:
+            __import__(mod)
+        except ImportError:
+            missing.append(mod)
+    if missing:
+        raise InputError(f"wbwarp posterior needs {', '.join(missing)}: pip install 'wbwarp[posterior]'")
+
+
+def run(args: argparse.Namespace) -> int:
+    import warnings
+
+    from ..defaults import default_bounds
+    from ..device import device_description
+    from ..fit.space import ParameterSpace, parse_bounds
+    from ..fit.thesis import BEST_2_08
+    from ..metrics.statistics import SummaryStatistics, parse_statistics
+    from ..records import PosteriorRecord, invocation
+    from ..studies.posterior import DIAGNOSTICS, PosteriorSetup, corner_figure, run_posterior, write_chain
+    from .score import build_problem
+
+    _need_packages()
+    warnings.filterwarnings("ignore", category=FutureWarning, module="arviz")
+    resumed_from = None
+    if args.resume is not None:
+        resumed_from = Path(args.resume).resolve()
+        args = _resumed_args(args)
+    args.synthetic = args.initial is None and not args.target
+    names = parse_name_list(args.sample, PARAM_NAMES, "--sample", "parameter")
+    bounds = parse_bounds(args.bounds)
+    replicas = args.replicas if args.replicas is not None else (SELF_CHECK["replicas"] if args.synthetic else REPLICAS)
+    walkers = args.walkers if args.walkers is not None else WALKERS
+    max_steps = args.max_steps if args.max_steps is not None else (
+        SELF_CHECK["max_steps"] if args.synthetic else MAX_STEPS)
+    members = max(1, walkers) * max(1, replicas)
+    known = None
+    if args.synthetic:
+        problem, known = _synthetic_problem(args, members)
+        if not args.bounds:
+            bounds = {k: v for k, v in SYNTHETIC.bounds.items() if k in names}
+    else:
+        problem = build_problem(args, members)
+        if args.steps is not None and args.steps != problem.steps:
+            raise InputError(f"--steps {args.steps}: the targets need {problem.steps} laps from --start-lap (drop --steps)")
+    fixed_all = known if known is not None else {
+        "L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q, "c": args.c}
+    space = ParameterSpace.build(names, bounds, {k: v for k, v in fixed_all.items() if k not in names}, problem.grid.nx)
+    common.check_params(space.to_params(np.stack([space.lower, space.upper])), args, problem.initial,
+                        problem.steps, {n: f"--bounds {n}" for n in space.names})
+    start, start_source = _start(args, space, fixed_all)
+    statistics = SummaryStatistics(parse_statistics(args.statistics), problem.grid.dx_mm, args.shortest_band_mm)
+    setup = PosteriorSetup(problem, space, start, statistics=statistics, replicas=replicas,
+                           noise_mm=args.replica_noise_mm, walkers=walkers, max_steps=max_steps,
+                           check_every=args.check_every, rhat_max=args.rhat, ess_min=args.ess, ball=args.ball,
+                           seed=common.check_seed(args.seed), device=args.device, check_repeats=args.check_repeats)
+    previous = _previous(resumed_from, space.names) if resumed_from is not None else None
+    marks = {"known": known} if known is not None else {"thesis 2.08 m/s best fit": BEST_2_08}
+    if start_source.startswith("--from-fit"):
+        marks["expected-cost fit"] = start
+    elif not args.synthetic:
+        marks["start"] = start
+    dest = common.output_dir(args, "posterior")
+    with dest as tmp:
+        progress = bar(max_steps, "posterior", "step", quiet=args.quiet)
+        if previous is not None:
+            progress.update(previous.steps)
+
+        def on_step(done: int, budget: int, info: dict) -> None:
+            post = {"accept": f"{info['acceptance']:.2f}"}
+            if info["check"]:
+                s = info["check"]["summary"]
+                post["rhat"] = f"{max(v['r_hat'] for v in s.values()):.3f}" if s else "-"
+                post["ess"] = f"{min(v['ess'] for v in s.values()):.0f}" if s else "-"
+            progress.set_postfix(post, refresh=False)
+            progress.update(1)
+
+        result = run_posterior(setup, previous, on_step)
+        progress.close()
+        check = None
+        if known is not None and result.summary:
+            inside = {n: bool(result.summary[n]["q05"] <= known[n] <= result.summary[n]["q95"]) for n in space.names}
+            check = {"known_within_90pct": inside, "passed": all(inside.values())}
+        write_chain(tmp / "chain.nc", result, {"command": "wbwarp posterior", "parameters": ",".join(space.names)})
+        acc = result.acceptance
+        record = PosteriorRecord(
+            interrupted=result.interrupted, synthetic=args.synthetic, known=known, self_check=check,
+            parameters=result.summary, sampled=list(space.names), fixed=space.fixed, prior=setup.prior.as_dict(),
+            start={"point": start, "source": start_source}, steps=result.steps,
+            stop={"reason": result.stop_reason, "rule": f"every R-hat < {setup.rhat_max:g} and bulk ESS >= "
+                  f"{setup.ess_min:g}, checked every {setup.check_every} steps, else the budget of "
+                  f"{setup.max_steps} steps", "diagnostics": DIAGNOSTICS, "burn_in_steps": result.steps // 2},
+            acceptance_fraction={"mean": float(acc.mean()) if acc.size else None, "min": float(acc.min()),
+                                 "max": float(acc.max())},
+            likelihood=LIKELIHOOD, statistics=_statistics_record(setup),
+            statistics_check=result.statistics_check, sampler=setup.as_dict(), checks=result.checks,
+            sampler_state=result.state.as_dict(), chain_file="chain.nc",
+            resumed_from=str(resumed_from) if resumed_from else None, evaluations=result.evaluations,
+            start_lap=problem.start_lap,
+            targets=[{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
+            initial=problem.initial_source, grid=vars(problem.grid), options=problem.options.as_dict(),
+            seed=args.seed, marks=marks, device=device_description(result.device),
+            versions=_versions(), wall_s=result.wall_s, invocation=invocation(args, "posterior"))
+        write_record(tmp / PosteriorRecord.FILE, record.to_dict())
+        dest.keep()
+        if result.steps >= 4:
+            try:
+                part = tmp / ".corner.png"
+                corner_figure(part, result, marks)
+                os.replace(part, tmp / "corner.png")
+            except KeyboardInterrupt:
+                print(f"wbwarp posterior: interrupted while drawing the corner plot; posterior.json and chain.nc are "
+                      f"kept in {dest.shown}/", file=sys.stderr)
+                result.stop_reason = "interrupted"
+    _report(result, check, known, dest.shown)
+    return 130 if result.interrupted else 0
+
+
+LIKELIHOOD = {
+    "method": "Wood (2010) synthetic likelihood: normal log-density of the measured statistics under the mean and "
+              "covariance of K replicas' statistics",
+    "covariance": "Ledoit-Wolf shrinkage of the replicas' correlation matrix towards the identity, rescaled by the "
+                  "unbiased sd",
+    "replicas": "fresh K replicas per evaluation; the estimate of the current state is kept (Price et al. 2018)"}
+
+
+def _statistics_record(setup) -> dict:
+    from ..metrics.statistics import statistics_of
+
+    targets = setup.problem.targets
+    labels = setup.statistics.labels(setup.problem.grid.nx)
+    observed = statistics_of({t.lap: t.profile for t in targets}, [t.lap for t in targets], setup.statistics)
+    return {"names": list(setup.statistics.names), "shortest_band_mm": setup.statistics.shortest_band_mm,
+            "labels": [f"lap{t.lap}:{n}" for t in targets for n in labels], "observed": observed}
+
+
+def _report(result, check: dict | None, known: dict | None, shown: Path) -> None:
+    parts = []
+    for n, s in result.summary.items():
+        parts.append(f"{n} {s['median']:.5g} (90 %: {s['q05']:.5g}-{s['q95']:.5g}; R-hat {s['r_hat']:.3f}, "
+                     f"ESS {s['ess']:.0f})")
+    if check is not None:
+        print("synthetic self-check: " + ", ".join(
+            f"{n} known {known[n]:g} {'inside' if v else 'OUTSIDE'} its 90 % interval"
+            for n, v in check["known_within_90pct"].items()) + f": {'PASS' if check['passed'] else 'FAIL'}")
+    state = "interrupted" if result.interrupted else "done"
+    acc = float(result.acceptance.mean()) if result.acceptance.size else float("nan")
+    print(f"wbwarp posterior {state} ({result.stop_reason}): {result.steps} steps x {result.chain.shape[0]} walkers in "
+          f"{result.wall_s:.1f} s, acceptance {acc:.2f}; " + "; ".join(parts) + f"; results in {shown}/",
+          file=sys.stderr if result.interrupted else sys.stdout)
