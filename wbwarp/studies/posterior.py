@@ -94,14 +94,16 @@ class PosteriorSetup:
         ndim = self.space.dims
         if self.walkers < 2 * ndim or self.walkers % 2:
             raise FieldError("walkers", self.walkers, f"must be even and >= {2 * ndim} (twice the sampled parameters)")
-        for name, value, rule in (("max_steps", self.max_steps, self.max_steps >= 1),
+        for name, value, rule in (("replicas", self.replicas, self.replicas >= 2),
+                                  ("max_steps", self.max_steps, self.max_steps >= 1),
                                   ("check_every", self.check_every, self.check_every >= 2),
                                   ("check_repeats", self.check_repeats, self.check_repeats >= 2),
                                   ("ball", self.ball, 0 < self.ball <= 1),
                                   ("rhat_max", self.rhat_max, self.rhat_max > 1),
                                   ("ess_min", self.ess_min, self.ess_min > 0)):
             if not rule:
-                raise FieldError(name, value, {"max_steps": "must be >= 1", "check_every": "must be >= 2",
+                raise FieldError(name, value, {"replicas": "must be >= 2 (a covariance needs two replicas)",
+                                               "max_steps": "must be >= 1", "check_every": "must be >= 2",
                                                "check_repeats": "must be >= 2", "ball": "must lie in (0, 1]",
                                                "rhat_max": "must be > 1", "ess_min": "must be > 0"}[name])
         missing = [n for n in self.space.names if n not in self.start]

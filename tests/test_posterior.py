@@ -1,0 +1,151 @@
+"""``wbwarp posterior``: the synthetic-likelihood posterior on small synthetic problems (CPU).
+
+Real Warp runs, real emcee chains, real netCDF files read back with ArviZ.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wbwarp import surfaces
+from wbwarp.cli.main import main
+from wbwarp.fit.problem import Problem
+from wbwarp.fit.replicas import Replicas
+from wbwarp.fit.space import ParameterSpace
+from wbwarp.fit.synthetic_likelihood import FlatPrior, LogPosterior
+from wbwarp.output import json_text
+from wbwarp.studies.posterior import PosteriorSetup, likelihood_of, read_chain, run_posterior
+
+pytest.importorskip("emcee")
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", FutureWarning)
+    az = pytest.importorskip("arviz")
+
+KNOWN = {"L0": 40.0, "b": 5.0, "D": 1.2, "Q": 0.2}
+SMALL = ["--nx", "128", "--steps", "30", "--walkers", "4", "--replicas", "6", "--check-repeats", "2", "--quiet",
+         "--device", "cpu"]
+
+
+def _setup(seed: int, **kw) -> PosteriorSetup:
+    """Data: one replica (its own noise seed) of KNOWN on a random 128-cell track, 30 laps."""
+    h0 = surfaces.builtin_surface("random", 128, 1, dx_mm=1.0, seed=seed, amplitude_mm=1.0)
+    data = Problem.synthetic(h0 + Replicas(2, 1e-3, 1000 + seed).noise(h0.shape)[0], KNOWN, [30], device="cpu")
+    space = ParameterSpace.build(("L0", "b"), {"L0": (10.0, 100.0), "b": (1.0, 10.0)}, {"D": 1.2, "Q": 0.2}, 128)
+    settings = dict(replicas=8, walkers=6, max_steps=24, check_every=12, seed=seed, device="cpu", check_repeats=2)
+    return PosteriorSetup(replace(data, initial=h0), space, {"L0": 40.0, "b": 5.0}, **(settings | kw))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_90_percent_interval_holds_the_true_parameters(seed: int) -> None:
+    """Started where a fit would put it, the chain's 90 % interval contains the truth and is
+    much narrower than the prior (the data carry information)."""
+    result = run_posterior(_setup(seed))
+    for name, width in (("L0", 90.0), ("b", 9.0)):
+        s = result.summary[name]
+        assert s["q05"] <= KNOWN[name] <= s["q95"], (name, s)
+        assert s["q95"] - s["q05"] < 0.25 * width
+    assert result.stop_reason == "step budget" and result.chain.shape == (6, 24, 2)
+
+
+def test_outside_the_prior_nothing_is_simulated() -> None:
+    setup = _setup(0)
+    likelihood = likelihood_of(setup)
+    post = LogPosterior(FlatPrior.of(setup.space), likelihood)
+    lp = post(np.array([[5.0, 5.0], [40.0, 11.0]]))
+    assert np.all(np.isneginf(lp)) and likelihood.members == 0
+    lp = post(np.array([[5.0, 5.0], [40.0, 5.0]]))
+    assert np.isneginf(lp[0]) and np.isfinite(lp[1]) and likelihood.members == setup.replicas
+
+
+def test_an_interrupted_chain_resumed_is_the_uninterrupted_chain() -> None:
+    whole = run_posterior(_setup(4, max_steps=14, check_every=6))
+
+    def stop_at_5(done: int, budget: int, info: dict) -> None:
+        if done == 5:
+            raise KeyboardInterrupt
+
+    part = run_posterior(_setup(4, max_steps=14, check_every=6), on_step=stop_at_5)
+    assert part.interrupted and part.steps == 5
+    np.testing.assert_array_equal(part.chain, whole.chain[:, :5])
+    resumed = run_posterior(_setup(4, max_steps=14, check_every=6), previous=part)
+    np.testing.assert_array_equal(resumed.chain, whole.chain)
+    np.testing.assert_array_equal(resumed.log_prob, whole.log_prob)
+    np.testing.assert_array_equal(resumed.state.accepted, whole.state.accepted)
+    assert json_text(resumed.checks) == json_text(whole.checks) and resumed.state.calls == whole.state.calls
+
+
+def test_cli_record_chain_file_and_arviz_diagnostics(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "p"
+    assert main(["posterior", *SMALL, "--max-steps", "10", "--check-every", "5", "--out", str(out)]) == 0
+    assert "synthetic self-check" in capsys.readouterr().out
+    rec = json.loads((out / "posterior.json").read_text())
+    assert {"chain.nc", "posterior.json", "corner.png"} <= {p.name for p in out.iterdir()}
+    for name in ("L0", "b"):
+        assert set(rec["parameters"][name]) >= {"median", "q05", "q16", "q84", "q95", "r_hat", "ess"}
+    for key in ("acceptance_fraction", "stop", "prior", "statistics", "statistics_check", "versions", "seed",
+                "invocation", "known", "sampler_state"):
+        assert rec[key] is not None, key
+    assert rec["stop"]["reason"] == "step budget" and rec["steps"] == 10
+    assert rec["prior"]["bounds"] == {"L0": [10.0, 100.0], "b": [1.0, 10.0]}
+    assert len(rec["statistics"]["labels"]) == len(rec["statistics"]["observed"]) == 5   # 2 bands + 3
+    assert "near_normal" in rec["statistics_check"] and "conditioning" in rec["statistics_check"]
+    idata = az.from_netcdf(str(out / "chain.nc"))
+    assert idata.posterior["L0"].shape == (4, 10) and idata.sample_stats["lp"].shape == (4, 10)
+    half = idata.sel(draw=slice(5, None))
+    for name in ("L0", "b"):
+        assert rec["parameters"][name]["r_hat"] == pytest.approx(float(az.rhat(half)[name]), rel=1e-12)
+        assert rec["parameters"][name]["ess"] == pytest.approx(float(az.ess(half, method="bulk")[name]), rel=1e-12)
+        values = half.posterior[name].values.ravel()
+        assert rec["parameters"][name]["q05"] == pytest.approx(np.quantile(values, 0.05), rel=1e-12)
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_the_chain_and_resume_continues_it(tmp_path: Path) -> None:
+    """A real SIGINT mid-run: the record and chain so far are published; --resume to N steps
+    gives the chain of an uninterrupted N-step run, bit for bit."""
+    cut = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-m", "wbwarp.cli.main", "posterior", *SMALL, "--max-steps", "100000",
+                             "--check-every", "4", "--out", str(cut)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 120
+    while not list(tmp_path.glob(".cut.tmp-*")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(4)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    rec = json.loads((cut / "posterior.json").read_text())
+    assert rec["interrupted"] and rec["stop"]["reason"] == "interrupted" and rec["steps"] >= 1
+    n = rec["steps"] + 3
+    assert main(["posterior", "--resume", str(cut), "--max-steps", str(n), "--quiet", "--out",
+                 str(tmp_path / "resumed")]) == 0
+    assert main(["posterior", *SMALL, "--max-steps", str(n), "--check-every", "4", "--out",
+                 str(tmp_path / "whole")]) == 0
+    names = ("L0", "b")
+    chain, lp = read_chain(tmp_path / "resumed" / "chain.nc", names)
+    whole, whole_lp = read_chain(tmp_path / "whole" / "chain.nc", names)
+    assert chain.shape == (4, n, 2)
+    np.testing.assert_array_equal(chain, whole)
+    np.testing.assert_array_equal(lp, whole_lp)
+    resumed = json.loads((tmp_path / "resumed" / "posterior.json").read_text())
+    assert resumed["resumed_from"] == str(cut.resolve())
+
+
+def test_bad_options_are_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    for extra, expected in ((["--walkers", "3"], "--walkers"), (["--start", "L0=500,b=5"], "outside the prior"),
+                            (["--statistics", "wavelet"], "--statistics"), (["--replicas", "1"], "--replicas"),
+                            (["--from-fit", str(tmp_path)], "--from-fit")):
+        assert main(["posterior", *SMALL, "--out", str(tmp_path / "o"), *extra]) == 2
+        err = capsys.readouterr().err
+        assert expected in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
