@@ -84,6 +84,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--check-every", type=int, default=100, help="steps between convergence checks (default 100)")
     g.add_argument("--rhat-max", type=float, default=1.01, help="stop when every R-hat < this (default 1.01) ...")
     g.add_argument("--ess-min", type=float, default=400.0, help="... and every bulk ESS >= this (default 400)")
+    g.add_argument("--moves", choices=("stretch", "de"), default="stretch",
+                   help="emcee proposal: stretch (its default) or de (differential evolution 80 %% + snooker 20 %%)")
     g.add_argument("--ball", type=float, default=0.01,
                    help="sd of the start ball, as a fraction of the prior's width (default 0.01)")
     g.add_argument("--statistics", default=",".join(DEFAULT_STATISTICS),
@@ -271,7 +273,8 @@ def run(args: argparse.Namespace) -> int:
     setup = PosteriorSetup(problem, space, start, statistics=statistics, replicas=replicas,
                            noise_mm=args.replica_noise_mm, walkers=walkers, max_steps=max_steps,
                            check_every=args.check_every, rhat_max=args.rhat_max, ess_min=args.ess_min, ball=args.ball,
-                           seed=common.check_seed(args.seed), device=args.device, check_repeats=args.check_repeats)
+                           seed=common.check_seed(args.seed), device=args.device, check_repeats=args.check_repeats,
+                           moves=args.moves)
     previous = _previous(resumed_from, space.names) if resumed_from is not None else None
     marks = {"known": known} if known is not None else {"thesis 2.08 m/s best fit": BEST_2_08}
     if start_source.startswith("--from-fit"):

@@ -49,6 +49,19 @@ DIAGNOSTICS = ("ArviZ over the second half of the chain (first half discarded as
                "taken as a chain: arviz.rhat (rank-normalised split R-hat) and arviz.ess (bulk)")
 
 
+MOVES = {"stretch": "emcee StretchMove (a = 2), emcee's default",
+         "de": "emcee DEMove 80 % + DESnookerMove 20 % (differential evolution; for multimodal or sticky posteriors)"}
+"""The proposal moves, by name."""
+
+
+def _moves(name: str):
+    import emcee
+
+    if name == "de":
+        return [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
+    return None
+
+
 def _arviz():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)
@@ -87,10 +100,13 @@ class PosteriorSetup:
     seed: int = 0
     device: str = "auto"
     check_repeats: int = 8
+    moves: str = "stretch"
 
     def __post_init__(self) -> None:
         if self.prior is None:
             object.__setattr__(self, "prior", FlatPrior.of(self.space))
+        if self.moves not in MOVES:
+            raise FieldError("moves", self.moves, f"must be one of {', '.join(MOVES)}")
         ndim = self.space.dims
         if self.walkers < 2 * ndim or self.walkers % 2:
             raise FieldError("walkers", self.walkers, f"must be even and >= {2 * ndim} (twice the sampled parameters)")
@@ -121,7 +137,7 @@ class PosteriorSetup:
                 "replicas": {"count": self.replicas, "noise_mm": self.noise_mm,
                              "per_evaluation": "fresh: evaluation n uses seed SeedSequence([seed, stream, n])"},
                 "check_repeats": self.check_repeats, "start": dict(self.start),
-                "moves": "emcee StretchMove (a = 2), vectorize=True"}
+                "moves": MOVES[self.moves]}
 
 
 @dataclass
@@ -263,7 +279,7 @@ def run_posterior(setup: PosteriorSetup, previous: PosteriorResult | None = None
     likelihood = likelihood_of(setup, previous.state.calls if previous else 0)
     log_post = LogPosterior(setup.prior, likelihood)
     statistics_check = previous.statistics_check if previous else check_statistics(setup, likelihood)
-    sampler = emcee.EnsembleSampler(setup.walkers, ndim, log_post, vectorize=True)
+    sampler = emcee.EnsembleSampler(setup.walkers, ndim, log_post, moves=_moves(setup.moves), vectorize=True)
     if previous is not None:
         if previous.chain.shape[0] != setup.walkers or previous.chain.shape[2] != ndim:
             raise InputError(f"--resume: the chain has {previous.chain.shape[0]} walkers of {previous.chain.shape[2]} "
