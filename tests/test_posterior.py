@@ -93,7 +93,7 @@ def test_cli_record_chain_file_and_arviz_diagnostics(tmp_path: Path, capsys: pyt
     for name in ("L0", "b"):
         assert set(rec["parameters"][name]) >= {"median", "q05", "q16", "q84", "q95", "r_hat", "ess"}
     for key in ("acceptance_fraction", "stop", "prior", "statistics", "statistics_check", "versions", "seed",
-                "invocation", "known", "sampler_state"):
+                "invocation", "known", "sampler_state", "saltation"):
         assert rec[key] is not None, key
     assert rec["stop"]["reason"] == "step budget" and rec["steps"] == 10
     assert rec["prior"]["bounds"] == {"L0": [10.0, 100.0], "b": [1.0, 10.0]}
@@ -149,3 +149,22 @@ def test_bad_options_are_one_line_errors(tmp_path: Path, capsys: pytest.CaptureF
         err = capsys.readouterr().err
         assert expected in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_per_speed_table_and_saltation_on_lab_data(lab_dir: Path, tmp_path: Path) -> None:
+    """Two speeds, started at the thesis's sets: at 0.78 m/s the clamp cuts most jumps (creep only,
+    P(saltation) small), at 2.08 m/s none (P 1); the table and figure are written."""
+    from wbwarp.studies.posterior_speeds import main as table_main
+
+    starts = {"0.78ms": "L0=-70.89,b=68.99", "2.08ms": "L0=4808.85,b=50.94"}
+    for speed, start in starts.items():
+        d = lab_dir / speed
+        assert main(["posterior", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80",
+                     "--start", start, "--walkers", "4", "--replicas", "3", "--check-repeats", "2", "--max-steps", "8",
+                     "--check-every", "4", "--device", "cpu", "--quiet", "--out", str(tmp_path / speed)]) == 0
+    assert table_main([str(tmp_path / "table"), *(str(tmp_path / s) for s in starts)]) == 0
+    rows = (tmp_path / "table" / "posterior_speeds.csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[1].startswith("0.78,") and rows[2].startswith("2.08,")
+    assert (tmp_path / "table" / "posterior_speeds.png").stat().st_size > 10_000
+    salt = {s: json.loads((tmp_path / s / "posterior.json").read_text())["saltation"] for s in starts}
+    assert salt["0.78ms"]["probability"] < 0.25 and salt["2.08ms"]["probability"] == 1.0

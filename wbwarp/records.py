@@ -303,6 +303,7 @@ class PosteriorRecord(RunRecord):
     options: dict[str, str] = field(default_factory=dict)
     seed: int = 0
     marks: dict[str, dict[str, float]] = field(default_factory=dict)
+    saltation: dict[str, Any] | None = None
 
 
 RECORD_FILES: dict[str, type[RunRecord]] = {

@@ -237,7 +237,8 @@ def run(args: argparse.Namespace) -> int:
     from ..fit.thesis import BEST_2_08
     from ..metrics.statistics import SummaryStatistics, parse_statistics
     from ..records import PosteriorRecord, invocation
-    from ..studies.posterior import DIAGNOSTICS, PosteriorSetup, corner_figure, run_posterior, write_chain
+    from ..studies.posterior import (DIAGNOSTICS, PosteriorSetup, corner_figure, run_posterior,
+                                     saltation_probability, write_chain)
     from .score import build_problem
 
     _need_packages()
@@ -302,6 +303,12 @@ def run(args: argparse.Namespace) -> int:
         if known is not None and result.summary:
             inside = {n: bool(result.summary[n]["q05"] <= known[n] <= result.summary[n]["q95"]) for n in space.names}
             check = {"known_within_90pct": inside, "passed": all(inside.values())}
+        saltation = None
+        if "L0" in space.names and result.steps >= 2:
+            try:
+                saltation = saltation_probability(problem, space, result.kept(), seed=args.seed)
+            except KeyboardInterrupt:
+                result.stop_reason = "interrupted"
         write_chain(tmp / "chain.nc", result, {"command": "wbwarp posterior", "parameters": ",".join(space.names)})
         acc = result.acceptance
         record = PosteriorRecord(
@@ -320,7 +327,7 @@ def run(args: argparse.Namespace) -> int:
             start_lap=problem.start_lap,
             targets=[{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
             initial=problem.initial_source, grid=vars(problem.grid), options=problem.options.as_dict(),
-            seed=args.seed, marks=marks, device=device_description(result.device),
+            seed=args.seed, marks=marks, saltation=saltation, device=device_description(result.device),
             versions=_versions(), wall_s=result.wall_s, invocation=invocation(args, "posterior"))
         write_record(tmp / PosteriorRecord.FILE, record.to_dict())
         dest.keep()
@@ -367,5 +374,6 @@ def _report(result, check: dict | None, known: dict | None, shown: Path) -> None
     state = "interrupted" if result.interrupted else "done"
     acc = float(result.acceptance.mean()) if result.acceptance.size else float("nan")
     print(f"wbwarp posterior {state} ({result.stop_reason}): {result.steps} steps x {result.chain.shape[0]} walkers in "
-          f"{result.wall_s:.1f} s, acceptance {acc:.2f}; " + "; ".join(parts) + f"; results in {shown}/",
+          f"{result.wall_s:.1f} s, acceptance {acc:.2f}; " + ("; ".join(parts) or "too short for a summary (it needs "
+          "8 steps: 4 after burn-in)") + f"; results in {shown}/",
           file=sys.stderr if result.interrupted else sys.stdout)

@@ -383,3 +383,24 @@ def corner_figure(path: Path, result: PosteriorResult, marks: dict[str, dict[str
         fig.legend(handles=handles, loc="upper right")
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+SALTATION_RULE = ("share of posterior draws whose clamp cuts fewer than half of the jumps (wbwarp.fit.clamp: "
+                  "jumps L = L0 + b h < 0 over every cell and lap of the unperturbed run)")
+
+
+def saltation_probability(problem: Problem, space: ParameterSpace, samples: np.ndarray, draws: int = 64,
+                          seed: int = 0) -> dict[str, object]:
+    """The posterior probability that saltation is active, from ``draws`` samples (n, ndim)
+    drawn without replacement (seeded): see :data:`SALTATION_RULE`."""
+    from ..fit.clamp import clamp_fraction
+
+    if samples.shape[0] == 0:
+        return {"probability": None, "draws": 0, "rule": SALTATION_RULE}
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x73616C74]))
+    pick = rng.choice(samples.shape[0], size=min(draws, samples.shape[0]), replace=False)
+    fraction = clamp_fraction(problem, space.to_params(samples[pick]))
+    return {"probability": float(np.mean(fraction < 0.5)), "draws": int(pick.size),
+            "clamp_fraction_median": float(np.median(fraction)),
+            "clamp_fraction_q05_q95": [float(np.quantile(fraction, 0.05)), float(np.quantile(fraction, 0.95))],
+            "rule": SALTATION_RULE}
