@@ -107,6 +107,9 @@ def test_cli_record_chain_file_and_arviz_diagnostics(tmp_path: Path, capsys: pyt
         assert rec["parameters"][name]["ess"] == pytest.approx(float(az.ess(half, method="bulk")[name]), rel=1e-12)
         values = half.posterior[name].values.ravel()
         assert rec["parameters"][name]["q05"] == pytest.approx(np.quantile(values, 0.05), rel=1e-12)
+    assert main(["rerun", str(out), "--quiet", "--out", str(tmp_path / "again")]) == 0   # same seed, same chain
+    np.testing.assert_array_equal(read_chain(tmp_path / "again" / "chain.nc", ("L0", "b"))[0],
+                                  read_chain(out / "chain.nc", ("L0", "b"))[0])
 
 
 @pytest.mark.slow

@@ -244,7 +244,7 @@ def run(args: argparse.Namespace) -> int:
     _need_packages()
     warnings.filterwarnings("ignore", category=FutureWarning, module="arviz")
     resumed_from = None
-    if args.resume is not None:
+    if args.resume:  # wbwarp rerun replays a posterior folder with resume=False
         resumed_from = Path(args.resume).resolve()
         args = _resumed_args(args)
     args.synthetic = args.initial is None and not args.target
