@@ -24,7 +24,12 @@ from wbwarp.fit.replicas import Replicas
 from wbwarp.fit.space import ParameterSpace
 from wbwarp.fit.synthetic_likelihood import FlatPrior, LogPosterior
 from wbwarp.output import json_text
-from wbwarp.studies.posterior import PosteriorSetup, likelihood_of, read_chain, run_posterior
+from wbwarp.studies.posterior import (
+    PosteriorSetup,
+    likelihood_of,
+    read_chain,
+    run_posterior,
+)
 
 pytest.importorskip("emcee")
 with warnings.catch_warnings():
@@ -41,7 +46,8 @@ def _setup(seed: int, **kw) -> PosteriorSetup:
     h0 = surfaces.builtin_surface("random", 128, 1, dx_mm=1.0, seed=seed, amplitude_mm=1.0)
     data = Problem.synthetic(h0 + Replicas(2, 1e-3, 1000 + seed).noise(h0.shape)[0], KNOWN, [30], device="cpu")
     space = ParameterSpace.build(("L0", "b"), {"L0": (10.0, 100.0), "b": (1.0, 10.0)}, {"D": 1.2, "Q": 0.2}, 128)
-    settings = dict(replicas=8, walkers=6, max_steps=24, check_every=12, seed=seed, device="cpu", check_repeats=2)
+    settings = {"replicas": 8, "walkers": 6, "max_steps": 24, "check_every": 12, "seed": seed, "device": "cpu",
+                "check_repeats": 2}
     return PosteriorSetup(replace(data, initial=h0), space, {"L0": 40.0, "b": 5.0}, **(settings | kw))
 
 

@@ -8,10 +8,21 @@ from scipy.signal import butter, filtfilt
 from scipy.stats import multivariate_normal
 
 from wbwarp.errors import InputError
-from wbwarp.fit.synthetic_likelihood import FlatPrior, Moments, ensemble_checks, ledoit_wolf
+from wbwarp.fit.synthetic_likelihood import (
+    FlatPrior,
+    Moments,
+    ensemble_checks,
+    ledoit_wolf,
+)
 from wbwarp.metrics.amplitude import crest_to_trough
-from wbwarp.metrics.statistics import (STATISTICS, SummaryStatistics, octave_bands, parse_statistics,
-                                       periodic_crest_to_trough, periodic_lowpass)
+from wbwarp.metrics.statistics import (
+    STATISTICS,
+    SummaryStatistics,
+    octave_bands,
+    parse_statistics,
+    periodic_crest_to_trough,
+    periodic_lowpass,
+)
 
 
 def _ripples(rng: np.random.Generator, rows: int, nx: int) -> np.ndarray:

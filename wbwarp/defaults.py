@@ -195,3 +195,13 @@ def check_D(lo: float, hi: float, field: str = "D", value: object = None) -> Non
     """Creep rates from ``lo`` to ``hi`` must lie in [0, D_MAX); the error names ``field`` and ``value``."""
     if lo < 0 or hi >= D_MAX:
         raise FieldError(field, lo if value is None else value, f"D must stay in [0, {D_MAX}) (creep is unstable beyond)")
+
+
+STATISTICS = ("band_power", "dominant_wavelength", "rms", "amplitude")
+"""The summary statistics of :mod:`wbwarp.metrics.statistics` (for parsers that must not import
+the FFT stack), in the order their values are laid out."""
+
+SHORTEST_BAND_MM = 32.0
+"""Default short edge (mm) of the shortest octave band of the ``band_power`` statistic: 32 grid
+cells of 1 mm, well above the grid scale and the thesis's 5 mm low-pass, below the shortest
+measured ripples (~300 mm)."""

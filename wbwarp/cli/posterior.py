@@ -18,10 +18,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..defaults import BOUNDS_HELP, SYNTHETIC, THESIS, check_steps, resolve_cut_row
+from ..defaults import (
+    BOUNDS_HELP,
+    SHORTEST_BAND_MM,
+    STATISTICS,
+    SYNTHETIC,
+    THESIS,
+    check_steps,
+    resolve_cut_row,
+)
 from ..errors import InputError
 from ..fit.replicas import REPLICA_NOISE_MM
-from ..metrics.statistics import DEFAULT_STATISTICS, SHORTEST_BAND_MM, STATISTICS
 from ..output import write_record
 from ..params import PARAM_NAMES, ModelParams, parse_name_list
 from ..progress import bar
@@ -88,7 +95,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="emcee proposal: stretch (its default) or de (differential evolution 80 %% + snooker 20 %%)")
     g.add_argument("--ball", type=float, default=0.01,
                    help="sd of the start ball, as a fraction of the prior's width (default 0.01)")
-    g.add_argument("--statistics", default=",".join(DEFAULT_STATISTICS),
+    g.add_argument("--statistics", default=",".join(STATISTICS),
                    help=f"summary statistics, any of {','.join(STATISTICS)} (default all)")
     g.add_argument("--shortest-band-mm", type=float, default=SHORTEST_BAND_MM,
                    help=f"short edge of the shortest octave band of band_power, mm (default {SHORTEST_BAND_MM:g})")
@@ -231,14 +238,19 @@ def _need_packages() -> None:
 def run(args: argparse.Namespace) -> int:
     import warnings
 
-    from ..defaults import default_bounds
     from ..device import device_description
     from ..fit.space import ParameterSpace, parse_bounds
     from ..fit.thesis import BEST_2_08
     from ..metrics.statistics import SummaryStatistics, parse_statistics
     from ..records import PosteriorRecord, invocation
-    from ..studies.posterior import (DIAGNOSTICS, PosteriorSetup, corner_figure, run_posterior,
-                                     saltation_probability, write_chain)
+    from ..studies.posterior import (
+        DIAGNOSTICS,
+        PosteriorSetup,
+        corner_figure,
+        run_posterior,
+        saltation_probability,
+        write_chain,
+    )
     from .score import build_problem
 
     _need_packages()

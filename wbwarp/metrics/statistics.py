@@ -41,18 +41,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import butter, find_peaks, freqz
 
+from ..defaults import SHORTEST_BAND_MM, STATISTICS
 from ..errors import InputError
 from .amplitude import CUTOFF_MM, FILTER_ORDER, MIN_SPACING_MM
 
-STATISTICS = ("band_power", "dominant_wavelength", "rms", "amplitude")
-"""The implemented statistics, in the order their values are laid out."""
-
 DEFAULT_STATISTICS = STATISTICS
-"""The default set: every implemented statistic."""
-
-SHORTEST_BAND_MM = 32.0
-"""Default short edge (mm) of the shortest octave band: 32 grid cells of 1 mm, well above
-the grid scale and the thesis's 5 mm low-pass, below the shortest measured ripples (~300 mm)."""
+"""The default set: every implemented statistic (:data:`wbwarp.defaults.STATISTICS`, in the
+order their values are laid out)."""
 
 
 def parse_statistics(text: str) -> tuple[str, ...]:
@@ -89,7 +84,7 @@ def periodic_lowpass(z: np.ndarray, dx_mm: float = 1.0, cutoff_mm: float = CUTOF
 
 def _mean_peaks(row: np.ndarray, distance: int) -> float:
     """Mean height of the crests of circular ``row``, found with it rotated to start at its lowest point."""
-    rotated = np.roll(row, -int(np.argmin(row)))
+    rotated = np.roll(row, -np.argmin(row))
     crests, _ = find_peaks(rotated, distance=distance)
     return float(rotated[crests].mean()) if crests.size else float("nan")
 
@@ -98,7 +93,7 @@ def periodic_crest_to_trough(z: np.ndarray, dx_mm: float = 1.0, cutoff_mm: float
                              min_spacing_mm: float = MIN_SPACING_MM) -> np.ndarray:
     """Crest-to-trough amplitude (mm) of circular profiles (..., nx): shape (...); NaN without a crest."""
     smooth = periodic_lowpass(np.asarray(z, dtype=np.float64), dx_mm, cutoff_mm)
-    distance = max(1, int(round(min_spacing_mm / dx_mm)))
+    distance = max(1, round(min_spacing_mm / dx_mm))
     rows = smooth.reshape(-1, smooth.shape[-1])
     out = np.array([_mean_peaks(r, distance) + _mean_peaks(-r, distance) for r in rows])
     return out.reshape(smooth.shape[:-1])

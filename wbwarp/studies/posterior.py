@@ -35,8 +35,13 @@ from ..errors import FieldError, InputError
 from ..fit.problem import Problem
 from ..fit.replicas import REPLICA_NOISE_MM
 from ..fit.space import ParameterSpace
-from ..fit.synthetic_likelihood import (FlatPrior, LogPosterior, SyntheticLikelihood, ensemble_checks,
-                                        loglik_spread)
+from ..fit.synthetic_likelihood import (
+    FlatPrior,
+    LogPosterior,
+    SyntheticLikelihood,
+    ensemble_checks,
+    loglik_spread,
+)
 from ..metrics.statistics import SummaryStatistics
 
 _BALL_STREAM = 0x62616C6C
@@ -88,7 +93,7 @@ class PosteriorSetup:
     space: ParameterSpace
     start: dict[str, float]
     prior: FlatPrior | None = None
-    statistics: SummaryStatistics = SummaryStatistics()
+    statistics: SummaryStatistics = field(default_factory=SummaryStatistics)
     replicas: int = 32
     noise_mm: float = REPLICA_NOISE_MM
     walkers: int = 16
