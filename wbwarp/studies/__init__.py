@@ -6,7 +6,9 @@
   thesis model's growth table (simulated, row n = lap 5 + n);
 - :mod:`.speeds`, :mod:`.speeds_plots`: ``wbwarp speeds`` (one fit per wheel speed, all
   speeds in one evaluator);
-- :mod:`.report`, :mod:`.report_figures`: ``wbwarp report``.
+- :mod:`.report`, :mod:`.report_figures`: ``wbwarp report``;
+- :mod:`.posterior`, :mod:`.posterior_speeds`: ``wbwarp posterior`` (synthetic-likelihood
+  posterior sampled with emcee) and its per-speed table and figure.
 
 Importing this package imports none of them (the command modules import what they use).
 """
