@@ -177,3 +177,16 @@ def test_per_speed_table_and_saltation_on_lab_data(lab_dir: Path, tmp_path: Path
     assert (tmp_path / "table" / "posterior_speeds.png").stat().st_size > 10_000
     salt = {s: json.loads((tmp_path / s / "posterior.json").read_text())["saltation"] for s in starts}
     assert salt["0.78ms"]["probability"] < 0.25 and salt["2.08ms"]["probability"] == 1.0
+
+
+def test_walkers_start_from_a_fit_folder(tmp_path: Path) -> None:
+    assert main(["fit", "--nx", "128", "--steps", "30", "--particles", "4", "--iters", "2", "--method", "pso",
+                 "--quiet", "--device", "cpu", "--out", str(tmp_path / "fit")]) == 0
+    best = json.loads((tmp_path / "fit" / "fit.json").read_text())["best"]
+    assert main(["posterior", *SMALL, "--max-steps", "2", "--from-fit", str(tmp_path / "fit"),
+                 "--out", str(tmp_path / "p")]) == 0
+    rec = json.loads((tmp_path / "p" / "posterior.json").read_text())
+    assert rec["start"]["point"] == {"L0": best["L0"], "b": best["b"]}
+    assert rec["start"]["source"].startswith("--from-fit") and "expected-cost fit" in rec["marks"]
+    chain, _ = read_chain(tmp_path / "p" / "chain.nc", ("L0", "b"))
+    assert np.all(np.abs(chain[:, 0, 0] - best["L0"]) < 5 * 0.01 * 90)   # the ball: sd 1 % of the prior width

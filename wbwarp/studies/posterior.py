@@ -75,6 +75,14 @@ def _arviz():
     return arviz
 
 
+def _inference_data(**groups):
+    """``arviz.from_dict`` of arrays (walkers, steps), without its warning that a short chain
+    (fewer steps than walkers) may have its axes swapped: ours never are."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
+        return _arviz().from_dict(**groups)
+
+
 @dataclass(frozen=True)
 class PosteriorSetup:
     """What to sample and how.
@@ -214,7 +222,7 @@ def diagnose(chain: np.ndarray, names: tuple[str, ...]) -> dict[str, dict[str, f
     out: dict[str, dict[str, float]] = {}
     if half.shape[1] < 4:
         return out
-    idata = az.from_dict(posterior={n: half[:, :, j] for j, n in enumerate(names)})
+    idata = _inference_data(posterior={n: half[:, :, j] for j, n in enumerate(names)})
     rhat = az.rhat(idata)
     ess = az.ess(idata, method="bulk")
     with np.errstate(divide="ignore", invalid="ignore"), warnings.catch_warnings():
@@ -345,9 +353,8 @@ def write_chain(path: Path, result: PosteriorResult, attrs: dict[str, str | floa
     """The chain as an ArviZ InferenceData netCDF file: group ``posterior`` (chain = walker,
     draw = step) and ``sample_stats`` (``lp``: the log-posterior; the log-likelihood
     estimate plus the log prior)."""
-    az = _arviz()
-    idata = az.from_dict(posterior={n: result.chain[:, :, j] for j, n in enumerate(result.names)},
-                         sample_stats={"lp": result.log_prob}, attrs=dict(attrs))
+    idata = _inference_data(posterior={n: result.chain[:, :, j] for j, n in enumerate(result.names)},
+                            sample_stats={"lp": result.log_prob}, attrs=dict(attrs))
     idata.to_netcdf(str(path))
 
 
