@@ -106,7 +106,7 @@ KERNEL_SCRIPT = textwrap.dedent("""
         b = np.array([0, 0, 0, top, 0, 0, 0, np.inf, -top], dtype)
         real = wp.float32 if dtype == "float32" else wp.float64
         for landing, slope in (("nearest", False), ("floor", False), ("linear", False), ("nearest", True)):
-            step = get_kernels(dtype, landing, slope=slope)[0]
+            step = get_kernels(dtype, landing, slope=slope).transport_step
             ct = count_dtype(landing)
             cells = M * ny * nx
             g = wp.array(np.random.default_rng(1).normal(size=cells).astype(dtype), dtype=real)

@@ -25,6 +25,9 @@ from .kernels import count_dtype, get_kernels
 from .kernels.track import BLOCK_DIM, get_track_kernel, shared_bytes, shared_limit
 from .params import PARAM_NAMES, ModelOptions, ModelParams
 
+_Q = PARAM_NAMES.index("Q")
+"""Row of ``Q`` (ejected height, mm) among the per-member parameter arrays (in :data:`PARAM_NAMES` order)."""
+
 _NP_DTYPES = {"float32": np.float32, "float64": np.float64}
 
 
@@ -191,8 +194,10 @@ class Simulation:
         slope = self.params.has_slope
         if getattr(self, "_slope", None) != slope:
             self._slope = slope
-            self._step_kernel, self._materialize, self._cut_profile, self._apply_landing = get_kernels(self.options.dtype, self.options.landing, slope,
-                                                               thin=self.shape[1] == 1 and self.stencil == "auto")
+            k = get_kernels(self.options.dtype, self.options.landing, slope,
+                            thin=self.shape[1] == 1 and self.stencil == "auto")
+            self._step_kernel, self._materialize = k.transport_step, k.materialize
+            self._cut_profile, self._apply_landing = k.cut_profile, k.apply_landing
             self._track = (get_track_kernel(self.options.dtype, self.options.landing, slope, self.shape[2],
                                             self.track_block_dim)
                            if self.kernel_name == "track" else None)
@@ -268,7 +273,7 @@ class Simulation:
         """Queue launch ``k`` (one pass over every cell of the batch); changes no counter."""
         if self.landing_pass and (self.launch_flags(k) if flags is None else flags)[0]:
             cells = self.shape[1] * self.shape[2]
-            wp.launch(self._apply_landing, dim=self.site_count, inputs=[self._flat_g[k % 2], self._flat_n[k % 3], self._par[3], cells],
+            wp.launch(self._apply_landing, dim=self.site_count, inputs=[self._flat_g[k % 2], self._flat_n[k % 3], self._par[_Q], cells],
                       device=self.device)
         wp.launch(self._step_kernel, dim=self.site_count, inputs=self.launch_inputs(k, flags), device=self.device,
                   block_dim=block_dim)
@@ -379,7 +384,7 @@ class Simulation:
         (M, rows, nx) on this device; on CUDA the launch is asynchronous (stream order)."""
         g, n, pending = self._state()
         wp.launch(self._materialize, dim=out.shape,
-                  inputs=[g.reshape(-1), n.reshape(-1), self._par[3], pending, self.shape[1], row0, out],
+                  inputs=[g.reshape(-1), n.reshape(-1), self._par[_Q], pending, self.shape[1], row0, out],
                   device=self.device)
 
     def _read_rows(self, row0: int, rows: int) -> np.ndarray:
@@ -399,7 +404,7 @@ class Simulation:
             raise ValueError(f"cut_profiles_into: need a float64 array of at least {(self.members, self.shape[2])}")
         g, n, pending = self._state()
         wp.launch(self._cut_profile, dim=(self.members, self.shape[2]),
-                  inputs=[g.reshape(-1), n.reshape(-1), self._par[3], pending, self.shape[1], self.shape[2], row, out],
+                  inputs=[g.reshape(-1), n.reshape(-1), self._par[_Q], pending, self.shape[1], self.shape[2], row, out],
                   device=self.device)
 
     def _checked_row(self, row: int | None) -> int:

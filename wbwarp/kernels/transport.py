@@ -39,18 +39,33 @@ The per-cell arithmetic (pending landing, creep, jump, landing cells) lives in
 
 
 import functools
+from typing import NamedTuple
 
 import warp as wp
 
 from .cells import FIXED_POINT_BITS, cell_funcs, count_dtype
 
-__all__ = ["FIXED_POINT_BITS", "count_dtype", "get_kernels"]
+__all__ = ["FIXED_POINT_BITS", "TransportKernels", "count_dtype", "get_kernels"]
+
+
+class TransportKernels(NamedTuple):
+    """The global-memory kernels of one height dtype and landing mode.
+
+    ``transport_step``: one fused lap (creep, jump, landing scatter) of every member;
+    ``materialize``: heights from the landing counts; ``cut_profile``: one row of each
+    member into a (M, nx) buffer; ``apply_landing``: the separate landing pass of a
+    variant that does not fuse it.
+    """
+
+    transport_step: wp.Kernel
+    materialize: wp.Kernel
+    cut_profile: wp.Kernel
+    apply_landing: wp.Kernel
 
 
 @functools.cache
-def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = False
-                ) -> tuple[wp.Kernel, wp.Kernel, wp.Kernel, wp.Kernel]:
-    """Return ``(transport_step, materialize, cut_profile, apply_landing)`` for a height dtype and landing mode.
+def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = False) -> TransportKernels:
+    """The :class:`TransportKernels` of a height dtype and landing mode.
 
     ``slope`` compiles the ``c s`` term of the jump length in (see the module docstring).
     ``thin`` is the ``ny = 1`` specialisation (the fitting case): the 9-point creep
@@ -165,4 +180,4 @@ def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = Fals
         i = wp.tid()
         g[i] = flat_height(g, n, i, Q[i / cells], 1)
 
-    return transport_step, materialize, cut_profile, apply_landing
+    return TransportKernels(transport_step, materialize, cut_profile, apply_landing)
