@@ -10,9 +10,9 @@ The protocol (issue 18, MODEL.md's last section), for ``method="global"`` (the d
    landscape, basins, one swarm per basin;
 3. **fresh re-scoring**: the best point of every basin (its grid point and its swarm's best)
    on N fresh replicas from an independent seed; the answer is the lowest fresh expected
-   cost. Then the :data:`REGION_POINTS` final swarm positions nearest it are scored on the
-   same fresh replicas, and its **region** holds every candidate within two combined
-   standard errors of the best of all.
+   cost. Then the answer moved by a quarter and half a landscape step along each parameter
+   (:data:`REGION_OFFSETS`) is scored on the same fresh replicas, and its **region** holds
+   every candidate within two combined standard errors of the best of all.
 
 ``method="pso"`` runs one swarm over the bounds instead (the first pass is the swarm's
 initial positions, one run each), then re-scores its best and the distinct final positions.
@@ -86,8 +86,9 @@ METHODS = ("global", "pso")
 CANDIDATES_PER_PSO = 4
 """Distinct final positions of a plain PSO (besides its best) re-scored on fresh replicas."""
 
-REGION_POINTS = 8
-"""Final swarm positions nearest the fresh answer re-scored too: they map its region within its basin."""
+REGION_OFFSETS = (-0.5, -0.25, 0.25, 0.5)
+"""Moves of the fresh answer along each fitted parameter, in landscape steps, re-scored too: they map how
+far its region reaches (the points tied with it)."""
 
 Progress = Callable[[str, int, int], None]
 """``on_progress(stage, done, total)`` in evaluations (runs) of that stage."""
@@ -174,12 +175,12 @@ class FitSetup:
         if self.method == "global":
             regular = self.search_settings(False).evaluations(self.space)
             chaotic = self.search_settings(True).evaluations(self.space)
-            candidates = 1 + 2 * self.search_settings(True).basins + REGION_POINTS
+            candidates = 1 + 2 * self.search_settings(True).basins + len(REGION_OFFSETS) * self.space.dims
             out = {"first pass": regular["landscape"], "probe": self.probe_replicas if k > 1 and self.regime == "auto" else 0,
                    "landscape": chaotic["landscape"] * k if k > 1 else 0,
                    "refine": max(chaotic["refine"] * k, regular["refine"])}
         else:
-            candidates = 1 + CANDIDATES_PER_PSO + REGION_POINTS
+            candidates = 1 + CANDIDATES_PER_PSO + len(REGION_OFFSETS) * self.space.dims
             out = {"first pass": self.particles, "probe": self.probe_replicas if k > 1 else 0,
                    "refine": self.particles * self.iters * k}
         out["fresh"] = candidates * (self.fresh_replicas if k > 1 else self.probe_replicas)
@@ -362,19 +363,26 @@ def _candidates_pso(result: FitResult) -> list[tuple[str, np.ndarray, float]]:
     return points
 
 
-def _nearest_final(search: FitResult, centre: dict[str, float], space: ParameterSpace,
-                   taken: list[tuple[str, np.ndarray, float]]) -> list[tuple[str, np.ndarray, float]]:
-    """Up to :data:`REGION_POINTS` final swarm positions nearest ``centre`` (in units of the bounds' span),
-    not already in ``taken``."""
-    pos = np.asarray(search.last_positions, dtype=np.float64)
-    if pos.size == 0:
-        return []
-    span = np.maximum(space.upper - space.lower, 1e-300)
+def _around(centre: dict[str, float], space: ParameterSpace, steps: np.ndarray,
+            taken: list[tuple[str, np.ndarray, float]]) -> list[tuple[str, np.ndarray, float]]:
+    """The local cross of the answer: ``centre`` moved by each of :data:`REGION_OFFSETS` of ``steps[d]``
+    along each fitted parameter d (within the bounds), minus the points already in ``taken``."""
     c = np.array([centre[n] for n in space.names])
-    order = np.argsort(np.linalg.norm((pos - c) / span, axis=1), kind="stable")
-    found = distinct(taken + [(f"final particle {int(i)}", pos[i], float(search.last_costs[i])) for i in order],
-                     space)
-    return found[len(distinct(taken, space)):][:REGION_POINTS]
+    points = []
+    for d, name in enumerate(space.names):
+        for f in REGION_OFFSETS:
+            p = c.copy()
+            p[d] = np.clip(p[d] + f * steps[d], space.lower[d], space.upper[d])
+            points.append((f"answer {name} {f:+g} step", p, float("nan")))
+    found = distinct(taken + points, space)
+    return found[len(distinct(taken, space)):]
+
+
+def _region_steps(outcome: FitOutcome, space: ParameterSpace) -> np.ndarray:
+    """The landscape's grid spacing per fitted parameter (a PSO: 2 % of each bound's span)."""
+    if outcome.found is not None:
+        return np.array([(a[-1] - a[0]) / max(a.size - 1, 1) for a in outcome.found.landscape.grid.axes])
+    return 0.02 * (space.upper - space.lower)
 
 
 @dataclass
@@ -513,12 +521,17 @@ def _finish(setup: FitSetup, outcome: FitOutcome, plain: Evaluator, tell: Progre
         fresh = setup.probe().fresh(setup.probe_replicas, fresh_seed(setup.seed))
     outcome.candidates = rescore(plain, points, space, fresh)
     tell("fresh", len(points) * fresh.count, setup.budget()["fresh"])
+    runs = 0
     if outcome.regime.chaotic:
-        around = _nearest_final(outcome.search, best_candidate(outcome.candidates).position, space, points)
+        around = _around(best_candidate(outcome.candidates).position, space, _region_steps(outcome, space), points)
+        if around:  # their search cost too (on the search's replicas), so that every candidate has one
+            costs = outcome.evaluator.costs(space.to_params(np.stack([p for _, p, _ in around])))
+            around = [(source, p, float(c)) for (source, p, _), c in zip(around, costs)]
+            runs = len(around) * outcome.evaluator.replicas.count
         outcome.candidates += rescore(plain, around, space, fresh)
         points = points + around
     tell("fresh", setup.budget()["fresh"], setup.budget()["fresh"])
-    _stage(outcome.stage_wall_s, outcome.stage_evaluations, "fresh", t0, len(points) * fresh.count)
+    _stage(outcome.stage_wall_s, outcome.stage_evaluations, "fresh", t0, len(points) * fresh.count + runs)
     outcome.chosen = best_candidate(outcome.candidates)
     outcome.region = region(outcome.candidates, space.names)
     best = outcome.chosen.position
