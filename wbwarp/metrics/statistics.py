@@ -35,6 +35,7 @@ synthetic one).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -77,9 +78,17 @@ def periodic_lowpass(z: np.ndarray, dx_mm: float = 1.0, cutoff_mm: float = CUTOF
     """Zero-phase order-5 Butterworth low-pass (cutoff wavelength ``cutoff_mm``) of circular
     profiles (..., nx): each bin times |H|^2, the gain of filtfilt."""
     nx = z.shape[-1]
+    return np.fft.irfft(np.fft.rfft(z, axis=-1) * _lowpass_gain(nx, dx_mm, cutoff_mm), n=nx, axis=-1)
+
+
+@functools.lru_cache(maxsize=16)
+def _lowpass_gain(nx: int, dx_mm: float, cutoff_mm: float) -> np.ndarray:
+    """|H|^2 of the order-5 Butterworth low-pass at the nx // 2 + 1 bins of an nx-point profile."""
     b, a = butter(FILTER_ORDER, 2.0 * dx_mm / cutoff_mm, btype="low")
     _, h = freqz(b, a, worN=2 * np.pi * np.arange(nx // 2 + 1) / nx)
-    return np.fft.irfft(np.fft.rfft(z, axis=-1) * np.abs(h) ** 2, n=nx, axis=-1)
+    gain = np.abs(h) ** 2
+    gain.flags.writeable = False
+    return gain
 
 
 def _mean_peaks(row: np.ndarray, distance: int) -> float:
