@@ -19,8 +19,7 @@ from ..records import RunRecord, load_record
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("rerun", help="repeat the run that produced DIR into a new folder (same bits on the same device)",
                        description="Read the record of a simulate, fit, sweep, speeds or posterior folder and run the same "
-                       "command "
-                       "with the same options into a new folder. The recording (--rrd) is not repeated.")
+                       "command with the same options into a new folder. The recording (--rrd) is not repeated.")
     p.add_argument("folder", type=Path, metavar="DIR",
                    help="output folder of wbwarp simulate, fit, sweep, speeds or posterior")
     p.add_argument("--out", type=Path, default=None, help="new output folder (default DIR-rerun, DIR-rerun-2, ...)")
