@@ -52,7 +52,7 @@ def test_newer_schema_and_bad_json_are_refused(tmp_path: Path) -> None:
     (tmp_path / "fit.json").write_text("{")
     with pytest.raises(InputError, match=r"fit\.json:1: not valid JSON"):
         load_record(tmp_path)
-    with pytest.raises(InputError, match="not a simulate, fit, sweep or speeds"):
+    with pytest.raises(InputError, match="not a simulate, fit, sweep, speeds or posterior"):
         load_record(tmp_path.parent)
 
 
