@@ -266,7 +266,7 @@ def run(args: argparse.Namespace) -> int:
     walkers = args.walkers if args.walkers is not None else WALKERS
     max_steps = args.max_steps if args.max_steps is not None else (
         SELF_CHECK["max_steps"] if args.synthetic else MAX_STEPS)
-    members = max(1, walkers) * max(1, replicas)
+    members = max(1, walkers, args.check_repeats) * max(1, replicas)  # the largest batch: the start or the checks
     known = None
     if args.synthetic:
         problem, known = _synthetic_problem(args, members)
