@@ -13,9 +13,12 @@ Layout of the store (Zarr format 3, readable with ``xarray.open_zarr``):
 - attributes: the run's parameters, options and grid, ``complete`` and ``frames``,
   and :data:`MARK` (which tells a store wbwarp wrote, the only kind it will replace).
 
-The store is written under a hidden temporary name beside ``DIR.zarr`` and renamed when
-the run ends. An interrupted run keeps the frames written, with ``complete: false``;
-a run that fails removes it.
+The store is written under a hidden temporary name beside ``DIR.zarr`` (a lock file
+``.DIR.zarr.lock`` held meanwhile) and renamed when the run ends; an existing store it
+replaces is moved aside first and deleted after, Ctrl-C held back for those renames. An
+interrupted run keeps the frames written, with ``complete: false``; a run that fails
+removes it. A temporary store that a killed run left beside ``DIR.zarr`` (a wbwarp store,
+not complete) is removed by the next run there, which says so.
 
 Frames leave the device asynchronously: :class:`FieldWriter` materialises the heights
 into one of two device buffers on the run's stream, copies them to a pinned host twin on
@@ -41,7 +44,8 @@ import numpy as np
 import warp as wp
 
 from .errors import InputError
-from .output import new_sibling
+from . import interrupts
+from .output import Lock, new_sibling, say, stale_siblings
 
 MARK = "wbwarp_fields"
 """Attribute naming the store's writer and layout version."""
@@ -98,6 +102,7 @@ class FieldStore:
     group: Any
     laps: np.ndarray
     chunks: tuple[int, int, int]
+    lock: Lock
 
     @classmethod
     def create(cls, path: Path, laps: list[int], ny: int, nx: int, dx_mm: float, dtype: str,
@@ -107,7 +112,15 @@ class FieldStore:
         from zarr.codecs import BloscCodec, BloscShuffle
 
         path = check_destination(path, overwrite)
-        tmp = new_sibling(path, "tmp", directory=True)
+        lock = Lock(path, "--fields")
+        if not lock.acquire():
+            raise InputError(f"--fields {path}: another wbwarp run is writing it (lock {lock.path})")
+        try:
+            _remove_stale(path)
+            tmp = new_sibling(path, "tmp", directory=True)
+        except BaseException:
+            lock.release()
+            raise
         itemsize = np.dtype(dtype).itemsize
         attrs = json.loads(json.dumps({**attributes, MARK: VERSION, "complete": False, "frames": 0}))
         group = zarr.open_group(tmp, mode="w", zarr_format=3, attributes=attrs)
@@ -122,7 +135,7 @@ class FieldStore:
             group.create_array(name, shape=(n,), chunks=(n,), dtype="float64", dimension_names=(name,),
                                attributes={"units": "mm", "long_name": f"cell position along {name}"})
             group[name][:] = np.arange(n) * dx_mm
-        return cls(path, tmp, group, np.asarray(laps, dtype=np.int64), chunks)
+        return cls(path, tmp, group, np.asarray(laps, dtype=np.int64), chunks, lock)
 
     @property
     def lap_chunk(self) -> int:
@@ -147,13 +160,39 @@ class FieldStore:
             warnings.simplefilter("ignore", UserWarning)
             zarr.consolidate_metadata(self.tmp)
         check_destination(self.path, overwrite)
-        if self.path.exists():
-            shutil.rmtree(self.path)
-        os.replace(self.tmp, self.path)
+        with interrupts.held():
+            old = None
+            if os.path.lexists(self.path):
+                old = new_sibling(self.path, "old", directory=True)
+                os.replace(self.path, old)
+            os.replace(self.tmp, self.path)
+            if old is not None:
+                shutil.rmtree(old)
+        self.lock.release()
 
     def abandon(self) -> None:
         """Remove the temporary store (the run failed)."""
-        shutil.rmtree(self.tmp, ignore_errors=True)
+        with interrupts.held():
+            shutil.rmtree(self.tmp, ignore_errors=True)
+        self.lock.release()
+
+
+def _remove_stale(path: Path) -> None:
+    """Remove the temporary stores that killed runs left beside ``path`` (wbwarp's, not complete)."""
+    for stale in stale_siblings(path, "tmp"):
+        if stale.is_dir() and not stale.is_symlink() and (is_wbwarp_store(stale) or not any(stale.iterdir())):
+            shutil.rmtree(stale)
+            say(f"removed {stale}, the unfinished fields store of an interrupted run")
+        else:
+            say(f"left {stale} in place: it looks like an interrupted run's fields store, but wbwarp cannot tell")
+    for old in stale_siblings(path, "old"):
+        if old.is_dir() and not old.is_symlink() and is_wbwarp_store(old):
+            if os.path.lexists(path):
+                shutil.rmtree(old)
+                say(f"removed {old}, a fields store an interrupted run had replaced")
+            else:
+                os.replace(old, path)
+                say(f"restored {path} from {old}, which an interrupted run had moved aside")
 
 
 @dataclass

@@ -12,14 +12,22 @@ Every command writes its results through this module:
   a default name (``unique=True``) moves on to the next free ``NAME-2``, ``NAME-3``...
 - **What may be replaced.** An empty folder; with ``overwrite`` a folder that wbwarp
   wrote, i.e. one that holds a record file (:data:`RECORD_FILES`) whose JSON object
-  carries the marker ``"written_by": "wbwarp"`` (:func:`write_record` adds it); with
-  ``overwrite`` a file that ``is_ours`` recognises (a wbwarp recording or JSON record).
-  Anything else is refused with a one-line :class:`~wbwarp.errors.InputError`.
+  carries the marker ``"written_by": "wbwarp"`` (:func:`write_record` adds it) and
+  nothing wbwarp did not put there: every published folder lists its contents in
+  :data:`CONTENTS`, and a file or folder the user added since (``notes.txt``, ``mydata/``)
+  makes ``--overwrite`` refuse, naming it (a nested wbwarp folder, such as ``report/``,
+  counts as wbwarp's); with ``overwrite`` a file that ``is_ours`` recognises (a wbwarp
+  recording or JSON record). Anything else is refused with a one-line
+  :class:`~wbwarp.errors.InputError`.
 - **Atomic publication.** A folder is written in a hidden ``.NAME.tmp-XXXX`` beside the
   destination (holding the file :data:`UNFINISHED` until it is complete) and renamed at
   the end. An existing destination is first moved aside to ``.NAME.old-XXXX``, the new
   folder is moved in, then the old one is deleted; Ctrl-C is held back during these
-  renames. The next run at the same place removes ``.tmp-`` folders a killed run left
+  renames (:func:`wbwarp.interrupts.held`), so an interrupt between two renames still
+  ends with the new folder in place. :meth:`OutputDir.record` writes the command's
+  record and marks the folder as kept in one held step: from then on an interruption
+  publishes what the folder holds (:func:`published` lists what a run published, for the
+  interrupted line of :mod:`wbwarp.cli.main`). The next run at the same place removes ``.tmp-`` folders a killed run left
   (those holding :data:`UNFINISHED`) and puts back or deletes an ``.old-`` folder, and
   says so on stderr. Files are written to a hidden temporary file and renamed.
 - **Modes follow the umask** (folders ``0o777``, files ``0o666`` before the umask).
@@ -39,9 +47,7 @@ import math
 import os
 import secrets
 import shutil
-import signal
 import sys
-import threading
 import weakref
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -49,7 +55,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from . import interrupts
+from .errors import InputError, excerpt
 
 try:
     import fcntl
@@ -58,10 +65,17 @@ except ImportError:  # Windows: the O_EXCL claim alone
 
 MARKER_KEY = "written_by"
 MARKER_VALUE = "wbwarp"
-RECORD_FILES = ("run.json", "fit.json", "sweep.json", "speeds.json", "state.json", "report.json")
+RECORD_FILES = ("run.json", "fit.json", "sweep.json", "speeds.json", "state.json", "report.json", "landscape.json",
+                "validate.json", "joint.json")
 """Record files whose marker makes a folder wbwarp's (replaceable with ``--overwrite``)."""
 UNFINISHED = ".wbwarp-unfinished"
 """File inside a temporary output folder until it is complete."""
+CONTENTS = ".wbwarp-contents"
+"""JSON list of the relative paths wbwarp wrote into a published folder (for ``--overwrite``)."""
+FOREIGN_SHOWN = 3
+"""Foreign entries named in the refusal of ``--overwrite`` at most."""
+
+_PUBLISHED: list[Path] = []
 NAME_MAX = 255
 """Longest file name (bytes) assumed where the file system does not say."""
 
@@ -121,6 +135,69 @@ def is_marked_json(path: Path) -> bool:
 def is_wbwarp_folder(folder: Path) -> bool:
     """Whether ``folder`` holds a record file with wbwarp's marker."""
     return any(is_marked_json(Path(folder) / name) for name in RECORD_FILES)
+
+
+def _entries(folder: Path) -> set[str]:
+    """Relative paths (POSIX) of everything under ``folder``, links not followed."""
+    out: set[str] = set()
+    for root, dirs, files in os.walk(folder):
+        rel = Path(root).relative_to(folder)
+        out.update((rel / name).as_posix() for name in (*dirs, *files))
+    return out
+
+
+def _write_contents(folder: Path) -> None:
+    """List what ``folder`` holds in its :data:`CONTENTS` file (before it is published)."""
+    names = sorted(_entries(folder) - {UNFINISHED, CONTENTS})
+    (folder / CONTENTS).write_text(json.dumps(names) + "\n")
+
+
+def _written(folder: Path) -> set[str] | None:
+    """The paths :data:`CONTENTS` lists (None without a readable list: a folder of an older wbwarp)."""
+    try:
+        names = json.loads((Path(folder) / CONTENTS).read_text())
+    except (OSError, ValueError):
+        return None
+    return {n for n in names if isinstance(n, str)} if isinstance(names, list) else None
+
+
+def foreign_entries(folder: Path) -> list[str]:
+    """What the user added to wbwarp's ``folder`` since it was published (top-most paths, sorted).
+
+    A sub-folder that is itself a published wbwarp folder (``report/``) is checked by its
+    own list; a folder without a list (written before lists were kept) has none.
+    """
+    folder = Path(folder)
+    written = _written(folder)
+    if written is None:
+        return []
+    foreign: list[str] = []
+    for root, dirs, files in os.walk(folder):
+        rel = Path(root).relative_to(folder)
+        keep_dirs = []
+        for name in dirs:
+            path = (rel / name).as_posix()
+            sub = folder / path
+            if path not in written:
+                if is_wbwarp_folder(sub) and not sub.is_symlink() and _written(sub) is not None:
+                    foreign += [f"{path}/{p}" for p in foreign_entries(sub)]
+                else:
+                    foreign.append(path + "/")
+            else:
+                keep_dirs.append(name)
+        dirs[:] = keep_dirs
+        foreign += [(rel / n).as_posix() for n in files if (rel / n).as_posix() not in written | {CONTENTS}]
+    return sorted(foreign)
+
+
+def published() -> list[Path]:
+    """The folders published since :func:`forget_published`, as the user named them (for the interrupted line)."""
+    return list(_PUBLISHED)
+
+
+def forget_published() -> None:
+    """Start a new list for :func:`published` (each command run starts one)."""
+    _PUBLISHED.clear()
 
 
 def is_wbwarp_recording(path: Path) -> bool:
@@ -200,6 +277,20 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
         raise
 
 
+@contextlib.contextmanager
+def written_whole(path: Path) -> Iterator[Path]:
+    """``with written_whole(path) as part:`` write to ``part`` (a hidden name beside ``path``), renamed
+    to ``path`` when the block ends; on an exception (Ctrl-C included) ``part`` is removed."""
+    path = Path(path)
+    part = path.with_name(f".{path.stem}.part{path.suffix}")  # the suffix kept: it tells matplotlib the format
+    try:
+        yield part
+    except BaseException:
+        part.unlink(missing_ok=True)
+        raise
+    os.replace(part, path)
+
+
 # -- claims ------------------------------------------------------------------------------
 
 
@@ -208,7 +299,7 @@ def say(message: str) -> None:
     print(f"wbwarp: {message}", file=sys.stderr)
 
 
-class _Lock:
+class Lock:
     """``.NAME.lock`` beside a destination, held while one run writes there."""
 
     def __init__(self, dest: Path, option: str) -> None:
@@ -242,7 +333,14 @@ class _Lock:
             if same:
                 break
             os.close(fd)  # the holder removed the file we opened: try again
-        os.write(fd, f"{os.getpid()}\n".encode())
+        try:
+            os.write(fd, f"{os.getpid()}\n".encode())
+        except OSError as exc:  # a full disk (ENOSPC, EDQUOT): no lock is left behind
+            with contextlib.suppress(OSError):
+                self.path.unlink()
+            os.close(fd)
+            raise OutputError(f"{self.option} {self.dest}: cannot write in {self.dest.parent} "
+                              f"({exc.strerror})") from None
         self.fd = fd
         return True
 
@@ -292,7 +390,7 @@ class _Claim:
             path = _check_place(candidate, option)
             if unique and os.path.lexists(path):
                 continue
-            lock = _Lock(path, option)
+            lock = Lock(path, option)
             if not lock.acquire():
                 if unique:
                     continue
@@ -347,7 +445,7 @@ class OutputFile(_Claim):
                              "refusing to replace it (move or delete it yourself)")
 
     def _clean_stale(self) -> None:
-        for stale in _stale_siblings(self.path, "tmp"):
+        for stale in stale_siblings(self.path, "tmp"):
             if stale.is_file() and not stale.is_symlink():
                 stale.unlink()
                 say(f"removed {stale}, a temporary file left by an interrupted run")
@@ -365,28 +463,12 @@ class OutputFile(_Claim):
             self.release()
 
 
-def _stale_siblings(path: Path, kind: str) -> list[Path]:
+def stale_siblings(path: Path, kind: str) -> list[Path]:
     prefix = _hidden(path, kind).name + "-"
     try:
         return sorted(p for p in path.parent.iterdir() if p.name.startswith(prefix))
     except OSError:
         return []
-
-
-@contextlib.contextmanager
-def _sigint_held() -> Iterator[None]:
-    """Hold Ctrl-C back for a few renames (main thread only); deliver it afterwards."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda sig, frame: caught.append(sig))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if caught:
-        raise KeyboardInterrupt
 
 
 class OutputDir(_Claim):
@@ -428,15 +510,21 @@ class OutputDir(_Claim):
         if not is_wbwarp_folder(path):
             raise InputError(f"{self.option} {self.given}: holds files wbwarp did not write (no wbwarp record "
                              "in it); refusing to replace it (move or delete it yourself)")
+        foreign = foreign_entries(path)
+        if foreign:
+            more = f" and {len(foreign) - FOREIGN_SHOWN} more" if len(foreign) > FOREIGN_SHOWN else ""
+            names = ", ".join(excerpt(n, 60) for n in foreign[:FOREIGN_SHOWN])
+            raise InputError(f"{self.option} {self.given}: wbwarp wrote this folder, but not {names}{more} in it; "
+                             "refusing to replace it (move those out, or delete the folder yourself)")
 
     def _clean_stale(self) -> None:
-        for stale in _stale_siblings(self.path, "tmp"):
+        for stale in stale_siblings(self.path, "tmp"):
             if stale.is_dir() and not stale.is_symlink() and (stale / UNFINISHED).is_file():
                 shutil.rmtree(stale)
                 say(f"removed {stale}, the unfinished output of an interrupted run")
             else:
                 say(f"left {stale} in place: it looks like an interrupted run's output, but wbwarp cannot tell")
-        for old in _stale_siblings(self.path, "old"):
+        for old in stale_siblings(self.path, "old"):
             if not old.is_dir() or old.is_symlink() or not is_wbwarp_folder(old):
                 say(f"left {old} in place: it looks like a replaced output, but holds no wbwarp record")
             elif os.path.lexists(self.path):
@@ -449,6 +537,14 @@ class OutputDir(_Claim):
     def keep(self) -> None:
         """From now on an interruption publishes the folder as it is (its record is written)."""
         self._keep = True
+
+    def record(self, name: str, record: dict[str, Any]) -> None:
+        """Write the command's record ``name`` (marked) into the folder and :meth:`keep` it, Ctrl-C held
+        back meanwhile: once the record exists an interruption publishes the folder with it."""
+        assert self.tmp is not None
+        with interrupts.held():
+            write_record(self.tmp / name, record)
+            self.keep()
 
     def inside(self, path: Path) -> Path | None:
         """``path`` mapped into the temporary folder if it lies inside the destination, else None."""
@@ -470,11 +566,19 @@ class OutputDir(_Claim):
         return self.tmp
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: Any) -> bool:
+        with interrupts.held():
+            return self._exit(exc_type, exc)
+
+    def _exit(self, exc_type: type[BaseException] | None, exc: BaseException | None) -> bool:
         assert self.tmp is not None
         publish = exc_type is None or (self._keep and issubclass(exc_type, KeyboardInterrupt))
         try:
             if publish:
-                self._publish()
+                try:
+                    self._publish()
+                except OSError as failed:
+                    shutil.rmtree(self.tmp, ignore_errors=True)
+                    raise _failed(failed, self.shown, f"; nothing was saved to {self.shown}") from None
                 return False
             failed = None
             if isinstance(exc, OSError):
@@ -524,13 +628,15 @@ class OutputDir(_Claim):
             os.rename(finished, kept)
             raise InputError(f"{exc} (it changed during the run); the results are in {kept}") from None
         old = None
-        with _sigint_held():
+        with interrupts.held():
+            _write_contents(finished)
             (finished / UNFINISHED).unlink(missing_ok=True)
             if os.path.lexists(self.path):
                 old = _unique_sibling(self.path, "old", self._move_to)
             os.rename(finished, self.path)
-        if old is not None:
-            shutil.rmtree(old)
+            _PUBLISHED.append(self.shown)
+            if old is not None:
+                shutil.rmtree(old)
 
 
 def atomic_output_dir(out: Path, overwrite: bool = False, *, unique: bool = False, option: str = "--out") -> OutputDir:

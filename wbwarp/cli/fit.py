@@ -16,7 +16,7 @@ import numpy as np
 
 from ..defaults import BOUNDS_HELP, PSO, SYNTHETIC, THESIS, check_steps, resolve_cut_row
 from ..errors import InputError
-from ..output import write_record
+from .. import interrupts
 from ..params import ModelParams
 from ..progress import bar
 from ..records import FitRecord, invocation
@@ -280,66 +280,69 @@ def run(args: argparse.Namespace) -> int:
                 result = _run_pso(evaluator, space, pso_options, recorder, args)
             wall = time.perf_counter() - t0
             fitted = bool(np.isfinite(result.best_cost))
-            clamp = clamp_report(problem, result.best) if fitted else None
-            around = neighbourhood(evaluator, result.best, space.names, seed=args.seed) \
-                if fitted and not result.interrupted else None
             check = SYNTHETIC.verdict(known, result.best, space.names) if known is not None and fitted else None
-            record = FitRecord(
-                interrupted=result.interrupted,
-                synthetic=synthetic,
-                known=known,
-                self_check=check,
-                best=result.best if fitted else None,
-                best_cost=result.best_cost if fitted else None,
-                L0_mod_nx=float(np.mod(result.best["L0"], problem.grid.nx)) if fitted else None,
-                cost_history=result.cost_history,
-                iterations_done=len(result.cost_history),
-                n_evaluations=result.n_evaluations,
-                wall_s=wall,
-                evaluations_per_s=result.n_evaluations / wall if wall > 0 else None,
-                timings_s={"simulate": evaluator.timings.simulate_s, "transfer": evaluator.timings.transfer_s,
-                           "objective": evaluator.timings.objective_s},
-                fitted=list(space.names),
-                bounds={n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
-                fixed=space.fixed,
-                pso=pso_options,
-                particles=args.particles,
-                iters=args.iters,
-                objective=args.objective,
-                band=args.band,
-                steps=evaluator.steps,
-                start_lap=problem.start_lap,
-                start_lap_source=problem.start_lap_source,
-                targets=[{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
-                initial=problem.initial_source,
-                initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
-                grid=vars(problem.grid),
-                options=problem.options.as_dict(),
-                seed=args.seed,
-                cut_row=evaluator.cut_row,
-                rrd=common.recording_path(args),
-                device=device_description(evaluator.device_used),
-                versions=common.versions(),
-                final_positions=result.last_positions,
-                final_costs=result.last_costs,
-                invocation=invocation(args, "fit"),
-                method=method,
-                stages=_stages(method, found, result, wall),
-                strategy=None if settings is None else {**vars(settings), "coarse": list(settings.counts(space))},
-                clamp=clamp,
-                neighbourhood=around,
-            )
-            write_record(tmp / FitRecord.FILE, record.to_dict())
-            dest.keep()  # from here an interruption still publishes fit.json
-            if fitted:
-                try:
+            clamp = around = None
+
+            def record() -> dict:
+                return FitRecord(
+                    interrupted=result.interrupted,
+                    synthetic=synthetic,
+                    known=known,
+                    self_check=check,
+                    best=result.best if fitted else None,
+                    best_cost=result.best_cost if fitted else None,
+                    L0_mod_nx=float(np.mod(result.best["L0"], problem.grid.nx)) if fitted else None,
+                    cost_history=result.cost_history,
+                    iterations_done=len(result.cost_history),
+                    n_evaluations=result.n_evaluations,
+                    wall_s=wall,
+                    evaluations_per_s=result.n_evaluations / wall if wall > 0 else None,
+                    timings_s={"simulate": evaluator.timings.simulate_s, "transfer": evaluator.timings.transfer_s,
+                               "objective": evaluator.timings.objective_s},
+                    fitted=list(space.names),
+                    bounds={n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
+                    fixed=space.fixed,
+                    pso=pso_options,
+                    particles=args.particles,
+                    iters=args.iters,
+                    objective=args.objective,
+                    band=args.band,
+                    steps=evaluator.steps,
+                    start_lap=problem.start_lap,
+                    start_lap_source=problem.start_lap_source,
+                    targets=[{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
+                    initial=problem.initial_source,
+                    initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
+                    grid=vars(problem.grid),
+                    options=problem.options.as_dict(),
+                    seed=args.seed,
+                    cut_row=evaluator.cut_row,
+                    rrd=common.recording_path(args),
+                    device=device_description(evaluator.device_used),
+                    versions=common.versions(),
+                    final_positions=result.last_positions,
+                    final_costs=result.last_costs,
+                    invocation=invocation(args, "fit"),
+                    method=method,
+                    stages=_stages(method, found, result, wall),
+                    strategy=None if settings is None else {**vars(settings), "coarse": list(settings.counts(space))},
+                    clamp=clamp,
+                    neighbourhood=around,
+                ).to_dict()
+            dest.record(FitRecord.FILE, record())  # the search's result first: a Ctrl-C from here keeps it
+            try:
+                if fitted and not interrupts.requested():
+                    clamp = clamp_report(problem, result.best)
+                    around = None if result.interrupted else neighbourhood(evaluator, result.best, space.names,
+                                                                           seed=args.seed)
+                    dest.record(FitRecord.FILE, record())
+                if fitted and not interrupts.requested():
                     _write_plots(tmp, problem, evaluator, result, args)
                     if recorder is not None:
                         _record_best_run(recorder, problem, result, evaluator)
-                except KeyboardInterrupt:
-                    result.interrupted = True
-                    print(f"wbwarp fit: interrupted while drawing the figures; fit.json is kept in {dest.shown}/",
-                          file=sys.stderr)
+            except KeyboardInterrupt:
+                result.interrupted = True
+                clamp = around = None  # what fit.json holds: the search's result
     if check is not None:
         print("synthetic self-check: " + ", ".join(
             f"{n} known {known[n]:g} recovered {result.best[n]:.4g} ({100 * check['relative_errors'][n]:.1f} % off)"

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import interrupts
 from ..defaults import LANDSCAPE_MEMBERS, batch_members, default_bounds
 from ..errors import InputError
 from ..params import PARAM_NAMES, ModelParams
@@ -168,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
     from ..device import device_description
     from ..fit.evaluator import Evaluator
     from ..fit.landscape import compute_landscape
-    from ..output import write_bytes_atomic, write_record
+    from ..output import write_bytes_atomic, written_whole
     from ..progress import bar
 
     if not args.target or args.initial is None:
@@ -193,31 +194,39 @@ def run(args: argparse.Namespace) -> int:
         progress.close()
         np.save(tmp / "landscape.npy", landscape.costs)
         basins = _write_basins(tmp / "basins.csv", landscape, args.basins, args.separation)
-        thesis = [] if landscape.interrupted else _thesis_points(problem, evaluator, grid, args.initial)
-        if np.isfinite(landscape.costs).any():
+        thesis: list[dict] = []
+
+        def record() -> dict:
+            return {
+                "command": "landscape", "interrupted": landscape.interrupted,
+                "axes": {n: {"lo": float(a[0]), "hi": float(a[-1]), "count": int(a.size)}
+                         for n, a in zip(grid.names, grid.axes)},
+                "fixed": grid.fixed, "evaluations": landscape.evaluations, "members": grid.members, "chunk": chunk,
+                "chunks": chunks, "basins": basins,
+                "confidence_region": landscape.confidence_region(args.margin)
+                if np.isfinite(landscape.costs).any() else None,
+                "thesis_points": thesis, "objective": args.objective, "steps": problem.steps,
+                "initial": problem.initial_source, "targets": list(problem.target_sources), "grid": vars(problem.grid),
+                "options": problem.options.as_dict(), "device": device_description(evaluator.device_used),
+                "timings_s": vars(evaluator.timings), "versions": common.versions(),
+                "rrd": common.recording_path(args), "scheduler": args.scheduler,
+            }
+
+        dest.record("landscape.json", record())  # the costs first: a Ctrl-C from here keeps them
+        if not landscape.interrupted and not interrupts.requested():
+            thesis = _thesis_points(problem, evaluator, grid, args.initial)
+            dest.record("landscape.json", record())
+        if np.isfinite(landscape.costs).any() and not interrupts.requested():
             from ..fit.plots import landscape_figure
 
-            landscape_figure(tmp / "landscape.png", landscape, basins, thesis)
+            with written_whole(tmp / "landscape.png") as part:
+                landscape_figure(part, landscape, basins, thesis)
             if args.rrd is not None:
                 data = _record_rrd(landscape)
                 if rrd_claim is not None:
                     rrd_claim.write_bytes(data)
                 else:
                     write_bytes_atomic(dest.inside(args.rrd), data)
-        record = {
-            "command": "landscape", "interrupted": landscape.interrupted,
-            "axes": {n: {"lo": float(a[0]), "hi": float(a[-1]), "count": int(a.size)}
-                     for n, a in zip(grid.names, grid.axes)},
-            "fixed": grid.fixed, "evaluations": landscape.evaluations, "members": grid.members, "chunk": chunk,
-            "chunks": chunks, "basins": basins,
-            "confidence_region": landscape.confidence_region(args.margin) if np.isfinite(landscape.costs).any() else None,
-            "thesis_points": thesis, "objective": args.objective, "steps": problem.steps,
-            "initial": problem.initial_source, "targets": list(problem.target_sources), "grid": vars(problem.grid),
-            "options": problem.options.as_dict(), "device": device_description(evaluator.device_used),
-            "timings_s": vars(evaluator.timings), "versions": common.versions(),
-            "rrd": common.recording_path(args), "scheduler": args.scheduler,
-        }
-        write_record(tmp / "landscape.json", record)
     state = "interrupted" if landscape.interrupted else "done"
     best = f"best cost {basins[0]['cost']:.6g} at " + ", ".join(f"{n}={basins[0][n]:.6g}" for n in grid.names) \
         if basins else "no cost"

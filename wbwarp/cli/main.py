@@ -5,8 +5,13 @@ Each command lives in its own module exposing ``add_parser(subparsers)`` and
 wbwarp's light modules at import time, and what its work needs (Warp, pyswarms,
 matplotlib, rerun) inside ``run``, so ``wbwarp --help`` and ``wbwarp CMD --help`` stay
 fast. User errors (:class:`wbwarp.errors.InputError`) become one line on stderr and
-exit status 2 (a :class:`~wbwarp.errors.FieldError` names the option of its field);
-Ctrl-C exits with 130 and one line, also while the modules are still being imported.
+exit status 2 (a :class:`~wbwarp.errors.FieldError` names the option of its field).
+
+Ctrl-C follows :mod:`wbwarp.interrupts` (installed first thing): the first stops the
+work, later ones are ignored until the finished work is saved; a command that stops
+early exits with 130 and one line saying what it kept (an interrupt that reaches this
+entry point says which folders were published, see :func:`wbwarp.output.published`),
+also while the modules are still being imported.
 """
 
 from __future__ import annotations
@@ -76,16 +81,61 @@ def run_command(args) -> int:
         return 2
 
 
+def interrupted_line() -> str:
+    """The line printed when a Ctrl-C ends a command: what was kept, if anything."""
+    from ..output import published
+
+    kept = published()
+    if not kept:
+        return "wbwarp: interrupted; nothing was finished, nothing kept"
+    return "wbwarp: interrupted; the finished work is kept in " + ", ".join(f"{p}/" for p in kept)
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run ``wbwarp ARGV`` (default ``sys.argv[1:]``); the exit status.
+
+    A Ctrl-C that came while the command ran ends it with 130 and :func:`interrupted_line`,
+    even where the command finished its work first. Run as the program (``argv`` None),
+    Ctrl-C is ignored once the command has returned, so the interpreter's shutdown cannot
+    be killed by it; called from Python, the caller's SIGINT handler is put back.
+    """
+    import signal
+
+    previous = signal.getsignal(signal.SIGINT)
     try:
+        from .. import interrupts
+
+        interrupts.install()
+        from ..output import forget_published
+
+        forget_published()
         import os
 
         os.environ.setdefault("RERUN_TELEMETRY_ENABLED", "false")
         args = parse(sys.argv[1:] if argv is None else list(argv))
-        return run_command(args)
+        status = run_command(args)
+        if interrupts.requested() and status == 0:
+            print(interrupted_line(), file=sys.stderr)
+            return 130
+        return status
     except KeyboardInterrupt:
-        print("wbwarp: interrupted", file=sys.stderr)
+        try:
+            _after_command(argv is None, previous)  # (before install(), Python's own handler is in place)
+            print(interrupted_line(), file=sys.stderr)
+        except KeyboardInterrupt:
+            pass
         return 130
+    finally:
+        _after_command(argv is None, previous)
+
+
+def _after_command(program: bool, previous) -> None:
+    """SIGINT once the command is over: ignored by the program, the caller's handler back in Python."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN if program else previous)
 
 
 if __name__ == "__main__":

@@ -15,8 +15,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from .. import interrupts
 from ..errors import InputError
-from ..output import write_record
 from ..params import PARAM_NAMES
 from ..progress import bar
 from . import common
@@ -89,11 +89,12 @@ def run_protocol(args: argparse.Namespace, command: str, iterations: int, comput
         t0 = time.perf_counter()
         result = compute(on_iteration)
         wall = time.perf_counter() - t0
-        progress.close()
-        text, record = write(tmp, result, wall)
-        (tmp / "tables.md").write_text(text)
-        record |= {"versions": common.versions(), "evaluations": result.evaluations, "wall_s": wall}
-        write_record(tmp / f"{command}.json", record)
+        with interrupts.held():  # saving the finished fits: a Ctrl-C now waits for the record
+            progress.close()
+            text, record = write(tmp, result, wall)
+            (tmp / "tables.md").write_text(text)
+            record |= {"versions": common.versions(), "evaluations": result.evaluations, "wall_s": wall}
+            dest.record(f"{command}.json", record)
     print(text)
     state = "interrupted" if result.interrupted else "done"
     print(f"wbwarp {command} {state}: {summary(result)}, {result.evaluations} evaluations in {wall:.1f} s; "

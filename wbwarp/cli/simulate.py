@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..output import write_record
+from .. import interrupts
 from ..defaults import DEMO, THESIS, check_steps
 from ..defaults import resolve_cut_row
 from ..errors import FieldError, InputError
@@ -148,60 +148,66 @@ def run(args: argparse.Namespace) -> int:
                 interrupted = True
             except BaseException:
                 if store is not None:
-                    writer.close()
-                    store.abandon()
+                    try:
+                        writer.close()
+                    finally:
+                        store.abandon()
                 raise
-            fields = None
-            if store is not None:
-                frames = writer.close()
-                store.finish(frames, args.overwrite)
-                fields = {"path": str(Path(args.fields).resolve()), "every": fields_every, "frames": frames,
-                          "complete": frames == len(store.laps), "chunks": list(store.chunks)}
-            sim.synchronize()
-            wall = time.perf_counter() - t0
-            progress.close()
-            final = sim.heights()[0].astype(np.float64)
-            np.save(tmp / "initial.npy", h0)
-            np.save(tmp / "final.npy", final)
-            if sim.step not in saved:
-                saved[sim.step] = final[cut_row].copy()
-            x_mm = np.arange(grid.nx) * grid.dx_mm
-            _write_profiles(tmp / "profiles.csv", x_mm, saved)
-            z = final[cut_row]
-            wavelength, amplitude = dominant_wavelength(z - z.mean(), grid.dx_mm)
-            record = SimulateRecord(
-                interrupted=interrupted,
-                steps_requested=steps,
-                steps_done=sim.step,
-                start_lap=start_lap,
-                start_lap_source=start_lap_source,
-                initial=source,
-                initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
-                grid={"nx": grid.nx, "ny": grid.ny, "dx_mm": grid.dx_mm},
-                params=params.as_dict(0),
-                options=options.as_dict(),
-                save_every=save_every,
-                saved_steps=sorted(saved),
-                cut_row=cut_row,
-                seed=args.seed,
-                rrd=common.recording_path(args),
-                fields=fields,
-                device=device_description(sim.device),
-                versions=common.versions(),
-                wall_s=wall,
-                site_updates_per_s=sim.site_count * sim.step / wall if wall > 0 else None,
-                total_height_before_mm=float(h0.sum()),
-                total_height_after_mm=float(final.sum()),
-                final_profile={
-                    "rms_mm": float(rms(z)),
-                    "peak_to_peak_mm": float(peak_to_peak(z)),
-                    "dominant_wavelength_mm": float(wavelength),
-                    "dominant_amplitude": float(amplitude),
-                },
-                invocation=invocation(args, "simulate"),
-            )
-            write_record(tmp / SimulateRecord.FILE, record.to_dict())
-            dest.keep()
+            with interrupts.held():  # saving the finished laps: a Ctrl-C now waits for the record
+                fields = None
+                if store is not None:
+                    try:
+                        frames = writer.close()
+                        store.finish(frames, args.overwrite)
+                    except BaseException:
+                        store.abandon()
+                        raise
+                    fields = {"path": str(Path(args.fields).resolve()), "every": fields_every, "frames": frames,
+                              "complete": frames == len(store.laps), "chunks": list(store.chunks)}
+                sim.synchronize()
+                wall = time.perf_counter() - t0
+                progress.close()
+                final = sim.heights()[0].astype(np.float64)
+                np.save(tmp / "initial.npy", h0)
+                np.save(tmp / "final.npy", final)
+                if sim.step not in saved:
+                    saved[sim.step] = final[cut_row].copy()
+                x_mm = np.arange(grid.nx) * grid.dx_mm
+                _write_profiles(tmp / "profiles.csv", x_mm, saved)
+                z = final[cut_row]
+                wavelength, amplitude = dominant_wavelength(z - z.mean(), grid.dx_mm)
+                record = SimulateRecord(
+                    interrupted=interrupted,
+                    steps_requested=steps,
+                    steps_done=sim.step,
+                    start_lap=start_lap,
+                    start_lap_source=start_lap_source,
+                    initial=source,
+                    initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
+                    grid={"nx": grid.nx, "ny": grid.ny, "dx_mm": grid.dx_mm},
+                    params=params.as_dict(0),
+                    options=options.as_dict(),
+                    save_every=save_every,
+                    saved_steps=sorted(saved),
+                    cut_row=cut_row,
+                    seed=args.seed,
+                    rrd=common.recording_path(args),
+                    fields=fields,
+                    device=device_description(sim.device),
+                    versions=common.versions(),
+                    wall_s=wall,
+                    site_updates_per_s=sim.site_count * sim.step / wall if wall > 0 else None,
+                    total_height_before_mm=float(h0.sum()),
+                    total_height_after_mm=float(final.sum()),
+                    final_profile={
+                        "rms_mm": float(rms(z)),
+                        "peak_to_peak_mm": float(peak_to_peak(z)),
+                        "dominant_wavelength_mm": float(wavelength),
+                        "dominant_amplitude": float(amplitude),
+                    },
+                    invocation=invocation(args, "simulate"),
+                )
+                dest.record(SimulateRecord.FILE, record.to_dict())
     state = "interrupted after" if interrupted else "done:"
     print(
         f"wbwarp simulate {state} {sim.step} laps of {grid.nx} x {grid.ny} on {sim.device} in {wall:.2f} s; "

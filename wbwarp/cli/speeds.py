@@ -11,17 +11,17 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
-import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import interrupts
 from ..defaults import BOUNDS_HELP, OBJECTIVES, THESIS, THESIS_TARGET_LAP, resolve_cut_row
 from ..device import device_description
 from ..errors import InputError
-from ..output import write_record
+from ..output import written_whole
 from ..profiles import load_profile
 from ..progress import bar
 from ..records import SpeedsRecord, invocation
@@ -235,11 +235,10 @@ def run(args: argparse.Namespace) -> int:
         result = _run(args, setup)
         rows = result_rows(result, setup.nx)
         _write_csv(tmp / "speeds.csv", rows)
-        write_record(tmp / SpeedsRecord.FILE, _record(args, setup, result, rows).to_dict())
-        dest.keep()
-        if all(np.isfinite(r["cost"]) for r in rows):
-            speeds_figure(rows, setup.nx, setup.target_lap, result.wall_s).savefig(tmp / ".speeds.png")
-            os.replace(tmp / ".speeds.png", tmp / "speeds.png")
+        dest.record(SpeedsRecord.FILE, _record(args, setup, result, rows).to_dict())
+        if all(np.isfinite(r["cost"]) for r in rows) and not interrupts.requested():
+            with written_whole(tmp / "speeds.png") as part:
+                speeds_figure(rows, setup.nx, setup.target_lap, result.wall_s).savefig(part)
     print(format_table(rows))
     state = "interrupted" if result.interrupted else "done"
     print(f"wbwarp speeds {state} ({result.method}): {len(rows)} speeds, {result.evaluations} evaluations "

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .. import surfaces
+from .. import interrupts, surfaces
 from ..defaults import DEMO, SURFACES, THESIS, check_steps, resolve_cut_row
 from ..device import device_description, resolve_device
 from ..errors import InputError
@@ -211,7 +211,6 @@ def _run_on_cluster(address: str, setup: SweepSetup, todo: list, asked: int | No
 
 def run(args: argparse.Namespace) -> int:
     from ..studies.sweep import CSV_HEADER, ChunkRunner, check_rows, chunk_params, chunks, format_rows
-    from ..studies.sweep_plots import read_table, write_sweep_plots
 
     if args.resume and args.out is None:
         raise InputError("--resume: give --out DIR, the folder of the interrupted sweep")
@@ -231,7 +230,8 @@ def run(args: argparse.Namespace) -> int:
             for part in chunks(members, len(folder.rows), chunk):
                 t0 = time.perf_counter()
                 final, costs = runner(part[0].initial, chunk_params(part))
-                folder.add(format_rows(part, final, costs, setup.dx_mm), time.perf_counter() - t0)
+                with interrupts.held():  # the chunk's rows and state are saved whole
+                    folder.add(format_rows(part, final, costs, setup.dx_mm), time.perf_counter() - t0)
                 progress.update(len(part))
         else:
             chunk, cluster = _run_on_cluster(args.scheduler, setup, members[len(folder.rows):], args.chunk, chunk,
@@ -242,6 +242,15 @@ def run(args: argparse.Namespace) -> int:
               f"{work_path(dest.shown) / ROWS}; run the same command with --resume to continue", file=sys.stderr)
         return 130
     progress.close()
+    with interrupts.held():  # every row is done: the plots, the record and the publication come whole
+        return _finish(args, setup, folder, dest, members, chunk, cluster, sources)
+
+
+def _finish(args: argparse.Namespace, setup, folder: WorkFolder, dest, members: list, chunk: int,
+            cluster: dict | None, sources: dict[str, str]) -> int:
+    """Plots and ``sweep.json`` of a finished sweep, then its folder published."""
+    from ..studies.sweep_plots import read_table, write_sweep_plots
+
     table = read_table(folder.path / ROWS)
     plots = write_sweep_plots(folder.path, setup.grid, table)
     best = _best(table)

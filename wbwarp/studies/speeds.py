@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 from scipy.stats import spearmanr
 
+from .. import interrupts
 from ..errors import InputError
 from ..fit.clamp import clamp_report
 from ..fit.roughness import neighbourhood
@@ -222,7 +223,22 @@ def _finish(setup: StudySetup, problems: list[Problem], evaluator: Evaluator, fi
             found: list[GlobalFit | None], wall: float, method: str) -> StudyResult:
     """Amplitudes of data and best model, clamp and regime, b = 0 and thesis costs per speed."""
     evaluations = sum(f.n_evaluations for f in fits)
-    interrupted = any(f.interrupted for f in fits)
+    interrupted = any(f.interrupted for f in fits) or interrupts.requested()
+    nan = float("nan")
+    bare = [SpeedResult(r, f, nan, nan, nan, nan, nan, {}, "", nan, {}, g, {})
+            for r, f, g in zip(setup.runs, fits, found)]
+    if interrupted:  # the fits are what is finished: keep them, skip the evaluation
+        return StudyResult(bare, wall, evaluations, evaluator.device_used, evaluator.timings, True, method)
+    try:
+        results = _evaluate(setup, problems, evaluator, fits, found)
+    except KeyboardInterrupt:
+        return StudyResult(bare, wall, evaluations, evaluator.device_used, evaluator.timings, True, method)
+    return StudyResult(results, wall, evaluations, evaluator.device_used, evaluator.timings, False, method)
+
+
+def _evaluate(setup: StudySetup, problems: list[Problem], evaluator: Evaluator, fits: list[FitResult],
+              found: list[GlobalFit | None]) -> list[SpeedResult]:
+    """Each speed's fit evaluated: amplitudes, wavelengths, clamp, regime, b = 0, thesis and neighbour costs."""
     metrics = [growth_table_metric(r.name) for r in setup.runs]
     data = np.stack([p.targets[0].profile for p in problems])
     n = len(problems)
@@ -236,23 +252,23 @@ def _finish(setup: StudySetup, problems: list[Problem], evaluator: Evaluator, fi
     amp_data = [float(m(z, setup.dx_mm)) for m, z in zip(metrics, data)]
     wl_data = np.asarray(dominant_wavelength(data, setup.dx_mm)[0])
     creep = ModelParams.broadcast(n, **{**setup.space.fixed, **setup.space.full(setup.space.lower), "b": 0.0})
-    cost_creep = evaluator.costs(creep, np.arange(n)) if not interrupted else np.full(n, np.nan)
+    cost_creep = evaluator.costs(creep, np.arange(n))
     results = []
     for s, (r, f, table) in enumerate(zip(setup.runs, fits, _table_amplitudes(setup))):
         ok = np.isfinite(f.best_cost)
         clamp = clamp_report(problems[s], f.best) if ok else {}
         sets = published_sets(r.name)
         thesis = {}
-        if sets and not interrupted:
+        if sets:
             values = {**setup.space.fixed, **f.best, "L0": np.array([v["L0"] for v in sets.values()]),
                       "b": np.array([v["b"] for v in sets.values()]), "c": 0.0}  # the thesis model has no slope term
             params = ModelParams.broadcast(len(sets), **values)
             thesis = dict(zip(sets, (float(c) for c in evaluator.costs(params, s))))
-        around = neighbourhood(evaluator, f.best, setup.space.names, problem=s) if ok and not interrupted else {}
+        around = neighbourhood(evaluator, f.best, setup.space.names, problem=s) if ok else {}
         results.append(SpeedResult(r, f, amp_data[s], amp_model[s], table, float(wl_data[s]), float(wl_model[s]), clamp,
                                    regime(f.best, clamp["clamp_fraction"]) if ok else "", float(cost_creep[s]), thesis,
                                    found[s], around))
-    return StudyResult(results, wall, evaluations, evaluator.device_used, evaluator.timings, interrupted, method)
+    return results
 
 
 def result_rows(result: StudyResult, nx: int) -> list[dict[str, Any]]:

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import interrupts
 from ..errors import InputError
 from ..fit.evaluator import Evaluator
 from ..fit.problem import Problem
@@ -235,6 +236,36 @@ def candidates_of(setup: ValidateSetup, entries: list[FitEntry]) -> list[list[tu
 def run_validate(setup: ValidateSetup, on_iteration: Callable[[int, list[float]], None] | None = None) -> ValidateResult:
     """Fit every (objective, variant) on the training laps, then score every candidate on the held-out lap."""
     entries, interrupted = fit_all(setup, on_iteration)
+    if interrupted or interrupts.requested():  # the fits are what is finished: keep them, score nothing more
+        return _fits_only(setup, entries)
+    try:
+        return _score(setup, entries)
+    except KeyboardInterrupt:
+        return _fits_only(setup, entries)
+
+
+def _fits_only(setup: ValidateSetup, entries: list[FitEntry]) -> ValidateResult:
+    """The result of an interrupted run: one row per finished fit (training cost only, the rest NaN)."""
+    nan = float("nan")
+    rows = []
+    for s, run in enumerate(setup.runs):
+        for j, e in enumerate(entries):
+            fit = e.fits[s]
+            params = ModelParams.broadcast(1, **(setup.fixed | e.params[s])).as_dict(0)
+            rows.append({"speed": run.name, "speed_ms": run.speed_ms, "model": ",".join(e.variant),
+                         "objective": e.objective, **params, "train_cost": fit.cost, "heldout_cost": None,
+                         **{f"train_{o}": fit.cost if o == e.objective else nan for o in ALL_OBJECTIVES},
+                         **{f"heldout_{o}": nan for o in ALL_OBJECTIVES},
+                         "amplitude_data_mm": nan, "amplitude_model_mm": nan, "wavelength_data_mm": nan,
+                         "wavelength_model_mm": nan, "fit_source": fit.source, "seed_costs": fit.seed_costs,
+                         "seed_spread": fit.seed_spread, "pure_creep_train_cost": fit.pure_creep_cost, "candidate": j})
+    evaluations = sum(f.evaluations for e in entries for f in e.fits)
+    return ValidateResult(entries, rows, np.full((len(setup.runs), 0), np.nan),
+                          np.full((len(setup.runs), 0, setup.nx), np.nan), True, evaluations)
+
+
+def _score(setup: ValidateSetup, entries: list[FitEntry]) -> ValidateResult:
+    """Every fit, the thesis's sets and pure creep scored on the training and held-out laps."""
     cands = candidates_of(setup, entries)
     width = max(len(c) for c in cands)
     padded = [[p for _, _, p in c] + [c[-1][2]] * (width - len(c)) for c in cands]
@@ -280,7 +311,7 @@ def run_validate(setup: ValidateSetup, on_iteration: Callable[[int, list[float]]
                 "candidate": j, **spread[j],
             })
     evaluations = sum(f.evaluations for e in entries for f in e.fits)
-    return ValidateResult(entries, rows, measured, np.stack(predicted), interrupted, evaluations)
+    return ValidateResult(entries, rows, measured, np.stack(predicted), False, evaluations)
 
 
 def _neighbours(params: dict[str, float], speed: int, candidate: int) -> list[dict[str, float]]:

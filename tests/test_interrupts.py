@@ -1,0 +1,116 @@
+"""Ctrl-C at many moments of each command's timeline keeps every finished stage (issue 23).
+
+Each trial runs a tiny command in a subprocess and sends SIGINT at a moment named by an
+event of its timeline (:mod:`sigint`: process start, work begun, record written) plus a
+delay, once or twice 20 ms apart. The fixed cases hit the listed moments (right after
+the record, i.e. during the extras and the publication; doubles); the randomized ones
+draw event, delay and double press from a fixed seed. :func:`sigint.check_kept` holds
+after every trial; the in-process tests check :mod:`wbwarp.interrupts` itself.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import sigint
+from wbwarp import interrupts
+
+LAB = Path(os.environ.get("WBWARP_DATA", Path(__file__).resolve().parents[2] / "shared" / "data")) \
+    / "ibagon2023" / "density1740_mass1200"
+CPU = ["--device", "cpu", "--quiet"]
+
+
+def _commands(tmp: Path) -> dict[str, tuple[list[str], str]]:
+    d = LAB / "2.08ms"
+    return {
+        "fit": (["fit", "--nx", "64", "--ny", "1", "--steps", "5", "--particles", "4", "--iters", "30", *CPU],
+                "fit.json"),
+        "speeds": (["speeds", str(LAB), "--speeds", "1.03,2.08", "--method", "pso", "--particles", "3", "--iters", "3",
+                    "--nx", "300", *CPU], "speeds.json"),
+        "landscape": (["landscape", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--x",
+                       "L0=4700:4900:20", "--y", "b=40:60:10", "--chunk", "20", "--nx", "300", *CPU], "landscape.json"),
+        "simulate": (["simulate", "--nx", "64", "--ny", "16", "--steps", "400", "--fields", str(tmp / "F.zarr"),
+                      "--fields-every", "20", *CPU], "run.json"),
+        "validate": (["validate", str(LAB), "--speeds", "0.78", "--objectives", "direct", "--fit", "L0,b", "--nx", "300",
+                      "--particles", "2", "--iters", "2", "--seeds", "0,1", *CPU], "validate.json"),
+    }
+
+
+NEEDS_LAB = {"speeds", "landscape", "validate"}
+
+
+def _trial(command: str, tmp_path: Path, event: str, delay_s: float, double_s: float | None) -> sigint.Trial:
+    if command in NEEDS_LAB and not LAB.is_dir():
+        pytest.skip(f"lab data not found at {LAB}")
+    argv, record = _commands(tmp_path)[command]
+    out = tmp_path / "o"
+    trial = sigint.run(argv, out, record, event, delay_s, double_s, cwd=tmp_path)
+    sigint.check_kept(trial, out, record)
+    if command == "simulate" and (tmp_path / "F.zarr").exists():
+        assert out.is_dir(), "a fields store without its run folder"
+    return trial
+
+
+FIXED = [
+    # the record has just been written: the extras (clamp, neighbours, figures) and the publication run now
+    ("record", 0.0, None), ("record", 0.0, 0.02), ("record", 0.05, 0.02),
+    # mid-work, a 20 ms double press
+    ("work", 0.3, 0.02),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", ["fit", "speeds", "landscape", "simulate", "validate"])
+@pytest.mark.parametrize("event,delay_s,double_s", FIXED, ids=lambda v: str(v))
+def test_ctrl_c_at_fixed_moments_keeps_finished_work(tmp_path: Path, command: str, event: str, delay_s: float,
+                                                     double_s: float | None) -> None:
+    trial = _trial(command, tmp_path, event, delay_s, double_s)
+    if event == "record":
+        assert trial.record_seen and (tmp_path / "o").is_dir()
+
+
+def _random_moments(count: int) -> list[tuple[str, str, float, float | None]]:
+    rng = np.random.default_rng(23)
+    out = []
+    for command in ("fit", "speeds", "landscape", "simulate", "validate"):
+        for _ in range(count):
+            out.append((command, str(rng.choice(sigint.EVENTS)), round(float(rng.uniform(0.0, 0.6)), 3),
+                        0.02 if rng.random() < 0.5 else None))
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command,event,delay_s,double_s", _random_moments(2), ids=lambda v: str(v))
+def test_ctrl_c_at_random_moments_keeps_finished_work(tmp_path: Path, command: str, event: str, delay_s: float,
+                                                      double_s: float | None) -> None:
+    _trial(command, tmp_path, event, delay_s, double_s)
+
+
+def test_held_defers_the_first_interrupt_to_the_end_of_the_block() -> None:
+    done = []
+    interrupts.reset()
+    with pytest.raises(KeyboardInterrupt):
+        with interrupts.held():
+            os.kill(os.getpid(), signal.SIGINT)
+            done.append("after the signal")
+    assert done == ["after the signal"] and interrupts.requested()
+    interrupts.reset()
+
+
+def test_a_second_interrupt_is_ignored_once_the_first_is_handled() -> None:
+    previous = signal.getsignal(signal.SIGINT)
+    interrupts.install()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGINT)  # the second: nothing raised
+        saved = "still running"
+        assert saved == "still running" and interrupts.requested()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        interrupts.reset()

@@ -1,0 +1,103 @@
+"""One Ctrl-C discipline for every command: the first stops the work, none loses what is finished.
+
+:func:`install` (called by the ``wbwarp`` entry point, in the main thread) replaces
+Python's SIGINT handler:
+
+- The **first** Ctrl-C raises :class:`KeyboardInterrupt` where the work is, as Python
+  would: the loops that can stop early (PSO iterations, landscape chunks, laps) catch
+  it and return what they finished; the command then writes its record and publishes
+  its folder.
+- **Every later** Ctrl-C is ignored, however soon it comes after the first (a 20 ms
+  double press): a second Ctrl-C can never lose what the first one keeps. ``kill -9``
+  still stops the process at once (and the next run at the same place cleans up after it).
+- Inside :func:`held` (writing a record, renaming a finished folder into place) the first
+  Ctrl-C is held back and raised when the block ends, so a record is never half
+  written and a publication never half done. Held blocks nest.
+
+:func:`requested` tells a command that an interrupt came, so that it skips the extras
+it has not started (figures, neighbourhood scans) and publishes what it has.
+
+Without :func:`install` (the library used from Python, or a worker thread) the
+functions still work: :func:`held` then defers nothing outside the main thread.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+from collections.abc import Iterator
+from typing import Any
+
+
+class _State:
+    """Counters of one process's interrupts."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.depth = 0
+        self.pending = False
+
+
+_state = _State()
+
+
+def _handler(signum: int, frame: Any) -> None:
+    _state.count += 1
+    if _state.count > 1:  # the first is being handled: the finished work is being saved
+        return
+    if _state.depth > 0:
+        _state.pending = True
+        return
+    raise KeyboardInterrupt
+
+
+def install() -> None:
+    """Handle SIGINT as the module docstring says (main thread only; elsewhere a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    reset()
+    signal.signal(signal.SIGINT, _handler)
+
+
+def requested() -> bool:
+    """Whether a Ctrl-C came during this run (the work should stop and keep what it has)."""
+    return _state.count > 0
+
+
+def reset() -> None:
+    """Forget earlier interrupts (a new run in the same process, e.g. in tests)."""
+    _state.count = 0
+    _state.pending = False
+    _state.depth = 0
+
+
+def note() -> None:
+    """Record an interrupt that arrived as a :class:`KeyboardInterrupt` without :func:`install`
+    (Python's own handler), so :func:`requested` says so."""
+    _state.count = max(_state.count, 1)
+
+
+@contextlib.contextmanager
+def held() -> Iterator[None]:
+    """Hold the first Ctrl-C back until the block ends (then raise it); see the module docstring.
+
+    With Python's own handler in place (no :func:`install`), the handler is swapped for
+    the block's duration, in the main thread.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = None
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        previous = signal.signal(signal.SIGINT, _handler)
+    _state.depth += 1
+    try:
+        yield
+    finally:
+        _state.depth -= 1
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+    if _state.depth == 0 and _state.pending:
+        _state.pending = False
+        raise KeyboardInterrupt
