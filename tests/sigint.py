@@ -6,7 +6,8 @@ started), ``work`` (its hidden ``.OUT.tmp-*`` folder exists: the work has begun)
 watcher polls every millisecond, so "the record existed before the signal was sent" is
 a fact the checks can rely on. A trial sends one SIGINT, or two 20 ms apart.
 
-:func:`check_kept` states the guarantee: no traceback, exit status 0 or 130, at most one
+:func:`check_kept` states the guarantee: no traceback, exit status 0 or 130 (or death by SIGINT, which the shell
+reports as 130, see :func:`check_kept`), exactly one
 line on stderr at 130 saying what was kept, no lock or temporary left beside the output,
 a published folder holds its record and nothing unfinished, and once the record existed
 the folder is published.
@@ -94,7 +95,9 @@ def check_kept(trial: Trial, out: Path, record: str) -> None:
     """The interrupt guarantee (see the module docstring) for one trial."""
     where = f"rc {trial.returncode}, record seen {trial.record_seen}; stderr: {trial.err[-800:]}"
     assert "Traceback" not in trial.err and "Exception ignored" not in trial.err, where
-    assert trial.returncode in (0, 130), where
+    # -SIGINT: CPython ends so (re-raising SIGINT on itself at exit, which shells report as 130 too) when
+    # the interrupt landed in code an extension ran through PyRun_String while importing; the line still comes.
+    assert trial.returncode in (0, 130, -signal.SIGINT), where
     assert leftovers(out.parent) == [], (leftovers(out.parent), where)
     if out.exists():
         names = os.listdir(out)
@@ -104,7 +107,7 @@ def check_kept(trial: Trial, out: Path, record: str) -> None:
         assert out.is_dir(), where
     if trial.record_seen:
         assert out.is_dir(), f"the record existed, but nothing was kept: {where}"
-    if trial.returncode == 130:
+    if trial.returncode in (130, -signal.SIGINT):
         lines = [ln for ln in trial.err.splitlines() if ln.strip()]
         assert len(lines) == 1 and "interrupted" in lines[0], where
         if "nothing was finished" in lines[0]:

@@ -83,9 +83,8 @@ def run_command(args) -> int:
 
 def interrupted_line() -> str:
     """The line printed when a Ctrl-C ends a command: what was kept, if anything."""
-    from ..output import published
-
-    kept = published()
+    output = sys.modules.get("wbwarp.output")  # not imported (an import cut short, perhaps): nothing published
+    kept = output.published() if output is not None else []
     if not kept:
         return "wbwarp: interrupted; nothing was finished, nothing kept"
     return "wbwarp: interrupted; the finished work is kept in " + ", ".join(f"{p}/" for p in kept)
