@@ -41,6 +41,7 @@ Every command writes its results through this module:
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import math
@@ -78,6 +79,8 @@ FOREIGN_SHOWN = 3
 _PUBLISHED: list[Path] = []
 NAME_MAX = 255
 """Longest file name (bytes) assumed where the file system does not say."""
+PATH_MAX = 4096
+"""Longest path (bytes, with its terminating NUL) Linux accepts."""
 
 
 class OutputError(InputError):
@@ -358,10 +361,21 @@ def _check_place(dest: Path, option: str) -> Path:
     text = str(dest)
     if text in ("", ".", ".."):
         raise InputError(f"{option} {text!r}: is the current directory or its parent; name a new folder")
+    if len(os.path.abspath(text).encode()) >= PATH_MAX:
+        raise InputError(f"{option} {excerpt(text)}: the path is {len(os.path.abspath(text).encode())} bytes, longer "
+                         f"than paths may be ({PATH_MAX - 1})")
     if len(dest.name.encode()) > NAME_MAX:
-        raise InputError(f"{option} {dest}: the name is {len(dest.name.encode())} bytes, longer than "
+        raise InputError(f"{option} {excerpt(text)}: the name is {len(dest.name.encode())} bytes, longer than "
                          f"file names may be ({NAME_MAX})")
-    resolved = Path(os.path.realpath(dest))
+    try:
+        resolved = Path(os.path.realpath(dest, strict=False))
+        if dest.is_symlink():
+            os.stat(dest)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise InputError(f"{option} {excerpt(text)}: is a loop of symbolic links") from None
+        if exc.errno != errno.ENOENT:
+            raise InputError(f"{option} {excerpt(text)}: cannot be resolved ({exc.strerror})") from None
     if dest.is_symlink() and not resolved.exists():
         raise InputError(f"{option} {dest}: is a symbolic link to {resolved}, which does not exist")
     cwd = Path.cwd().resolve()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import itertools
+import math
 import os
 import sys
 from pathlib import Path
@@ -71,6 +72,8 @@ def run(args: argparse.Namespace) -> int:
     is_cuda = wp.get_device(device).is_cuda
     defaults = CUDA_DEFAULTS if is_cuda else CPU_DEFAULTS
     seconds = defaults["seconds"] if args.seconds is None else args.seconds
+    members = args.landscape if args.landscape is not None else (1_000_000 if is_cuda else 256)
+    _check_sizes(seconds, members, args, device)
     fit_specs = [_fit_spec(s) for s in filter(None, (defaults["fits"] if args.fits is None else args.fits).split(","))]
     out = args.out or common.default_out("bench").with_suffix(".json")
     output = OutputFile(out, args.overwrite, option="--out")  # checked and claimed before the benchmark runs
@@ -132,7 +135,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"kernel variant {shape} {dtype} stencil {stencil}, landing {'own pass' if landing_pass else 'fused'}: "
               f"{_fmt_rate(r['site_updates_per_s'])} site-updates/s, {100 * (r['bound_fraction'] or 0):.1f}% of bound",
               flush=True)
-    members = args.landscape if args.landscape is not None else (1_000_000 if is_cuda else 256)
     if members:
         report["landscape"] = landscape.time_landscape(members, data, device, args.landscape_chunk)
         ls = report["landscape"]
@@ -155,6 +157,28 @@ def run(args: argparse.Namespace) -> int:
     output.write_record(report)
     print(f"wrote {out}")
     return 0
+
+
+MAX_SECONDS = 600.0
+"""Longest timed interval per configuration (s)."""
+
+
+def _check_sizes(seconds: float, members: int, args: argparse.Namespace, device: str) -> None:
+    """Refuse, before anything is timed, seconds and sizes that cannot run or cannot end."""
+    from ..defaults import THESIS
+    from ..memory import check_host_memory, check_run_time
+
+    if not (math.isfinite(seconds) and 0 < seconds <= MAX_SECONDS):
+        raise InputError(f"--seconds {seconds}: must be a number in (0, {MAX_SECONDS:g}]")
+    if members < 0:
+        raise InputError(f"--landscape {members}: must be >= 0")
+    if args.landscape_chunk < 1:
+        raise InputError(f"--landscape-chunk {args.landscape_chunk}: must be >= 1")
+    if args.thesis_loop < 0:
+        raise InputError(f"--thesis-loop {args.thesis_loop}: must be >= 0")
+    check_host_memory(members * 64, f"--landscape {members}")
+    check_run_time(float(members) * THESIS.nx * THESIS.steps, device, f"--landscape {members}")
+    check_run_time(float(args.thesis_loop) * THESIS.nx * 40 * THESIS.steps * 1000, "cpu", f"--thesis-loop {args.thesis_loop}")
 
 
 def _fit_spec(spec: str) -> tuple[int, int]:

@@ -16,7 +16,7 @@ from ..defaults import DEMO as DEMO_PRESET
 from ..defaults import D_MAX, SURFACES, THESIS, check_grid, check_steps
 from ..errors import InputError
 from ..grid import Grid
-from ..memory import check_host_memory
+from ..memory import check_host_memory, check_run_time
 from ..output import OutputDir, OutputFile, is_wbwarp_recording
 from ..params import BACKWARDS, DTYPES, LANDINGS, SCHEME_ALIASES, SCHEMES, ModelOptions, ModelParams, check_representable
 from ..profiles import lap_from_name, load_profile
@@ -196,6 +196,15 @@ def check_run_size(args: argparse.Namespace, grid: Grid, members: int) -> None:
     if device == "cpu":
         host += state_bytes(shape, options.dtype, options.landing)
     check_host_memory(host, what)
+
+
+def check_laps_time(args: argparse.Namespace, grid: Grid, members: int, laps: int, option: str) -> None:
+    """Refuse, before running, ``laps`` laps of ``members`` surfaces of ``grid`` that cannot end
+    in a sane time (:func:`wbwarp.memory.check_run_time`); ``option`` set the laps."""
+    from ..device import resolve_device
+
+    what = f"{option} ({laps} laps of {members} x {grid.ny} x {grid.nx} cells)"
+    check_run_time(float(laps) * members * grid.ny * grid.nx, resolve_device(args.device), what)
 
 
 def grid_from_args(args: argparse.Namespace, members: int = 1) -> Grid:

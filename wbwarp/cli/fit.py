@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import contextlib
 import os
 import sys
@@ -16,6 +17,7 @@ import numpy as np
 
 from ..defaults import BOUNDS_HELP, PSO, SYNTHETIC, THESIS, check_steps, resolve_cut_row
 from ..errors import InputError
+from ..memory import check_host_memory
 from .. import interrupts
 from ..params import ModelParams
 from ..progress import bar
@@ -89,6 +91,7 @@ def strategy_settings(args: argparse.Namespace, dims: int) -> GlobalSettings:
             raise InputError(f"--coarse {args.coarse}: expected counts like 166x21") from None
         if len(coarse) != dims:
             raise InputError(f"--coarse {args.coarse}: give one count per fitted parameter ({dims})")
+        check_host_memory(math.prod(coarse) * 64, f"--coarse {args.coarse}")
     settings = GlobalSettings.for_device(args.device, coarse=coarse, basins=args.basins, box=args.box,
                                          particles=args.refine_particles, iters=args.refine_iters,
                                          pso=parse_pso_options(args.pso))

@@ -24,7 +24,7 @@ from ..params import PARAM_NAMES, parse_name_list
 from ..studies.protocols import LAWS, shared_names
 from . import common
 from .score import parse_band
-from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, write_rows
+from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, seed_list, write_rows
 
 if TYPE_CHECKING:
     from ..studies.joint import JointResult, JointSetup
@@ -80,7 +80,7 @@ def _setup(args: argparse.Namespace) -> JointSetup:
         raise InputError(f"--particles {args.particles} / --iters {args.iters}: must be >= 1")
     study = StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
                        common.options_from_args(args), args.objective, parse_band(args.band), args.device, args.cut_row)
-    return JointSetup(study, laws, args.particles, args.iters, parse_pso_options(args.pso), int_list(args.seeds, "--seeds"))
+    return JointSetup(study, laws, args.particles, args.iters, parse_pso_options(args.pso), seed_list(args.seeds))
 
 
 def tables(setup: JointSetup, result: JointResult) -> str:

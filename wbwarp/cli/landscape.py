@@ -22,7 +22,8 @@ import numpy as np
 
 from .. import interrupts
 from ..defaults import LANDSCAPE_MEMBERS, batch_members, default_bounds
-from ..errors import InputError
+from ..errors import InputError, excerpt
+from ..memory import check_host_memory
 from ..params import PARAM_NAMES, ModelParams
 from . import common
 from .scheduler import add_scheduler_option
@@ -32,6 +33,11 @@ if TYPE_CHECKING:
     from ..fit.evaluator import Evaluator
     from ..fit.landscape import Landscape, LandscapeGrid
 
+MAX_AXIS = 10_000_000
+"""Most values on one axis (the whole grid is checked against memory and time as well)."""
+LANDSCAPE_BYTES = 64
+"""Host bytes per landscape point: its cost, and the basin search's temporaries over the grid."""
+
 DEFAULT_B_COUNT = 101
 """Default count of b values: 0 to 100 cells/mm in steps of 1."""
 
@@ -39,18 +45,21 @@ DEFAULT_B_COUNT = 101
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("landscape", help="the fitting cost over a grid of two parameters: basins, confidence region, heatmap",
                        description="Evaluate the objective on a grid of two parameters (default L0 at one cell of "
-                       "resolution over the default fit bounds, -nx/4 to 1.6 nx, x b from 0 to 100 in steps of 1), in "
-                       "batched chunks. Lists the distinct local minima and the ranges within --margin of the best. "
-                       "The default grid is about 831 500 runs: meant for a GPU; on a CPU give coarser --x/--y.")
+                       "resolution over the default fit bounds, -nx/4 to 1.6 nx, x b from 0 to 100 in steps of 1, about 831 500 "
+                       "runs on the lab track, on CUDA; on the CPU the fit's coarse grid, L0 every 50 cells x b every 5 "
+                       "cells/mm, 166 x 21 runs), in batched chunks. Lists the distinct local minima and the ranges "
+                       "within --margin of the best.")
     common.add_surface_options(p, "measured initial profile (the lap --start-lap surface)")
     common.add_model_options(p)
     add_target_options(p)
     g = p.add_argument_group("landscape")
     g.add_argument("--x", default=None, metavar="NAME=LO:HI:COUNT",
-                   help="first parameter (default L0=-nx/4:1.6nx at one cell: 8233 values on the lab track)")
-    g.add_argument("--y", default=None, metavar="NAME=LO:HI:COUNT", help="second parameter (default b=0:100:101)")
+                   help="first parameter (default L0=-nx/4:1.6nx, at one cell on CUDA: 8233 values on the lab track; every "
+                        "50 cells on the CPU: 166)")
+    g.add_argument("--y", default=None, metavar="NAME=LO:HI:COUNT", help="second parameter (default b=0:100:101 on CUDA, b=0:100:21 on the CPU)")
     g.add_argument("--chunk", type=int, default=None, help="members per batched simulation (default: 5e7 cells a batch, "
-                                                            "at most 8192 members)")
+                                                            "at most 8192 members on CUDA, 256 on the CPU, so the bar "
+                                                            "moves and Ctrl-C keeps finished chunks)")
     g.add_argument("--basins", type=int, default=10, help="distinct local minima listed (default 10)")
     g.add_argument("--separation", type=int, default=2, help="grid steps between two distinct minima (default 2)")
     g.add_argument("--margin", type=float, default=0.05, help="confidence region: relative cost margin (default 0.05)")
@@ -73,25 +82,36 @@ def parse_axis(text: str, option: str) -> tuple[str, np.ndarray]:
         lo, hi, count = float(parts[0]), float(parts[1]), int(parts[2])
     except ValueError:
         raise InputError(f"{option} {text}: LO and HI must be numbers and COUNT an integer") from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi) or count < 2:
-        raise InputError(f"{option} {text}: need finite LO < HI and COUNT >= 2")
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi and np.isfinite(hi - lo)) or count < 2:
+        raise InputError(f"{option} {excerpt(text)}: need finite LO < HI (HI - LO finite too) and COUNT >= 2")
+    if count > MAX_AXIS:
+        raise InputError(f"{option} {excerpt(text)}: COUNT {count} is more than {MAX_AXIS} values on one axis")
     return name, np.linspace(lo, hi, count)
 
 
-def default_axes(nx: int) -> tuple[tuple[str, np.ndarray], tuple[str, np.ndarray]]:
-    """L0 at one cell over the default bounds, b from 0 to 100 in steps of 1."""
+def default_axes(nx: int, fine: bool = True) -> tuple[tuple[str, np.ndarray], tuple[str, np.ndarray]]:
+    """``fine`` (the default on CUDA): L0 at one cell over the default bounds, b from 0 to 100 in
+    steps of 1; else (on the CPU) the fit's coarse landscape steps
+    (:data:`wbwarp.fit.strategy.COARSE_STEP`: 50 cells of L0, 5 cells/mm of b)."""
+    from ..fit.strategy import COARSE_STEP
+
     lo, hi = default_bounds(nx)["L0"]
-    return ("L0", np.arange(np.ceil(lo), np.floor(hi) + 1.0)), ("b", np.linspace(0.0, 100.0, DEFAULT_B_COUNT))
+    if fine:
+        return ("L0", np.arange(np.ceil(lo), np.floor(hi) + 1.0)), ("b", np.linspace(0.0, 100.0, DEFAULT_B_COUNT))
+    counts = [int(np.ceil(w / COARSE_STEP[n])) + 1 for n, w in (("L0", hi - lo), ("b", 100.0))]
+    return ("L0", np.linspace(lo, hi, counts[0])), ("b", np.linspace(0.0, 100.0, counts[1]))
 
 
-def _grid(args: argparse.Namespace, nx: int, fixed: dict[str, float]) -> LandscapeGrid:
+def _grid(args: argparse.Namespace, nx: int, fixed: dict[str, float], fine: bool) -> LandscapeGrid:
     from ..fit.landscape import LandscapeGrid
 
-    dx, dy = default_axes(nx)
+    dx, dy = default_axes(nx, fine)
     x = parse_axis(args.x, "--x") if args.x else dx
     y = parse_axis(args.y, "--y") if args.y else dy
     if x[0] == y[0]:
         raise InputError(f"--x/--y: both name {x[0]}; choose two different parameters")
+    members = x[1].size * y[1].size
+    check_host_memory(members * LANDSCAPE_BYTES, f"--x/--y ({x[1].size} x {y[1].size} points)")
     rest = {k: v for k, v in fixed.items() if k not in (x[0], y[0])}
     ModelParams.broadcast(1, **rest, **{x[0]: x[1][0], y[0]: y[1][0]})
     return LandscapeGrid((x[0], y[0]), (x[1], y[1]), rest)
@@ -166,8 +186,9 @@ def _on_cluster(address: str, problem, grid: LandscapeGrid, chunk: int, device: 
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..device import device_description
+    from ..device import device_description, resolve_device
     from ..fit.evaluator import Evaluator
+    from ..fit.strategy import CHUNK
     from ..fit.landscape import compute_landscape
     from ..output import write_bytes_atomic, written_whole
     from ..progress import bar
@@ -178,10 +199,13 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--basins must be >= 1, --separation >= 0 and --margin in (0, 1)")
     problem = build_problem(args)
     fixed = {"L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
-    grid = _grid(args, problem.grid.nx, fixed)
+    fine = resolve_device(args.device).startswith("cuda")
+    grid = _grid(args, problem.grid.nx, fixed, fine)
     cells = problem.grid.nx * problem.grid.ny
-    chunk = batch_members(cells, LANDSCAPE_MEMBERS) if args.chunk is None else args.chunk
+    chunk = batch_members(cells, LANDSCAPE_MEMBERS if fine else CHUNK) if args.chunk is None else args.chunk
     chunks = grid.chunk_count(chunk)
+    common.check_run_size(args, problem.grid, min(chunk, grid.members))
+    common.check_laps_time(args, problem.grid, grid.members, problem.steps, "--x/--y")
     evaluator = Evaluator(problem, device=args.device)
     dest = common.output_dir(args, "landscape")
     rrd_claim = common.recording_claim(args, dest)

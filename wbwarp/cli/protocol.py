@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import interrupts
-from ..errors import InputError
+from ..errors import InputError, excerpt
 from ..params import PARAM_NAMES
 from ..progress import bar
 from . import common
@@ -47,6 +47,15 @@ def int_list(text: str, option: str) -> list[int]:
     if not values or len(set(values)) != len(values):
         raise InputError(f"{option} {text}: give at least one value, none twice")
     return values
+
+
+def seed_list(text: str) -> list[int]:
+    """``--seeds 0,1,2``: distinct seeds the PSO's generator takes (0 .. 2**32 - 1), checked before any work."""
+    seeds = int_list(text, "--seeds")
+    for seed in seeds:
+        if not 0 <= seed <= 2**32 - 1:
+            raise InputError(f"--seeds {excerpt(text)}: seed {seed} must lie in 0 .. 2**32 - 1 (the PSO's random generator)")
+    return seeds
 
 
 def fixed_params(args: argparse.Namespace) -> dict[str, float]:

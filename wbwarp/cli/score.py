@@ -45,6 +45,14 @@ def parse_band(text: str | None) -> tuple[float, float] | None:
     return lo, hi
 
 
+def _target_lap(text: str) -> int:
+    """The lap of ``FILE@LAP`` (0 where it is not an integer: :func:`parse_target` says so)."""
+    try:
+        return int(str(text).rpartition("@")[2])
+    except ValueError:
+        return 0
+
+
 def build_problem(args: argparse.Namespace, members: int = 1) -> Problem:
     """The options' values as a :class:`~wbwarp.fit.problem.Problem` (the lab's grid by
     default); the grid is refused when ``members`` surfaces of it cannot fit."""
@@ -57,6 +65,8 @@ def build_problem(args: argparse.Namespace, members: int = 1) -> Problem:
     start, start_source = common.start_lap(args, default=THESIS.start_lap)
     grid = common.grid_from_args(args, members)
     initial, source = common.initial_surface(args, grid)
+    laps = max(_target_lap(t) for t in args.target) - start
+    common.check_laps_time(args, grid, members, laps, "--target")
     targets = [parse_target(t, grid.nx, grid.dx_mm, start) for t in args.target]
     problem = Problem.from_lab(initial, [(t.profile, t.lap) for _, t in targets], grid, start_lap=start,
                                objective=args.objective, band=parse_band(args.band), options=common.options_from_args(args),

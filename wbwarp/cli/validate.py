@@ -23,7 +23,7 @@ from ..defaults import OBJECTIVES
 from ..params import PARAM_NAMES, parse_name_list
 from ..studies.protocols import HELDOUT_LAP, TRAIN_LAPS, default_variants
 from . import common
-from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, write_rows
+from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, seed_list, write_rows
 from .score import parse_band
 
 if TYPE_CHECKING:
@@ -87,7 +87,7 @@ def _setup(args: argparse.Namespace) -> ValidateSetup:
     setup = ValidateSetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, train, args.heldout_lap, variants,
                           objectives, bounds, fixed_params(args), common.options_from_args(args), parse_band(args.band),
                           args.device, args.cut_row, args.particles, args.iters, parse_pso_options(args.pso),
-                          int_list(args.seeds, "--seeds"))
+                          seed_list(args.seeds))
     for v in variants:
         setup.space(v)
     if args.particles < 1 or args.iters < 1:

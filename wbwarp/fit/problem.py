@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import surfaces
-from ..errors import InputError
+from ..errors import InputError, excerpt
 from ..grid import Grid
 from ..metrics.objectives import MultiTargetObjective, Target
 from ..metrics.spectra import SpectrumPlanner
@@ -32,13 +32,13 @@ def parse_target(text: str, nx: int, dx_mm: float, start_lap: int) -> tuple[Path
     """``FILE@LAP`` -> the measured profile resampled onto the grid, as a Target."""
     path_s, sep, lap_s = text.rpartition("@")
     if not sep or not path_s:
-        raise InputError(f"--target {text}: expected FILE@LAP (e.g. lap80.txt@80)")
+        raise InputError(f"--target {excerpt(text)}: expected FILE@LAP (e.g. lap80.txt@80)")
     try:
         lap = int(lap_s)
     except ValueError:
-        raise InputError(f"--target {text}: lap {lap_s!r} is not an integer") from None
+        raise InputError(f"--target {excerpt(text)}: lap {excerpt(lap_s, quote=True)} is not an integer") from None
     if lap <= start_lap:
-        raise InputError(f"--target {text}: lap {lap} must come after the start lap {start_lap} (--start-lap)")
+        raise InputError(f"--target {excerpt(text)}: lap {lap} must come after the start lap {start_lap} (--start-lap)")
     return Path(path_s), Target(load_profile(path_s, nx, dx_mm), lap)
 
 
