@@ -24,7 +24,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
-from .errors import InputError
+from .errors import InputError, excerpt
 
 SCHEMA_VERSION = 1
 """Version of the record layout written by this wbwarp."""
@@ -45,6 +45,26 @@ def _plain(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
+
+
+_TYPES: dict[str, tuple[type, ...]] = {"int": (int,), "float": (int, float), "str": (str,), "bool": (bool,),
+                                       "dict": (dict,), "list": (list,), "None": (type(None),), "Any": (object,)}
+
+
+def _has_type(value: Any, annotation: str) -> bool:
+    """Whether JSON ``value`` fits the field's annotation (outer types only: ``dict[str, float] | None``)."""
+    depth, outer = 0, []
+    for ch in annotation:  # the annotation without its brackets' contents: "dict | None"
+        depth += (ch == "[") - (ch == "]")
+        if depth == 0 and ch != "]":
+            outer.append(ch)
+    for part in (p.strip() for p in "".join(outer).split("|")):
+        kinds = _TYPES.get(part, (object,))
+        if isinstance(value, bool) and bool not in kinds and object not in kinds:
+            continue
+        if isinstance(value, kinds):
+            return True
+    return False
 
 
 def absolute_target(text: str) -> str:
@@ -111,6 +131,13 @@ class RunRecord:
         data["schema_version"] = version
         names = {f.name for f in fields(cls)} - {"extra"}
         known = {k: v for k, v in data.items() if k in names}
+        for f in fields(cls):
+            if f.name in known and not _has_type(known[f.name], str(f.type)):
+                raise InputError(f"{cls.FILE}: {f.name} is {excerpt(json.dumps(known[f.name]))}, not {f.type} "
+                                 "(the record was edited?)")
+        if known.get("command", cls.COMMAND) != cls.COMMAND:
+            raise InputError(f"{cls.FILE}: command {excerpt(known['command'], quote=True)} is not {cls.COMMAND!r}, "
+                             f"the only kind of record {cls.FILE} holds (the record was edited?)")
         return cls(**known, extra={k: v for k, v in data.items() if k not in names})
 
     @classmethod
@@ -130,6 +157,9 @@ class RunRecord:
             raise InputError(f"{where}:{exc.lineno}: not valid JSON ({exc.msg})") from None
         try:
             return cls.from_dict(data)
+        except InputError as exc:
+            text = str(exc)
+            raise InputError(f"{where}{text[len(cls.FILE):]}" if text.startswith(f"{cls.FILE}:") else text) from None
         except TypeError as exc:
             raise InputError(f"{where}: not a {cls.COMMAND} record ({exc})") from None
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, excerpt
 from ..records import RunRecord, load_record
 
 
@@ -39,24 +39,61 @@ def replay_args(record: RunRecord, folder: Path, out: Path, quiet: bool) -> argp
     """The parsed options of the recorded run, writing to ``out`` (options added since take their defaults)."""
     from .main import build_parser
 
+    where = folder / record.FILE
     inv = record.invocation
     if not inv:
-        raise InputError(f"{folder / record.FILE}: the record does not say how the run was invoked (written before "
+        raise InputError(f"{where}: the record does not say how the run was invoked (written before "
                          "record schema 1); repeat the command by hand")
     command = inv.get("command")
-    parser = build_parser()
-    if command not in parser.commands or command == "rerun":
-        raise InputError(f"{folder / record.FILE}: unknown command {command!r} in the record's invocation")
-    sub = parser.commands[command]
-    values = {a.dest: a.default for a in sub._actions if a.dest != "help"}
+    if command != record.COMMAND:  # a folder replays only its own kind of run, never e.g. view or bench
+        raise InputError(f"{where}: the invocation's command {excerpt(command, quote=True)} is not "
+                         f"{record.COMMAND!r}, the kind of run this folder is (the record was edited?)")
+    options, paths = inv.get("options", {}), inv.get("path_options", [])
+    if not isinstance(options, dict) or not isinstance(paths, list) or not all(isinstance(p, str) for p in paths):
+        raise InputError(f"{where}: the invocation's options are not a JSON object of options (the record was edited?)")
+    sub = build_parser().commands[command]
+    actions = {a.dest: a for a in sub._actions if a.dest != "help"}
+    values = {dest: a.default for dest, a in actions.items()}
     values.update(sub._defaults)
-    values.update(inv.get("options", {}))
-    for key in inv.get("path_options", []):
+    for key, value in options.items():
+        _check_option(where, command, actions, key, value, key in paths)
+    values.update(options)
+    for key in paths:
         if values.get(key) is not None:
             values[key] = Path(values[key])
     values.update(command=command, out=out, overwrite=False, quiet=quiet)
     values.update({k: v for k, v in (("rrd", None), ("resume", False)) if k in values})
+    if values.get("fields") is not None:  # the first run's store stays: the rerun writes its own beside --out
+        values["fields"] = out.with_name(out.name + ".zarr")
     return argparse.Namespace(**values)
+
+
+def _check_option(where: Path, command: str, actions: dict[str, argparse.Action], key: str, value: object, is_path: bool) -> None:
+    """Refuse a recorded option the command does not have, or a value its parser could not have given."""
+    action = actions.get(key)
+    if action is None:
+        raise InputError(f"{where}: the invocation has an option {excerpt(key, quote=True)} that "
+                         f"wbwarp {command} does not take (the record was edited?)")
+    if value is None or value == action.default:
+        return
+    kind = action.type
+    if isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction)):
+        ok = isinstance(value, bool)
+    elif isinstance(action, argparse._AppendAction):
+        ok = isinstance(value, list) and all(isinstance(v, str) for v in value)
+    elif is_path or kind is Path:
+        ok = isinstance(value, str) and is_path
+    elif kind is int:
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif kind is float:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    else:
+        ok = isinstance(value, str)
+    if ok and action.choices is not None and not isinstance(value, list):
+        ok = value in action.choices
+    if not ok:
+        raise InputError(f"{where}: option {key} is {excerpt(repr(value))}, which {action.option_strings[0]} "
+                         "cannot be (the record was edited?)")
 
 
 def run(args: argparse.Namespace) -> int:
