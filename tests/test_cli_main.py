@@ -90,6 +90,6 @@ def test_ctrl_c_while_importing_exits_130_with_one_line(tmp_path: Path, delay_s:
     out, err = proc.communicate(timeout=120)
     assert "Traceback" not in err, err
     assert proc.returncode == 130, (proc.returncode, err)
-    assert [ln for ln in err.splitlines() if ln.strip()] == ["wbwarp: interrupted"] or (
+    assert [ln for ln in err.splitlines() if ln.strip()] == ["wbwarp: interrupted; nothing was finished, nothing kept"] or (
         len([ln for ln in err.splitlines() if ln.strip()]) == 1 and err.startswith("wbwarp simulate interrupted")), err
     assert not (tmp_path / "o").exists() or (tmp_path / "o" / "run.json").is_file()
