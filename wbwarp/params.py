@@ -212,4 +212,7 @@ def check_representable(params: ModelParams, dtype: str, initial: np.ndarray, st
             why = (f"overflows {dtype}" if bound == top else
                    f"is beyond 2**{int(np.log2(bound))} = {bound:.3g}, where {dtype} cannot represent the "
                    "landing cell exactly")
-            raise InputError(f"{labels[worst]} {big[worst]:g}: the jump L0 + b*h + c*s (up to {jump:.3g} cells) {why}{hint}")
+            cause = f"{labels[worst]} {big[worst]:g}"
+            if worst != "L0" and h_max * max(abs(big[worst]), 1.0) >= bound / 4:  # the heights, not the factor
+                cause = f"{surface}: heights up to {h_max:g} mm (times {labels[worst]} {big[worst]:g})"
+            raise InputError(f"{cause}: the jump L0 + b*h + c*s (up to {jump:.3g} cells) {why}{hint}")

@@ -68,6 +68,17 @@ def _split_numbers(line: str) -> tuple[float, float] | None:
         return None
 
 
+def _has_number(line: str) -> bool:
+    """Whether any field of ``line`` is a number (then it is data, not a header)."""
+    for field in line.replace(",", " ").replace(";", " ").split():
+        try:
+            float(field)
+            return True
+        except ValueError:
+            continue
+    return False
+
+
 def _parse_rows(path: Path, lines: list[str]) -> tuple[list[float], list[float]]:
     """Parse the lines into x (m) and z (mm) lists; a non-numeric first line is a header."""
     xs: list[float] = []
@@ -78,7 +89,7 @@ def _parse_rows(path: Path, lines: list[str]) -> tuple[list[float], list[float]]
                              f"can be ({MAX_LINE_CHARS}): {excerpt(line)}")
         pair = _split_numbers(line)
         if pair is None:
-            if lineno == 1:
+            if lineno == 1 and not _has_number(line):
                 continue  # header line
             raise InputError(
                 f"{where(path, lineno)}: expected 2 numbers (x in m, height in mm), got {excerpt(line.strip(), quote=True)}"

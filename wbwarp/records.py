@@ -67,6 +67,25 @@ def _has_type(value: Any, annotation: str) -> bool:
     return False
 
 
+def _check_grid_and_params(name: str, data: dict[str, Any]) -> None:
+    """The grid (nx, ny >= 1 integers, dx_mm > 0 finite) and the parameters (numbers) of a record."""
+    grid = data.get("grid")
+    if isinstance(grid, dict) and grid:
+        for key, ok in (("nx", lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1),
+                        ("ny", lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1),
+                        ("dx_mm", lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)
+                         and math.isfinite(v) and v > 0)):
+            if key in grid and not ok(grid[key]):
+                raise InputError(f"{name}: grid.{key} is {excerpt(json.dumps(grid[key]))}, not a valid "
+                                 f"{'cell count' if key != 'dx_mm' else 'cell width'} (the record was edited?)")
+    params = data.get("params")
+    if isinstance(params, dict):
+        for key, value in params.items():
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool)):
+                raise InputError(f"{name}: params.{excerpt(key)} is {excerpt(json.dumps(value))}, not a number "
+                                 "(the record was edited?)")
+
+
 def absolute_target(text: str) -> str:
     """``FILE@LAP`` with FILE made absolute (``--target``)."""
     path, sep, lap = str(text).rpartition("@")
@@ -135,6 +154,7 @@ class RunRecord:
             if f.name in known and not _has_type(known[f.name], str(f.type)):
                 raise InputError(f"{cls.FILE}: {f.name} is {excerpt(json.dumps(known[f.name]))}, not {f.type} "
                                  "(the record was edited?)")
+        _check_grid_and_params(cls.FILE, known)
         if known.get("command", cls.COMMAND) != cls.COMMAND:
             raise InputError(f"{cls.FILE}: command {excerpt(known['command'], quote=True)} is not {cls.COMMAND!r}, "
                              f"the only kind of record {cls.FILE} holds (the record was edited?)")
@@ -306,7 +326,7 @@ def load_record(folder: str | Path) -> RunRecord:
     """The record of a ``simulate``, ``fit``, ``sweep`` or ``speeds`` output folder."""
     folder = Path(folder)
     if not folder.is_dir():
-        raise InputError(f"{folder}: no such folder")
+        raise InputError(f"{folder}: " + ("is a file, not an output folder" if folder.exists() else "no such folder"))
     for name, cls in RECORD_FILES.items():
         path = folder / name
         if path.is_file():

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from .errors import FieldError, InputError
 
 
 def _check_shape(nx: int, ny: int) -> None:
@@ -29,7 +29,7 @@ def _check_shape(nx: int, ny: int) -> None:
 def _check_nonnegative(name: str, value: float) -> None:
     """Refuse a negative or non-finite length (mm) for the parameter ``name``."""
     if not (value >= 0 and math.isfinite(value)):
-        raise InputError(f"{name} must be a finite number of mm >= 0, got {value}")
+        raise FieldError(name, value, "must be a finite number of mm >= 0")
 
 
 def _noise(nx: int, ny: int, noise_mm: float, seed: int) -> np.ndarray:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import importlib.metadata
+import math
 import os
 import platform
 from pathlib import Path
@@ -14,7 +15,7 @@ import numpy as np
 from .. import surfaces
 from ..defaults import DEMO as DEMO_PRESET
 from ..defaults import D_MAX, SURFACES, THESIS, check_grid, check_steps
-from ..errors import InputError
+from ..errors import InputError, excerpt
 from ..grid import Grid
 from ..memory import check_host_memory, check_run_time
 from ..output import OutputDir, OutputFile, is_wbwarp_recording
@@ -163,7 +164,12 @@ SURFACE_COPIES = 6
 
 def speed_names(text: str | None) -> list[str] | None:
     """``--speeds 0.78,2.08`` as a list of names (``None``: every speed of the folder)."""
-    return None if text is None else [n.strip() for n in text.split(",") if n.strip()]
+    if text is None:
+        return None
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise InputError(f"--speeds {excerpt(text, quote=True)}: names no speed (give e.g. 1.03,2.08)")
+    return names
 
 
 def check_seed(seed: int, pso: bool = False) -> int:
@@ -210,9 +216,11 @@ def check_laps_time(args: argparse.Namespace, grid: Grid, members: int, laps: in
 def grid_from_args(args: argparse.Namespace, members: int = 1) -> Grid:
     """The grid of ``--nx --ny --dx-mm``, refused before allocation when ``members``
     surfaces of it cannot fit (see :func:`check_run_size`)."""
+    if int(lab_or_demo(args, "nx")) < MIN_NX:
+        raise InputError(f"--nx {lab_or_demo(args, 'nx')}: must be >= {MIN_NX}")
     nx, ny, dx_mm = check_grid(int(lab_or_demo(args, "nx")), int(lab_or_demo(args, "ny")), args.dx_mm)
-    if nx < MIN_NX:
-        raise InputError(f"--nx {nx}: must be >= {MIN_NX}")
+    if not math.isfinite(nx * dx_mm * 2):
+        raise InputError(f"--dx-mm {dx_mm:g}: the track, nx x dx = {nx} x {dx_mm:g} mm, is not a finite length")
     if hasattr(args, "seed"):
         check_seed(args.seed)
     grid = Grid(nx, ny, dx_mm)

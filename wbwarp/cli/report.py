@@ -6,7 +6,7 @@ import argparse
 import os
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, excerpt
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -53,7 +53,13 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--rrd {args.rrd}: the folder {args.rrd.parent} does not exist")
     from ..studies.report import build_report, fields_store
 
-    report = build_report(args.folder, args.device, args.fields, args.window)
+    try:
+        report = build_report(args.folder, args.device, args.fields, args.window)
+    except InputError:
+        raise
+    except (ValueError, KeyError, TypeError, IndexError, RuntimeError, UnicodeError) as exc:  # a tampered file
+        raise InputError(f"{args.folder}: a file in it is not as wbwarp wrote it, the report cannot be drawn "
+                         f"({type(exc).__name__}: {excerpt(exc, 100)})") from None
     store = fields_store(report.record, args.fields) if report.kind == "simulate" else None
     if args.rrd is not None and store is None:
         raise InputError("--rrd: needs a fields store (run simulate with --fields, or give --fields DIR.zarr)")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
+import os
 import sys
 import time
 from pathlib import Path
@@ -83,6 +84,17 @@ def _open_fields(args: argparse.Namespace, grid: common.Grid, sim: Simulation, s
     return store, FieldWriter(store, sim)
 
 
+def _check_apart(args: argparse.Namespace, out: Path) -> None:
+    """Refuse, before the work, a ``--fields`` store that is ``--out`` or overlaps it, and a ``--rrd`` inside the store."""
+    if args.fields is None:
+        return
+    store = Path(os.path.realpath(args.fields))
+    if store == out or store.is_relative_to(out) or out.is_relative_to(store):
+        raise InputError(f"--fields {args.fields}: is the --out folder or overlaps it; name a store beside it")
+    if args.rrd is not None and Path(os.path.realpath(args.rrd)).is_relative_to(store):
+        raise InputError(f"--rrd {args.rrd}: lies inside the --fields store {args.fields}; name a file beside it")
+
+
 def run(args: argparse.Namespace) -> int:
     from ..device import device_description
     from ..metrics.spectra import dominant_wavelength, peak_to_peak, rms
@@ -110,6 +122,11 @@ def run(args: argparse.Namespace) -> int:
     common.check_params(params, args, h0, steps)
     options = common.options_from_args(args)
     dest = common.output_dir(args, "simulate")
+    try:
+        _check_apart(args, dest.path)
+    except InputError:
+        dest.release()
+        raise
     rrd_claim = common.recording_claim(args, dest)
 
     measured = lap_files_beside(args.initial) if args.initial is not None else {}

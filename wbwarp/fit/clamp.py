@@ -39,8 +39,9 @@ def clamp_report(problem: Problem, best: dict[str, float]) -> dict[str, float | 
     mod = float(np.mod(best["L0"], nx))
     both = ModelParams.broadcast(2, **{**best, "L0": np.array([best["L0"], mod])})
     f, f_mod = (float(v) for v in clamp_fraction(problem, both))
-    same = problem.options.backward == "allow" or (f == 0.0 and f_mod == 0.0)
-    note = ("L0 and L0 mod nx give the same run (no jump is clamped in either)" if same else
+    same = problem.options.backward == "allow" or (f == 0.0 and f_mod == 0.0) or mod == best["L0"]
+    note = (f"L0 lies in [0, nx = {nx}): L0 mod nx is L0 itself" if mod == best["L0"] else
+            "L0 and L0 mod nx give the same run (no jump is clamped in either)" if same else
             f"L0 mod nx is NOT equivalent: the clamp cuts {f:.3%} of the jumps at L0 and {f_mod:.3%} at L0 mod nx")
     return {"clamp_fraction": f, "L0_mod_nx": mod, "clamp_fraction_L0_mod_nx": f_mod, "L0_mod_nx_equivalent": same,
             "L0_mod_nx_note": note}

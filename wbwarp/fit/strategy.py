@@ -103,9 +103,10 @@ class GlobalSettings:
         return {"landscape": int(np.prod(self.counts(space))), "refine": self.basins * self.particles * self.iters}
 
     def check(self) -> None:
-        for name in ("basins", "particles", "iters", "chunk"):
+        options = {"basins": "--basins", "particles": "--refine-particles", "iters": "--refine-iters", "chunk": "--chunk"}
+        for name, option in options.items():
             if getattr(self, name) is not None and getattr(self, name) < 1:
-                raise InputError(f"--{name.replace('_', '-')} {getattr(self, name)}: must be >= 1")
+                raise InputError(f"{option} {getattr(self, name)}: must be >= 1")
         if self.box <= 0:
             raise InputError(f"--box {self.box}: must be > 0 (grid steps)")
         if self.resolution not in ("coarse", "fine"):

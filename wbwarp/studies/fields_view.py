@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..errors import InputError
+from ..errors import InputError, excerpt
 from ..fields import MARK, is_wbwarp_store
 
 MAX_PIXELS = 2048
@@ -65,8 +65,10 @@ def parse_window(text: str | None, ny: int, nx: int, dx_mm: float) -> Window:
             except ValueError:
                 raise InputError(f"--window {text}: {name} bounds must be numbers (mm)") from None
             n = nx if name == "x" else ny
+            if not (np.isfinite(lo) and np.isfinite(hi)):
+                raise InputError(f"--window {excerpt(text)}: {name} bounds must be finite numbers (mm)")
             a, b = max(0, int(np.ceil(lo / dx_mm))), min(n, int(np.ceil(hi / dx_mm)))
-            if not np.isfinite(lo) or not np.isfinite(hi) or b <= a:
+            if b <= a:
                 raise InputError(f"--window {text}: {name}={lo_s}:{hi_s} mm holds no cell of the field "
                                  f"(0 to {n * dx_mm:g} mm)")
             bounds[name] = (a, b)
