@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import shutil
 from collections.abc import Callable
@@ -95,6 +96,11 @@ def _read_state(path: Path) -> dict[str, Any]:
                          "use --overwrite to start again")
     if not all(isinstance(d, str) for d in state["rows_sha256"]):
         raise InputError(f"{path}: incomplete sweep state (rows_sha256 must hold strings); use --overwrite")
+    wall, sessions = state["wall_s"], state["sessions"]
+    if isinstance(wall, bool) or not (math.isfinite(wall) and wall >= 0):
+        raise InputError(f"{path}: wall_s {wall!r} is not a time (finite, >= 0 s); use --overwrite to start again")
+    if isinstance(sessions, bool) or sessions < 1:
+        raise InputError(f"{path}: sessions {sessions!r} must be >= 1; use --overwrite to start again")
     return state
 
 
