@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import interrupts
 from ..fit.evaluator import Evaluator
 from ..fit.pso import SwarmObjective
 from ..fit.space import ParameterSpace
@@ -214,8 +215,13 @@ def run_joint(setup: JointSetup, on_iteration: Callable[[int, list[float]], None
         models.append(ModelFit(law, ls.space.dims, [study.space.full(p[0]) for p in per], costs, [fit],
                                {"a0": float(a0[0]), "a1": float(a1[0]), "power": ls.power}))
     measured = np.stack([p.targets[0].profile for p in problems])
-    profiles = candidate_profiles(evaluator, [[m.params[s] for m in models] for s in range(s_count)])
-    predicted = profiles[study.target_lap]
+    predicted = np.full((s_count, len(models), measured.shape[1]), np.nan)
+    if not (interrupted or interrupts.requested()):  # interrupted: the fits are kept, nothing more is run
+        try:
+            profiles = candidate_profiles(evaluator, [[m.params[s] for m in models] for s in range(s_count)])
+            predicted = profiles[study.target_lap]
+        except KeyboardInterrupt:
+            interrupted = True
     amp_data = np.asarray(crest_to_trough(measured, study.dx_mm))
     amp = {m.model: np.asarray(crest_to_trough(predicted[:, j], study.dx_mm)) for j, m in enumerate(models)}
     n = np.array([data_points(study.objective, measured[s], study.dx_mm, study.band) for s in range(s_count)])
