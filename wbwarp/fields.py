@@ -108,19 +108,28 @@ class FieldStore:
     def create(cls, path: Path, laps: list[int], ny: int, nx: int, dx_mm: float, dtype: str,
                attributes: dict[str, Any], overwrite: bool = False) -> FieldStore:
         """An empty store for ``laps`` (lap numbers) of (ny, nx) fields; ``attributes`` must be JSON."""
-        import zarr
-        from zarr.codecs import BloscCodec, BloscShuffle
-
         path = check_destination(path, overwrite)
         lock = Lock(path, "--fields")
         if not lock.acquire():
             raise InputError(f"--fields {path}: another wbwarp run is writing it (lock {lock.path})")
+        tmp = None
         try:
             _remove_stale(path)
             tmp = new_sibling(path, "tmp", directory=True)
-        except BaseException:
-            lock.release()
+            return cls._build(path, tmp, lock, laps, ny, nx, dx_mm, dtype, attributes)
+        except BaseException:  # a failed write or a Ctrl-C while the store is made: nothing is left
+            with interrupts.held():
+                if tmp is not None:
+                    shutil.rmtree(tmp, ignore_errors=True)
+                lock.release()
             raise
+
+    @classmethod
+    def _build(cls, path: Path, tmp: Path, lock: Lock, laps: list[int], ny: int, nx: int, dx_mm: float, dtype: str,
+               attributes: dict[str, Any]) -> FieldStore:
+        import zarr
+        from zarr.codecs import BloscCodec, BloscShuffle
+
         itemsize = np.dtype(dtype).itemsize
         attrs = json.loads(json.dumps({**attributes, MARK: VERSION, "complete": False, "frames": 0}))
         group = zarr.open_group(tmp, mode="w", zarr_format=3, attributes=attrs)

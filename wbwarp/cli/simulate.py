@@ -81,7 +81,11 @@ def _open_fields(args: argparse.Namespace, grid: common.Grid, sim: Simulation, s
     laps = [start_lap + s for s in snapshot_steps(steps, every)]
     store = FieldStore.create(args.fields, laps, grid.ny, grid.nx, grid.dx_mm, sim.options.dtype, attributes,
                               overwrite=args.overwrite)
-    return store, FieldWriter(store, sim)
+    try:
+        return store, FieldWriter(store, sim)
+    except BaseException:
+        store.abandon()
+        raise
 
 
 def _check_apart(args: argparse.Namespace, out: Path) -> None:
@@ -154,11 +158,13 @@ def run(args: argparse.Namespace) -> int:
         with recorder or contextlib.nullcontext():
             sim = Simulation(h0, params, options, device=args.device)
             saved: dict[int, np.ndarray] = {}
-            store, writer = _open_fields(args, grid, sim, steps, fields_every, start_lap, source)
             progress = bar(steps, "simulate", "lap", quiet=args.quiet)
             interrupted = False
+            store = writer = None
             t0 = time.perf_counter()
             try:
+                with interrupts.held():  # the store is made whole (or not at all) before the laps run
+                    store, writer = _open_fields(args, grid, sim, steps, fields_every, start_lap, source)
                 run_with_snapshots(sim, steps, save_every, on_snapshot=snapshot, on_progress=progress.update,
                                    extra=[*measured_steps, *field_steps])
             except KeyboardInterrupt:

@@ -161,7 +161,7 @@ def global_fits(evaluator: Evaluator, space: ParameterSpace, seeds: list[int], u
         runs = [r[p] for r in results]
         best = min(range(len(runs)), key=lambda i: runs[i].result.best_cost)
         fit = runs[best].result
-        position = np.array([fit.best[n] for n in space.names])
+        position = np.array(fit.best_position, dtype=np.float64)  # NaN where an interrupt came before any point
         evaluations = sum(r.stage_evaluations["refine"] for r in runs) + runs[0].stage_evaluations["landscape"]
         cost, source = fit.best_cost, f"global, seed {seeds[best]}"
         if creep_costs[p] is not None and creep_costs[p] < cost:
