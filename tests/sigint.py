@@ -54,9 +54,9 @@ def _tmp_folders(out: Path) -> list[Path]:
 def _seen(event: str, out: Path, record: str) -> bool:
     if event == "start":
         return True
-    folders = _tmp_folders(out)
+    folders = [*_tmp_folders(out), out.with_name(out.name + ".partial")]  # a sweep works in OUT.partial
     if event == "work":
-        return bool(folders) or out.exists()
+        return any(f.is_dir() for f in folders) or out.exists()
     return any((f / record).exists() for f in folders) or (out / record).exists()
 
 

@@ -140,8 +140,8 @@ def test_overwrite_refuses_a_wbwarp_folder_holding_the_users_files(tmp_path: Pat
         "validate-seeds-negative", "validate-seeds-huge", "joint-seeds"])
 def test_absurd_sizes_are_refused_before_work(tmp_path: Path, argv: list[str], needles: list[str]) -> None:
     """Rows: absurd grids, counts, laps and seeds: one line within seconds, nothing written."""
-    refused(wb([*argv, "--out", str(tmp_path / "o")] if argv[0] != "bench" else
-               [*argv, "--out", str(tmp_path / "o.json")], tmp_path, timeout=60), *needles)
+    out = {"bench": ["--out", str(tmp_path / "o.json")], "score": []}.get(argv[0], ["--out", str(tmp_path / "o")])
+    refused(wb([*argv, *out], tmp_path, timeout=60), *needles)
     assert sorted(os.listdir(tmp_path)) == []
 
 
@@ -243,13 +243,10 @@ def test_report_on_tampered_folders_is_one_line(tmp_path: Path) -> None:
 def test_sweep_ctrl_c_while_plotting_is_not_swallowed(tmp_path: Path) -> None:
     """Row: sweep, Ctrl-C while its final plots are drawn ('Exception ignored', exit 0)."""
     argv = ["sweep", "--steps", "20", "--nx", "64", "--ny", "2", "--vary", "L0=1:30:4", "--vary", "b=0:5:3", *CPU]
-    trial = sigint.run(argv, tmp_path / "o", "sweep.csv", "start", 3.5, 0.02, cwd=tmp_path)
-    assert "Exception ignored" not in trial.err and "Traceback" not in trial.err, trial.err
-    assert trial.returncode in (0, 130, -2)
-    if trial.returncode == 0:
-        assert (tmp_path / "o" / "sweep.json").is_file()
-    else:
-        assert (tmp_path / "o" / "sweep.json").is_file() or (tmp_path / "o.partial" / "sweep.csv").is_file()
+    trial = sigint.run(argv, tmp_path / "o", "amplitude.png", "record", 0.0, 0.02, cwd=tmp_path)
+    assert trial.record_seen and "Exception ignored" not in trial.err and "Traceback" not in trial.err, trial.err
+    assert trial.returncode in (0, 130, -2) and (tmp_path / "o" / "sweep.json").is_file(), trial.err
+    assert not (tmp_path / "o.partial").exists()
 
 
 # -- leftovers and messages --------------------------------------------------------------
@@ -319,8 +316,8 @@ def test_messages_name_the_right_thing(tmp_path: Path) -> None:
     three.write_text("".join(f"{i * 0.001:.3f} 0.5 7\n" for i in range(400)))
     refused(wb(["simulate", "--initial", str(three), "--steps", "1", "--nx", "300", *CPU, "--out", "o"], tmp_path),
             "three.txt:1")
-    assert len(refused(wb(["score", "--initial", str(D208 / "lap05.txt"), "--target", "y" * 5000 + "@80", *CPU],
-                          tmp_path))) < 300
+    assert len(refused(wb(["score", "--initial", str(D208 / "lap05.txt"), "--target", "y" * 5000 + "@80",
+                           "--device", "cpu"], tmp_path))) < 300
     proc = wb(["fit", "--nx", "64", "--ny", "1", "--steps", "3", "--particles", "2", "--iters", "1", "--bounds",
                "L0=1:60,b=0:1", *CPU, "--out", "f"], tmp_path)
     assert proc.returncode == 0 and "NOT equivalent" not in proc.stdout

@@ -38,7 +38,7 @@ def _open_error(path: Path, exc: OSError) -> InputError:
         if path.is_symlink():
             return InputError(f"{path}: symbolic link to a missing file ({os.readlink(path)})")
         return InputError(f"{path}: no such file")
-    return InputError(f"{path}: cannot read ({exc.strerror or exc})")
+    return InputError(f"{excerpt(path, 120)}: cannot read ({exc.strerror or exc})")
 
 
 def read_regular_file(path: str | Path, max_bytes: int, what: str = "file") -> bytes:
@@ -63,7 +63,7 @@ def read_regular_file(path: str | Path, max_bytes: int, what: str = "file") -> b
         with os.fdopen(fd, "rb", closefd=False) as f:
             data = f.read(max_bytes + 1)
     except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+        raise InputError(f"{excerpt(path, 120)}: cannot read ({exc.strerror or exc})") from None
     finally:
         os.close(fd)
     if len(data) > max_bytes:
