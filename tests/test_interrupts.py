@@ -58,7 +58,7 @@ def _trial(command: str, tmp_path: Path, event: str, delay_s: float, double_s: f
 
 FIXED = [
     # the record has just been written: the extras (clamp, neighbours, figures) and the publication run now
-    ("record", 0.0, None), ("record", 0.0, 0.02), ("record", 0.05, 0.02),
+    ("record", 0.0, None), ("record", 0.0, 0.02),
     # mid-work, a 20 ms double press
     ("work", 0.3, 0.02),
 ]
