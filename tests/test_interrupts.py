@@ -91,15 +91,23 @@ def test_ctrl_c_at_random_moments_keeps_finished_work(tmp_path: Path, command: s
     _trial(command, tmp_path, event, delay_s, double_s)
 
 
-def test_held_defers_the_first_interrupt_to_the_end_of_the_block() -> None:
+@pytest.mark.parametrize("install", [True, False], ids=["installed", "python-handler"])
+def test_held_defers_the_first_interrupt_to_the_end_of_the_block(install: bool) -> None:
     done = []
+    previous = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    if install:
+        interrupts.install()
     interrupts.reset()
-    with pytest.raises(KeyboardInterrupt):
-        with interrupts.held():
-            os.kill(os.getpid(), signal.SIGINT)
-            done.append("after the signal")
-    assert done == ["after the signal"] and interrupts.requested()
-    interrupts.reset()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with interrupts.held():
+                os.kill(os.getpid(), signal.SIGINT)
+                done.append("after the signal")
+        assert done == ["after the signal"] and interrupts.requested()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        interrupts.reset()
 
 
 def test_a_second_interrupt_is_ignored_once_the_first_is_handled() -> None:

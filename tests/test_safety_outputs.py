@@ -218,7 +218,8 @@ def test_second_ctrl_c_during_the_figures_keeps_fit_json(place: Place) -> None:
         status = fit.wait(120)
     said = log.read_text()
     assert status == 130 and "Traceback" not in said, said
-    assert "interrupted while drawing the figures; fit.json is kept in f/" in said
+    lines = [ln for ln in said.splitlines() if ln.strip()]  # the command's interrupted line, nothing else
+    assert len(lines) == 1 and "interrupted" in lines[0] and "results in f/" in lines[0], said
     saved = record(place.cwd / "f", "fit.json")
     assert saved["interrupted"] is True and saved["iterations_done"] >= 1
     no_hidden_leftovers(place.cwd / "f")

@@ -14,7 +14,8 @@ Python's SIGINT handler:
   Ctrl-C is held back and raised when the block ends, so a record is never half
   written and a publication never half done. Held blocks nest.
 
-:func:`requested` tells a command that an interrupt came, so that it skips the extras
+:func:`kept` notes each published folder and :func:`published` lists them, for the line
+that says what an interrupted run kept. :func:`requested` tells a command that an interrupt came, so that it skips the extras
 it has not started (figures, neighbourhood scans) and publishes what it has.
 
 Without :func:`install` (the library used from Python, or a worker thread) the
@@ -40,6 +41,7 @@ class _State:
 
 
 _state = _State()
+_published: list[Any] = []
 
 
 def _handler(signum: int, frame: Any) -> None:
@@ -66,10 +68,21 @@ def requested() -> bool:
 
 
 def reset() -> None:
-    """Forget earlier interrupts (a new run in the same process, e.g. in tests)."""
+    """Forget earlier interrupts and publications (a new run in the same process, e.g. in tests)."""
     _state.count = 0
     _state.pending = False
     _state.depth = 0
+    _published.clear()
+
+
+def kept(path: Any) -> None:
+    """Note that the folder ``path`` (as the user named it) was published: finished work kept."""
+    _published.append(path)
+
+
+def published() -> list[Any]:
+    """The folders published since :func:`reset` (what the interrupted line names)."""
+    return list(_published)
 
 
 def note() -> None:

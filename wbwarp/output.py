@@ -13,8 +13,8 @@ Every command writes its results through this module:
 - **What may be replaced.** An empty folder; with ``overwrite`` a folder that wbwarp
   wrote, i.e. one that holds a record file (:data:`RECORD_FILES`) whose JSON object
   carries the marker ``"written_by": "wbwarp"`` (:func:`write_record` adds it) and
-  nothing wbwarp did not put there: every published folder lists its contents in
-  :data:`CONTENTS`, and a file or folder the user added since (``notes.txt``, ``mydata/``)
+  nothing wbwarp did not put there: every published folder's record lists its contents
+  (key :data:`CONTENTS`), and a file or folder the user added since (``notes.txt``, ``mydata/``)
   makes ``--overwrite`` refuse, naming it (a nested wbwarp folder, such as ``report/``,
   counts as wbwarp's); with ``overwrite`` a file that ``is_ours`` recognises (a wbwarp
   recording or JSON record). Anything else is refused with a one-line
@@ -26,8 +26,8 @@ Every command writes its results through this module:
   renames (:func:`wbwarp.interrupts.held`), so an interrupt between two renames still
   ends with the new folder in place. :meth:`OutputDir.record` writes the command's
   record and marks the folder as kept in one held step: from then on an interruption
-  publishes what the folder holds (:func:`published` lists what a run published, for the
-  interrupted line of :mod:`wbwarp.cli.main`). The next run at the same place removes ``.tmp-`` folders a killed run left
+  publishes what the folder holds (:func:`wbwarp.interrupts.published` lists what a run
+  published, for the interrupted line of :mod:`wbwarp.cli.main`). The next run at the same place removes ``.tmp-`` folders a killed run left
   (those holding :data:`UNFINISHED`) and puts back or deletes an ``.old-`` folder, and
   says so on stderr. Files are written to a hidden temporary file and renamed.
 - **Modes follow the umask** (folders ``0o777``, files ``0o666`` before the umask).
@@ -71,12 +71,11 @@ RECORD_FILES = ("run.json", "fit.json", "sweep.json", "speeds.json", "state.json
 """Record files whose marker makes a folder wbwarp's (replaceable with ``--overwrite``)."""
 UNFINISHED = ".wbwarp-unfinished"
 """File inside a temporary output folder until it is complete."""
-CONTENTS = ".wbwarp-contents"
-"""JSON list of the relative paths wbwarp wrote into a published folder (for ``--overwrite``)."""
+CONTENTS = "contents"
+"""Key of a published folder's record: the relative paths wbwarp wrote there (for ``--overwrite``)."""
 FOREIGN_SHOWN = 3
 """Foreign entries named in the refusal of ``--overwrite`` at most."""
 
-_PUBLISHED: list[Path] = []
 NAME_MAX = 255
 """Longest file name (bytes) assumed where the file system does not say."""
 PATH_MAX = 4096
@@ -149,16 +148,26 @@ def _entries(folder: Path) -> set[str]:
     return out
 
 
+def _record_of(folder: Path) -> Path | None:
+    """The folder's marked record file (the first of :data:`RECORD_FILES`), if any."""
+    return next((Path(folder) / n for n in RECORD_FILES if is_marked_json(Path(folder) / n)), None)
+
+
 def _write_contents(folder: Path) -> None:
-    """List what ``folder`` holds in its :data:`CONTENTS` file (before it is published)."""
-    names = sorted(_entries(folder) - {UNFINISHED, CONTENTS})
-    (folder / CONTENTS).write_text(json.dumps(names) + "\n")
+    """List what ``folder`` holds under :data:`CONTENTS` in its record (before it is published)."""
+    record = _record_of(folder)
+    if record is None:
+        return
+    names = sorted(_entries(folder) - {UNFINISHED})
+    data = json.loads(record.read_text())
+    write_json(record, {**data, CONTENTS: names})
 
 
 def _written(folder: Path) -> set[str] | None:
-    """The paths :data:`CONTENTS` lists (None without a readable list: a folder of an older wbwarp)."""
+    """The paths the record's :data:`CONTENTS` lists (None without one: a folder of an older wbwarp)."""
+    record = _record_of(folder)
     try:
-        names = json.loads((Path(folder) / CONTENTS).read_text())
+        names = json.loads(record.read_text()).get(CONTENTS) if record is not None else None
     except (OSError, ValueError):
         return None
     return {n for n in names if isinstance(n, str)} if isinstance(names, list) else None
@@ -189,18 +198,8 @@ def foreign_entries(folder: Path) -> list[str]:
             else:
                 keep_dirs.append(name)
         dirs[:] = keep_dirs
-        foreign += [(rel / n).as_posix() for n in files if (rel / n).as_posix() not in written | {CONTENTS}]
+        foreign += [(rel / n).as_posix() for n in files if (rel / n).as_posix() not in written]
     return sorted(foreign)
-
-
-def published() -> list[Path]:
-    """The folders published since :func:`forget_published`, as the user named them (for the interrupted line)."""
-    return list(_PUBLISHED)
-
-
-def forget_published() -> None:
-    """Start a new list for :func:`published` (each command run starts one)."""
-    _PUBLISHED.clear()
 
 
 def is_wbwarp_recording(path: Path) -> bool:
@@ -648,7 +647,7 @@ class OutputDir(_Claim):
             if os.path.lexists(self.path):
                 old = _unique_sibling(self.path, "old", self._move_to)
             os.rename(finished, self.path)
-            _PUBLISHED.append(self.shown)
+            interrupts.kept(self.shown)
             if old is not None:
                 shutil.rmtree(old)
 

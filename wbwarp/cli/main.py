@@ -10,7 +10,7 @@ exit status 2 (a :class:`~wbwarp.errors.FieldError` names the option of its fiel
 Ctrl-C follows :mod:`wbwarp.interrupts` (installed first thing): the first stops the
 work, later ones are ignored until the finished work is saved; a command that stops
 early exits with 130 and one line saying what it kept (an interrupt that reaches this
-entry point says which folders were published, see :func:`wbwarp.output.published`),
+entry point says which folders were published, see :func:`wbwarp.interrupts.published`),
 also while the modules are still being imported.
 """
 
@@ -83,8 +83,9 @@ def run_command(args) -> int:
 
 def interrupted_line() -> str:
     """The line printed when a Ctrl-C ends a command: what was kept, if anything."""
-    output = sys.modules.get("wbwarp.output")  # not imported (an import cut short, perhaps): nothing published
-    kept = output.published() if output is not None else []
+    from .. import interrupts
+
+    kept = interrupts.published()
     if not kept:
         return "wbwarp: interrupted; nothing was finished, nothing kept"
     return "wbwarp: interrupted; the finished work is kept in " + ", ".join(f"{p}/" for p in kept)
@@ -105,9 +106,6 @@ def main(argv: list[str] | None = None) -> int:
         from .. import interrupts
 
         interrupts.install()
-        from ..output import forget_published
-
-        forget_published()
         import os
 
         os.environ.setdefault("RERUN_TELEMETRY_ENABLED", "false")
@@ -117,15 +115,25 @@ def main(argv: list[str] | None = None) -> int:
             print(interrupted_line(), file=sys.stderr)
             return 130
         return status
+    except Exception as exc:
+        if "wbwarp.interrupts" not in sys.modules or not sys.modules["wbwarp.interrupts"].requested():
+            raise
+        # a Ctrl-C that an extension turned into another error (an import cut short: ImportError)
+        return _interrupted(argv is None, previous)
     except KeyboardInterrupt:
-        try:
-            _after_command(argv is None, previous)  # (before install(), Python's own handler is in place)
-            print(interrupted_line(), file=sys.stderr)
-        except KeyboardInterrupt:
-            pass
-        return 130
+        return _interrupted(argv is None, previous)
     finally:
         _after_command(argv is None, previous)
+
+
+def _interrupted(program: bool, previous) -> int:
+    """The end of an interrupted command: Ctrl-C ignored from here, one line, 130."""
+    try:
+        _after_command(program, previous)  # (before install(), Python's own handler is in place)
+        print(interrupted_line(), file=sys.stderr)
+    except KeyboardInterrupt:
+        pass
+    return 130
 
 
 def _after_command(program: bool, previous) -> None:
