@@ -5,7 +5,9 @@ Each command lives in its own module exposing ``add_parser(subparsers)`` and
 wbwarp's light modules at import time, and what its work needs (Warp, pyswarms,
 matplotlib, rerun) inside ``run``, so ``wbwarp --help`` and ``wbwarp CMD --help`` stay
 fast. User errors (:class:`wbwarp.errors.InputError`) become one line on stderr and
-exit status 2 (a :class:`~wbwarp.errors.FieldError` names the option of its field).
+exit status 2 (a :class:`~wbwarp.errors.FieldError` names the option of its field), as do
+a :class:`MemoryError` and a full disk, quota, file size limit or over-long name
+(:data:`RESOURCE_ERRNOS`) that no check caught before the work.
 
 Ctrl-C follows :mod:`wbwarp.interrupts` (installed first thing): the first stops the
 work, later ones are ignored until the finished work is saved; a command that stops
@@ -16,6 +18,7 @@ also while the modules are still being imported.
 
 from __future__ import annotations
 
+import errno
 import sys
 
 COMMANDS = ["simulate", "score", "fit", "landscape", "sweep", "speeds", "validate", "joint", "report", "rerun", "view",
@@ -67,9 +70,13 @@ def parse(argv: list[str]):
     return args
 
 
+#: Errors of the system that are the run's size or place, not a bug: one line, exit 2.
+RESOURCE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.ENAMETOOLONG})
+
+
 def run_command(args) -> int:
-    """Run parsed arguments; user errors -> one line and 2."""
-    from ..errors import FieldError, InputError
+    """Run parsed arguments; user errors, exhausted memory and a full disk -> one line and 2."""
+    from ..errors import FieldError, InputError, excerpt
 
     try:
         return int(args.func(args) or 0)
@@ -78,6 +85,16 @@ def run_command(args) -> int:
         return 2
     except InputError as exc:
         print(f"wbwarp: error: {exc}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"wbwarp: error: wbwarp {args.command}: ran out of memory; use a smaller size (fewer cells, "
+              "members or grid points)", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        if exc.errno not in RESOURCE_ERRNOS:
+            raise
+        where = f"{excerpt(exc.filename, 120)}: " if exc.filename else ""
+        print(f"wbwarp: error: {where}{exc.strerror}", file=sys.stderr)
         return 2
 
 
