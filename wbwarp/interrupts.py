@@ -7,6 +7,8 @@ Python's SIGINT handler:
   would: the loops that can stop early (PSO iterations, landscape chunks, laps) catch
   it and return what they finished; the command then writes its record and publishes
   its folder.
+- After the first Ctrl-C, errors of finalisers (``Exception ignored in ...``, from objects
+  the interrupt left half built, e.g. by an import cut short) are not printed.
 - **Every later** Ctrl-C is ignored, however soon it comes after the first (a 20 ms
   double press): a second Ctrl-C can never lose what the first one keeps. ``kill -9``
   still stops the process at once (and the next run at the same place cleans up after it).
@@ -26,6 +28,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from typing import Any
@@ -38,14 +41,23 @@ class _State:
         self.count = 0
         self.depth = 0
         self.pending = False
+        self.unraisable: Any = None
 
 
 _state = _State()
 _published: list[Any] = []
 
 
+def _quiet_unraisable(unraisable: Any) -> None:
+    """After a Ctrl-C: a finaliser of an object the interrupt left half built (an import cut
+    short) may fail at exit; that is the interrupt's noise, not news, and is not printed."""
+
+
 def _handler(signum: int, frame: Any) -> None:
     _state.count += 1
+    if sys.unraisablehook is not _quiet_unraisable:
+        _state.unraisable = sys.unraisablehook
+        sys.unraisablehook = _quiet_unraisable
     if _state.count > 1:  # the first is being handled: the finished work is being saved
         return
     if _state.depth > 0:
@@ -73,6 +85,8 @@ def reset() -> None:
     _state.pending = False
     _state.depth = 0
     _published.clear()
+    if sys.unraisablehook is _quiet_unraisable:
+        sys.unraisablehook = _state.unraisable
 
 
 def kept(path: Any) -> None:
