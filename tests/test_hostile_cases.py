@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 import sigint
 
 pytestmark = pytest.mark.slow
@@ -37,7 +36,7 @@ def _lab() -> None:
 
 
 def wb(argv: list[str], cwd: Path, timeout: float = 120, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "wbwarp.cli.main", *argv], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "wbwarp.cli.main", *argv], capture_output=True, text=True, check=False,
                           env=sigint.env(), cwd=cwd, timeout=timeout, **kw)
 
 
@@ -162,7 +161,7 @@ def full_disk(tmp_path: Path):
     mnt = tmp_path / "tiny"
     mnt.mkdir()
     if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mnt)],
-                                           capture_output=True).returncode != 0:
+                                           capture_output=True, check=False).returncode != 0:
         pytest.skip("cannot mount a tmpfs here (needs root)")
     try:
         with (mnt / "fill").open("wb") as f:
@@ -173,7 +172,7 @@ def full_disk(tmp_path: Path):
                 pass
         yield mnt
     finally:
-        subprocess.run(["umount", str(mnt)], capture_output=True)
+        subprocess.run(["umount", str(mnt)], capture_output=True, check=False)
 
 
 @pytest.mark.parametrize("argv", [

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 import sigint
+
 from wbwarp import interrupts
 
 LAB = Path(os.environ.get("WBWARP_DATA", Path(__file__).resolve().parents[2] / "shared" / "data")) \
@@ -100,10 +100,9 @@ def test_held_defers_the_first_interrupt_to_the_end_of_the_block(install: bool) 
         interrupts.install()
     interrupts.reset()
     try:
-        with pytest.raises(KeyboardInterrupt):
-            with interrupts.held():
-                os.kill(os.getpid(), signal.SIGINT)
-                done.append("after the signal")
+        with pytest.raises(KeyboardInterrupt), interrupts.held():
+            os.kill(os.getpid(), signal.SIGINT)
+            done.append("after the signal")
         assert done == ["after the signal"] and interrupts.requested()
     finally:
         signal.signal(signal.SIGINT, previous)

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import math
 import contextlib
+import math
 import os
 import sys
 import time
@@ -15,10 +15,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import interrupts
 from ..defaults import BOUNDS_HELP, PSO, SYNTHETIC, THESIS, check_steps, resolve_cut_row
 from ..errors import InputError
 from ..memory import check_host_memory
-from .. import interrupts
 from ..params import ModelParams
 from ..progress import bar
 from ..records import FitRecord, invocation

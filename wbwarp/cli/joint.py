@@ -24,7 +24,7 @@ from ..params import PARAM_NAMES, parse_name_list
 from ..studies.protocols import LAWS, shared_names
 from . import common
 from .score import parse_band
-from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, seed_list, write_rows
+from .protocol import add_grid_options, add_swarm_options, fixed_params, run_protocol, seed_list, write_rows
 
 if TYPE_CHECKING:
     from ..studies.joint import JointResult, JointSetup

@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
             print(interrupted_line(), file=sys.stderr)
             return 130
         return status
-    except Exception as exc:
+    except Exception:
         if "wbwarp.interrupts" not in sys.modules or not sys.modules["wbwarp.interrupts"].requested():
             raise
         # a Ctrl-C that an extension turned into another error (an import cut short: ImportError)
