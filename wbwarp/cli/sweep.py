@@ -24,7 +24,7 @@ from .. import interrupts, surfaces
 from ..defaults import DEMO, SURFACES, THESIS, check_steps, resolve_cut_row
 from ..device import device_description, resolve_device
 from ..errors import InputError
-from ..output import write_record
+from ..output import OutputDir, write_record
 from ..params import ModelParams
 from ..profiles import load_profile
 from ..progress import bar
@@ -246,8 +246,8 @@ def run(args: argparse.Namespace) -> int:
         return _finish(args, setup, folder, dest, members, chunk, cluster, sources)
 
 
-def _finish(args: argparse.Namespace, setup, folder: WorkFolder, dest, members: list, chunk: int,
-            cluster: dict | None, sources: dict[str, str]) -> int:
+def _finish(args: argparse.Namespace, setup: SweepSetup, folder: WorkFolder, dest: OutputDir, members: list,
+            chunk: int, cluster: dict | None, sources: dict[str, str]) -> int:
     """Plots and ``sweep.json`` of a finished sweep, then its folder published."""
     from ..studies.sweep_plots import read_table, write_sweep_plots
 
