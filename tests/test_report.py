@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from wbwarp.cli.main import main
+from wbwarp.errors import InputError
 from wbwarp.studies.report import build_report, flatten, read_profiles
 from wbwarp.studies.report_figures import pick_laps
 
@@ -104,12 +105,16 @@ def test_lab_sweep_report_has_the_cost(lab_outputs: Path) -> None:
     assert report.notes[0].startswith("lowest cost: member")
 
 
-def test_report_replaces_an_earlier_one(outputs: Path) -> None:
-    stale = outputs / "sweep" / "report" / "stale.png"
+def test_report_replaces_an_earlier_one_but_not_a_file_put_into_it(outputs: Path) -> None:
+    report = outputs / "sweep" / "report"
     build_report(outputs / "sweep", device="cpu")
-    stale.write_bytes(PNG)
-    build_report(outputs / "sweep", device="cpu")
-    assert not stale.exists()
+    build_report(outputs / "sweep", device="cpu")  # the earlier report (wbwarp's only) is replaced
+    mine = report / "mine.png"
+    mine.write_bytes(PNG)
+    with pytest.raises(InputError, match="not mine.png"):
+        build_report(outputs / "sweep", device="cpu")
+    assert mine.read_bytes() == PNG and (report / "report.html").is_file()
+    mine.unlink()
 
 
 def test_not_an_output_folder(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
