@@ -17,8 +17,9 @@ Python's SIGINT handler:
   written and a publication never half done. Held blocks nest.
 
 :func:`kept` notes each published folder and :func:`published` lists them, for the line
-that says what an interrupted run kept. :func:`requested` tells a command that an interrupt came, so that it skips the extras
-it has not started (figures, neighbourhood scans) and publishes what it has.
+that says what an interrupted run kept. :func:`requested` tells a command that an
+interrupt came, so that it skips the extras it has not started (figures, neighbourhood
+scans) and publishes what it has.
 
 Without :func:`install` (the library used from Python, or a worker thread) the
 functions still work: :func:`held` then defers nothing outside the main thread.
