@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import os
 import sys
 from collections.abc import Callable
@@ -17,9 +18,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import interrupts
 from ..defaults import BOUNDS_HELP, PSO, SYNTHETIC, THESIS, check_steps, resolve_cut_row
 from ..errors import InputError
-from ..output import write_record
+from ..memory import check_host_memory
 from ..params import ModelParams
 from ..progress import bar
 from ..records import FitRecord, invocation
@@ -121,6 +123,7 @@ def strategy_settings(args: argparse.Namespace, dims: int, replicas: int = 1) ->
             raise InputError(f"--coarse {args.coarse}: expected counts like 166x21") from None
         if len(coarse) != dims:
             raise InputError(f"--coarse {args.coarse}: give one count per fitted parameter ({dims})")
+        check_host_memory(math.prod(coarse) * 64, f"--coarse {args.coarse}")
     settings = GlobalSettings.for_device(args.device, replicas, coarse=coarse, basins=args.basins, box=args.box,
                                          particles=args.refine_particles, iters=args.refine_iters,
                                          pso=parse_pso_options(args.pso))
@@ -292,18 +295,19 @@ def run(args: argparse.Namespace) -> int:
     with dest as tmp:
         recorder = common.open_recorder(args, setup.problem.grid.dx_mm, setup.problem.start_lap, dest, rrd_claim)
         with recorder or contextlib.nullcontext():
-            outcome = run_fit(setup, *_progress(setup, recorder, args))
-            write_record(tmp / FitRecord.FILE, _record(outcome, args, synthetic).to_dict())
-            dest.keep()  # from here an interruption still publishes fit.json
-            if outcome.fitted:
-                try:
+            def keep(outcome: FitOutcome) -> None:  # the search's result first: a Ctrl-C from here keeps it
+                dest.record(FitRecord.FILE, _record(outcome, args, synthetic).to_dict())
+
+            outcome = run_fit(setup, *_progress(setup, recorder, args), on_search=keep)
+            dest.record(FitRecord.FILE, _record(outcome, args, synthetic).to_dict())
+            try:
+                if outcome.fitted and not interrupts.requested():
                     _write_plots(tmp, setup.problem, outcome.evaluator, outcome.best, args, outcome.search.cost_history)
                     if recorder is not None:
                         _record_best_run(recorder, setup.problem, outcome.best, outcome.evaluator)
-                except KeyboardInterrupt:
-                    outcome.interrupted = True
-                    print(f"wbwarp fit: interrupted while drawing the figures; fit.json is kept in {dest.shown}/",
-                          file=sys.stderr)
+            except KeyboardInterrupt:
+                outcome.interrupted = True
+            outcome.interrupted = outcome.interrupted or interrupts.requested()
     lines = _done_lines(setup, outcome, dest.shown, args.rrd)
     print(lines[0], file=sys.stderr if outcome.interrupted else sys.stdout)
     for line in lines[1:]:

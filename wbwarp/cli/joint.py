@@ -25,7 +25,7 @@ from ..studies.protocols import LAWS, shared_names
 from . import common
 from ..fit.replicas import SEARCH_REPLICAS
 from .score import add_replica_options, parse_band, replicas_from_args
-from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, write_rows
+from .protocol import add_grid_options, add_swarm_options, fixed_params, run_protocol, seed_list, write_rows
 
 if TYPE_CHECKING:
     from ..studies.joint import JointResult, JointSetup
@@ -82,8 +82,8 @@ def _setup(args: argparse.Namespace) -> JointSetup:
         raise InputError(f"--particles {args.particles} / --iters {args.iters}: must be >= 1")
     study = StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
                        common.options_from_args(args), args.objective, parse_band(args.band), args.device, args.cut_row,
-                       replicas_from_args(args, int_list(args.seeds, "--seeds")[0]))
-    return JointSetup(study, laws, args.particles, args.iters, parse_pso_options(args.pso), int_list(args.seeds, "--seeds"))
+                       replicas_from_args(args, seed_list(args.seeds)[0]))
+    return JointSetup(study, laws, args.particles, args.iters, parse_pso_options(args.pso), seed_list(args.seeds))
 
 
 def tables(setup: JointSetup, result: JointResult) -> str:

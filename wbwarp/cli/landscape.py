@@ -26,8 +26,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import interrupts
 from ..defaults import LANDSCAPE_MEMBERS, batch_members, default_bounds
-from ..errors import InputError
+from ..errors import InputError, excerpt
+from ..memory import check_host_memory
 from ..params import PARAM_NAMES, ModelParams
 from . import common
 from .scheduler import add_scheduler_option
@@ -36,6 +38,11 @@ from .score import add_replica_options, add_target_options, build_problem
 if TYPE_CHECKING:
     from ..fit.evaluator import Evaluator
     from ..fit.landscape import Landscape, LandscapeGrid
+
+MAX_AXIS = 10_000_000
+"""Most values on one axis (the whole grid is checked against memory and time as well)."""
+LANDSCAPE_BYTES = 64
+"""Host bytes per landscape point: its cost, and the basin search's temporaries over the grid."""
 
 DEFAULT_B_COUNT = 101
 """Default count of b values: 0 to 100 cells/mm in steps of 1."""
@@ -47,21 +54,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                        "(L0 -nx/4 to 1.6 nx, b 0 to 100), in batched chunks. With --replicas K > 1 (default 16) each "
                        "point is the expected cost over K replicas, on a grid of 20 cells of L0 x 2 cells/mm of b on "
                        "CUDA (100 x 10 on the CPU), and the basins are re-scored on fresh replicas: their statistical "
-                       "region is reported. With --replicas 1: the plain cost at one cell of L0 x 1 cell/mm of b "
-                       "(831 500 runs, meant for a GPU) and the ranges within --margin of the best.")
+                       "region is reported. With --replicas 1: the plain cost at one cell of L0 x 1 cell/mm of b on "
+                       "CUDA (831 500 runs), every 50 cells x 5 cells/mm on the CPU (166 x 21), and the ranges within "
+                       "--margin of the best.")
     common.add_surface_options(p, "measured initial profile (the lap --start-lap surface)")
     common.add_model_options(p)
     add_target_options(p)
     g = p.add_argument_group("landscape")
     g.add_argument("--x", default=None, metavar="NAME=LO:HI:COUNT",
-                   help="first parameter (default L0 over -nx/4:1.6nx, every 20 cells with replicas on CUDA, 100 on the "
-                        "CPU, every cell with --replicas 1)")
+                   help="first parameter (default L0 over -nx/4:1.6nx: with replicas every 20 cells on CUDA, 100 on "
+                        "the CPU; with --replicas 1 every cell on CUDA, 50 on the CPU)")
     g.add_argument("--y", default=None, metavar="NAME=LO:HI:COUNT",
-                   help="second parameter (default b over 0:100, every 2 with replicas on CUDA, 10 on the CPU, every 1 "
-                        "with --replicas 1)")
+                   help="second parameter (default b over 0:100: with replicas every 2 on CUDA, 10 on the CPU; with "
+                        "--replicas 1 every 1 on CUDA, 5 on the CPU)")
     g.add_argument("--chunk", type=int, default=None,
-                   help="grid points per batched simulation (default: 5e7 cells a batch, at most 8192 members, a "
-                        "point being K members)")
+                   help="grid points per batched simulation (default: 5e7 cells a batch, at most 8192 members on CUDA, "
+                        "256 on the CPU, a point being K members, so the bar moves and Ctrl-C keeps finished chunks)")
     g.add_argument("--basins", type=int, default=10, help="distinct local minima listed (default 10)")
     g.add_argument("--separation", type=int, default=2, help="grid steps between two distinct minima (default 2)")
     g.add_argument("--margin", type=float, default=0.05, help="confidence region: relative cost margin (default 0.05)")
@@ -89,14 +97,17 @@ def parse_axis(text: str, option: str) -> tuple[str, np.ndarray]:
         lo, hi, count = float(parts[0]), float(parts[1]), int(parts[2])
     except ValueError:
         raise InputError(f"{option} {text}: LO and HI must be numbers and COUNT an integer") from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi) or count < 2:
-        raise InputError(f"{option} {text}: need finite LO < HI and COUNT >= 2")
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi and np.isfinite(hi - lo)) or count < 2:
+        raise InputError(f"{option} {excerpt(text)}: need finite LO < HI (HI - LO finite too) and COUNT >= 2")
+    if count > MAX_AXIS:
+        raise InputError(f"{option} {excerpt(text)}: COUNT {count} is more than {MAX_AXIS} values on one axis")
     return name, np.linspace(lo, hi, count)
 
 
 def default_axes(nx: int, step: dict[str, float] | None = None) -> tuple[tuple[str, np.ndarray], tuple[str, np.ndarray]]:
-    """L0 and b over the default bounds: by ``step`` (cells, cells/mm; e.g. a
-    :data:`~wbwarp.fit.strategy.REPLICA_STEP` entry), else at one cell of L0 and b in steps of 1."""
+    """L0 and b over the default bounds: every ``step`` (cells, cells/mm; an entry of
+    :data:`~wbwarp.fit.strategy.REPLICA_STEP` or :data:`~wbwarp.fit.strategy.COARSE_STEP`), else at one
+    cell of L0 and b in steps of 1 (the default on CUDA with one replica)."""
     lo, hi = default_bounds(nx)["L0"]
     if step is None:
         return ("L0", np.arange(np.ceil(lo), np.floor(hi) + 1.0)), ("b", np.linspace(0.0, 100.0, DEFAULT_B_COUNT))
@@ -105,16 +116,21 @@ def default_axes(nx: int, step: dict[str, float] | None = None) -> tuple[tuple[s
             ("b", np.linspace(b_lo, b_hi, int(np.ceil((b_hi - b_lo) / step["b"])) + 1)))
 
 
-def _grid(args: argparse.Namespace, nx: int, fixed: dict[str, float]) -> LandscapeGrid:
+def _grid(args: argparse.Namespace, nx: int, fixed: dict[str, float], fine: bool) -> LandscapeGrid:
     from ..fit.landscape import LandscapeGrid
-    from ..fit.strategy import REPLICA_STEP, GlobalSettings
+    from ..fit.strategy import COARSE_STEP, REPLICA_STEP, GlobalSettings
 
-    step = REPLICA_STEP[GlobalSettings.for_device(args.device, args.replicas).resolution] if args.replicas > 1 else None
+    if args.replicas > 1:
+        step = REPLICA_STEP[GlobalSettings.for_device(args.device, args.replicas).resolution]
+    else:
+        step = None if fine else COARSE_STEP
     dx, dy = default_axes(nx, step)
     x = parse_axis(args.x, "--x") if args.x else dx
     y = parse_axis(args.y, "--y") if args.y else dy
     if x[0] == y[0]:
         raise InputError(f"--x/--y: both name {x[0]}; choose two different parameters")
+    members = x[1].size * y[1].size
+    check_host_memory(members * LANDSCAPE_BYTES, f"--x/--y ({x[1].size} x {y[1].size} points)")
     rest = {k: v for k, v in fixed.items() if k not in (x[0], y[0])}
     ModelParams.broadcast(1, **rest, **{x[0]: x[1][0], y[0]: y[1][0]})
     return LandscapeGrid((x[0], y[0]), (x[1], y[1]), rest)
@@ -206,10 +222,11 @@ def _on_cluster(address: str, problem, grid: LandscapeGrid, chunk: int, device: 
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..device import device_description
+    from ..device import device_description, resolve_device
     from ..fit.evaluator import Evaluator
+    from ..fit.strategy import CHUNK
     from ..fit.landscape import compute_landscape
-    from ..output import write_bytes_atomic, write_record
+    from ..output import write_bytes_atomic, written_whole
     from ..progress import bar
 
     if not args.target or args.initial is None:
@@ -218,10 +235,14 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--basins must be >= 1, --separation >= 0 and --margin in (0, 1)")
     problem = build_problem(args)
     fixed = {"L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
-    grid = _grid(args, problem.grid.nx, fixed)
+    fine = resolve_device(args.device).startswith("cuda")
+    grid = _grid(args, problem.grid.nx, fixed, fine)
     cells = problem.grid.nx * problem.grid.ny
-    chunk = max(1, batch_members(cells, LANDSCAPE_MEMBERS) // args.replicas) if args.chunk is None else args.chunk
+    chunk = max(1, batch_members(cells, LANDSCAPE_MEMBERS if fine else CHUNK) // args.replicas) \
+        if args.chunk is None else args.chunk
     chunks = grid.chunk_count(chunk)
+    common.check_run_size(args, problem.grid, min(chunk, grid.members))
+    common.check_laps_time(args, problem.grid, grid.members, problem.steps, "--x/--y")
     evaluator = Evaluator(problem, device=args.device)
     dest = common.output_dir(args, "landscape")
     rrd_claim = common.recording_claim(args, dest)
@@ -234,36 +255,45 @@ def run(args: argparse.Namespace) -> int:
         progress.close()
         np.save(tmp / "landscape.npy", landscape.costs)
         basins = _write_basins(tmp / "basins.csv", landscape, args.basins, args.separation)
-        thesis = [] if landscape.interrupted else _thesis_points(problem, evaluator, grid, args.initial)
+        thesis: list[dict] = []
         noisy = not evaluator.replicas.plain
-        stat_region = _region(problem, evaluator, landscape, basins, args) if noisy and basins and \
-            not landscape.interrupted else None
-        if np.isfinite(landscape.costs).any():
+        stat_region = None
+
+        def record() -> dict:
+            return {
+                "command": "landscape", "interrupted": landscape.interrupted,
+                "axes": {n: {"lo": float(a[0]), "hi": float(a[-1]), "count": int(a.size)}
+                         for n, a in zip(grid.names, grid.axes)},
+                "fixed": grid.fixed, "evaluations": landscape.evaluations, "members": grid.members, "chunk": chunk,
+                "chunks": chunks, "basins": basins,
+                "confidence_region": landscape.confidence_region(args.margin)
+                if np.isfinite(landscape.costs).any() and not noisy else None,
+                "replicas": evaluator.replicas.as_dict(), "region": stat_region,
+                "thesis_points": thesis, "objective": args.objective, "steps": problem.steps,
+                "initial": problem.initial_source, "targets": list(problem.target_sources), "grid": vars(problem.grid),
+                "options": problem.options.as_dict(), "device": device_description(evaluator.device_used),
+                "timings_s": vars(evaluator.timings), "versions": common.versions(),
+                "rrd": common.recording_path(args), "scheduler": args.scheduler,
+            }
+
+        dest.record("landscape.json", record())  # the costs first: a Ctrl-C from here keeps them
+        if not landscape.interrupted and not interrupts.requested():
+            thesis = _thesis_points(problem, evaluator, grid, args.initial)
+            dest.record("landscape.json", record())
+        if noisy and basins and not landscape.interrupted and not interrupts.requested():
+            stat_region = _region(problem, evaluator, landscape, basins, args)
+            dest.record("landscape.json", record())
+        if np.isfinite(landscape.costs).any() and not interrupts.requested():
             from ..fit.plots import landscape_figure
 
-            landscape_figure(tmp / "landscape.png", landscape, basins, thesis)
+            with written_whole(tmp / "landscape.png") as part:
+                landscape_figure(part, landscape, basins, thesis)
             if args.rrd is not None:
                 data = _record_rrd(landscape)
                 if rrd_claim is not None:
                     rrd_claim.write_bytes(data)
                 else:
                     write_bytes_atomic(dest.inside(args.rrd), data)
-        record = {
-            "command": "landscape", "interrupted": landscape.interrupted,
-            "axes": {n: {"lo": float(a[0]), "hi": float(a[-1]), "count": int(a.size)}
-                     for n, a in zip(grid.names, grid.axes)},
-            "fixed": grid.fixed, "evaluations": landscape.evaluations, "members": grid.members, "chunk": chunk,
-            "chunks": chunks, "basins": basins,
-            "confidence_region": landscape.confidence_region(args.margin)
-            if np.isfinite(landscape.costs).any() and not noisy else None,
-            "replicas": evaluator.replicas.as_dict(), "region": stat_region,
-            "thesis_points": thesis, "objective": args.objective, "steps": problem.steps,
-            "initial": problem.initial_source, "targets": list(problem.target_sources), "grid": vars(problem.grid),
-            "options": problem.options.as_dict(), "device": device_description(evaluator.device_used),
-            "timings_s": vars(evaluator.timings), "versions": common.versions(),
-            "rrd": common.recording_path(args), "scheduler": args.scheduler,
-        }
-        write_record(tmp / "landscape.json", record)
     state = "interrupted" if landscape.interrupted else "done"
     best = f"best cost {basins[0]['cost']:.6g} at " + ", ".join(f"{n}={basins[0][n]:.6g}" for n in grid.names) \
         if basins else "no cost"

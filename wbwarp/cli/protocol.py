@@ -15,8 +15,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError
-from ..output import write_record
+from .. import interrupts
+from ..errors import InputError, excerpt
 from ..params import PARAM_NAMES
 from ..progress import bar
 from . import common
@@ -47,6 +47,15 @@ def int_list(text: str, option: str) -> list[int]:
     if not values or len(set(values)) != len(values):
         raise InputError(f"{option} {text}: give at least one value, none twice")
     return values
+
+
+def seed_list(text: str) -> list[int]:
+    """``--seeds 0,1,2``: distinct seeds the PSO's generator takes (0 .. 2**32 - 1), checked before any work."""
+    seeds = int_list(text, "--seeds")
+    for seed in seeds:
+        if not 0 <= seed <= 2**32 - 1:
+            raise InputError(f"--seeds {excerpt(text)}: seed {seed} must lie in 0 .. 2**32 - 1 (the PSO's random generator)")
+    return seeds
 
 
 def fixed_params(args: argparse.Namespace) -> dict[str, float]:
@@ -89,11 +98,12 @@ def run_protocol(args: argparse.Namespace, command: str, iterations: int, comput
         t0 = time.perf_counter()
         result = compute(on_iteration)
         wall = time.perf_counter() - t0
-        progress.close()
-        text, record = write(tmp, result, wall)
-        (tmp / "tables.md").write_text(text)
-        record |= {"versions": common.versions(), "evaluations": result.evaluations, "wall_s": wall}
-        write_record(tmp / f"{command}.json", record)
+        with interrupts.held():  # saving the finished fits: a Ctrl-C now waits for the record
+            progress.close()
+            text, record = write(tmp, result, wall)
+            (tmp / "tables.md").write_text(text)
+            record |= {"versions": common.versions(), "evaluations": result.evaluations, "wall_s": wall}
+            dest.record(f"{command}.json", record)
     print(text)
     state = "interrupted" if result.interrupted else "done"
     print(f"wbwarp {command} {state}: {summary(result)}, {result.evaluations} evaluations in {wall:.1f} s; "

@@ -23,8 +23,8 @@ from ..defaults import OBJECTIVES
 from ..params import PARAM_NAMES, parse_name_list
 from ..studies.protocols import HELDOUT_LAP, TRAIN_LAPS, default_variants
 from . import common
-from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, write_rows
 from ..fit.replicas import SEARCH_REPLICAS
+from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, seed_list, write_rows
 from .score import add_replica_options, parse_band, replicas_from_args
 
 if TYPE_CHECKING:
@@ -89,7 +89,7 @@ def _setup(args: argparse.Namespace) -> ValidateSetup:
     setup = ValidateSetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, train, args.heldout_lap, variants,
                           objectives, bounds, fixed_params(args), common.options_from_args(args), parse_band(args.band),
                           args.device, args.cut_row, args.particles, args.iters, parse_pso_options(args.pso),
-                          int_list(args.seeds, "--seeds"), replicas_from_args(args, int_list(args.seeds, "--seeds")[0]))
+                          seed_list(args.seeds), replicas_from_args(args, seed_list(args.seeds)[0]))
     for v in variants:
         setup.space(v)
     if args.particles < 1 or args.iters < 1:

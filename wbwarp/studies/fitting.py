@@ -52,6 +52,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .. import interrupts
 from ..defaults import PSO
 from ..errors import FieldError
 from ..fit.evaluator import Evaluator
@@ -464,12 +465,15 @@ def _first_pass_answer(setup: FitSetup, first: _Pass, wall: float) -> FitResult:
 
 
 def run_fit(setup: FitSetup, on_progress: Progress | None = None,
-            on_iteration: Callable[[Any], None] | None = None) -> FitOutcome:
+            on_iteration: Callable[[Any], None] | None = None,
+            on_search: Callable[[FitOutcome], None] | None = None) -> FitOutcome:
     """Fit ``setup.problem`` by the protocol of the module docstring.
 
     ``on_progress(stage, done, total)``: evaluations finished in each stage (see
-    :meth:`FitSetup.budget`); ``on_iteration``: each PSO iteration's record (``method="pso"``).
-    Ctrl-C ends the current stage: the outcome keeps what finished and is ``interrupted``.
+    :meth:`FitSetup.budget`); ``on_iteration``: each PSO iteration's record (``method="pso"``);
+    ``on_search(outcome)``: the outcome as soon as the search ends, before the re-scoring
+    (e.g. to write the record first). Ctrl-C ends the current stage (or, under
+    :mod:`wbwarp.interrupts`, the next): the outcome keeps what finished and is ``interrupted``.
     """
     tell: Progress = on_progress or (lambda _s, _d, _t: None)
     problem = setup.problem
@@ -489,11 +493,14 @@ def run_fit(setup: FitSetup, on_progress: Progress | None = None,
     outcome = FitOutcome(setup, search or _first_pass_answer(setup, first, time.perf_counter() - t_start), found,
                          regime, search_eval, stage_wall_s=first.walls, stage_evaluations=first.evals,
                          interrupted=interrupted)
-    if outcome.fitted and not interrupted:
+    if on_search is not None:
+        on_search(outcome)
+    if outcome.fitted and not interrupted and not interrupts.requested():
         try:
             _finish(setup, outcome, plain, tell)
         except KeyboardInterrupt:
             outcome.interrupted = True
+    outcome.interrupted = outcome.interrupted or interrupts.requested()
     outcome.wall_s = time.perf_counter() - t_start
     if setup.known is not None and outcome.fitted:
         from ..defaults import SYNTHETIC
@@ -534,9 +541,11 @@ def _finish(setup: FitSetup, outcome: FitOutcome, plain: Evaluator, tell: Progre
     _stage(outcome.stage_wall_s, outcome.stage_evaluations, "fresh", t0, len(points) * fresh.count + runs)
     outcome.chosen = best_candidate(outcome.candidates)
     outcome.region = region(outcome.candidates, space.names)
+    if interrupts.requested():
+        return
     best = outcome.chosen.position
     params = space.to_params(np.array([[best[n] for n in space.names]]))
     outcome.single_run_cost = float(plain.costs(params)[0])
     outcome.clamp = clamp_report(setup.problem, best)
-    if setup.neighbours:
+    if setup.neighbours and not interrupts.requested():
         outcome.neighbourhood = neighbourhood(outcome.evaluator, best, space.names, seed=setup.seed)
