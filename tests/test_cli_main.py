@@ -93,3 +93,50 @@ def test_ctrl_c_while_importing_exits_130_with_one_line(tmp_path: Path, delay_s:
     assert [ln for ln in err.splitlines() if ln.strip()] == ["wbwarp: interrupted"] or (
         len([ln for ln in err.splitlines() if ln.strip()]) == 1 and err.startswith("wbwarp simulate interrupted")), err
     assert not (tmp_path / "o").exists() or (tmp_path / "o" / "run.json").is_file()
+
+
+def test_version_and_python_m_wbwarp() -> None:
+    from wbwarp import __version__
+
+    for argv in (["-m", "wbwarp", "--version"], ["-m", "wbwarp.cli.main", "-V"]):
+        proc = subprocess.run([sys.executable, *argv], capture_output=True, text=True, env=_env(), timeout=60)
+        assert proc.returncode == 0 and proc.stdout == f"wbwarp {__version__}\n", proc
+    proc = subprocess.run([sys.executable, "-m", "wbwarp", "simulate", "--help"], capture_output=True, text=True,
+                          env=_env(), timeout=60)
+    assert proc.returncode == 0 and proc.stdout.startswith("usage: wbwarp simulate")
+
+
+def test_importing_wbwarp_changes_neither_the_environment_nor_logging() -> None:
+    """No $LOG_CFG left set, the root and Dask loggers as they were (distributed, imported
+    first, sets its own level itself; pyswarms's logger is set to WARNING by its config)."""
+    code = ("import logging, os, distributed\nbefore = ({k: v for k, v in os.environ.items()}, "
+            "{n: logging.getLogger(n).level for n in ('', 'distributed', 'distributed.batched')})\n"
+            "import wbwarp, wbwarp.fit.pso, wbwarp.fit.lockstep, wbwarp.distributed, wbwarp.cli.main\n"
+            "after = (dict(os.environ), {n: logging.getLogger(n).level for n in ('', 'distributed', "
+            "'distributed.batched')})\n"
+            "print(before == after, logging.getLogger().handlers)")
+    env = {k: v for k, v in _env().items() if k != "LOG_CFG"}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "True []"
+
+
+def test_progress_in_a_log_is_plain_lines(monkeypatch: pytest.MonkeyPatch) -> None:
+    import io
+
+    from wbwarp import progress
+
+    log = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", log)
+    p = progress.bar(10, "sweep", "member")
+    assert isinstance(p, progress.LogProgress)
+    p.interval_s = 0.0
+    p.update(4)
+    p.set_postfix(best="1.5")
+    p.update(6)
+    p.close()
+    assert log.getvalue() == "sweep: 4/10 member (40 %)\nsweep: 10/10 member (100 %), best=1.5\n"
+    quiet = progress.bar(10, "sweep", "member", quiet=True)
+    quiet.update(3)
+    quiet.close()
+    assert log.getvalue().count("\n") == 2

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -38,27 +39,19 @@ def test_spectrum_planner_without_sched_getaffinity(monkeypatch: pytest.MonkeyPa
     np.testing.assert_allclose(amplitude_spectrum(z, 1.0, planner=planner), np.abs(np.fft.fft(z)) / 1000.0, atol=1e-12)
 
 
-def test_memory_without_avphys_pages_falls_back_to_physical_size(monkeypatch: pytest.MonkeyPatch) -> None:
-    names = {k: v for k, v in os.sysconf_names.items() if k != "SC_AVPHYS_PAGES"}
-    monkeypatch.setattr(os, "sysconf_names", names)
-    real = os.sysconf
+@pytest.mark.skipif(not Path("/proc/meminfo").is_file(), reason="Linux: compares with /proc/meminfo")
+def test_available_memory_is_memavailable_not_the_free_pages() -> None:
+    """The host check reads what a new allocation can get (MemAvailable), not MemFree."""
+    def meminfo() -> dict[str, int]:
+        rows = (line.split() for line in Path("/proc/meminfo").read_text().splitlines())
+        return {r[0].rstrip(":"): int(r[1]) * 1024 for r in rows if len(r) >= 2}
 
-    def sysconf(name: str) -> int:
-        if name == "SC_AVPHYS_PAGES":
-            raise ValueError("unrecognized configuration name")  # as on macOS
-        return real(name)
-
-    monkeypatch.setattr(os, "sysconf", sysconf)
-    assert device.available_host_memory() == real("SC_PHYS_PAGES") * real("SC_PAGE_SIZE")
-
-
-def test_memory_without_sysconf_is_unknown_and_the_check_is_skipped(monkeypatch: pytest.MonkeyPatch) -> None:
-    from wbwarp.simulation import check_fits
-
-    monkeypatch.delattr(os, "sysconf", raising=False)
-    monkeypatch.setattr(os, "sysconf_names", {})
-    assert device.available_host_memory() is None  # no ctypes.windll here either
-    check_fits((1, 4, 8), ModelOptions(), "cpu")
+    before = meminfo()
+    got = device.available_host_memory()
+    after = meminfo()
+    lo, hi = sorted((before["MemAvailable"], after["MemAvailable"]))
+    assert lo - 64 * 2**20 <= got <= hi + 64 * 2**20  # other processes move it a little meanwhile
+    assert before["MemAvailable"] >= before["MemFree"]
 
 
 def test_memory_check_refuses_what_the_fallback_says_cannot_fit(monkeypatch: pytest.MonkeyPatch) -> None:

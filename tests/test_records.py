@@ -13,16 +13,18 @@ from wbwarp.errors import InputError
 from wbwarp.records import (
     SCHEMA_VERSION,
     FitRecord,
+    LandscapeRecord,
     SimulateRecord,
     SpeedsRecord,
     SweepRecord,
+    ValidateRecord,
     load_record,
 )
 
 SMALL = ["--nx", "64", "--ny", "4", "--steps", "12", "--L0", "9", "--b", "2", "--quiet"]
 
 
-@pytest.mark.parametrize("cls", [SimulateRecord, FitRecord, SweepRecord, SpeedsRecord])
+@pytest.mark.parametrize("cls", [SimulateRecord, FitRecord, SweepRecord, SpeedsRecord, LandscapeRecord, ValidateRecord])
 def test_round_trip_keeps_every_field_and_unknown_keys(cls: type) -> None:
     record = cls.from_dict({"wall_s": 1.5, "device": {"device": "cpu"}, "added_by_a_tool": [1, 2]})
     assert record.command == cls.COMMAND and record.schema_version == 0
@@ -52,7 +54,7 @@ def test_newer_schema_and_bad_json_are_refused(tmp_path: Path) -> None:
     (tmp_path / "fit.json").write_text("{")
     with pytest.raises(InputError, match=r"fit\.json:1: not valid JSON"):
         load_record(tmp_path)
-    with pytest.raises(InputError, match="not a simulate, fit, sweep or speeds"):
+    with pytest.raises(InputError, match="not an output folder of simulate, fit, sweep, speeds, landscape, validate, joint"):
         load_record(tmp_path.parent)
 
 
@@ -118,3 +120,25 @@ def test_rerun_speeds_gives_the_same_table(lab_dir: Path, tmp_path: Path) -> Non
     assert (tmp_path / "sp2" / "speeds.csv").read_bytes() == (tmp_path / "sp" / "speeds.csv").read_bytes()
     record = load_record(tmp_path / "sp2")
     assert isinstance(record, SpeedsRecord) and record.invocation["options"]["folder"] == str(lab_dir.absolute())
+
+
+def test_rerun_landscape_gives_the_same_costs(lab_dir: Path, tmp_path: Path) -> None:
+    d = lab_dir / "2.08ms"
+    args = ["landscape", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--nx", "400",
+            "--x", "L0=-50:350:3", "--y", "b=0:40:2", "--device", "cpu", "--quiet"]
+    assert main([*args, "--out", str(tmp_path / "ls")]) == 0
+    record = load_record(tmp_path / "ls")
+    assert isinstance(record, LandscapeRecord) and record.schema_version == SCHEMA_VERSION
+    assert record.invocation["command"] == "landscape" and record.extra["axes"]["L0"]["count"] == 3
+    assert main(["rerun", str(tmp_path / "ls"), "--out", str(tmp_path / "ls2"), "--quiet"]) == 0
+    assert (tmp_path / "ls2" / "landscape.npy").read_bytes() == (tmp_path / "ls" / "landscape.npy").read_bytes()
+
+
+def test_rerun_validate_gives_the_same_rows(lab_dir: Path, tmp_path: Path) -> None:
+    args = ["validate", str(lab_dir), "--speeds", "0.78", "--nx", "600", "--particles", "2", "--iters", "1",
+            "--seeds", "0", "--objectives", "band", "--fit", "L0,b", "--device", "cpu", "--quiet"]
+    assert main([*args, "--out", str(tmp_path / "v")]) == 0
+    record = load_record(tmp_path / "v")
+    assert isinstance(record, ValidateRecord) and record.schema_version == SCHEMA_VERSION
+    assert main(["rerun", str(tmp_path / "v"), "--out", str(tmp_path / "v2"), "--quiet"]) == 0
+    assert (tmp_path / "v2" / "validate.csv").read_bytes() == (tmp_path / "v" / "validate.csv").read_bytes()

@@ -7,20 +7,14 @@ modules :mod:`wbwarp.surfaces`, :mod:`wbwarp.profiles`, :mod:`wbwarp.metrics`,
 
 The names are imported on first use (``from wbwarp import Simulation`` works as
 usual), so that importing the package, e.g. for ``wbwarp --help``, does not import Warp.
-
-pyswarms (1.3) configures logging with a file ``report.log`` in the current directory
-whenever it is imported, unless ``$LOG_CFG`` names a logging configuration: importing
-wbwarp points ``LOG_CFG`` (when unset) at ``pyswarms_logging.yaml`` beside this file,
-which only sets the pyswarms logger's level, so no command writes outside its outputs.
+Importing wbwarp has no side effect on the process: pyswarms is kept from writing its
+``report.log`` where it is used (:mod:`wbwarp.fit.swarm_logging`), and Dask's loggers are
+quietened only while a cluster is connected (:func:`wbwarp.distributed.connect`).
 """
 
 from __future__ import annotations
 
 import importlib
-import os
-from pathlib import Path
-
-os.environ.setdefault("LOG_CFG", str(Path(__file__).with_name("pyswarms_logging.yaml")))
 
 __version__ = "0.1.0"
 __all__ = ["ModelOptions", "ModelParams", "Simulation", "surfaces", "__version__"]

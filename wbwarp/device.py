@@ -3,14 +3,13 @@
 Warp is imported by the functions that need it, not when this module is imported, so
 that ``wbwarp --help`` stays fast. :func:`usable_cpu_count` and
 :func:`available_host_memory` work on Linux, macOS and Windows (where Warp's CPU
-backend also runs): they use the Linux-only calls where present and fall back on
-portable ones.
+backend also runs): the CPU count uses the Linux-only affinity call where present, the
+memory psutil's portable figure.
 """
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import os
 import sys
 from collections.abc import Iterator
@@ -105,39 +104,10 @@ def usable_cpu_count() -> int:
     return max(1, os.cpu_count() or 1)
 
 
-class _MemoryStatusEx(ctypes.Structure):
-    _fields_ = [("dwLength", ctypes.c_ulong), ("dwMemoryLoad", ctypes.c_ulong),
-                ("ullTotalPhys", ctypes.c_ulonglong), ("ullAvailPhys", ctypes.c_ulonglong),
-                ("ullTotalPageFile", ctypes.c_ulonglong), ("ullAvailPageFile", ctypes.c_ulonglong),
-                ("ullTotalVirtual", ctypes.c_ulonglong), ("ullAvailVirtual", ctypes.c_ulonglong),
-                ("ullAvailExtendedVirtual", ctypes.c_ulonglong)]
+def available_host_memory() -> int:
+    """Host memory available to a new allocation now, bytes: psutil's ``available`` (on Linux
+    ``MemAvailable``: free pages plus the page cache and buffers the kernel can reclaim; the
+    equivalent figure on macOS and Windows), not the free pages alone."""
+    import psutil
 
-
-def _windows_available() -> int | None:
-    windll = getattr(ctypes, "windll", None)
-    if windll is None:
-        return None
-    status = _MemoryStatusEx()
-    status.dwLength = ctypes.sizeof(_MemoryStatusEx)
-    if not windll.kernel32.GlobalMemoryStatusEx(ctypes.byref(status)):
-        return None
-    return int(status.ullAvailPhys)
-
-
-def available_host_memory() -> int | None:
-    """Physical host memory available now, bytes; None where the platform does not say.
-
-    Linux: ``SC_AVPHYS_PAGES`` (free pages); macOS and other POSIX systems without it:
-    the physical memory size ``SC_PHYS_PAGES`` (an upper bound); Windows:
-    ``GlobalMemoryStatusEx``.
-    """
-    sysconf = getattr(os, "sysconf", None)
-    names = getattr(os, "sysconf_names", {})
-    if sysconf is not None and "SC_PAGE_SIZE" in names:
-        for pages in ("SC_AVPHYS_PAGES", "SC_PHYS_PAGES"):
-            if pages in names:
-                try:
-                    return int(sysconf(pages)) * int(sysconf("SC_PAGE_SIZE"))
-                except (OSError, ValueError):
-                    continue
-    return _windows_available()
+    return int(psutil.virtual_memory().available)

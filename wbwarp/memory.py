@@ -14,9 +14,8 @@ def check_host_memory(need_bytes: int, what: str) -> None:
     """Refuse, before allocating, work needing ``need_bytes`` of host memory that is not available.
 
     ``what`` names the options that set the size (it starts the one-line message).
-    Where the available memory is unknown the check passes.
     """
     free = available_host_memory()
-    if free is not None and need_bytes > free:
+    if need_bytes > free:
         raise InputError(f"{what}: needs about {need_bytes / 2**30:.1f} GiB of memory, only "
                          f"{free / 2**30:.1f} GiB available here; use a smaller size")

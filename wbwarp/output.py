@@ -58,7 +58,8 @@ except ImportError:  # Windows: the O_EXCL claim alone
 
 MARKER_KEY = "written_by"
 MARKER_VALUE = "wbwarp"
-RECORD_FILES = ("run.json", "fit.json", "sweep.json", "speeds.json", "state.json", "report.json")
+RECORD_FILES = ("run.json", "fit.json", "sweep.json", "speeds.json", "landscape.json", "validate.json", "joint.json",
+                "state.json", "report.json")
 """Record files whose marker makes a folder wbwarp's (replaceable with ``--overwrite``)."""
 UNFINISHED = ".wbwarp-unfinished"
 """File inside a temporary output folder until it is complete."""

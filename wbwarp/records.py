@@ -1,4 +1,5 @@
-"""Typed run records: what ``simulate``, ``fit``, ``sweep`` and ``speeds`` write beside their results.
+"""Typed run records: what ``simulate``, ``fit``, ``sweep``, ``speeds``, ``landscape``, ``validate`` and
+``joint`` write beside their results.
 
 Each record is a dataclass with a ``schema_version`` and :meth:`RunRecord.to_json` /
 :meth:`RunRecord.from_json`; the JSON keys are the field names, so tools that read the
@@ -267,13 +268,44 @@ class SpeedsRecord(RunRecord):
     amplitude_metric: str = ""
 
 
+@dataclass
+class LandscapeRecord(RunRecord):
+    """``landscape.json`` of ``wbwarp landscape``: axes, basins, confidence region (the rest in ``extra``)."""
+
+    FILE: ClassVar[str] = "landscape.json"
+    COMMAND: ClassVar[str] = "landscape"
+
+    interrupted: bool = False
+
+
+@dataclass
+class ValidateRecord(RunRecord):
+    """``validate.json`` of ``wbwarp validate``: speeds, variants, rows (the rest in ``extra``)."""
+
+    FILE: ClassVar[str] = "validate.json"
+    COMMAND: ClassVar[str] = "validate"
+
+    interrupted: bool = False
+
+
+@dataclass
+class JointRecord(RunRecord):
+    """``joint.json`` of ``wbwarp joint``: the joint fits and the onset answer (the rest in ``extra``)."""
+
+    FILE: ClassVar[str] = "joint.json"
+    COMMAND: ClassVar[str] = "joint"
+
+    interrupted: bool = False
+
+
 RECORD_FILES: dict[str, type[RunRecord]] = {
-    cls.FILE: cls for cls in (SimulateRecord, FitRecord, SweepRecord, SpeedsRecord)}
+    cls.FILE: cls for cls in (SimulateRecord, FitRecord, SweepRecord, SpeedsRecord, LandscapeRecord, ValidateRecord,
+                              JointRecord)}
 """Record file name -> record class, in the order a folder is searched."""
 
 
 def load_record(folder: str | Path) -> RunRecord:
-    """The record of a ``simulate``, ``fit``, ``sweep`` or ``speeds`` output folder."""
+    """The record of a ``simulate``, ``fit``, ``sweep``, ``speeds``, ``landscape``, ``validate`` or ``joint`` output folder."""
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError(f"{folder}: no such folder")
@@ -281,5 +313,6 @@ def load_record(folder: str | Path) -> RunRecord:
         path = folder / name
         if path.is_file():
             return cls.from_json(path.read_text(), path)
-    raise InputError(f"{folder}: no run.json, fit.json or sweep.json, nor speeds.json (not a simulate, fit, sweep or "
-                     "speeds output folder)")
+    names = ", ".join(RECORD_FILES)
+    commands = ", ".join(cls.COMMAND for cls in RECORD_FILES.values())
+    raise InputError(f"{folder}: none of {names} (not an output folder of {commands})")

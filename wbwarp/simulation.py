@@ -68,7 +68,7 @@ def check_fits(shape: tuple[int, int, int], options: ModelOptions, device: str) 
     need = state_bytes(shape, options.dtype, options.landing)
     d = wp.get_device(device)
     free = int(d.free_memory) if d.is_cuda else available_host_memory()
-    if free is not None and need > free:
+    if need > free:
         raise InputError(
             f"shape {shape[0]} x {shape[1]} x {shape[2]} ({options.dtype}, {options.landing} landing) needs "
             f"{need / 2**30:.1f} GiB on {device}, only {free / 2**30:.1f} GiB free: use fewer members, a smaller grid "

@@ -80,7 +80,9 @@ def add_output_options(p: argparse.ArgumentParser, command: str) -> None:
     g.add_argument("--out", type=Path, default=None,
                    help=f"output folder (default wbwarp-out/{command}-<date>-<time>); must not exist or be empty")
     g.add_argument("--overwrite", action="store_true", help="replace an existing --out folder (or --rrd file) that wbwarp wrote")
-    g.add_argument("--quiet", action="store_true", help="no progress bar")
+    g.add_argument("--quiet", action="store_true",
+                   help="no progress (a bar on a terminal, a line every 30 s in a log); the final line, the result, "
+                        "is still printed on stdout")
 
 
 def add_recording_options(p: argparse.ArgumentParser) -> None:

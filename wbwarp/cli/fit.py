@@ -33,7 +33,7 @@ if TYPE_CHECKING:
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("fit", help="fit L0, b (and optionally D, Q) by batched particle swarm optimisation",
+    p = sub.add_parser("fit", help="fit L0, b (and optionally D, Q, c) to measured profiles, each swarm one batched simulation",
                        description="Fit the model to measured profiles with PSO, the whole swarm as one batched "
                        "simulation. Without --initial/--target: a synthetic self-check with known parameters.")
     common.add_surface_options(p, "measured initial profile (the lap --start-lap surface)")

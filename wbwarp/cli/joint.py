@@ -42,7 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--start-lap", type=int, default=5, help="lap of the initial surface lapSS.txt (default 5)")
     g.add_argument("--target-lap", type=int, default=80, help="lap of the target lapTT.txt (default 80)")
     add_grid_options(g)
-    common.add_model_options(p)
+    common.add_model_options(p, lab_only=True)
     f = p.add_argument_group("fits")
     f.add_argument("--shared", default=",".join(shared_names()), metavar="NAMES",
                    help=f"parameters one value for all speeds under a law (default {','.join(shared_names())})")

@@ -23,6 +23,7 @@ import numpy as np
 from ..defaults import LANDSCAPE_MEMBERS, batch_members, default_bounds
 from ..errors import InputError
 from ..params import PARAM_NAMES, ModelParams
+from ..records import SCHEMA_VERSION, invocation
 from . import common
 from .scheduler import add_scheduler_option
 from .score import add_target_options, build_problem
@@ -216,6 +217,7 @@ def run(args: argparse.Namespace) -> int:
             "options": problem.options.as_dict(), "device": device_description(evaluator.device_used),
             "timings_s": vars(evaluator.timings), "versions": common.versions(),
             "rrd": common.recording_path(args), "scheduler": args.scheduler,
+            "schema_version": SCHEMA_VERSION, "invocation": invocation(args, "landscape"),
         }
         write_record(tmp / "landscape.json", record)
     state = "interrupted" if landscape.interrupted else "done"

@@ -16,6 +16,8 @@ import sys
 COMMANDS = ["simulate", "score", "fit", "landscape", "sweep", "speeds", "validate", "joint", "report", "rerun", "view",
             "bench"]
 DEFAULT_COMMAND = "simulate"
+TOP_LEVEL_OPTIONS = ("-h", "--help", "-V", "--version")
+"""Options of ``wbwarp`` itself (not passed on to the default command)."""
 
 FLAGS: dict[str, str] = {}
 """Library field -> option, where the option is not ``--`` + the field with ``-`` for ``_``."""
@@ -31,11 +33,14 @@ def build_parser():
     import argparse
     import importlib
 
+    from .. import __version__
+
     parser = argparse.ArgumentParser(
         prog="wbwarp",
         description="Simulate and fit washboard ripples (saltation + creep lattice model) with Warp. "
         f"Without a command (or with only options) it runs `wbwarp {DEFAULT_COMMAND}`.",
     )
+    parser.add_argument("-V", "--version", action="version", version=f"wbwarp {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"wbwarp.cli.{name}").add_parser(sub)
@@ -44,8 +49,9 @@ def build_parser():
 
 
 def with_default_command(argv: list[str]) -> list[str]:
-    """Bare ``wbwarp`` and ``wbwarp --out X ...`` (options only) run the default command."""
-    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
+    """Bare ``wbwarp`` and ``wbwarp --out X ...`` (options only) run the default command;
+    ``-h``/``--help`` and ``-V``/``--version`` belong to ``wbwarp`` itself."""
+    if not argv or (argv[0].startswith("-") and argv[0] not in TOP_LEVEL_OPTIONS):
         return [DEFAULT_COMMAND, *argv]
     return argv
 

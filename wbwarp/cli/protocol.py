@@ -9,16 +9,20 @@ from __future__ import annotations
 
 import argparse
 import csv
+import math
 import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..errors import InputError
 from ..output import write_record
 from ..params import PARAM_NAMES
 from ..progress import bar
+from ..records import SCHEMA_VERSION, invocation
 from . import common
 
 
@@ -57,15 +61,27 @@ def fixed_params(args: argparse.Namespace) -> dict[str, float]:
     return out
 
 
+def csv_cell(value: Any) -> str:
+    """One CSV cell as every wbwarp table writes it (``sweep.csv`` too): a missing value (None or
+    NaN) as empty, a bool as ``true``/``false``, an integer or text as is, a float as its repr."""
+    if value is None:
+        return ""
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, (str, int, np.integer)):
+        return str(value)
+    number = float(value)
+    return "" if math.isnan(number) else repr(number)
+
+
 def write_rows(path: Path, rows: list[dict], columns: Sequence[str] | None = None) -> None:
-    """``rows`` as CSV: ``columns`` (default: every key, first seen first); floats as repr, None as empty."""
+    """``rows`` as CSV: ``columns`` (default: every key, first seen first), cells by :func:`csv_cell`."""
     columns = list(columns) if columns is not None else list(dict.fromkeys(k for r in rows for k in r))
     with path.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(columns)
         for r in rows:
-            w.writerow(["" if r.get(c) is None else r[c] if isinstance(r[c], (str, int)) else repr(float(r[c]))
-                        for c in columns])
+            w.writerow([csv_cell(r.get(c)) for c in columns])
 
 
 def run_protocol(args: argparse.Namespace, command: str, iterations: int, compute: Callable[[Callable], Any],
@@ -74,7 +90,7 @@ def run_protocol(args: argparse.Namespace, command: str, iterations: int, comput
 
     ``write(folder, result, wall_s)`` writes the command's files and returns the tables'
     text and the record (written last, as ``COMMAND.json``, with the package versions,
-    evaluations and wall time added); ``summary(result)`` is the
+    evaluations, wall time, ``schema_version`` and ``invocation`` added: ``wbwarp rerun`` replays it); ``summary(result)`` is the
     done-line's middle. Exit 0, or 130 when the swarms were interrupted.
     """
     dest = common.output_dir(args, command)
@@ -92,7 +108,8 @@ def run_protocol(args: argparse.Namespace, command: str, iterations: int, comput
         progress.close()
         text, record = write(tmp, result, wall)
         (tmp / "tables.md").write_text(text)
-        record |= {"versions": common.versions(), "evaluations": result.evaluations, "wall_s": wall}
+        record |= {"versions": common.versions(), "evaluations": result.evaluations, "wall_s": wall,
+                   "schema_version": SCHEMA_VERSION, "invocation": invocation(args, command)}
         write_record(tmp / f"{command}.json", record)
     print(text)
     state = "interrupted" if result.interrupted else "done"

@@ -10,12 +10,13 @@ from ..errors import InputError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("report", help="figures and one HTML page (DIR/report/) of a simulate, fit or sweep folder",
+    p = sub.add_parser("report", help="figures and one HTML page (DIR/report/) of a simulate, fit, sweep, validate or joint folder",
                        description="Write DIR/report/: PNG figures (profiles against the measurement, spectra, "
                        "space-time diagram, amplitude against the thesis model's growth table; cost history and particles for "
-                       "fits; heatmaps for sweeps) and report.html, which embeds them with the run's parameters. "
-                       "An earlier report is replaced.")
-    p.add_argument("folder", type=Path, metavar="DIR", help="output folder of wbwarp simulate, fit or sweep")
+                       "fits; heatmaps for sweeps; tables for validate and joint) and report.html, which embeds them with the "
+                       "run's parameters. An earlier report is replaced. speeds and landscape folders hold their figures "
+                       "already and have no report.")
+    p.add_argument("folder", type=Path, metavar="DIR", help="output folder of wbwarp simulate, fit, sweep, validate or joint")
     p.add_argument("--device", default="auto", help="device of the short re-simulations (default auto)")
     f = p.add_argument_group("stored fields (simulate --fields)")
     f.add_argument("--fields", type=Path, default=None, metavar="DIR.zarr",

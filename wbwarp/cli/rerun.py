@@ -1,6 +1,7 @@
 """``wbwarp rerun DIR``: repeat the run that produced DIR into a new folder.
 
-The record in DIR (``run.json``, ``fit.json``, ``sweep.json`` or ``speeds.json``) holds
+The record in DIR (``run.json``, ``fit.json``, ``sweep.json``, ``speeds.json``, ``landscape.json``,
+``validate.json`` or ``joint.json``) holds
 the command and every parsed option (:func:`wbwarp.records.invocation`); they are
 replayed with a new ``--out``. The same seed on the same device gives the same bits.
 A recording (``--rrd``) is not repeated (its file belongs to the first run), nor is
@@ -18,11 +19,11 @@ from ..records import RunRecord, load_record
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("rerun", help="repeat the run that produced DIR into a new folder (same bits on the same device)",
-                       description="Read the record of a simulate, fit, sweep or speeds folder and run the same command "
+                       description="Read the record of a simulate, fit, sweep, speeds, landscape, validate or joint folder and run the same command "
                        "with the same options into a new folder. The recording (--rrd) is not repeated.")
-    p.add_argument("folder", type=Path, metavar="DIR", help="output folder of wbwarp simulate, fit, sweep or speeds")
+    p.add_argument("folder", type=Path, metavar="DIR", help="output folder of wbwarp simulate, fit, sweep, speeds, landscape, validate or joint")
     p.add_argument("--out", type=Path, default=None, help="new output folder (default DIR-rerun, DIR-rerun-2, ...)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress (as the command itself takes it)")
     p.set_defaults(func=run)
 
 

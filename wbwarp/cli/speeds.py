@@ -1,6 +1,7 @@
-"""``wbwarp speeds DIR``: fit every wheel speed of a lab folder in one batched PSO job.
+"""``wbwarp speeds DIR``: fit every wheel speed of a lab folder, all speeds batched together.
 
-All speeds' swarms are members of one batched simulation per iteration (see
+The default global method (a coarse landscape, then swarms in its best basins) and
+``--method pso`` both evaluate all speeds' members in one batched simulation per step (see
 :mod:`wbwarp.studies.speeds`). Writes ``speeds.csv`` (one row per speed), ``speeds.json``
 (options, per-speed fits and histories, summary, device, versions, wall time of the
 batched job) and ``speeds.png``, and prints the table.
@@ -10,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import csv
 import os
 import sys
 from pathlib import Path
@@ -27,6 +27,7 @@ from ..progress import bar
 from ..records import SpeedsRecord, invocation
 from . import common
 from .fit import add_strategy_options, strategy_settings
+from .protocol import write_rows
 from .scheduler import add_scheduler_option
 from .score import parse_band
 
@@ -42,7 +43,7 @@ COLUMNS = ("speed", "speed_ms", "L0", "L0_mod_nx", "b", "D", "Q", "c", "cost", "
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("speeds", help="fit L0, b for every wheel speed of a lab folder in one batched PSO job",
+    p = sub.add_parser("speeds", help="fit L0, b for every wheel speed of a lab folder (the fit of `wbwarp fit`, all speeds batched)",
                        description="Fit the model to each wheel speed's run (DIR/<speed>ms/lapSS.txt -> lapTT.txt), "
                        "all speeds' swarms batched into one simulation per iteration. Does L0 track the speed, and "
                        "does the model reproduce the washboard onset between 1.03 and 1.29 m/s?")
@@ -97,14 +98,6 @@ def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
     return StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
                       common.options_from_args(args), args.objective, parse_band(args.band), args.device,
                       args.cut_row), pso
-
-
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    with path.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(COLUMNS)
-        for r in rows:
-            w.writerow([r[c] if isinstance(r[c], (str, int)) else repr(float(r[c])) for c in COLUMNS])
 
 
 def format_table(rows: list[dict]) -> str:
@@ -234,7 +227,7 @@ def run(args: argparse.Namespace) -> int:
     with dest as tmp:
         result = _run(args, setup)
         rows = result_rows(result, setup.nx)
-        _write_csv(tmp / "speeds.csv", rows)
+        write_rows(tmp / "speeds.csv", rows, COLUMNS)  # a missing value empty, as in sweep.csv
         write_record(tmp / SpeedsRecord.FILE, _record(args, setup, result, rows).to_dict())
         dest.keep()
         if all(np.isfinite(r["cost"]) for r in rows):

@@ -54,7 +54,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="laps fitted together (default 10,20,40)")
     g.add_argument("--heldout-lap", type=int, default=HELDOUT_LAP, help="lap predicted, never fitted (default 80)")
     add_grid_options(g)
-    common.add_model_options(p)
+    common.add_model_options(p, lab_only=True)
     f = p.add_argument_group("fits")
     f.add_argument("--fit", action="append", default=None, metavar="NAMES",
                    help=f"a model variant: the parameters fitted, repeatable (default {' and '.join(default_variants())})")

@@ -25,11 +25,9 @@ import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
-from pyswarms.backend.operators import compute_pbest
-from pyswarms.single import GlobalBestPSO
-
 from ..errors import InputError
 from .pso import THESIS_PSO, FitResult
+from .swarm_logging import GlobalBestPSO, compute_pbest
 from .space import ParameterSpace
 
 TESTED_PYSWARMS = ((1, 3),)

@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
-from pyswarms.single import GlobalBestPSO
+from .swarm_logging import GlobalBestPSO
 
 from ..defaults import PSO
 from ..errors import InputError, excerpt
