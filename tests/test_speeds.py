@@ -95,6 +95,9 @@ def test_cli_writes_table_json_and_plot(lab_dir: Path, tmp_path: Path, main, cap
     with (out / "speeds.csv").open(newline="") as f:
         table = list(csv.DictReader(f))
     assert tuple(table[0]) == COLUMNS and [r["speed"] for r in table] == ["1.03ms", "1.29ms"]
+    cells = {c for r in table for c in r.values()}
+    assert not cells & {"nan", "True", "False"} and cells & {"true", "false"}  # as sweep.csv: missing is ''
+
     for r in table:
         assert float(r["L0_mod_nx"]) == pytest.approx(float(r["L0"]) % NX)
         assert float(r["amplitude_data_mm"]) > 0 and float(r["amplitude_model_mm"]) >= 0
@@ -187,3 +190,11 @@ def test_lockstep_refuses_an_untested_pyswarms(monkeypatch: pytest.MonkeyPatch) 
     space = ParameterSpace.build(("L0",), {"L0": (0.0, 1.0)}, {"b": 1.0, "D": 1.2, "Q": 0.2}, 10)
     with pytest.raises(RuntimeError, match=r"pyswarms 1\.4\.0: the lockstep speed study follows"):
         run_lockstep_pso(lambda x: x.sum(axis=-1), 1, space, particles=2, iters=1)
+
+
+def test_csv_cells_are_written_one_way() -> None:
+    from wbwarp.cli.protocol import csv_cell
+
+    assert [csv_cell(v) for v in (None, float("nan"), np.float32("nan"), True, np.bool_(False), 3, np.int64(4),
+                                  "x", 0.1, np.float64(2.5), float("inf"))] == [
+        "", "", "", "true", "false", "3", "4", "x", "0.1", "2.5", "inf"]

@@ -113,6 +113,9 @@ def recording_claim(args: argparse.Namespace, dest: OutputDir) -> OutputFile | N
     """
     if args.rrd is None:
         return None
+    from ..extras import require
+
+    require("viz", "--rrd", ("rerun",))
     if args.rrd.suffix != ".rrd":
         raise InputError(f"--rrd {args.rrd}: the file name must end in .rrd")
     if getattr(args, "rrd_max_cells", 1) < 1:

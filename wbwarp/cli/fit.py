@@ -235,6 +235,9 @@ def _stages(method: str, found: GlobalFit | None, result: FitResult, wall: float
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..extras import require
+
+    require("viz", "wbwarp fit (its figures)", ("matplotlib",))
     from ..device import device_description
     from ..fit.clamp import clamp_report
     from ..fit.evaluator import Evaluator

@@ -166,6 +166,9 @@ def _on_cluster(address: str, problem, grid: LandscapeGrid, chunk: int, device: 
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..extras import require
+
+    require("viz", "wbwarp landscape (its figures)", ("matplotlib",))
     from ..device import device_description
     from ..fit.evaluator import Evaluator
     from ..fit.landscape import compute_landscape

@@ -45,7 +45,11 @@ def _record(args: argparse.Namespace, store: Path, cut_row: int | None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..extras import require
+
+    require("viz", "wbwarp report (its figures)", ("matplotlib",))
     if args.rrd is not None:
+        require("viz", "--rrd", ("rerun",))
         if args.rrd.suffix != ".rrd":
             raise InputError(f"--rrd {args.rrd}: the file name must end in .rrd")
         if args.rrd.exists() or args.rrd.is_symlink():

@@ -217,6 +217,9 @@ def _run(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..extras import require
+
+    require("viz", "wbwarp speeds (its figures)", ("matplotlib",))
     from ..studies.speeds import result_rows
     from ..studies.speeds_plots import speeds_figure
 

@@ -210,6 +210,9 @@ def _run_on_cluster(address: str, setup: SweepSetup, todo: list, asked: int | No
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..extras import require
+
+    require("viz", "wbwarp sweep (its figures)", ("matplotlib",))
     from ..studies.sweep import CSV_HEADER, ChunkRunner, check_rows, chunk_params, chunks, format_rows
     from ..studies.sweep_plots import read_table, write_sweep_plots
 

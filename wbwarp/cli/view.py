@@ -44,6 +44,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Start the viewer on ``args.file``; 0 when it ran, 2 without a display, 1 when it failed."""
+    from ..extras import require
+
+    require("viz", "wbwarp view", ("rerun",))
     path = check_recording(args.file)
     if not has_display():
         print(f"wbwarp: {no_display_message(path)}", file=sys.stderr)
