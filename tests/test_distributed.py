@@ -131,11 +131,79 @@ def test_interrupted_distributed_sweep_resumes(cluster: str, tmp_path: Path, mon
     assert (out / "sweep.csv").read_bytes() == serial
 
 
-def test_a_bad_scheduler_address_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    argv = [*SMALL, "--vary", "L0=10:40:2", "--out", str(tmp_path / "s"), "--scheduler", "foo://nowhere"]
+@pytest.mark.parametrize("address", ["foo://nowhere", "not an address", "http://127.0.0.1:8786", "file:///tmp/x",
+                                     "tcp://127.0.0.1", "tcp://127.0.0.1:99999", "tcp://h:1/path"])
+def test_a_bad_scheduler_address_is_one_line_before_anything_is_made(address: str, tmp_path: Path,
+                                                                     capsys: pytest.CaptureFixture) -> None:
+    argv = [*SMALL, "--vary", "L0=10:40:2", "--out", str(tmp_path / "s"), "--scheduler", address]
+    t0 = time.monotonic()
     assert main(argv) == 2
+    assert time.monotonic() - t0 < 5
     err = capsys.readouterr().err.strip()
-    assert err.startswith("wbwarp: error: --scheduler foo://nowhere: cannot reach a Dask scheduler") and "\n" not in err
+    assert err.startswith(f"wbwarp: error: --scheduler {address}: not a Dask scheduler address") and "\n" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_failed_connect_is_one_line_within_seconds_and_leaves_nothing(tmp_path: Path,
+                                                                       capsys: pytest.CaptureFixture) -> None:
+    address = f"tcp://127.0.0.1:{_free_port()}"  # nothing listens there
+    t0 = time.monotonic()
+    assert main([*SMALL, "--vary", "L0=10:40:2", "--out", str(tmp_path / "s"), "--scheduler", address]) == 2
+    assert time.monotonic() - t0 < 15
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"wbwarp: error: --scheduler {address}: cannot reach a Dask scheduler there") and "\n" not in err
+    assert list(tmp_path.iterdir()) == []  # no s/, no s.partial/
+
+
+def test_scheduler_file_and_config_errors_are_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                       capsys: pytest.CaptureFixture) -> None:
+    import dask.config
+
+    argv = [*SMALL, "--vary", "L0=10:40:2", "--out", str(tmp_path / "s")]
+    (tmp_path / "bad.json").write_text('{"address": 3}')
+    cases = {("--scheduler-file", str(tmp_path / "none.json")): "no such file",
+             ("--scheduler-file", str(tmp_path / "bad.json")): "names no scheduler address"}
+    for (option, value), said in cases.items():
+        assert main([*argv, option, value]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"{option} {value}: {said}" in err
+    monkeypatch.delenv("DASK_SCHEDULER_ADDRESS", raising=False)
+    with dask.config.set({"scheduler-address": None, "scheduler-file": None}):
+        assert main([*argv, "--scheduler", "config"]) == 2
+        assert "--scheduler config: Dask's configuration names no scheduler" in capsys.readouterr().err
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "ftp://x:1")
+    dask.config.refresh()
+    try:
+        assert main([*argv, "--scheduler", "config"]) == 2
+        assert "--scheduler config: scheduler-address ftp://x:1: not a Dask scheduler address" in capsys.readouterr().err
+    finally:
+        monkeypatch.delenv("DASK_SCHEDULER_ADDRESS")
+        dask.config.refresh()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.json"]
+
+
+@pytest.mark.slow
+def test_scheduler_file_and_dask_config_reach_the_cluster(cluster: str, tmp_path: Path,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    import dask.config
+
+    argv = [*SMALL, "--vary", "L0=10:40:4", "--vary", "b=1:5:2"]
+    serial = _serial(argv, tmp_path / "serial")
+    (tmp_path / "scheduler.json").write_text(json.dumps({"type": "Scheduler", "address": cluster}))
+    assert main([*argv, "--out", str(tmp_path / "file"), "--scheduler-file", str(tmp_path / "scheduler.json")]) == 0
+    assert (tmp_path / "file" / "sweep.csv").read_bytes() == serial
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", cluster)
+    dask.config.refresh()
+    try:
+        assert main([*argv, "--out", str(tmp_path / "env"), "--scheduler", "config"]) == 0
+    finally:
+        monkeypatch.delenv("DASK_SCHEDULER_ADDRESS")
+        dask.config.refresh()
+    assert (tmp_path / "env" / "sweep.csv").read_bytes() == serial
+    record = json.loads((tmp_path / "env" / "sweep.json").read_text())
+    assert record["cluster"]["scheduler"] == cluster and record["cluster"]["workers_lost"] == 0
+    assert {"dask", "distributed"} <= set(record["versions"])
+    assert "dask" not in json.loads((tmp_path / "serial" / "sweep.json").read_text())["versions"]
 
 
 def test_without_scheduler_dask_is_not_imported(tmp_path: Path) -> None:
@@ -175,39 +243,94 @@ def _wait_for_workers(address: str, count: int, timeout_s: float) -> None:
         client.wait_for_workers(count, timeout=timeout_s)
 
 
-@pytest.mark.slow
-def test_killed_worker_loses_nothing(tmp_path: Path) -> None:
-    """``dask scheduler`` + 2 ``dask worker``: one is killed mid-sweep, the table is the serial one."""
-    pytest.importorskip("distributed")
+def _cli_cluster(tmp_path: Path, names: tuple[str, ...]) -> tuple[str, list[subprocess.Popen]]:
+    """``dask scheduler`` and one ``dask worker`` (with its nanny) per name, all joined."""
     if not DASK.is_file():
         pytest.skip(f"no dask command beside {sys.executable}")
-    argv = ["sweep", "--nx", "1000", "--ny", "8", "--steps", "300", "--device", "cpu", "--quiet",
-            "--vary", "L0=10:40:8", "--vary", "b=2:6:3", "--chunk", "2"]
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     procs = [_start([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
                     tmp_path / "scheduler.log")]
+    procs += [_add_worker(address, name, tmp_path) for name in names]
+    _wait_for_workers(address, len(names), timeout_s=60)
+    return address, procs
+
+
+def _add_worker(address: str, name: str, tmp_path: Path) -> subprocess.Popen:
+    return _start([str(DASK), "worker", address, "--name", name, "--nthreads", "1", "--host", "127.0.0.1",
+                   "--no-dashboard"], tmp_path / f"worker-{name}.log")
+
+
+def _sweep_process(argv: list[str], out: Path, address: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "wbwarp.cli.main", *argv, "--out", str(out), "--scheduler", address],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(),
+                            start_new_session=True)
+
+
+def _wait_for_a_row(rows: Path, sweep: subprocess.Popen) -> None:
+    deadline = time.monotonic() + 90
+    while not (rows.is_file() and rows.read_text().count("\n") > 1):  # the first chunk is in
+        assert sweep.poll() is None and time.monotonic() < deadline, "the sweep ended or stalled before a row"
+        time.sleep(0.05)
+
+
+KILL_ARGV = ["sweep", "--nx", "1000", "--ny", "8", "--steps", "300", "--device", "cpu", "--quiet",
+             "--vary", "L0=10:40:8", "--vary", "b=2:6:3", "--chunk", "2"]
+
+
+@pytest.mark.slow
+def test_killed_worker_loses_nothing(tmp_path: Path) -> None:
+    """``dask scheduler`` + 2 ``dask worker``: one is killed mid-sweep (nanny too), the table is the
+    serial one and the record counts the lost worker."""
+    pytest.importorskip("distributed")
+    address, procs = _cli_cluster(tmp_path, ("a", "b"))
     try:
-        for name in ("a", "b"):
-            procs.append(_start([str(DASK), "worker", address, "--name", name, "--nthreads", "1", "--host",
-                                 "127.0.0.1", "--no-dashboard"], tmp_path / f"worker-{name}.log"))
-        _wait_for_workers(address, 2, timeout_s=60)
-        sweep = subprocess.Popen([sys.executable, "-m", "wbwarp.cli.main", *argv, "--out", str(tmp_path / "dask"),
-                                  "--scheduler", address], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                 env=_env(), start_new_session=True)
+        sweep = _sweep_process(KILL_ARGV, tmp_path / "dask", address)
         procs.append(sweep)
         rows = tmp_path / "dask.partial" / "sweep.csv"
-        deadline = time.monotonic() + 90
-        while not (rows.is_file() and rows.read_text().count("\n") > 1):  # the first chunk is in
-            assert sweep.poll() is None and time.monotonic() < deadline, "the sweep ended or stalled before a row"
-            time.sleep(0.05)
+        _wait_for_a_row(rows, sweep)
         assert procs[1].poll() is None
         _kill(procs[1])
         out, err = sweep.communicate(timeout=180)
         assert sweep.returncode == 0, f"exit {sweep.returncode}: {err[-3000:]}"
         assert rows.parent.exists() is False
-        serial = _serial(argv, tmp_path / "serial")
+        serial = _serial(KILL_ARGV, tmp_path / "serial")
         assert (tmp_path / "dask" / "sweep.csv").read_bytes() == serial
+        cluster_record = json.loads((tmp_path / "dask" / "sweep.json").read_text())["cluster"]
+        assert (cluster_record["workers"], cluster_record["workers_seen"], cluster_record["workers_lost"]) == (2, 2, 1)
+    finally:
+        for proc in reversed(procs):
+            _kill(proc)
+
+
+@pytest.mark.slow
+def test_every_worker_killed_is_one_line_and_exit_2_then_resume_gives_the_serial_table(tmp_path: Path) -> None:
+    """Both workers and their nannies SIGKILLed mid-sweep: one line naming --resume, exit 2, the
+    finished rows kept; --resume on the same scheduler with a new worker ends with the serial bytes."""
+    pytest.importorskip("distributed")
+    address, procs = _cli_cluster(tmp_path, ("a", "b"))
+    try:
+        sweep = _sweep_process(KILL_ARGV, tmp_path / "dask", address)
+        procs.append(sweep)
+        rows = tmp_path / "dask.partial" / "sweep.csv"
+        _wait_for_a_row(rows, sweep)
+        _kill(procs[1])
+        _kill(procs[2])
+        out, err = sweep.communicate(timeout=120)
+        said = [line for line in err.splitlines() if line.strip() and not line.startswith("Warp ")]
+        assert sweep.returncode == 2, err[-3000:]
+        assert len(said) == 1 and said[0].startswith(f"wbwarp: error: --scheduler {address}: every Dask worker was "
+                                                     "lost"), err[-3000:]
+        assert "--resume" in said[0] and "Traceback" not in err
+        kept = rows.read_text().count("\n") - 1
+        assert 1 <= kept < 24
+        procs.append(_add_worker(address, "c", tmp_path))
+        _wait_for_workers(address, 1, timeout_s=60)
+        assert main([*KILL_ARGV, "--out", str(tmp_path / "dask"), "--scheduler", address, "--resume"]) == 0
+        serial = _serial(KILL_ARGV, tmp_path / "serial")
+        assert (tmp_path / "dask" / "sweep.csv").read_bytes() == serial
+        record = json.loads((tmp_path / "dask" / "sweep.json").read_text())
+        assert record["sessions"] == 2 and record["cluster"]["workers_lost"] == 0
     finally:
         for proc in reversed(procs):
             _kill(proc)
@@ -217,13 +340,22 @@ def test_killed_worker_loses_nothing(tmp_path: Path) -> None:
 def test_speeds_on_a_local_cluster_equal_the_serial_study(lab_dir: Path, tmp_path: Path,
                                                          monkeypatch: pytest.MonkeyPatch) -> None:
     """``--scheduler local``: a cluster of one worker per core (2 here) started and closed by the command."""
+    import tempfile
+
     monkeypatch.setenv("PYTHONPATH", _env()["PYTHONPATH"])
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setenv("TMPDIR", str(scratch))
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     argv = ["speeds", str(lab_dir), "--speeds", "1.03,1.29,2.08", "--method", "pso", "--particles", "3", "--iters", "3",
             "--nx", "600", "--device", "cpu", "--quiet"]
     assert main([*argv, "--out", str(tmp_path / "serial")]) == 0
     assert main([*argv, "--out", str(tmp_path / "dask"), "--scheduler", "local"]) == 0
     assert (tmp_path / "dask" / "speeds.csv").read_bytes() == (tmp_path / "serial" / "speeds.csv").read_bytes()
-    assert json.loads((tmp_path / "dask" / "speeds.json").read_text())["method"] == "pso"
+    record = json.loads((tmp_path / "dask" / "speeds.json").read_text())
+    assert record["method"] == "pso" and record["cluster"]["scheduler"] == "local"
+    assert record["cluster"]["workers"] >= 1 and record["cluster"]["workers_lost"] == 0
+    assert list(scratch.iterdir()) == []  # no dask-scratch-space left in $TMPDIR
 
 
 def test_worker_device_pins_gpu_studies_only(monkeypatch: pytest.MonkeyPatch) -> None:

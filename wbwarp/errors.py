@@ -27,6 +27,11 @@ class FieldError(InputError):
         return f"{name or self.field} {self.value}: {self.problem}"
 
 
+class ClusterError(InputError):
+    """A Dask cluster that cannot be reached or could not run the study (one line; the command
+    adds what was kept and how to go on)."""
+
+
 def where(path: object, line: int | None = None) -> str:
     """Return ``"path"`` or ``"path:line"`` for error messages."""
     return f"{path}:{line}" if line is not None else f"{path}"

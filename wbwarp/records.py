@@ -266,6 +266,7 @@ class SpeedsRecord(RunRecord):
     timings_s: dict[str, float] = field(default_factory=dict)
     method: str = "pso"
     amplitude_metric: str = ""
+    cluster: dict[str, Any] | None = None
 
 
 @dataclass

@@ -258,14 +258,25 @@ def options_from_args(args: argparse.Namespace) -> ModelOptions:
     return ModelOptions(scheme=args.scheme, landing=args.landing, backward=args.backward, dtype=args.dtype)
 
 
-def versions() -> dict[str, str]:
-    """Versions of wbwarp and of the packages that shape its numbers."""
+#: Packages whose versions every record names.
+RECORDED_PACKAGES = ("wbwarp", "warp-lang", "numpy", "pyfftw", "pyswarms", "rerun-sdk")
+#: Packages a record names when the run used a Dask cluster (dask-cuda only where installed).
+CLUSTER_PACKAGES = ("dask", "distributed", "dask-cuda")
+#: Packages a record names when the run wrote a fields store.
+FIELDS_PACKAGES = ("zarr", "xarray", "numcodecs")
+
+
+def versions(cluster: bool = False, fields: bool = False) -> dict[str, str]:
+    """Versions of wbwarp and of the packages that shape its numbers, with those of Dask
+    (``cluster``: the run used ``--scheduler``) and of Zarr and xarray (``fields``)."""
     out = {"python": platform.python_version()}
-    for dist in ("wbwarp", "warp-lang", "numpy", "pyfftw", "pyswarms", "rerun-sdk"):
+    optional = (*(CLUSTER_PACKAGES if cluster else ()), *(FIELDS_PACKAGES if fields else ()))
+    for dist in (*RECORDED_PACKAGES, *optional):
         try:
             out[dist] = importlib.metadata.version(dist)
         except importlib.metadata.PackageNotFoundError:
-            out[dist] = "not installed"
+            if dist not in optional:
+                out[dist] = "not installed"
     return out
 
 

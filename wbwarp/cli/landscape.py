@@ -21,11 +21,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..defaults import LANDSCAPE_MEMBERS, batch_members, default_bounds
-from ..errors import InputError
+from ..errors import ClusterError, InputError
 from ..params import PARAM_NAMES, ModelParams
 from ..records import SCHEMA_VERSION, invocation
 from . import common
-from .scheduler import add_scheduler_option
+from .scheduler import add_scheduler_option, cluster, cluster_address
 from .score import add_target_options, build_problem
 
 if TYPE_CHECKING:
@@ -139,9 +139,9 @@ def _record_rrd(landscape: Landscape) -> bytes:
     return binary.read(flush=False) or b""
 
 
-def _on_cluster(address: str, problem, grid: LandscapeGrid, chunk: int, device: str, progress) -> Landscape:
-    """The landscape's chunks as Dask tasks (the same chunks as here, so the same costs);
-    Ctrl-C keeps every chunk finished, as :func:`compute_landscape` does."""
+def _on_cluster(client, problem, grid: LandscapeGrid, chunk: int, device: str, progress) -> tuple[Landscape, dict]:
+    """The landscape's chunks as Dask tasks (the same chunks as here, so the same costs), and
+    the workers seen and lost; Ctrl-C keeps every chunk finished, as :func:`compute_landscape` does."""
     from .. import distributed
     from ..fit.landscape import Landscape
     from ..studies import tasks
@@ -154,15 +154,14 @@ def _on_cluster(address: str, problem, grid: LandscapeGrid, chunk: int, device: 
         progress.update(members.size)
 
     interrupted = False
-    with distributed.connect(address) as client:
-        workers = distributed.worker_count(client)
-        progress.set_description(f"landscape on {workers} Dask worker{'s' if workers > 1 else ''}")
-        try:
-            distributed.map_unordered(client, tasks.landscape_chunk, (problem, grid, chunk, device),
-                                      range(grid.chunk_count(chunk)), arrived)
-        except KeyboardInterrupt:
-            interrupted = True
-    return Landscape(grid, flat.reshape(grid.shape), interrupted)
+    watch = distributed.WorkerWatch(client)
+    progress.set_description(f"landscape on {watch.started} Dask worker{'s' if watch.started != 1 else ''}")
+    try:
+        distributed.map_unordered(client, tasks.landscape_chunk, (problem, grid, chunk, device),
+                                  range(grid.chunk_count(chunk)), arrived, watch)
+    except KeyboardInterrupt:
+        interrupted = True
+    return Landscape(grid, flat.reshape(grid.shape), interrupted), watch.as_dict()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -175,6 +174,7 @@ def run(args: argparse.Namespace) -> int:
     from ..output import write_bytes_atomic, write_record
     from ..progress import bar
 
+    address = cluster_address(args)  # checked first, and the cluster reached below before any folder is made
     if not args.target or args.initial is None:
         raise InputError("--initial FILE and --target FILE@LAP are required")
     if args.basins < 1 or args.separation < 0 or not (0 < args.margin < 1):
@@ -186,43 +186,51 @@ def run(args: argparse.Namespace) -> int:
     chunk = batch_members(cells, LANDSCAPE_MEMBERS) if args.chunk is None else args.chunk
     chunks = grid.chunk_count(chunk)
     evaluator = Evaluator(problem, device=args.device)
-    dest = common.output_dir(args, "landscape")
-    rrd_claim = common.recording_claim(args, dest)
-    with dest as tmp:
-        progress = bar(grid.members, "landscape", "run", quiet=args.quiet)
-        if args.scheduler is None:
-            landscape = compute_landscape(evaluator, grid, chunk, 0, lambda _k, m: progress.update(m.size))
-        else:
-            landscape = _on_cluster(args.scheduler, problem, grid, chunk, args.device, progress)
-        progress.close()
-        np.save(tmp / "landscape.npy", landscape.costs)
-        basins = _write_basins(tmp / "basins.csv", landscape, args.basins, args.separation)
-        thesis = [] if landscape.interrupted else _thesis_points(problem, evaluator, grid, args.initial)
-        if np.isfinite(landscape.costs).any():
-            from ..fit.plots import landscape_figure
+    workers = None
+    with cluster(address) as client:
+        dest = common.output_dir(args, "landscape")
+        rrd_claim = common.recording_claim(args, dest)
+        with dest as tmp:
+            progress = bar(grid.members, "landscape", "run", quiet=args.quiet)
+            if client is None:
+                landscape = compute_landscape(evaluator, grid, chunk, 0, lambda _k, m: progress.update(m.size))
+            else:
+                try:
+                    landscape, workers = _on_cluster(client, problem, grid, chunk, args.device, progress)
+                except ClusterError as exc:
+                    progress.close()
+                    raise ClusterError(f"--scheduler {address}: {exc}; the landscape was not written (it has no "
+                                       "--resume): run the command again on a working cluster, or without "
+                                       "--scheduler") from None
+            progress.close()
+            np.save(tmp / "landscape.npy", landscape.costs)
+            basins = _write_basins(tmp / "basins.csv", landscape, args.basins, args.separation)
+            thesis = [] if landscape.interrupted else _thesis_points(problem, evaluator, grid, args.initial)
+            if np.isfinite(landscape.costs).any():
+                from ..fit.plots import landscape_figure
 
-            landscape_figure(tmp / "landscape.png", landscape, basins, thesis)
-            if args.rrd is not None:
-                data = _record_rrd(landscape)
-                if rrd_claim is not None:
-                    rrd_claim.write_bytes(data)
-                else:
-                    write_bytes_atomic(dest.inside(args.rrd), data)
-        record = {
-            "command": "landscape", "interrupted": landscape.interrupted,
-            "axes": {n: {"lo": float(a[0]), "hi": float(a[-1]), "count": int(a.size)}
-                     for n, a in zip(grid.names, grid.axes)},
-            "fixed": grid.fixed, "evaluations": landscape.evaluations, "members": grid.members, "chunk": chunk,
-            "chunks": chunks, "basins": basins,
-            "confidence_region": landscape.confidence_region(args.margin) if np.isfinite(landscape.costs).any() else None,
-            "thesis_points": thesis, "objective": args.objective, "steps": problem.steps,
-            "initial": problem.initial_source, "targets": list(problem.target_sources), "grid": vars(problem.grid),
-            "options": problem.options.as_dict(), "device": device_description(evaluator.device_used),
-            "timings_s": vars(evaluator.timings), "versions": common.versions(),
-            "rrd": common.recording_path(args), "scheduler": args.scheduler,
-            "schema_version": SCHEMA_VERSION, "invocation": invocation(args, "landscape"),
-        }
-        write_record(tmp / "landscape.json", record)
+                landscape_figure(tmp / "landscape.png", landscape, basins, thesis)
+                if args.rrd is not None:
+                    data = _record_rrd(landscape)
+                    if rrd_claim is not None:
+                        rrd_claim.write_bytes(data)
+                    else:
+                        write_bytes_atomic(dest.inside(args.rrd), data)
+            record = {
+                "command": "landscape", "interrupted": landscape.interrupted,
+                "axes": {n: {"lo": float(a[0]), "hi": float(a[-1]), "count": int(a.size)}
+                         for n, a in zip(grid.names, grid.axes)},
+                "fixed": grid.fixed, "evaluations": landscape.evaluations, "members": grid.members, "chunk": chunk,
+                "chunks": chunks, "basins": basins,
+                "confidence_region": landscape.confidence_region(args.margin) if np.isfinite(landscape.costs).any() else None,
+                "thesis_points": thesis, "objective": args.objective, "steps": problem.steps,
+                "initial": problem.initial_source, "targets": list(problem.target_sources), "grid": vars(problem.grid),
+                "options": problem.options.as_dict(), "device": device_description(evaluator.device_used),
+                "timings_s": vars(evaluator.timings), "versions": common.versions(cluster=address is not None),
+                "rrd": common.recording_path(args), "scheduler": address, "cluster": workers,
+                "schema_version": SCHEMA_VERSION, "invocation": invocation(args, "landscape"),
+            }
+            write_record(tmp / "landscape.json", record)
     state = "interrupted" if landscape.interrupted else "done"
     best = f"best cost {basins[0]['cost']:.6g} at " + ", ".join(f"{n}={basins[0][n]:.6g}" for n in grid.names) \
         if basins else "no cost"

@@ -76,7 +76,7 @@ def _open_fields(args: argparse.Namespace, grid: common.Grid, sim: Simulation, s
     attributes = {"command": "simulate", "initial": source, "start_lap": start_lap, "steps": steps,
                   "fields_every": every, "grid": {"nx": grid.nx, "ny": grid.ny, "dx_mm": grid.dx_mm},
                   "params": sim.params.as_dict(0), "options": sim.options.as_dict(), "seed": args.seed,
-                  "device": sim.device, "versions": common.versions()}
+                  "device": sim.device, "versions": common.versions(fields=True)}
     laps = [start_lap + s for s in snapshot_steps(steps, every)]
     store = FieldStore.create(args.fields, laps, grid.ny, grid.nx, grid.dx_mm, sim.options.dtype, attributes,
                               overwrite=args.overwrite)
@@ -187,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
                 rrd=common.recording_path(args),
                 fields=fields,
                 device=device_description(sim.device),
-                versions=common.versions(),
+                versions=common.versions(fields=args.fields is not None),
                 wall_s=wall,
                 site_updates_per_s=sim.site_count * sim.step / wall if wall > 0 else None,
                 total_height_before_mm=float(h0.sum()),

@@ -10,7 +10,6 @@ batched job) and ``speeds.png``, and prints the table.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 import sys
 from pathlib import Path
@@ -20,7 +19,7 @@ import numpy as np
 
 from ..defaults import BOUNDS_HELP, OBJECTIVES, THESIS, THESIS_TARGET_LAP, resolve_cut_row
 from ..device import device_description
-from ..errors import InputError
+from ..errors import ClusterError, InputError
 from ..output import write_record
 from ..profiles import load_profile
 from ..progress import bar
@@ -28,7 +27,7 @@ from ..records import SpeedsRecord, invocation
 from . import common
 from .fit import add_strategy_options, strategy_settings
 from .protocol import write_rows
-from .scheduler import add_scheduler_option
+from .scheduler import add_scheduler_option, cluster, cluster_address
 from .score import parse_band
 
 if TYPE_CHECKING:
@@ -112,11 +111,13 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, rows: list[dict]) -> SpeedsRecord:
+def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, rows: list[dict],
+            cluster_record: dict | None) -> SpeedsRecord:
     from ..studies.speeds import summary
 
     return SpeedsRecord(
         interrupted=result.interrupted,
+        cluster=cluster_record,
         options={k: v for k, v in vars(args).items() if k != "func"},
         speeds=[{**row, "initial": r.run.initial, "target": r.run.target, "cost_history": r.fit.cost_history,
                  "final_positions": r.fit.last_positions, "final_costs": r.fit.last_costs, "clamp": r.clamp,
@@ -131,7 +132,7 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
         grid={"nx": setup.nx, "ny": setup.ny, "dx_mm": setup.dx_mm},
         model_options=setup.options.as_dict(),
         device=device_description(result.device),
-        versions=common.versions(),
+        versions=common.versions(cluster=cluster_record is not None),
         members_per_iteration=len(setup.runs) * (args.particles if result.method == "pso"
                                                  else args.basins * args.refine_particles),
         evaluations=result.evaluations,
@@ -147,18 +148,6 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
     )
 
 
-@contextlib.contextmanager
-def _cluster(address: str | None):
-    """A Dask client for ``--scheduler`` (None without it: Dask is not imported)."""
-    if address is None:
-        yield None
-        return
-    from ..distributed import connect
-
-    with connect(address) as client:
-        yield client
-
-
 def _global_details(r) -> dict:
     g = r.global_fit
     if g is None:
@@ -169,15 +158,23 @@ def _global_details(r) -> dict:
             "confidence_region_5pct": g.landscape.confidence_region()}
 
 
-def _run(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
+def _method(args: argparse.Namespace, setup: StudySetup) -> str:
+    """``--method``, or its default; ``--scheduler`` only with pso."""
+    method = args.method or ("global" if setup.space.dims <= 2 else "pso")
+    if (args.scheduler is not None or args.scheduler_file is not None) and method != "pso":
+        raise InputError("--scheduler: runs the lockstep swarms of --method pso on a cluster; the global method "
+                         "runs here (drop --scheduler, or add --method pso)")
+    return method
+
+
+def _run(args: argparse.Namespace, setup: StudySetup, client, address: str | None) -> tuple[StudyResult, dict | None]:
+    """The study, its pso swarms on ``client``'s cluster (at ``address``) when given, and what
+    the cluster did (workers at the start, seen and lost; None without one)."""
     from ..fit.pso import parse_pso_options
     from ..studies.speeds import run_global_study, run_study
 
     pso = parse_pso_options(args.pso)
-    method = args.method or ("global" if setup.space.dims <= 2 else "pso")
-    if args.scheduler is not None and method != "pso":
-        raise InputError("--scheduler: runs the lockstep swarms of --method pso on a cluster; the global method "
-                         "runs here (drop --scheduler, or add --method pso)")
+    method = _method(args, setup)
     if method == "pso":
         progress = bar(args.iters, "speeds", "iter", quiet=args.quiet)
 
@@ -185,20 +182,26 @@ def _run(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
             progress.set_postfix(best=f"{min(best):.4g}", refresh=False)
             progress.update(1)
 
-        with _cluster(args.scheduler) as client:
-            swarm_costs = None
-            if client is not None:
-                from ..distributed import ClusterSwarmObjective, worker_count
+        swarm_costs = None
+        if client is not None:
+            from ..distributed import ClusterSwarmObjective, WorkerWatch
 
-                workers = worker_count(client)
-                progress.set_description(f"speeds on {workers} Dask worker{'s' if workers > 1 else ''}")
+            watch = WorkerWatch(client)
+            workers = max(1, watch.started)
+            progress.set_description(f"speeds on {workers} Dask worker{'s' if workers > 1 else ''}")
 
-                def swarm_costs(problems):
-                    return ClusterSwarmObjective(client, problems, setup.space, args.device, min(workers, len(problems)))
+            def swarm_costs(problems):
+                return ClusterSwarmObjective(client, problems, setup.space, args.device, min(workers, len(problems)),
+                                             watch)
 
+        try:
             result = run_study(setup, args.particles, args.iters, pso, args.seed, on_iteration, swarm_costs)
+        except ClusterError as exc:
+            progress.close()
+            raise ClusterError(f"--scheduler {address}: {exc}; the study was not written (it has no "
+                               "--resume): run the command again on a working cluster, or without --scheduler") from None
         progress.close()
-        return result
+        return result, (None if client is None else {"scheduler": address, **watch.as_dict()})
     settings = strategy_settings(args, setup.space.dims)
     budget = settings.evaluations(setup.space)
     total = len(setup.runs) * (budget["landscape"] + budget["refine"])
@@ -213,7 +216,7 @@ def _run(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
 
     result = run_global_study(setup, settings, args.seed, on_progress)
     progress.close()
-    return result
+    return result, None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -223,19 +226,22 @@ def run(args: argparse.Namespace) -> int:
     from ..studies.speeds import result_rows
     from ..studies.speeds_plots import speeds_figure
 
+    address = cluster_address(args)  # checked first, and the cluster reached below before any folder is made
     setup, _ = _setup(args)
     if args.particles < 1:
         raise InputError(f"--particles {args.particles}: must be >= 1")
-    dest = common.output_dir(args, "speeds")
-    with dest as tmp:
-        result = _run(args, setup)
-        rows = result_rows(result, setup.nx)
-        write_rows(tmp / "speeds.csv", rows, COLUMNS)  # a missing value empty, as in sweep.csv
-        write_record(tmp / SpeedsRecord.FILE, _record(args, setup, result, rows).to_dict())
-        dest.keep()
-        if all(np.isfinite(r["cost"]) for r in rows):
-            speeds_figure(rows, setup.nx, setup.target_lap, result.wall_s).savefig(tmp / ".speeds.png")
-            os.replace(tmp / ".speeds.png", tmp / "speeds.png")
+    _method(args, setup)
+    with cluster(address) as client:  # checked and reached before any folder is made
+        dest = common.output_dir(args, "speeds")
+        with dest as tmp:
+            result, cluster_record = _run(args, setup, client, address)
+            rows = result_rows(result, setup.nx)
+            write_rows(tmp / "speeds.csv", rows, COLUMNS)  # a missing value empty, as in sweep.csv
+            write_record(tmp / SpeedsRecord.FILE, _record(args, setup, result, rows, cluster_record).to_dict())
+            dest.keep()
+            if all(np.isfinite(r["cost"]) for r in rows):
+                speeds_figure(rows, setup.nx, setup.target_lap, result.wall_s).savefig(tmp / ".speeds.png")
+                os.replace(tmp / ".speeds.png", tmp / "speeds.png")
     print(format_table(rows))
     state = "interrupted" if result.interrupted else "done"
     print(f"wbwarp speeds {state} ({result.method}): {len(rows)} speeds, {result.evaluations} evaluations "

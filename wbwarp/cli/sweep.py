@@ -23,7 +23,7 @@ import numpy as np
 from .. import surfaces
 from ..defaults import DEMO, SURFACES, THESIS, check_steps, resolve_cut_row
 from ..device import device_description, resolve_device
-from ..errors import InputError
+from ..errors import ClusterError, InputError
 from ..output import write_record
 from ..params import ModelParams
 from ..profiles import load_profile
@@ -32,7 +32,7 @@ from ..records import SweepRecord, invocation
 from ..studies.grid import SweepGrid, parse_initials, parse_vary
 from ..studies.workfolder import ROWS, WorkFolder, work_path
 from . import common
-from .scheduler import add_scheduler_option
+from .scheduler import add_scheduler_option, cluster, cluster_address
 from .score import add_target_options, parse_band
 
 if TYPE_CHECKING:
@@ -180,33 +180,34 @@ def _best(table: SweepTable) -> dict | None:
     return {"member": k, "initial": table.initial[k], **{n: float(c[k]) for n, c in table.columns.items()}}
 
 
-def _run_on_cluster(address: str, setup: SweepSetup, todo: list, asked: int | None, largest: int, folder: WorkFolder,
-                    progress) -> tuple[int, dict]:
+def _run_on_cluster(client, address: str, setup: SweepSetup, todo: list, asked: int | None, largest: int,
+                    folder: WorkFolder, progress) -> tuple[int, dict]:
     """The members ``todo`` as Dask tasks of one chunk each, their rows added to ``folder`` in
     member order as they arrive. Returns the chunk size used and what the cluster did
-    (workers, and the seconds its workers spent on the chunks). Without ``--chunk`` the
-    members are cut into at least 4 chunks per worker (at most ``largest`` members each)."""
+    (workers at the start, seen and lost, and the seconds its workers spent on the chunks).
+    Without ``--chunk`` the members are cut into at least 4 chunks per worker (at most
+    ``largest`` members each)."""
     from .. import distributed
     from ..studies import tasks
     from ..studies.sweep import chunks
 
-    with distributed.connect(address) as client:
-        workers = distributed.worker_count(client)
-        chunk = asked if asked is not None else max(1, min(largest, -(-len(todo) // (4 * workers))))
-        parts = list(chunks(todo, 0, chunk))
-        progress.set_description(f"sweep on {workers} Dask worker{'s' if workers > 1 else ''}")
-        clock = [time.perf_counter()]
-        cluster = {"scheduler": address, "workers": workers, "tasks": len(parts), "worker_compute_s": 0.0}
+    watch = distributed.WorkerWatch(client)
+    workers = max(1, watch.started)
+    chunk = asked if asked is not None else max(1, min(largest, -(-len(todo) // (4 * workers))))
+    parts = list(chunks(todo, 0, chunk))
+    progress.set_description(f"sweep on {workers} Dask worker{'s' if workers > 1 else ''}")
+    clock = [time.perf_counter()]
+    compute = [0.0]
 
-        def add(k: int, result: tuple[list[str], float]) -> None:
-            now = time.perf_counter()
-            folder.add(result[0], now - clock[0])
-            cluster["worker_compute_s"] += result[1]
-            clock[0] = now
+    def add(k: int, result: tuple[list[str], float]) -> None:
+        now = time.perf_counter()
+        folder.add(result[0], now - clock[0])
+        compute[0] += result[1]
+        clock[0] = now
 
-        distributed.map_in_order(client, tasks.sweep_chunk, setup, parts, add,
-                                 on_done=lambda k: progress.update(len(parts[k])))
-    return chunk, cluster
+    distributed.map_in_order(client, tasks.sweep_chunk, setup, parts, add,
+                             on_done=lambda k: progress.update(len(parts[k])), watch=watch)
+    return chunk, {"scheduler": address, **watch.as_dict(), "tasks": len(parts), "worker_compute_s": compute[0]}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -216,34 +217,44 @@ def run(args: argparse.Namespace) -> int:
     from ..studies.sweep import CSV_HEADER, ChunkRunner, check_rows, chunk_params, chunks, format_rows
     from ..studies.sweep_plots import read_table, write_sweep_plots
 
+    address = cluster_address(args)  # checked first, and the cluster reached below before any folder is made
     if args.resume and args.out is None:
         raise InputError("--resume: give --out DIR, the folder of the interrupted sweep")
     setup, grid, sources, chunk = _setup(args)
     if args.resume:
         WorkFolder.check_resumable(args.out)
-    dest = common.output_dir(args, "sweep")
     members = setup.grid.members()
-    folder = WorkFolder.open(dest, CSV_HEADER, _definition(args, setup, grid), args.resume,
-                             lambda rows, path: check_rows(rows, members, setup.objective is not None, path))
-    cluster = None
-    progress = bar(len(members), "sweep", "member", quiet=args.quiet)
-    progress.update(len(folder.rows))
-    try:
-        if args.scheduler is None:
-            runner = ChunkRunner(setup)
-            for part in chunks(members, len(folder.rows), chunk):
-                t0 = time.perf_counter()
-                final, costs = runner(part[0].initial, chunk_params(part))
-                folder.add(format_rows(part, final, costs, setup.dx_mm), time.perf_counter() - t0)
-                progress.update(len(part))
-        else:
-            chunk, cluster = _run_on_cluster(args.scheduler, setup, members[len(folder.rows):], args.chunk, chunk,
-                                             folder, progress)
-    except KeyboardInterrupt:
-        progress.close()
-        print(f"wbwarp sweep interrupted: {len(folder.rows)} of {len(members)} members done, rows kept in "
-              f"{work_path(dest.shown) / ROWS}; run the same command with --resume to continue", file=sys.stderr)
-        return 130
+    cluster_record = None
+    with cluster(address) as client:
+        dest = common.output_dir(args, "sweep")
+        folder = WorkFolder.open(dest, CSV_HEADER, _definition(args, setup, grid), args.resume,
+                                 lambda rows, path: check_rows(rows, members, setup.objective is not None, path))
+        progress = bar(len(members), "sweep", "member", quiet=args.quiet)
+        progress.update(len(folder.rows))
+
+        def kept() -> str:
+            return f"{len(folder.rows)} of {len(members)} members done, rows kept in {work_path(dest.shown) / ROWS}"
+
+        try:
+            if client is None:
+                runner = ChunkRunner(setup)
+                for part in chunks(members, len(folder.rows), chunk):
+                    t0 = time.perf_counter()
+                    final, costs = runner(part[0].initial, chunk_params(part))
+                    folder.add(format_rows(part, final, costs, setup.dx_mm), time.perf_counter() - t0)
+                    progress.update(len(part))
+            else:
+                chunk, cluster_record = _run_on_cluster(client, address, setup, members[len(folder.rows):], args.chunk,
+                                                        chunk, folder, progress)
+        except KeyboardInterrupt:
+            progress.close()
+            print(f"wbwarp sweep interrupted: {kept()}; run the same command with "
+                  "--resume to continue", file=sys.stderr)
+            return 130
+        except ClusterError as exc:
+            progress.close()
+            raise InputError(f"--scheduler {address}: {exc}; {kept()}; run the same "
+                             "command with --resume to continue (on a working cluster, or without --scheduler)") from None
     progress.close()
     table = read_table(folder.path / ROWS)
     plots = write_sweep_plots(folder.path, setup.grid, table)
@@ -254,13 +265,13 @@ def run(args: argparse.Namespace) -> int:
         grid=setup.grid.as_dict(),
         members=len(members),
         chunk=chunk,
-        cluster=cluster,  # this session's, with --scheduler
+        cluster=cluster_record,  # this session's, with --scheduler
         start_lap_source=setup.start_lap_source,
         initial_surfaces=sources,
         best=best,
         plots=[p.name for p in plots],
         device=device_description(setup.device),
-        versions=common.versions(),
+        versions=common.versions(cluster=address is not None),
         wall_s=folder.wall_s,  # computing the chunks, all sessions together
         sessions=folder.sessions,
         members_per_s=len(members) / folder.wall_s if folder.wall_s > 0 else None,
