@@ -11,7 +11,7 @@ import pytest
 from wbwarp import ModelParams, Simulation, surfaces
 from wbwarp.cli import simulate as cli_simulate
 from wbwarp.cli.main import main
-from wbwarp.fields import MARK, TILE, is_wbwarp_store, lap_chunk
+from wbwarp.fields import MARK, TARGET_CHUNK_BYTES, VERSION, chunk_plan, is_wbwarp_store
 
 xr = pytest.importorskip("xarray")
 pytest.importorskip("zarr")
@@ -48,10 +48,12 @@ def test_fields_are_the_simulated_heights(run_argv: list[str], device: str, tmp_
     for s in steps:
         np.testing.assert_array_equal(ds.height.sel(lap=5 + s).values, reference[s])  # bit for bit
     np.testing.assert_array_equal(ds.height.isel(lap=-1).values, np.load(tmp_path / "out" / "final.npy"))
-    assert ds.attrs["complete"] is True and ds.attrs["frames"] == 8 and ds.attrs[MARK] == 1
-    assert ds.attrs["params"] == {"L0": 30.0, "b": 4.0, "D": 1.2, "Q": 0.2, "c": 0.0}
-    assert ds.attrs["grid"] == {"nx": 300, "ny": 20, "dx_mm": 1.0} and ds.attrs["fields_every"] == 4
-    assert ds.height.encoding["chunks"] == (8, 20, min(TILE, 300))
+    assert ds.attrs["complete"] == 1 and ds.attrs["frames"] == 8 and ds.attrs[MARK] == VERSION
+    assert {k: ds.attrs[f"params_{k}"] for k in ("L0", "b", "D", "Q", "c")} == {"L0": 30.0, "b": 4.0, "D": 1.2, "Q": 0.2,
+                                                                                "c": 0.0}
+    assert (ds.attrs["grid_nx"], ds.attrs["grid_ny"], ds.attrs["grid_dx_mm"]) == (300, 20, 1.0)
+    assert ds.attrs["fields_every"] == 4 and ds.attrs["Conventions"].startswith("CF-")
+    assert ds.height.encoding["chunks"] == (8, 20, 300)  # 48 kB frames: all 8 laps in one chunk (< 1 MiB)
     record = json.loads((tmp_path / "out" / "run.json").read_text())
     assert record["fields"]["frames"] == 8 and record["fields"]["complete"] is True
 
@@ -64,10 +66,26 @@ def test_the_store_is_compressed(run_argv: list[str], tmp_path: Path) -> None:
     assert stored < raw / 2
 
 
-def test_lap_chunk_fits_the_block_memory() -> None:
-    assert lap_chunk(100, 64, 64, 8) == 16
-    assert lap_chunk(3, 64, 64, 8) == 3
-    assert lap_chunk(100, 16384, 16384, 4) == 1
+def test_chunks_are_at_least_a_megabyte_and_a_shard_per_frame_at_16384_squared() -> None:
+    """The plan, computed (not written): 16384^2 float32, 31 frames (the issue's run)."""
+    frames, n = 31, 16384
+    plan = chunk_plan(frames, n, n, 4)
+    assert plan.shards == (1, n, n)  # one file per frame
+    assert plan.chunks == (1, 512, 512) and 512 * 512 * 4 >= TARGET_CHUNK_BYTES
+    chunks, files = plan.counts(frames, n, n)
+    megabytes = frames * n * n * 4 / 1e6
+    assert chunks <= megabytes and files == frames  # was 126 976 chunk files of 0.25 MiB
+    # float64: 512^2 cells are 2 MiB; a thin lab track: whole frames, many laps to a chunk
+    assert chunk_plan(10, 1000, 3000, 8).chunks == (1, 512, 512)
+    assert chunk_plan(10, 1000, 3000, 8).shards == (1, 1024, 3072)
+    small = chunk_plan(100, 1, 4450, 8)
+    assert small.shards is None and small.chunks == (30, 1, 4450) and 30 * 4450 * 8 >= TARGET_CHUNK_BYTES
+    assert chunk_plan(3, 64, 64, 8).chunks == (3, 64, 64)
+    for frames, ny, nx, item in [(7, 3000, 777, 4), (5, 1, 10**6, 8), (2, 700, 700, 8)]:
+        plan = chunk_plan(frames, ny, nx, item)
+        assert np.prod(plan.chunks) * item >= min(TARGET_CHUNK_BYTES, frames * ny * nx * item)
+        if plan.shards is not None:
+            assert all(s % c == 0 and s >= d for s, c, d in zip(plan.shards, plan.chunks, (1, ny, nx)))
 
 
 class _InterruptAtLap:
@@ -91,7 +109,7 @@ def test_an_interrupted_run_keeps_its_frames_marked_incomplete(run_argv: list[st
     monkeypatch.setattr(cli_simulate, "bar", _InterruptAtLap)
     assert main([*run_argv, "--fields", str(store), "--fields-every", "5", "--out", str(tmp_path / "out")]) == 130
     ds = xr.open_zarr(store)
-    assert ds.attrs["complete"] is False and ds.attrs["frames"] == 3
+    assert ds.attrs["complete"] == 0 and ds.attrs["frames"] == 3
     np.testing.assert_array_equal(ds.lap.values, [0, 5, 10])
     reference = _reference([10], device)
     np.testing.assert_array_equal(ds.height.sel(lap=10).values, reference[10])
@@ -173,5 +191,128 @@ def test_a_look_alike_temporary_folder_is_left_alone(run_argv: list[str], tmp_pa
     (look_alike / "notes.txt").write_text("mine")
     assert main([*run_argv, "--fields", str(tmp_path / "run.zarr"), "--out", str(tmp_path / "out")]) == 0
     assert (look_alike / "notes.txt").read_text() == "mine" and sorted(p.name for p in look_alike.iterdir()) == ["notes.txt"]
-    assert xr.open_zarr(tmp_path / "run.zarr").attrs["complete"] is True
+    assert xr.open_zarr(tmp_path / "run.zarr").attrs["complete"] == 1
     assert [p.name for p in tmp_path.glob(".run.zarr.tmp-*")] == [look_alike.name]
+
+
+# --- conventions: netCDF, CF attributes -------------------------------------------------------
+
+
+def test_the_store_round_trips_through_netcdf(run_argv: list[str], tmp_path: Path) -> None:
+    """Flat attributes and units on every coordinate: ``ds.to_netcdf()`` (scipy's netCDF3 writer,
+    no netCDF4 needed) writes it and reading it back gives the same heights, coordinates and attributes."""
+    pytest.importorskip("scipy")
+    store = tmp_path / "run.zarr"
+    assert main([*run_argv, "--fields", str(store), "--out", str(tmp_path / "out")]) == 0
+    ds = xr.open_zarr(store)
+    assert all(isinstance(v, (str, int, float)) and not isinstance(v, bool) for v in ds.attrs.values())
+    for name in ("lap", "y", "x"):
+        assert ds[name].attrs["units"] and ds[name].attrs["long_name"]
+    assert (ds.x.attrs["axis"], ds.y.attrs["axis"]) == ("X", "Y") and ds.attrs["Conventions"] == "CF-1.10"
+    ds.to_netcdf(tmp_path / "run.nc", engine="scipy")
+    back = xr.open_dataset(tmp_path / "run.nc", engine="scipy")
+    np.testing.assert_array_equal(back.height.values, ds.height.values)
+    np.testing.assert_array_equal(back.lap.values, ds.lap.values)
+    assert back.attrs["params_L0"] == 30.0 and back.attrs["complete"] == 1 and back.x.attrs["units"] == "mm"
+
+
+# --- leftovers of a killed run -------------------------------------------------------------------
+
+
+def test_a_killed_runs_temporary_store_is_removed_by_the_next_run(run_argv: list[str], tmp_path: Path,
+                                                                   capsys: pytest.CaptureFixture) -> None:
+    import shutil
+
+    assert main([*run_argv, "--fields", str(tmp_path / "first.zarr"), "--out", str(tmp_path / "a")]) == 0
+    orphan = tmp_path / ".run.zarr.tmp-1a2b3c4d"  # what a SIGKILL leaves: a wbwarp store under its temporary name
+    shutil.copytree(tmp_path / "first.zarr", orphan)
+    foreign = tmp_path / ".run.zarr.tmp-99999999"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    capsys.readouterr()
+    assert main([*run_argv, "--fields", str(tmp_path / "run.zarr"), "--out", str(tmp_path / "b")]) == 0
+    err = capsys.readouterr().err
+    assert not orphan.exists() and f"removed {orphan}" in err
+    assert (foreign / "notes.txt").read_text() == "mine" and f"left {foreign} in place" in err
+    assert is_wbwarp_store(tmp_path / "run.zarr")
+
+
+# --- continuing a run ---------------------------------------------------------------------------
+
+
+CONTINUE = ["simulate", "--nx", "300", "--ny", "20", "--L0", "30", "--b", "4", "--seed", "3", "--device", "cpu",
+            "--dtype", "float32", "--quiet"]
+
+
+def test_fifty_and_fifty_laps_equal_a_hundred_bit_for_bit(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main([*CONTINUE, "--steps", "100", "--fields", str(tmp_path / "all.zarr"), "--fields-every", "50",
+                 "--out", str(tmp_path / "all")]) == 0
+    assert main([*CONTINUE, "--steps", "50", "--fields", str(tmp_path / "half.zarr"), "--fields-every", "25",
+                 "--out", str(tmp_path / "half")]) == 0
+    whole = np.load(tmp_path / "all" / "final.npy")
+    for source in (str(tmp_path / "half.zarr"), f"{tmp_path / 'half.zarr'}@50", str(tmp_path / "half")):
+        out = tmp_path / f"more-{len(list(tmp_path.glob('more-*')))}"
+        assert main(["simulate", "--continue-from", source, "--L0", "30", "--b", "4", "--dtype", "float32", "--steps",
+                     "50", "--device", "cpu", "--quiet", "--out", str(out)]) == 0
+        np.testing.assert_array_equal(np.load(out / "final.npy"), whole)  # bit for bit
+        record = json.loads((out / "run.json").read_text())
+        assert record["start_lap"] == 50 and record["start_lap_source"] == "--continue-from"
+        assert record["initial"].startswith("continued from")
+    ds = xr.open_zarr(tmp_path / "all.zarr")
+    np.testing.assert_array_equal(ds.height.sel(lap=100).values, whole)
+    # from an earlier stored lap: 25 more laps from lap 25 are lap 50 of the first run
+    assert main(["simulate", "--continue-from", f"{tmp_path / 'half.zarr'}@25", "--L0", "30", "--b", "4", "--dtype",
+                 "float32", "--steps", "25", "--device", "cpu", "--quiet", "--out", str(tmp_path / "from25")]) == 0
+    np.testing.assert_array_equal(np.load(tmp_path / "from25" / "final.npy"), np.load(tmp_path / "half" / "final.npy"))
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize(("extra", "said"), [
+    (["--b", "5"], "used --b 4 (this command: 5)"),
+    (["--b", "4"], "used --dtype float32 (this command: float64)"),
+    (["--b", "4", "--dtype", "float32", "--nx", "200"], "--nx 200: the run continued has nx 300"),
+    (["--b", "4", "--dtype", "float32", "--start-lap", "3"], "--start-lap 3: the surface continued from is lap 50"),
+])
+def test_continuing_with_another_model_is_refused(extra: list[str], said: str, tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture) -> None:
+    assert main([*CONTINUE, "--steps", "50", "--fields", str(tmp_path / "half.zarr"), "--out", str(tmp_path / "h")]) == 0
+    capsys.readouterr()
+    assert main(["simulate", "--continue-from", str(tmp_path / "half.zarr"), "--L0", "30", *extra, "--steps", "5",
+                 "--device", "cpu", "--quiet", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert said in err and err.count("\n") == 1 and not (tmp_path / "o").exists()
+    assert main(["simulate", "--continue-from", f"{tmp_path / 'half.zarr'}@7", "--out", str(tmp_path / "o")]) == 2
+    assert "lap 7 is not stored" in capsys.readouterr().err
+
+
+# --- the opt-in lossy codec ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_the_lossy_store_keeps_its_stated_error_and_compresses_more(dtype: str, tmp_path: Path) -> None:
+    argv = ["simulate", "--nx", "512", "--ny", "64", "--steps", "40", "--seed", "5", "--device", "cpu", "--dtype", dtype,
+            "--quiet", "--fields-every", "10"]
+    assert main([*argv, "--fields", str(tmp_path / "exact.zarr"), "--out", str(tmp_path / "a")]) == 0
+    assert main([*argv, "--fields", str(tmp_path / "lossy.zarr"), "--fields-keepbits", "10",
+                 "--out", str(tmp_path / "b")]) == 0
+    exact, lossy = xr.open_zarr(tmp_path / "exact.zarr"), xr.open_zarr(tmp_path / "lossy.zarr")
+    h, q = exact.height.values.astype(np.float64), lossy.height.values.astype(np.float64)
+    bound = np.abs(h).max() * 2.0 ** -11
+    error = np.abs(q - h).max()
+    assert 0 < error <= bound
+    assert lossy.attrs["fields_keepbits"] == 10 and lossy.attrs["max_abs_error_mm"] == pytest.approx(bound)
+    record = json.loads((tmp_path / "b" / "run.json").read_text())
+    assert record["fields"]["max_abs_error_mm"] == pytest.approx(bound) and record["fields"]["keepbits"] == 10
+    size = {name: sum(p.stat().st_size for p in (tmp_path / name / "height").rglob("*") if p.is_file())
+            for name in ("exact.zarr", "lossy.zarr")}
+    assert size["lossy.zarr"] * 2 < size["exact.zarr"]
+    assert exact.attrs["max_abs_error_mm"] == 0.0
+
+
+def test_keepbits_needs_fields_and_a_range(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    base = ["simulate", "--nx", "64", "--ny", "2", "--steps", "2", "--device", "cpu", "--quiet", "--out", str(tmp_path / "o")]
+    assert main([*base, "--fields-keepbits", "8"]) == 2
+    assert "--fields-keepbits: needs --fields" in capsys.readouterr().err
+    assert main([*base, "--fields", str(tmp_path / "f.zarr"), "--fields-keepbits", "30", "--dtype", "float32"]) == 2
+    assert "--fields-keepbits 30: must lie in [1, 23] for --dtype float32" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists() and not (tmp_path / "f.zarr").exists()

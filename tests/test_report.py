@@ -114,7 +114,7 @@ def test_report_replaces_an_earlier_one(outputs: Path) -> None:
 
 def test_not_an_output_folder(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     assert main(["report", str(tmp_path)]) == 2
-    assert "no run.json, fit.json or sweep.json" in capsys.readouterr().err
+    assert "none of run.json, fit.json, sweep.json" in capsys.readouterr().err
     assert main(["report", str(tmp_path / "absent")]) == 2
     assert not (tmp_path / "report").exists()
 

@@ -23,6 +23,7 @@ from ..records import SimulateRecord, invocation
 from . import common
 
 if TYPE_CHECKING:
+    from ..continuation import ContinuePoint
     from ..simulation import Simulation
 
 
@@ -50,6 +51,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="write the whole height field every --fields-every laps into this Zarr store (dims lap, y, x)")
     f.add_argument("--fields-every", type=int, default=None, metavar="N",
                    help="laps between stored fields (default: --save-every); lap 0 and the last lap are always stored")
+    f.add_argument("--fields-keepbits", type=int, default=None, metavar="BITS",
+                   help="lossy store (opt-in): keep BITS mantissa bits of each height (BitRound) and compress with zstd "
+                        "bit-shuffle; every stored height is within max|h| * 2^-(BITS+1) mm of the simulated one "
+                        "(recorded as max_abs_error_mm; default: lossless)")
+    g.add_argument("--continue-from", default=None, metavar="STORE.zarr[@LAP]|DIR",
+                   help="start from a stored lap of a fields store (default its last) or from a simulate folder's "
+                        "final surface: the lap, grid, parameters and options are the run's (give the same model "
+                        "options), so N + M laps equal one run of all of them bit for bit")
     common.add_output_options(p, "simulate")
     common.add_recording_options(p)
     p.set_defaults(func=run)
@@ -66,7 +75,7 @@ def _write_profiles(path: Path, x_mm: np.ndarray, saved: dict[int, np.ndarray]) 
 
 
 def _open_fields(args: argparse.Namespace, grid: common.Grid, sim: Simulation, steps: int, every: int,
-                 start_lap: int, source: str):
+                 start_lap: int, source: str, claim):
     """The ``--fields`` store and its background writer, or (None, None)."""
     if args.fields is None:
         return None, None
@@ -79,8 +88,41 @@ def _open_fields(args: argparse.Namespace, grid: common.Grid, sim: Simulation, s
                   "device": sim.device, "versions": common.versions(fields=True)}
     laps = [start_lap + s for s in snapshot_steps(steps, every)]
     store = FieldStore.create(args.fields, laps, grid.ny, grid.nx, grid.dx_mm, sim.options.dtype, attributes,
-                              overwrite=args.overwrite)
+                              overwrite=args.overwrite, keepbits=args.fields_keepbits, claim=claim)
     return store, FieldWriter(store, sim)
+
+
+def _continue_point(args: argparse.Namespace) -> ContinuePoint | None:
+    """``--continue-from``: the surface and its run, its grid put into ``args`` (a differing
+    --nx, --ny, --dx-mm or --start-lap refused)."""
+    if args.continue_from is None:
+        return None
+    if args.initial is not None or args.surface is not None:
+        raise InputError("--continue-from: not with --initial or --surface (it names the initial surface)")
+    from ..continuation import load_continue_point
+
+    point = load_continue_point(args.continue_from)
+    for name in ("nx", "ny"):
+        given = getattr(args, name)
+        if given is not None and given != point.grid[name]:
+            raise InputError(f"--{name} {given}: the run continued has {name} {point.grid[name]} (drop --{name})")
+        setattr(args, name, int(point.grid[name]))
+    if args.dx_mm != point.grid["dx_mm"]:
+        raise InputError(f"--dx-mm {args.dx_mm:g}: the run continued has dx_mm {point.grid['dx_mm']:g} "
+                         f"(give --dx-mm {point.grid['dx_mm']:g})")
+    if args.start_lap is not None and args.start_lap != point.lap:
+        raise InputError(f"--start-lap {args.start_lap}: the surface continued from is lap {point.lap} (drop --start-lap)")
+    return point
+
+
+def _check_same_model(point: ContinuePoint, params: ModelParams, options) -> None:
+    """Refuse continuing with other parameters or options than the run continued."""
+    from ..continuation import mismatches
+
+    differ = mismatches(point, params.as_dict(0), options.as_dict())
+    if differ:
+        raise InputError(f"--continue-from: the run continued ({point.source}) used {', '.join(differ)}; give the "
+                         "same model options to continue it (or --initial for a new run)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -88,27 +130,40 @@ def run(args: argparse.Namespace) -> int:
     from ..metrics.spectra import dominant_wavelength, peak_to_peak, rms
     from ..simulation import Simulation, run_with_snapshots, snapshot_steps
 
+    point = _continue_point(args)
     grid = common.grid_from_args(args)
     steps = check_steps(int(common.lab_or_demo(args, "steps")))
     if args.save_every is not None and args.save_every < 1:
         raise FieldError("save_every", args.save_every, "must be >= 1")
     save_every = args.save_every or max(1, steps // 10)
-    start_lap, start_lap_source = common.start_lap(args, default=DEMO.start_lap)
+    if point is None:
+        start_lap, start_lap_source = common.start_lap(args, default=DEMO.start_lap)
+    else:
+        start_lap, start_lap_source = point.lap, "--continue-from"
     cut_row = resolve_cut_row(args.cut_row, grid.ny)
     if args.fields is None and args.fields_every is not None:
         raise InputError("--fields-every: needs --fields DIR.zarr")
     if args.fields_every is not None and args.fields_every < 1:
         raise InputError(f"--fields-every {args.fields_every}: must be >= 1")
     fields_every = args.fields_every or save_every
+    fields_claim = None
     if args.fields is not None:
-        from ..fields import check_destination
+        from ..fields import FieldsClaim, check_keepbits
 
-        check_destination(args.fields, args.overwrite)
-    h0, source = common.initial_surface(args, grid)
+        check_keepbits(args.fields_keepbits, args.dtype)
+        fields_claim = FieldsClaim(args.fields, args.overwrite)
+    elif args.fields_keepbits is not None:
+        raise InputError("--fields-keepbits: needs --fields DIR.zarr")
+    if point is None:
+        h0, source = common.initial_surface(args, grid)
+    else:
+        h0, source = point.heights.astype(np.float64), point.source
     params = ModelParams.broadcast(1, L0=common.lab_or_demo(args, "L0"), b=common.lab_or_demo(args, "b"), D=args.D, Q=args.Q,
                                     c=args.c)
     common.check_params(params, args, h0, steps)
     options = common.options_from_args(args)
+    if point is not None:
+        _check_same_model(point, params, options)
     dest = common.output_dir(args, "simulate")
     rrd_claim = common.recording_claim(args, dest)
 
@@ -137,7 +192,7 @@ def run(args: argparse.Namespace) -> int:
         with recorder or contextlib.nullcontext():
             sim = Simulation(h0, params, options, device=args.device)
             saved: dict[int, np.ndarray] = {}
-            store, writer = _open_fields(args, grid, sim, steps, fields_every, start_lap, source)
+            store, writer = _open_fields(args, grid, sim, steps, fields_every, start_lap, source, fields_claim)
             progress = bar(steps, "simulate", "lap", quiet=args.quiet)
             interrupted = False
             t0 = time.perf_counter()
@@ -154,9 +209,12 @@ def run(args: argparse.Namespace) -> int:
             fields = None
             if store is not None:
                 frames = writer.close()
-                store.finish(frames, args.overwrite)
+                error = writer.max_abs_error_mm()
+                store.finish(frames, args.overwrite, {"max_abs_error_mm": error})
                 fields = {"path": str(Path(args.fields).resolve()), "every": fields_every, "frames": frames,
-                          "complete": frames == len(store.laps), "chunks": list(store.chunks)}
+                          "complete": frames == len(store.laps), "chunks": list(store.chunks),
+                          "shards": None if store.plan.shards is None else list(store.plan.shards),
+                          "keepbits": args.fields_keepbits, "max_abs_error_mm": error}
             sim.synchronize()
             wall = time.perf_counter() - t0
             progress.close()

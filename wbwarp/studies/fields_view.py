@@ -16,7 +16,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..errors import InputError
-from ..fields import MARK, is_wbwarp_store
+from ..fields import MARK, grid_of, is_wbwarp_store
 
 MAX_PIXELS = 2048
 """Largest side (cells) of a field drawn in a figure; larger windows are drawn every k-th cell."""
@@ -30,7 +30,7 @@ def open_store(path: Path) -> Any:
     import xarray as xr
 
     ds = xr.open_zarr(path, chunks=None)  # lazy without dask: no scheduler is involved
-    if ds.attrs.get(MARK) != 1 or "height" not in ds:
+    if ds.attrs.get(MARK) not in (1, 2) or "height" not in ds:
         raise InputError(f"--fields {path}: a fields store of another layout version ({ds.attrs.get(MARK)})")
     if ds.sizes["lap"] == 0:
         raise InputError(f"--fields {path}: holds no fields (the run was interrupted before its first)")
@@ -74,8 +74,8 @@ def parse_window(text: str | None, ny: int, nx: int, dx_mm: float) -> Window:
 
 
 def window_of(ds: Any, text: str | None) -> Window:
-    grid = ds.attrs["grid"]
-    return parse_window(text, int(grid["ny"]), int(grid["nx"]), float(grid["dx_mm"]))
+    nx, ny, dx_mm = grid_of(ds.attrs)
+    return parse_window(text, ny, nx, dx_mm)
 
 
 def field_at(ds: Any, index: int, w: Window) -> np.ndarray:
@@ -91,7 +91,7 @@ def record_fields(ds: Any, w: Window, rrd: Path, cut_row: int | None = None) -> 
     """
     from ..viz import Recorder
 
-    dx = float(ds.attrs["grid"]["dx_mm"])
+    dx = grid_of(ds.attrs)[2]
     row = cut_row - w.y0 if cut_row is not None and w.y0 <= cut_row < w.y1 else (w.y1 - w.y0) // 2
     laps = ds.lap.values
     with Recorder(rrd, max_cells=max(1, w.cells), dx_mm=dx, start_lap=0) as recorder:
@@ -102,7 +102,7 @@ def record_fields(ds: Any, w: Window, rrd: Path, cut_row: int | None = None) -> 
 
 def fields_figure(ds: Any, w: Window, row: int) -> Figure:
     """The window at the first, middle and last stored lap, and row ``row`` at every stored lap."""
-    dx = float(ds.attrs["grid"]["dx_mm"])
+    dx = grid_of(ds.attrs)[2]
     laps = ds.lap.values
     picks = sorted({0, len(laps) // 2, len(laps) - 1})
     step = max(1, -(-max(w.y1 - w.y0, w.x1 - w.x0) // MAX_PIXELS))
