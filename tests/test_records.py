@@ -132,6 +132,11 @@ def test_rerun_landscape_gives_the_same_costs(lab_dir: Path, tmp_path: Path) -> 
     assert record.invocation["command"] == "landscape" and record.extra["axes"]["L0"]["count"] == 3
     assert main(["rerun", str(tmp_path / "ls"), "--out", str(tmp_path / "ls2"), "--quiet"]) == 0
     assert (tmp_path / "ls2" / "landscape.npy").read_bytes() == (tmp_path / "ls" / "landscape.npy").read_bytes()
+    xr = pytest.importorskip("xarray")
+    ds = xr.open_dataset(tmp_path / "ls" / "landscape.nc", engine="scipy")
+    np.testing.assert_array_equal(ds.cost.values, np.load(tmp_path / "ls" / "landscape.npy"))
+    np.testing.assert_array_equal(ds.L0.values, np.linspace(-50, 350, 3))
+    assert (ds.L0.attrs["units"], ds.b.attrs["units"], ds.cost.dims) == ("cells", "cells/mm", ("L0", "b"))
 
 
 def test_rerun_validate_gives_the_same_rows(lab_dir: Path, tmp_path: Path) -> None:

@@ -30,6 +30,8 @@ LANDINGS = ("nearest", "floor", "linear")
 BACKWARDS = ("clamp", "allow")
 DTYPES = ("float32", "float64")
 PARAM_NAMES = ("L0", "b", "D", "Q", "c")
+PARAM_UNITS = {"L0": "cells", "b": "cells/mm", "D": "1", "Q": "mm", "c": "cells"}
+"""Units of each model parameter (``1``: dimensionless), for self-describing outputs."""
 
 #: The thesis's fixed values and its fitted saltation parameters for 2.08 m/s.
 THESIS_D = THESIS.D

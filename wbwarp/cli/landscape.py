@@ -1,7 +1,8 @@
 """``wbwarp landscape``: the fitting cost over a grid of two parameters, its basins and confidence region.
 
 Writes ``landscape.npy`` (costs, shape (count of the first parameter, count of the
-second)), ``basins.csv`` (the distinct local minima, best first), ``landscape.png``
+second)), the same costs as ``landscape.nc`` (a netCDF dataset with the parameters as
+coordinates, with units: ``xarray.open_dataset`` reads it), ``basins.csv`` (the distinct local minima, best first), ``landscape.png``
 (log-colour heatmap with the best point and the thesis's points marked),
 ``landscape.json`` (axes, best, basins, the ranges within ``--margin`` of the best,
 the thesis points' costs, device, wall time) and, with ``--rrd``, a Rerun recording of
@@ -20,6 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import __version__
 from ..defaults import LANDSCAPE_MEMBERS, batch_members, default_bounds
 from ..errors import ClusterError, InputError
 from ..params import PARAM_NAMES, ModelParams
@@ -124,6 +126,32 @@ def _write_basins(path: Path, landscape: Landscape, count: int, separation: int)
     return rows
 
 
+def write_netcdf(path: Path, landscape: Landscape, objective: str) -> None:
+    """The costs as a netCDF (3) dataset: ``cost (NAME1, NAME2)`` on coordinates named by the
+    parameters, with units; ``xarray.open_dataset(path)`` reads it (no xarray needed to write)."""
+    from scipy.io import netcdf_file
+
+    from ..params import PARAM_UNITS
+
+    with netcdf_file(path, "w", version=2) as nc:
+        nc.Conventions = "CF-1.10"
+        nc.title = "wbwarp landscape: fitting cost over two parameters"
+        nc.source = f"wbwarp {__version__}"
+        for name, values in zip(landscape.grid.names, landscape.grid.axes):
+            nc.createDimension(name, values.size)
+            axis = nc.createVariable(name, "d", (name,))
+            axis[:] = values
+            axis.units = PARAM_UNITS[name]
+            axis.long_name = f"model parameter {name}"
+        for name, value in landscape.grid.fixed.items():
+            setattr(nc, f"fixed_{name}", float(value))
+        cost = nc.createVariable("cost", "d", tuple(landscape.grid.names))
+        cost[:] = landscape.costs
+        cost.units = "1"
+        cost.long_name = f"fitting cost ({objective}); NaN where not evaluated"
+        cost.missing_value = np.nan
+
+
 def _record_rrd(landscape: Landscape) -> bytes:
     """The log10 cost as a Rerun tensor, axes named by the parameters: the recording's bytes."""
     import rerun as rr
@@ -204,6 +232,7 @@ def run(args: argparse.Namespace) -> int:
                                        "--scheduler") from None
             progress.close()
             np.save(tmp / "landscape.npy", landscape.costs)
+            write_netcdf(tmp / "landscape.nc", landscape, args.objective)
             basins = _write_basins(tmp / "basins.csv", landscape, args.basins, args.separation)
             thesis = [] if landscape.interrupted else _thesis_points(problem, evaluator, grid, args.initial)
             if np.isfinite(landscape.costs).any():
