@@ -104,7 +104,7 @@ def test_every_frame_lands_on_its_lap(tmp_path: Path) -> None:
     assert [lap for lap, _ in rows(path, "profile/measured", "LineStrips2D:strips")] == [10, 25]
     assert [lap for lap, _ in rows(path, "spectrum/measured", "LineStrips2D:strips")] == [10, 25]
     reader = rr.chunk.RrdReader(path)
-    assert [r.application_id for r in reader.recordings()] == ["wbwarp"]
+    assert [r.application_id for r in reader.recordings()] == ["wbwarp-simulate"]
 
 
 def test_start_lap_offsets_the_lap_timeline(tmp_path: Path) -> None:
@@ -257,10 +257,10 @@ def test_recording_cut_short_keeps_what_was_logged(tmp_path: Path, interruption:
     assert verify.returncode == 0, verify.stderr
 
 
-def _blueprint_origins(path: Path) -> tuple[set[str], list[str]]:
+def _blueprint_origins(path: Path, command: str = "simulate") -> tuple[set[str], list[str]]:
     reader = rr.chunk.RrdReader(path)
     (blueprint,) = reader.blueprints()
-    assert blueprint.application_id == "wbwarp"
+    assert blueprint.application_id == f"wbwarp-{command}"
     origins, timelines = set(), []
     for chunk in reader.stream(store=blueprint):
         batch = chunk.to_record_batch()
@@ -275,14 +275,15 @@ def test_blueprint_is_saved_with_the_recording(tmp_path: Path) -> None:
     sim, fit = tmp_path / "sim.rrd", tmp_path / "fit.rrd"
     with Recorder(sim, mesh=True) as rec:
         rec.log_surface_frame(0, wavy(2, 4, 16), cut_row=0, measured=np.zeros(16))
-    with Recorder(fit) as rec:
+    with Recorder(fit, command="fit") as rec:
         rec.log_fit_iteration(0, np.zeros((2, 2)), np.zeros(2), ["a", "b"], 0.0, {"a": 0.0, "b": 0.0})
     origins, timelines = _blueprint_origins(sim)
     assert {"surface/m0/height", "surface/m1/height", "surface/m0/mesh", "profile", "spectrum"} <= origins
     assert {"metrics/rms", "metrics/wavelength_mm", "metrics/total_height"} <= origins
     assert timelines == ["lap"]
-    origins, timelines = _blueprint_origins(fit)
+    origins, timelines = _blueprint_origins(fit, "fit")
     assert {"fit/particles", "fit/best_cost", "fit/best"} <= origins and timelines == ["iteration"]
+    assert {"profile", "spectrum"} <= origins  # the best run's evolution against the measured profile
     with pytest.raises(ValueError, match="kind"):
         default_blueprint("sweep")  # type: ignore[arg-type]
 
@@ -316,3 +317,48 @@ def test_telemetry_is_off_in_the_recorder_process(tmp_path: Path) -> None:
     )
     assert verify.returncode == 0
     assert not (tmp_path / "config" / "rerun").exists() and not (tmp_path / "data" / "rerun").exists()
+
+
+def test_one_colour_range_for_the_whole_run(tmp_path: Path) -> None:
+    """The height's depth_range is static: the run's range by default, or the one given."""
+    frames = [np.full((1, 4, 8), v, dtype=np.float32) + np.arange(8, dtype=np.float32) for v in (1.0, 5.0, -2.0)]
+    path = tmp_path / "run.rrd"
+    with Recorder(path) as rec:
+        for lap, h in enumerate(frames):
+            rec.log_surface_frame(lap, h, cut_row=0)
+    assert static_value(path, "surface/height", "DepthImage:depth_range") == [[-2.0, 12.0]]
+    assert rows(path, "surface/height", "DepthImage:depth_range") == []  # none per frame
+    fixed = tmp_path / "fixed.rrd"
+    with Recorder(fixed, height_range=(-10.0, 10.0)) as rec:
+        rec.log_surface_frame(0, frames[0], cut_row=0)
+    assert static_value(fixed, "surface/height", "DepthImage:depth_range") == [[-10.0, 10.0]]
+    with pytest.raises(ValueError, match="height_range"):
+        Recorder(tmp_path / "bad.rrd", height_range=(3.0, 3.0))
+
+
+def test_global_fit_landscape_swarms_and_costs_read_back(tmp_path: Path) -> None:
+    l0, b = np.linspace(0.0, 300.0, 4), np.linspace(0.0, 40.0, 3)
+    costs = np.arange(12, dtype=np.float64).reshape(4, 3) + 1.0
+    costs[3, 2] = np.nan
+    path = tmp_path / "fit.rrd"
+    with Recorder(path, command="fit") as rec:
+        rec.log_landscape(costs, (l0, b), ("L0", "b"))
+        for it in (1, 2):
+            rec.log_swarm_cost(0, it, 5.0 / it)
+        rec.log_swarm(0, 2, np.array([[100.0, 20.0], [200.0, 40.0]]), np.array([1.0, 2.0]), ["L0", "b"])
+        rec.log_best_cost(2, 1.0)
+    image = static_value(path, "fit/map/landscape", "Image:buffer")
+    fmt = static_value(path, "fit/map/landscape", "Image:format")[0]
+    pixels = np.frombuffer(bytes(image[0]), dtype=np.uint8).reshape(fmt["height"], fmt["width"], 3)
+    assert pixels.shape == (3, 4, 3)  # rows: b, columns: L0
+    assert tuple(pixels[0, 0]) == (253, 231, 37)  # lowest cost: viridis yellow
+    assert tuple(pixels[2, 3]) == (128, 128, 128)  # not finite: grey
+    ((it, points),) = rows(path, "fit/map/swarms/swarm0", "Points2D:positions", timeline="iteration")
+    assert it == 2 and np.allclose(points, [[1.0, 1.0], [2.0, 2.0]])  # in grid steps of the landscape
+    assert [(i, v[0]) for i, v in rows(path, "fit/best_cost/swarm0", "Scalars:scalars", timeline="iteration")] == [
+        (1, 5.0), (2, 2.5)]
+    origins, timelines = _blueprint_origins(path, "fit")
+    assert {"fit/map", "fit/best_cost", "profile", "spectrum"} <= origins and timelines == ["iteration"]
+    verify = subprocess.run([sys.executable, "-m", "rerun_cli", "rrd", "verify", str(path)], env=rerun_subprocess_env(),
+                            capture_output=True, text=True, timeout=60)
+    assert verify.returncode == 0, verify.stderr

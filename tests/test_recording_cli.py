@@ -40,7 +40,7 @@ def test_simulate_recording_logs_measured_profiles_beside(lab_dir: Path, tmp_pat
 
 def test_fit_recording_has_iterations_and_best_run(tmp_path: Path) -> None:
     rrd = tmp_path / "fit.rrd"
-    argv = ["fit", "--iters", "6", "--particles", "5", "--nx", "128", "--steps", "20", "--out", str(tmp_path / "f"),
+    argv = ["fit", "--method", "pso", "--iters", "6", "--particles", "5", "--nx", "128", "--steps", "20", "--out", str(tmp_path / "f"),
             "--rrd", str(rrd), "--quiet", "--device", "cpu"]
     assert main(argv) == 0
     fit = json.loads((tmp_path / "f" / "fit.json").read_text())
@@ -50,3 +50,48 @@ def test_fit_recording_has_iterations_and_best_run(tmp_path: Path) -> None:
     assert len(rows(rrd, "fit/particles", "Points2D:positions", timeline="iteration")) == 6
     assert {"/fit/best/L0", "/fit/best/b", "/surface/height", "/profile/measured"} <= entities(rrd)
     assert [lap for lap, _ in rows(rrd, "profile/measured", "LineStrips2D:strips")] == [25]  # start lap 5 + 20
+
+
+def test_each_command_has_its_own_application_id(tmp_path: Path) -> None:
+    from wbwarp.output import is_wbwarp_recording
+
+    rrd = tmp_path / "sim.rrd"
+    assert main(["simulate", "--nx", "64", "--ny", "2", "--steps", "3", "--out", str(tmp_path / "s"), "--rrd", str(rrd),
+                 "--quiet", "--device", "cpu", "--rrd-height-range=-1:1"]) == 0
+    assert [r.application_id for r in rr.chunk.RrdReader(rrd).recordings()] == ["wbwarp-simulate"]
+    assert is_wbwarp_recording(rrd)
+    assert main(["simulate", "--nx", "64", "--ny", "2", "--steps", "3", "--out", str(tmp_path / "t"), "--rrd", str(rrd),
+                 "--quiet", "--device", "cpu", "--overwrite"]) == 0  # its own recording is replaceable
+
+
+def test_the_global_fit_records_its_landscape_swarms_and_best_cost(lab_dir: Path, tmp_path: Path) -> None:
+    d = lab_dir / "2.08ms"
+    rrd = tmp_path / "fit.rrd"
+    argv = ["fit", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--nx", "400",
+            "--coarse", "9x5", "--basins", "2", "--refine-particles", "3", "--refine-iters", "2", "--device", "cpu",
+            "--quiet", "--out", str(tmp_path / "f"), "--rrd", str(rrd)]
+    assert main(argv) == 0
+    fit = json.loads((tmp_path / "f" / "fit.json").read_text())
+    assert [r.application_id for r in rr.chunk.RrdReader(rrd).recordings()] == ["wbwarp-fit"]
+    swarms = len(fit["stages"][1]["swarms"])
+    assert swarms >= 1 and "/fit/map/landscape" in entities(rrd)
+    assert {e for e in entities(rrd) if e.startswith("/fit/map/swarms/")} == {
+        f"/fit/map/swarms/swarm{k}" for k in range(swarms)}
+    best = rows(rrd, "fit/best_cost", "Scalars:scalars", timeline="iteration")
+    assert [it for it, _ in best] == [0, 1, 2] and float(best[-1][1][0]) == fit["best_cost"]
+    assert float(best[0][1][0]) == fit["stages"][0]["best_cost"]  # iteration 0: the landscape's best point
+    assert len(rows(rrd, "fit/best_cost/swarm0", "Scalars:scalars", timeline="iteration")) == 2
+    assert "/profile/measured" in entities(rrd)
+
+
+def test_recordings_of_every_wbwarp_application_id_are_recognised(tmp_path: Path) -> None:
+    from wbwarp.output import is_wbwarp_recording
+
+    for app, ours in (("wbwarp", True), ("wbwarp-landscape", True), ("wbwarpish", False), ("other", False)):
+        rec = rr.RecordingStream(app)
+        stream = rec.binary_stream()
+        rec.log("x", rr.Scalars(1.0))
+        rec.disconnect()
+        path = tmp_path / f"{app}.rrd"
+        path.write_bytes(stream.read(flush=False) or b"")
+        assert is_wbwarp_recording(path) is ours, app

@@ -35,7 +35,7 @@ def headless(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_without_a_display_it_says_how_to_view_elsewhere(
     recording: Path, headless: None, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    status = view.run(argparse.Namespace(file=recording, bind=view.DEFAULT_BIND))
+    status = view.run(argparse.Namespace(file=recording, bind=view.DEFAULT_BIND, web=False, web_port=0))
     err = capsys.readouterr().err
     assert status == 2
     assert err.count("\n") == 1 and err.startswith("wbwarp: no display here")
@@ -72,3 +72,45 @@ def test_viewer_entry_point_is_the_bundled_rerun(recording: Path) -> None:
     )
     installed = importlib.metadata.version("rerun-sdk")  # the viewer is the one the installed SDK bundles
     assert version.returncode == 0 and f"rerun-cli {installed}" in version.stdout, version.stdout
+
+
+@pytest.mark.slow
+def test_web_viewer_serves_the_recording_on_this_machine_only(recording: Path, tmp_path: Path) -> None:
+    """``--web``: Rerun's web viewer answers over HTTP, every socket bound to 127.0.0.1."""
+    import os
+    import signal
+    import socket
+    import time
+    import urllib.request
+
+    import psutil
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    proc = subprocess.Popen([sys.executable, "-m", "wbwarp.cli.main", "view", "--web", "--web-port", str(port),
+                             str(recording)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2) as page:
+                    assert page.status == 200
+                break
+            except OSError:
+                assert time.monotonic() < deadline, "the web viewer did not answer"
+                time.sleep(0.3)
+        tree = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]
+        listening = [c.laddr for p in tree for c in p.net_connections(kind="inet") if c.status == psutil.CONN_LISTEN]
+        assert port in {a.port for a in listening} and {a.ip for a in listening} == {"127.0.0.1"}
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=20)

@@ -37,6 +37,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import secrets
 import shutil
 import signal
@@ -124,14 +125,18 @@ def is_wbwarp_folder(folder: Path) -> bool:
     return any(is_marked_json(Path(folder) / name) for name in RECORD_FILES)
 
 
+_APPLICATION_ID = re.compile(rb"\n([\x06-\x7f])(wbwarp(?:-[a-z-]+)?)")
+"""A protobuf string field holding ``wbwarp`` or ``wbwarp-<command>``, its length byte first."""
+
+
 def is_wbwarp_recording(path: Path) -> bool:
-    """Whether ``path`` is a Rerun recording with application id ``wbwarp``."""
+    """Whether ``path`` is a Rerun recording with application id ``wbwarp`` or ``wbwarp-<command>``."""
     try:
         with Path(path).open("rb") as f:
             head = f.read(4096)
     except OSError:
         return False
-    return head.startswith(b"RRF") and b"\n\x06wbwarp" in head
+    return head.startswith(b"RRF") and any(m.group(1)[0] == len(m.group(2)) for m in _APPLICATION_ID.finditer(head))
 
 
 # -- file writing ------------------------------------------------------------------------

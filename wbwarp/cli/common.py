@@ -91,6 +91,9 @@ def add_recording_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--rrd-mesh", action="store_true", help="also log a (decimated) 3-D mesh of the surface")
     g.add_argument("--rrd-max-cells", type=int, default=1_000_000,
                    help="cap on logged cells per surface frame; larger fields are block-averaged (default 1e6)")
+    g.add_argument("--rrd-height-range", default=None, metavar="LO:HI",
+                   help="colour range of the height field in mm, the same for every lap, e.g. --rrd-height-range=-5:5 "
+                        "(default: the range of all heights of the run, so laps compare)")
 
 
 def output_dir(args: argparse.Namespace, command: str) -> OutputDir:
@@ -120,6 +123,7 @@ def recording_claim(args: argparse.Namespace, dest: OutputDir) -> OutputFile | N
         raise InputError(f"--rrd {args.rrd}: the file name must end in .rrd")
     if getattr(args, "rrd_max_cells", 1) < 1:
         raise InputError(f"--rrd-max-cells {args.rrd_max_cells}: must be >= 1")
+    height_range(args)
     resolved = Path(os.path.realpath(args.rrd))
     if resolved == dest.path:
         raise InputError(f"--rrd {args.rrd}: is the --out folder itself; name a file inside or beside it")
@@ -142,7 +146,22 @@ def open_recorder(args: argparse.Namespace, dx_mm: float, start_lap: int, dest: 
 
     path = dest.inside(args.rrd) if claim is None else args.rrd
     return Recorder(path, max_cells=args.rrd_max_cells, mesh=args.rrd_mesh, dx_mm=dx_mm, start_lap=start_lap,
-                    claim=claim)
+                    claim=claim, command=getattr(args, "command", "simulate"), height_range=height_range(args))
+
+
+def height_range(args: argparse.Namespace) -> tuple[float, float] | None:
+    """``--rrd-height-range LO:HI`` in mm (None without it)."""
+    text = getattr(args, "rrd_height_range", None)
+    if text is None:
+        return None
+    lo, sep, hi = str(text).partition(":")
+    try:
+        low, high = float(lo), float(hi)
+    except ValueError:
+        low = high = float("nan")
+    if not sep or not (np.isfinite(low) and np.isfinite(high) and low < high):
+        raise InputError(f"--rrd-height-range {text}: expected LO:HI in mm with finite LO < HI (e.g. -5:5)")
+    return low, high
 
 
 def default_out(command: str) -> Path:

@@ -178,6 +178,30 @@ def _record_best_run(recorder, problem: Problem, result: FitResult, evaluator: E
     run_with_snapshots(sim, steps, 1, frame)
 
 
+def _record_global(recorder, found: GlobalFit) -> None:
+    """The global fit in the recording: its landscape (2-D fits) as an image, each refinement
+    swarm's best cost per iteration and its last particles on the landscape, and the best
+    cost of all (iteration 0: the landscape's best grid point)."""
+    land = found.landscape
+    if len(land.grid.names) == 2:
+        recorder.log_landscape(land.costs, land.grid.axes, land.grid.names)
+    histories = [fit.cost_history for fit in found.refinements]
+    finite = land.costs[np.isfinite(land.costs)]
+    best = float(finite.min()) if finite.size else float("inf")
+    if np.isfinite(best):
+        recorder.log_best_cost(0, best)
+    for i in range(max((len(h) for h in histories), default=0)):
+        for k, history in enumerate(histories):
+            if i < len(history) and np.isfinite(history[i]):
+                recorder.log_swarm_cost(k, i + 1, history[i])
+                best = min(best, history[i])
+        if np.isfinite(best):
+            recorder.log_best_cost(i + 1, best)
+    for k, fit in enumerate(found.refinements):
+        if fit.cost_history and fit.last_positions is not None:
+            recorder.log_swarm(k, len(fit.cost_history), fit.last_positions, fit.last_costs, list(fit.space.names))
+
+
 def _run_pso(evaluator: Evaluator, space: ParameterSpace, pso_options: dict[str, float], recorder,
              args: argparse.Namespace) -> FitResult:
     from ..fit.pso import IterationRecord, SwarmObjective, run_pso
@@ -279,6 +303,8 @@ def run(args: argparse.Namespace) -> int:
             if settings is not None:
                 found = _run_global(evaluator, space, settings, args)
                 result = found.result
+                if recorder is not None:
+                    _record_global(recorder, found)
             else:
                 result = _run_pso(evaluator, space, pso_options, recorder, args)
             wall = time.perf_counter() - t0

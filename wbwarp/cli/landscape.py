@@ -156,7 +156,9 @@ def _record_rrd(landscape: Landscape) -> bytes:
     """The log10 cost as a Rerun tensor, axes named by the parameters: the recording's bytes."""
     import rerun as rr
 
-    rec = rr.RecordingStream("wbwarp")
+    from ..viz.recorder import application_id
+
+    rec = rr.RecordingStream(application_id("landscape"))
     binary = rec.binary_stream()
     with np.errstate(divide="ignore", invalid="ignore"):
         log_cost = np.log10(np.where(landscape.costs > 0, landscape.costs, np.nan))

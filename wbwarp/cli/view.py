@@ -6,7 +6,8 @@ The viewer's gRPC server listens on ``--bind`` (default ``127.0.0.1``, this mach
 Rerun's own default is every interface), and the path is passed after ``--`` so a file
 named like an option stays a file. On Linux without ``DISPLAY`` or ``WAYLAND_DISPLAY`` (a
 headless GPU box) it prints how to open the file on another machine and exits with
-status 2. A viewer that cannot open (it prints ``Error: ...`` and, in Rerun 0.41, still
+status 2; ``--web`` serves Rerun's web viewer over HTTP instead (on ``--bind``, default
+127.0.0.1, port ``--web-port``), for a browser here or through an SSH tunnel. A viewer that cannot open (it prints ``Error: ...`` and, in Rerun 0.41, still
 exits 0) is reported on one line and gives status 1.
 """
 
@@ -26,6 +27,7 @@ from ..viz import rerun_subprocess_env
 NO_DISPLAY_STATUS = 2
 VIEWER_FAILED_STATUS = 1
 DEFAULT_BIND = "127.0.0.1"
+DEFAULT_WEB_PORT = 9090
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -37,8 +39,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("file", type=Path, metavar="FILE.rrd", help="the recording to open")
     parser.add_argument("--bind", default=DEFAULT_BIND, metavar="ADDRESS",
-                        help=f"address the viewer's server listens on (default {DEFAULT_BIND}: this machine only; "
+                        help=f"address the viewer's servers listen on (default {DEFAULT_BIND}: this machine only; "
                         "0.0.0.0 for every interface)")
+    parser.add_argument("--web", action="store_true",
+                        help="serve Rerun's web viewer over HTTP instead of opening a window (for a machine without "
+                             "a display: open the printed address in a browser, through `ssh -L PORT:127.0.0.1:PORT` "
+                             "from another machine); Ctrl-C stops it")
+    parser.add_argument("--web-port", type=int, default=DEFAULT_WEB_PORT, metavar="PORT",
+                        help=f"port of the web viewer (default {DEFAULT_WEB_PORT}; 0: any free port)")
     parser.set_defaults(func=run)
 
 
@@ -48,6 +56,16 @@ def run(args: argparse.Namespace) -> int:
 
     require("viz", "wbwarp view", ("rerun",))
     path = check_recording(args.file)
+    if args.web:
+        if not 0 <= args.web_port <= 65535:
+            raise InputError(f"--web-port {args.web_port}: must lie in [0, 65535]")
+        print(f"wbwarp view: serving {path} in Rerun's web viewer on {args.bind} (the address follows; "
+              f"Ctrl-C stops it)", file=sys.stderr)
+        status, error = run_viewer(web_viewer_command(path, args.bind, args.web_port))
+        if error is not None:
+            print(f"wbwarp: the web viewer could not serve {path}: {error}", file=sys.stderr)
+            return VIEWER_FAILED_STATUS
+        return status
     if not has_display():
         print(f"wbwarp: {no_display_message(path)}", file=sys.stderr)
         return NO_DISPLAY_STATUS
@@ -93,8 +111,19 @@ def no_display_message(path: Path) -> str:
     remote = shlex.quote(f"{socket.gethostname()}:{path.resolve()}")
     return (
         f"no display here: copy {path} to a machine with a display (scp {remote} .) "
-        f"and run `rerun {shlex.quote(path.name)}` there (pip install rerun-sdk)"
+        f"and run `rerun {shlex.quote(path.name)}` there (pip install rerun-sdk), or serve it from here with "
+        f"`wbwarp view --web {shlex.quote(str(path))}`"
     )
+
+
+def web_viewer_command(path: Path, bind: str = DEFAULT_BIND, port: int = DEFAULT_WEB_PORT) -> list[str]:
+    """The command that serves ``path`` in Rerun's web viewer (HTTP on ``bind:port``, its gRPC
+    proxy on ``bind`` at a free port)."""
+    with socket.socket() as s:
+        s.bind((bind if bind not in ("", "0.0.0.0") else "127.0.0.1", 0))
+        grpc = s.getsockname()[1]
+    return [sys.executable, "-m", "rerun_cli", "--serve-web", "--bind", bind, "--web-viewer-port", str(port),
+            "--port", str(grpc), "--", str(path)]
 
 
 def viewer_command(path: Path, bind: str = DEFAULT_BIND) -> list[str]:

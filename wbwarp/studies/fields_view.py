@@ -94,7 +94,7 @@ def record_fields(ds: Any, w: Window, rrd: Path, cut_row: int | None = None) -> 
     dx = grid_of(ds.attrs)[2]
     row = cut_row - w.y0 if cut_row is not None and w.y0 <= cut_row < w.y1 else (w.y1 - w.y0) // 2
     laps = ds.lap.values
-    with Recorder(rrd, max_cells=max(1, w.cells), dx_mm=dx, start_lap=0) as recorder:
+    with Recorder(rrd, max_cells=max(1, w.cells), dx_mm=dx, start_lap=0, command="report") as recorder:
         for k, lap in enumerate(laps):
             recorder.log_surface_frame(int(lap), field_at(ds, k, w)[None], row)
     return len(laps)

@@ -15,8 +15,12 @@ entity                     content                                     timeline
 ``metrics/<name>[/m<k>]``  Scalars: ``rms``, ``wavelength_mm``,        ``lap``
                            ``total_height``
 ``fit/best_cost``          Scalars                                     ``iteration``
+``fit/best_cost/swarm<k>`` Scalars, refinement swarm k's best cost     ``iteration``
 ``fit/particles``          Points2D in parameter space, coloured       ``iteration``
 ``fit/best/<name>``        Scalars, best value of each parameter       ``iteration``
+``fit/map/landscape``      Image of the global fit's landscape         static
+                           (log10 cost; pixel = grid point)
+``fit/map/swarms/swarm<k>`` Points2D, refinement swarm k on that grid  ``iteration``
 ``notes/<topic>``          TextDocument (+ AnyValues), static          --
 =========================  ==========================================  ===========
 
@@ -42,10 +46,13 @@ METRICS = ("rms", "wavelength_mm", "total_height")
 FIT_BEST_COST = "fit/best_cost"
 FIT_PARTICLES = "fit/particles"
 FIT_BEST = "fit/best"
+FIT_MAP = "fit/map"
+FIT_LANDSCAPE = "fit/map/landscape"
+FIT_SWARMS = "fit/map/swarms"
 
 NOTES = "notes"
 
-Kind = Literal["simulate", "fit"]
+Kind = Literal["simulate", "fit", "global-fit"]
 
 
 def member_path(base: str, k: int, members: int) -> str:
@@ -64,14 +71,16 @@ def default_blueprint(kind: Kind = "simulate", members: int = 1, mesh: bool = Fa
     ``simulate``: surface height (one tab per member; with its 3-D mesh when ``mesh``)
     beside the cut profile with the measurement, the spectrum, one time series per metric
     and the notes; the time panel on ``lap``. ``fit``: the particles in parameter space
-    beside the best-cost curve, the best parameters and the notes; the time panel on
-    ``iteration``.
+    beside the best-cost curve, the best parameters and the notes; ``global-fit``: the
+    landscape with the refinement swarms on it beside every swarm's best cost and the
+    notes. Both fits have a second tab, the best run's cut profile against the measured
+    one and its spectrum (on the ``lap`` timeline); the time panel opens on ``iteration``.
     """
     if kind == "simulate":
         return _simulate_blueprint(members, mesh)
-    if kind == "fit":
-        return _fit_blueprint()
-    raise ValueError(f"kind must be 'simulate' or 'fit', got {kind!r}")
+    if kind in ("fit", "global-fit"):
+        return _fit_blueprint(kind == "global-fit")
+    raise ValueError(f"kind must be 'simulate', 'fit' or 'global-fit', got {kind!r}")
 
 
 def _simulate_blueprint(members: int, mesh: bool) -> rrb.Blueprint:
@@ -98,12 +107,22 @@ def _surface_views(k: int, members: int, mesh: bool) -> rrb.Container | rrb.View
     return rrb.Vertical(height, mesh_view, name=name)
 
 
-def _fit_blueprint() -> rrb.Blueprint:
-    series = rrb.Vertical(
-        rrb.TimeSeriesView(origin=FIT_BEST_COST, name="best cost"),
-        rrb.TimeSeriesView(origin=FIT_BEST, name="best parameters"),
-        rrb.TextDocumentView(origin=NOTES, name="notes"),
-        row_shares=[2, 2, 1],
+def _fit_blueprint(global_fit: bool) -> rrb.Blueprint:
+    if global_fit:
+        search = rrb.Spatial2DView(origin=FIT_MAP, name="landscape and refinement swarms")
+        series = rrb.Vertical(rrb.TimeSeriesView(origin=FIT_BEST_COST, name="best cost (each swarm's)"),
+                              rrb.TextDocumentView(origin=NOTES, name="notes"), row_shares=[3, 2])
+    else:
+        search = rrb.Spatial2DView(origin=FIT_PARTICLES, name="particles (colour: cost)")
+        series = rrb.Vertical(
+            rrb.TimeSeriesView(origin=FIT_BEST_COST, name="best cost"),
+            rrb.TimeSeriesView(origin=FIT_BEST, name="best parameters"),
+            rrb.TextDocumentView(origin=NOTES, name="notes"),
+            row_shares=[2, 2, 1],
+        )
+    best_run = rrb.Vertical(
+        rrb.Spatial2DView(origin="profile", name="best run: cut profile against the measured (mm)"),
+        rrb.Spatial2DView(origin="spectrum", name="best run: spectrum |FFT|·dx (mm·m) vs wavelength (mm)"),
+        name="best run (timeline lap)",
     )
-    particles = rrb.Spatial2DView(origin=FIT_PARTICLES, name="particles (colour: cost)")
-    return rrb.Blueprint(rrb.Horizontal(particles, series), rrb.TimePanel(timeline=ITERATION))
+    return rrb.Blueprint(rrb.Horizontal(rrb.Tabs(search, best_run), series), rrb.TimePanel(timeline=ITERATION))

@@ -5,7 +5,14 @@ Entity paths and timelines are listed in :mod:`wbwarp.viz.blueprint`. Units: len
 heights in mm, laps and iterations as integer sequences.
 
 * Heights are stored as ``float32`` DepthImages with ``meter = 1000`` (depth units per
-  metre, i.e. mm) and a per-frame ``depth_range`` (min, max) for the colour map.
+  metre, i.e. mm). Their colour range (``depth_range``) is one for the whole run, so laps
+  compare: ``height_range`` when given (``--rrd-height-range``), else the range of every
+  height logged, written as a static component when the recording closes.
+* Each command writes under its own application id (:func:`application_id`:
+  ``wbwarp-simulate``, ``wbwarp-fit``, ...), so the viewer keeps their layouts apart.
+* The global fit (``wbwarp fit``'s default) logs its landscape as an image in grid-step
+  coordinates (:meth:`Recorder.log_landscape`), each refinement swarm's particles on top of
+  it (:meth:`Recorder.log_swarm`) and each swarm's best cost per iteration.
 * A member's field of ``ny * nx > max_cells`` cells is block-averaged by one integer
   factor on both axes (rule in :mod:`wbwarp.viz.mesh`); ``notes/downsampling`` says the
   factor (text, and ``block_factor`` / ``full_shape`` / ``logged_shape`` values).
@@ -34,7 +41,9 @@ from ..output import OutputError, OutputFile, say, write_bytes_atomic
 from .blueprint import (
     FIT_BEST,
     FIT_BEST_COST,
+    FIT_LANDSCAPE,
     FIT_PARTICLES,
+    FIT_SWARMS,
     ITERATION,
     LAP,
     NOTES,
@@ -49,8 +58,13 @@ from .blueprint import (
 )
 from .mesh import block_factor, block_mean, surface_mesh
 
-APPLICATION_ID = "wbwarp"
+APPLICATION_PREFIX = "wbwarp"
 MM_PER_METRE = 1000.0
+
+
+def application_id(command: str) -> str:
+    """The Rerun application id of a command's recordings: ``wbwarp-<command>``."""
+    return f"{APPLICATION_PREFIX}-{command}"
 
 # Anchors of matplotlib's viridis colour map (dark purple -> yellow), 8-bit RGB.
 _VIRIDIS = np.array(
@@ -98,6 +112,11 @@ class Recorder:
     start_lap:
         Laps given to the log methods count from the start of this run; the ``lap``
         timeline shows ``start_lap + lap`` (a run resumed at lap 500 passes 500).
+    command:
+        The wbwarp command recording (its application id, :func:`application_id`).
+    height_range:
+        (low, high) mm of the height colour map for every frame; None: the range of all
+        heights logged in the run.
     profile_exaggeration:
         Vertical exaggeration of the profile and spectrum views (display only).
     """
@@ -113,11 +132,15 @@ class Recorder:
         start_lap: int = 0,
         profile_exaggeration: float = 50.0,
         claim: OutputFile | None = None,
+        command: str = "simulate",
+        height_range: tuple[float, float] | None = None,
     ) -> None:
         if max_cells < 1 or mesh_max_cells < 4:
             raise ValueError(f"need max_cells >= 1 and mesh_max_cells >= 4, got {max_cells}, {mesh_max_cells}")
         if not dx_mm > 0 or not profile_exaggeration > 0:
             raise ValueError(f"dx_mm and profile_exaggeration must be > 0, got {dx_mm}, {profile_exaggeration}")
+        if height_range is not None and not (np.isfinite(height_range).all() and height_range[0] < height_range[1]):
+            raise ValueError(f"height_range must be finite (low, high) with low < high, got {height_range}")
         self.path = Path(path)
         self.max_cells = max_cells
         self.mesh = mesh
@@ -127,10 +150,15 @@ class Recorder:
         self.profile_exaggeration = float(profile_exaggeration)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._claim = claim
-        self._stream = rr.RecordingStream(APPLICATION_ID)
+        self.height_range = None if height_range is None else (float(height_range[0]), float(height_range[1]))
+        self._seen_range = [np.inf, -np.inf]
+        self._height_paths: set[str] = set()
+        self._landscape: tuple[tuple[str, ...], tuple[np.ndarray, ...]] | None = None
+        self._stream = rr.RecordingStream(application_id(command))
         self._binary = self._stream.binary_stream()
         self._stream.send_recording_name(self.path.stem)
         self._blueprint_sent = False
+        self._kind: Kind | None = None
         self._static_done: set[str] = set()
         self._downsampling: tuple[int, int, int] | None = None
         self._closed = False
@@ -161,6 +189,7 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
+        self._log_height_range()
         self._stream.disconnect()
         data = self._binary.read(flush=False) or b""
         if self._claim is not None:
@@ -182,6 +211,10 @@ class Recorder:
         heights = _check_heights(heights, cut_row)
         members, ny, nx = heights.shape
         self._begin("simulate", members)
+        if self._kind != "simulate" and f"{NOTES}/best_run" not in self._static_done:
+            self._static_done.add(f"{NOTES}/best_run")
+            self._note("best_run", "The best run's evolution (tab 'best run') is on the lap timeline: pick `lap` in "
+                       "the time panel to play its cut profile against the measured one.")
         self._stream.set_time(LAP, sequence=self.start_lap + lap)
         f = block_factor(ny, nx, self.max_cells)
         self._note_downsampling(ny, nx, f)
@@ -198,8 +231,12 @@ class Recorder:
 
     def _log_member(self, k: int, members: int, field: np.ndarray, cut_row: int, f: int) -> None:
         image = np.ascontiguousarray(field if f == 1 else block_mean(field, f), dtype=np.float32)
-        depth = rr.DepthImage(image, meter=MM_PER_METRE, depth_range=_value_range(image), colormap="viridis")
-        self._stream.log(surface_path("height", k, members), depth)
+        path = surface_path("height", k, members)
+        if np.isfinite(image).any():
+            self._seen_range = [min(self._seen_range[0], float(np.nanmin(image))),
+                                max(self._seen_range[1], float(np.nanmax(image)))]
+        self._height_paths.add(path)
+        self._stream.log(path, rr.DepthImage(image, meter=MM_PER_METRE, colormap="viridis"))
         if self.mesh:
             self._log_mesh(surface_path("mesh", k, members), field)
         profile = field[cut_row].astype(np.float64)
@@ -304,7 +341,92 @@ class Recorder:
         )
         self._note("fit_axes", text, parameters=list(names))
 
+    # -- global fit -----------------------------------------------------------------
+
+    def log_landscape(self, costs: np.ndarray, axes: tuple[np.ndarray, np.ndarray], names: tuple[str, str]) -> None:
+        """Log a 2-D landscape: ``costs`` (len(axes[0]), len(axes[1])) on the regular grids
+        ``axes`` of parameters ``names``, as an image (x: ``names[0]``, y: ``names[1]``, one
+        pixel a grid point, colour log10 cost: yellow lowest, grey not finite), static.
+
+        The map's coordinates are grid steps (pixel centres at 0, 1, ...); :meth:`log_swarm`
+        draws particles on the same grid, and ``notes/landscape`` gives the axes' values.
+        """
+        costs = np.asarray(costs, dtype=np.float64)
+        axes = tuple(np.asarray(a, dtype=np.float64) for a in axes)
+        if len(names) != 2 or costs.shape != tuple(a.size for a in axes) or min(costs.shape) < 2:
+            raise ValueError(f"need costs (n1, n2) with n1, n2 >= 2 on two axes, got {costs.shape} and "
+                             f"{[a.size for a in axes]}")
+        self._begin("global-fit", 1)
+        self._landscape = (tuple(names), axes)
+        finite = np.isfinite(costs) & (costs > 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            level = np.where(finite, np.log10(np.where(finite, costs, 1.0)), np.nan)
+        colours = np.tile(_NOT_FINITE_COLOUR, (costs.size, 1))
+        if finite.any():
+            colours[finite.ravel()] = viridis(1.0 - _unit_interval(level[finite]))
+        image = colours.reshape(*costs.shape, 3).transpose(1, 0, 2)  # rows: names[1], columns: names[0]
+        self._stream.log(FIT_LANDSCAPE, rr.Transform3D(translation=[-0.5, -0.5, 0.0]),
+                         rr.Image(np.ascontiguousarray(image), color_model="RGB"), static=True)
+        lines = [f"{n}: {a[0]:g} .. {a[-1]:g}, {a.size} values, step {(a[-1] - a[0]) / (a.size - 1):g}"
+                 for n, a in zip(names, axes)]
+        text = ("fit/map: the landscape, x = grid step of " + names[0] + ", y = grid step of " + names[1]
+                + " (value = lo + step x index); colour = log10 cost, yellow lowest, grey not finite. "
+                "Refinement swarms are drawn on it.\n" + "\n".join(lines))
+        self._note("landscape", text, names=list(names), lo=[float(a[0]) for a in axes],
+                   hi=[float(a[-1]) for a in axes], count=[int(a.size) for a in axes])
+
+    def log_swarm(self, swarm: int, iteration: int, positions: np.ndarray, costs: np.ndarray, names: list[str]) -> None:
+        """Log refinement swarm ``swarm``'s particles at ``iteration``: positions (n, d) in the
+        parameters ``names``, costs (n,); drawn on the landscape's grid when one was logged
+        (at its two parameters), else at the first two parameters."""
+        positions = np.asarray(positions, dtype=np.float64)
+        costs = np.asarray(costs, dtype=np.float64)
+        if positions.ndim != 2 or positions.shape[1] != len(names) or costs.shape != (positions.shape[0],):
+            raise ValueError(f"need positions (n, {len(names)}) and costs (n,), got {positions.shape} and "
+                             f"{costs.shape}")
+        self._begin("global-fit", 1)
+        self._stream.set_time(ITERATION, sequence=iteration)
+        xy = self._map_xy(positions, list(names))
+        shown = np.isfinite(xy).all(axis=1)
+        colour = _MEMBER_COLOURS[swarm % len(_MEMBER_COLOURS)]
+        self._stream.log(f"{FIT_SWARMS}/swarm{swarm}", rr.Points2D(xy[shown], colors=[colour], radii=[0.4],
+                                                                   labels=[f"swarm {swarm}"] * int(shown.sum())))
+
+    def log_swarm_cost(self, swarm: int, iteration: int, best_cost: float) -> None:
+        """Log refinement swarm ``swarm``'s best cost so far at ``iteration`` (``fit/best_cost/swarm<k>``)."""
+        self._begin("global-fit", 1)
+        self._stream.set_time(ITERATION, sequence=iteration)
+        colour = _MEMBER_COLOURS[swarm % len(_MEMBER_COLOURS)]
+        self._log_scalar(f"{FIT_BEST_COST}/swarm{swarm}", float(best_cost), colour, f"swarm {swarm}")
+
+    def log_best_cost(self, iteration: int, best_cost: float) -> None:
+        """Log the fit's overall best cost at ``iteration`` (``fit/best_cost``)."""
+        self._check_open()
+        self._stream.set_time(ITERATION, sequence=iteration)
+        self._stream.log(FIT_BEST_COST, rr.Scalars(float(best_cost)))
+
+    def _map_xy(self, positions: np.ndarray, names: list[str]) -> np.ndarray:
+        """The first two parameters of ``positions`` in the landscape's grid steps (raw without one)."""
+        if self._landscape is None or len(names) < 2:
+            return positions[:, :2] if len(names) >= 2 else np.column_stack([positions[:, 0], np.zeros(len(positions))])
+        grid_names, axes = self._landscape
+        out = []
+        for name, axis in zip(grid_names, axes):
+            step = (axis[-1] - axis[0]) / (axis.size - 1)
+            out.append((positions[:, names.index(name)] - axis[0]) / step)
+        return np.column_stack(out)
+
     # -- shared ---------------------------------------------------------------------
+
+    def _log_height_range(self) -> None:
+        """One colour range for every height frame of the run (static: it holds for all laps)."""
+        lo_hi = self.height_range or (tuple(self._seen_range) if self._seen_range[0] <= self._seen_range[1] else None)
+        if lo_hi is None:
+            return
+        lo, hi = lo_hi
+        for path in sorted(self._height_paths):
+            self._stream.log(path, rr.DepthImage.from_fields(depth_range=(lo, hi if hi > lo else lo + 1.0)),
+                             static=True)
 
     def _begin(self, kind: Kind, members: int) -> None:
         """Refuse a closed recorder; send the default blueprint on the first frame."""
@@ -312,6 +434,7 @@ class Recorder:
         if self._blueprint_sent:
             return
         self._blueprint_sent = True
+        self._kind = kind
         self._stream.send_blueprint(default_blueprint(kind, members, self.mesh))
         if kind == "simulate":
             self._note_display()
@@ -340,7 +463,8 @@ class Recorder:
             self._stream.log(path, archetype, static=True)
 
     def _note(self, topic: str, text: str, **values: object) -> None:
-        self._stream.log(f"{NOTES}/{topic}", rr.TextDocument(text), rr.AnyValues(**values), static=True)
+        extra = [rr.AnyValues(**values)] if values else []
+        self._stream.log(f"{NOTES}/{topic}", rr.TextDocument(text), *extra, static=True)
 
 
 # -- colours and ranges ----------------------------------------------------------------
@@ -365,12 +489,6 @@ def _unit_interval(values: np.ndarray) -> np.ndarray:
     """Map values linearly onto [0, 1] (all zeros when they are all equal)."""
     lo, hi = float(values.min()), float(values.max())
     return (values - lo) / (hi - lo) if hi > lo else np.zeros_like(values, dtype=np.float64)
-
-
-def _value_range(image: np.ndarray) -> tuple[float, float]:
-    """(min, max) of an image for its colour map, widened to 1 mm when it is flat."""
-    lo, hi = float(image.min()), float(image.max())
-    return (lo, hi) if hi > lo else (lo, lo + 1.0)
 
 
 def _check_heights(heights: np.ndarray, cut_row: int) -> np.ndarray:
