@@ -7,12 +7,20 @@ two-sided, all ``nx`` bins in numpy.fft.fft order (bin ``k`` has wavelength
 ``nx * dx_mm / k`` mm, and ``S[k] == S[nx - k]`` for a real profile).
 
 Planning: :class:`SpectrumPlanner` keeps one real-to-complex FFTW plan per
-``(n_rows, nx, dtype)`` and reuses it, so a batch of M profiles is one FFTW call.
-Plans are made with ``FFTW_ESTIMATE``. ``FFTW_MEASURE`` runs several times faster
-(nx = 4450: about 0.25 ms against 1 ms for 10 rows) but chooses its algorithm by timing
-candidates, so two processes can pick different plans and round differently: the same
-fit would then give different bits from run to run, which wbwarp does not accept.
-ESTIMATE chooses by a fixed heuristic, so the same inputs give the same bits.
+``(n_rows, nx, dtype)`` on SIMD-aligned buffers and reuses it, so a batch of M profiles
+is one FFTW call. Plans are made with ``FFTW_ESTIMATE``: it chooses by a fixed
+heuristic, so the same inputs give the same bits in every process. ``FFTW_MEASURE``
+chooses by timing candidates, so two processes can pick different plans and round
+differently (the same fit would give different bits from run to run, which wbwarp does
+not accept without saved wisdom). Measured (``benchmarks/fft_planners.py``, float64,
+one thread, 2 shared cores; ``benchmarks/fft_cpu.txt``): at the lab's nx = 4450 =
+2 x 5^2 x 89 no plan beats numpy's pocketfft. 10 rows: numpy 1.29 ms, ESTIMATE 2.01 ms,
+MEASURE 1.28 ms; 1024 rows: 137, 194 and 144 ms. The prime factor 89 has no FFTW
+codelet, so FFTW's best plan does the same generic work pocketfft does, and MEASURE's
+0.4 s of planning per shape and process buys parity at most; a second thread only adds
+contention on this machine. pyFFTW stays for its batched plan and as the design asks,
+at ESTIMATE for the bits; the studies whose bits must not depend on the batch use
+:data:`DETERMINISTIC` (numpy) anyway.
 Wisdom
 stays in FFTW's process-wide store across plans; :meth:`SpectrumPlanner.export_wisdom`
 and :meth:`SpectrumPlanner.import_wisdom` move it in and out.
