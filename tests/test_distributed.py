@@ -274,8 +274,10 @@ def _wait_for_a_row(rows: Path, sweep: subprocess.Popen) -> None:
         time.sleep(0.05)
 
 
-KILL_ARGV = ["sweep", "--nx", "1000", "--ny", "8", "--steps", "300", "--device", "cpu", "--quiet",
-             "--vary", "L0=10:40:8", "--vary", "b=2:6:3", "--chunk", "2"]
+KILL_ARGV = ["sweep", "--nx", "1000", "--ny", "8", "--steps", "600", "--device", "cpu", "--quiet",
+             "--vary", "L0=10:40:20", "--vary", "b=2:6:4", "--chunk", "2"]
+"""80 members in 40 chunks: enough that the workers are still busy when the first row is in,
+even when the client is slowed by a loaded machine."""
 
 
 @pytest.mark.slow
@@ -323,7 +325,7 @@ def test_every_worker_killed_is_one_line_and_exit_2_then_resume_gives_the_serial
                                                      "lost"), err[-3000:]
         assert "--resume" in said[0] and "Traceback" not in err
         kept = rows.read_text().count("\n") - 1
-        assert 1 <= kept < 24
+        assert 1 <= kept < 80
         procs.append(_add_worker(address, "c", tmp_path))
         _wait_for_workers(address, 1, timeout_s=60)
         assert main([*KILL_ARGV, "--out", str(tmp_path / "dask"), "--scheduler", address, "--resume"]) == 0
