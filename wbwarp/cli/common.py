@@ -81,7 +81,9 @@ def add_output_options(p: argparse.ArgumentParser, command: str) -> None:
     g.add_argument("--out", type=Path, default=None,
                    help=f"output folder (default wbwarp-out/{command}-<date>-<time>); must not exist or be empty")
     g.add_argument("--overwrite", action="store_true", help="replace an existing --out folder (or --rrd file) that wbwarp wrote")
-    g.add_argument("--quiet", action="store_true", help="no progress bar")
+    g.add_argument("--quiet", action="store_true",
+                   help="no progress (a bar on a terminal, a line every 30 s in a log); the final line, the result, "
+                        "is still printed on stdout")
 
 
 def add_recording_options(p: argparse.ArgumentParser) -> None:
@@ -90,6 +92,9 @@ def add_recording_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--rrd-mesh", action="store_true", help="also log a (decimated) 3-D mesh of the surface")
     g.add_argument("--rrd-max-cells", type=int, default=1_000_000,
                    help="cap on logged cells per surface frame; larger fields are block-averaged (default 1e6)")
+    g.add_argument("--rrd-height-range", default=None, metavar="LO:HI",
+                   help="colour range of the height field in mm, the same for every lap, e.g. --rrd-height-range=-5:5 "
+                        "(default: the range of all heights of the run, so laps compare)")
 
 
 def output_dir(args: argparse.Namespace, command: str) -> OutputDir:
@@ -112,10 +117,14 @@ def recording_claim(args: argparse.Namespace, dest: OutputDir) -> OutputFile | N
     """
     if args.rrd is None:
         return None
+    from ..extras import require
+
+    require("viz", "--rrd", ("rerun",))
     if args.rrd.suffix != ".rrd":
         raise InputError(f"--rrd {args.rrd}: the file name must end in .rrd")
     if getattr(args, "rrd_max_cells", 1) < 1:
         raise InputError(f"--rrd-max-cells {args.rrd_max_cells}: must be >= 1")
+    height_range(args)
     resolved = Path(os.path.realpath(args.rrd))
     if resolved == dest.path:
         raise InputError(f"--rrd {args.rrd}: is the --out folder itself; name a file inside or beside it")
@@ -138,7 +147,22 @@ def open_recorder(args: argparse.Namespace, dx_mm: float, start_lap: int, dest: 
 
     path = dest.inside(args.rrd) if claim is None else args.rrd
     return Recorder(path, max_cells=args.rrd_max_cells, mesh=args.rrd_mesh, dx_mm=dx_mm, start_lap=start_lap,
-                    claim=claim)
+                    claim=claim, command=getattr(args, "command", "simulate"), height_range=height_range(args))
+
+
+def height_range(args: argparse.Namespace) -> tuple[float, float] | None:
+    """``--rrd-height-range LO:HI`` in mm (None without it)."""
+    text = getattr(args, "rrd_height_range", None)
+    if text is None:
+        return None
+    lo, sep, hi = str(text).partition(":")
+    try:
+        low, high = float(lo), float(hi)
+    except ValueError:
+        low = high = float("nan")
+    if not sep or not (np.isfinite(low) and np.isfinite(high) and low < high):
+        raise InputError(f"--rrd-height-range {text}: expected LO:HI in mm with finite LO < HI (e.g. -5:5)")
+    return low, high
 
 
 def default_out(command: str) -> Path:
@@ -270,14 +294,25 @@ def options_from_args(args: argparse.Namespace) -> ModelOptions:
     return ModelOptions(scheme=args.scheme, landing=args.landing, backward=args.backward, dtype=args.dtype)
 
 
-def versions() -> dict[str, str]:
-    """Versions of wbwarp and of the packages that shape its numbers."""
+#: Packages whose versions every record names.
+RECORDED_PACKAGES = ("wbwarp", "warp-lang", "numpy", "pyfftw", "pyswarms", "rerun-sdk")
+#: Packages a record names when the run used a Dask cluster (dask-cuda only where installed).
+CLUSTER_PACKAGES = ("dask", "distributed", "dask-cuda")
+#: Packages a record names when the run wrote a fields store.
+FIELDS_PACKAGES = ("zarr", "xarray", "numcodecs")
+
+
+def versions(cluster: bool = False, fields: bool = False) -> dict[str, str]:
+    """Versions of wbwarp and of the packages that shape its numbers, with those of Dask
+    (``cluster``: the run used ``--scheduler``) and of Zarr and xarray (``fields``)."""
     out = {"python": platform.python_version()}
-    for dist in ("wbwarp", "warp-lang", "numpy", "pyfftw", "pyswarms", "rerun-sdk"):
+    optional = (*(CLUSTER_PACKAGES if cluster else ()), *(FIELDS_PACKAGES if fields else ()))
+    for dist in (*RECORDED_PACKAGES, *optional):
         try:
             out[dist] = importlib.metadata.version(dist)
         except importlib.metadata.PackageNotFoundError:
-            out[dist] = "not installed"
+            if dist not in optional:
+                out[dist] = "not installed"
     return out
 
 

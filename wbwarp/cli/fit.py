@@ -37,12 +37,12 @@ from .score import (
 if TYPE_CHECKING:
     from ..fit.evaluator import Evaluator
     from ..fit.problem import Problem
-    from ..fit.strategy import GlobalSettings
+    from ..fit.strategy import GlobalFit, GlobalSettings
     from ..studies.fitting import FitOutcome, FitSetup
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("fit", help="fit L0, b (and optionally D, Q) by batched particle swarm optimisation",
+    p = sub.add_parser("fit", help="fit L0, b (and optionally D, Q, c) to measured profiles, each swarm one batched simulation",
                        description="Fit the model to measured profiles with PSO, the whole swarm as one batched "
                        "simulation. Without --initial/--target: a synthetic self-check with known parameters.")
     common.add_surface_options(p, "measured initial profile (the lap --start-lap surface)")
@@ -200,6 +200,30 @@ def _record_best_run(recorder, problem: Problem, best: dict[str, float], evaluat
     run_with_snapshots(sim, steps, 1, frame)
 
 
+def _record_global(recorder, found: GlobalFit) -> None:
+    """The global fit in the recording: its landscape (2-D fits) as an image, each refinement
+    swarm's best cost per iteration and its last particles on the landscape, and the best
+    cost of all (iteration 0: the landscape's best grid point)."""
+    land = found.landscape
+    if len(land.grid.names) == 2:
+        recorder.log_landscape(land.costs, land.grid.axes, land.grid.names)
+    histories = [fit.cost_history for fit in found.refinements]
+    finite = land.costs[np.isfinite(land.costs)]
+    best = float(finite.min()) if finite.size else float("inf")
+    if np.isfinite(best):
+        recorder.log_best_cost(0, best)
+    for i in range(max((len(h) for h in histories), default=0)):
+        for k, history in enumerate(histories):
+            if i < len(history) and np.isfinite(history[i]):
+                recorder.log_swarm_cost(k, i + 1, history[i])
+                best = min(best, history[i])
+        if np.isfinite(best):
+            recorder.log_best_cost(i + 1, best)
+    for k, fit in enumerate(found.refinements):
+        if fit.cost_history and fit.last_positions is not None:
+            recorder.log_swarm(k, len(fit.cost_history), fit.last_positions, fit.last_costs, list(fit.space.names))
+
+
 def _progress(setup: FitSetup, recorder, args: argparse.Namespace):
     """``(on_progress, on_iteration)`` for the driver: one bar over every stage's runs, and the recording's swarm."""
     budget = setup.budget()
@@ -287,6 +311,9 @@ def _done_lines(setup: FitSetup, outcome: FitOutcome, shown: str, rrd: str | Non
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..extras import require
+
+    require("viz", "wbwarp fit (its figures)", ("matplotlib",))
     from ..studies.fitting import run_fit
 
     setup, synthetic = _setup(args)
@@ -299,6 +326,8 @@ def run(args: argparse.Namespace) -> int:
                 dest.record(FitRecord.FILE, _record(outcome, args, synthetic).to_dict())
 
             outcome = run_fit(setup, *_progress(setup, recorder, args), on_search=keep)
+            if recorder is not None and outcome.found is not None and not interrupts.requested():
+                _record_global(recorder, outcome.found)
             dest.record(FitRecord.FILE, _record(outcome, args, synthetic).to_dict())
             try:
                 if outcome.fitted and not interrupts.requested():

@@ -1,7 +1,8 @@
 """``wbwarp landscape``: the fitting cost over a grid of two parameters, its basins and confidence region.
 
 Writes ``landscape.npy`` (costs, shape (count of the first parameter, count of the
-second)), ``basins.csv`` (the distinct local minima, best first), ``landscape.png``
+second)), the same costs as ``landscape.nc`` (a netCDF dataset with the parameters as
+coordinates, with units: ``xarray.open_dataset`` reads it), ``basins.csv`` (the distinct local minima, best first), ``landscape.png``
 (log-colour heatmap with the best point and the thesis's points marked),
 ``landscape.json`` (axes, best, basins, the ranges within ``--margin`` of the best,
 the thesis points' costs, device, wall time) and, with ``--rrd``, a Rerun recording of
@@ -26,13 +27,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .. import interrupts
+from .. import __version__, interrupts
 from ..defaults import LANDSCAPE_MEMBERS, batch_members, default_bounds
-from ..errors import InputError, excerpt
+from ..errors import ClusterError, InputError, excerpt
 from ..memory import check_host_memory
 from ..params import PARAM_NAMES, ModelParams
+from ..records import SCHEMA_VERSION, invocation
 from . import common
-from .scheduler import add_scheduler_option
+from .scheduler import add_scheduler_option, cluster, cluster_address
 from .score import add_replica_options, add_target_options, build_problem
 
 if TYPE_CHECKING:
@@ -163,11 +165,39 @@ def _write_basins(path: Path, landscape: Landscape, count: int, separation: int)
     return rows
 
 
+def write_netcdf(path: Path, landscape: Landscape, objective: str) -> None:
+    """The costs as a netCDF (3) dataset: ``cost (NAME1, NAME2)`` on coordinates named by the
+    parameters, with units; ``xarray.open_dataset(path)`` reads it (no xarray needed to write)."""
+    from scipy.io import netcdf_file
+
+    from ..params import PARAM_UNITS
+
+    with netcdf_file(path, "w", version=2) as nc:
+        nc.Conventions = "CF-1.10"
+        nc.title = "wbwarp landscape: fitting cost over two parameters"
+        nc.source = f"wbwarp {__version__}"
+        for name, values in zip(landscape.grid.names, landscape.grid.axes):
+            nc.createDimension(name, values.size)
+            axis = nc.createVariable(name, "d", (name,))
+            axis[:] = values
+            axis.units = PARAM_UNITS[name]
+            axis.long_name = f"model parameter {name}"
+        for name, value in landscape.grid.fixed.items():
+            setattr(nc, f"fixed_{name}", float(value))
+        cost = nc.createVariable("cost", "d", tuple(landscape.grid.names))
+        cost[:] = landscape.costs
+        cost.units = "1"
+        cost.long_name = f"fitting cost ({objective}); NaN where not evaluated"
+        cost.missing_value = np.nan
+
+
 def _record_rrd(landscape: Landscape) -> bytes:
     """The log10 cost as a Rerun tensor, axes named by the parameters: the recording's bytes."""
     import rerun as rr
 
-    rec = rr.RecordingStream("wbwarp")
+    from ..viz.recorder import application_id
+
+    rec = rr.RecordingStream(application_id("landscape"))
     binary = rec.binary_stream()
     with np.errstate(divide="ignore", invalid="ignore"):
         log_cost = np.log10(np.where(landscape.costs > 0, landscape.costs, np.nan))
@@ -195,9 +225,9 @@ def _region(problem, evaluator: Evaluator, landscape: Landscape, basins: list[di
             "expected_cost": best.expected.as_dict(), "candidates_scored": [c.as_dict() for c in candidates]}
 
 
-def _on_cluster(address: str, problem, grid: LandscapeGrid, chunk: int, device: str, progress) -> Landscape:
-    """The landscape's chunks as Dask tasks (the same chunks as here, so the same costs);
-    Ctrl-C keeps every chunk finished, as :func:`compute_landscape` does."""
+def _on_cluster(client, problem, grid: LandscapeGrid, chunk: int, device: str, progress) -> tuple[Landscape, dict]:
+    """The landscape's chunks as Dask tasks (the same chunks as here, so the same costs), and
+    the workers seen and lost; Ctrl-C keeps every chunk finished, as :func:`compute_landscape` does."""
     from .. import distributed
     from ..fit.landscape import Landscape
     from ..studies import tasks
@@ -210,18 +240,20 @@ def _on_cluster(address: str, problem, grid: LandscapeGrid, chunk: int, device: 
         progress.update(members.size)
 
     interrupted = False
-    with distributed.connect(address) as client:
-        workers = distributed.worker_count(client)
-        progress.set_description(f"landscape on {workers} Dask worker{'s' if workers > 1 else ''}")
-        try:
-            distributed.map_unordered(client, tasks.landscape_chunk, (problem, grid, chunk, device),
-                                      range(grid.chunk_count(chunk)), arrived)
-        except KeyboardInterrupt:
-            interrupted = True
-    return Landscape(grid, flat.reshape(grid.shape), interrupted)
+    watch = distributed.WorkerWatch(client)
+    progress.set_description(f"landscape on {watch.started} Dask worker{'s' if watch.started != 1 else ''}")
+    try:
+        distributed.map_unordered(client, tasks.landscape_chunk, (problem, grid, chunk, device),
+                                  range(grid.chunk_count(chunk)), arrived, watch)
+    except KeyboardInterrupt:
+        interrupted = True
+    return Landscape(grid, flat.reshape(grid.shape), interrupted), watch.as_dict()
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..extras import require
+
+    require("viz", "wbwarp landscape (its figures)", ("matplotlib",))
     from ..device import device_description, resolve_device
     from ..fit.evaluator import Evaluator
     from ..fit.strategy import CHUNK
@@ -229,6 +261,7 @@ def run(args: argparse.Namespace) -> int:
     from ..output import write_bytes_atomic, written_whole
     from ..progress import bar
 
+    address = cluster_address(args)  # checked first, and the cluster reached below before any folder is made
     if not args.target or args.initial is None:
         raise InputError("--initial FILE and --target FILE@LAP are required")
     if args.basins < 1 or args.separation < 0 or not (0 < args.margin < 1):
@@ -244,56 +277,67 @@ def run(args: argparse.Namespace) -> int:
     common.check_run_size(args, problem.grid, min(chunk, grid.members))
     common.check_laps_time(args, problem.grid, grid.members, problem.steps, "--x/--y")
     evaluator = Evaluator(problem, device=args.device)
-    dest = common.output_dir(args, "landscape")
-    rrd_claim = common.recording_claim(args, dest)
-    with dest as tmp:
-        progress = bar(grid.members, "landscape", "point", quiet=args.quiet)
-        if args.scheduler is None:
-            landscape = compute_landscape(evaluator, grid, chunk, 0, lambda _k, m: progress.update(m.size))
-        else:
-            landscape = _on_cluster(args.scheduler, problem, grid, chunk, args.device, progress)
-        progress.close()
-        np.save(tmp / "landscape.npy", landscape.costs)
-        basins = _write_basins(tmp / "basins.csv", landscape, args.basins, args.separation)
-        thesis: list[dict] = []
-        noisy = not evaluator.replicas.plain
-        stat_region = None
+    workers = None
+    with cluster(address) as client:
+        dest = common.output_dir(args, "landscape")
+        rrd_claim = common.recording_claim(args, dest)
+        with dest as tmp:
+            progress = bar(grid.members, "landscape", "point", quiet=args.quiet)
+            if client is None:
+                landscape = compute_landscape(evaluator, grid, chunk, 0, lambda _k, m: progress.update(m.size))
+            else:
+                try:
+                    landscape, workers = _on_cluster(client, problem, grid, chunk, args.device, progress)
+                except ClusterError as exc:
+                    progress.close()
+                    raise ClusterError(f"--scheduler {address}: {exc}; the landscape was not written (it has no "
+                                       "--resume): run the command again on a working cluster, or without "
+                                       "--scheduler") from None
+            progress.close()
+            np.save(tmp / "landscape.npy", landscape.costs)
+            write_netcdf(tmp / "landscape.nc", landscape, args.objective)
+            basins = _write_basins(tmp / "basins.csv", landscape, args.basins, args.separation)
+            thesis: list[dict] = []
+            noisy = not evaluator.replicas.plain
+            stat_region = None
 
-        def record() -> dict:
-            return {
-                "command": "landscape", "interrupted": landscape.interrupted,
-                "axes": {n: {"lo": float(a[0]), "hi": float(a[-1]), "count": int(a.size)}
-                         for n, a in zip(grid.names, grid.axes)},
-                "fixed": grid.fixed, "evaluations": landscape.evaluations, "members": grid.members, "chunk": chunk,
-                "chunks": chunks, "basins": basins,
-                "confidence_region": landscape.confidence_region(args.margin)
-                if np.isfinite(landscape.costs).any() and not noisy else None,
-                "replicas": evaluator.replicas.as_dict(), "region": stat_region,
-                "thesis_points": thesis, "objective": args.objective, "steps": problem.steps,
-                "initial": problem.initial_source, "targets": list(problem.target_sources), "grid": vars(problem.grid),
-                "options": problem.options.as_dict(), "device": device_description(evaluator.device_used),
-                "timings_s": vars(evaluator.timings), "versions": common.versions(),
-                "rrd": common.recording_path(args), "scheduler": args.scheduler,
-            }
+            def record() -> dict:
+                return {
+                    "command": "landscape", "interrupted": landscape.interrupted,
+                    "axes": {n: {"lo": float(a[0]), "hi": float(a[-1]), "count": int(a.size)}
+                             for n, a in zip(grid.names, grid.axes)},
+                    "fixed": grid.fixed, "evaluations": landscape.evaluations, "members": grid.members,
+                    "chunk": chunk, "chunks": chunks, "basins": basins,
+                    "confidence_region": landscape.confidence_region(args.margin)
+                    if np.isfinite(landscape.costs).any() and not noisy else None,
+                    "replicas": evaluator.replicas.as_dict(), "region": stat_region,
+                    "thesis_points": thesis, "objective": args.objective, "steps": problem.steps,
+                    "initial": problem.initial_source, "targets": list(problem.target_sources),
+                    "grid": vars(problem.grid), "options": problem.options.as_dict(),
+                    "device": device_description(evaluator.device_used), "timings_s": vars(evaluator.timings),
+                    "versions": common.versions(cluster=address is not None),
+                    "rrd": common.recording_path(args), "scheduler": address, "cluster": workers,
+                    "schema_version": SCHEMA_VERSION, "invocation": invocation(args, "landscape"),
+                }
 
-        dest.record("landscape.json", record())  # the costs first: a Ctrl-C from here keeps them
-        if not landscape.interrupted and not interrupts.requested():
-            thesis = _thesis_points(problem, evaluator, grid, args.initial)
-            dest.record("landscape.json", record())
-        if noisy and basins and not landscape.interrupted and not interrupts.requested():
-            stat_region = _region(problem, evaluator, landscape, basins, args)
-            dest.record("landscape.json", record())
-        if np.isfinite(landscape.costs).any() and not interrupts.requested():
-            from ..fit.plots import landscape_figure
+            dest.record("landscape.json", record())  # the costs first: a Ctrl-C from here keeps them
+            if not landscape.interrupted and not interrupts.requested():
+                thesis = _thesis_points(problem, evaluator, grid, args.initial)
+                dest.record("landscape.json", record())
+            if noisy and basins and not landscape.interrupted and not interrupts.requested():
+                stat_region = _region(problem, evaluator, landscape, basins, args)
+                dest.record("landscape.json", record())
+            if np.isfinite(landscape.costs).any() and not interrupts.requested():
+                from ..fit.plots import landscape_figure
 
-            with written_whole(tmp / "landscape.png") as part:
-                landscape_figure(part, landscape, basins, thesis)
-            if args.rrd is not None:
-                data = _record_rrd(landscape)
-                if rrd_claim is not None:
-                    rrd_claim.write_bytes(data)
-                else:
-                    write_bytes_atomic(dest.inside(args.rrd), data)
+                with written_whole(tmp / "landscape.png") as part:
+                    landscape_figure(part, landscape, basins, thesis)
+                if args.rrd is not None:
+                    data = _record_rrd(landscape)
+                    if rrd_claim is not None:
+                        rrd_claim.write_bytes(data)
+                    else:
+                        write_bytes_atomic(dest.inside(args.rrd), data)
     state = "interrupted" if landscape.interrupted else "done"
     best = f"best cost {basins[0]['cost']:.6g} at " + ", ".join(f"{n}={basins[0][n]:.6g}" for n in grid.names) \
         if basins else "no cost"

@@ -11,8 +11,6 @@ batched job) and ``speeds.png``, and prints the table.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import csv
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -23,7 +21,7 @@ import numpy as np
 from .. import interrupts
 from ..defaults import BOUNDS_HELP, OBJECTIVES, THESIS, THESIS_TARGET_LAP, resolve_cut_row
 from ..device import device_description
-from ..errors import InputError
+from ..errors import ClusterError, InputError
 from ..output import written_whole
 from ..profiles import load_profile
 from ..progress import bar
@@ -35,7 +33,8 @@ from .fit import (
     budget_given,
     strategy_settings,
 )
-from .scheduler import add_scheduler_option
+from .protocol import write_rows
+from .scheduler import add_scheduler_option, cluster, cluster_address
 from .score import parse_band, replicas_from_args
 
 if TYPE_CHECKING:
@@ -110,16 +109,6 @@ def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
                       args.cut_row, replicas_from_args(args)), pso
 
 
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    with path.open("w", newline="") as f:
-        w = csv.writer(f)
-        from ..studies.speeds import EXPECTED_COLUMNS
-
-        w.writerow(COLUMNS + EXPECTED_COLUMNS)
-        for r in rows:
-            w.writerow([r[c] if isinstance(r[c], (str, int)) else repr(float(r[c])) for c in COLUMNS + EXPECTED_COLUMNS])
-
-
 def format_table(rows: list[dict]) -> str:
     """The table as aligned text, for the terminal."""
     if rows and rows[0].get("dynamics"):
@@ -154,11 +143,24 @@ def _format_expected(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, rows: list[dict]) -> SpeedsRecord:
+def _members_per_iteration(args: argparse.Namespace, setup: StudySetup, method: str) -> int:
+    """Members of one batched step: every speed's swarm (pso), or every speed's refinement swarms
+    (the plain global method); 0 for the expected-cost path (its stages batch differently)."""
+    if method == "pso":
+        return len(setup.runs) * args.particles
+    if args.replicas == 1:
+        settings = strategy_settings(args, setup.space.dims)
+        return len(setup.runs) * settings.basins * settings.particles
+    return 0
+
+
+def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, rows: list[dict],
+            cluster_record: dict | None) -> SpeedsRecord:
     from ..studies.speeds import summary
 
     return SpeedsRecord(
         interrupted=result.interrupted,
+        cluster=cluster_record,
         options={k: v for k, v in vars(args).items() if k != "func"},
         speeds=[{**row, "initial": r.run.initial, "target": r.run.target, "cost_history": r.fit.cost_history,
                  "final_positions": r.fit.last_positions, "final_costs": r.fit.last_costs, "clamp": r.clamp,
@@ -173,8 +175,8 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
         grid={"nx": setup.nx, "ny": setup.ny, "dx_mm": setup.dx_mm},
         model_options=setup.options.as_dict(),
         device=device_description(result.device),
-        versions=common.versions(),
-        members_per_iteration=len(setup.runs) * args.particles if result.method == "pso" else 0,
+        versions=common.versions(cluster=cluster_record is not None),
+        members_per_iteration=_members_per_iteration(args, setup, result.method),
         evaluations=result.evaluations,
         wall_s=result.wall_s,
         evaluations_per_s=result.evaluations / result.wall_s if result.wall_s > 0 else None,
@@ -188,18 +190,6 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
     )
 
 
-@contextlib.contextmanager
-def _cluster(address: str | None):
-    """A Dask client for ``--scheduler`` (None without it: Dask is not imported)."""
-    if address is None:
-        yield None
-        return
-    from ..distributed import connect
-
-    with connect(address) as client:
-        yield client
-
-
 def _global_details(r) -> dict:
     g = r.global_fit
     if g is None:
@@ -210,17 +200,29 @@ def _global_details(r) -> dict:
             "confidence_region_5pct": g.landscape.confidence_region()}
 
 
-def _run(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
+def _method(args: argparse.Namespace, setup: StudySetup) -> str:
+    """``--method``, or its default; ``--scheduler`` only with pso (and not the expected-cost path)."""
+    method = args.method or ("global" if setup.space.dims <= 2 else "pso")
+    on_cluster = args.scheduler is not None or args.scheduler_file is not None
+    if on_cluster and method == "global" and args.replicas > 1:
+        raise InputError("--scheduler: runs the lockstep swarms of --method pso --replicas 1 on a cluster; the "
+                         "expected-cost fits run here (drop --scheduler)")
+    if on_cluster and method != "pso":
+        raise InputError("--scheduler: runs the lockstep swarms of --method pso on a cluster; the global method "
+                         "runs here (drop --scheduler, or add --method pso)")
+    return method
+
+
+def _run(args: argparse.Namespace, setup: StudySetup, client, address: str | None) -> tuple[StudyResult, dict | None]:
+    """The study, its pso swarms on ``client``'s cluster (at ``address``) when given, and what
+    the cluster did (workers at the start, seen and lost; None without one)."""
     from ..fit.pso import parse_pso_options
     from ..studies.speeds import run_global_study, run_study
 
     pso = parse_pso_options(args.pso)
-    method = args.method or ("global" if setup.space.dims <= 2 else "pso")
+    method = _method(args, setup)
     if method == "global" and args.replicas > 1:
-        return _run_expected(args, setup)
-    if args.scheduler is not None and method != "pso":
-        raise InputError("--scheduler: runs the lockstep swarms of --method pso on a cluster; the global method "
-                         "runs here (drop --scheduler, or add --method pso)")
+        return _run_expected(args, setup), None
     if method == "pso":
         progress = bar(args.iters, "speeds", "iter", quiet=args.quiet)
 
@@ -228,20 +230,26 @@ def _run(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
             progress.set_postfix(best=f"{min(best):.4g}", refresh=False)
             progress.update(1)
 
-        with _cluster(args.scheduler) as client:
-            swarm_costs = None
-            if client is not None:
-                from ..distributed import ClusterSwarmObjective, worker_count
+        swarm_costs = None
+        if client is not None:
+            from ..distributed import ClusterSwarmObjective, WorkerWatch
 
-                workers = worker_count(client)
-                progress.set_description(f"speeds on {workers} Dask worker{'s' if workers > 1 else ''}")
+            watch = WorkerWatch(client)
+            workers = max(1, watch.started)
+            progress.set_description(f"speeds on {workers} Dask worker{'s' if workers > 1 else ''}")
 
-                def swarm_costs(problems):
-                    return ClusterSwarmObjective(client, problems, setup.space, args.device, min(workers, len(problems)))
+            def swarm_costs(problems):
+                return ClusterSwarmObjective(client, problems, setup.space, args.device, min(workers, len(problems)),
+                                             watch)
 
+        try:
             result = run_study(setup, args.particles, args.iters, pso, args.seed, on_iteration, swarm_costs)
+        except ClusterError as exc:
+            progress.close()
+            raise ClusterError(f"--scheduler {address}: {exc}; the study was not written (it has no "
+                               "--resume): run the command again on a working cluster, or without --scheduler") from None
         progress.close()
-        return result
+        return result, (None if client is None else {"scheduler": address, **watch.as_dict()})
     settings = strategy_settings(args, setup.space.dims)
     budget = settings.evaluations(setup.space)
     total = len(setup.runs) * (budget["landscape"] + budget["refine"])
@@ -256,7 +264,7 @@ def _run(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
 
     result = run_global_study(setup, settings, args.seed, on_progress)
     progress.close()
-    return result
+    return result, None
 
 
 def _run_expected(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
@@ -264,9 +272,6 @@ def _run_expected(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
     from ..studies.fitting import FitSetup
     from ..studies.speeds import build_problems, run_expected_study
 
-    if args.scheduler is not None:
-        raise InputError("--scheduler: runs the lockstep swarms of --method pso --replicas 1 on a cluster; the "
-                         "expected-cost fits run here (drop --scheduler)")
     settings = strategy_settings(args, setup.space.dims, args.replicas) if budget_given(args) else None
     problem = build_problems(replace(setup, runs=setup.runs[:1]))[0]
     budget = FitSetup(problem, setup.space, "global", settings, seed=args.seed, device=setup.device,
@@ -287,21 +292,27 @@ def _run_expected(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..studies.speeds import result_rows
+    from ..extras import require
+
+    require("viz", "wbwarp speeds (its figures)", ("matplotlib",))
+    from ..studies.speeds import EXPECTED_COLUMNS, result_rows
     from ..studies.speeds_plots import speeds_figure
 
+    address = cluster_address(args)  # checked first, and the cluster reached below before any folder is made
     setup, _ = _setup(args)
     if args.particles < 1:
         raise InputError(f"--particles {args.particles}: must be >= 1")
-    dest = common.output_dir(args, "speeds")
-    with dest as tmp:
-        result = _run(args, setup)
-        rows = result_rows(result, setup.nx)
-        _write_csv(tmp / "speeds.csv", rows)
-        dest.record(SpeedsRecord.FILE, _record(args, setup, result, rows).to_dict())
-        if all(np.isfinite(r["cost"]) for r in rows) and not interrupts.requested():
-            with written_whole(tmp / "speeds.png") as part:
-                speeds_figure(rows, setup.nx, setup.target_lap, result.wall_s).savefig(part)
+    _method(args, setup)
+    with cluster(address) as client:  # checked and reached before any folder is made
+        dest = common.output_dir(args, "speeds")
+        with dest as tmp:
+            result, cluster_record = _run(args, setup, client, address)
+            rows = result_rows(result, setup.nx)
+            write_rows(tmp / "speeds.csv", rows, COLUMNS + EXPECTED_COLUMNS)  # a missing value empty, as in sweep.csv
+            dest.record(SpeedsRecord.FILE, _record(args, setup, result, rows, cluster_record).to_dict())
+            if all(np.isfinite(r["cost"]) for r in rows) and not interrupts.requested():
+                with written_whole(tmp / "speeds.png") as part:
+                    speeds_figure(rows, setup.nx, setup.target_lap, result.wall_s).savefig(part)
     print(format_table(rows))
     state = "interrupted" if result.interrupted else "done"
     print(f"wbwarp speeds {state} ({result.method}): {len(rows)} speeds, {result.evaluations} evaluations "
