@@ -73,13 +73,15 @@ def test_the_global_fit_records_its_landscape_swarms_and_best_cost(lab_dir: Path
     assert main(argv) == 0
     fit = json.loads((tmp_path / "f" / "fit.json").read_text())
     assert [r.application_id for r in rr.chunk.RrdReader(rrd).recordings()] == ["wbwarp-fit"]
-    swarms = len(fit["stages"][1]["swarms"])
+    stages = {s["stage"]: s for s in fit["stages"]}  # the driver's first pass and probe come before them
+    swarms = len(stages["refine"]["swarms"])
     assert swarms >= 1 and "/fit/map/landscape" in entities(rrd)
     assert {e for e in entities(rrd) if e.startswith("/fit/map/swarms/")} == {
         f"/fit/map/swarms/swarm{k}" for k in range(swarms)}
     best = rows(rrd, "fit/best_cost", "Scalars:scalars", timeline="iteration")
-    assert [it for it, _ in best] == [0, 1, 2] and float(best[-1][1][0]) == fit["best_cost"]
-    assert float(best[0][1][0]) == fit["stages"][0]["best_cost"]  # iteration 0: the landscape's best point
+    search_best = min(stages["landscape"]["best_cost"], *(s["best_cost"] for s in stages["refine"]["swarms"]))
+    assert [it for it, _ in best] == [0, 1, 2] and float(best[-1][1][0]) == search_best  # the search's own costs
+    assert float(best[0][1][0]) == stages["landscape"]["best_cost"]  # iteration 0: the landscape's best point
     assert len(rows(rrd, "fit/best_cost/swarm0", "Scalars:scalars", timeline="iteration")) == 2
     assert "/profile/measured" in entities(rrd)
 
