@@ -145,11 +145,17 @@ def test_absurd_sizes_are_refused_before_work(tmp_path: Path, argv: list[str], n
 
 
 def test_cpu_landscape_default_is_coarse_and_chunked(tmp_path: Path) -> None:
-    """Row: the default landscape on a CPU is the GPU's grid, one chunk holding every run."""
-    assert wb(["landscape", *LAB_PAIR, "--nx", "300", *CPU, "--out", "o"], tmp_path).returncode == 0
+    """Row: the default landscape on a CPU is coarse and chunked: with --replicas 1 the fit's coarse grid in
+    chunks of 256 runs; by default (K = 16 replicas) the expected cost's CPU grid, every 100 cells of L0 x
+    10 cells/mm of b, in chunks of 256 // 16 points."""
+    assert wb(["landscape", *LAB_PAIR, "--nx", "300", "--replicas", "1", *CPU, "--out", "o"], tmp_path).returncode == 0
     record = json.loads((tmp_path / "o" / "landscape.json").read_text())
     assert [a["count"] for a in record["axes"].values()] == [13, 21] and record["chunk"] == 256
     assert record["chunks"] == 2
+    assert wb(["landscape", *LAB_PAIR, "--nx", "300", *CPU, "--out", "k"], tmp_path).returncode == 0
+    record = json.loads((tmp_path / "k" / "landscape.json").read_text())
+    assert [a["count"] for a in record["axes"].values()] == [7, 11] and record["chunk"] == 16
+    assert record["chunks"] == 5 and record["replicas"]["count"] == 16
 
 
 # -- tracebacks where one line is due ----------------------------------------------------
