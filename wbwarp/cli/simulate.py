@@ -162,12 +162,10 @@ def run(args: argparse.Namespace) -> int:
     if args.fields_every is not None and args.fields_every < 1:
         raise InputError(f"--fields-every {args.fields_every}: must be >= 1")
     fields_every = args.fields_every or save_every
-    fields_claim = None
     if args.fields is not None:
-        from ..fields import FieldsClaim, check_keepbits
+        from ..fields import check_keepbits
 
         check_keepbits(args.fields_keepbits, args.dtype)
-        fields_claim = FieldsClaim(args.fields, args.overwrite)
     elif args.fields_keepbits is not None:
         raise InputError("--fields-keepbits: needs --fields DIR.zarr")
     if point is None:
@@ -181,12 +179,15 @@ def run(args: argparse.Namespace) -> int:
     if point is not None:
         _check_same_model(point, params, options)
     dest = common.output_dir(args, "simulate")
+    fields_claim = None
     try:
-        _check_apart(args, dest.path)
+        _check_apart(args, dest.path)  # before the store is claimed: an overlap is named as such
+        if args.fields is not None:
+            from ..fields import FieldsClaim
+
+            fields_claim = FieldsClaim(args.fields, args.overwrite)
     except InputError:
         dest.release()
-        if fields_claim is not None:
-            fields_claim.release()
         raise
     rrd_claim = common.recording_claim(args, dest)
 
