@@ -213,7 +213,7 @@ def test_synthetic_case_keeps_given_fixed_values(tmp_path: Path) -> None:
 def test_the_one_pso_driver_follows_pyswarms_optimize_bit_for_bit() -> None:
     """run_pso (the lockstep driver with one swarm) visits exactly the positions that pyswarms's own
     GlobalBestPSO.optimize visits after the same seed, and finds the same best."""
-    from pyswarms.single import GlobalBestPSO
+    from wbwarp.fit.swarm_logging import GlobalBestPSO  # pyswarms's class, made without its report.log
 
     space = ParameterSpace.build(("L0", "b"), {"L0": (0.0, 10.0), "b": (-5.0, 5.0)}, {}, 100)
 
