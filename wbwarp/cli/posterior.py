@@ -191,7 +191,8 @@ def _start(args: argparse.Namespace, space: ParameterSpace, default: dict[str, f
         if missing:
             raise InputError(f"--from-fit {args.from_fit}: its best point has no {', '.join(missing)}")
         return {n: best[n] for n in space.names}, f"--from-fit {Path(args.from_fit).resolve()}"
-    return {n: float(default[n]) for n in space.names}, "known values (self-check)" if args.synthetic else \
+    synthetic = args.initial is None and not args.target
+    return {n: float(default[n]) for n in space.names}, "known values (self-check)" if synthetic else \
         "--L0/--b (default: the thesis's 2.08 m/s set)"
 
 
@@ -259,16 +260,16 @@ def run(args: argparse.Namespace) -> int:
     if args.resume:  # wbwarp rerun replays a posterior folder with resume=False
         resumed_from = Path(args.resume).resolve()
         args = _resumed_args(args)
-    args.synthetic = args.initial is None and not args.target
+    synthetic = args.initial is None and not args.target
     names = parse_name_list(args.sample, PARAM_NAMES, "--sample", "parameter")
     bounds = parse_bounds(args.bounds)
-    replicas = args.replicas if args.replicas is not None else (SELF_CHECK["replicas"] if args.synthetic else REPLICAS)
+    replicas = args.replicas if args.replicas is not None else (SELF_CHECK["replicas"] if synthetic else REPLICAS)
     walkers = args.walkers if args.walkers is not None else WALKERS
     max_steps = args.max_steps if args.max_steps is not None else (
-        SELF_CHECK["max_steps"] if args.synthetic else MAX_STEPS)
+        SELF_CHECK["max_steps"] if synthetic else MAX_STEPS)
     members = max(1, walkers, args.check_repeats) * max(1, replicas)  # the largest batch: the start or the checks
     known = None
-    if args.synthetic:
+    if synthetic:
         problem, known = _synthetic_problem(args, members)
         if not args.bounds:
             bounds = {k: v for k, v in SYNTHETIC.bounds.items() if k in names}
@@ -292,7 +293,7 @@ def run(args: argparse.Namespace) -> int:
     marks = {"known": known} if known is not None else {"thesis 2.08 m/s best fit": BEST_2_08}
     if start_source.startswith("--from-fit"):
         marks["expected-cost fit"] = start
-    elif not args.synthetic:
+    elif not synthetic:
         marks["start"] = start
     dest = common.output_dir(args, "posterior")
     with dest as tmp:
@@ -324,7 +325,7 @@ def run(args: argparse.Namespace) -> int:
         write_chain(tmp / "chain.nc", result, {"command": "wbwarp posterior", "parameters": ",".join(space.names)})
         acc = result.acceptance
         record = PosteriorRecord(
-            interrupted=result.interrupted, synthetic=args.synthetic, known=known, self_check=check,
+            interrupted=result.interrupted, synthetic=synthetic, known=known, self_check=check,
             parameters=result.summary, sampled=list(space.names), fixed=space.fixed, prior=setup.prior.as_dict(),
             start={"point": start, "source": start_source}, steps=result.steps,
             stop={"reason": result.stop_reason, "rule": f"every R-hat < {setup.rhat_max:g} and bulk ESS >= "

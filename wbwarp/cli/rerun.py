@@ -58,6 +58,11 @@ def replay_args(record: RunRecord, folder: Path, out: Path, quiet: bool) -> argp
     values = {dest: a.default for dest, a in actions.items()}
     values.update(sub._defaults)
     for key, value in options.items():
+        if key not in actions and key in sub._defaults:  # fixed by the command (set_defaults), not an option
+            if value != sub._defaults[key]:
+                raise InputError(f"{where}: the invocation sets {excerpt(key, quote=True)}, which wbwarp {command} "
+                                 f"fixes (the record was edited?)")
+            continue
         _check_option(where, command, actions, key, value, key in paths)
     values.update(options)
     for key in paths:
