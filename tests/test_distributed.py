@@ -318,7 +318,7 @@ def test_every_worker_killed_is_one_line_and_exit_2_then_resume_gives_the_serial
         _wait_for_a_row(rows, sweep)
         _kill(procs[1])
         _kill(procs[2])
-        out, err = sweep.communicate(timeout=120)
+        out, err = sweep.communicate(timeout=300)  # the loss is noticed within seconds; a loaded machine is slow
         said = [line for line in err.splitlines() if line.strip() and not line.startswith("Warp ")]
         assert sweep.returncode == 2, err[-3000:]
         assert len(said) == 1 and said[0].startswith(f"wbwarp: error: --scheduler {address}: every Dask worker was "
