@@ -323,3 +323,23 @@ def check_params(params: ModelParams, args: argparse.Namespace, initial: np.ndar
     by its ``--initial`` file when it has one."""
     surface = str(args.initial) if getattr(args, "initial", None) is not None else "initial surface"
     check_representable(params, args.dtype, initial, steps, labels, surface)
+
+
+def synthetic_case(args: argparse.Namespace, members: int) -> tuple[int, str, Grid, np.ndarray, str, int, dict[str, float]]:
+    """The synthetic self-check's set-up shared by ``fit`` and ``posterior``: start lap and its source, the
+    grid (``--nx``/``--ny`` default to the self-check's), the initial surface and its source, the laps and
+    the known parameters (``--L0``/``--b`` default to the self-check's), checked for ``members`` members."""
+    from ..defaults import SYNTHETIC
+
+    start, start_source = start_lap(args, default=THESIS.start_lap)
+    args.nx = SYNTHETIC.nx if args.nx is None else args.nx
+    args.ny = SYNTHETIC.ny if args.ny is None else args.ny
+    grid = grid_from_args(args, members)
+    initial, source = initial_surface(args, grid)
+    steps = check_steps(args.steps if args.steps is not None else SYNTHETIC.steps)
+    if steps < 1:
+        raise InputError("--steps: the synthetic case needs at least 1 lap")
+    known = {"L0": SYNTHETIC.L0 if args.L0 is None else args.L0, "b": SYNTHETIC.b if args.b is None else args.b,
+             "D": args.D, "Q": args.Q, "c": args.c}
+    check_params(ModelParams.broadcast(1, **known), args, initial, steps)
+    return start, start_source, grid, initial, source, steps, known

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .. import interrupts
-from ..defaults import BOUNDS_HELP, PSO, SYNTHETIC, THESIS, check_steps, resolve_cut_row
+from ..defaults import BOUNDS_HELP, PSO, SYNTHETIC, resolve_cut_row
 from ..errors import InputError
 from ..memory import check_host_memory
 from ..params import ModelParams
@@ -135,19 +135,7 @@ def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, flo
     """A 'measurement' simulated from known parameters plus seeded noise."""
     from ..fit.problem import Problem
 
-    start, start_source = common.start_lap(args, default=THESIS.start_lap)
-    if args.nx is None:
-        args.nx = SYNTHETIC.nx
-    if args.ny is None:
-        args.ny = SYNTHETIC.ny
-    grid = common.grid_from_args(args, max(args.particles, 1))
-    initial, source = common.initial_surface(args, grid)
-    steps = check_steps(args.steps if args.steps is not None else SYNTHETIC.steps)
-    if steps < 1:
-        raise InputError("--steps: the synthetic case needs at least 1 lap")
-    known = {"L0": SYNTHETIC.L0 if args.L0 is None else args.L0, "b": SYNTHETIC.b if args.b is None else args.b,
-             "D": args.D, "Q": args.Q, "c": args.c}
-    common.check_params(ModelParams.broadcast(1, **known), args, initial, steps)
+    start, start_source, grid, initial, source, steps, known = common.synthetic_case(args, max(args.particles, 1))
     problem = Problem.synthetic(initial, known, [start + steps], start_lap=start,
                                 noise_mm=SYNTHETIC.noise_mm, seed=args.seed, dx_mm=grid.dx_mm, objective=args.objective,
                                 band=parse_band(args.band), options=common.options_from_args(args),

@@ -24,13 +24,12 @@ from ..defaults import (
     STATISTICS,
     SYNTHETIC,
     THESIS,
-    check_steps,
     resolve_cut_row,
 )
 from ..errors import InputError
 from ..fit.replicas import REPLICA_NOISE_MM
 from ..output import write_record
-from ..params import PARAM_NAMES, ModelParams, parse_name_list
+from ..params import PARAM_NAMES, parse_name_list
 from ..progress import bar
 from . import common
 
@@ -133,17 +132,7 @@ def _synthetic_problem(args: argparse.Namespace, members: int) -> tuple[Problem,
     from ..fit.problem import Problem
     from ..fit.replicas import Replicas
 
-    start, start_source = common.start_lap(args, default=THESIS.start_lap)
-    args.nx = SYNTHETIC.nx if args.nx is None else args.nx
-    args.ny = SYNTHETIC.ny if args.ny is None else args.ny
-    grid = common.grid_from_args(args, members)
-    initial, source = common.initial_surface(args, grid)
-    steps = check_steps(args.steps if args.steps is not None else SYNTHETIC.steps)
-    if steps < 1:
-        raise InputError("--steps: the synthetic case needs at least 1 lap")
-    known = {"L0": SYNTHETIC.L0 if args.L0 is None else args.L0, "b": SYNTHETIC.b if args.b is None else args.b,
-             "D": args.D, "Q": args.Q, "c": args.c}
-    common.check_params(ModelParams.broadcast(1, **known), args, initial, steps)
+    start, start_source, grid, initial, source, steps, known = common.synthetic_case(args, members)
     data_seed = int(np.random.SeedSequence([args.seed, _DATA_STREAM]).generate_state(1)[0])
     data_noise = Replicas(2, args.replica_noise_mm, data_seed).noise(initial.shape)[0]
     problem = Problem.synthetic(initial + data_noise, known, [start + steps], start_lap=start,
