@@ -10,8 +10,12 @@ after every trial; the in-process tests check :mod:`wbwarp.interrupts` itself.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -121,3 +125,52 @@ def test_a_second_interrupt_is_ignored_once_the_first_is_handled() -> None:
     finally:
         signal.signal(signal.SIGINT, previous)
         interrupts.reset()
+
+
+BENCH = [sys.executable, "-m", "wbwarp.cli.main", "bench", "--device", "cpu", "--seconds", "0.05", "--fits", "",
+         "--landscape", "0", "--peer", "none"]
+
+
+def _bench_trial(tmp_path: Path, after_row: bool, double_s: float | None) -> tuple[int, str, Path]:
+    """Run ``wbwarp bench``; SIGINT once its first step row is printed (or 0.2 s after the start)."""
+    out = tmp_path / "b.json"
+    proc = subprocess.Popen([*BENCH, "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=sigint.env(), cwd=tmp_path)
+    if after_row:
+        assert proc.stdout is not None
+        lines = iter(proc.stdout.readline, "")
+        next(line for line in lines if "step configurations" in line)
+        next(lines)  # the first configuration's row: a finished measurement
+    else:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    if double_s is not None:
+        time.sleep(double_s)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=240)
+    assert "Traceback" not in err, err
+    assert sigint.leftovers(tmp_path) == [], sigint.leftovers(tmp_path)
+    return proc.returncode, err, out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("double_s", [None, 0.02], ids=["once", "double"])
+def test_bench_ctrl_c_keeps_the_measured_rows(tmp_path: Path, double_s: float | None) -> None:
+    """A Ctrl-C (or two, 20 ms apart) after the first row: the JSON holds that row, marked interrupted."""
+    rc, err, out = _bench_trial(tmp_path, after_row=True, double_s=double_s)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 130 and lines == [f"wbwarp: interrupted; the finished work is kept in {out}"], (rc, err)
+    report = json.loads(out.read_text())
+    assert report["interrupted"] is True and report["written_by"] == "wbwarp"
+    assert len(report["steps"]) >= 1 and report["steps"][0]["site_updates_per_s"] > 0
+    assert "steps" not in report["sections"] or len(report["steps"]) > 1
+    assert "issue12" in report and "issue21" in report  # the tables of what was measured
+
+
+def test_bench_ctrl_c_before_any_figure_keeps_nothing(tmp_path: Path) -> None:
+    """A Ctrl-C before the first figure: exit 130, no file, no lock, one line saying nothing was kept."""
+    rc, err, out = _bench_trial(tmp_path, after_row=False, double_s=None)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc in (130, -signal.SIGINT) and len(lines) == 1 and "nothing" in lines[0], (rc, err)
+    assert not out.exists()

@@ -111,7 +111,10 @@ def interrupted_line() -> str:
     kept = interrupts.published()
     if not kept:
         return "wbwarp: interrupted; nothing was finished, nothing kept"
-    return "wbwarp: interrupted; the finished work is kept in " + ", ".join(f"{p}/" for p in kept)
+    import os
+
+    return "wbwarp: interrupted; the finished work is kept in " + ", ".join(
+        f"{p}/" if os.path.isdir(p) else f"{p}" for p in kept)
 
 
 def main(argv: list[str] | None = None) -> int:
