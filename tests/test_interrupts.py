@@ -42,10 +42,13 @@ def _commands(tmp: Path) -> dict[str, tuple[list[str], str]]:
                       "--fields-every", "20", *CPU], "run.json"),
         "validate": (["validate", str(LAB), "--speeds", "0.78", "--objectives", "direct", "--fit", "L0,b", "--nx", "300",
                       "--particles", "2", "--iters", "2", "--seeds", "0,1", *CPU], "validate.json"),
+        "posterior": (["posterior", "--nx", "128", "--steps", "30", "--walkers", "4", "--replicas", "6",
+                       "--check-repeats", "2", "--max-steps", "40", "--check-every", "5", *CPU], "posterior.json"),
     }
 
 
 NEEDS_LAB = {"speeds", "landscape", "validate"}
+COMMANDS = ("fit", "speeds", "landscape", "simulate", "validate", "posterior")
 
 
 def _trial(command: str, tmp_path: Path, event: str, delay_s: float, double_s: float | None) -> sigint.Trial:
@@ -69,7 +72,7 @@ FIXED = [
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("command", ["fit", "speeds", "landscape", "simulate", "validate"])
+@pytest.mark.parametrize("command", COMMANDS)
 @pytest.mark.parametrize("event,delay_s,double_s", FIXED, ids=lambda v: str(v))
 def test_ctrl_c_at_fixed_moments_keeps_finished_work(tmp_path: Path, command: str, event: str, delay_s: float,
                                                      double_s: float | None) -> None:
@@ -81,7 +84,7 @@ def test_ctrl_c_at_fixed_moments_keeps_finished_work(tmp_path: Path, command: st
 def _random_moments(count: int) -> list[tuple[str, str, float, float | None]]:
     rng = np.random.default_rng(23)
     out = []
-    for command in ("fit", "speeds", "landscape", "simulate", "validate"):
+    for command in COMMANDS:
         for _ in range(count):
             out.append((command, str(rng.choice(sigint.EVENTS)), round(float(rng.uniform(0.0, 0.6)), 3),
                         0.02 if rng.random() < 0.5 else None))

@@ -338,9 +338,7 @@ def run(args: argparse.Namespace) -> int:
                 part = tmp / ".corner.png"
                 corner_figure(part, result, marks)
                 os.replace(part, tmp / "corner.png")
-            except KeyboardInterrupt:
-                print(f"wbwarp posterior: interrupted while drawing the corner plot; posterior.json and chain.nc are "
-                      f"kept in {dest.shown}/", file=sys.stderr)
+            except KeyboardInterrupt:  # the chain and its record are kept; only the figure is missing
                 result.stop_reason = "interrupted"
     _report(result, check, known, dest.shown)
     return 130 if result.interrupted else 0
@@ -373,9 +371,9 @@ def _report(result, check: dict | None, known: dict | None, shown: Path) -> None
         print("synthetic self-check: " + ", ".join(
             f"{n} known {known[n]:g} {'inside' if v else 'OUTSIDE'} its 90 % interval"
             for n, v in check["known_within_90pct"].items()) + f": {'PASS' if check['passed'] else 'FAIL'}")
-    state = "interrupted" if result.interrupted else "done"
+    state = "interrupted" if result.interrupted else f"done ({result.stop_reason})"
     acc = float(result.acceptance.mean()) if result.acceptance.size else float("nan")
-    print(f"wbwarp posterior {state} ({result.stop_reason}): {result.steps} steps x {result.chain.shape[0]} walkers in "
+    print(f"wbwarp posterior {state}: {result.steps} steps x {result.chain.shape[0]} walkers in "
           f"{result.wall_s:.1f} s, acceptance {acc:.2f}; " + ("; ".join(parts) or "too short for a summary (it needs "
-          "8 steps: 4 after burn-in)") + f"; results in {shown}/",
-          file=sys.stderr if result.interrupted else sys.stdout)
+          "8 steps: 4 after burn-in)") + f"; {'the finished work is kept' if result.interrupted else 'results'} in "
+          f"{shown}/", file=sys.stderr if result.interrupted else sys.stdout)

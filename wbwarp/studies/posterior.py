@@ -23,6 +23,7 @@ A run continued from its :class:`SamplerState` and chain (:func:`run_posterior` 
 
 from __future__ import annotations
 
+import logging
 import time
 import warnings
 from collections.abc import Callable
@@ -380,8 +381,14 @@ def corner_figure(path: Path, result: PosteriorResult, marks: dict[str, dict[str
     import matplotlib.pyplot as plt
 
     samples = result.kept()
-    fig = corner.corner(samples, labels=list(result.names), quantiles=[0.05, 0.5, 0.95], show_titles=True,
-                        title_fmt=".4g")
+    root = logging.getLogger()  # corner warns on the root logger of sparse contours: not the command's news
+    level = root.level
+    root.setLevel(logging.ERROR)
+    try:
+        fig = corner.corner(samples, labels=list(result.names), quantiles=[0.05, 0.5, 0.95], show_titles=True,
+                            title_fmt=".4g")
+    finally:
+        root.setLevel(level)
     colours = ["tab:red", "tab:blue", "tab:green", "tab:purple"]
     handles = []
     for (label, point), colour in zip(marks.items(), colours):
