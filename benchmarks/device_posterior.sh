@@ -10,7 +10,7 @@
 # fits; without it each speed is first fitted by the default `wbwarp fit`), ONE_S / ALL_S (time limits per
 # speed, s: at the limit SIGINT ends a run, which keeps its chain so far; a device command may run
 # 10 minutes, so split SPEEDS over calls and run
-# `python -m wbwarp.studies.posterior_speeds OUT DIR...` on the fetched folders when they do not fit one).
+# `python -m wbwarp.report.posterior_speeds OUT DIR...` on the fetched folders when they do not fit one).
 set -u -o pipefail
 export PYTHONPATH=/tmp/site:$PWD WBWARP_DATA=$PWD/.dev/data PYTHONUNBUFFERED=1
 mkdir -p /tmp/site
@@ -39,4 +39,4 @@ posterior "${ONE:-2.08}" "${ONE_S:-150}"
 for s in ${SPEEDS:-0.52 0.78 1.03 1.29 1.55 2.08 2.61 3.15}; do
   [ "$s" = "${ONE:-2.08}" ] || posterior "$s" "${ALL_S:-60}"
 done
-python3 -m wbwarp.studies.posterior_speeds "$OUT/speeds" "$OUT"/posterior-*/ | tee "$OUT/posterior_speeds.txt"
+python3 -m wbwarp.report.posterior_speeds "$OUT/speeds" "$OUT"/posterior-*/ | tee "$OUT/posterior_speeds.txt"

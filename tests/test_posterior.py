@@ -163,7 +163,7 @@ def test_bad_options_are_one_line_errors(tmp_path: Path, capsys: pytest.CaptureF
 def test_per_speed_table_and_saltation_on_lab_data(lab_dir: Path, tmp_path: Path) -> None:
     """Two speeds, started at the thesis's sets: at 0.78 m/s the clamp cuts most jumps (creep only,
     P(saltation) small), at 2.08 m/s none (P 1); the table and figure are written."""
-    from wbwarp.studies.posterior_speeds import main as table_main
+    from wbwarp.report.posterior_speeds import main as table_main
 
     starts = {"0.78ms": "L0=-70.89,b=68.99", "2.08ms": "L0=4808.85,b=50.94"}
     for speed, start in starts.items():

@@ -12,8 +12,10 @@ import pytest
 
 from wbwarp.cli.main import main
 from wbwarp.errors import InputError
-from wbwarp.studies.report import build_report, flatten, read_profiles
-from wbwarp.studies.report_figures import pick_laps
+from wbwarp.report.build import build_report
+from wbwarp.report.html_page import flatten
+from wbwarp.report.run_figures import pick_laps
+from wbwarp.report.sources import read_profiles
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

@@ -24,7 +24,8 @@ from wbwarp.profiles import load_profile
 from wbwarp.studies.grid import Axis, SweepGrid, parse_vary
 from wbwarp.metrics.spectra import DETERMINISTIC
 from wbwarp.studies.sweep import CSV_HEADER
-from wbwarp.studies.sweep_plots import curves_figure, heatmap_figure, read_table
+from wbwarp.report.sweep_figures import curves_figure, heatmap_figure
+from wbwarp.studies.sweep_table import read_table
 
 from support import InterruptAfterFirstChunk
 

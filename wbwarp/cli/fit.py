@@ -147,8 +147,8 @@ def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, flo
 def _write_plots(tmp: Path, problem: Problem, evaluator: Evaluator, best: dict[str, float],
                  args: argparse.Namespace, history: list[float]) -> None:
     """The figures, each drawn under a hidden name and renamed, so none is left half written."""
-    from ..fit.plots import cost_figure, profile_figure, spectrum_figure
     from ..metrics.objectives import compared_band
+    from ..report.fit_figures import cost_figure, profile_figure, spectrum_figure
 
     def save(name: str, draw: Callable[..., None], *values: object) -> None:
         part = tmp / f".{name}"

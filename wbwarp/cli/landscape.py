@@ -328,7 +328,7 @@ def run(args: argparse.Namespace) -> int:
                 stat_region = _region(problem, evaluator, landscape, basins, args)
                 dest.record("landscape.json", record())
             if np.isfinite(landscape.costs).any() and not interrupts.requested():
-                from ..fit.plots import landscape_figure
+                from ..report.fit_figures import landscape_figure
 
                 with written_whole(tmp / "landscape.png") as part:
                     landscape_figure(part, landscape, basins, thesis)

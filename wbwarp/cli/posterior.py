@@ -233,10 +233,10 @@ def run(args: argparse.Namespace) -> int:
     from ..fit.thesis import BEST_2_08
     from ..metrics.statistics import SummaryStatistics, parse_statistics
     from ..records import PosteriorRecord, invocation
+    from ..report.posterior_figures import corner_figure
     from ..studies.posterior import (
         DIAGNOSTICS,
         PosteriorSetup,
-        corner_figure,
         run_posterior,
         saltation_probability,
         write_chain,

@@ -31,7 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def _record(args: argparse.Namespace, store: Path, cut_row: int | None) -> str:
     """Write ``--rrd`` from the store (temporary name, then rename); a one-line summary."""
     from ..output import new_sibling
-    from ..studies.fields_view import open_store, record_fields, window_of
+    from ..report.fields_view import open_store, record_fields, window_of
 
     ds = open_store(store)
     w = window_of(ds, args.window)
@@ -56,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--rrd {args.rrd}: exists (wbwarp report does not replace it)")
         if not args.rrd.parent.is_dir():
             raise InputError(f"--rrd {args.rrd}: the folder {args.rrd.parent} does not exist")
-    from ..studies.report import build_report, fields_store
+    from ..report.build import build_report
+    from ..report.sources import fields_store
 
     try:
         report = build_report(args.folder, args.device, args.fields, args.window)

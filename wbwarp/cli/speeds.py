@@ -295,8 +295,8 @@ def run(args: argparse.Namespace) -> int:
     from ..extras import require
 
     require("viz", "wbwarp speeds (its figures)", ("matplotlib",))
+    from ..report.speeds_figures import speeds_figure
     from ..studies.speeds import EXPECTED_COLUMNS, result_rows
-    from ..studies.speeds_plots import speeds_figure
 
     address = cluster_address(args)  # checked first, and the cluster reached below before any folder is made
     setup, _ = _setup(args)

@@ -37,7 +37,7 @@ from .score import add_target_options, parse_band
 
 if TYPE_CHECKING:
     from ..studies.sweep import SweepSetup
-    from ..studies.sweep_plots import SweepTable
+    from ..studies.sweep_table import SweepTable
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -263,7 +263,8 @@ def run(args: argparse.Namespace) -> int:
 def _finish(args: argparse.Namespace, setup: SweepSetup, folder: WorkFolder, dest: OutputDir, members: list,
             chunk: int, cluster_record: dict | None, address: str | None, sources: dict[str, str]) -> int:
     """Plots and ``sweep.json`` of a finished sweep, then its folder published."""
-    from ..studies.sweep_plots import read_table, write_sweep_plots
+    from ..report.sweep_figures import write_sweep_plots
+    from ..studies.sweep_table import read_table
 
     table = read_table(folder.path / ROWS)
     plots = write_sweep_plots(folder.path, setup.grid, table)

@@ -370,33 +370,6 @@ def read_chain(path: Path, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarr
     return np.asarray(chain, dtype=np.float64), np.asarray(lp, dtype=np.float64)
 
 
-def corner_figure(path: Path, result: PosteriorResult, marks: dict[str, dict[str, float]]) -> None:
-    """Corner plot of the kept samples (``corner``), with each of ``marks`` {label: {name: value}}
-    drawn as a point (and lines) in its own colour."""
-    import corner
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    samples = result.kept()
-    fig = corner.corner(samples, labels=list(result.names), quantiles=[0.05, 0.5, 0.95], show_titles=True,
-                        title_fmt=".4g")
-    colours = ["tab:red", "tab:blue", "tab:green", "tab:purple"]
-    handles = []
-    for (label, point), colour in zip(marks.items(), colours):
-        values = [point.get(n) for n in result.names]
-        if any(v is None for v in values):
-            continue
-        corner.overplot_lines(fig, values, color=colour, linestyle="--")
-        corner.overplot_points(fig, [values], marker="s", color=colour)
-        handles.append(plt.Line2D([], [], color=colour, marker="s", linestyle="--", label=label))
-    if handles:
-        fig.legend(handles=handles, loc="upper right")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
 SALTATION_RULE = ("share of posterior draws whose clamp cuts fewer than half of the jumps (wbwarp.fit.clamp: "
                   "jumps L = L0 + b h < 0 over every cell and lap of the unperturbed run)")
 

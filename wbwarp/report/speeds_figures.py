@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from .speeds import ONSET_MS
+from ..studies.speeds import ONSET_MS
 
 
 def _column(rows: list[dict], key: str) -> np.ndarray:

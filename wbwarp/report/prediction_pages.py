@@ -1,4 +1,4 @@
-"""Report pages of ``wbwarp validate`` and ``wbwarp joint`` folders (used by :mod:`wbwarp.studies.report`).
+"""Report pages of the prediction studies, ``wbwarp validate`` and ``wbwarp joint`` folders (used by :mod:`.build`).
 
 - validate: ``heldout_profiles.png`` and ``heldout_spectra.png`` (the measured held-out
   lap against each model variant's prediction, trained with the first objective, and the
@@ -15,23 +15,15 @@ Both read the folder's record and its ``.npz`` of profiles; nothing is re-simula
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from ..errors import InputError
+from ..studies.joint import onset_answer
+from ..studies.validate import ALL_OBJECTIVES, THESIS
 from . import prediction_figures as figs
-from .joint import onset_answer
-from .validate import ALL_OBJECTIVES, THESIS
-
-if TYPE_CHECKING:
-    from .report import Report
-
-
-def _save(fig: Figure, out: Path, name: str, caption: str, report: Report) -> None:
-    fig.savefig(out / name)
-    report.figures.append((name, caption))
+from .contents import Report, add_figure
 
 
 def _npz(folder: Path, name: str) -> dict[str, np.ndarray]:
@@ -61,10 +53,10 @@ def validate_report(folder: Path, report: Report, out: Path, device: str) -> Non
         if np.isfinite(z).any():
             predicted[f"{model} ({objective})" if objective else model] = z
     x_mm = np.arange(nx) * dx
-    _save(figs.heldout_profiles_figure(x_mm, speeds, lap, data["measured"], predicted), out, "heldout_profiles.png",
+    add_figure(figs.heldout_profiles_figure(x_mm, speeds, lap, data["measured"], predicted), out, "heldout_profiles.png",
           f"Lap {lap}, never fitted: measured profile against the prediction of each model variant fitted to laps "
           f"{', '.join(map(str, r['train_laps']))} with the {first} objective, and of the thesis's parameters.", report)
-    _save(figs.heldout_spectra_figure(dx, speeds, lap, data["measured"], predicted), out, "heldout_spectra.png",
+    add_figure(figs.heldout_spectra_figure(dx, speeds, lap, data["measured"], predicted), out, "heldout_spectra.png",
           f"One-sided amplitude spectra of lap {lap}: measured and predicted.", report)
     labels = list(dict.fromkeys((row["model"], row["objective"]) for row in rows
                                 if row["objective"] in ("", first)))
@@ -76,11 +68,11 @@ def validate_report(folder: Path, report: Report, out: Path, device: str) -> Non
             s, k = speeds.index(row["speed"]), labels.index(key)
             train[s, k], held[s, k] = row[f"train_{first}"], row[f"heldout_{first}"]
     names = [f"{m} ({o})" if o else m for m, o in labels]
-    _save(figs.cost_bars_figure(speeds, names, train, held, first), out, "costs.png",
+    add_figure(figs.cost_bars_figure(speeds, names, train, held, first), out, "costs.png",
           f"{first} cost on the training laps and on the held-out lap {lap}, per speed, for each fit, the thesis's "
           "parameters and pure creep (b = 0).", report)
     summary = r["objective_summary"]
-    _save(figs.objectives_figure([f"{s['objective']} / {s['model']}" for s in summary],
+    add_figure(figs.objectives_figure([f"{s['objective']} / {s['model']}" for s in summary],
                                  {o: np.array([s[f"heldout_{o}"] for s in summary]) for o in ALL_OBJECTIVES},
                                  np.array([s["amplitude_abs_error_mm"] for s in summary])),
           out, "objectives.png", f"Each (training objective / model) by its held-out lap-{lap} cost under every "
@@ -108,21 +100,21 @@ def joint_report(folder: Path, report: Report, out: Path, device: str) -> None:
     grid = np.linspace(speeds_ms.min(), speeds_ms.max(), 200)
     curves = {c["model"]: (grid, c["a0"] + c["a1"] * grid ** c["power"]) for c in laws}
     costs = {m: np.array([row[f"{m}_cost"] for row in rows]) for m in models}
-    _save(figs.law_figure(speeds_ms, col["free"], {c["model"]: col[c["model"]] for c in laws}, curves, costs),
+    add_figure(figs.law_figure(speeds_ms, col["free"], {c["model"]: col[c["model"]] for c in laws}, curves, costs),
           out, "law.png", "Each law against wheel speed (lines; L0 = a0 + a1 v^p, the other parameters shared) with "
           "the per-speed free fits as points, and the cost of each speed under each model.", report)
     lap = int(r["target_lap"])
     amps = {"measured": np.array([row["amplitude_data_mm"] for row in rows]),
             **{m: np.array([row[f"{m}_amplitude_mm"] for row in rows]) for m in models}}
-    _save(figs.amplitude_speed_figure(speeds_ms, amps, lap), out, "amplitude_speed.png",
+    add_figure(figs.amplitude_speed_figure(speeds_ms, amps, lap), out, "amplitude_speed.png",
           f"Crest-to-trough amplitude (the thesis's metric) at lap {lap} against speed: measured, free fits and laws; "
           "the onset band shaded.", report)
     speeds = [row["speed"] for row in rows]
     predicted = {m: data["predicted"][:, j] for j, m in enumerate(models)}
     nx, dx = int(r["grid"]["nx"]), float(r["grid"]["dx_mm"])
-    _save(figs.heldout_profiles_figure(np.arange(nx) * dx, speeds, lap, data["measured"], predicted), out,
+    add_figure(figs.heldout_profiles_figure(np.arange(nx) * dx, speeds, lap, data["measured"], predicted), out,
           "joint_profiles.png", f"Lap {lap} per speed: measured against the free fit and each law.", report)
-    _save(figs.heldout_spectra_figure(dx, speeds, lap, data["measured"], predicted), out, "joint_spectra.png",
+    add_figure(figs.heldout_spectra_figure(dx, speeds, lap, data["measured"], predicted), out, "joint_spectra.png",
           f"One-sided amplitude spectra at lap {lap}: measured, free fit and each law.", report)
     best = min(r["comparison"], key=lambda c: c["aic"])
     report.notes.append(f"lowest AIC: {best['model']} (k = {best['k']}); {r['likelihood']}")

@@ -1,7 +1,7 @@
-"""Figures of ``wbwarp validate`` and ``wbwarp joint`` folders: each function takes arrays and returns a Figure.
+"""Figures of the prediction studies (``wbwarp validate`` and ``wbwarp joint`` folders): each function takes arrays and returns a Figure.
 
 Heights in mm, positions in mm, wavelengths in mm, wheel speeds in m/s; drawn under
-:data:`wbwarp.studies.report_figures.STYLE` by the report.
+:data:`wbwarp.report.run_figures.STYLE` by the report.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..metrics.spectra import one_sided
-from .speeds import ONSET_MS
+from ..studies.speeds import ONSET_MS
 
 MEASURED = {"color": "0.35", "lw": 0.8, "label": "measured"}
 

@@ -17,12 +17,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from matplotlib.figure import Figure
-
 from ..errors import InputError
 from ..output import OutputDir, write_bytes_atomic
-from .speeds import ONSET_MS
+from .posterior_figures import intervals_figure
 
 _SPEED = re.compile(r"^(\d+(?:\.\d+)?)ms$")
 
@@ -69,32 +66,11 @@ def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
     write_bytes_atomic(Path(path), buf.getvalue().encode())
 
 
-def intervals_figure(rows: list[dict[str, Any]], names: tuple[str, ...] = ("L0", "b")) -> Figure:
-    """Per parameter, median (dot), 16-84 % (thick) and 5-95 % (thin) against speed; last panel: P(saltation)."""
-    speed = np.array([r["speed_ms"] for r in rows], dtype=float)
-    fig = Figure(figsize=(4 * (len(names) + 1), 3.6), dpi=150, layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(names) + 1, sharex=True))
-    for ax, name in zip(axes, names):
-        col = {k: np.array([r.get(f"{name}_{k}") for r in rows], dtype=float) for k in ("median", "q05", "q16", "q84", "q95")}
-        ax.vlines(speed, col["q05"], col["q95"], color="C0", linewidth=1, label="5-95 %")
-        ax.vlines(speed, col["q16"], col["q84"], color="C0", linewidth=4, label="16-84 %")
-        ax.plot(speed, col["median"], "o", color="k", markersize=4, label="median")
-        ax.set(ylabel=name, title=f"posterior of {name}")
-        ax.legend(fontsize=7)
-    p = np.array([r.get("saltation_probability") for r in rows], dtype=float)
-    axes[-1].plot(speed, p, "s-", color="C3")
-    axes[-1].set(ylim=(-0.05, 1.05), ylabel="P(saltation active)", title="clamp cuts < half the jumps")
-    for ax in axes:
-        ax.axvspan(*ONSET_MS, color="0.9", zorder=0)
-        ax.set_xlabel("wheel speed (m/s)")
-    return fig
-
-
 def main(argv: list[str] | None = None) -> int:
-    """``python -m wbwarp.studies.posterior_speeds OUT DIR...``: OUT/posterior_speeds.csv and .png (OUT new)."""
+    """``python -m wbwarp.report.posterior_speeds OUT DIR...``: OUT/posterior_speeds.csv and .png (OUT new)."""
     import argparse
 
-    parser = argparse.ArgumentParser(prog="python -m wbwarp.studies.posterior_speeds", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m wbwarp.report.posterior_speeds", description=__doc__.splitlines()[0])
     parser.add_argument("out", type=Path, help="new folder for posterior_speeds.csv and posterior_speeds.png")
     parser.add_argument("folders", type=Path, nargs="+", help="wbwarp posterior output folders, one per speed")
     args = parser.parse_args(argv)

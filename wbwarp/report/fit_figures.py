@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..metrics.spectra import one_sided
-from ..studies.report_figures import cost_history_figure
+from .run_figures import cost_history_figure
 
 
 def profile_figure(path: Path, x_mm: np.ndarray, measured: np.ndarray, fitted: np.ndarray, lap: int) -> None:
