@@ -4,6 +4,7 @@
 - :class:`Evaluator` (:mod:`wbwarp.fit.evaluator`): a batch of parameters -> profiles, costs;
 - :class:`ParameterSpace` (:mod:`wbwarp.fit.space`): fitted names, bounds, fixed values;
 - :func:`run_pso` and :class:`SwarmObjective` (:mod:`wbwarp.fit.pso`): pyswarms over an evaluator;
+- :class:`FitResult` (:mod:`wbwarp.fit.pso_results`): what a PSO fit gives;
 - :class:`Replicas` and :class:`ExpectedCost` (:mod:`wbwarp.fit.replicas`): the expected cost of a chaotic model.
 
 The fit driver (the protocol of ``wbwarp fit``) is :func:`wbwarp.studies.fitting.run_fit`.
@@ -20,7 +21,7 @@ _HOMES = {
     "Problem": "problem", "parse_target": "problem",
     "Evaluator": "evaluator", "Evaluation": "evaluator", "Timings": "evaluator",
     "ParameterSpace": "space",
-    "FitResult": "pso", "SwarmObjective": "pso", "run_pso": "pso",
+    "FitResult": "pso_results", "SwarmObjective": "pso", "run_pso": "pso",
     "Replicas": "replicas", "ExpectedCost": "replicas",
 }
 

@@ -25,10 +25,12 @@ import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
+
+from ..defaults import PSO
 from ..errors import InputError
-from .pso import THESIS_PSO, FitResult, IterationRecord
-from .swarm_logging import GlobalBestPSO, compute_pbest
+from .pso_results import FitResult, IterationRecord
 from .space import ParameterSpace
+from .swarm_logging import GlobalBestPSO, compute_pbest
 
 TESTED_PYSWARMS = ((1, 3),)
 """(major, minor) versions of pyswarms whose ``GlobalBestPSO.optimize`` the lockstep loop follows."""
@@ -104,7 +106,7 @@ def run_lockstep_pso(
     be one per swarm (each swarm then searches its own bounds), ``init_pos`` gives
     swarms their initial positions (particles, dims) (``None``: pyswarms's uniform
     draw). ``on_iteration(i, best)`` is told each finished iteration and every swarm's
-    best cost; ``on_records`` each iteration's :class:`~wbwarp.fit.pso.IterationRecord` of every
+    best cost; ``on_records`` each iteration's :class:`~wbwarp.fit.pso_results.IterationRecord` of every
     swarm (positions, costs, best so far). Ctrl-C stops after the last finished iteration and
     marks the results ``interrupted``. With one swarm this is :func:`wbwarp.fit.pso.run_pso`.
     """
@@ -120,7 +122,7 @@ def run_lockstep_pso(
         raise InputError(f"--particles {particles}: must be >= 1")
     if iters < 1:
         raise InputError(f"--iters {iters}: must be >= 1")
-    opts = options or dict(THESIS_PSO)
+    opts = options or dict(PSO.coefficients)
     optimizers, states = [], []
     for sp, sd, start in zip(spaces, seeds, starts):
         np.random.seed(sd)

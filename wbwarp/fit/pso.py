@@ -10,13 +10,14 @@ so an interrupted fit (Ctrl-C) still returns the best found so far.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..defaults import PSO
 from ..errors import InputError, excerpt
 from .evaluator import Evaluator
+from .pso_results import FitResult, IterationRecord
 from .space import ParameterSpace
 
 #: The thesis's PSO options.
@@ -70,37 +71,6 @@ class SwarmObjective:
             swarms, particles)
 
 
-@dataclass
-class IterationRecord:
-    """What one iteration evaluated."""
-
-    iteration: int
-    positions: np.ndarray
-    costs: np.ndarray
-    best_cost: float
-    best_position: np.ndarray
-
-
-@dataclass
-class FitResult:
-    """Outcome of a fit; ``interrupted`` when stopped early (best so far kept)."""
-
-    space: ParameterSpace
-    best_position: np.ndarray
-    best_cost: float
-    cost_history: list[float]
-    n_evaluations: int
-    wall_s: float
-    interrupted: bool
-    last_positions: np.ndarray
-    last_costs: np.ndarray
-    iterations: list[IterationRecord] = field(default_factory=list)
-
-    @property
-    def best(self) -> dict[str, float]:
-        return self.space.full(self.best_position)
-
-
 def run_pso(
     objective: Callable[[np.ndarray], np.ndarray],
     space: ParameterSpace,
@@ -120,7 +90,7 @@ def run_pso(
     ``on_iteration`` is told each iteration's record; ``keep_history`` keeps them in
     :attr:`FitResult.iterations`.
     """
-    from .lockstep import run_lockstep_pso
+    from .lockstep import run_lockstep_pso  # loads pyswarms: only when a fit runs
 
     records: list[IterationRecord] = []
 

@@ -36,7 +36,7 @@ from .space import ParameterSpace
 
 if TYPE_CHECKING:
     from .evaluator import Evaluator
-    from .pso import FitResult
+    from .pso_results import FitResult
 
 COARSE_STEP = {"L0": 50.0, "b": 5.0, "D": 0.15, "Q": 0.1, "c": 500.0}
 """Default spacing of the coarse landscape per parameter (cells, cells/mm, -, mm, cells)."""
@@ -244,7 +244,7 @@ def global_fit(
 def _combine(space: ParameterSpace, landscape: Landscape, basins: list[Basin], fits: list[FitResult],
              landscape_s: float, refine_s: float, interrupted: bool) -> GlobalFit:
     """The best of the landscape and every swarm, with a history: landscape best, then per iteration."""
-    from .pso import FitResult
+    from .pso_results import FitResult
 
     finite = np.isfinite(landscape.costs)
     best_cost = float(np.min(landscape.costs[finite])) if finite.any() else float("inf")

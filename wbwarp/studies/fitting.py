@@ -78,7 +78,7 @@ from ..fit.strategy import GlobalSettings
 
 if TYPE_CHECKING:
     from ..fit.problem import Problem
-    from ..fit.pso import FitResult
+    from ..fit.pso_results import FitResult
     from ..fit.space import ParameterSpace
     from ..fit.strategy import GlobalFit
     from ..records import FitRecord
@@ -453,7 +453,7 @@ def _search(setup: FitSetup, evaluator: Evaluator, first: _Pass, tell: Progress,
 
 def _first_pass_answer(setup: FitSetup, first: _Pass, wall: float) -> FitResult:
     """The answer so far when interrupted before the search: the first landscape's best, if any."""
-    from ..fit.pso import FitResult
+    from ..fit.pso_results import FitResult
 
     space = setup.space
     pos, cost = np.full(space.dims, np.nan), float("inf")

@@ -44,7 +44,8 @@ from ..fit.clamp import clamp_report
 from ..fit.evaluator import Evaluator, Timings
 from ..fit.lockstep import run_lockstep_pso
 from ..fit.problem import Problem
-from ..fit.pso import FitResult, SwarmObjective
+from ..fit.pso import SwarmObjective
+from ..fit.pso_results import FitResult
 from ..fit.replicas import FRESH_REPLICAS, ExpectedCost, Replicas, fresh_seed
 from ..fit.roughness import neighbourhood
 from ..fit.space import ParameterSpace
