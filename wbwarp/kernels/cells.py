@@ -12,12 +12,14 @@ values, and therefore produce the same bits.
 Units: heights and Q in mm, L0 and c in cells, b in cells/mm, D dimensionless; a
 landing count is in grains (``nearest``, ``floor``) or in 2**-FIXED_POINT_BITS of a
 grain (``linear``).
+
+Each factory below is cached per dtype (and mode), and builds its constants as values
+of the height type: a bare Python float in a kernel would be a float32 literal.
 """
 
 
 import functools
-from types import SimpleNamespace
-from typing import Any
+from typing import Any, NamedTuple
 
 import warp as wp
 
@@ -33,29 +35,50 @@ def count_dtype(landing: str) -> type:
     return wp.int64 if landing == "linear" else wp.int32
 
 
+class CellFuncs(NamedTuple):
+    """The per-cell ``@wp.func`` s and constants of one height dtype, landing mode and stencil."""
+
+    real: type
+    count_t: type
+    linear: bool
+    grain_units: Any
+    wrap: Any
+    flat_height: Any
+    crept: Any
+    launch_height: Any
+    jump_length: Any
+    with_slope: Any
+    clamped: Any
+    grain_cell: Any
+    linear_split: Any
+
+
 @functools.cache
-def cell_funcs(dtype: str, landing: str, thin: bool) -> SimpleNamespace:
+def cell_funcs(dtype: str, landing: str, thin: bool) -> CellFuncs:
     """The per-cell functions and constants for a height dtype, landing mode and stencil.
 
     ``thin`` is the ``ny = 1`` specialisation of the creep stencil: the 9-point stencil
     reads only 3 distinct cells there, so it reads each once and sums the same values in
     the same order as the 9-point code (the same bits, tested).
     """
+    wrap = index_funcs(dtype)[0]
+    flat_height = pending_height(dtype, landing)
+    crept, launch_height = creep_funcs(dtype, landing, thin)
+    jump_length, with_slope, clamped = jump_funcs(dtype)
+    grain_cell, linear_split = landing_funcs(dtype, landing)
+    return CellFuncs(WARP_DTYPES[dtype], count_dtype(landing), landing == "linear",
+                     wp.int64(1 << FIXED_POINT_BITS), wrap, flat_height, crept, launch_height, jump_length,
+                     with_slope, clamped, grain_cell, linear_split)
+
+
+@functools.cache
+def index_funcs(dtype: str) -> tuple[Any, Any]:
+    """``wrap`` (an index one step outside [0, size) back in) and ``periodic_index``."""
     real = WARP_DTYPES[dtype]
-    count_t = count_dtype(landing)
-    linear = landing == "linear"
-    nearest = landing == "nearest"
-    # Constants are built as values of the height type: a bare Python float in a
-    # kernel would be a float32 literal.
-    unit_inv = real(1.0 / float(1 << FIXED_POINT_BITS) if linear else 1.0)
-    grain = real(float(1 << FIXED_POINT_BITS))
-    sixth = real(1.0 / 6.0)
-    twelfth = real(1.0 / 12.0)
-    half = real(0.5)
-    zero = real(0.0)
 
     @wp.func
     def wrap(i: int, size: int):
+        """``i`` in [-size, 2 size) moved into [0, size)."""
         if i >= size:
             return i - size
         if i < 0:
@@ -76,6 +99,15 @@ def cell_funcs(dtype: str, landing: str, thin: bool) -> SimpleNamespace:
             i = wrap(int(r), size)
         return i
 
+    return wrap, periodic_index
+
+
+@functools.cache
+def pending_height(dtype: str, landing: str) -> Any:
+    """``flat_height``: the height at a flat index with the pending landing applied."""
+    real = WARP_DTYPES[dtype]
+    unit_inv = real(1.0 / float(1 << FIXED_POINT_BITS) if landing == "linear" else 1.0)
+
     @wp.func
     def flat_height(g: Any, n: Any, i: int, q: real, pending: int):
         """Height at flat index i, the pending landing ``n`` applied when ``pending``."""
@@ -83,6 +115,17 @@ def cell_funcs(dtype: str, landing: str, thin: bool) -> SimpleNamespace:
         if pending != 0:
             h = h - q + q * (real(n[i]) * unit_inv)
         return h
+
+    return flat_height
+
+
+@functools.cache
+def creep_funcs(dtype: str, landing: str, thin: bool) -> tuple[Any, Any]:
+    """``crept`` (the creep stencil) and ``launch_height`` (the height a launch writes)."""
+    real = WARP_DTYPES[dtype]
+    flat_height = pending_height(dtype, landing)
+    sixth = real(1.0 / 6.0)
+    twelfth = real(1.0 / 12.0)
 
     @wp.func
     def crept(g: Any, n: Any, i: int, x: int, y: int, nx: int, ny: int, q: real, d: real, pending: int):
@@ -113,6 +156,24 @@ def cell_funcs(dtype: str, landing: str, thin: bool) -> SimpleNamespace:
         return h + d * (-h + sixth * nn + twelfth * nnn)
 
     @wp.func
+    def launch_height(g: Any, n: Any, i: int, x: int, y: int, nx: int, ny: int, q: real, d: real, pending: int,
+                      do_creep: int):
+        """The height a launch writes at flat index i: crept when ``do_creep``, else only the pending landing applied."""
+        if do_creep != 0:
+            return crept(g, n, i, x, y, nx, ny, q, d, pending)
+        return flat_height(g, n, i, q, pending)
+
+    return crept, launch_height
+
+
+@functools.cache
+def jump_funcs(dtype: str) -> tuple[Any, Any, Any]:
+    """``jump_length``, ``with_slope`` (the ``c s`` term) and ``clamped`` (the backward rule), in cells."""
+    real = WARP_DTYPES[dtype]
+    half = real(0.5)
+    zero = real(0.0)
+
+    @wp.func
     def jump_length(u: real, q: real, l0: real, bm: real, lift: int):
         """``L0 + b (u - lift)`` (cells), ``lift = Q`` for the paper scheme, 0 otherwise."""
         source = u
@@ -131,6 +192,18 @@ def cell_funcs(dtype: str, landing: str, thin: bool) -> SimpleNamespace:
         if clamp != 0 and jump < zero:
             return zero
         return jump
+
+    return jump_length, with_slope, clamped
+
+
+@functools.cache
+def landing_funcs(dtype: str, landing: str) -> tuple[Any, Any]:
+    """``grain_cell`` (``nearest``, ``floor``: the one landing cell) and ``linear_split`` (``linear``)."""
+    real = WARP_DTYPES[dtype]
+    nearest = landing == "nearest"
+    grain = real(float(1 << FIXED_POINT_BITS))
+    zero = real(0.0)
+    periodic_index = index_funcs(dtype)[1]
 
     @wp.func
     def grain_cell(x: int, jump: real, nx: int):
@@ -154,7 +227,4 @@ def cell_funcs(dtype: str, landing: str, thin: bool) -> SimpleNamespace:
         upper = wp.int64(wp.rint(frac * grain))
         return periodic_index(real(x) + whole, nx), upper
 
-    return SimpleNamespace(real=real, count_t=count_t, linear=linear,
-                           grain_units=wp.int64(1 << FIXED_POINT_BITS), wrap=wrap, flat_height=flat_height,
-                           crept=crept, jump_length=jump_length, with_slope=with_slope, clamped=clamped,
-                           grain_cell=grain_cell, linear_split=linear_split)
+    return grain_cell, linear_split

@@ -74,20 +74,12 @@ def shared_limit(device: str) -> int:
 
 
 @functools.cache
-def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int, block_dim: int = BLOCK_DIM) -> wp.Kernel:
-    """The track kernel for a height dtype, landing mode, slope term, track length ``nx`` and block size.
-
-    Tile shapes are compile-time constants, so each ``nx`` is its own kernel; the block
-    size is compiled in as CUDA launch bounds (so the compiler keeps to the registers a
-    block of that size may use). Launch it with
-    ``wp.launch_tiled(kernel, dim=[M], block_dim=block_dim)`` on (M, 1, nx) buffers.
-    """
+def lap_func(dtype: str, landing: str, slope: bool, nx: int, block_dim: int) -> Any:
+    """``lap``: one lap of a member between shared-memory tile rows (see the module docstring)."""
     f = cell_funcs(dtype, landing, True)
-    real, count_t = f.real, f.count_t
-    flat_height, crept, wrap, grain_units = f.flat_height, f.crept, f.wrap, f.grain_units
-    jump_length, with_slope, clamped = f.jump_length, f.with_slope, f.clamped
+    real, count_t, linear, grain_units = f.real, f.count_t, f.linear, f.grain_units
+    wrap, launch_height, jump_length, with_slope, clamped = f.wrap, f.launch_height, f.jump_length, f.with_slope, f.clamped
     grain_cell, linear_split = f.grain_cell, f.linear_split
-    linear = f.linear
     NX = nx
     CHUNK = 4 * block_dim  # cells of a count row cleared per tile write
     TAIL = NX % CHUNK
@@ -113,10 +105,7 @@ def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int, block_dim: 
             live = x < NX
             u = real(0.0)
             if live:
-                if do_creep != 0:
-                    u = crept(g_s, n_s, x, x, 0, NX, 1, q, d, pending)
-                else:
-                    u = flat_height(g_s, n_s, x, q, pending)
+                u = launch_height(g_s, n_s, x, x, 0, NX, 1, q, d, pending, do_creep)
             wp.tile_scatter_masked(g_d, x, u, live)
         for r in range(rounds):
             x = r * block + lane
@@ -139,6 +128,23 @@ def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int, block_dim: 
                 if live:
                     dest = grain_cell(x, jump, NX)
                 wp.tile_scatter_add(n_d, dest, count_t(1), live)
+
+    return lap
+
+
+@functools.cache
+def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int, block_dim: int = BLOCK_DIM) -> wp.Kernel:
+    """The track kernel for a height dtype, landing mode, slope term, track length ``nx`` and block size.
+
+    Tile shapes are compile-time constants, so each ``nx`` is its own kernel; the block
+    size is compiled in as CUDA launch bounds (so the compiler keeps to the registers a
+    block of that size may use). Launch it with
+    ``wp.launch_tiled(kernel, dim=[M], block_dim=block_dim)`` on (M, 1, nx) buffers.
+    """
+    f = cell_funcs(dtype, landing, True)
+    real, count_t = f.real, f.count_t
+    lap = lap_func(dtype, landing, slope, nx, block_dim)
+    NX = nx
 
     @wp.kernel(module="unique", enable_backward=False, launch_bounds=block_dim)
     def track_laps(

@@ -39,7 +39,7 @@ The per-cell arithmetic (pending landing, creep, jump, landing cells) lives in
 
 
 import functools
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import warp as wp
 
@@ -72,12 +72,15 @@ def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = Fals
     stencil reads only 3 distinct cells there, so it reads each once and sums the same
     values in the same order as the 9-point code (the same bits, tested).
     """
-    f = cell_funcs(dtype, landing, thin)
-    real, count_t = f.real, f.count_t
-    flat_height, crept, wrap, grain_units = f.flat_height, f.crept, f.wrap, f.grain_units
-    jump_length, with_slope, clamped = f.jump_length, f.with_slope, f.clamped
-    grain_cell, linear_split = f.grain_cell, f.linear_split
-    linear = f.linear
+    return TransportKernels(step_kernel(dtype, landing, slope, thin), *read_kernels(dtype, landing))
+
+
+@functools.cache
+def land_func(dtype: str, landing: str) -> Any:
+    """``land``: the grain of one cell counted into global landing counts (integer atomics)."""
+    f = cell_funcs(dtype, landing, False)
+    real, count_t, linear, grain_units = f.real, f.count_t, f.linear, f.grain_units
+    wrap, grain_cell, linear_split = f.wrap, f.grain_cell, f.linear_split
 
     @wp.func
     def land(counts: wp.array(dtype=count_t), row: int, x: int, jump: real, nx: int):
@@ -88,6 +91,33 @@ def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = Fals
             wp.atomic_add(counts, row + wrap(i0 + 1, nx), upper)
         else:
             wp.atomic_add(counts, row + grain_cell(x, jump, nx), count_t(1))
+
+    return land
+
+
+@wp.func
+def row_neighbours(i: int, x: int, nx: int):
+    """``(ip, xp, im, xm)``: flat index and x of the cells after and before cell (i, x), wrapped along the row."""
+    ip = i + 1
+    xp = x + 1
+    if x == nx - 1:
+        ip = i + 1 - nx
+        xp = 0
+    im = i - 1
+    xm = x - 1
+    if x == 0:
+        im = i - 1 + nx
+        xm = nx - 1
+    return ip, xp, im, xm
+
+
+@functools.cache
+def step_kernel(dtype: str, landing: str, slope: bool, thin: bool) -> wp.Kernel:
+    """``transport_step``: one fused lap (pending landing, creep, jump, landing count) of every cell."""
+    f = cell_funcs(dtype, landing, thin)
+    real, count_t, launch_height = f.real, f.count_t, f.launch_height
+    jump_length, with_slope, clamped = f.jump_length, f.with_slope, f.clamped
+    land = land_func(dtype, landing)
 
     @wp.kernel(module="unique")
     def transport_step(
@@ -116,33 +146,26 @@ def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = Fals
         m = r / ny
         y = r - m * ny
         q = Q[m]
-        if do_creep != 0:
-            u = crept(g_in, n_in, i, x, y, nx, ny, q, D[m], pending)
-        else:
-            u = flat_height(g_in, n_in, i, q, pending)
+        u = launch_height(g_in, n_in, i, x, y, nx, ny, q, D[m], pending, do_creep)
         g_out[i] = u
         if do_saltation != 0:
             jump = jump_length(u, q, L0[m], b[m], lift)
             if wp.static(slope):
-                ip = i + 1
-                xp = x + 1
-                if x == nx - 1:
-                    ip = i + 1 - nx
-                    xp = 0
-                im = i - 1
-                xm = x - 1
-                if x == 0:
-                    im = i - 1 + nx
-                    xm = nx - 1
-                if do_creep != 0:
-                    up = crept(g_in, n_in, ip, xp, y, nx, ny, q, D[m], pending)
-                    um = crept(g_in, n_in, im, xm, y, nx, ny, q, D[m], pending)
-                else:
-                    up = flat_height(g_in, n_in, ip, q, pending)
-                    um = flat_height(g_in, n_in, im, q, pending)
+                ip, xp, im, xm = row_neighbours(i, x, nx)
+                up = launch_height(g_in, n_in, ip, xp, y, nx, ny, q, D[m], pending, do_creep)
+                um = launch_height(g_in, n_in, im, xm, y, nx, ny, q, D[m], pending, do_creep)
                 jump = with_slope(jump, c[m], up, um)
             land(n_out, i - x, x, clamped(jump, clamp), nx)
         n_clear[i] = count_t(0)
+
+    return transport_step
+
+
+@functools.cache
+def read_kernels(dtype: str, landing: str) -> tuple[wp.Kernel, wp.Kernel, wp.Kernel]:
+    """``materialize``, ``cut_profile`` and ``apply_landing``: heights with the pending landing applied."""
+    f = cell_funcs(dtype, landing, False)
+    real, count_t, flat_height = f.real, f.count_t, f.flat_height
 
     @wp.kernel(module="unique")
     def materialize(
@@ -180,4 +203,4 @@ def get_kernels(dtype: str, landing: str, slope: bool = False, thin: bool = Fals
         i = wp.tid()
         g[i] = flat_height(g, n, i, Q[i / cells], 1)
 
-    return TransportKernels(transport_step, materialize, cut_profile, apply_landing)
+    return materialize, cut_profile, apply_landing
