@@ -1,4 +1,4 @@
-"""Defaults of the validation protocol and of the laws across speeds.
+"""Defaults of the prediction studies: the laps of ``wbwarp validate`` and the laws of ``wbwarp joint``.
 
 Light on purpose (numpy and wbwarp.params only): the command-line help of
 ``wbwarp validate`` and ``wbwarp joint`` shows them without importing Warp or pyswarms.
