@@ -107,11 +107,14 @@ def note() -> None:
 
 
 @contextlib.contextmanager
-def held() -> Iterator[None]:
+def held(reraise: bool = True) -> Iterator[None]:
     """Hold the first Ctrl-C back until the block ends (then raise it); see the module docstring.
 
-    With Python's own handler in place (no :func:`install`), the handler is swapped for
-    the block's duration, in the main thread.
+    With ``reraise=False`` the held Ctrl-C is not raised when the block ends: the block's work
+    (e.g. one likelihood evaluation inside a sampler that must not see the interrupt)
+    finishes, and the caller stops at its next :func:`requested` check. With Python's own
+    handler in place (no :func:`install`), the handler is swapped for the block's duration,
+    in the main thread.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -128,4 +131,5 @@ def held() -> Iterator[None]:
             signal.signal(signal.SIGINT, previous)
     if _state.depth == 0 and _state.pending:
         _state.pending = False
-        raise KeyboardInterrupt
+        if reraise:
+            raise KeyboardInterrupt

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import interrupts
 from ..metrics.statistics import SummaryStatistics, statistics_of
 from .evaluator import Evaluator
 from .problem import Problem
@@ -199,6 +200,13 @@ class LogPosterior:
     likelihood: SyntheticLikelihood
 
     def __call__(self, positions: np.ndarray) -> np.ndarray:
+        """Log-posterior (n,); a Ctrl-C during the call is held until it ends (emcee would print a
+        traceback of any exception raised here), so the step completes and the sampler's loop
+        stops at its :func:`wbwarp.interrupts.requested` check."""
+        with interrupts.held(reraise=False):
+            return self._log_posterior(positions)
+
+    def _log_posterior(self, positions: np.ndarray) -> np.ndarray:
         p = np.atleast_2d(np.asarray(positions, dtype=np.float64))
         out = self.prior.log_prob(p)
         inside = np.isfinite(out)

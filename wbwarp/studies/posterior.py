@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import interrupts
 from ..errors import FieldError, InputError
 from ..fit.problem import Problem
 from ..fit.replicas import REPLICA_NOISE_MM
@@ -333,6 +334,9 @@ def run_posterior(setup: PosteriorSetup, previous: PosteriorResult | None = None
                     on_step(done, setup.max_steps, {"acceptance": float(np.mean(last.accepted) / max(done, 1)),
                                                     "check": checks[-1] if checks else None})
                 if reason == "converged":
+                    break
+                if interrupts.requested():  # a Ctrl-C held during the step's likelihood: the step is whole
+                    reason = "interrupted"
                     break
     except KeyboardInterrupt:
         reason = "interrupted"
