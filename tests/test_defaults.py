@@ -6,7 +6,8 @@ import pytest
 
 from wbwarp import defaults
 from wbwarp.cli import common
-from wbwarp.cli.main import build_parser, flag
+from wbwarp.cli.flags import flag
+from wbwarp.cli.main import build_parser
 from wbwarp.errors import FieldError, InputError
 from wbwarp.params import ModelParams
 
@@ -15,7 +16,7 @@ def test_checks_name_the_field() -> None:
     with pytest.raises(FieldError, match=r"^steps -1: must be >= 0$") as info:
         defaults.check_steps(-1)
     assert info.value.field == "steps" and isinstance(info.value, InputError)
-    assert info.value.message(flag(info.value.field)) == "--steps -1: must be >= 0"
+    assert info.value.message(flag) == "--steps -1: must be >= 0"
     with pytest.raises(FieldError, match=r"^cut_row 4: must lie in \[0, 3\]"):
         defaults.resolve_cut_row(4, 4)
     assert defaults.resolve_cut_row(None, 5) == 2 and defaults.resolve_cut_row(0, 1) == 0
@@ -28,13 +29,13 @@ def test_checks_name_the_field() -> None:
 
 def test_the_D_range_is_checked_once_for_params_bounds_and_sweeps() -> None:
     from wbwarp.fit.space import ParameterSpace
-    from wbwarp.studies.grid import parse_vary
+    from wbwarp.cli.syntax import parse_vary
 
     with pytest.raises(FieldError, match=r"^D 1\.6: D must stay in \[0, 1\.5\)"):
         ModelParams.broadcast(1, D=1.6)
     with pytest.raises(FieldError, match=r"^bounds D=0:1\.6: D must stay in") as info:
         ParameterSpace.build(("D",), {"D": (0.0, 1.6)}, {"L0": 1.0, "b": 1.0, "Q": 0.2}, 10)
-    assert info.value.message(flag(info.value.field)).startswith("--bounds D=0:1.6: ")
+    assert info.value.message(flag).startswith("--bounds D=0:1.6: ")
     with pytest.raises(FieldError, match=r"^vary D=0:1\.5:3: D must stay in"):
         parse_vary("D=0:1.5:3")
 

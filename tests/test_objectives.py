@@ -245,24 +245,24 @@ def test_objectives_prefer_the_right_wavelength() -> None:
 # --- errors ---------------------------------------------------------------------------
 
 
-def test_unknown_objective_names_the_option(case: tuple[np.ndarray, np.ndarray]) -> None:
-    with pytest.raises(InputError, match="^--objective: unknown objective 'spectral'"):
+def test_unknown_objective_names_the_field(case: tuple[np.ndarray, np.ndarray]) -> None:
+    with pytest.raises(InputError, match="^objective: unknown objective 'spectral'"):
         MultiTargetObjective([Target(case[0], 1)], "spectral")
 
 
 def test_band_binds_only_to_band_objectives(case: tuple[np.ndarray, np.ndarray]) -> None:
     meas, sim = case
-    with pytest.raises(InputError, match="^--band: only applies"):
+    with pytest.raises(InputError, match="^band: only applies"):
         MultiTargetObjective([Target(meas, 1)], "direct", band=(100.0, 1000.0))
 
 
 @pytest.mark.parametrize("bad", [(500.0, 500.0), (600.0, 100.0), (0.0, 100.0),
                                  (-5.0, 100.0), (1.0, 1.5), (1e5, 1e6), (1.0,), "wide",
                                  (float("nan"), 10.0)])
-def test_bad_bands_name_the_option(case: tuple[np.ndarray, np.ndarray], bad: object) -> None:
+def test_bad_bands_name_the_field(case: tuple[np.ndarray, np.ndarray], bad: object) -> None:
     meas, sim = case
     for fn in (band, logpsd):
-        with pytest.raises(InputError, match="^--band: ") as info:
+        with pytest.raises(InputError, match="^band: ") as info:
             fn(meas, sim, band=bad)
         assert "\n" not in str(info.value)
 
@@ -325,9 +325,9 @@ def test_multi_target_errors() -> None:
         MultiTargetObjective([])
     with pytest.raises(InputError, match="^targets: weight"):
         MultiTargetObjective([Target(z, 80, weight=0.0)])
-    with pytest.raises(InputError, match="^--objective: "):
+    with pytest.raises(InputError, match="^objective: "):
         MultiTargetObjective([Target(z, 80)], "nope")
-    with pytest.raises(InputError, match="^--band: "):
+    with pytest.raises(InputError, match="^band: "):
         MultiTargetObjective([Target(z, 80)], "direct", band=(1.0, 2.0))
     multi = MultiTargetObjective([Target(z, 80)])
     with pytest.raises(ValueError, match="no profiles for target lap 80"):

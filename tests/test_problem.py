@@ -101,7 +101,7 @@ def test_synthetic_measurement_is_the_simulation_plus_noise() -> None:
 @pytest.mark.parametrize("make, message", [
     (lambda: Problem(np.zeros((1, 64)), MultiTargetObjective([Target(np.ones(32), 9)]), 5), "nx=64"),
     (lambda: Problem(np.zeros((1, 64)), MultiTargetObjective([Target(np.ones(64), 5)]), 5), "after the start lap 5"),
-    (lambda: Problem(np.zeros((2, 64)), MultiTargetObjective([Target(np.ones(64), 9)]), 5, cut_row=2), "--cut-row 2"),
+    (lambda: Problem(np.zeros((2, 64)), MultiTargetObjective([Target(np.ones(64), 9)]), 5, cut_row=2), "cut_row 2"),
     (lambda: Problem.from_lab(np.zeros(64), [], Grid(64, 1)), "at least one"),
     (lambda: Evaluator([_problem(1), Problem(np.zeros((1, NX)), MultiTargetObjective([Target(np.ones(NX), 9)]), 4)]),
      "start lap"),

@@ -343,15 +343,16 @@ def test_case19_start_lap_from_the_file_name(work: Path) -> None:
 
 def test_jump_limit_is_the_exact_integer_range_of_the_dtype() -> None:
     """Jumps just below 2**24 (float32) / 2**53 (float64) pass, just above are refused."""
-    from wbwarp.errors import InputError
+    from wbwarp.errors import FieldError
     from wbwarp.params import EXACT_INTEGER, ModelParams, check_representable, reachable_height_mm
 
     flat = np.zeros((1, 64))
     for dtype, exact in EXACT_INTEGER.items():
         margin = reachable_height_mm(0.0, 0.2, 64, 1) + 64  # b = 1: b*h + the largest x
         check_representable(ModelParams.broadcast(1, L0=exact - margin - 1, b=1.0, Q=0.2), dtype, flat, 10)
-        with pytest.raises(InputError, match="--L0"):
+        with pytest.raises(FieldError, match="^L0 ") as info:
             check_representable(ModelParams.broadcast(1, L0=exact, b=1.0, Q=0.2), dtype, flat, 10)
+        assert info.value.field == "L0"
 
 
 def test_lap_from_name() -> None:

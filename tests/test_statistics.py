@@ -14,12 +14,13 @@ from wbwarp.fit.synthetic_likelihood import (
     ensemble_checks,
     ledoit_wolf,
 )
+from wbwarp.cli.flags import flag
+from wbwarp.cli.syntax import parse_statistics
 from wbwarp.metrics.amplitude import crest_to_trough
 from wbwarp.metrics.statistics import (
     STATISTICS,
     SummaryStatistics,
     octave_bands,
-    parse_statistics,
     periodic_crest_to_trough,
     periodic_lowpass,
 )
@@ -106,8 +107,9 @@ def test_parse_statistics() -> None:
     assert parse_statistics("rms,band_power") == ("band_power", "rms")
     assert parse_statistics(",".join(STATISTICS)) == STATISTICS
     for bad in ("", "rms,rms", "wavelet"):
-        with pytest.raises(InputError, match="--statistics"):
+        with pytest.raises(InputError, match="^statistics") as info:
             parse_statistics(bad)
+        assert info.value.message(flag).startswith(f"--statistics {bad}: ")
 
 
 def _ledoit_wolf_reference(y: np.ndarray) -> float:

@@ -21,7 +21,8 @@ from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.metrics.spectra import dominant_wavelength, rms
 from wbwarp.params import PARAM_NAMES, ModelOptions
 from wbwarp.profiles import load_profile
-from wbwarp.studies.grid import Axis, SweepGrid, parse_vary
+from wbwarp.cli.syntax import parse_vary
+from wbwarp.studies.grid import Axis, SweepGrid
 from wbwarp.metrics.spectra import DETERMINISTIC
 from wbwarp.studies.sweep import CSV_HEADER
 from wbwarp.studies.sweep_plots import curves_figure, heatmap_figure, read_table

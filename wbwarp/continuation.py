@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError, excerpt
+from .errors import FieldError, InputError, excerpt, ref
 
 
 @dataclass(frozen=True)
@@ -37,7 +37,7 @@ def _split(text: str) -> tuple[Path, int | None]:
         try:
             return Path(path), int(lap)
         except ValueError:
-            raise InputError(f"--continue-from {excerpt(text, 80)}: the lap after @ must be an integer") from None
+            raise FieldError("continue_from", excerpt(text, 80), "the lap after @ must be an integer") from None
     return Path(text), None
 
 
@@ -47,23 +47,23 @@ def _from_store(path: Path, lap: int | None, given: str) -> ContinuePoint:
     from .fields import MARK, grid_of, is_wbwarp_store
 
     if not is_wbwarp_store(path):
-        raise InputError(f"--continue-from {given}: not a wbwarp fields store (made by `wbwarp simulate --fields`)")
+        raise FieldError("continue_from", given, f"not a wbwarp fields store (made by `wbwarp simulate {ref('fields')}`)")
     group = zarr.open_group(path, mode="r")
     attrs = dict(group.attrs)
     if attrs.get(MARK) != 2:
-        raise InputError(f"--continue-from {given}: a fields store of layout {attrs.get(MARK)}; continuing needs "
+        raise FieldError("continue_from", given, f"a fields store of layout {attrs.get(MARK)}; continuing needs "
                          "layout 2 (its parameters as flat attributes): write it again with this wbwarp")
     laps = np.asarray(group["lap"][:], dtype=np.int64)
     if laps.size == 0:
-        raise InputError(f"--continue-from {given}: holds no fields (the run was interrupted before its first)")
+        raise FieldError("continue_from", given, "holds no fields (the run was interrupted before its first)")
     if lap is None:
         lap = int(laps[-1])
     where = np.flatnonzero(laps == lap)
     if where.size == 0:
-        raise InputError(f"--continue-from {given}: lap {lap} is not stored (stored: {laps[0]} to {laps[-1]} "
+        raise FieldError("continue_from", given, f"lap {lap} is not stored (stored: {laps[0]} to {laps[-1]} "
                          f"every {attrs.get('fields_every')})")
     if attrs.get("fields_codec", "").startswith("bitround"):
-        raise InputError(f"--continue-from {given}: the store is lossy (--fields-keepbits "
+        raise FieldError("continue_from", given, f"the store is lossy ({ref('fields_keepbits')} "
                          f"{attrs.get('fields_keepbits')}); continue from a lossless store or a run folder")
     nx, ny, dx_mm = grid_of(attrs)
     heights = np.asarray(group["height"][int(where[0])])
@@ -78,7 +78,7 @@ def _from_folder(folder: Path, given: str) -> ContinuePoint:
 
     record = load_record(folder)
     if not isinstance(record, SimulateRecord):
-        raise InputError(f"--continue-from {given}: a {record.COMMAND} folder; give a simulate folder or a fields store")
+        raise FieldError("continue_from", given, f"a {record.COMMAND} folder; give a simulate folder or a fields store")
     final = folder / "final.npy"
     try:
         heights = np.load(final, allow_pickle=False)
@@ -100,19 +100,20 @@ def load_continue_point(text: str) -> ContinuePoint:
     if path.is_dir() and (path / "run.json").is_file():
         return _from_folder(path, text)
     if not path.exists():
-        raise InputError(f"--continue-from {excerpt(text, 80)}: no such store or folder")
-    raise InputError(f"--continue-from {excerpt(text, 80)}: neither a fields store (DIR.zarr[@LAP]) nor a simulate "
+        raise FieldError("continue_from", excerpt(text, 80), "no such store or folder")
+    raise FieldError("continue_from", excerpt(text, 80), "neither a fields store (DIR.zarr[@LAP]) nor a simulate "
                      "output folder (with run.json)")
 
 
 def mismatches(point: ContinuePoint, params: dict[str, float], options: dict[str, str]) -> list[str]:
-    """The parameters and options of this run that differ from the run continued (as ``--NAME``)."""
+    """The parameters and options of this run that differ from the run continued, each as its
+    setting (:func:`~wbwarp.errors.ref`), the value continued and this run's, for an error message."""
     said = []
     for name, value in point.params.items():
         if name in params and float(params[name]) != float(value):
-            said.append(f"--{name} {value:g} (this command: {float(params[name]):g})")
+            said.append(f"{ref(name)} {value:g} (this command: {float(params[name]):g})")
     for name, value in point.options.items():
         if name in options and str(options[name]) != str(value):
-            said.append(f"--{name} {value} (this command: {options[name]})")
+            said.append(f"{ref(name)} {value} (this command: {options[name]})")
     return said
 

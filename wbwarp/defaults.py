@@ -18,9 +18,11 @@ The checks raise :class:`~wbwarp.errors.FieldError` naming the setting (``steps`
 from __future__ import annotations
 
 import math
+import numbers
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 
-from .errors import FieldError
+from .errors import FieldError, ref
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,12 @@ THESIS = Preset(nx=4450, ny=1, L0=4808.85, b=50.94, D=1.2, Q=0.2, steps=75, star
 
 THESIS_TARGET_LAP = 80
 """Lap of the thesis's target profile (lap 5 + 75 laps)."""
+
+TRAIN_LAPS = (10, 20, 40)
+"""Laps fitted together by ``wbwarp validate``."""
+
+HELDOUT_LAP = THESIS_TARGET_LAP
+"""The lap ``wbwarp validate`` predicts and never fits."""
 
 @dataclass(frozen=True)
 class BuiltinSurfaces:
@@ -190,15 +198,25 @@ def check_steps(steps: int) -> int:
     return int(steps)
 
 
-def check_grid(nx: int, ny: int, dx_mm: float) -> tuple[int, int, float]:
-    """Cells along (nx >= 1) and across (ny >= 1) the track, cell width dx_mm > 0 (mm)."""
+def check_cells(nx: int, ny: int = 1) -> tuple[int, int]:
+    """Cells along (nx >= 1) and across (ny >= 1) the track."""
     if nx < 1:
         raise FieldError("nx", nx, "must be >= 1")
     if ny < 1:
         raise FieldError("ny", ny, "must be >= 1")
+    return int(nx), int(ny)
+
+
+def check_dx(dx_mm: float) -> float:
+    """The cell width, a finite number of mm > 0."""
     if not math.isfinite(dx_mm) or dx_mm <= 0:
         raise FieldError("dx_mm", dx_mm, "must be > 0")
-    return int(nx), int(ny), float(dx_mm)
+    return float(dx_mm)
+
+
+def check_grid(nx: int, ny: int, dx_mm: float) -> tuple[int, int, float]:
+    """Cells along (nx >= 1) and across (ny >= 1) the track, cell width dx_mm > 0 (mm)."""
+    return (*check_cells(nx, ny), check_dx(dx_mm))
 
 
 def resolve_cut_row(row: int | None, ny: int) -> int:
@@ -206,8 +224,41 @@ def resolve_cut_row(row: int | None, ny: int) -> int:
     if row is None:
         return ny // 2
     if not 0 <= row < ny:
-        raise FieldError("cut_row", row, f"must lie in [0, {ny - 1}] for a grid of ny {ny} rows")
+        raise FieldError("cut_row", row, f"must lie in [0, {ny - 1}] for {ref('ny')} {ny}")
     return int(row)
+
+
+def check_lap_after(field: str, lap: int, start_lap: int, shown: str | None = None) -> int:
+    """A lap of ``field`` (a target's) after the start lap, itself >= 0; the error shows the
+    value as ``shown`` (``None``: the field alone)."""
+    if start_lap < 0:
+        raise FieldError("start_lap", start_lap, "must be >= 0")
+    if lap <= start_lap:
+        raise FieldError(field, shown, f"lap {lap} must come after the start lap {start_lap} ({ref('start_lap')})")
+    return int(lap)
+
+
+def check_count(field: str, value: int, least: int = 1) -> int:
+    """A count (particles, iterations, replicas, ...): an integer >= ``least``; the error names ``field``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < least:
+        raise FieldError(field, value, f"must be an integer >= {least}")
+    return int(value)
+
+
+def check_swarm(particles: int, iters: int) -> None:
+    """A particle swarm of ``particles`` >= 1 particles run for ``iters`` >= 1 iterations."""
+    check_count("particles", particles)
+    check_count("iters", iters)
+
+
+def check_coefficients(coefficients: Mapping[str, float], field: str = "pso") -> dict[str, float]:
+    """The swarm's coefficients: exactly those of :data:`PSO` (c1, c2, w), each a finite number >= 0."""
+    if set(coefficients) != set(PSO.coefficients):
+        raise FieldError(field, ",".join(map(str, coefficients)), f"must give exactly {', '.join(PSO.coefficients)}")
+    for key, value in coefficients.items():
+        if not (isinstance(value, numbers.Real) and math.isfinite(value) and value >= 0):
+            raise FieldError(field, f"{key}={value}", f"{key} must be a finite number >= 0")
+    return {k: float(v) for k, v in coefficients.items()}
 
 
 def check_D(lo: float, hi: float, field: str = "D", value: object = None) -> None:

@@ -14,7 +14,7 @@ import os
 import sys
 from collections.abc import Iterator
 
-from .errors import InputError
+from .errors import FieldError, ref
 
 _initialised = False
 
@@ -69,16 +69,16 @@ def resolve_device(name: str = "auto") -> str:
         return "cpu"
     if name == "cuda" or name.startswith("cuda:"):
         if n == 0:
-            raise InputError(f"--device {name}: no CUDA device is available here (use --device cpu or auto)")
+            raise FieldError("device", name, f"no CUDA device is available here (use {ref('device')} cpu or auto)")
         if name == "cuda":
             return "cuda:0"
         idx = name.split(":", 1)[1]
         if not idx.isdigit():
-            raise InputError(f"--device {name}: expected cuda:N with N a device number")
+            raise FieldError("device", name, "expected cuda:N with N a device number")
         if int(idx) >= n:
-            raise InputError(f"--device {name}: only {n} CUDA device(s) here (cuda:0..cuda:{n - 1})")
+            raise FieldError("device", name, f"only {n} CUDA device(s) here (cuda:0..cuda:{n - 1})")
         return f"cuda:{int(idx)}"
-    raise InputError(f"--device {name!r}: unknown device (use auto, cpu, cuda or cuda:N)")
+    raise FieldError("device", f"{name!r}", "unknown device (use auto, cpu, cuda or cuda:N)")
 
 
 def device_description(device: str) -> dict[str, str | int | None]:

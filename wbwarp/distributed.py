@@ -49,7 +49,7 @@ import numpy as np
 from distributed import Client, LocalCluster, WorkerPlugin, wait
 
 from .device import cuda_count, usable_cpu_count
-from .errors import ClusterError, excerpt
+from .errors import ClusterError, excerpt, ref
 from .studies import tasks
 
 CONNECT_TIMEOUT_S = 5
@@ -147,7 +147,7 @@ def check_versions(client: Client, address: str) -> None:
     differ = sorted({p for w in found["workers"].values() if isinstance(w, dict)
                      for p, v in w.get("packages", {}).items() if mine.get(p) != v})
     said = ", ".join(f"{p} {mine.get(p)} here" for p in differ) or "Dask's packages"
-    raise ClusterError(f"--scheduler {address}: the workers run other package versions than this client "
+    raise ClusterError(f"{ref('scheduler')} {address}: the workers run other package versions than this client "
                        f"({said}); install the same versions on both")
 
 
@@ -171,13 +171,13 @@ def connect(address: str) -> Iterator[Client]:
         try:
             client = Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
         except Exception as exc:  # noqa: BLE001 - whatever Dask raises, the scheduler was not reached
-            raise ClusterError(f"--scheduler {address}: cannot reach a Dask scheduler there "
+            raise ClusterError(f"{ref('scheduler')} {address}: cannot reach a Dask scheduler there "
                                f"({excerpt(exc, 120)})") from None
         try:
             try:
                 client.wait_for_workers(1, timeout=WORKERS_TIMEOUT_S)
             except TimeoutError:
-                raise ClusterError(f"--scheduler {address}: the scheduler has no workers (none joined within "
+                raise ClusterError(f"{ref('scheduler')} {address}: the scheduler has no workers (none joined within "
                                    f"{WORKERS_TIMEOUT_S} s; start some with `dask worker {address}`)") from None
             check_versions(client, address)
             yield client

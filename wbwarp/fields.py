@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
-from .errors import InputError
+from .errors import FieldError, ref
 from . import interrupts
 from .output import _Claim, new_sibling, say, stale_siblings
 
@@ -124,7 +124,7 @@ MANTISSA_BITS = {"float32": 23, "float64": 52}
 def check_keepbits(keepbits: int | None, dtype: str) -> None:
     """Refuse ``--fields-keepbits`` outside 1 .. the dtype's mantissa bits."""
     if keepbits is not None and not 1 <= keepbits <= MANTISSA_BITS[dtype]:
-        raise InputError(f"--fields-keepbits {keepbits}: must lie in [1, {MANTISSA_BITS[dtype]}] for --dtype {dtype}")
+        raise FieldError("fields_keepbits", keepbits, f"must lie in [1, {MANTISSA_BITS[dtype]}] for {ref('dtype')} {dtype}")
 
 
 def flat_attributes(values: dict[str, Any], prefix: str = "") -> dict[str, str | int | float]:
@@ -165,19 +165,19 @@ def check_destination(path: Path, overwrite: bool) -> Path:
     """Refuse a ``--fields`` path that is not ``*.zarr``, or that exists and is not ours to replace."""
     path = Path(path)
     if path.suffix != ".zarr":
-        raise InputError(f"--fields {path}: the store's name must end in .zarr")
+        raise FieldError("fields", path, "the store's name must end in .zarr")
     if path.exists() or path.is_symlink():
         if not path.is_dir() or path.is_symlink():
-            raise InputError(f"--fields {path}: exists and is not a folder (wbwarp will not replace it)")
+            raise FieldError("fields", path, "exists and is not a folder (wbwarp will not replace it)")
         if any(path.iterdir()):
             if not is_wbwarp_store(path):
-                raise InputError(f"--fields {path}: exists and is not a wbwarp fields store (wbwarp will not replace it)")
+                raise FieldError("fields", path, "exists and is not a wbwarp fields store (wbwarp will not replace it)")
             if not overwrite:
-                raise InputError(f"--fields {path}: exists (pass --overwrite to replace this wbwarp store)")
+                raise FieldError("fields", path, f"exists (pass {ref('overwrite')} to replace this wbwarp store)")
     if not path.parent.is_dir():
-        raise InputError(f"--fields {path}: the folder {path.parent} does not exist")
+        raise FieldError("fields", path, f"the folder {path.parent} does not exist")
     if not os.access(path.parent, os.W_OK):
-        raise InputError(f"--fields {path}: the folder {path.parent} is not writable")
+        raise FieldError("fields", path, f"the folder {path.parent} is not writable")
     return path
 
 
@@ -187,10 +187,10 @@ class FieldsClaim(_Claim):
 
     def __init__(self, path: Path, overwrite: bool) -> None:
         if Path(path).suffix != ".zarr":
-            raise InputError(f"--fields {path}: the store's name must end in .zarr")
+            raise FieldError("fields", path, "the store's name must end in .zarr")
         if not Path(path).parent.is_dir():
-            raise InputError(f"--fields {path}: the folder {Path(path).parent} does not exist")
-        super().__init__(path, overwrite, "--fields", unique=False)
+            raise FieldError("fields", path, f"the folder {Path(path).parent} does not exist")
+        super().__init__(path, overwrite, ref("fields"), unique=False)
 
     def _check_existing(self, path: Path) -> None:
         check_destination(path, self.overwrite)
@@ -379,7 +379,7 @@ class FieldWriter:
         """Queue the current field of member 0 as the next frame."""
         self._raise_error()
         if self.captured == len(self.store.laps):
-            raise InputError(f"--fields: more frames than the {len(self.store.laps)} laps planned")
+            raise FieldError("fields", None, f"more frames than the {len(self.store.laps)} laps planned")
         slot = self._slots.get()
         if self.cuda:
             self.sim.materialize(slot.device)

@@ -58,7 +58,10 @@ from typing import Any
 import numpy as np
 
 from . import interrupts
-from .errors import InputError, excerpt
+from .errors import InputError, excerpt, ref
+
+OUT = ref("out")
+"""The setting an output folder comes from, as messages name it (``out``; the CLI's ``--out``)."""
 
 try:
     import fcntl
@@ -457,7 +460,7 @@ class OutputFile(_Claim):
         if not path.is_file():
             raise InputError(f"{self.option} {self.given}: exists and is not a file")
         if not self.overwrite:
-            raise InputError(f"{self.option} {self.given}: exists (pass --overwrite to replace a file wbwarp wrote)")
+            raise InputError(f"{self.option} {self.given}: exists (pass {ref('overwrite')} to replace a file wbwarp wrote)")
         if not self.is_ours(path):
             raise InputError(f"{self.option} {self.given}: exists and was not written by wbwarp; "
                              "refusing to replace it (move or delete it yourself)")
@@ -506,7 +509,7 @@ class OutputDir(_Claim):
         The destination as the user gave it (or the default name chosen).
     """
 
-    def __init__(self, out: Path, overwrite: bool = False, *, unique: bool = False, option: str = "--out") -> None:
+    def __init__(self, out: Path, overwrite: bool = False, *, unique: bool = False, option: str = OUT) -> None:
         super().__init__(Path(out), overwrite, option, unique)
         self.tmp: Path | None = None
         self._keep = False
@@ -524,7 +527,7 @@ class OutputDir(_Claim):
             return
         if not self.overwrite:
             raise InputError(f"{self.option} {self.given}: folder exists and is not empty "
-                             "(pass --overwrite to replace a folder wbwarp wrote)")
+                             f"(pass {ref('overwrite')} to replace a folder wbwarp wrote)")
         if not is_wbwarp_folder(path):
             raise InputError(f"{self.option} {self.given}: holds files wbwarp did not write (no wbwarp record "
                              "in it); refusing to replace it (move or delete it yourself)")
@@ -644,7 +647,7 @@ class OutputDir(_Claim):
             kept = self.path.with_name(f"{self.path.name}.unpublished-{secrets.token_hex(4)}")
             (finished / UNFINISHED).unlink(missing_ok=True)
             os.rename(finished, kept)
-            raise InputError(f"{exc} (it changed during the run); the results are in {kept}") from None
+            raise InputError(f"{exc.template} (it changed during the run); the results are in {kept}") from None
         old = None
         with interrupts.held():
             _write_contents(finished)
@@ -657,6 +660,6 @@ class OutputDir(_Claim):
                 shutil.rmtree(old)
 
 
-def atomic_output_dir(out: Path, overwrite: bool = False, *, unique: bool = False, option: str = "--out") -> OutputDir:
+def atomic_output_dir(out: Path, overwrite: bool = False, *, unique: bool = False, option: str = OUT) -> OutputDir:
     """An :class:`OutputDir` for ``out`` (``with atomic_output_dir(out) as tmp: ...``)."""
     return OutputDir(out, overwrite, unique=unique, option=option)

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .defaults import D_MAX, THESIS, check_D
-from .errors import InputError
+from .errors import FieldError, InputError, ref
 
 SCHEMES = ("paper", "cellbedform")
 #: Names that say what the schemes do; ModelOptions stores the canonical name.
@@ -40,22 +40,24 @@ THESIS_L0 = THESIS.L0
 THESIS_B = THESIS.b
 
 
-def parse_name_list(text: str, allowed: tuple[str, ...], option: str, noun: str) -> tuple[str, ...]:
-    """``"a,b"`` -> ("a", "b"), refusing an empty list, unknown names and repeats."""
-    names = tuple(n.strip() for n in text.split(",") if n.strip())
+def check_names(field: str, names: tuple[str, ...], allowed: tuple[str, ...], noun: str,
+                shown: str | None = None) -> tuple[str, ...]:
+    """``names`` (at least one, each of ``allowed``, none twice); the error names ``field`` and
+    shows the value as ``shown`` (default the names joined by commas)."""
+    shown = ",".join(names) if shown is None else shown
     if not names:
-        raise InputError(f"{option} {text!r}: name at least one of {', '.join(allowed)}")
+        raise FieldError(field, repr(shown), f"name at least one of {', '.join(allowed)}")
     for n in names:
         if n not in allowed:
-            raise InputError(f"{option} {text}: unknown {noun} {n!r} (choose from {', '.join(allowed)})")
+            raise FieldError(field, shown, f"unknown {noun} {n!r} (choose from {', '.join(allowed)})")
     if len(set(names)) != len(names):
-        raise InputError(f"{option} {text}: a {noun} is named twice")
-    return names
+        raise FieldError(field, shown, f"a {noun} is named twice")
+    return tuple(names)
 
 
-def _choice(value: str, allowed: tuple[str, ...], option: str) -> str:
+def _choice(value: str, allowed: tuple[str, ...], field: str) -> str:
     if value not in allowed:
-        raise InputError(f"{option} {value!r}: must be one of {', '.join(allowed)}")
+        raise FieldError(field, repr(value), f"must be one of {', '.join(allowed)}")
     return value
 
 
@@ -80,10 +82,10 @@ class ModelOptions:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scheme", SCHEME_ALIASES.get(self.scheme, self.scheme))
-        _choice(self.scheme, SCHEMES, "--scheme")
-        _choice(self.landing, LANDINGS, "--landing")
-        _choice(self.backward, BACKWARDS, "--backward")
-        _choice(self.dtype, DTYPES, "--dtype")
+        _choice(self.scheme, SCHEMES, "scheme")
+        _choice(self.landing, LANDINGS, "landing")
+        _choice(self.backward, BACKWARDS, "backward")
+        _choice(self.dtype, DTYPES, "dtype")
 
     def as_dict(self) -> dict[str, str]:
         return {"scheme": self.scheme, "landing": self.landing, "backward": self.backward, "dtype": self.dtype}
@@ -92,11 +94,11 @@ class ModelOptions:
 def _as_member_array(name: str, value: float | np.ndarray, members: int | None) -> np.ndarray:
     arr = np.atleast_1d(np.asarray(value, dtype=np.float64)).copy()
     if arr.ndim != 1:
-        raise InputError(f"--{name}: expected a scalar or one value per member, got shape {arr.shape}")
+        raise FieldError(name, None, f"expected a scalar or one value per member, got shape {arr.shape}")
     if members is not None and arr.size == 1:
         arr = np.full(members, arr[0])
     if not np.all(np.isfinite(arr)):
-        raise InputError(f"--{name}: must be finite, got {arr[~np.isfinite(arr)][0]}")
+        raise FieldError(name, None, f"must be finite, got {arr[~np.isfinite(arr)][0]}")
     return arr
 
 
@@ -125,7 +127,7 @@ class ModelParams:
             check_D(float(bad_d[0]), float(bad_d[0]), value=f"{bad_d[0]:g}")
         bad_q = self.Q[self.Q < 0]
         if bad_q.size:
-            raise InputError(f"--Q {bad_q[0]:g}: must be >= 0 (mm)")
+            raise FieldError("Q", f"{bad_q[0]:g}", "must be >= 0 (mm)")
 
     @classmethod
     def broadcast(
@@ -172,7 +174,7 @@ def reachable_height_mm(initial_abs_max_mm: float, q_max_mm: float, nx: int, lap
 
 
 def check_representable(params: ModelParams, dtype: str, initial: np.ndarray, steps: int,
-                        labels: dict[str, str] | None = None, surface: str = "initial surface") -> None:
+                        sources: dict[str, str] | None = None, surface: str = "initial surface") -> None:
     """Refuse parameters whose run would overflow or land grains in the wrong cell in ``dtype``.
 
     - every parameter and initial height must be finite in ``dtype`` (float32 overflows
@@ -183,30 +185,42 @@ def check_representable(params: ModelParams, dtype: str, initial: np.ndarray, st
       :data:`EXACT_INTEGER` (2**53 in float64, 2**24 in float32), where landing cells are
       still exact integers (1e16 in float64 would land every grain on a multiple of 2).
 
-    ``labels`` names the option that set each parameter (default ``--L0``, ...);
+    The errors are :class:`~wbwarp.errors.FieldError` of the parameter's field (``L0``), or
+    of the field in ``sources`` that set it (``{"L0": "vary"}``: ``vary L0 ...``);
     ``initial`` holds the heights (mm) the run starts from, shape (..., nx), and
     ``surface`` says where they came from (a file name) for the messages.
     """
-    labels = {n: f"--{n}" for n in PARAM_NAMES} | (labels or {})
+    h = np.asarray(initial)
+    h_max = float(np.max(np.abs(h))) if h.size else 0.0
+    check_reach(params, dtype, h_max, int(h.size), int(h.shape[-1]), steps, sources, surface)
+
+
+def check_reach(params: ModelParams, dtype: str, h_max: float, cells: int, nx: int, steps: int,
+                sources: dict[str, str] | None = None, surface: str = "initial surface") -> None:
+    """:func:`check_representable` of a surface of ``cells`` cells, ``nx`` along the track,
+    whose largest |height| is ``h_max`` (mm)."""
+    sources = sources or {}
+
+    def said(n: str) -> tuple[str, str]:
+        """(field, value as shown) of parameter ``n``'s largest value."""
+        return (sources[n], f"{n} {big[n]:g}") if n in sources else (n, f"{big[n]:g}")
+
     finfo = np.finfo(dtype)
     top = float(finfo.max)
     big = {n: float(np.max(np.abs(getattr(params, n)))) for n in PARAM_NAMES}
-    hint = "; use --dtype float64" if dtype == "float32" else ""
+    hint = f"; use {ref('dtype')} float64" if dtype == "float32" else ""
     for n in PARAM_NAMES:
         if big[n] > top:
-            raise InputError(f"{labels[n]} {big[n]:g}: overflows {dtype} (largest {top:.3g}){hint}")
-    h = np.asarray(initial)
-    nx = int(h.shape[-1])
-    h_max = float(np.max(np.abs(h))) if h.size else 0.0
+            raise FieldError(*said(n), f"overflows {dtype} (largest {top:.3g}){hint}")
     if h_max > top:
         raise InputError(f"{surface}: heights up to {h_max:g} mm overflow {dtype}{hint}")
     reach = reachable_height_mm(h_max, big["Q"], nx, steps)
-    limit = float(np.sqrt(top / max(h.size, 1)))
+    limit = float(np.sqrt(top / max(cells, 1)))
     if not h_max < limit:
         raise InputError(f"{surface}: heights up to {h_max:g} mm, beyond {limit:.3g} mm where {dtype} statistics "
                          "of the surface overflow")
     if not reach < limit:
-        raise InputError(f"{labels['Q']} {big['Q']:g}: heights could reach {reach:.3g} mm in {steps} laps "
+        raise FieldError(*said("Q"), f"heights could reach {reach:.3g} mm in {steps} laps "
                          f"of {nx} cells, beyond {limit:.3g} mm where {dtype} statistics of the surface overflow")
     for laps, bound in ((steps, top), (1, EXACT_INTEGER[dtype])):
         reach = reachable_height_mm(h_max, big["Q"], nx, laps)
@@ -218,7 +232,8 @@ def check_representable(params: ModelParams, dtype: str, initial: np.ndarray, st
             why = (f"overflows {dtype}" if bound == top else
                    f"is beyond 2**{int(np.log2(bound))} = {bound:.3g}, where {dtype} cannot represent the "
                    "landing cell exactly")
-            cause = f"{labels[worst]} {big[worst]:g}"
+            problem = f"the jump L0 + b*h + c*s (up to {jump:.3g} cells) {why}{hint}"
+            field, value = said(worst)
             if worst != "L0" and h_max * max(abs(big[worst]), 1.0) >= bound / 4:  # the heights, not the factor
-                cause = f"{surface}: heights up to {h_max:g} mm (times {labels[worst]} {big[worst]:g})"
-            raise InputError(f"{cause}: the jump L0 + b*h + c*s (up to {jump:.3g} cells) {why}{hint}")
+                raise InputError(f"{surface}: heights up to {h_max:g} mm (times {ref(field)} {value}): {problem}")
+            raise FieldError(field, value, problem)

@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, excerpt, where
+from .defaults import check_cells, check_dx
+from .errors import InputError, excerpt, ref, where
 from .input_files import read_regular_file
 
 #: A profile file is at most this large (the lab's are about 100 KiB)...
@@ -137,14 +138,6 @@ def read_profile(path: str | Path) -> MeasuredProfile:
     return MeasuredProfile(path=path, x_m=x_m, z_mm=np.array(zs, dtype=np.float64))
 
 
-def _check_grid(nx: int, dx_mm: float) -> None:
-    """Validate the grid options ``--nx`` (cells) and ``--dx-mm`` (mm)."""
-    if nx < 1:
-        raise InputError(f"--nx must be at least 1, got {nx}")
-    if not (dx_mm > 0 and math.isfinite(dx_mm)):
-        raise InputError(f"--dx-mm must be a positive number of mm, got {dx_mm}")
-
-
 def _largest_nx(span_mm: float, dx_mm: float) -> int:
     """The largest number of cells of ``dx_mm`` whose grid fits in ``span_mm``."""
     n = int(span_mm // dx_mm) + 1
@@ -161,7 +154,8 @@ def resample_profile(profile: MeasuredProfile, nx: int, dx_mm: float = 1.0) -> n
     than the grid is refused rather than extrapolated, and so is one sampled more than
     :data:`MAX_SPACING_CELLS` cells apart (its x is not in metres).
     """
-    _check_grid(nx, dx_mm)
+    check_cells(nx)
+    check_dx(dx_mm)
     with np.errstate(over="ignore", invalid="ignore"):
         z = profile.z_mm - np.mean(profile.z_mm)
     if not np.all(np.isfinite(z)):
@@ -171,7 +165,7 @@ def resample_profile(profile: MeasuredProfile, nx: int, dx_mm: float = 1.0) -> n
     if need_mm > x_mm[-1]:
         raise InputError(
             f"{profile.path}: profile covers {x_mm[-1]:.1f} mm but a grid of nx={nx} cells "
-            f"of {dx_mm:g} mm needs {need_mm:.1f} mm; use --nx {_largest_nx(x_mm[-1], dx_mm)} or less"
+            f"of {dx_mm:g} mm needs {need_mm:.1f} mm; use {ref('nx')} {_largest_nx(x_mm[-1], dx_mm)} or less"
         )
     spacing_mm = float(np.median(np.diff(x_mm)))
     if nx > 1 and spacing_mm > MAX_SPACING_CELLS * dx_mm:

@@ -19,11 +19,12 @@ from collections.abc import Callable, Iterable
 import numpy as np
 import warp as wp
 
+from .defaults import check_steps, resolve_cut_row
 from .device import available_host_memory, init_warp, resolve_device
-from .errors import InputError
+from .errors import FieldError, InputError
 from .kernels import count_dtype, get_kernels
 from .kernels.track import BLOCK_DIM, get_track_kernel, shared_bytes, shared_limit
-from .params import PARAM_NAMES, ModelOptions, ModelParams
+from .params import PARAM_NAMES, ModelOptions, ModelParams, check_reach
 
 _Q = PARAM_NAMES.index("Q")
 """Row of ``Q`` (ejected height, mm) among the per-member parameter arrays (in :data:`PARAM_NAMES` order)."""
@@ -53,6 +54,9 @@ def as_batch(heights: np.ndarray, members: int) -> np.ndarray:
 
 #: Cells of one batch at most (the kernels index the flattened batch with 32-bit ints).
 MAX_CELLS = 2**31 - 1
+
+#: Laps of one :meth:`Simulation.run` at most (the track kernel counts them in a 32-bit int).
+MAX_LAPS = 2**31 - 2
 
 
 def state_bytes(shape: tuple[int, int, int], dtype: str, landing: str) -> int:
@@ -141,6 +145,11 @@ class Simulation:
     track_block_dim:
         threads per block of the track kernel (for benchmarks; the CPU runs a block as
         one thread unless ``wp.config.enable_cpu_blocks`` is set).
+
+    Parameters and heights that the dtype cannot hold, or whose run would overflow it or
+    land grains in the wrong cell (:func:`wbwarp.params.check_representable`), are refused
+    with a :class:`~wbwarp.errors.FieldError` here, at :meth:`reset` and at :meth:`run` (for
+    the laps run so far).
     """
 
     def __init__(
@@ -165,6 +174,7 @@ class Simulation:
         h0 = as_batch(heights, params.members)
         self.shape: tuple[int, int, int] = tuple(int(s) for s in h0.shape)  # type: ignore[assignment]
         self._np_dtype = _NP_DTYPES[self.options.dtype]
+        self._h_max = self._check_heights(h0, params)
         #: The transport kernel this run uses: ``global`` or ``track``.
         self.kernel_name = choose_kernel(self.shape, self.options, self.device, kernel,
                                          variant=stencil != "auto" or landing_pass)
@@ -221,7 +231,9 @@ class Simulation:
         the first reset). ``params`` replaces the parameters (same M).
         """
         if heights is not None:
-            self._initial = as_batch(heights, self.members).astype(self._np_dtype)
+            h0 = as_batch(heights, self.members)
+            self._h_max = self._check_heights(h0, params or self.params)
+            self._initial = h0.astype(self._np_dtype)
             self._initial_dev = None
         if self._initial_dev is None:
             self._initial_dev = wp.array(self._initial, dtype=self._g[0].dtype, device=self.device)
@@ -229,6 +241,7 @@ class Simulation:
         if params is not None:
             if params.members != self.members:
                 raise InputError(f"reset: {params.members} parameter sets for a batch of {self.members}")
+            check_reach(params, self.options.dtype, self._h_max, self.site_count, self.shape[2], 0)
             for arr, k in zip(self._par, PARAM_NAMES):
                 arr.assign(getattr(params, k).astype(self._np_dtype))
             self.params = params
@@ -305,10 +318,19 @@ class Simulation:
         self._launches += 1
         self.step += 1
 
+    def _check_heights(self, h0: np.ndarray, params: ModelParams) -> float:
+        """The largest |height| (mm) of ``h0``, its surface and ``params`` checked to be
+        representable in the dtype (over one lap)."""
+        h_max = float(max(h0.max(), -h0.min()))
+        check_reach(params, self.options.dtype, h_max, h0.size, h0.shape[-1], 0)
+        return h_max
+
     def run(self, steps: int) -> None:
-        """Advance ``steps`` laps."""
-        if steps < 0:
-            raise InputError(f"--steps {steps}: must be >= 0")
+        """Advance ``steps`` laps (``steps`` >= 0; the run's heights must stay representable)."""
+        check_steps(steps)
+        if steps > MAX_LAPS:
+            raise FieldError("steps", steps, f"must be <= {MAX_LAPS} (laps are counted in 32-bit integers)")
+        check_reach(self.params, self.options.dtype, self._h_max, self.site_count, self.shape[2], self.step + steps)
         self._advance(steps)
 
     def _run_track(self, steps: int) -> None:
@@ -408,10 +430,7 @@ class Simulation:
                   device=self.device)
 
     def _checked_row(self, row: int | None) -> int:
-        row = self.shape[1] // 2 if row is None else row
-        if not 0 <= row < self.shape[1]:
-            raise InputError(f"--cut-row {row}: must lie in [0, {self.shape[1] - 1}]")
-        return row
+        return resolve_cut_row(row, self.shape[1])
 
     def heights(self) -> np.ndarray:
         """All heights (M, ny, nx), mm, in the simulation's dtype (a host copy)."""

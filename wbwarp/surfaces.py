@@ -15,15 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from .defaults import check_cells, check_dx
 from .errors import FieldError, InputError
-
-
-def _check_shape(nx: int, ny: int) -> None:
-    """Validate the grid size options ``--nx`` and ``--ny`` (cells)."""
-    if nx < 1:
-        raise InputError(f"--nx must be at least 1, got {nx}")
-    if ny < 1:
-        raise InputError(f"--ny must be at least 1, got {ny}")
 
 
 def _check_nonnegative(name: str, value: float) -> None:
@@ -44,7 +37,7 @@ def flat(nx: int, ny: int, noise_mm: float = 0.0, seed: int = 0) -> np.ndarray:
 
     With noise, the heights are uniform in [-noise_mm, noise_mm] with the mean removed.
     """
-    _check_shape(nx, ny)
+    check_cells(nx, ny)
     _check_nonnegative("noise_mm", noise_mm)
     if noise_mm == 0:
         return np.zeros((ny, nx), dtype=np.float64)
@@ -53,7 +46,7 @@ def flat(nx: int, ny: int, noise_mm: float = 0.0, seed: int = 0) -> np.ndarray:
 
 def random(nx: int, ny: int, amplitude_mm: float = 1.0, seed: int = 0) -> np.ndarray:
     """Heights uniform in [0, amplitude_mm) mm minus their mean, shape (ny, nx)."""
-    _check_shape(nx, ny)
+    check_cells(nx, ny)
     _check_nonnegative("amplitude_mm", amplitude_mm)
     z = np.random.default_rng(seed).random((ny, nx)) * amplitude_mm
     return z - z.mean()
@@ -72,11 +65,10 @@ def sine(
 
     ``x = k*dx_mm`` for k = 0..nx-1; optional seeded noise as in :func:`flat` is added.
     """
-    _check_shape(nx, ny)
+    check_cells(nx, ny)
     if not (wavelength_mm > 0 and math.isfinite(wavelength_mm)):
-        raise InputError(f"wavelength_mm must be a positive number of mm, got {wavelength_mm}")
-    if not (dx_mm > 0 and math.isfinite(dx_mm)):
-        raise InputError(f"--dx-mm must be a positive number of mm, got {dx_mm}")
+        raise FieldError("wavelength_mm", wavelength_mm, "must be a positive number of mm")
+    check_dx(dx_mm)
     _check_nonnegative("amplitude_mm", amplitude_mm)
     _check_nonnegative("noise_mm", noise_mm)
     x_mm = np.arange(nx, dtype=np.float64) * dx_mm
@@ -91,7 +83,7 @@ def extrude(profile: np.ndarray, ny: int) -> np.ndarray:
     profile = np.asarray(profile, dtype=np.float64)
     if profile.ndim != 1 or profile.size < 1:
         raise InputError(f"profile must be a non-empty 1-D array, got shape {profile.shape}")
-    _check_shape(profile.size, ny)
+    check_cells(profile.size, ny)
     return np.ascontiguousarray(np.tile(profile, (ny, 1)))
 
 
@@ -108,14 +100,11 @@ def builtin_surface(
     """
     make = _BUILTINS.get(name)
     if make is None:
-        raise InputError(f"--surface: unknown surface {name!r}; choose one of {', '.join(_BUILTINS)}")
+        raise FieldError("surface", None, f"unknown surface {name!r}; choose one of {', '.join(_BUILTINS)}")
     if make is sine:
         opts["dx_mm"] = dx_mm
     allowed = set(inspect.signature(make).parameters) - {"nx", "ny", "seed"}
     unknown = sorted(set(opts) - allowed)
     if unknown:
-        raise InputError(
-            f"--surface {name}: unknown option(s) {', '.join(unknown)}; "
-            f"it takes {', '.join(sorted(allowed))}"
-        )
+        raise FieldError("surface", name, f"unknown option(s) {', '.join(unknown)}; it takes {', '.join(sorted(allowed))}")
     return make(nx, ny, seed=seed, **opts)

@@ -317,12 +317,13 @@ def versions(cluster: bool = False, fields: bool = False) -> dict[str, str]:
 
 
 def check_params(params: ModelParams, args: argparse.Namespace, initial: np.ndarray, steps: int,
-                 labels: dict[str, str] | None = None) -> None:
+                 sources: dict[str, str] | None = None) -> None:
     """Refuse parameters that overflow or break landing in the run's ``--dtype`` over ``steps``
-    laps from ``initial`` (:func:`wbwarp.params.check_representable`); the surface is named
-    by its ``--initial`` file when it has one."""
+    laps from ``initial`` (:func:`wbwarp.params.check_representable`; ``sources``: the field
+    that set a parameter, ``{"L0": "vary"}``); the surface is named by its ``--initial`` file
+    when it has one."""
     surface = str(args.initial) if getattr(args, "initial", None) is not None else "initial surface"
-    check_representable(params, args.dtype, initial, steps, labels, surface)
+    check_representable(params, args.dtype, initial, steps, sources, surface)
 
 
 def synthetic_case(args: argparse.Namespace, members: int) -> tuple[int, str, Grid, np.ndarray, str, int, dict[str, float]]:

@@ -112,7 +112,7 @@ def budget_given(args: argparse.Namespace) -> bool:
 
 def strategy_settings(args: argparse.Namespace, dims: int, replicas: int = 1) -> GlobalSettings:
     """The global strategy's settings from the options (the device's default for ``replicas`` where not given)."""
-    from ..fit.pso import parse_pso_options
+    from .syntax import parse_pso_options
     from ..fit.strategy import GlobalSettings
 
     coarse = None
@@ -234,8 +234,8 @@ def _progress(setup: FitSetup, recorder, args: argparse.Namespace):
 
 def _setup(args: argparse.Namespace) -> tuple[FitSetup, bool]:
     """The options as a :class:`~wbwarp.studies.fitting.FitSetup` (and whether it is the synthetic self-check)."""
-    from ..fit.pso import parse_pso_options
-    from ..fit.space import ParameterSpace, parse_bounds, parse_names
+    from ..fit.space import ParameterSpace
+    from .syntax import parse_bounds, parse_names, parse_pso_options
     from ..studies.fitting import FitSetup
 
     synthetic = args.initial is None and not args.target

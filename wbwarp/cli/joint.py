@@ -18,9 +18,10 @@ import numpy as np
 from typing import TYPE_CHECKING
 
 from ..errors import InputError
-from ..fit.space import ParameterSpace, parse_bounds
-from ..defaults import OBJECTIVES
-from ..params import PARAM_NAMES, parse_name_list
+from ..fit.space import ParameterSpace
+from ..defaults import OBJECTIVES, THESIS, THESIS_TARGET_LAP, check_lap_after
+from ..params import PARAM_NAMES
+from .syntax import parse_bounds, parse_name_list, parse_pso_options
 from ..studies.protocols import LAWS, shared_names
 from . import common
 from ..fit.replicas import SEARCH_REPLICAS
@@ -40,8 +41,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("folder", type=Path, metavar="DIR", help="lab folder with <speed>ms/ subfolders")
     g = p.add_argument_group("speeds and grid")
     g.add_argument("--speeds", default=None, metavar="LIST", help="speeds, e.g. 0.78,2.08 (default every <speed>ms/)")
-    g.add_argument("--start-lap", type=int, default=5, help="lap of the initial surface lapSS.txt (default 5)")
-    g.add_argument("--target-lap", type=int, default=80, help="lap of the target lapTT.txt (default 80)")
+    g.add_argument("--start-lap", type=int, default=THESIS.start_lap,
+                   help=f"lap of the initial surface lapSS.txt (default {THESIS.start_lap})")
+    g.add_argument("--target-lap", type=int, default=THESIS_TARGET_LAP,
+                   help=f"lap of the target lapTT.txt (default {THESIS_TARGET_LAP})")
     add_grid_options(g)
     common.add_model_options(p, lab_only=True)
     f = p.add_argument_group("fits")
@@ -59,12 +62,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _setup(args: argparse.Namespace) -> JointSetup:
-    from ..fit.pso import parse_pso_options
     from ..studies.joint import JointSetup
     from ..studies.speeds import StudySetup, discover
 
-    if args.start_lap < 0 or args.target_lap <= args.start_lap:
-        raise InputError(f"--target-lap {args.target_lap}: must come after --start-lap {args.start_lap} (>= 0)")
+    check_lap_after("target_lap", args.target_lap, args.start_lap, str(args.target_lap))
     grid = common.grid_from_args(args)
     names = common.speed_names(args.speeds)
     runs = discover(args.folder, args.start_lap, args.target_lap, names)
@@ -76,10 +77,6 @@ def _setup(args: argparse.Namespace) -> JointSetup:
     fixed = fixed_params(args)
     space = ParameterSpace.build(fitted, parse_bounds(args.bounds), {k: v for k, v in fixed.items() if k not in fitted},
                                  grid.nx)
-    if args.cut_row is not None and not 0 <= args.cut_row < grid.ny:
-        raise InputError(f"--cut-row {args.cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
-    if args.particles < 1 or args.iters < 1:
-        raise InputError(f"--particles {args.particles} / --iters {args.iters}: must be >= 1")
     study = StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
                        common.options_from_args(args), args.objective, parse_band(args.band), args.device, args.cut_row,
                        replicas_from_args(args, seed_list(args.seeds)[0]))

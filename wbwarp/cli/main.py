@@ -5,7 +5,7 @@ Each command lives in its own module exposing ``add_parser(subparsers)`` and
 wbwarp's light modules at import time, and what its work needs (Warp, pyswarms,
 matplotlib, rerun) inside ``run``, so ``wbwarp --help`` and ``wbwarp CMD --help`` stay
 fast. User errors (:class:`wbwarp.errors.InputError`) become one line on stderr and
-exit status 2 (a :class:`~wbwarp.errors.FieldError` names the option of its field), as do
+exit status 2 (the settings they name are said as options: :mod:`wbwarp.cli.flags`), as do
 a :class:`MemoryError` and a full disk, quota, file size limit or over-long name
 (:data:`RESOURCE_ERRNOS`) that no check caught before the work.
 
@@ -21,20 +21,13 @@ from __future__ import annotations
 import errno
 import sys
 
+from .flags import flag
+
 COMMANDS = ["simulate", "score", "fit", "landscape", "sweep", "speeds", "validate", "joint", "posterior", "report",
             "rerun", "view", "bench"]
 DEFAULT_COMMAND = "simulate"
 TOP_LEVEL_OPTIONS = ("-h", "--help", "-V", "--version")
 """Options of ``wbwarp`` itself (not passed on to the default command)."""
-
-FLAGS: dict[str, str] = {}
-"""Library field -> option, where the option is not ``--`` + the field with ``-`` for ``_``."""
-
-
-def flag(field: str) -> str:
-    """The command-line option of a library field: ``cut_row`` -> ``--cut-row``."""
-    return FLAGS.get(field, "--" + field.replace("_", "-"))
-
 
 def build_parser():
     """The ``wbwarp`` parser; each command's subparser is in ``parser.commands``."""
@@ -82,15 +75,12 @@ RESOURCE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.ENAM
 
 def run_command(args) -> int:
     """Run parsed arguments; user errors, exhausted memory and a full disk -> one line and 2."""
-    from ..errors import FieldError, InputError, excerpt
+    from ..errors import InputError, excerpt
 
     try:
         return int(args.func(args) or 0)
-    except FieldError as exc:
-        print(f"wbwarp: error: {exc.message(flag(exc.field))}", file=sys.stderr)
-        return 2
     except InputError as exc:
-        print(f"wbwarp: error: {exc}", file=sys.stderr)
+        print(f"wbwarp: error: {exc.message(flag)}", file=sys.stderr)
         return 2
     except MemoryError:
         print(f"wbwarp: error: wbwarp {args.command}: ran out of memory; use a smaller size (fewer cells, "

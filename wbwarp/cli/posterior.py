@@ -29,7 +29,7 @@ from ..defaults import (
 from ..errors import InputError
 from ..fit.replicas import REPLICA_NOISE_MM
 from ..output import write_record
-from ..params import PARAM_NAMES, parse_name_list
+from ..params import PARAM_NAMES
 from ..progress import bar
 from . import common
 
@@ -229,9 +229,10 @@ def run(args: argparse.Namespace) -> int:
     import warnings
 
     from ..device import device_description
-    from ..fit.space import ParameterSpace, parse_bounds
+    from ..fit.space import ParameterSpace
     from ..fit.thesis import BEST_2_08
-    from ..metrics.statistics import SummaryStatistics, parse_statistics
+    from ..metrics.statistics import SummaryStatistics
+    from .syntax import parse_bounds, parse_name_list, parse_statistics
     from ..records import PosteriorRecord, invocation
     from ..studies.posterior import (
         DIAGNOSTICS,

@@ -79,7 +79,8 @@ def _target_lap(text: str) -> int:
 def build_problem(args: argparse.Namespace, members: int = 1) -> Problem:
     """The options' values as a :class:`~wbwarp.fit.problem.Problem` (the lab's grid by
     default); the grid is refused when ``members`` surfaces of it cannot fit."""
-    from ..fit.problem import Problem, parse_target
+    from ..fit.problem import Problem
+    from .syntax import parse_target
 
     if args.initial is not None and not args.target:
         raise InputError("--target FILE@LAP is required with --initial")

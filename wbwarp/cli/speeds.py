@@ -83,8 +83,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
-    from ..fit.pso import parse_pso_options
-    from ..fit.space import ParameterSpace, parse_bounds, parse_names
+    from ..fit.space import ParameterSpace
+    from .syntax import parse_bounds, parse_names, parse_pso_options
     from ..studies.speeds import StudySetup, discover
 
     if args.start_lap < 0 or args.target_lap <= args.start_lap:
@@ -216,7 +216,7 @@ def _method(args: argparse.Namespace, setup: StudySetup) -> str:
 def _run(args: argparse.Namespace, setup: StudySetup, client, address: str | None) -> tuple[StudyResult, dict | None]:
     """The study, its pso swarms on ``client``'s cluster (at ``address``) when given, and what
     the cluster did (workers at the start, seen and lost; None without one)."""
-    from ..fit.pso import parse_pso_options
+    from .syntax import parse_pso_options
     from ..studies.speeds import run_global_study, run_study
 
     pso = parse_pso_options(args.pso)

@@ -29,7 +29,8 @@ from ..params import ModelParams
 from ..profiles import load_profile
 from ..progress import bar
 from ..records import SweepRecord, invocation
-from ..studies.grid import SweepGrid, parse_initials, parse_vary
+from ..studies.grid import SweepGrid
+from .syntax import parse_initials, parse_vary
 from ..studies.workfolder import ROWS, WorkFolder, work_path
 from . import common
 from .scheduler import add_scheduler_option, cluster, cluster_address
@@ -118,7 +119,7 @@ def _extremes(grid: SweepGrid) -> ModelParams:
 def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str, str], int]:
     """The sweep, its surface grid, where each initial surface came from and the members per
     batch, every size and parameter checked before anything large is allocated."""
-    from ..fit.problem import parse_target
+    from .syntax import parse_target
     from ..metrics.amplitude import crest_to_trough
     from ..metrics.objectives import MultiTargetObjective
     from ..metrics.spectra import DETERMINISTIC
@@ -147,7 +148,7 @@ def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str,
         raise InputError(f"--chunk {chunk}: must be >= 1")
     common.check_run_size(args, grid, min(chunk, sweep_grid.points_per_initial))
     found, sources = _surfaces(args, grid, initials)
-    labels = {a.name: f"--vary {a.name}" for a in sweep_grid.axes}
+    labels = {a.name: "vary" for a in sweep_grid.axes}
     for h in found.values():
         common.check_params(_extremes(sweep_grid), args, h, steps, labels)
     cut_row = resolve_cut_row(args.cut_row, grid.ny)

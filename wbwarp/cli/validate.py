@@ -18,10 +18,10 @@ import numpy as np
 from typing import TYPE_CHECKING
 
 from ..errors import InputError
-from ..fit.space import parse_bounds, parse_names
-from ..defaults import OBJECTIVES
-from ..params import PARAM_NAMES, parse_name_list
-from ..studies.protocols import HELDOUT_LAP, TRAIN_LAPS, default_variants
+from ..defaults import HELDOUT_LAP, OBJECTIVES, THESIS, TRAIN_LAPS
+from ..params import PARAM_NAMES
+from .syntax import parse_bounds, parse_name_list, parse_names, parse_pso_options
+from ..studies.protocols import default_variants
 from . import common
 from ..fit.replicas import SEARCH_REPLICAS
 from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, seed_list, write_rows
@@ -50,10 +50,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("folder", type=Path, metavar="DIR", help="lab folder with <speed>ms/laps/lapNN.txt")
     g = p.add_argument_group("speeds, laps and grid")
     g.add_argument("--speeds", default=None, metavar="LIST", help="speeds, e.g. 0.78,2.08 (default every <speed>ms/laps/)")
-    g.add_argument("--start-lap", type=int, default=5, help="lap of the initial surface (default 5)")
+    g.add_argument("--start-lap", type=int, default=THESIS.start_lap,
+                   help=f"lap of the initial surface (default {THESIS.start_lap})")
     g.add_argument("--train-laps", default=",".join(map(str, TRAIN_LAPS)), metavar="LIST",
                    help="laps fitted together (default 10,20,40)")
-    g.add_argument("--heldout-lap", type=int, default=HELDOUT_LAP, help="lap predicted, never fitted (default 80)")
+    g.add_argument("--heldout-lap", type=int, default=HELDOUT_LAP, help=f"lap predicted, never fitted (default {HELDOUT_LAP})")
     add_grid_options(g)
     common.add_model_options(p, lab_only=True)
     f = p.add_argument_group("fits")
@@ -70,7 +71,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _setup(args: argparse.Namespace) -> ValidateSetup:
-    from ..fit.pso import parse_pso_options
     from ..studies.validate import ValidateSetup, discover_evolutions
 
     grid = common.grid_from_args(args)
@@ -84,16 +84,12 @@ def _setup(args: argparse.Namespace) -> ValidateSetup:
     extra = set(bounds) - fitted
     if extra:
         raise InputError(f"--bounds: {', '.join(sorted(extra))} is not fitted by any --fit variant")
-    if args.cut_row is not None and not 0 <= args.cut_row < grid.ny:
-        raise InputError(f"--cut-row {args.cut_row}: must lie in [0, {grid.ny - 1}] for --ny {grid.ny}")
     setup = ValidateSetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, train, args.heldout_lap, variants,
                           objectives, bounds, fixed_params(args), common.options_from_args(args), parse_band(args.band),
                           args.device, args.cut_row, args.particles, args.iters, parse_pso_options(args.pso),
                           seed_list(args.seeds), replicas_from_args(args, seed_list(args.seeds)[0]))
     for v in variants:
         setup.space(v)
-    if args.particles < 1 or args.iters < 1:
-        raise InputError(f"--particles {args.particles} / --iters {args.iters}: must be >= 1")
     return setup
 
 

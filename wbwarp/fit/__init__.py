@@ -17,7 +17,7 @@ import importlib
 from typing import Any
 
 _HOMES = {
-    "Problem": "problem", "parse_target": "problem",
+    "Problem": "problem", "load_target": "problem",
     "Evaluator": "evaluator", "Evaluation": "evaluator", "Timings": "evaluator",
     "ParameterSpace": "space",
     "FitResult": "pso", "SwarmObjective": "pso", "run_pso": "pso",

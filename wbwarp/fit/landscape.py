@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import FieldError, InputError
 from ..params import ModelParams
 from .space import ParameterSpace
 
@@ -73,7 +73,7 @@ class LandscapeGrid:
 
     def chunk_count(self, chunk_size: int) -> int:
         if chunk_size < 1:
-            raise InputError(f"--chunk {chunk_size}: must be >= 1")
+            raise FieldError("chunk", chunk_size, "must be >= 1")
         return -(-self.members // chunk_size)
 
     def chunk_members(self, chunk: int, chunk_size: int) -> np.ndarray:

@@ -25,6 +25,7 @@ import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from ..defaults import check_coefficients, check_swarm
 from ..errors import InputError
 from .pso import THESIS_PSO, FitResult, IterationRecord
 from .swarm_logging import GlobalBestPSO, compute_pbest
@@ -116,11 +117,8 @@ def run_lockstep_pso(
         raise InputError(f"swarms {swarms}: need one space, seed and start per swarm")
     if swarms < 1:
         raise InputError(f"swarms {swarms}: need at least one")
-    if particles < 1:
-        raise InputError(f"--particles {particles}: must be >= 1")
-    if iters < 1:
-        raise InputError(f"--iters {iters}: must be >= 1")
-    opts = options or dict(THESIS_PSO)
+    check_swarm(particles, iters)
+    opts = check_coefficients(options or THESIS_PSO)
     optimizers, states = [], []
     for sp, sd, start in zip(spaces, seeds, starts):
         np.random.seed(sd)

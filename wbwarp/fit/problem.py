@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import surfaces
-from ..errors import InputError, excerpt
+from ..defaults import THESIS, check_lap_after, resolve_cut_row
+from ..errors import FieldError, InputError
 from ..grid import Grid
 from ..metrics.objectives import MultiTargetObjective, Target
 from ..metrics.spectra import SpectrumPlanner
@@ -42,18 +43,10 @@ TargetSpec = tuple["str | Path | np.ndarray", int]
 """A measured profile (a lab file, or heights (nx,) in mm on the grid) and its lap."""
 
 
-def parse_target(text: str, nx: int, dx_mm: float, start_lap: int) -> tuple[Path, Target]:
-    """``FILE@LAP`` -> the measured profile resampled onto the grid, as a Target."""
-    path_s, sep, lap_s = text.rpartition("@")
-    if not sep or not path_s:
-        raise InputError(f"--target {excerpt(text)}: expected FILE@LAP (e.g. lap80.txt@80)")
-    try:
-        lap = int(lap_s)
-    except ValueError:
-        raise InputError(f"--target {excerpt(text)}: lap {excerpt(lap_s, quote=True)} is not an integer") from None
-    if lap <= start_lap:
-        raise InputError(f"--target {excerpt(text)}: lap {lap} must come after the start lap {start_lap} (--start-lap)")
-    return Path(path_s), Target(load_profile(path_s, nx, dx_mm), lap)
+def load_target(path: str | Path, lap: int, grid: Grid, start_lap: int, shown: str | None = None) -> Target:
+    """The measured profile of lab file ``path`` at ``lap``, resampled onto ``grid``, as a Target
+    (``shown``: the target as the error of a bad lap shows it)."""
+    return Target(load_profile(path, grid.nx, grid.dx_mm), check_lap_after("targets", lap, start_lap, shown))
 
 
 def _surface(initial: str | Path | np.ndarray, grid: Grid) -> tuple[np.ndarray, str]:
@@ -89,7 +82,7 @@ class Problem:
 
     initial: np.ndarray
     objective: MultiTargetObjective
-    start_lap: int = 5
+    start_lap: int = THESIS.start_lap
     options: ModelOptions = ModelOptions()
     dx_mm: float = 1.0
     cut_row: int | None = None
@@ -108,17 +101,11 @@ class Problem:
             raise InputError(f"initial: expected a surface (ny, nx), got shape {h.shape}")
         object.__setattr__(self, "initial", h)
         ny, nx = h.shape
-        if self.start_lap < 0:
-            raise InputError(f"start_lap {self.start_lap}: must be >= 0 (--start-lap)")
         for t in self.objective.targets:
             if t.profile.shape != (nx,):
-                raise InputError(f"target lap {t.lap}: profile has {t.profile.shape[0]} cells, the grid has nx={nx}")
-            if t.lap <= self.start_lap:
-                raise InputError(f"target lap {t.lap}: must come after the start lap {self.start_lap} (--start-lap)")
-        cut = ny // 2 if self.cut_row is None else int(self.cut_row)
-        if not 0 <= cut < ny:
-            raise InputError(f"--cut-row {cut}: must lie in [0, {ny - 1}] for --ny {ny}")
-        object.__setattr__(self, "cut_row", cut)
+                raise FieldError("targets", f"lap {t.lap}", f"profile has {t.profile.shape[0]} cells, the grid has nx={nx}")
+            check_lap_after("targets", t.lap, self.start_lap)
+        object.__setattr__(self, "cut_row", resolve_cut_row(self.cut_row, ny))
         sources = tuple(self.target_sources) or ("array",) * len(self.objective.targets)
         if len(sources) != len(self.objective.targets):
             raise InputError(f"target_sources: {len(sources)} names for {len(self.objective.targets)} targets")
@@ -129,9 +116,9 @@ class Problem:
         cls,
         initial: str | Path | np.ndarray,
         targets: Sequence[TargetSpec],
-        grid: Grid = Grid(4450, 1, 1.0),
+        grid: Grid = Grid(THESIS.nx, THESIS.ny, THESIS.dx_mm),
         *,
-        start_lap: int = 5,
+        start_lap: int = THESIS.start_lap,
         objective: str = "direct",
         band: tuple[float, float] | None = None,
         options: ModelOptions | None = None,
@@ -148,7 +135,7 @@ class Problem:
         the ensemble whose mean cost is scored (default one plain run).
         """
         if not targets:
-            raise InputError("targets: need at least one measured profile (--target FILE@LAP)")
+            raise FieldError("targets", None, "need at least one measured profile")
         h0, source = _surface(initial, grid)
         profiles = [(*_profile(p, grid), int(lap)) for p, lap in targets]
         objective_ = MultiTargetObjective([Target(z, lap) for z, _, lap in profiles], objective, grid.dx_mm, band, planner)
@@ -184,9 +171,9 @@ class Problem:
         options = options or ModelOptions()
         laps = sorted(int(lap) for lap in laps)
         if not laps or laps[0] <= start_lap:
-            raise InputError(f"laps {laps}: need at least one lap after the start lap {start_lap}")
+            raise FieldError("laps", laps, f"need at least one lap after the start lap {start_lap}")
         sim = Simulation(h0, ModelParams.broadcast(1, **known), options, device=device)
-        row = h0.shape[0] // 2 if cut_row is None else cut_row
+        row = resolve_cut_row(cut_row, h0.shape[0])
         rng = np.random.default_rng(seed)
         targets = []
         for lap in laps:

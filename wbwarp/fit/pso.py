@@ -15,35 +15,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..defaults import PSO
-from ..errors import InputError, excerpt
 from .evaluator import Evaluator
 from .space import ParameterSpace
 
 #: The thesis's PSO options.
 THESIS_PSO = PSO.coefficients
-
-
-def parse_pso_options(text: str | None) -> dict[str, float]:
-    """``"c1=0.5,c2=0.3,w=0.9"`` -> dict (``--pso``); missing keys take the thesis's values."""
-    opts = dict(THESIS_PSO)
-    if not text:
-        return opts
-    given: set[str] = set()
-    for item in text.split(","):
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep or key not in THESIS_PSO:
-            raise InputError(f"--pso {excerpt(item)}: expected c1=, c2= or w= followed by a number")
-        if key in given:
-            raise InputError(f"--pso {excerpt(text)}: {key} is given twice")
-        given.add(key)
-        try:
-            opts[key] = float(value)
-        except ValueError:
-            raise InputError(f"--pso {excerpt(item)}: {excerpt(value)} is not a number") from None
-        if not (np.isfinite(opts[key]) and opts[key] >= 0):
-            raise InputError(f"--pso {excerpt(item)}: {key} must be a finite number >= 0")
-    return opts
 
 
 @dataclass(frozen=True)

@@ -7,40 +7,25 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..defaults import check_D, default_bounds
-from ..errors import InputError, excerpt
-from ..params import PARAM_NAMES, ModelParams, parse_name_list
+from ..errors import FieldError, excerpt, ref
+from ..params import PARAM_NAMES, ModelParams, check_names
 
 
-def parse_names(text: str) -> tuple[str, ...]:
-    """``"L0,b"`` -> ("L0", "b"), refusing unknown or repeated names (``--fit``)."""
-    return parse_name_list(text, PARAM_NAMES, "--fit", "parameter")
-
-
-def parse_bounds(text: str | None) -> dict[str, tuple[float, float]]:
-    """``"L0=0:4450,b=0:80"`` -> {"L0": (0, 4450), "b": (0, 80)} (``--bounds``)."""
-    out: dict[str, tuple[float, float]] = {}
-    if not text:
-        return out
-    for item in text.split(","):
-        name, sep, rng = item.partition("=")
-        name = name.strip()
-        if not sep or ":" not in rng:
-            raise InputError(f"--bounds {excerpt(item)}: expected NAME=lo:hi")
-        if name in out:
-            raise InputError(f"--bounds {excerpt(text)}: {name} is bounded twice")
-        if name not in PARAM_NAMES:
-            raise InputError(f"--bounds {excerpt(item)}: unknown parameter {excerpt(name, quote=True)} (choose from {', '.join(PARAM_NAMES)})")
-        lo_s, hi_s = rng.split(":", 1)
-        try:
-            lo, hi = float(lo_s), float(hi_s)
-        except ValueError:
-            raise InputError(f"--bounds {excerpt(item)}: lo and hi must be numbers") from None
-        if not (np.isfinite(lo) and np.isfinite(hi)):
-            raise InputError(f"--bounds {excerpt(item)}: lo and hi must be finite")
-        if lo >= hi:
-            raise InputError(f"--bounds {excerpt(item)}: lo must be < hi")
-        out[name] = (lo, hi)
-    return out
+def check_bounds(name: str, lo: float, hi: float) -> tuple[float, float]:
+    """The fit bounds (lo, hi) of parameter ``name``: finite, lo < hi, within D's stable range
+    and Q >= 0; the error names the field ``bounds``."""
+    shown = f"{excerpt(name)}={lo:g}:{hi:g}"
+    if name not in PARAM_NAMES:
+        raise FieldError("bounds", shown, f"unknown parameter {excerpt(name, quote=True)} (choose from {', '.join(PARAM_NAMES)})")
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        raise FieldError("bounds", shown, "lo and hi must be finite")
+    if lo >= hi:
+        raise FieldError("bounds", shown, "lo must be < hi")
+    if name == "D":
+        check_D(lo, hi, "bounds", shown)
+    if name == "Q" and lo < 0:
+        raise FieldError("bounds", shown, "Q must be >= 0")
+    return float(lo), float(hi)
 
 
 @dataclass(frozen=True)
@@ -54,17 +39,17 @@ class ParameterSpace:
 
     @classmethod
     def build(cls, names: tuple[str, ...], bounds: dict[str, tuple[float, float]], fixed: dict[str, float], nx: int) -> ParameterSpace:
+        """The space of ``names`` (fitted, see :func:`~wbwarp.params.check_names`) within ``bounds``
+        (:func:`check_bounds`; the others by :func:`~wbwarp.defaults.default_bounds` for ``nx``
+        cells), the other parameters at ``fixed``."""
+        names = check_names("fit", tuple(names), PARAM_NAMES, "parameter")
         extra = set(bounds) - set(names)
         if extra:
-            raise InputError(f"--bounds: {', '.join(sorted(extra))} is not fitted (add it to --fit or drop its bounds)")
-        full = default_bounds(nx) | bounds
+            raise FieldError("bounds", None,
+                             f"{', '.join(sorted(extra))} is not fitted (add it to {ref('fit')} or drop its bounds)")
+        full = default_bounds(nx) | {n: check_bounds(n, *b) for n, b in bounds.items()}
         lower = np.array([full[n][0] for n in names])
         upper = np.array([full[n][1] for n in names])
-        if "D" in names:
-            lo, hi = full["D"]
-            check_D(lo, hi, "bounds", f"D={lo:g}:{hi:g}")
-        if "Q" in names and full["Q"][0] < 0:
-            raise InputError(f"--bounds Q={full['Q'][0]:g}:{full['Q'][1]:g}: Q must be >= 0")
         ModelParams.broadcast(1, **fixed)
         return cls(names, lower, upper, dict(fixed))
 

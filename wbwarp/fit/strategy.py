@@ -29,8 +29,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..defaults import LANDSCAPE_MEMBERS, PSO, batch_members
-from ..errors import InputError
+from ..defaults import LANDSCAPE_MEMBERS, PSO, batch_members, check_coefficients
+from ..errors import FieldError, InputError
 from .landscape import Basin, Landscape, LandscapeGrid, compute_landscape
 from .space import ParameterSpace
 
@@ -127,16 +127,19 @@ class GlobalSettings:
         return {"landscape": int(np.prod(self.counts(space))), "refine": self.basins * self.particles * self.iters}
 
     def check(self) -> None:
-        options = {"basins": "--basins", "particles": "--refine-particles", "iters": "--refine-iters", "chunk": "--chunk"}
-        for name, option in options.items():
+        """Refuse a bad budget; the errors name fields as ``settings.NAME`` (:attr:`FitSetup.settings
+        <wbwarp.studies.fitting.FitSetup>`)."""
+        for name in ("basins", "particles", "iters", "chunk"):
             if getattr(self, name) is not None and getattr(self, name) < 1:
-                raise InputError(f"{option} {getattr(self, name)}: must be >= 1")
+                raise FieldError(f"settings.{name}", getattr(self, name), "must be >= 1")
         if self.box <= 0:
-            raise InputError(f"--box {self.box}: must be > 0 (grid steps)")
+            raise FieldError("settings.box", self.box, "must be > 0 (grid steps)")
         if self.resolution not in ("coarse", "fine", *REPLICA_STEP):
-            raise InputError(f"resolution {self.resolution!r}: must be coarse, fine, {' or '.join(REPLICA_STEP)}")
+            raise FieldError("settings.resolution", repr(self.resolution),
+                             f"must be coarse, fine, {' or '.join(REPLICA_STEP)}")
         if self.coarse is not None and min(self.coarse) < 2:
-            raise InputError(f"--coarse {'x'.join(map(str, self.coarse))}: every axis needs at least 2 values")
+            raise FieldError("settings.coarse", "x".join(map(str, self.coarse)), "every axis needs at least 2 values")
+        check_coefficients(self.pso, "settings.pso")
 
 
 @dataclass

@@ -47,7 +47,7 @@ import numpy as np
 
 from wbwarp.defaults import OBJECTIVE_INFO, ObjectiveInfo
 from wbwarp.defaults import OBJECTIVES as OBJECTIVES
-from wbwarp.errors import InputError
+from wbwarp.errors import FieldError, InputError, ref
 from wbwarp.metrics.spectra import (
     SpectrumPlanner,
     amplitude_spectrum,
@@ -117,13 +117,13 @@ def _band_bins(band: Band, nx: int, dx_mm: float) -> np.ndarray:
     try:
         lo, hi = (float(v) for v in band)
     except (TypeError, ValueError):
-        raise InputError(f"--band: expected two wavelengths LO HI in mm, got {band!r}") from None
+        raise FieldError("band", None, f"expected two wavelengths LO HI in mm, got {band!r}") from None
     if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
-        raise InputError(f"--band: need 0 < LO < HI (mm), got LO={lo:g} HI={hi:g}")
+        raise FieldError("band", None, f"need 0 < LO < HI (mm), got LO={lo:g} HI={hi:g}")
     lam = wavelengths_mm(nx, dx_mm)
     bins = np.flatnonzero((lam >= lo) & (lam <= hi)) + 1
     if bins.size == 0:
-        raise InputError(f"--band: [{lo:g}, {hi:g}] mm holds no spectral bin; resolvable "
+        raise FieldError("band", None, f"[{lo:g}, {hi:g}] mm holds no spectral bin; resolvable "
                          f"wavelengths are {lam[-1]:g} to {lam[0]:g} mm")
     return bins
 
@@ -182,7 +182,7 @@ def registered(name: str) -> Objective:
     try:
         return REGISTRY[name]
     except KeyError:
-        raise InputError(f"--objective: unknown objective {name!r}; choose one of "
+        raise FieldError("objective", None, f"unknown objective {name!r}; choose one of "
                          f"{', '.join(REGISTRY)}") from None
 
 
@@ -263,7 +263,7 @@ class MultiTargetObjective:
                                  f"got {t.weight}")
         self._kind = registered(objective)
         if band is not None and not self._kind.uses_band:
-            raise InputError(f"--band: only applies to --objective band or logpsd, "
+            raise FieldError("band", None, f"only applies to {ref('objective')} band or logpsd, "
                              f"not {objective!r}")
         self.objective = objective
         self.dx_mm = dx_mm

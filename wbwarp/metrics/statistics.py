@@ -43,7 +43,7 @@ import numpy as np
 from scipy.signal import butter, find_peaks, freqz
 
 from ..defaults import SHORTEST_BAND_MM, STATISTICS
-from ..errors import InputError
+from ..errors import FieldError, InputError
 from .amplitude import CUTOFF_MM, FILTER_ORDER, MIN_SPACING_MM
 
 DEFAULT_STATISTICS = STATISTICS
@@ -51,15 +51,16 @@ DEFAULT_STATISTICS = STATISTICS
 order their values are laid out)."""
 
 
-def parse_statistics(text: str) -> tuple[str, ...]:
-    """``"band_power,rms"`` -> ("band_power", "rms") in :data:`STATISTICS` order (``--statistics``)."""
-    names = [n.strip() for n in text.split(",") if n.strip()]
+def check_statistics(names: Sequence[str]) -> tuple[str, ...]:
+    """``("rms", "band_power")`` -> ("band_power", "rms"): one or more of :data:`STATISTICS`, none twice,
+    in :data:`STATISTICS` order."""
+    shown = ",".join(names)
     unknown = [n for n in names if n not in STATISTICS]
     if unknown or not names:
-        raise InputError(f"--statistics {text}: choose one or more of {', '.join(STATISTICS)}"
+        raise FieldError("statistics", shown, f"choose one or more of {', '.join(STATISTICS)}"
                          + (f" (unknown: {', '.join(unknown)})" if unknown else ""))
     if len(set(names)) != len(names):
-        raise InputError(f"--statistics {text}: a statistic is named twice")
+        raise FieldError("statistics", shown, "a statistic is named twice")
     return tuple(n for n in STATISTICS if n in names)
 
 
@@ -120,11 +121,11 @@ class SummaryStatistics:
     shortest_band_mm: float = SHORTEST_BAND_MM
 
     def __post_init__(self) -> None:
-        parse_statistics(",".join(self.names))
+        check_statistics(self.names)
         if not (np.isfinite(self.dx_mm) and self.dx_mm > 0):
-            raise InputError(f"dx_mm: must be a positive number of mm, got {self.dx_mm}")
+            raise FieldError("dx_mm", self.dx_mm, "must be a positive number of mm")
         if not (np.isfinite(self.shortest_band_mm) and self.shortest_band_mm > 0):
-            raise InputError(f"--shortest-band-mm {self.shortest_band_mm}: must be a positive number of mm")
+            raise FieldError("shortest_band_mm", self.shortest_band_mm, "must be a positive number of mm")
 
     def labels(self, nx: int) -> list[str]:
         """One name per value, in the layout of :meth:`__call__` (e.g. ``log_power_256-128mm``)."""
@@ -140,7 +141,7 @@ class SummaryStatistics:
     def _bands(self, nx: int) -> list[tuple[int, int]]:
         bands = octave_bands(nx, self.dx_mm, self.shortest_band_mm)
         if not bands:
-            raise InputError(f"--shortest-band-mm {self.shortest_band_mm:g}: no octave band of a track of "
+            raise FieldError("shortest_band_mm", f"{self.shortest_band_mm:g}", f"no octave band of a track of "
                              f"{nx * self.dx_mm:g} mm reaches it (at most half the track length)")
         return bands
 

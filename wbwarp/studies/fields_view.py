@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..errors import InputError, excerpt
+from ..errors import FieldError, excerpt, ref
 from ..fields import MARK, grid_of, is_wbwarp_store
 
 MAX_PIXELS = 2048
@@ -26,14 +26,14 @@ def open_store(path: Path) -> Any:
     """The store as an ``xarray.Dataset`` (lazy), refusing anything wbwarp did not write."""
     path = Path(path)
     if not is_wbwarp_store(path):
-        raise InputError(f"--fields {path}: not a wbwarp fields store (made by `wbwarp simulate --fields`)")
+        raise FieldError("fields", path, f"not a wbwarp fields store (made by `wbwarp simulate {ref('fields')}`)")
     import xarray as xr
 
     ds = xr.open_zarr(path, chunks=None)  # lazy without dask: no scheduler is involved
     if ds.attrs.get(MARK) not in (1, 2) or "height" not in ds:
-        raise InputError(f"--fields {path}: a fields store of another layout version ({ds.attrs.get(MARK)})")
+        raise FieldError("fields", path, f"a fields store of another layout version ({ds.attrs.get(MARK)})")
     if ds.sizes["lap"] == 0:
-        raise InputError(f"--fields {path}: holds no fields (the run was interrupted before its first)")
+        raise FieldError("fields", path, "holds no fields (the run was interrupted before its first)")
     return ds
 
 
@@ -59,17 +59,17 @@ def parse_window(text: str | None, ny: int, nx: int, dx_mm: float) -> Window:
             name, sep, span = item.strip().partition("=")
             lo_s, colon, hi_s = span.partition(":")
             if name not in bounds or not sep or not colon:
-                raise InputError(f"--window {text}: expected x=LO:HI,y=LO:HI in mm (either part)")
+                raise FieldError("window", text, "expected x=LO:HI,y=LO:HI in mm (either part)")
             try:
                 lo, hi = float(lo_s), float(hi_s)
             except ValueError:
-                raise InputError(f"--window {text}: {name} bounds must be numbers (mm)") from None
+                raise FieldError("window", text, f"{name} bounds must be numbers (mm)") from None
             n = nx if name == "x" else ny
             if not (np.isfinite(lo) and np.isfinite(hi)):
-                raise InputError(f"--window {excerpt(text)}: {name} bounds must be finite numbers (mm)")
+                raise FieldError("window", excerpt(text), f"{name} bounds must be finite numbers (mm)")
             a, b = max(0, int(np.ceil(lo / dx_mm))), min(n, int(np.ceil(hi / dx_mm)))
             if b <= a:
-                raise InputError(f"--window {text}: {name}={lo_s}:{hi_s} mm holds no cell of the field "
+                raise FieldError("window", text, f"{name}={lo_s}:{hi_s} mm holds no cell of the field "
                                  f"(0 to {n * dx_mm:g} mm)")
             bounds[name] = (a, b)
     return Window(*bounds["y"], *bounds["x"])

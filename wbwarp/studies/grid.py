@@ -1,4 +1,4 @@
-"""What a sweep varies: parameter axes (``--vary``), the mode, and the initial surfaces.
+"""What a sweep varies: parameter axes (``vary``), the mode, and the initial surfaces.
 
 A sweep is a list of members, each a full parameter set (L0, b, D, Q) and the name of
 its initial surface. Members are ordered initial-major: every initial surface (in the
@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 
 from ..defaults import check_D
-from ..errors import InputError, excerpt
+from ..errors import FieldError, InputError, excerpt, ref
 from ..memory import check_host_memory
-from ..params import PARAM_NAMES, parse_name_list
+from ..params import PARAM_NAMES
 
 UNITS = {"L0": "cells", "b": "cells/mm", "D": "", "Q": "mm", "c": "cells"}
 """Units of each parameter, for labels."""
@@ -52,45 +52,24 @@ class Axis:
     def values(self) -> np.ndarray:
         return np.linspace(self.lo, self.hi, self.count)
 
+    def __post_init__(self) -> None:
+        shown = f"{excerpt(self.name)}={self.lo:g}:{self.hi:g}:{self.count}"
+        if self.name not in PARAM_NAMES:
+            raise FieldError("vary", shown, f"unknown parameter {excerpt(self.name, quote=True)} "
+                             f"(choose from {', '.join(PARAM_NAMES)})")
+        if not (np.isfinite(self.lo) and np.isfinite(self.hi)):
+            raise FieldError("vary", shown, "lo and hi must be finite")
+        if self.count < 1:
+            raise FieldError("vary", shown, "count must be >= 1")
+        if self.lo > self.hi:
+            raise FieldError("vary", shown, "lo must be <= hi")
+        if self.name == "D":
+            check_D(self.lo, self.hi, "vary", shown)
+        if self.name == "Q" and self.lo < 0:
+            raise FieldError("vary", shown, "Q must be >= 0 (mm)")
+
     def as_dict(self) -> dict[str, Any]:
         return {"name": self.name, "lo": self.lo, "hi": self.hi, "count": self.count, "values": self.values.tolist()}
-
-
-def parse_vary(text: str) -> Axis:
-    """``"L0=100:4400:64"`` -> Axis (``--vary NAME=lo:hi:count``)."""
-    name, sep, spec = text.partition("=")
-    name = name.strip()
-    if not sep:
-        raise InputError(f"--vary {excerpt(text)}: expected NAME=lo:hi:count (e.g. L0=100:4400:64)")
-    if name not in PARAM_NAMES:
-        raise InputError(f"--vary {excerpt(text)}: unknown parameter {excerpt(name, quote=True)} (choose from {', '.join(PARAM_NAMES)})")
-    fields = spec.split(":")
-    if len(fields) != 3:
-        raise InputError(f"--vary {excerpt(text)}: expected NAME=lo:hi:count (e.g. {name}=1:10:5)")
-    try:
-        lo, hi = float(fields[0]), float(fields[1])
-    except ValueError:
-        raise InputError(f"--vary {excerpt(text)}: lo and hi must be numbers") from None
-    try:
-        count = int(fields[2])
-    except ValueError:
-        raise InputError(f"--vary {excerpt(text)}: count {excerpt(fields[2], quote=True)} is not an integer") from None
-    if not (np.isfinite(lo) and np.isfinite(hi)):
-        raise InputError(f"--vary {excerpt(text)}: lo and hi must be finite")
-    if count < 1:
-        raise InputError(f"--vary {excerpt(text)}: count must be >= 1")
-    if lo > hi:
-        raise InputError(f"--vary {excerpt(text)}: lo must be <= hi")
-    if name == "D":
-        check_D(lo, hi, "vary", excerpt(text))
-    if name == "Q" and lo < 0:
-        raise InputError(f"--vary {excerpt(text)}: Q must be >= 0 (mm)")
-    return Axis(name, lo, hi, count)
-
-
-def parse_initials(text: str) -> tuple[str, ...]:
-    """``"measured,flat,random"`` -> names (``--vary-initial``)."""
-    return parse_name_list(text, INITIALS, "--vary-initial", "surface")
 
 
 @dataclass(frozen=True)
@@ -114,12 +93,12 @@ class SweepGrid:
     def __post_init__(self) -> None:
         names = [a.name for a in self.axes]
         if len(set(names)) != len(names):
-            raise InputError(f"--vary: a parameter is varied twice ({', '.join(names)})")
+            raise FieldError("vary", None, f"a parameter is varied twice ({', '.join(names)})")
         if self.one_at_a_time and not self.axes:
-            raise InputError("--one-at-a-time: name the parameters to vary with --vary NAME=lo:hi:count")
+            raise FieldError("one_at_a_time", None, f"name the parameters to vary with {ref('vary')} NAME=lo:hi:count")
         if not self.axes and len(self.initials) < 2:
-            raise InputError("sweep: nothing varies; give --vary NAME=lo:hi:count or --vary-initial")
-        what = "--vary " + " ".join(f"{a.name}={a.lo:g}:{a.hi:g}:{a.count}" for a in self.axes)
+            raise InputError(f"sweep: nothing varies; give {ref('vary')} NAME=lo:hi:count or {ref('vary_initial')}")
+        what = f"{ref('vary')} " + " ".join(f"{a.name}={a.lo:g}:{a.hi:g}:{a.count}" for a in self.axes)
         check_host_memory(self.size * MEMBER_BYTES, f"{what}: {self.size} members")
 
     def _points(self) -> list[dict[str, float]]:

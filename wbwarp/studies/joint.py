@@ -33,12 +33,15 @@ from typing import Any
 import numpy as np
 
 from .. import interrupts
+from ..defaults import check_coefficients, check_swarm
+from ..errors import FieldError
 from ..fit.evaluator import Evaluator
 from ..fit.pso import SwarmObjective
 from ..fit.space import ParameterSpace
 from ..metrics.amplitude import crest_to_trough
 from ..metrics.objectives import default_band, uses_band
 from ..metrics.spectra import wavelengths_mm
+from ..params import check_names
 from .candidates import candidate_profiles
 from .protocols import LAWS
 from .restarts import RobustFit, fit_swarms, global_fits
@@ -96,6 +99,13 @@ class JointSetup:
     iters: int
     pso: dict[str, float]
     seeds: list[int]
+
+    def __post_init__(self) -> None:
+        check_names("laws", tuple(self.laws), tuple(LAWS), "law")
+        check_swarm(self.particles, self.iters)
+        check_coefficients(self.pso)
+        if not self.seeds:
+            raise FieldError("seeds", None, "need at least one seed")
 
     @property
     def speeds_ms(self) -> np.ndarray:

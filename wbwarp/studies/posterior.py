@@ -137,11 +137,11 @@ class PosteriorSetup:
                                                "rhat_max": "must be > 1", "ess_min": "must be > 0"}[name])
         missing = [n for n in self.space.names if n not in self.start]
         if missing:
-            raise InputError(f"--start: no value for {', '.join(missing)}")
+            raise FieldError("start", None, f"no value for {', '.join(missing)}")
         centre = np.array([self.start[n] for n in self.space.names])
         if not self.prior.contains(centre[None])[0]:
-            raise InputError(f"--start {', '.join(f'{n}={self.start[n]:g}' for n in self.space.names)}: lies outside "
-                             f"the prior ({self.prior.as_dict()['bounds']})")
+            raise FieldError("start", ", ".join(f"{n}={self.start[n]:g}" for n in self.space.names),
+                             f"lies outside the prior ({self.prior.as_dict()['bounds']})")
 
     def as_dict(self) -> dict[str, object]:
         """The sampler's settings, for the record."""
@@ -295,7 +295,7 @@ def run_posterior(setup: PosteriorSetup, previous: PosteriorResult | None = None
     sampler = emcee.EnsembleSampler(setup.walkers, ndim, log_post, moves=_moves(setup.moves), vectorize=True)
     if previous is not None:
         if previous.chain.shape[0] != setup.walkers or previous.chain.shape[2] != ndim:
-            raise InputError(f"--resume: the chain has {previous.chain.shape[0]} walkers of {previous.chain.shape[2]} "
+            raise FieldError("resume", None, f"the chain has {previous.chain.shape[0]} walkers of {previous.chain.shape[2]} "
                              f"parameters, this run {setup.walkers} of {ndim}")
         state = emcee.State(previous.chain[:, -1].copy(), log_prob=previous.log_prob[:, -1].copy(),
                             random_state=previous.state.random_state)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..errors import InputError
+from ..errors import InputError, ref
 from ..output import OutputDir, write_bytes_atomic
 from .speeds import ONSET_MS
 
@@ -32,7 +32,7 @@ def _speed(record: dict[str, Any], folder: Path) -> float:
     initial = options.get("initial")
     match = _SPEED.match(Path(initial).parent.name) if initial else None
     if match is None:
-        raise InputError(f"{folder}: cannot tell the speed (the --initial file {initial!r} is not in a <speed>ms folder)")
+        raise InputError(f"{folder}: cannot tell the speed (the {ref('initial')} file {initial!r} is not in a <speed>ms folder)")
     return float(match.group(1))
 
 

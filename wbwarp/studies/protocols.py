@@ -8,11 +8,6 @@ from __future__ import annotations
 
 from ..params import PARAM_NAMES
 
-TRAIN_LAPS = (10, 20, 40)
-"""Laps fitted together by ``wbwarp validate``."""
-
-HELDOUT_LAP = 80
-"""The lap ``wbwarp validate`` predicts and never fits."""
 
 LAWS = {"linear": 1, "kinetic": 2}
 """Law name -> power p of L0 = a0 + a1 v^p (v the wheel speed, m/s)."""

@@ -44,7 +44,7 @@ from matplotlib.figure import Figure
 
 from .. import surfaces
 from ..defaults import resolve_cut_row
-from ..errors import InputError, excerpt
+from ..errors import FieldError, InputError, excerpt
 from ..metrics.amplitude import crest_to_trough
 from ..input_files import read_surface_npy
 from ..output import OutputDir, is_marked_json, write_record
@@ -349,7 +349,7 @@ def build_report(folder: Path, device: str = "auto", fields: Path | None = None,
     report = Report(kind, record)
     store = fields_store(record, fields) if kind == "simulate" else None
     if fields is not None and kind != "simulate":
-        raise InputError(f"--fields: only for simulate folders ({folder} is a {kind} folder)")
+        raise FieldError("fields", None, f"only for simulate folders ({folder} is a {kind} folder)")
     if store is not None:
         from .fields_view import open_store, window_of
 

@@ -39,7 +39,8 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from .. import interrupts
-from ..errors import InputError
+from ..defaults import check_grid, check_lap_after, resolve_cut_row
+from ..errors import FieldError, InputError, ref
 from ..fit.clamp import clamp_report
 from ..fit.evaluator import Evaluator, Timings
 from ..fit.lockstep import run_lockstep_pso
@@ -87,11 +88,11 @@ def discover(folder: Path, start_lap: int, target_lap: int, names: list[str] | N
         initial, target = folder / name / f"lap{start_lap:02d}.txt", folder / name / f"lap{target_lap:02d}.txt"
         for path in (initial, target):
             if not path.is_file():
-                raise InputError(f"{path}: no such file (choose speeds with --speeds, or laps with "
-                                 "--start-lap/--target-lap)")
+                raise InputError(f"{path}: no such file (choose speeds with {ref('speeds')}, or laps with "
+                                 f"{ref('start_lap')}/{ref('target_lap')})")
         runs.append(SpeedRun(name, speed, initial, target))
     if len({r.name for r in runs}) != len(runs):
-        raise InputError("--speeds: a speed is named twice")
+        raise FieldError("speeds", None, "a speed is named twice")
     return sorted(runs, key=lambda r: r.speed_ms)
 
 
@@ -121,6 +122,11 @@ class StudySetup:
     cut_row: int | None
     replicas: Replicas = field(default_factory=Replicas)
     """The ensemble whose mean cost every speed's problem scores (default: one plain run)."""
+
+    def __post_init__(self) -> None:
+        check_grid(self.nx, self.ny, self.dx_mm)
+        check_lap_after("target_lap", self.target_lap, self.start_lap, str(self.target_lap))
+        resolve_cut_row(self.cut_row, self.ny)
 
 
 @dataclass(frozen=True)

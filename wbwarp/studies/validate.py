@@ -40,7 +40,9 @@ from typing import Any
 import numpy as np
 
 from .. import interrupts
-from ..errors import InputError
+from ..defaults import HELDOUT_LAP, TRAIN_LAPS, check_coefficients, check_grid, check_swarm, resolve_cut_row
+from ..defaults import THESIS as THESIS_PRESET
+from ..errors import FieldError, InputError, ref
 from ..fit.evaluator import Evaluator
 from ..fit.problem import Problem
 from ..fit.pso import SwarmObjective
@@ -52,10 +54,9 @@ from ..grid import Grid
 from ..metrics.amplitude import crest_to_trough
 from ..metrics.objectives import OBJECTIVES, uses_band
 from ..metrics.spectra import dominant_wavelength
-from ..params import ModelOptions, ModelParams
+from ..params import ModelOptions, ModelParams, check_names
 from .amplitude_growth import speed_of, speed_value
 from .candidates import candidate_profiles, objective_costs
-from .protocols import HELDOUT_LAP, TRAIN_LAPS
 from .restarts import RobustFit, fit_swarms, global_fits
 
 ALL_OBJECTIVES = tuple(OBJECTIVES)
@@ -79,15 +80,22 @@ class EvolutionRun:
     heldout: Path
 
 
-def discover_evolutions(folder: Path, start_lap: int = 5, train_laps: tuple[int, ...] = TRAIN_LAPS,
+def check_evolution_laps(start_lap: int, train_laps: tuple[int, ...], heldout_lap: int) -> None:
+    """Training and held-out laps after the start lap (>= 0), the held-out lap not a training lap."""
+    if (start_lap < 0 or not train_laps or heldout_lap in train_laps or min(train_laps) <= start_lap
+            or heldout_lap <= start_lap):
+        raise InputError(f"{ref('train_laps')} {','.join(map(str, train_laps))} / {ref('heldout_lap')} {heldout_lap}: "
+                         f"laps must come after {ref('start_lap')} {start_lap}, and the held-out lap must not be a "
+                         "training lap")
+
+
+def discover_evolutions(folder: Path, start_lap: int = THESIS_PRESET.start_lap, train_laps: tuple[int, ...] = TRAIN_LAPS,
                         heldout_lap: int = HELDOUT_LAP, names: list[str] | None = None) -> list[EvolutionRun]:
     """The ``<speed>ms/laps/`` runs of ``folder`` (every one, or ``names``), slowest first."""
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError(f"{folder}: no such folder (expected a lab folder with <speed>ms/laps/ subfolders)")
-    if heldout_lap in train_laps or min(train_laps) <= start_lap or heldout_lap <= start_lap:
-        raise InputError(f"--train-laps {','.join(map(str, train_laps))} / --heldout-lap {heldout_lap}: laps must come "
-                         f"after --start-lap {start_lap}, and the held-out lap must not be a training lap")
+    check_evolution_laps(start_lap, train_laps, heldout_lap)
     if names is None:
         found = sorted(p.name for p in folder.iterdir() if (p / "laps").is_dir() and speed_of(p / "laps") == p.name)
     else:
@@ -95,15 +103,15 @@ def discover_evolutions(folder: Path, start_lap: int = 5, train_laps: tuple[int,
     if not found:
         raise InputError(f"{folder}: no <speed>ms/laps/ subfolders (the runs with the evolution laps 5..80)")
     if len(set(found)) != len(found):
-        raise InputError("--speeds: a speed is named twice")
+        raise FieldError("speeds", None, "a speed is named twice")
     runs = []
     for name in found:
         laps = folder / name / "laps"
         files = {lap: laps / f"lap{lap:02d}.txt" for lap in (start_lap, *train_laps, heldout_lap)}
         for path in files.values():
             if not path.is_file():
-                raise InputError(f"{path}: no such file (choose speeds with --speeds, or laps with --start-lap, "
-                                 "--train-laps and --heldout-lap)")
+                raise InputError(f"{path}: no such file (choose speeds with {ref('speeds')}, or laps with {ref('start_lap')}, "
+                                 f"{ref('train_laps')} and {ref('heldout_lap')})")
         runs.append(EvolutionRun(name, speed_value(name), files[start_lap], {lap: files[lap] for lap in train_laps},
                                  files[heldout_lap]))
     return sorted(runs, key=lambda r: r.speed_ms)
@@ -134,6 +142,16 @@ class ValidateSetup:
     seeds: list[int]
     replicas: Replicas = field(default_factory=Replicas)
     """The ensemble whose mean cost the fits minimise (default: one plain run)."""
+
+    def __post_init__(self) -> None:
+        check_grid(self.nx, self.ny, self.dx_mm)
+        check_evolution_laps(self.start_lap, self.train_laps, self.heldout_lap)
+        check_names("objectives", tuple(self.objectives), OBJECTIVES, "objective")
+        resolve_cut_row(self.cut_row, self.ny)
+        check_swarm(self.particles, self.iters)
+        check_coefficients(self.pso)
+        if not self.seeds:
+            raise FieldError("seeds", None, "need at least one seed")
 
     def space(self, variant: tuple[str, ...]) -> ParameterSpace:
         """The fitted space of one variant: its names within the bounds, the rest at ``fixed``."""

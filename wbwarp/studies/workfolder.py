@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError, excerpt, where
+from ..errors import FieldError, InputError, excerpt, ref, where
 from ..input_files import read_regular_file
 from ..output import OutputDir, is_wbwarp_folder, write_record
 
@@ -88,19 +88,19 @@ def _read_state(path: Path) -> dict[str, Any]:
     try:
         state = json.loads(read_regular_file(path, MAX_STATE_BYTES, "sweep state file"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: broken sweep state ({excerpt(exc, 80)}); use --overwrite to start again") from None
+        raise InputError(f"{path}: broken sweep state ({excerpt(exc, 80)}); use {ref('overwrite')} to start again") from None
     kinds = {"definition": dict, "rows_sha256": list, "wall_s": (int, float), "sessions": int}
     bad = [k for k, t in kinds.items() if not isinstance(state, dict) or not isinstance(state.get(k), t)]
     if bad:
         raise InputError(f"{path}: incomplete sweep state (missing or wrong {', '.join(bad)}); "
-                         "use --overwrite to start again")
+                         f"use {ref('overwrite')} to start again")
     if not all(isinstance(d, str) for d in state["rows_sha256"]):
-        raise InputError(f"{path}: incomplete sweep state (rows_sha256 must hold strings); use --overwrite")
+        raise InputError(f"{path}: incomplete sweep state (rows_sha256 must hold strings); use {ref('overwrite')}")
     wall, sessions = state["wall_s"], state["sessions"]
     if isinstance(wall, bool) or not (math.isfinite(wall) and wall >= 0):
-        raise InputError(f"{path}: wall_s {wall!r} is not a time (finite, >= 0 s); use --overwrite to start again")
+        raise InputError(f"{path}: wall_s {wall!r} is not a time (finite, >= 0 s); use {ref('overwrite')} to start again")
     if isinstance(sessions, bool) or sessions < 1:
-        raise InputError(f"{path}: sessions {sessions!r} must be >= 1; use --overwrite to start again")
+        raise InputError(f"{path}: sessions {sessions!r} must be >= 1; use {ref('overwrite')} to start again")
     return state
 
 
@@ -125,7 +125,7 @@ class WorkFolder:
         work = work_path(out)
         if not (work.exists() or work.is_symlink()):
             done = f" (the sweep in {out} is finished)" if (out / "sweep.json").is_file() else ""
-            raise InputError(f"--resume: nothing to resume, no interrupted sweep in {work}{done}")
+            raise FieldError("resume", None, f"nothing to resume, no interrupted sweep in {work}{done}")
 
     @classmethod
     def open(cls, dest: OutputDir, header: str, definition: dict[str, Any], resume: bool,
@@ -142,11 +142,11 @@ class WorkFolder:
         if work.exists() and resume:
             return cls._resume(work, dest, header, _plain(definition), check_rows)
         if os.path.lexists(work) and not overwrite:
-            raise InputError(f"--out {out}: an interrupted sweep is in {work} (pass --resume to continue it, "
-                             "or --overwrite to start again)")
+            raise FieldError("out", out, f"an interrupted sweep is in {work} (pass {ref('resume')} to continue it, "
+                             f"or {ref('overwrite')} to start again)")
         if os.path.lexists(work):
             if not work.is_dir() or work.is_symlink() or not is_wbwarp_folder(work):
-                raise InputError(f"--out {out}: {work} holds files wbwarp did not write; refusing to replace it "
+                raise FieldError("out", out, f"{work} holds files wbwarp did not write; refusing to replace it "
                                  "(move or delete it yourself)")
             shutil.rmtree(work)
         work.mkdir()
@@ -159,12 +159,12 @@ class WorkFolder:
                 check_rows: Callable[[list[str], Path], None] | None) -> WorkFolder:
         state_path, rows_path = work / STATE, work / ROWS
         if not state_path.is_file() or not rows_path.is_file():
-            raise InputError(f"--resume: {work} lacks {STATE} or {ROWS} (not an interrupted sweep; use --overwrite)")
+            raise FieldError("resume", None, f"{work} lacks {STATE} or {ROWS} (not an interrupted sweep; use {ref('overwrite')})")
         state = _read_state(state_path)
         diff = first_difference(state["definition"], definition)
         if diff:
             key, was, now = diff
-            raise InputError(f"--resume: {key} differs from the interrupted sweep in {work} "
+            raise FieldError("resume", None, f"{key} differs from the interrupted sweep in {work} "
                              f"(was {_short(was)}, now {_short(now)})")
         text = read_regular_file(rows_path, MAX_ROWS_BYTES, "sweep table").decode(errors="replace")
         lines = text.split("\n")
@@ -174,12 +174,12 @@ class WorkFolder:
         rows = lines[1:-1]
         if len(rows) < len(digests):
             raise InputError(f"{rows_path}: {len(rows)} rows, but the sweep wrote {len(digests)} "
-                             "(rows removed?); use --overwrite to start again")
+                             f"(rows removed?); use {ref('overwrite')} to start again")
         rows = rows[: len(digests)]  # rows after the last saved state are computed again
         for k, (row, digest) in enumerate(zip(rows, digests)):
             if row_digest(row) != digest:
                 raise InputError(f"{where(rows_path, k + 2)}: the row of member {k} is not the one the sweep "
-                                 f"wrote (edited?): {excerpt(row, 60)}; use --overwrite to start again")
+                                 f"wrote (edited?): {excerpt(row, 60)}; use {ref('overwrite')} to start again")
         if check_rows is not None:
             check_rows(rows, rows_path)
         return cls(work, dest, header, definition, rows, float(state["wall_s"]), int(state["sessions"]) + 1,

@@ -1,0 +1,153 @@
+"""The command line's own syntax: ``FILE@LAP``, ``NAME=lo:hi,...``, ``k=v,...`` and name lists.
+
+Each parser turns an option's text into the values the library takes (paths and laps,
+dicts, tuples, :class:`~wbwarp.studies.grid.Axis`) and refuses text it cannot read,
+quoting it. What the values must satisfy is checked by the library, once (the bounds
+by :func:`wbwarp.fit.space.check_bounds`, an axis by :class:`~wbwarp.studies.grid.Axis`,
+the swarm's coefficients by :func:`wbwarp.defaults.check_coefficients`); its error is
+shown here with the text as it was typed (:func:`as_typed`).
+
+Light at import time (the standard library and wbwarp's light modules only), as
+:mod:`wbwarp.cli.main` asks of the modules its parser imports.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from ..defaults import PSO, check_coefficients
+from ..errors import FieldError, InputError, excerpt
+from ..params import PARAM_NAMES, check_names
+
+if TYPE_CHECKING:
+    from ..metrics.objectives import Target
+    from ..studies.grid import Axis
+
+
+@contextlib.contextmanager
+def as_typed(text: str) -> Iterator[None]:
+    """A :class:`FieldError` raised within shows its value as ``text``, as the option was typed."""
+    try:
+        yield
+    except FieldError as exc:
+        raise FieldError(exc.field, text, exc.problem) from None
+
+
+def parse_name_list(text: str, allowed: tuple[str, ...], option: str, noun: str) -> tuple[str, ...]:
+    """``"a,b"`` -> ("a", "b") for the option ``option`` (``--fit``), refusing an empty list,
+    unknown names and repeats (:func:`wbwarp.params.check_names`)."""
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    return check_names(option.removeprefix("--").replace("-", "_"), names, allowed, noun, shown=text)
+
+
+def parse_names(text: str) -> tuple[str, ...]:
+    """``"L0,b"`` -> ("L0", "b"), refusing unknown or repeated names (``--fit``)."""
+    return parse_name_list(text, PARAM_NAMES, "--fit", "parameter")
+
+
+def parse_bounds(text: str | None) -> dict[str, tuple[float, float]]:
+    """``"L0=0:4450,b=0:80"`` -> {"L0": (0, 4450), "b": (0, 80)} (``--bounds``)."""
+    from ..fit.space import check_bounds
+
+    out: dict[str, tuple[float, float]] = {}
+    if not text:
+        return out
+    for item in text.split(","):
+        name, sep, rng = item.partition("=")
+        name = name.strip()
+        if not sep or ":" not in rng:
+            raise InputError(f"--bounds {excerpt(item)}: expected NAME=lo:hi")
+        if name in out:
+            raise InputError(f"--bounds {excerpt(text)}: {name} is bounded twice")
+        lo_s, hi_s = rng.split(":", 1)
+        if name in PARAM_NAMES:
+            try:
+                lo, hi = float(lo_s), float(hi_s)
+            except ValueError:
+                raise InputError(f"--bounds {excerpt(item)}: lo and hi must be numbers") from None
+        else:
+            lo = hi = 0.0
+        with as_typed(excerpt(item)):
+            out[name] = check_bounds(name, lo, hi)
+    return out
+
+
+def parse_pso_options(text: str | None) -> dict[str, float]:
+    """``"c1=0.5,c2=0.3,w=0.9"`` -> dict (``--pso``); missing keys take the thesis's values."""
+    opts = dict(PSO.coefficients)
+    if not text:
+        return opts
+    given: set[str] = set()
+    for item in text.split(","):
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or key not in PSO.coefficients:
+            raise InputError(f"--pso {excerpt(item)}: expected c1=, c2= or w= followed by a number")
+        if key in given:
+            raise InputError(f"--pso {excerpt(text)}: {key} is given twice")
+        given.add(key)
+        try:
+            opts[key] = float(value)
+        except ValueError:
+            raise InputError(f"--pso {excerpt(item)}: {excerpt(value)} is not a number") from None
+        with as_typed(excerpt(item)):
+            check_coefficients(opts)
+    return opts
+
+
+def parse_target(text: str, nx: int, dx_mm: float, start_lap: int) -> tuple[Path, Target]:
+    """``FILE@LAP`` (``--target``) -> the file and its measured profile resampled onto the grid, as a Target."""
+    from ..fit.problem import load_target
+    from ..grid import Grid
+
+    path_s, sep, lap_s = text.rpartition("@")
+    if not sep or not path_s:
+        raise InputError(f"--target {excerpt(text)}: expected FILE@LAP (e.g. lap80.txt@80)")
+    try:
+        lap = int(lap_s)
+    except ValueError:
+        raise InputError(f"--target {excerpt(text)}: lap {excerpt(lap_s, quote=True)} is not an integer") from None
+    return Path(path_s), load_target(path_s, lap, Grid(nx, 1, dx_mm), start_lap, shown=excerpt(text))
+
+
+def parse_vary(text: str) -> Axis:
+    """``"L0=100:4400:64"`` -> Axis (``--vary NAME=lo:hi:count``)."""
+    from ..studies.grid import Axis
+
+    name, sep, spec = text.partition("=")
+    name = name.strip()
+    if not sep:
+        raise InputError(f"--vary {excerpt(text)}: expected NAME=lo:hi:count (e.g. L0=100:4400:64)")
+    if name not in PARAM_NAMES:
+        raise InputError(f"--vary {excerpt(text)}: unknown parameter {excerpt(name, quote=True)} (choose from {', '.join(PARAM_NAMES)})")
+    fields = spec.split(":")
+    if len(fields) != 3:
+        raise InputError(f"--vary {excerpt(text)}: expected NAME=lo:hi:count (e.g. {name}=1:10:5)")
+    try:
+        lo, hi = float(fields[0]), float(fields[1])
+    except ValueError:
+        raise InputError(f"--vary {excerpt(text)}: lo and hi must be numbers") from None
+    try:
+        count = int(fields[2])
+    except ValueError:
+        raise InputError(f"--vary {excerpt(text)}: count {excerpt(fields[2], quote=True)} is not an integer") from None
+    with as_typed(excerpt(text)):
+        return Axis(name, lo, hi, count)
+
+
+def parse_initials(text: str) -> tuple[str, ...]:
+    """``"measured,flat,random"`` -> names (``--vary-initial``)."""
+    from ..studies.grid import INITIALS
+
+    return parse_name_list(text, INITIALS, "--vary-initial", "surface")
+
+
+def parse_statistics(text: str) -> tuple[str, ...]:
+    """``"band_power,rms"`` -> ("band_power", "rms") in :data:`~wbwarp.defaults.STATISTICS` order (``--statistics``)."""
+    from ..metrics.statistics import check_statistics
+
+    with as_typed(text):
+        return check_statistics(tuple(n.strip() for n in text.split(",") if n.strip()))
