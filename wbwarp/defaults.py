@@ -238,6 +238,13 @@ def check_lap_after(field: str, lap: int, start_lap: int, shown: str | None = No
     return int(lap)
 
 
+def check_target_lap(target_lap: int, start_lap: int) -> int:
+    """A study's target lap: after its start lap, itself >= 0."""
+    if start_lap < 0 or target_lap <= start_lap:
+        raise FieldError("target_lap", target_lap, f"must come after {ref('start_lap')} {start_lap} (>= 0)")
+    return int(target_lap)
+
+
 def check_count(field: str, value: int, least: int = 1) -> int:
     """A count (particles, iterations, replicas, ...): an integer >= ``least``; the error names ``field``."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < least:

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import InputError
 from ..fit.space import ParameterSpace
-from ..defaults import OBJECTIVES, THESIS, THESIS_TARGET_LAP, check_lap_after
+from ..defaults import OBJECTIVES, THESIS, THESIS_TARGET_LAP, check_target_lap
 from ..params import PARAM_NAMES
 from .syntax import parse_bounds, parse_name_list, parse_pso_options
 from ..studies.protocols import LAWS, shared_names
@@ -65,7 +65,7 @@ def _setup(args: argparse.Namespace) -> JointSetup:
     from ..studies.joint import JointSetup
     from ..studies.speeds import StudySetup, discover
 
-    check_lap_after("target_lap", args.target_lap, args.start_lap, str(args.target_lap))
+    check_target_lap(args.target_lap, args.start_lap)
     grid = common.grid_from_args(args)
     names = common.speed_names(args.speeds)
     runs = discover(args.folder, args.start_lap, args.target_lap, names)

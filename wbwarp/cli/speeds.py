@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .. import interrupts
-from ..defaults import BOUNDS_HELP, OBJECTIVES, THESIS, THESIS_TARGET_LAP, resolve_cut_row
+from ..defaults import BOUNDS_HELP, OBJECTIVES, THESIS, THESIS_TARGET_LAP, check_target_lap, resolve_cut_row
 from ..device import device_description
 from ..errors import ClusterError, InputError
 from ..output import written_whole
@@ -87,8 +87,7 @@ def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
     from .syntax import parse_bounds, parse_names, parse_pso_options
     from ..studies.speeds import StudySetup, discover
 
-    if args.start_lap < 0 or args.target_lap <= args.start_lap:
-        raise InputError(f"--target-lap {args.target_lap}: must come after --start-lap {args.start_lap} (>= 0)")
+    check_target_lap(args.target_lap, args.start_lap)
     common.check_seed(args.seed, pso=True)
     pso = parse_pso_options(args.pso)
     names = common.speed_names(args.speeds)

@@ -53,7 +53,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import interrupts
-from ..defaults import PSO
+from ..defaults import PSO, check_coefficients, check_count, check_swarm
 from ..errors import FieldError
 from ..fit.evaluator import Evaluator
 from ..fit.expected import (
@@ -131,10 +131,10 @@ class FitSetup:
             raise FieldError("method", self.method, f"must be one of {', '.join(METHODS)}")
         if self.regime not in REGIMES:
             raise FieldError("regime", self.regime, f"must be one of {', '.join(REGIMES)}")
-        for name in ("particles", "iters", "fresh_replicas", "probe_replicas"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise FieldError(name, value, "must be an integer >= 1")
+        check_swarm(self.particles, self.iters)
+        check_count("fresh_replicas", self.fresh_replicas)
+        check_count("probe_replicas", self.probe_replicas)
+        check_coefficients(self.pso)
         if self.probe_replicas < 2:
             raise FieldError("probe_replicas", self.probe_replicas, "must be >= 2 (a spread needs two runs)")
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < 2**32:

@@ -39,7 +39,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from .. import interrupts
-from ..defaults import check_grid, check_lap_after, resolve_cut_row
+from ..defaults import check_grid, check_target_lap, resolve_cut_row
 from ..errors import FieldError, InputError, ref
 from ..fit.clamp import clamp_report
 from ..fit.evaluator import Evaluator, Timings
@@ -125,7 +125,7 @@ class StudySetup:
 
     def __post_init__(self) -> None:
         check_grid(self.nx, self.ny, self.dx_mm)
-        check_lap_after("target_lap", self.target_lap, self.start_lap, str(self.target_lap))
+        check_target_lap(self.target_lap, self.start_lap)
         resolve_cut_row(self.cut_row, self.ny)
 
 

@@ -1,0 +1,242 @@
+"""Every public setup field refuses a bad value with a FieldError naming that field, never an option.
+
+One case per field of ModelOptions, ModelParams, Simulation, Replicas, Problem, ParameterSpace,
+GlobalSettings, FitSetup, StudySetup (speeds), ValidateSetup, JointSetup, PosteriorSetup, Axis and
+SummaryStatistics; each builds the object from good values with one field bad. No simulation runs
+longer than a lap. The CLI says the same error with the field's option (:mod:`wbwarp.cli.flags`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wbwarp.cli.flags import flag
+from wbwarp.defaults import PSO
+from wbwarp.errors import FieldError, InputError, ref
+from wbwarp.fit.problem import Problem
+from wbwarp.fit.replicas import Replicas
+from wbwarp.fit.space import ParameterSpace
+from wbwarp.fit.strategy import GlobalSettings
+from wbwarp.metrics.objectives import MultiTargetObjective, Target
+from wbwarp.metrics.statistics import SummaryStatistics
+from wbwarp.params import ModelOptions, ModelParams
+from wbwarp.studies.grid import Axis
+
+NX = 32
+GOOD_PARAMS = {"L0": 10.0, "b": 2.0, "D": 1.2, "Q": 0.2, "c": 0.0}
+
+
+def _space(**bounds: tuple[float, float]) -> ParameterSpace:
+    return ParameterSpace.build(("L0", "b"), bounds, {"D": 1.2, "Q": 0.2}, NX)
+
+
+def _problem(**fields: object) -> Problem:
+    base = {"initial": np.zeros((1, NX)), "objective": MultiTargetObjective([Target(np.ones(NX), 9)]), "start_lap": 5}
+    return Problem(**(base | fields))
+
+
+def _simulation(heights: np.ndarray | None = None, dtype: str = "float64", **params: float):
+    from wbwarp.simulation import Simulation
+
+    h0 = np.zeros((1, NX)) if heights is None else heights
+    return Simulation(h0, ModelParams.broadcast(1, **(GOOD_PARAMS | params)), ModelOptions(dtype=dtype), device="cpu")
+
+
+def _fit_setup(**fields: object):
+    from wbwarp.studies.fitting import FitSetup
+
+    return FitSetup(_problem(), _space(), **fields)
+
+
+def _study(**fields: object):
+    from wbwarp.studies.speeds import StudySetup
+
+    base = {"runs": [], "nx": NX, "ny": 1, "dx_mm": 1.0, "start_lap": 5, "target_lap": 80, "space": _space(),
+            "options": ModelOptions(), "objective": "direct", "band": None, "device": "cpu", "cut_row": None}
+    return StudySetup(**(base | fields))
+
+
+def _validate(**fields: object):
+    from wbwarp.studies.validate import ValidateSetup
+
+    base = {"runs": [], "nx": NX, "ny": 1, "dx_mm": 1.0, "start_lap": 5, "train_laps": (10, 20), "heldout_lap": 80,
+            "variants": [("L0", "b")], "objectives": ["direct"], "bounds": {}, "fixed": {"D": 1.2, "Q": 0.2},
+            "options": ModelOptions(), "band": None, "device": "cpu", "cut_row": None, "particles": 4, "iters": 3,
+            "pso": dict(PSO.coefficients), "seeds": [0]}
+    return ValidateSetup(**(base | fields))
+
+
+def _joint(**fields: object):
+    from wbwarp.studies.joint import JointSetup
+
+    base = {"study": _study(), "laws": ["linear"], "particles": 4, "iters": 3, "pso": dict(PSO.coefficients),
+            "seeds": [0]}
+    return JointSetup(**(base | fields))
+
+
+def _posterior(**fields: object):
+    from wbwarp.studies.posterior import PosteriorSetup
+
+    base = {"problem": _problem(), "space": _space(), "start": {"L0": 10.0, "b": 2.0}}
+    return PosteriorSetup(**(base | fields))
+
+
+def _settings(**fields: object) -> None:
+    GlobalSettings(**fields).check()
+
+
+CASES: dict[str, tuple[Callable[[], object], str]] = {
+    # ModelOptions
+    "options.scheme": (lambda: ModelOptions(scheme="upwind"), "scheme"),
+    "options.landing": (lambda: ModelOptions(landing="ceil"), "landing"),
+    "options.backward": (lambda: ModelOptions(backward="wrap"), "backward"),
+    "options.dtype": (lambda: ModelOptions(dtype="float16"), "dtype"),
+    # ModelParams
+    **{f"params.{n}.nan": (lambda n=n: ModelParams.broadcast(1, **(GOOD_PARAMS | {n: float("nan")})), n)
+       for n in GOOD_PARAMS},
+    "params.D.unstable": (lambda: ModelParams.broadcast(1, **(GOOD_PARAMS | {"D": 1.5})), "D"),
+    "params.Q.negative": (lambda: ModelParams.broadcast(1, **(GOOD_PARAMS | {"Q": -0.1})), "Q"),
+    "params.L0.shape": (lambda: ModelParams(np.zeros((2, 2)), 1.0, 1.0, 0.2), "L0"),
+    # Simulation: values its dtype cannot represent, laps, the cut row
+    **{f"simulation.{n}.float32": (lambda n=n: _simulation(dtype="float32", **{n: 1e39}), n) for n in ("L0", "b", "c")},
+    "simulation.Q.float32": (lambda: _simulation(dtype="float32", Q=1e39), "Q"),
+    "simulation.L0.exact": (lambda: _simulation(dtype="float32", L0=2.0**24), "L0"),
+    "simulation.steps.negative": (lambda: _simulation().run(-1), "steps"),
+    "simulation.steps.too_many": (lambda: _simulation().run(2**31), "steps"),
+    "simulation.steps.overflow": (lambda: _simulation(dtype="float32", b=1e30).run(10**9), "b"),
+    "simulation.cut_row": (lambda: _simulation().profiles(row=1), "cut_row"),
+    "simulation.kernel": (lambda: _simulation(dtype="float32", Q=1e39), "Q"),
+    # Replicas
+    "replicas.count": (lambda: Replicas(0), "replicas"),
+    "replicas.noise_mm": (lambda: Replicas(2, noise_mm=-1.0), "replica_noise_mm"),
+    "replicas.seed": (lambda: Replicas(2, seed=-1), "replica_seed"),
+    # Problem
+    "problem.start_lap": (lambda: _problem(start_lap=-1), "start_lap"),
+    "problem.targets.lap": (lambda: _problem(start_lap=9), "targets"),
+    "problem.targets.cells": (lambda: _problem(objective=MultiTargetObjective([Target(np.ones(NX + 1), 9)])), "targets"),
+    "problem.targets.none": (lambda: Problem.from_lab(np.zeros(NX), [], __import__("wbwarp.grid").grid.Grid(NX, 1)),
+                             "targets"),
+    "problem.cut_row": (lambda: _problem(cut_row=1), "cut_row"),
+    "problem.replicas": (lambda: _problem(replicas=0), "replicas"),
+    "problem.objective": (lambda: MultiTargetObjective([Target(np.ones(NX), 9)], "nope"), "objective"),
+    "problem.band": (lambda: MultiTargetObjective([Target(np.ones(NX), 9)], "direct", band=(1.0, 2.0)), "band"),
+    "problem.laps": (lambda: Problem.synthetic(np.zeros((1, NX)), GOOD_PARAMS, [0], device="cpu"), "laps"),
+    # ParameterSpace
+    "space.fit": (lambda: ParameterSpace.build(("L0", "L0"), {}, {}, NX), "fit"),
+    "space.bounds.order": (lambda: _space(L0=(5.0, 1.0)), "bounds"),
+    "space.bounds.finite": (lambda: _space(L0=(0.0, float("inf"))), "bounds"),
+    "space.bounds.unfitted": (lambda: _space(D=(0.0, 1.0)), "bounds"),
+    "space.bounds.name": (lambda: _space(X=(0.0, 1.0)), "bounds"),
+    "space.fixed": (lambda: ParameterSpace.build(("L0",), {}, {"b": 1.0, "D": 1.2, "Q": -1.0}, NX), "Q"),
+    # GlobalSettings (FitSetup.settings)
+    **{f"settings.{n}": (lambda n=n: _settings(**{n: 0}), f"settings.{n}") for n in ("basins", "particles", "iters",
+                                                                                      "chunk")},
+    "settings.box": (lambda: _settings(box=0.0), "settings.box"),
+    "settings.coarse": (lambda: _settings(coarse=(1, 4)), "settings.coarse"),
+    "settings.resolution": (lambda: _settings(resolution="medium"), "settings.resolution"),
+    "settings.pso": (lambda: _settings(pso={"c1": -1.0, "c2": 0.3, "w": 0.9}), "settings.pso"),
+    # FitSetup
+    "fit.method": (lambda: _fit_setup(method="newton"), "method"),
+    "fit.regime": (lambda: _fit_setup(regime="calm"), "regime"),
+    "fit.particles": (lambda: _fit_setup(particles=0), "particles"),
+    "fit.iters": (lambda: _fit_setup(iters=1.5), "iters"),
+    "fit.pso": (lambda: _fit_setup(pso={"c1": 0.5}), "pso"),
+    "fit.seed": (lambda: _fit_setup(seed=-1), "seed"),
+    "fit.fresh_replicas": (lambda: _fit_setup(fresh_replicas=0), "fresh_replicas"),
+    "fit.probe_replicas": (lambda: _fit_setup(probe_replicas=1), "probe_replicas"),
+    "fit.settings": (lambda: _fit_setup(settings=GlobalSettings(basins=0)), "settings.basins"),
+    # StudySetup (speeds, joint)
+    "speeds.nx": (lambda: _study(nx=0), "nx"),
+    "speeds.dx_mm": (lambda: _study(dx_mm=0.0), "dx_mm"),
+    "speeds.target_lap": (lambda: _study(target_lap=5), "target_lap"),
+    "speeds.cut_row": (lambda: _study(cut_row=1), "cut_row"),
+    # ValidateSetup
+    "validate.ny": (lambda: _validate(ny=0), "ny"),
+    "validate.objectives": (lambda: _validate(objectives=["nope"]), "objectives"),
+    "validate.cut_row": (lambda: _validate(cut_row=3), "cut_row"),
+    "validate.particles": (lambda: _validate(particles=0), "particles"),
+    "validate.iters": (lambda: _validate(iters=0), "iters"),
+    "validate.pso": (lambda: _validate(pso={"c1": 0.5, "c2": 0.3, "w": float("nan")}), "pso"),
+    "validate.seeds": (lambda: _validate(seeds=[]), "seeds"),
+    # JointSetup
+    "joint.laws": (lambda: _joint(laws=["cubic"]), "laws"),
+    "joint.particles": (lambda: _joint(particles=0), "particles"),
+    "joint.iters": (lambda: _joint(iters=0), "iters"),
+    "joint.pso": (lambda: _joint(pso={}), "pso"),
+    "joint.seeds": (lambda: _joint(seeds=[]), "seeds"),
+    # PosteriorSetup
+    "posterior.walkers": (lambda: _posterior(walkers=3), "walkers"),
+    "posterior.moves": (lambda: _posterior(moves="hop"), "moves"),
+    "posterior.max_steps": (lambda: _posterior(max_steps=0), "max_steps"),
+    "posterior.ball": (lambda: _posterior(ball=2.0), "ball"),
+    "posterior.start.missing": (lambda: _posterior(start={"L0": 10.0}), "start"),
+    "posterior.start.outside": (lambda: _posterior(start={"L0": 10.0, "b": 1e6}), "start"),
+    # sweep axis, summary statistics
+    "axis.name": (lambda: Axis("X", 0.0, 1.0, 2), "vary"),
+    "axis.count": (lambda: Axis("L0", 0.0, 1.0, 0), "vary"),
+    "axis.order": (lambda: Axis("L0", 2.0, 1.0, 2), "vary"),
+    "axis.D": (lambda: Axis("D", 0.0, 1.5, 2), "vary"),
+    "axis.Q": (lambda: Axis("Q", -1.0, 1.0, 2), "vary"),
+    "statistics.names": (lambda: SummaryStatistics(("rms", "rms")), "statistics"),
+    "statistics.dx_mm": (lambda: SummaryStatistics(dx_mm=0.0), "dx_mm"),
+    "statistics.shortest_band_mm": (lambda: SummaryStatistics(shortest_band_mm=-1.0), "shortest_band_mm"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_a_bad_setup_field_raises_a_field_error_naming_it(case: str) -> None:
+    make, field = CASES[case]
+    with pytest.raises(FieldError) as info:
+        make()
+    error = info.value
+    assert error.field == field
+    assert str(error).startswith(f"{field}") and "--" not in str(error) and "\ue000" not in str(error)
+    assert error.message(flag).startswith(flag(field))
+
+
+def test_mentions_of_other_settings_are_fields_in_the_library_and_options_in_the_cli() -> None:
+    error = FieldError("cut_row", 4, f"must lie in [0, 3] for {ref('ny')} 4")
+    assert str(error) == "cut_row 4: must lie in [0, 3] for ny 4"
+    assert error.message(flag) == "--cut-row 4: must lie in [0, 3] for --ny 4"
+    plain = InputError(f"a.txt: use {ref('overwrite')} to start again")
+    assert str(plain) == "a.txt: use overwrite to start again" and plain.message(flag).endswith("--overwrite to start again")
+    assert flag("settings.particles") == "--refine-particles" and flag("settings.box") == "--box"
+    assert flag("targets") == "--target" and flag("replica_noise_mm") == "--replica-noise-mm"
+
+
+def test_a_field_error_survives_pickling() -> None:
+    """Errors raised in Dask workers reach the client pickled."""
+    import pickle
+
+    error = pickle.loads(pickle.dumps(FieldError("steps", -1, "must be >= 0")))
+    assert (error.field, error.value, str(error)) == ("steps", -1, "steps -1: must be >= 0")
+
+
+def test_the_library_speaks_no_option(tmp_path: Path) -> None:
+    """No library module (outside wbwarp/cli) writes an option into a message."""
+    import re
+
+    import wbwarp
+
+    root = Path(wbwarp.__file__).parent
+    found = []
+    for path in root.rglob("*.py"):
+        if "cli" in path.relative_to(root).parts or "bench" in path.relative_to(root).parts:
+            continue
+        for no, line in enumerate(path.read_text().splitlines(), 1):
+            code = line.split("#")[0]
+            if re.search(r'(Error|raise)\b.*["\'][^"\']*(?<![\w-])--[A-Za-z]', code) or re.search(r'^\s*f?"[^"]*(?<![\w`-])--[a-z]', code):
+                found.append(f"{path.relative_to(root)}:{no}: {line.strip()}")
+    assert not found, "\n".join(found)
+
+
+def test_replace_keeps_the_checks() -> None:
+    """A setup changed with dataclasses.replace is checked again."""
+    with pytest.raises(FieldError) as info:
+        replace(_problem(), cut_row=2)
+    assert info.value.field == "cut_row"
