@@ -22,6 +22,7 @@ from wbwarp.fit.problem import Problem
 from wbwarp.fit.replicas import Replicas
 from wbwarp.fit.space import ParameterSpace
 from wbwarp.fit.strategy import GlobalSettings
+from wbwarp.grid import Grid
 from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.metrics.statistics import SummaryStatistics
 from wbwarp.params import ModelOptions, ModelParams
@@ -110,7 +111,6 @@ CASES: dict[str, tuple[Callable[[], object], str]] = {
     "simulation.steps.too_many": (lambda: _simulation().run(2**31), "steps"),
     "simulation.steps.overflow": (lambda: _simulation(dtype="float32", b=1e30).run(10**9), "b"),
     "simulation.cut_row": (lambda: _simulation().profiles(row=1), "cut_row"),
-    "simulation.kernel": (lambda: _simulation(dtype="float32", Q=1e39), "Q"),
     # Replicas
     "replicas.count": (lambda: Replicas(0), "replicas"),
     "replicas.noise_mm": (lambda: Replicas(2, noise_mm=-1.0), "replica_noise_mm"),
@@ -119,8 +119,7 @@ CASES: dict[str, tuple[Callable[[], object], str]] = {
     "problem.start_lap": (lambda: _problem(start_lap=-1), "start_lap"),
     "problem.targets.lap": (lambda: _problem(start_lap=9), "targets"),
     "problem.targets.cells": (lambda: _problem(objective=MultiTargetObjective([Target(np.ones(NX + 1), 9)])), "targets"),
-    "problem.targets.none": (lambda: Problem.from_lab(np.zeros(NX), [], __import__("wbwarp.grid").grid.Grid(NX, 1)),
-                             "targets"),
+    "problem.targets.none": (lambda: Problem.from_lab(np.zeros(NX), [], Grid(NX, 1)), "targets"),
     "problem.cut_row": (lambda: _problem(cut_row=1), "cut_row"),
     "problem.replicas": (lambda: _problem(replicas=0), "replicas"),
     "problem.objective": (lambda: MultiTargetObjective([Target(np.ones(NX), 9)], "nope"), "objective"),
@@ -217,7 +216,7 @@ def test_a_field_error_survives_pickling() -> None:
     assert (error.field, error.value, str(error)) == ("steps", -1, "steps -1: must be >= 0")
 
 
-def test_the_library_speaks_no_option(tmp_path: Path) -> None:
+def test_the_library_speaks_no_option() -> None:
     """No library module (outside wbwarp/cli) writes an option into a message."""
     import re
 

@@ -7,8 +7,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wbwarp.cli.flags import flag
 from wbwarp.errors import InputError
-from wbwarp.profiles import MeasuredProfile, load_profile, read_profile, resample_profile
+from wbwarp.profiles import (
+    MeasuredProfile,
+    load_profile,
+    read_profile,
+    resample_profile,
+)
 
 SPEEDS = ["0.52ms", "0.78ms", "1.03ms", "1.29ms", "1.55ms", "2.08ms", "2.61ms", "3.15ms"]
 
@@ -173,10 +179,11 @@ def test_resample_refuses_short_profile_with_suggested_nx() -> None:
     p = _profile(np.linspace(0.001, 4.460, 4460), np.zeros(4460))  # covers 4459.0 mm, a sample per mm
     with pytest.raises(InputError) as info:
         resample_profile(p, nx=5000)
-    assert str(info.value) == (
+    assert info.value.message(flag) == (
         "synthetic.txt: profile covers 4459.0 mm but a grid of nx=5000 cells of 1 mm "
         "needs 4999.0 mm; use --nx 4460 or less"
     )
+    assert str(info.value).endswith("; use nx 4460 or less")
     assert resample_profile(p, nx=4460).shape == (4460,)  # the suggestion fits
     with pytest.raises(InputError):
         resample_profile(p, nx=4461)
@@ -184,19 +191,19 @@ def test_resample_refuses_short_profile_with_suggested_nx() -> None:
 
 def test_resample_refusal_suggestion_with_other_cell_size() -> None:
     p = _profile([0.0, 0.010], [0.0, 1.0])  # 10 mm: cells of 3 mm fit 4 points (0..9 mm)
-    with pytest.raises(InputError, match=r"of 3 mm needs 12\.0 mm; use --nx 4 or less$"):
+    with pytest.raises(InputError, match=r"of 3 mm needs 12\.0 mm; use nx 4 or less$"):
         resample_profile(p, nx=5, dx_mm=3.0)
 
 
 @pytest.mark.parametrize("nx", [0, -3])
 def test_resample_rejects_bad_nx(nx: int) -> None:
-    with pytest.raises(InputError, match=r"^--nx "):
+    with pytest.raises(InputError, match=r"^nx "):
         resample_profile(_profile([0.0, 1.0], [0.0, 1.0]), nx=nx)
 
 
 @pytest.mark.parametrize("dx", [0.0, -1.0, float("nan"), float("inf")])
 def test_resample_rejects_bad_dx(dx: float) -> None:
-    with pytest.raises(InputError, match=r"^--dx-mm "):
+    with pytest.raises(InputError, match=r"^dx_mm "):
         resample_profile(_profile([0.0, 1.0], [0.0, 1.0]), nx=10, dx_mm=dx)
 
 

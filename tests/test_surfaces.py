@@ -107,7 +107,7 @@ def test_extrude_rejects_non_profiles(bad: np.ndarray) -> None:
 
 
 def test_extrude_rejects_bad_ny() -> None:
-    with pytest.raises(InputError, match=r"^--ny "):
+    with pytest.raises(InputError, match=r"^ny "):
         extrude(np.zeros(5), 0)
 
 
@@ -127,12 +127,12 @@ def test_builtin_dispatch() -> None:
 
 
 def test_builtin_unknown_name() -> None:
-    with pytest.raises(InputError, match=r"^--surface: unknown surface 'bumpy'; choose one of flat, random, sine$"):
+    with pytest.raises(InputError, match=r"^surface: unknown surface 'bumpy'; choose one of flat, random, sine$"):
         builtin_surface("bumpy", 10, 3)
 
 
 def test_builtin_unknown_option() -> None:
-    with pytest.raises(InputError, match=r"^--surface flat: unknown option\(s\) wavelength_mm"):
+    with pytest.raises(InputError, match=r"^surface flat: unknown option\(s\) wavelength_mm"):
         builtin_surface("flat", 10, 3, wavelength_mm=5.0)
 
 
@@ -141,9 +141,9 @@ def test_builtin_unknown_option() -> None:
 
 @pytest.mark.parametrize("name", ["flat", "random", "sine"])
 def test_bad_grid_size(name: str) -> None:
-    with pytest.raises(InputError, match=r"^--nx "):
+    with pytest.raises(InputError, match=r"^nx "):
         builtin_surface(name, 0, 3)
-    with pytest.raises(InputError, match=r"^--ny "):
+    with pytest.raises(InputError, match=r"^ny "):
         builtin_surface(name, 3, 0)
 
 
@@ -154,7 +154,7 @@ def test_bad_wavelength(wavelength: float) -> None:
 
 
 def test_bad_dx() -> None:
-    with pytest.raises(InputError, match=r"^--dx-mm "):
+    with pytest.raises(InputError, match=r"^dx_mm "):
         sine(10, 2, dx_mm=0.0)
 
 

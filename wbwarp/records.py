@@ -179,7 +179,7 @@ class RunRecord:
         try:
             return cls.from_dict(data)
         except InputError as exc:
-            text = str(exc)
+            text = exc.template
             raise InputError(f"{where}{text[len(cls.FILE):]}" if text.startswith(f"{cls.FILE}:") else text) from None
         except TypeError as exc:
             raise InputError(f"{where}: not a {cls.COMMAND} record ({exc})") from None
