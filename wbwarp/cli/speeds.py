@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .. import interrupts
-from ..defaults import BOUNDS_HELP, OBJECTIVES, THESIS, THESIS_TARGET_LAP, resolve_cut_row
+from ..defaults import BOUNDS_HELP, OBJECTIVES, THESIS, THESIS_TARGET_LAP, check_target_lap, resolve_cut_row
 from ..device import device_description
 from ..errors import ClusterError, InputError
 from ..output import written_whole
@@ -83,12 +83,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
-    from ..fit.pso import parse_pso_options
-    from ..fit.space import ParameterSpace, parse_bounds, parse_names
+    from ..fit.space import ParameterSpace
+    from .syntax import parse_bounds, parse_names, parse_pso_options
     from ..studies.speeds import StudySetup, discover
 
-    if args.start_lap < 0 or args.target_lap <= args.start_lap:
-        raise InputError(f"--target-lap {args.target_lap}: must come after --start-lap {args.start_lap} (>= 0)")
+    check_target_lap(args.target_lap, args.start_lap)
     common.check_seed(args.seed, pso=True)
     pso = parse_pso_options(args.pso)
     names = common.speed_names(args.speeds)
@@ -216,7 +215,7 @@ def _method(args: argparse.Namespace, setup: StudySetup) -> str:
 def _run(args: argparse.Namespace, setup: StudySetup, client, address: str | None) -> tuple[StudyResult, dict | None]:
     """The study, its pso swarms on ``client``'s cluster (at ``address``) when given, and what
     the cluster did (workers at the start, seen and lost; None without one)."""
-    from ..fit.pso import parse_pso_options
+    from .syntax import parse_pso_options
     from ..studies.speeds import run_global_study, run_study
 
     pso = parse_pso_options(args.pso)

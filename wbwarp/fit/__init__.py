@@ -18,7 +18,7 @@ import importlib
 from typing import Any
 
 _HOMES = {
-    "Problem": "problem", "parse_target": "problem",
+    "Problem": "problem", "load_target": "problem",
     "Evaluator": "evaluator", "Evaluation": "evaluator", "Timings": "evaluator",
     "ParameterSpace": "space",
     "FitResult": "pso_results", "SwarmObjective": "pso", "run_pso": "pso",

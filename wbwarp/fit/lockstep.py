@@ -26,7 +26,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..defaults import PSO
+from ..defaults import PSO, check_coefficients, check_swarm
 from ..errors import InputError
 from .pso_results import FitResult, IterationRecord
 from .space import ParameterSpace
@@ -118,11 +118,8 @@ def run_lockstep_pso(
         raise InputError(f"swarms {swarms}: need one space, seed and start per swarm")
     if swarms < 1:
         raise InputError(f"swarms {swarms}: need at least one")
-    if particles < 1:
-        raise InputError(f"--particles {particles}: must be >= 1")
-    if iters < 1:
-        raise InputError(f"--iters {iters}: must be >= 1")
-    opts = options or dict(PSO.coefficients)
+    check_swarm(particles, iters)
+    opts = check_coefficients(options or dict(PSO.coefficients))
     optimizers, states = [], []
     for sp, sd, start in zip(spaces, seeds, starts):
         np.random.seed(sd)

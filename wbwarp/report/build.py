@@ -17,7 +17,7 @@ from pathlib import Path
 
 import matplotlib
 
-from ..errors import InputError
+from ..errors import FieldError, InputError
 from ..output import OutputDir, is_marked_json, write_record
 from .contents import Report
 from .html_page import render_html
@@ -54,7 +54,7 @@ def build_report(folder: Path, device: str = "auto", fields: Path | None = None,
     report = Report(kind, record)
     store = fields_store(record, fields) if kind == "simulate" else None
     if fields is not None and kind != "simulate":
-        raise InputError(f"--fields: only for simulate folders ({folder} is a {kind} folder)")
+        raise FieldError("fields", None, f"only for simulate folders ({folder} is a {kind} folder)")
     if store is not None:
         from .fields_view import open_store, window_of
 

@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError
+from ..errors import InputError, ref
 from ..output import OutputDir, write_bytes_atomic
 from .posterior_figures import intervals_figure
 
@@ -29,7 +29,7 @@ def _speed(record: dict[str, Any], folder: Path) -> float:
     initial = options.get("initial")
     match = _SPEED.match(Path(initial).parent.name) if initial else None
     if match is None:
-        raise InputError(f"{folder}: cannot tell the speed (the --initial file {initial!r} is not in a <speed>ms folder)")
+        raise InputError(f"{folder}: cannot tell the speed (the {ref('initial')} file {initial!r} is not in a <speed>ms folder)")
     return float(match.group(1))
 
 
