@@ -7,7 +7,8 @@ import importlib
 
 import pytest
 
-MODULES = ("wbwarp.fit.problem", "wbwarp.fit.evaluator", "wbwarp.fit.replicas", "wbwarp.studies.fitting")
+MODULES = ("wbwarp.fit.problem", "wbwarp.fit.evaluator", "wbwarp.fit.replicas", "wbwarp.studies.fitting",
+           "wbwarp.studies.simulate")
 """Modules whose docstring examples are part of the documentation."""
 
 

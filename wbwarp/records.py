@@ -19,8 +19,10 @@ a folder's record.
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import json
 import math
+import platform
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar
@@ -29,6 +31,28 @@ from .errors import InputError, excerpt
 
 SCHEMA_VERSION = 1
 """Version of the record layout written by this wbwarp."""
+
+#: Packages whose versions every record names.
+RECORDED_PACKAGES = ("wbwarp", "warp-lang", "numpy", "pyfftw", "pyswarms", "rerun-sdk")
+#: Packages a record names when the run used a Dask cluster (dask-cuda only where installed).
+CLUSTER_PACKAGES = ("dask", "distributed", "dask-cuda")
+#: Packages a record names when the run wrote a fields store.
+FIELDS_PACKAGES = ("zarr", "xarray", "numcodecs")
+
+
+def versions(cluster: bool = False, fields: bool = False) -> dict[str, str]:
+    """Versions of wbwarp and of the packages that shape its numbers, with those of Dask
+    (``cluster``: the run used a Dask cluster) and of Zarr and xarray (``fields``)."""
+    out = {"python": platform.python_version()}
+    optional = (*(CLUSTER_PACKAGES if cluster else ()), *(FIELDS_PACKAGES if fields else ()))
+    for dist in (*RECORDED_PACKAGES, *optional):
+        try:
+            out[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            if dist not in optional:
+                out[dist] = "not installed"
+    return out
+
 
 R = TypeVar("R", bound="RunRecord")
 

@@ -13,6 +13,7 @@ from pathlib import Path
 from ..device import device_description, resolve_device
 from ..errors import InputError
 from ..output import OutputFile
+from ..records import versions
 from ..params import LANDINGS, SCHEMES, ModelOptions
 from . import common
 
@@ -84,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     info = device_description(device)
     if is_cuda:
         info["cuda_driver_version"] = wp.get_cuda_driver_version()
-    report = {"date": _dt.datetime.now().isoformat(timespec="seconds"), "device": info, "versions": common.versions(),
+    report = {"date": _dt.datetime.now().isoformat(timespec="seconds"), "device": info, "versions": versions(),
               "copy_bandwidth_Bps": copy_Bps, "bytes_per_site_minimum": {"float32": 16, "float64": 24},
               "steps": [], "reference": [], "fits": [], "thesis_loop": None}
     print(f"device {info['name']} ({device}); copy bandwidth {copy_Bps / 1e12:.3f} TB/s (read + write)")

@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import importlib.metadata
 import math
 import os
-import platform
 from pathlib import Path
 
 import numpy as np
@@ -292,28 +290,6 @@ def initial_surface(args: argparse.Namespace, grid: Grid) -> tuple[np.ndarray, s
 
 def options_from_args(args: argparse.Namespace) -> ModelOptions:
     return ModelOptions(scheme=args.scheme, landing=args.landing, backward=args.backward, dtype=args.dtype)
-
-
-#: Packages whose versions every record names.
-RECORDED_PACKAGES = ("wbwarp", "warp-lang", "numpy", "pyfftw", "pyswarms", "rerun-sdk")
-#: Packages a record names when the run used a Dask cluster (dask-cuda only where installed).
-CLUSTER_PACKAGES = ("dask", "distributed", "dask-cuda")
-#: Packages a record names when the run wrote a fields store.
-FIELDS_PACKAGES = ("zarr", "xarray", "numcodecs")
-
-
-def versions(cluster: bool = False, fields: bool = False) -> dict[str, str]:
-    """Versions of wbwarp and of the packages that shape its numbers, with those of Dask
-    (``cluster``: the run used ``--scheduler``) and of Zarr and xarray (``fields``)."""
-    out = {"python": platform.python_version()}
-    optional = (*(CLUSTER_PACKAGES if cluster else ()), *(FIELDS_PACKAGES if fields else ()))
-    for dist in (*RECORDED_PACKAGES, *optional):
-        try:
-            out[dist] = importlib.metadata.version(dist)
-        except importlib.metadata.PackageNotFoundError:
-            if dist not in optional:
-                out[dist] = "not installed"
-    return out
 
 
 def check_params(params: ModelParams, args: argparse.Namespace, initial: np.ndarray, steps: int,

@@ -24,7 +24,7 @@ from ..errors import InputError
 from ..memory import check_host_memory
 from ..params import ModelParams
 from ..progress import bar
-from ..records import FitRecord, invocation
+from ..records import FitRecord, invocation, versions
 from . import common
 from .score import (
     add_replica_options,
@@ -268,7 +268,7 @@ def _record(outcome: FitOutcome, args: argparse.Namespace, synthetic: bool) -> F
     """``fit.json`` of an outcome, with what only the command line knows."""
     return outcome.record(band=args.band, invocation=invocation(args, "fit"), rrd=common.recording_path(args),
                           initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
-                          synthetic=synthetic, versions=common.versions())
+                          synthetic=synthetic, versions=versions())
 
 
 def _done_lines(setup: FitSetup, outcome: FitOutcome, shown: str, rrd: str | None) -> list[str]:

@@ -32,7 +32,7 @@ from ..defaults import LANDSCAPE_MEMBERS, batch_members, default_bounds
 from ..errors import ClusterError, InputError, excerpt
 from ..memory import check_host_memory
 from ..params import PARAM_NAMES, ModelParams
-from ..records import SCHEMA_VERSION, invocation
+from ..records import SCHEMA_VERSION, invocation, versions
 from . import common
 from .scheduler import add_scheduler_option, cluster, cluster_address
 from .score import add_replica_options, add_target_options, build_problem
@@ -315,7 +315,7 @@ def run(args: argparse.Namespace) -> int:
                     "initial": problem.initial_source, "targets": list(problem.target_sources),
                     "grid": vars(problem.grid), "options": problem.options.as_dict(),
                     "device": device_description(evaluator.device_used), "timings_s": vars(evaluator.timings),
-                    "versions": common.versions(cluster=address is not None),
+                    "versions": versions(cluster=address is not None),
                     "rrd": common.recording_path(args), "scheduler": address, "cluster": workers,
                     "schema_version": SCHEMA_VERSION, "invocation": invocation(args, "landscape"),
                 }

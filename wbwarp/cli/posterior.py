@@ -205,7 +205,9 @@ def _previous(folder: Path, names: tuple[str, ...]):
 def _versions() -> dict[str, str]:
     import importlib.metadata
 
-    out = common.versions()
+    from ..records import versions
+
+    out = versions()
     for dist in ("emcee", "arviz", "corner", "scipy"):
         try:
             out[dist] = importlib.metadata.version(dist)

@@ -22,7 +22,7 @@ from .. import interrupts
 from ..errors import InputError, excerpt
 from ..params import PARAM_NAMES
 from ..progress import bar
-from ..records import SCHEMA_VERSION, invocation
+from ..records import SCHEMA_VERSION, invocation, versions
 from . import common
 
 
@@ -118,7 +118,7 @@ def run_protocol(args: argparse.Namespace, command: str, iterations: int, comput
             progress.close()
             text, record = write(tmp, result, wall)
             (tmp / "tables.md").write_text(text)
-            record |= {"versions": common.versions(), "evaluations": result.evaluations, "wall_s": wall,
+            record |= {"versions": versions(), "evaluations": result.evaluations, "wall_s": wall,
                        "schema_version": SCHEMA_VERSION, "invocation": invocation(args, command)}
             dest.record(f"{command}.json", record)
     print(text)

@@ -25,7 +25,7 @@ from ..errors import ClusterError, InputError
 from ..output import written_whole
 from ..profiles import load_profile
 from ..progress import bar
-from ..records import SpeedsRecord, invocation
+from ..records import SpeedsRecord, invocation, versions
 from . import common
 from .fit import (
     add_expected_cost_options,
@@ -175,7 +175,7 @@ def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, ro
         grid={"nx": setup.nx, "ny": setup.ny, "dx_mm": setup.dx_mm},
         model_options=setup.options.as_dict(),
         device=device_description(result.device),
-        versions=common.versions(cluster=cluster_record is not None),
+        versions=versions(cluster=cluster_record is not None),
         members_per_iteration=_members_per_iteration(args, setup, result.method),
         evaluations=result.evaluations,
         wall_s=result.wall_s,

@@ -28,7 +28,7 @@ from ..output import OutputDir, write_record
 from ..params import ModelParams
 from ..profiles import load_profile
 from ..progress import bar
-from ..records import SweepRecord, invocation
+from ..records import SweepRecord, invocation, versions
 from ..studies.grid import SweepGrid, parse_initials, parse_vary
 from ..studies.workfolder import ROWS, WorkFolder, work_path
 from . import common
@@ -280,7 +280,7 @@ def _finish(args: argparse.Namespace, setup: SweepSetup, folder: WorkFolder, des
         best=best,
         plots=[p.name for p in plots],
         device=device_description(setup.device),
-        versions=common.versions(cluster=address is not None),
+        versions=versions(cluster=address is not None),
         wall_s=folder.wall_s,  # computing the chunks, all sessions together
         sessions=folder.sessions,
         members_per_s=len(members) / folder.wall_s if folder.wall_s > 0 else None,
