@@ -38,3 +38,41 @@ def test_a_simulation_from_python_writes_its_outputs_and_equals_two_halves(tmp_p
     np.testing.assert_array_equal(rest.final, whole.final)
     record = rest.record()
     assert record.steps_done == 12 and record.start_lap == 12 and record.saved_steps == sorted(rest.profiles)
+
+
+def _small_landscape():
+    from wbwarp.fit.landscape import LandscapeGrid
+    from wbwarp.fit.problem import Problem
+    from wbwarp.studies.landscape import LandscapeSetup
+
+    h0 = surfaces.random(96, 1, amplitude_mm=1.0, seed=1)
+    problem = Problem.synthetic(h0, {"L0": 20.0, "b": 4.0}, [10], device="cpu")
+    grid = LandscapeGrid(("L0", "b"), (np.linspace(5.0, 40.0, 5), np.linspace(1.0, 8.0, 3)), {"D": 1.2, "Q": 0.2, "c": 0.0})
+    return LandscapeSetup(problem, grid, chunk=4, basins=2, device="cpu")
+
+
+@pytest.mark.parametrize("field, value", [("chunk", 0), ("basins", 0), ("separation", -1), ("margin", 1.0),
+                                          ("fresh_replicas", 0)])
+def test_landscape_setup_names_the_field_it_refuses(field: str, value: float) -> None:
+    from dataclasses import replace
+
+    with pytest.raises(FieldError) as caught:
+        replace(_small_landscape(), **{field: value})
+    assert caught.value.field == field
+
+
+def test_a_landscape_on_a_dask_client_gives_the_bits_of_the_serial_one(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    from wbwarp.studies.landscape import run_landscape
+
+    setup = _small_landscape()
+    for name in ("here", "cluster"):
+        (tmp_path / name).mkdir()
+    here = run_landscape(setup, tmp_path / "here")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as lc, \
+            distributed.Client(lc) as client:
+        there = run_landscape(setup, tmp_path / "cluster", client=client)
+    assert np.isfinite(here.landscape.costs).all() and not there.interrupted
+    np.testing.assert_array_equal(there.landscape.costs, here.landscape.costs)
+    assert there.basins == here.basins and there.cluster is not None and here.cluster is None
+    assert (tmp_path / "cluster" / "landscape.npy").read_bytes() == (tmp_path / "here" / "landscape.npy").read_bytes()

@@ -20,34 +20,29 @@ the best (the 5 % margin region of a single-run landscape is only given with K =
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .. import __version__, interrupts
-from ..defaults import LANDSCAPE_MEMBERS, batch_members, default_bounds
+from .. import interrupts
 from ..errors import ClusterError, InputError, excerpt
 from ..memory import check_host_memory
 from ..params import PARAM_NAMES, ModelParams
-from ..records import SCHEMA_VERSION, invocation, versions
+from ..records import invocation
 from . import common
 from .scheduler import add_scheduler_option, cluster, cluster_address
 from .score import add_replica_options, add_target_options, build_problem
 
 if TYPE_CHECKING:
-    from ..fit.evaluator import Evaluator
-    from ..fit.landscape import Landscape, LandscapeGrid
+    from ..fit.landscape import LandscapeGrid
+    from ..studies.landscape import LandscapeOutcome, LandscapeSetup
 
 MAX_AXIS = 10_000_000
 """Most values on one axis (the whole grid is checked against memory and time as well)."""
 LANDSCAPE_BYTES = 64
 """Host bytes per landscape point: its cost, and the basin search's temporaries over the grid."""
-
-DEFAULT_B_COUNT = 101
-"""Default count of b values: 0 to 100 cells/mm in steps of 1."""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -106,27 +101,11 @@ def parse_axis(text: str, option: str) -> tuple[str, np.ndarray]:
     return name, np.linspace(lo, hi, count)
 
 
-def default_axes(nx: int, step: dict[str, float] | None = None) -> tuple[tuple[str, np.ndarray], tuple[str, np.ndarray]]:
-    """L0 and b over the default bounds: every ``step`` (cells, cells/mm; an entry of
-    :data:`~wbwarp.fit.strategy.REPLICA_STEP` or :data:`~wbwarp.fit.strategy.COARSE_STEP`), else at one
-    cell of L0 and b in steps of 1 (the default on CUDA with one replica)."""
-    lo, hi = default_bounds(nx)["L0"]
-    if step is None:
-        return ("L0", np.arange(np.ceil(lo), np.floor(hi) + 1.0)), ("b", np.linspace(0.0, 100.0, DEFAULT_B_COUNT))
-    b_lo, b_hi = default_bounds(nx)["b"]
-    return (("L0", np.linspace(lo, hi, int(np.ceil((hi - lo) / step["L0"])) + 1)),
-            ("b", np.linspace(b_lo, b_hi, int(np.ceil((b_hi - b_lo) / step["b"])) + 1)))
-
-
-def _grid(args: argparse.Namespace, nx: int, fixed: dict[str, float], fine: bool) -> LandscapeGrid:
+def _grid(args: argparse.Namespace, nx: int, fixed: dict[str, float]) -> LandscapeGrid:
     from ..fit.landscape import LandscapeGrid
-    from ..fit.strategy import COARSE_STEP, REPLICA_STEP, GlobalSettings
+    from ..studies.landscape import default_axes
 
-    if args.replicas > 1:
-        step = REPLICA_STEP[GlobalSettings.for_device(args.device, args.replicas).resolution]
-    else:
-        step = None if fine else COARSE_STEP
-    dx, dy = default_axes(nx, step)
+    dx, dy = default_axes(nx, args.replicas, args.device)
     x = parse_axis(args.x, "--x") if args.x else dx
     y = parse_axis(args.y, "--y") if args.y else dy
     if x[0] == y[0]:
@@ -138,209 +117,71 @@ def _grid(args: argparse.Namespace, nx: int, fixed: dict[str, float], fine: bool
     return LandscapeGrid((x[0], y[0]), (x[1], y[1]), rest)
 
 
-def _thesis_points(problem, evaluator: Evaluator, grid: LandscapeGrid, initial: Path | None) -> list[dict]:
-    """The published thesis sets for this speed (by the initial file's folder), scored here."""
-    from ..fit.thesis import published_sets
+def _setup(args: argparse.Namespace) -> LandscapeSetup:
+    """The options as a :class:`~wbwarp.studies.landscape.LandscapeSetup`, its size checked before the work."""
     from ..studies.amplitude_growth import speed_of
+    from ..studies.landscape import LandscapeSetup
 
-    speed = speed_of(initial) if initial is not None else None
-    sets = published_sets(speed) if speed else {}
-    if not sets or set(grid.names) != {"L0", "b"}:
-        return []
-    labels = list(sets)
-    params = ModelParams.broadcast(len(labels), **grid.fixed, L0=[sets[k]["L0"] for k in labels],
-                                   b=[sets[k]["b"] for k in labels])
-    costs = evaluator.costs(params)
-    return [{"label": k, "speed": speed, **sets[k], "cost": float(c)} for k, c in zip(labels, costs)]
-
-
-def _write_basins(path: Path, landscape: Landscape, count: int, separation: int) -> list[dict]:
-    rows = [{"rank": b.rank, **b.position, "cost": b.cost, "index": list(b.index)}
-            for b in landscape.basins(count, separation)]
-    with path.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["rank", *landscape.grid.names, "cost"])
-        for r in rows:
-            w.writerow([r["rank"], *(repr(r[n]) for n in landscape.grid.names), repr(r["cost"])])
-    return rows
-
-
-def write_netcdf(path: Path, landscape: Landscape, objective: str) -> None:
-    """The costs as a netCDF (3) dataset: ``cost (NAME1, NAME2)`` on coordinates named by the
-    parameters, with units; ``xarray.open_dataset(path)`` reads it (no xarray needed to write)."""
-    from scipy.io import netcdf_file
-
-    from ..params import PARAM_UNITS
-
-    with netcdf_file(path, "w", version=2) as nc:
-        nc.Conventions = "CF-1.10"
-        nc.title = "wbwarp landscape: fitting cost over two parameters"
-        nc.source = f"wbwarp {__version__}"
-        for name, values in zip(landscape.grid.names, landscape.grid.axes):
-            nc.createDimension(name, values.size)
-            axis = nc.createVariable(name, "d", (name,))
-            axis[:] = values
-            axis.units = PARAM_UNITS[name]
-            axis.long_name = f"model parameter {name}"
-        for name, value in landscape.grid.fixed.items():
-            setattr(nc, f"fixed_{name}", float(value))
-        cost = nc.createVariable("cost", "d", tuple(landscape.grid.names))
-        cost[:] = landscape.costs
-        cost.units = "1"
-        cost.long_name = f"fitting cost ({objective}); NaN where not evaluated"
-        cost.missing_value = np.nan
-
-
-def _record_rrd(landscape: Landscape) -> bytes:
-    """The log10 cost as a Rerun tensor, axes named by the parameters: the recording's bytes."""
-    import rerun as rr
-
-    from ..viz.recorder import application_id
-
-    rec = rr.RecordingStream(application_id("landscape"))
-    binary = rec.binary_stream()
-    with np.errstate(divide="ignore", invalid="ignore"):
-        log_cost = np.log10(np.where(landscape.costs > 0, landscape.costs, np.nan))
-    rec.log("landscape/log10_cost", rr.Tensor(log_cost, dim_names=list(landscape.grid.names)))
-    rec.log("landscape/axes", rr.TextDocument("\n".join(
-        f"{n}: {a[0]:g} .. {a[-1]:g}, {a.size} values" for n, a in zip(landscape.grid.names, landscape.grid.axes))))
-    rec.disconnect()
-    return binary.read(flush=False) or b""
-
-
-def _region(problem, evaluator: Evaluator, landscape: Landscape, basins: list[dict], args: argparse.Namespace) -> dict:
-    """The listed basins' points on fresh replicas, and those within two combined SE of the best."""
-    from ..fit.expected import best_candidate, region, rescore
-    from ..fit.replicas import fresh_seed
-    from ..fit.space import ParameterSpace
-
-    names = landscape.grid.names
-    space = ParameterSpace(names, np.array([a[0] for a in landscape.grid.axes]),
-                           np.array([a[-1] for a in landscape.grid.axes]), dict(landscape.grid.fixed))
-    fresh = evaluator.replicas.fresh(args.fresh_replicas, fresh_seed(args.seed))
-    points = [(f"basin {b['rank']}", np.array([b[n] for n in names]), b["cost"]) for b in basins]
-    candidates = rescore(evaluator, points, space, fresh)
-    best = best_candidate(candidates)
-    return {**region(candidates, names), "best": {"source": best.source, **best.position},
-            "expected_cost": best.expected.as_dict(), "candidates_scored": [c.as_dict() for c in candidates]}
-
-
-def _on_cluster(client, problem, grid: LandscapeGrid, chunk: int, device: str, progress) -> tuple[Landscape, dict]:
-    """The landscape's chunks as Dask tasks (the same chunks as here, so the same costs), and
-    the workers seen and lost; Ctrl-C keeps every chunk finished, as :func:`compute_landscape` does."""
-    from .. import distributed
-    from ..fit.landscape import Landscape
-    from ..studies import tasks
-
-    flat = np.full(grid.members, np.nan)
-
-    def arrived(k: int, costs: np.ndarray) -> None:
-        members = grid.chunk_members(k, chunk)
-        flat[members] = costs
-        progress.update(members.size)
-
-    interrupted = False
-    watch = distributed.WorkerWatch(client)
-    progress.set_description(f"landscape on {watch.started} Dask worker{'s' if watch.started != 1 else ''}")
-    try:
-        distributed.map_unordered(client, tasks.landscape_chunk, (problem, grid, chunk, device),
-                                  range(grid.chunk_count(chunk)), arrived, watch)
-    except KeyboardInterrupt:
-        interrupted = True
-    return Landscape(grid, flat.reshape(grid.shape), interrupted), watch.as_dict()
-
-
-def run(args: argparse.Namespace) -> int:
-    from ..extras import require
-
-    require("viz", "wbwarp landscape (its figures)", ("matplotlib",))
-    from ..device import device_description, resolve_device
-    from ..fit.evaluator import Evaluator
-    from ..fit.strategy import CHUNK
-    from ..fit.landscape import compute_landscape
-    from ..output import write_bytes_atomic, written_whole
-    from ..progress import bar
-
-    address = cluster_address(args)  # checked first, and the cluster reached below before any folder is made
     if not args.target or args.initial is None:
         raise InputError("--initial FILE and --target FILE@LAP are required")
     if args.basins < 1 or args.separation < 0 or not (0 < args.margin < 1):
         raise InputError("--basins must be >= 1, --separation >= 0 and --margin in (0, 1)")
     problem = build_problem(args)
     fixed = {"L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q}
-    fine = resolve_device(args.device).startswith("cuda")
-    grid = _grid(args, problem.grid.nx, fixed, fine)
-    cells = problem.grid.nx * problem.grid.ny
-    chunk = max(1, batch_members(cells, LANDSCAPE_MEMBERS if fine else CHUNK) // args.replicas) \
-        if args.chunk is None else args.chunk
-    chunks = grid.chunk_count(chunk)
-    common.check_run_size(args, problem.grid, min(chunk, grid.members))
+    grid = _grid(args, problem.grid.nx, fixed)
+    setup = LandscapeSetup(problem, grid, args.chunk, args.basins, args.separation, args.margin, args.fresh_replicas,
+                           args.seed, args.device, speed_of(args.initial))
+    common.check_run_size(args, problem.grid, min(setup.chunk_size, grid.members))
     common.check_laps_time(args, problem.grid, grid.members, problem.steps, "--x/--y")
-    evaluator = Evaluator(problem, device=args.device)
-    workers = None
+    return setup
+
+
+def _write_figures(args: argparse.Namespace, tmp: Path, outcome: LandscapeOutcome, dest, rrd_claim) -> None:
+    """``landscape.png`` and, with ``--rrd``, the heatmap's recording (each whole or not at all)."""
+    from ..fit.plots import landscape_figure
+    from ..output import write_bytes_atomic, written_whole
+    from ..studies.landscape import recording
+
+    with written_whole(tmp / "landscape.png") as part:
+        landscape_figure(part, outcome.landscape, outcome.basins, outcome.thesis)
+    if args.rrd is not None:
+        data = recording(outcome.landscape)
+        if rrd_claim is not None:
+            rrd_claim.write_bytes(data)
+        else:
+            write_bytes_atomic(dest.inside(args.rrd), data)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..extras import require
+
+    require("viz", "wbwarp landscape (its figures)", ("matplotlib",))
+    from ..progress import bar
+    from ..studies.landscape import run_landscape
+
+    address = cluster_address(args)  # checked first, and the cluster reached below before any folder is made
+    setup = _setup(args)
     with cluster(address) as client:
         dest = common.output_dir(args, "landscape")
         rrd_claim = common.recording_claim(args, dest)
         with dest as tmp:
-            progress = bar(grid.members, "landscape", "point", quiet=args.quiet)
-            if client is None:
-                landscape = compute_landscape(evaluator, grid, chunk, 0, lambda _k, m: progress.update(m.size))
-            else:
-                try:
-                    landscape, workers = _on_cluster(client, problem, grid, chunk, args.device, progress)
-                except ClusterError as exc:
-                    progress.close()
-                    raise ClusterError(f"--scheduler {address}: {exc}; the landscape was not written (it has no "
-                                       "--resume): run the command again on a working cluster, or without "
-                                       "--scheduler") from None
-            progress.close()
-            np.save(tmp / "landscape.npy", landscape.costs)
-            write_netcdf(tmp / "landscape.nc", landscape, args.objective)
-            basins = _write_basins(tmp / "basins.csv", landscape, args.basins, args.separation)
-            thesis: list[dict] = []
-            noisy = not evaluator.replicas.plain
-            stat_region = None
+            def keep(outcome: LandscapeOutcome) -> None:  # the costs first: a Ctrl-C from here keeps them
+                dest.record("landscape.json", outcome.record(invocation=invocation(args, "landscape"),
+                                                             rrd=common.recording_path(args), scheduler=address))
 
-            def record() -> dict:
-                return {
-                    "command": "landscape", "interrupted": landscape.interrupted,
-                    "axes": {n: {"lo": float(a[0]), "hi": float(a[-1]), "count": int(a.size)}
-                             for n, a in zip(grid.names, grid.axes)},
-                    "fixed": grid.fixed, "evaluations": landscape.evaluations, "members": grid.members,
-                    "chunk": chunk, "chunks": chunks, "basins": basins,
-                    "confidence_region": landscape.confidence_region(args.margin)
-                    if np.isfinite(landscape.costs).any() and not noisy else None,
-                    "replicas": evaluator.replicas.as_dict(), "region": stat_region,
-                    "thesis_points": thesis, "objective": args.objective, "steps": problem.steps,
-                    "initial": problem.initial_source, "targets": list(problem.target_sources),
-                    "grid": vars(problem.grid), "options": problem.options.as_dict(),
-                    "device": device_description(evaluator.device_used), "timings_s": vars(evaluator.timings),
-                    "versions": versions(cluster=address is not None),
-                    "rrd": common.recording_path(args), "scheduler": address, "cluster": workers,
-                    "schema_version": SCHEMA_VERSION, "invocation": invocation(args, "landscape"),
-                }
-
-            dest.record("landscape.json", record())  # the costs first: a Ctrl-C from here keeps them
-            if not landscape.interrupted and not interrupts.requested():
-                thesis = _thesis_points(problem, evaluator, grid, args.initial)
-                dest.record("landscape.json", record())
-            if noisy and basins and not landscape.interrupted and not interrupts.requested():
-                stat_region = _region(problem, evaluator, landscape, basins, args)
-                dest.record("landscape.json", record())
-            if np.isfinite(landscape.costs).any() and not interrupts.requested():
-                from ..fit.plots import landscape_figure
-
-                with written_whole(tmp / "landscape.png") as part:
-                    landscape_figure(part, landscape, basins, thesis)
-                if args.rrd is not None:
-                    data = _record_rrd(landscape)
-                    if rrd_claim is not None:
-                        rrd_claim.write_bytes(data)
-                    else:
-                        write_bytes_atomic(dest.inside(args.rrd), data)
-    state = "interrupted" if landscape.interrupted else "done"
-    best = f"best cost {basins[0]['cost']:.6g} at " + ", ".join(f"{n}={basins[0][n]:.6g}" for n in grid.names) \
+            progress = bar(setup.grid.members, "landscape", "point", quiet=args.quiet)
+            try:
+                outcome = run_landscape(setup, tmp, client=client, progress=progress, on_record=keep)
+            except ClusterError as exc:
+                progress.close()
+                raise ClusterError(f"--scheduler {address}: {exc}; the landscape was not written (it has no "
+                                   "--resume): run the command again on a working cluster, or without "
+                                   "--scheduler") from None
+            if np.isfinite(outcome.landscape.costs).any() and not interrupts.requested():
+                _write_figures(args, tmp, outcome, dest, rrd_claim)
+    basins, state = outcome.basins, "interrupted" if outcome.interrupted else "done"
+    best = f"best cost {basins[0]['cost']:.6g} at " + ", ".join(f"{n}={basins[0][n]:.6g}" for n in setup.grid.names) \
         if basins else "no cost"
-    print(f"wbwarp landscape {state}: {landscape.evaluations} of {grid.members} runs, {best}; results in {dest.shown}/",
-          file=sys.stderr if landscape.interrupted else sys.stdout)
-    return 130 if landscape.interrupted else 0
+    print(f"wbwarp landscape {state}: {outcome.landscape.evaluations} of {setup.grid.members} runs, {best}; results "
+          f"in {dest.shown}/", file=sys.stderr if outcome.interrupted else sys.stdout)
+    return 130 if outcome.interrupted else 0
