@@ -10,9 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -28,7 +26,6 @@ from ..defaults import (
 )
 from ..errors import InputError
 from ..fit.replicas import REPLICA_NOISE_MM
-from ..output import write_record
 from ..params import PARAM_NAMES, parse_name_list
 from ..progress import bar
 from . import common
@@ -36,6 +33,7 @@ from . import common
 if TYPE_CHECKING:
     from ..fit.problem import Problem
     from ..fit.space import ParameterSpace
+    from ..studies.posterior import PosteriorSetup
 
 REPLICAS = 32
 """Replicas per evaluation with measured targets (10 statistics per lap on the lab track)."""
@@ -46,7 +44,6 @@ SELF_CHECK = {"replicas": 16, "max_steps": 400, "walkers": 16}
 
 MAX_STEPS = 2000
 WALKERS = 16
-_DATA_STREAM = 0x64617461
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -129,17 +126,14 @@ def _resumed_args(args: argparse.Namespace) -> argparse.Namespace:
 
 def _synthetic_problem(args: argparse.Namespace, members: int) -> tuple[Problem, dict[str, float]]:
     """One replica of known parameters as the 'measurement' (data exactly from the model)."""
-    from ..fit.problem import Problem
-    from ..fit.replicas import Replicas
+    from ..studies.posterior_study import synthetic_measurement
 
     start, start_source, grid, initial, source, steps, known = common.synthetic_case(args, members)
-    data_seed = int(np.random.SeedSequence([args.seed, _DATA_STREAM]).generate_state(1)[0])
-    data_noise = Replicas(2, args.replica_noise_mm, data_seed).noise(initial.shape)[0]
-    problem = Problem.synthetic(initial + data_noise, known, [start + steps], start_lap=start,
-                                options=common.options_from_args(args), dx_mm=grid.dx_mm,
-                                cut_row=resolve_cut_row(args.cut_row, grid.ny), device=args.device)
-    problem = replace(problem, initial=initial, initial_source=source, start_lap_source=start_source,
-                      target_sources=(f"synthetic: one replica (noise seed {data_seed}) of the known parameters",))
+    problem = synthetic_measurement(initial, known, steps, start_lap=start, dx_mm=grid.dx_mm,
+                                    options=common.options_from_args(args),
+                                    cut_row=resolve_cut_row(args.cut_row, grid.ny), seed=args.seed,
+                                    noise_mm=args.replica_noise_mm, device=args.device, initial_source=source,
+                                    start_lap_source=start_source)
     return problem, known
 
 
@@ -185,37 +179,6 @@ def _start(args: argparse.Namespace, space: ParameterSpace, default: dict[str, f
         "--L0/--b (default: the thesis's 2.08 m/s set)"
 
 
-def _previous(folder: Path, names: tuple[str, ...]):
-    """The chain and sampler state of a posterior folder, as a PosteriorResult to continue."""
-    from ..records import load_record
-    from ..studies.posterior import PosteriorResult, SamplerState, read_chain
-
-    record = load_record(folder)
-    chain, lp = read_chain(folder / record.chain_file, names)
-    if not record.sampler_state:
-        raise InputError(f"--resume {folder}: posterior.json holds no sampler state")
-    state = SamplerState.from_dict(record.sampler_state)
-    if chain.shape[1] != record.steps:
-        raise InputError(f"--resume {folder}: {record.chain_file} holds {chain.shape[1]} steps, posterior.json "
-                         f"{record.steps}")
-    return PosteriorResult(names, chain, lp, state, record.stop.get("reason", ""), record.checks, {},
-                           record.statistics_check, float(record.wall_s or 0.0), record.evaluations)
-
-
-def _versions() -> dict[str, str]:
-    import importlib.metadata
-
-    from ..records import versions
-
-    out = versions()
-    for dist in ("emcee", "arviz", "corner", "scipy"):
-        try:
-            out[dist] = importlib.metadata.version(dist)
-        except importlib.metadata.PackageNotFoundError:
-            out[dist] = "not installed"
-    return out
-
-
 def _need_packages() -> None:
     missing = []
     for mod in ("emcee", "arviz", "corner"):
@@ -227,30 +190,14 @@ def _need_packages() -> None:
         raise InputError(f"wbwarp posterior needs {', '.join(missing)}: pip install 'wbwarp[posterior]'")
 
 
-def run(args: argparse.Namespace) -> int:
-    import warnings
-
-    from ..device import device_description
+def _setup(args: argparse.Namespace) -> tuple[PosteriorSetup, dict[str, float] | None, str]:
+    """The options as a :class:`~wbwarp.studies.posterior.PosteriorSetup`, the known values of the
+    self-check (None with measured targets) and where the start point came from."""
     from ..fit.space import ParameterSpace, parse_bounds
-    from ..fit.thesis import BEST_2_08
     from ..metrics.statistics import SummaryStatistics, parse_statistics
-    from ..records import PosteriorRecord, invocation
-    from ..studies.posterior import (
-        DIAGNOSTICS,
-        PosteriorSetup,
-        corner_figure,
-        run_posterior,
-        saltation_probability,
-        write_chain,
-    )
+    from ..studies.posterior import PosteriorSetup
     from .score import build_problem
 
-    _need_packages()
-    warnings.filterwarnings("ignore", category=FutureWarning, module="arviz")
-    resumed_from = None
-    if args.resume:  # wbwarp rerun replays a posterior folder with resume=False
-        resumed_from = Path(args.resume).resolve()
-        args = _resumed_args(args)
     synthetic = args.initial is None and not args.target
     names = parse_name_list(args.sample, PARAM_NAMES, "--sample", "parameter")
     bounds = parse_bounds(args.bounds)
@@ -275,20 +222,36 @@ def run(args: argparse.Namespace) -> int:
                         problem.steps, {n: f"--bounds {n}" for n in space.names})
     start, start_source = _start(args, space, fixed_all)
     statistics = SummaryStatistics(parse_statistics(args.statistics), problem.grid.dx_mm, args.shortest_band_mm)
-    setup = PosteriorSetup(problem, space, start, statistics=statistics, replicas=replicas,
-                           noise_mm=args.replica_noise_mm, walkers=walkers, max_steps=max_steps,
-                           check_every=args.check_every, rhat_max=args.rhat_max, ess_min=args.ess_min, ball=args.ball,
-                           seed=common.check_seed(args.seed), device=args.device, check_repeats=args.check_repeats,
-                           moves=args.moves)
-    previous = _previous(resumed_from, space.names) if resumed_from is not None else None
+    return PosteriorSetup(problem, space, start, statistics=statistics, replicas=replicas,
+                          noise_mm=args.replica_noise_mm, walkers=walkers, max_steps=max_steps,
+                          check_every=args.check_every, rhat_max=args.rhat_max, ess_min=args.ess_min, ball=args.ball,
+                          seed=common.check_seed(args.seed), device=args.device, check_repeats=args.check_repeats,
+                          moves=args.moves), known, start_source
+
+
+def run(args: argparse.Namespace) -> int:
+    import warnings
+
+    from ..fit.thesis import BEST_2_08
+    from ..records import PosteriorRecord, invocation
+    from ..studies.posterior_study import PosteriorOutcome, previous_result, run_posterior_study
+
+    _need_packages()
+    warnings.filterwarnings("ignore", category=FutureWarning, module="arviz")
+    resumed_from = None
+    if args.resume:  # wbwarp rerun replays a posterior folder with resume=False
+        resumed_from = Path(args.resume).resolve()
+        args = _resumed_args(args)
+    setup, known, start_source = _setup(args)
+    previous = previous_result(resumed_from, setup.space.names) if resumed_from is not None else None
     marks = {"known": known} if known is not None else {"thesis 2.08 m/s best fit": BEST_2_08}
     if start_source.startswith("--from-fit"):
-        marks["expected-cost fit"] = start
-    elif not synthetic:
-        marks["start"] = start
+        marks["expected-cost fit"] = setup.start
+    elif known is None:
+        marks["start"] = setup.start
     dest = common.output_dir(args, "posterior")
     with dest as tmp:
-        progress = bar(max_steps, "posterior", "step", quiet=args.quiet)
+        progress = bar(setup.max_steps, "posterior", "step", quiet=args.quiet)
         if previous is not None:
             progress.update(previous.steps)
 
@@ -301,69 +264,19 @@ def run(args: argparse.Namespace) -> int:
             progress.set_postfix(post, refresh=False)
             progress.update(1)
 
-        result = run_posterior(setup, previous, on_step)
-        progress.close()
-        check = None
-        if known is not None and result.summary:
-            inside = {n: bool(result.summary[n]["q05"] <= known[n] <= result.summary[n]["q95"]) for n in space.names}
-            check = {"known_within_90pct": inside, "passed": all(inside.values())}
-        saltation = None
-        if "L0" in space.names and result.steps >= 2:
-            try:
-                saltation = saltation_probability(problem, space, result.kept(), seed=args.seed)
-            except KeyboardInterrupt:
-                result.stop_reason = "interrupted"
-        write_chain(tmp / "chain.nc", result, {"command": "wbwarp posterior", "parameters": ",".join(space.names)})
-        acc = result.acceptance
-        record = PosteriorRecord(
-            interrupted=result.interrupted, synthetic=synthetic, known=known, self_check=check,
-            parameters=result.summary, sampled=list(space.names), fixed=space.fixed, prior=setup.prior.as_dict(),
-            start={"point": start, "source": start_source}, steps=result.steps,
-            stop={"reason": result.stop_reason, "rule": f"every R-hat < {setup.rhat_max:g} and bulk ESS >= "
-                  f"{setup.ess_min:g}, checked every {setup.check_every} steps, else the budget of "
-                  f"{setup.max_steps} steps", "diagnostics": DIAGNOSTICS, "burn_in_steps": result.steps // 2},
-            acceptance_fraction={"mean": float(acc.mean()) if acc.size else None, "min": float(acc.min()),
-                                 "max": float(acc.max())},
-            likelihood=LIKELIHOOD, statistics=_statistics_record(setup),
-            statistics_check=result.statistics_check, sampler=setup.as_dict(), checks=result.checks,
-            sampler_state=result.state.as_dict(), chain_file="chain.nc",
-            resumed_from=str(resumed_from) if resumed_from else None, evaluations=result.evaluations,
-            start_lap=problem.start_lap,
-            targets=[{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
-            initial=problem.initial_source, grid=vars(problem.grid), options=problem.options.as_dict(),
-            seed=args.seed, marks=marks, saltation=saltation, device=device_description(result.device),
-            versions=_versions(), wall_s=result.wall_s, invocation=invocation(args, "posterior"))
-        write_record(tmp / PosteriorRecord.FILE, record.to_dict())
-        dest.keep()
-        if result.steps >= 4:
-            try:
-                part = tmp / ".corner.png"
-                corner_figure(part, result, marks)
-                os.replace(part, tmp / "corner.png")
-            except KeyboardInterrupt:
-                print(f"wbwarp posterior: interrupted while drawing the corner plot; posterior.json and chain.nc are "
-                      f"kept in {dest.shown}/", file=sys.stderr)
-                result.stop_reason = "interrupted"
-    _report(result, check, known, dest.shown)
-    return 130 if result.interrupted else 0
+        def keep(outcome: PosteriorOutcome) -> None:
+            progress.close()
+            dest.record(PosteriorRecord.FILE, outcome.record(synthetic=known is not None,
+                                                             invocation=invocation(args, "posterior")).to_dict())
 
-
-LIKELIHOOD = {
-    "method": "Wood (2010) synthetic likelihood: normal log-density of the measured statistics under the mean and "
-              "covariance of K replicas' statistics",
-    "covariance": "Ledoit-Wolf shrinkage of the replicas' correlation matrix towards the identity, rescaled by the "
-                  "unbiased sd",
-    "replicas": "fresh K replicas per evaluation; the estimate of the current state is kept (Price et al. 2018)"}
-
-
-def _statistics_record(setup) -> dict:
-    from ..metrics.statistics import statistics_of
-
-    targets = setup.problem.targets
-    labels = setup.statistics.labels(setup.problem.grid.nx)
-    observed = statistics_of({t.lap: t.profile for t in targets}, [t.lap for t in targets], setup.statistics)
-    return {"names": list(setup.statistics.names), "shortest_band_mm": setup.statistics.shortest_band_mm,
-            "labels": [f"lap{t.lap}:{n}" for t in targets for n in labels], "observed": observed}
+        outcome = run_posterior_study(setup, tmp, previous=previous, known=known, marks=marks,
+                                      start_source=start_source, resumed_from=resumed_from, on_step=on_step,
+                                      on_record=keep)
+        if outcome.corner_interrupted:
+            print(f"wbwarp posterior: interrupted while drawing the corner plot; posterior.json and chain.nc are "
+                  f"kept in {dest.shown}/", file=sys.stderr)
+    _report(outcome.result, outcome.self_check, known, dest.shown)
+    return 130 if outcome.result.interrupted else 0
 
 
 def _report(result, check: dict | None, known: dict | None, shown: Path) -> None:

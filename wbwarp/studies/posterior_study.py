@@ -1,0 +1,180 @@
+"""The posterior driver: a :class:`~wbwarp.studies.posterior.PosteriorSetup` in, the chain, its record and
+its corner plot out (no argparse).
+
+:func:`run_posterior_study` samples (:func:`~wbwarp.studies.posterior.run_posterior`), checks a
+synthetic problem's known values against their 90 % intervals, estimates the saltation
+probability, writes ``chain.nc``, hands the outcome to the caller to record, then draws
+``corner.png``. :func:`synthetic_measurement` is the self-check's problem (the 'measurement'
+one replica of known parameters); :func:`previous_result` reads a posterior folder to continue.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import FieldError
+
+if TYPE_CHECKING:
+    from ..fit.problem import Problem
+    from ..params import ModelOptions
+    from ..records import PosteriorRecord
+    from .posterior import PosteriorResult, PosteriorSetup
+
+DATA_STREAM = 0x64617461
+"""Stream of the seed of the self-check's measured replica (beside the sampler's own)."""
+
+LIKELIHOOD = {
+    "method": "Wood (2010) synthetic likelihood: normal log-density of the measured statistics under the mean and "
+              "covariance of K replicas' statistics",
+    "covariance": "Ledoit-Wolf shrinkage of the replicas' correlation matrix towards the identity, rescaled by the "
+                  "unbiased sd",
+    "replicas": "fresh K replicas per evaluation; the estimate of the current state is kept (Price et al. 2018)"}
+
+SAMPLER_PACKAGES = ("emcee", "arviz", "corner", "scipy")
+"""Packages whose versions a posterior record names besides :data:`wbwarp.records.RECORDED_PACKAGES`."""
+
+
+def synthetic_measurement(initial: np.ndarray, known: dict[str, float], laps: int, *, start_lap: int, dx_mm: float,
+                          options: ModelOptions, cut_row: int, seed: int, noise_mm: float, device: str = "auto",
+                          initial_source: str = "array", start_lap_source: str = "default") -> Problem:
+    """The self-check's problem: ``laps`` laps from ``initial`` (ny, nx; mm) at the ``known`` parameters,
+    the 'measurement' one replica of them (initial noise of sd ``noise_mm`` mm, seeded by ``seed``)."""
+    from ..fit.problem import Problem
+    from ..fit.replicas import Replicas
+
+    data_seed = int(np.random.SeedSequence([seed, DATA_STREAM]).generate_state(1)[0])
+    data_noise = Replicas(2, noise_mm, data_seed).noise(initial.shape)[0]
+    problem = Problem.synthetic(initial + data_noise, known, [start_lap + laps], start_lap=start_lap, options=options,
+                                dx_mm=dx_mm, cut_row=cut_row, device=device)
+    return replace(problem, initial=initial, initial_source=initial_source, start_lap_source=start_lap_source,
+                   target_sources=(f"synthetic: one replica (noise seed {data_seed}) of the known parameters",))
+
+
+def previous_result(folder: Path, names: tuple[str, ...]) -> PosteriorResult:
+    """The chain and sampler state of the posterior folder ``folder``, to continue (field ``resume``)."""
+    from ..records import PosteriorRecord, load_record
+    from .posterior import PosteriorResult, SamplerState, read_chain
+
+    record = load_record(folder)
+    if not isinstance(record, PosteriorRecord):
+        raise FieldError("resume", folder, "not a wbwarp posterior folder (no posterior.json)")
+    chain, lp = read_chain(folder / record.chain_file, names)
+    if not record.sampler_state:
+        raise FieldError("resume", folder, "posterior.json holds no sampler state")
+    state = SamplerState.from_dict(record.sampler_state)
+    if chain.shape[1] != record.steps:
+        raise FieldError("resume", folder, f"{record.chain_file} holds {chain.shape[1]} steps, posterior.json "
+                                           f"{record.steps}")
+    return PosteriorResult(names, chain, lp, state, record.stop.get("reason", ""), record.checks, {},
+                           record.statistics_check, float(record.wall_s or 0.0), record.evaluations)
+
+
+def versions() -> dict[str, str]:
+    """:func:`wbwarp.records.versions` and those of the sampler's packages."""
+    from ..records import versions as recorded
+
+    out = recorded()
+    for dist in SAMPLER_PACKAGES:
+        try:
+            out[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            out[dist] = "not installed"
+    return out
+
+
+def statistics_record(setup: PosteriorSetup) -> dict[str, Any]:
+    """The statistics' names, band, labels and the measured values, for the record."""
+    from ..metrics.statistics import statistics_of
+
+    targets = setup.problem.targets
+    labels = setup.statistics.labels(setup.problem.grid.nx)
+    observed = statistics_of({t.lap: t.profile for t in targets}, [t.lap for t in targets], setup.statistics)
+    return {"names": list(setup.statistics.names), "shortest_band_mm": setup.statistics.shortest_band_mm,
+            "labels": [f"lap{t.lap}:{n}" for t in targets for n in labels], "observed": observed}
+
+
+@dataclass
+class PosteriorOutcome:
+    """A sampled posterior: the result, the self-check (known values inside their 90 % intervals;
+    None without ``known``), the saltation probability, the marks of the corner plot."""
+
+    setup: PosteriorSetup
+    result: PosteriorResult
+    start_source: str
+    marks: dict[str, dict[str, float]]
+    known: dict[str, float] | None = None
+    self_check: dict[str, Any] | None = None
+    saltation: dict[str, Any] | None = None
+    resumed_from: Path | None = None
+    corner_interrupted: bool = False
+
+    def record(self, *, synthetic: bool = False, invocation: dict[str, Any] | None = None) -> PosteriorRecord:
+        """``posterior.json``."""
+        from ..device import device_description
+        from ..records import PosteriorRecord
+        from .posterior import DIAGNOSTICS
+
+        setup, result = self.setup, self.result
+        problem, space, acc = setup.problem, setup.space, result.acceptance
+        return PosteriorRecord(
+            interrupted=result.interrupted, synthetic=synthetic, known=self.known, self_check=self.self_check,
+            parameters=result.summary, sampled=list(space.names), fixed=space.fixed, prior=setup.prior.as_dict(),
+            start={"point": setup.start, "source": self.start_source}, steps=result.steps,
+            stop={"reason": result.stop_reason, "rule": f"every R-hat < {setup.rhat_max:g} and bulk ESS >= "
+                  f"{setup.ess_min:g}, checked every {setup.check_every} steps, else the budget of "
+                  f"{setup.max_steps} steps", "diagnostics": DIAGNOSTICS, "burn_in_steps": result.steps // 2},
+            acceptance_fraction={"mean": float(acc.mean()) if acc.size else None, "min": float(acc.min()),
+                                 "max": float(acc.max())},
+            likelihood=LIKELIHOOD, statistics=statistics_record(setup),
+            statistics_check=result.statistics_check, sampler=setup.as_dict(), checks=result.checks,
+            sampler_state=result.state.as_dict(), chain_file="chain.nc",
+            resumed_from=str(self.resumed_from) if self.resumed_from else None, evaluations=result.evaluations,
+            start_lap=problem.start_lap,
+            targets=[{"file": f, "lap": t.lap} for f, t in zip(problem.target_sources, problem.targets)],
+            initial=problem.initial_source, grid=vars(problem.grid), options=problem.options.as_dict(),
+            seed=setup.seed, marks=self.marks, saltation=self.saltation, device=device_description(result.device),
+            versions=versions(), wall_s=result.wall_s, invocation=invocation)
+
+
+def run_posterior_study(setup: PosteriorSetup, folder: Path, *, previous: PosteriorResult | None = None,
+                        known: dict[str, float] | None = None, marks: dict[str, dict[str, float]] | None = None,
+                        start_source: str = "", resumed_from: Path | None = None,
+                        on_step: Callable[[int, int, dict], None] | None = None,
+                        on_record: Callable[[PosteriorOutcome], None] | None = None) -> PosteriorOutcome:
+    """Sample ``setup`` (continuing ``previous``), write ``chain.nc`` into ``folder``, call ``on_record(outcome)``
+    (e.g. to write the record), then draw ``corner.png`` (with ``marks``: label -> point) when the chain has at
+    least 4 steps. ``known``: the true values of a synthetic problem, checked against the 90 % intervals.
+    A Ctrl-C ends the chain at its last step; one while drawing leaves the corner plot out
+    (``corner_interrupted``)."""
+    from .posterior import corner_figure, run_posterior, saltation_probability, write_chain
+
+    space = setup.space
+    result = run_posterior(setup, previous, on_step)
+    outcome = PosteriorOutcome(setup, result, start_source, marks or {}, known, resumed_from=resumed_from)
+    if known is not None and result.summary:
+        inside = {n: bool(result.summary[n]["q05"] <= known[n] <= result.summary[n]["q95"]) for n in space.names}
+        outcome.self_check = {"known_within_90pct": inside, "passed": all(inside.values())}
+    if "L0" in space.names and result.steps >= 2:
+        try:
+            outcome.saltation = saltation_probability(setup.problem, space, result.kept(), seed=setup.seed)
+        except KeyboardInterrupt:
+            result.stop_reason = "interrupted"
+    write_chain(folder / "chain.nc", result, {"command": "wbwarp posterior", "parameters": ",".join(space.names)})
+    if on_record is not None:
+        on_record(outcome)
+    if result.steps >= 4:
+        try:
+            part = folder / ".corner.png"
+            corner_figure(part, result, outcome.marks)
+            os.replace(part, folder / "corner.png")
+        except KeyboardInterrupt:
+            outcome.corner_interrupted = True
+            result.stop_reason = "interrupted"
+    return outcome
