@@ -11,7 +11,7 @@ import pytest
 
 from wbwarp import surfaces
 from wbwarp.cli import main as cli_main
-from wbwarp.cli.speeds import COLUMNS
+from wbwarp.studies.speeds_study import COLUMNS
 from wbwarp.errors import InputError
 from wbwarp.fit.evaluator import Evaluator
 from wbwarp.fit.problem import Problem
@@ -194,7 +194,7 @@ def test_lockstep_refuses_an_untested_pyswarms(monkeypatch: pytest.MonkeyPatch) 
 
 
 def test_csv_cells_are_written_one_way() -> None:
-    from wbwarp.cli.protocol import csv_cell
+    from wbwarp.tables import csv_cell
 
     assert [csv_cell(v) for v in (None, float("nan"), np.float32("nan"), True, np.bool_(False), 3, np.int64(4),
                                   "x", 0.1, np.float64(2.5), float("inf"))] == [

@@ -22,10 +22,11 @@ from ..fit.space import ParameterSpace, parse_bounds
 from ..defaults import OBJECTIVES
 from ..params import PARAM_NAMES, parse_name_list
 from ..studies.protocols import LAWS, shared_names
+from ..tables import write_rows
 from . import common
 from ..fit.replicas import SEARCH_REPLICAS
 from .score import add_replica_options, parse_band, replicas_from_args
-from .protocol import add_grid_options, add_swarm_options, fixed_params, run_protocol, seed_list, write_rows
+from .protocol import add_grid_options, add_swarm_options, fixed_params, run_protocol, seed_list
 
 if TYPE_CHECKING:
     from ..studies.joint import JointResult, JointSetup

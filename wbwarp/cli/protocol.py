@@ -8,15 +8,11 @@ done-line.
 from __future__ import annotations
 
 import argparse
-import csv
-import math
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from .. import interrupts
 from ..errors import InputError, excerpt
@@ -68,29 +64,6 @@ def fixed_params(args: argparse.Namespace) -> dict[str, float]:
     out.setdefault("L0", common.LAB["L0"])
     out.setdefault("b", common.LAB["b"])
     return out
-
-
-def csv_cell(value: Any) -> str:
-    """One CSV cell as every wbwarp table writes it (``sweep.csv`` too): a missing value (None or
-    NaN) as empty, a bool as ``true``/``false``, an integer or text as is, a float as its repr."""
-    if value is None:
-        return ""
-    if isinstance(value, (bool, np.bool_)):
-        return "true" if value else "false"
-    if isinstance(value, (str, int, np.integer)):
-        return str(value)
-    number = float(value)
-    return "" if math.isnan(number) else repr(number)
-
-
-def write_rows(path: Path, rows: list[dict], columns: Sequence[str] | None = None) -> None:
-    """``rows`` as CSV: ``columns`` (default: every key, first seen first), cells by :func:`csv_cell`."""
-    columns = list(columns) if columns is not None else list(dict.fromkeys(k for r in rows for k in r))
-    with path.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(columns)
-        for r in rows:
-            w.writerow([csv_cell(r.get(c)) for c in columns])
 
 
 def run_protocol(args: argparse.Namespace, command: str, iterations: int, compute: Callable[[Callable], Any],

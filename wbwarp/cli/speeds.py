@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -20,12 +19,12 @@ import numpy as np
 
 from .. import interrupts
 from ..defaults import BOUNDS_HELP, OBJECTIVES, THESIS, THESIS_TARGET_LAP, resolve_cut_row
-from ..device import device_description
 from ..errors import ClusterError, InputError
 from ..output import written_whole
 from ..profiles import load_profile
 from ..progress import bar
-from ..records import SpeedsRecord, invocation, versions
+from ..records import SpeedsRecord, invocation
+from ..tables import write_rows
 from . import common
 from .fit import (
     add_expected_cost_options,
@@ -33,19 +32,12 @@ from .fit import (
     budget_given,
     strategy_settings,
 )
-from .protocol import write_rows
 from .scheduler import add_scheduler_option, cluster, cluster_address
 from .score import parse_band, replicas_from_args
 
 if TYPE_CHECKING:
-    from ..studies.speeds import StudyResult, StudySetup
-
-COLUMNS = ("speed", "speed_ms", "L0", "L0_mod_nx", "b", "D", "Q", "c", "cost", "amplitude_data_mm", "amplitude_model_mm",
-           "amplitude_table_mm", "wavelength_data_mm", "wavelength_model_mm", "evaluations", "method", "regime",
-           "clamp_fraction", "L0_mod_nx_equivalent", "cost_pure_creep", "pure_creep_within_5pct", "cost_thesis",
-           "best_basin", "conf5_L0_lo", "conf5_L0_hi", "conf5_b_lo", "conf5_b_hi", "cost_neighbours_median",
-           "cost_neighbours_q10", "cost_neighbours_q90")
-"""Columns of ``speeds.csv`` (and :data:`wbwarp.studies.speeds.EXPECTED_COLUMNS` after them)."""
+    from ..studies.speeds import StudySetup
+    from ..studies.speeds_study import SpeedsSearch
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -109,97 +101,6 @@ def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
                       args.cut_row, replicas_from_args(args)), pso
 
 
-def format_table(rows: list[dict]) -> str:
-    """The table as aligned text, for the terminal."""
-    if rows and rows[0].get("dynamics"):
-        return _format_expected(rows)
-    head = (f"{'speed':>7} {'L0':>9} {'L0 mod nx':>9} {'b':>7} {'cost':>10} {'b=0 cost':>9} {'thesis':>9} "
-            f"{'regime':>8} {'clamped':>8} {'amp meas':>8} {'amp model':>9} {'amp thesis':>10}")
-    lines = [head + "   (cells, cells/mm, mm; amp thesis = the growth table, a model run)"]
-    for r in rows:
-        lines.append(f"{r['speed']:>7} {r['L0']:9.2f} {r['L0_mod_nx']:9.2f} {r['b']:7.3f} {r['cost']:10.4g} "
-                     f"{r['cost_pure_creep']:9.4g} {r['cost_thesis']:9.4g} {r['regime']:>8} {r['clamp_fraction']:8.2%} "
-                     f"{r['amplitude_data_mm']:8.2f} {r['amplitude_model_mm']:9.2f} {r['amplitude_table_mm']:10.2f}")
-    return "\n".join(lines)
-
-
-def _format_expected(rows: list[dict]) -> str:
-    """The expected-cost study's table: fresh expected cost +- SE, region, thesis on the same replicas, amplitudes."""
-    def cost(mean: object, se: object) -> str:
-        return f"{mean:.4g} +- {se:.2g}" if isinstance(mean, float) else "-"
-
-    head = (f"{'speed':>7} {'dynamics':>8} {'L0':>9} {'b':>6} {'expected cost':>16} {'region L0':>15} {'region b':>11} "
-            f"{'thesis (same)':>16} {'amp meas':>8} {'amp model 10-50-90 %':>22}")
-    lines = [head + "   (cells, cells/mm, mm)"]
-    for r in rows:
-        region_l0 = f"{r['region_L0_lo']:.0f}-{r['region_L0_hi']:.0f}" if r["region_L0_lo"] != "" else "-"
-        region_b = f"{r['region_b_lo']:.1f}-{r['region_b_hi']:.1f}" if r["region_b_lo"] != "" else "-"
-        amp = (f"{r['amplitude_model_q10_mm']:.2f}-{r['amplitude_model_median_mm']:.2f}-"
-               f"{r['amplitude_model_q90_mm']:.2f}") if r["amplitude_model_median_mm"] != "" else "-"
-        lines.append(f"{r['speed']:>7} {r['dynamics']:>8} {r['L0']:9.2f} {r['b']:6.2f} "
-                     f"{cost(r['expected_cost'], r['expected_se']):>16} {region_l0:>15} {region_b:>11} "
-                     f"{cost(r['thesis_expected_cost'], r['thesis_expected_se']):>16} {r['amplitude_data_mm']:8.2f} "
-                     f"{amp:>22}")
-    return "\n".join(lines)
-
-
-def _members_per_iteration(args: argparse.Namespace, setup: StudySetup, method: str) -> int:
-    """Members of one batched step: every speed's swarm (pso), or every speed's refinement swarms
-    (the plain global method); 0 for the expected-cost path (its stages batch differently)."""
-    if method == "pso":
-        return len(setup.runs) * args.particles
-    if args.replicas == 1:
-        settings = strategy_settings(args, setup.space.dims)
-        return len(setup.runs) * settings.basins * settings.particles
-    return 0
-
-
-def _record(args: argparse.Namespace, setup: StudySetup, result: StudyResult, rows: list[dict],
-            cluster_record: dict | None) -> SpeedsRecord:
-    from ..studies.speeds import summary
-
-    return SpeedsRecord(
-        interrupted=result.interrupted,
-        cluster=cluster_record,
-        options={k: v for k, v in vars(args).items() if k != "func"},
-        speeds=[{**row, "initial": r.run.initial, "target": r.run.target, "cost_history": r.fit.cost_history,
-                 "final_positions": r.fit.last_positions, "final_costs": r.fit.last_costs, "clamp": r.clamp,
-                 "thesis_costs": r.thesis_costs, "expected": r.expected, **_global_details(r)}
-                for row, r in zip(rows, result.results)],
-        summary=summary(rows),
-        fitted=list(setup.space.names),
-        bounds={n: [float(lo), float(hi)] for n, lo, hi in zip(setup.space.names, setup.space.lower, setup.space.upper)},
-        fixed=setup.space.fixed,
-        start_lap=setup.start_lap,
-        target_lap=setup.target_lap,
-        grid={"nx": setup.nx, "ny": setup.ny, "dx_mm": setup.dx_mm},
-        model_options=setup.options.as_dict(),
-        device=device_description(result.device),
-        versions=versions(cluster=cluster_record is not None),
-        members_per_iteration=_members_per_iteration(args, setup, result.method),
-        evaluations=result.evaluations,
-        wall_s=result.wall_s,
-        evaluations_per_s=result.evaluations / result.wall_s if result.wall_s > 0 else None,
-        timings_s={"simulate": result.timings.simulate_s, "transfer": result.timings.transfer_s,
-                   "objective": result.timings.objective_s},
-        invocation=invocation(args, "speeds"),
-        method=result.method,
-        amplitude_metric="thesis crest-to-trough per speed (cutoff 0.2 cycles/mm, 0.02 at 0.78 m/s; crests 200 mm "
-                         "apart); amplitude_data_mm: measured lab profile; amplitude_model_mm: fitted model; "
-                         "amplitude_table_mm: the thesis model's growth table (row target_lap - 5), not a measurement",
-    )
-
-
-def _global_details(r) -> dict:
-    g = r.global_fit
-    if g is None:
-        return {}
-    return {"stage_evaluations": g.stage_evaluations, "stage_wall_s": g.stage_wall_s,
-            "basins": [{"rank": b.rank, **b.position, "cost": b.cost} for b in g.basins],
-            "refined": [{"basin": b.rank, "best_cost": f.best_cost, "best": f.best} for b, f in zip(g.basins, g.refinements)],
-            "confidence_region_5pct": g.landscape.confidence_region()}
-
-
 def _method(args: argparse.Namespace, setup: StudySetup) -> str:
     """``--method``, or its default; ``--scheduler`` only with pso (and not the expected-cost path)."""
     method = args.method or ("global" if setup.space.dims <= 2 else "pso")
@@ -213,106 +114,47 @@ def _method(args: argparse.Namespace, setup: StudySetup) -> str:
     return method
 
 
-def _run(args: argparse.Namespace, setup: StudySetup, client, address: str | None) -> tuple[StudyResult, dict | None]:
-    """The study, its pso swarms on ``client``'s cluster (at ``address``) when given, and what
-    the cluster did (workers at the start, seen and lost; None without one)."""
-    from ..fit.pso import parse_pso_options
-    from ..studies.speeds import run_global_study, run_study
+def _search(args: argparse.Namespace, study: StudySetup, pso: dict[str, float]) -> SpeedsSearch:
+    """The options' search: ``--method`` (or its default), the global strategy's budget where given."""
+    from ..studies.speeds_study import SpeedsSearch
 
-    pso = parse_pso_options(args.pso)
-    method = _method(args, setup)
-    if method == "global" and args.replicas > 1:
-        return _run_expected(args, setup), None
-    if method == "pso":
-        progress = bar(args.iters, "speeds", "iter", quiet=args.quiet)
-
-        def on_iteration(i: int, best: list[float]) -> None:
-            progress.set_postfix(best=f"{min(best):.4g}", refresh=False)
-            progress.update(1)
-
-        swarm_costs = None
-        if client is not None:
-            from ..distributed import ClusterSwarmObjective, WorkerWatch
-
-            watch = WorkerWatch(client)
-            workers = max(1, watch.started)
-            progress.set_description(f"speeds on {workers} Dask worker{'s' if workers > 1 else ''}")
-
-            def swarm_costs(problems):
-                return ClusterSwarmObjective(client, problems, setup.space, args.device, min(workers, len(problems)),
-                                             watch)
-
-        try:
-            result = run_study(setup, args.particles, args.iters, pso, args.seed, on_iteration, swarm_costs)
-        except ClusterError as exc:
-            progress.close()
-            raise ClusterError(f"--scheduler {address}: {exc}; the study was not written (it has no "
-                               "--resume): run the command again on a working cluster, or without --scheduler") from None
-        progress.close()
-        return result, (None if client is None else {"scheduler": address, **watch.as_dict()})
-    settings = strategy_settings(args, setup.space.dims)
-    budget = settings.evaluations(setup.space)
-    total = len(setup.runs) * (budget["landscape"] + budget["refine"])
-    progress = bar(total, "speeds (global)", "eval", quiet=args.quiet)
-    seen = {"landscape": 0, "refine": 0}
-
-    def on_progress(stage: str, done: int, of: int) -> None:
-        now = round(len(setup.runs) * budget[stage] * done / of)
-        progress.update(now - seen[stage])
-        seen[stage] = now
-        progress.set_postfix(stage=stage, refresh=False)
-
-    result = run_global_study(setup, settings, args.seed, on_progress)
-    progress.close()
-    return result, None
-
-
-def _run_expected(args: argparse.Namespace, setup: StudySetup) -> StudyResult:
-    """Every speed by the expected-cost protocol, one bar over every speed's stages."""
-    from ..studies.fitting import FitSetup
-    from ..studies.speeds import build_problems, run_expected_study
-
-    settings = strategy_settings(args, setup.space.dims, args.replicas) if budget_given(args) else None
-    problem = build_problems(replace(setup, runs=setup.runs[:1]))[0]
-    budget = FitSetup(problem, setup.space, "global", settings, seed=args.seed, device=setup.device,
-                      regime=args.regime, fresh_replicas=args.fresh_replicas).budget()
-    per_speed = sum(budget.values())
-    progress = bar(len(setup.runs) * per_speed, "speeds (expected cost)", "run", quiet=args.quiet)
-    seen: dict[tuple[int, str], int] = {}
-
-    def on_progress(speed: int, stage: str, done: int, total: int) -> None:
-        now = round(budget.get(stage, total) * done / max(total, 1))
-        progress.update(max(0, now - seen.get((speed, stage), 0)))
-        seen[(speed, stage)] = max(now, seen.get((speed, stage), 0))
-        progress.set_postfix(speed=setup.runs[speed].name, stage=stage, refresh=False)
-
-    result = run_expected_study(setup, args.seed, args.fresh_replicas, args.regime, settings, on_progress)
-    progress.close()
-    return result
+    method = _method(args, study)
+    plain = args.replicas == 1
+    settings = strategy_settings(args, study.space.dims, args.replicas) \
+        if method == "global" and (plain or budget_given(args)) else None
+    return SpeedsSearch(method, settings, args.particles, args.iters, pso, args.seed, args.regime, args.fresh_replicas)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..extras import require
 
     require("viz", "wbwarp speeds (its figures)", ("matplotlib",))
-    from ..studies.speeds import EXPECTED_COLUMNS, result_rows
+    from ..studies.speeds import EXPECTED_COLUMNS
     from ..studies.speeds_plots import speeds_figure
+    from ..studies.speeds_study import COLUMNS, format_table, run_speeds
 
     address = cluster_address(args)  # checked first, and the cluster reached below before any folder is made
-    setup, _ = _setup(args)
+    study, pso = _setup(args)
     if args.particles < 1:
         raise InputError(f"--particles {args.particles}: must be >= 1")
-    _method(args, setup)
+    search = _search(args, study, pso)
     with cluster(address) as client:  # checked and reached before any folder is made
         dest = common.output_dir(args, "speeds")
         with dest as tmp:
-            result, cluster_record = _run(args, setup, client, address)
-            rows = result_rows(result, setup.nx)
+            try:
+                outcome = run_speeds(study, search, client=client,
+                                     bar=lambda total, desc, unit: bar(total, desc, unit, quiet=args.quiet))
+            except ClusterError as exc:
+                raise ClusterError(f"--scheduler {address}: {exc}; the study was not written (it has no --resume): "
+                                   "run the command again on a working cluster, or without --scheduler") from None
+            rows, result = outcome.rows, outcome.result
             write_rows(tmp / "speeds.csv", rows, COLUMNS + EXPECTED_COLUMNS)  # a missing value empty, as in sweep.csv
-            dest.record(SpeedsRecord.FILE, _record(args, setup, result, rows, cluster_record).to_dict())
+            record = outcome.record(options={k: v for k, v in vars(args).items() if k != "func"},
+                                    invocation=invocation(args, "speeds"), scheduler=address)
+            dest.record(SpeedsRecord.FILE, record.to_dict())
             if all(np.isfinite(r["cost"]) for r in rows) and not interrupts.requested():
                 with written_whole(tmp / "speeds.png") as part:
-                    speeds_figure(rows, setup.nx, setup.target_lap, result.wall_s).savefig(part)
+                    speeds_figure(rows, study.nx, study.target_lap, result.wall_s).savefig(part)
     print(format_table(rows))
     state = "interrupted" if result.interrupted else "done"
     print(f"wbwarp speeds {state} ({result.method}): {len(rows)} speeds, {result.evaluations} evaluations "

@@ -22,9 +22,10 @@ from ..fit.space import parse_bounds, parse_names
 from ..defaults import OBJECTIVES
 from ..params import PARAM_NAMES, parse_name_list
 from ..studies.protocols import HELDOUT_LAP, TRAIN_LAPS, default_variants
+from ..tables import write_rows
 from . import common
 from ..fit.replicas import SEARCH_REPLICAS
-from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, seed_list, write_rows
+from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, seed_list
 from .score import add_replica_options, parse_band, replicas_from_args
 
 if TYPE_CHECKING:
