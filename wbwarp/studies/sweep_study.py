@@ -1,0 +1,150 @@
+"""The sweep driver: the members of a :class:`~wbwarp.studies.sweep.SweepSetup` into a resumable work
+folder, here or as Dask tasks on a given ``client`` (no argparse).
+
+:func:`run_sweep` adds each chunk's rows to a :class:`~wbwarp.studies.workfolder.WorkFolder` in
+member order, its state saved whole (a Ctrl-C keeps every finished chunk, and the same
+command with ``--resume`` continues after them); :func:`sweep_record` is ``sweep.json``.
+:func:`initial_surfaces` builds the named initial surfaces of ``--vary-initial``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .. import interrupts, surfaces
+from ..defaults import SURFACES
+from ..params import ModelParams
+from ..profiles import load_profile
+
+if TYPE_CHECKING:
+    from ..records import SweepRecord
+    from .grid import Member, SweepGrid
+    from .sweep import SweepSetup
+    from .workfolder import WorkFolder
+
+
+def digest(a: np.ndarray) -> str:
+    """A short fingerprint of a surface or target, so a resumed sweep notices a changed input."""
+    return hashlib.sha256(np.ascontiguousarray(a, dtype=np.float64).tobytes()).hexdigest()[:16]
+
+
+def extremes(grid: SweepGrid) -> ModelParams:
+    """Two members holding every parameter's smallest and largest value in the sweep."""
+    values = {n: [v] for n, v in grid.base.items()}
+    for axis in grid.axes:
+        values[axis.name] += [axis.lo, axis.hi]
+    return ModelParams.broadcast(2, **{n: np.array([min(v), max(v)]) for n, v in values.items()})
+
+
+def initial_surfaces(names: tuple[str, ...], nx: int, ny: int, dx_mm: float, *, initial: Path | None,
+                     noise_mm: float, amplitude_mm: float | None, seed: int
+                     ) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """The initial surfaces (ny, nx) in mm named ``measured`` (the profile file ``initial``, extruded),
+    ``flat`` (``noise_mm`` of noise) or ``random`` (``amplitude_mm``; with ``initial``, scaled to its
+    RMS), and where each came from."""
+    from ..metrics.spectra import rms
+
+    measured = None if initial is None else surfaces.extrude(load_profile(initial, nx, dx_mm), ny)
+    out: dict[str, np.ndarray] = {}
+    sources: dict[str, str] = {}
+    for name in names:
+        if name == "measured":
+            out[name], sources[name] = measured, f"file {Path(initial).resolve()}"
+        elif name == "flat":
+            out[name] = surfaces.flat(nx, ny, noise_mm=noise_mm, seed=seed)
+            sources[name] = f"built-in flat noise_mm={noise_mm:g}"
+        elif measured is None:
+            amplitude = SURFACES.amplitude_mm("random", amplitude_mm)
+            out[name] = surfaces.random(nx, ny, amplitude_mm=amplitude, seed=seed)
+            sources[name] = f"built-in random amplitude_mm={amplitude:g}"
+        else:
+            z = surfaces.random(nx, ny, amplitude_mm=SURFACES.random_amplitude_mm, seed=seed)
+            out[name] = z * (rms(measured.ravel()) / rms(z.ravel()))
+            sources[name] = f"built-in random scaled to the RMS of {initial} ({rms(measured.ravel()):.4g} mm)"
+    return out, sources
+
+
+def _on_cluster(client: Any, setup: SweepSetup, todo: list[Member], asked: int | None, largest: int,
+                folder: WorkFolder, progress: Any) -> tuple[int, dict[str, Any]]:
+    """The members ``todo`` as Dask tasks of one chunk each, their rows added to ``folder`` in member
+    order as they arrive; the chunk size used and what the cluster did. Without ``asked`` the members
+    are cut into at least 4 chunks per worker (at most ``largest`` members each)."""
+    from .. import distributed
+    from . import tasks
+    from .sweep import chunks
+
+    watch = distributed.WorkerWatch(client)
+    workers = max(1, watch.started)
+    chunk = asked if asked is not None else max(1, min(largest, -(-len(todo) // (4 * workers))))
+    parts = list(chunks(todo, 0, chunk))
+    progress.set_description(f"sweep on {workers} Dask worker{'s' if workers > 1 else ''}")
+    clock = [time.perf_counter()]
+    compute = [0.0]
+
+    def add(k: int, result: tuple[list[str], float]) -> None:
+        now = time.perf_counter()
+        folder.add(result[0], now - clock[0])
+        compute[0] += result[1]
+        clock[0] = now
+
+    distributed.map_in_order(client, tasks.sweep_chunk, setup, parts, add,
+                             on_done=lambda k: progress.update(len(parts[k])), watch=watch)
+    return chunk, {**watch.as_dict(), "tasks": len(parts), "worker_compute_s": compute[0]}
+
+
+def run_sweep(setup: SweepSetup, folder: WorkFolder, chunk: int, *, client: Any = None, asked: int | None = None,
+              progress: Any = None) -> tuple[int, dict[str, Any] | None]:
+    """The members of ``setup`` not yet in ``folder``, ``chunk`` members a batch; the chunk size used and
+    what a cluster did (None without ``client``).
+
+    ``client``: a ``distributed.Client`` whose workers run the chunks (``asked``: the chunk size
+    given, else ``chunk`` is the largest); ``progress``: a tqdm-like bar told of every member done.
+    A Ctrl-C (``KeyboardInterrupt``) or a :class:`~wbwarp.errors.ClusterError` propagates, every
+    finished chunk kept in ``folder``.
+    """
+    from ..progress import bar
+    from .sweep import ChunkRunner, chunk_params, chunks, format_rows
+
+    members = setup.grid.members()
+    progress = progress if progress is not None else bar(len(members), "sweep", "member", quiet=True)
+    if client is not None:
+        return _on_cluster(client, setup, members[len(folder.rows):], asked, chunk, folder, progress)
+    runner = ChunkRunner(setup)
+    for part in chunks(members, len(folder.rows), chunk):
+        t0 = time.perf_counter()
+        final, costs = runner(part[0].initial, chunk_params(part))
+        with interrupts.held():  # the chunk's rows and state are saved whole
+            folder.add(format_rows(part, final, costs, setup.dx_mm), time.perf_counter() - t0)
+        progress.update(len(part))
+    return chunk, None
+
+
+def best_row(table: Any) -> dict[str, Any] | None:
+    """The row of the lowest cost of a :class:`~wbwarp.studies.sweep_plots.SweepTable` (None without targets)."""
+    if not table.has_cost:
+        return None
+    k = int(np.nanargmin(table.columns["cost"]))
+    return {"member": k, "initial": table.initial[k], **{n: float(c[k]) for n, c in table.columns.items()}}
+
+
+def sweep_record(setup: SweepSetup, folder: WorkFolder, chunk: int, *, cluster: dict[str, Any] | None,
+                 sources: dict[str, str], best: dict[str, Any] | None, plots: list[str],
+                 options: dict[str, Any] | None = None, invocation: dict[str, Any] | None = None) -> SweepRecord:
+    """``sweep.json`` of a finished sweep; ``options`` and ``invocation`` are the caller's."""
+    from ..device import device_description
+    from ..records import SweepRecord, versions
+
+    members = len(setup.grid.members())
+    return SweepRecord(
+        options=options or {}, definition=folder.definition, grid=setup.grid.as_dict(), members=members, chunk=chunk,
+        cluster=cluster,  # this session's, on a cluster
+        start_lap_source=setup.start_lap_source, initial_surfaces=sources, best=best, plots=plots,
+        device=device_description(setup.device), versions=versions(cluster=cluster is not None),
+        wall_s=folder.wall_s,  # computing the chunks, all sessions together
+        sessions=folder.sessions, members_per_s=members / folder.wall_s if folder.wall_s > 0 else None,
+        invocation=invocation)
