@@ -8,8 +8,6 @@ from pathlib import Path
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from ..defaults import OBJECTIVES, THESIS, resolve_cut_row
 from ..errors import InputError
 from ..output import plain
@@ -108,8 +106,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..fit.evaluator import Evaluator
-    from ..metrics.spectra import dominant_wavelength
+    from ..studies.score import score
 
     if not args.target:
         raise InputError("--target FILE@LAP is required (and --initial FILE)")
@@ -117,24 +114,5 @@ def run(args: argparse.Namespace) -> int:
     values = {"L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q, "c": args.c}
     params = ModelParams.broadcast(1, **values)
     common.check_params(params, args, problem.initial, problem.steps)
-    evaluator = Evaluator(problem, device=args.device)
-    result = evaluator.evaluate(params)
-    cost = float(result.costs[0])
-    per_lap = []
-    for source, target in zip(problem.target_sources, problem.targets):
-        model = result.profiles[target.lap][0]
-        per_lap.append({
-            "file": source, "lap": target.lap,
-            "target_wavelength_mm": dominant_wavelength(target.profile, problem.grid.dx_mm)[0],
-            "model_wavelength_mm": dominant_wavelength(model - model.mean(), problem.grid.dx_mm)[0],
-        })
-    out = {
-        "cost": cost, "objective": args.objective, "params": params.as_dict(0),
-        "L0_mod_nx": float(np.mod(params.L0[0], problem.grid.nx)),
-        "steps": evaluator.steps, "start_lap": problem.start_lap,
-        "start_lap_source": problem.start_lap_source, "grid": vars(problem.grid),
-        "options": problem.options.as_dict(), "device": evaluator.device_used,
-        "targets": per_lap,
-    }
-    print(json.dumps(plain(out), allow_nan=False))  # strict JSON: a cost that is not finite is null
+    print(json.dumps(plain(score(problem, params, args.device)), allow_nan=False))  # strict JSON: a cost not finite is null
     return 0
