@@ -12,9 +12,6 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-
-import numpy as np
-
 from typing import TYPE_CHECKING
 
 from ..errors import InputError
@@ -22,14 +19,13 @@ from ..fit.space import ParameterSpace, parse_bounds
 from ..defaults import OBJECTIVES
 from ..params import PARAM_NAMES, parse_name_list
 from ..studies.protocols import LAWS, shared_names
-from ..tables import write_rows
 from . import common
 from ..fit.replicas import SEARCH_REPLICAS
 from .score import add_replica_options, parse_band, replicas_from_args
 from .protocol import add_grid_options, add_swarm_options, fixed_params, run_protocol, seed_list
 
 if TYPE_CHECKING:
-    from ..studies.joint import JointResult, JointSetup
+    from ..studies.joint import JointSetup
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -87,60 +83,11 @@ def _setup(args: argparse.Namespace) -> JointSetup:
     return JointSetup(study, laws, args.particles, args.iters, parse_pso_options(args.pso), seed_list(args.seeds))
 
 
-def tables(setup: JointSetup, result: JointResult) -> str:
-    from ..studies.joint import table_models, table_speeds
-
-    s = setup.study
-    return (f"### Per-speed free fits against laws across speeds (lap {s.start_lap} -> {s.target_lap}, "
-            f"objective {s.objective})\n\n{table_models(result, s.objective)}\n\n### Per speed\n\n"
-            f"{table_speeds(result)}\n")
-
-
-def _record(args: argparse.Namespace, setup: JointSetup, result: JointResult) -> dict:
-    from ..device import device_description, resolve_device
-
-    s = setup.study
-    return {
-        "command": "joint",
-        "interrupted": result.interrupted,
-        "options": {k: v for k, v in vars(args).items() if k != "func"},
-        "speeds": [{"speed": r.name, "speed_ms": r.speed_ms, "initial": r.initial, "target": r.target} for r in s.runs],
-        "start_lap": s.start_lap,
-        "target_lap": s.target_lap,
-        "objective": s.objective,
-        "shared": list(s.space.names[1:]),
-        "laws": setup.laws,
-        "models": [m.model for m in result.models],
-        "bounds": {n: [float(lo), float(hi)] for n, lo, hi in zip(s.space.names, s.space.lower, s.space.upper)},
-        "fixed": s.space.fixed,
-        "fit_budget": {"particles": setup.particles, "iters": setup.iters, "seeds": setup.seeds, "pso": setup.pso,
-                       "strategy": "laws: lockstep PSO per seed, best of seeds, then the pure-creep point b = 0",
-                       "free": ("the global default of wbwarp fit per seed (landscape, then swarms in its best basins), "
-                                "best of seeds" if s.space.dims <= 2 else "as the laws")},
-        "fits": {m.model: [{"source": f.source, "seed_costs": f.seed_costs, "pure_creep_cost": f.pure_creep_cost}
-                           for f in m.fits] for m in result.models},
-        "grid": {"nx": s.nx, "ny": s.ny, "dx_mm": s.dx_mm},
-        "model_options": s.options.as_dict(),
-        "rows": result.rows,
-        "comparison": result.comparison,
-        "likelihood": "per speed, independent Gaussian residuals at each independent spectral bin with that speed's "
-                      "own unknown variance (maximised out): -2 ln L = sum_s n_s ln(RSS_s / n_s); AIC = -2 ln L + 2k, "
-                      "BIC = -2 ln L + k ln N, N = sum_s n_s; k counts fitted model parameters only",
-        "onset": result.onset,
-        "device": device_description(resolve_device(s.device)),
-    }
-
-
 def run(args: argparse.Namespace) -> int:
-    from ..studies.joint import run_joint
+    from ..studies.joint import run_joint, write_joint
 
     setup = _setup(args)
-
-    def write(tmp: Path, result: JointResult, wall: float) -> tuple[str, dict]:
-        write_rows(tmp / "joint.csv", result.rows)
-        write_rows(tmp / "models.csv", result.comparison)
-        np.savez(tmp / "profiles.npz", measured=result.measured, predicted=result.predicted)
-        return tables(setup, result), _record(args, setup, result)
-
-    return run_protocol(args, "joint", setup.iterations, lambda on_iteration: run_joint(setup, on_iteration), write,
+    options = {k: v for k, v in vars(args).items() if k != "func"}
+    return run_protocol(args, "joint", setup.iterations, lambda on_iteration: run_joint(setup, on_iteration),
+                        lambda tmp, result, wall: write_joint(tmp, setup, result, options),
                         lambda r: f"{len(setup.study.runs)} speeds, free fits and {len(setup.laws)} laws")

@@ -12,33 +12,23 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-
-import numpy as np
-
 from typing import TYPE_CHECKING
 
 from ..errors import InputError
 from ..fit.space import parse_bounds, parse_names
 from ..defaults import OBJECTIVES
-from ..params import PARAM_NAMES, parse_name_list
+from ..params import parse_name_list
 from ..studies.protocols import HELDOUT_LAP, TRAIN_LAPS, default_variants
-from ..tables import write_rows
 from . import common
 from ..fit.replicas import SEARCH_REPLICAS
 from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, seed_list
 from .score import add_replica_options, parse_band, replicas_from_args
 
 if TYPE_CHECKING:
-    from ..studies.validate import ValidateResult, ValidateSetup
+    from ..studies.validate import ValidateSetup
 
-ALL_OBJECTIVES = tuple(OBJECTIVES)
-PARAM_COLUMNS = tuple(PARAM_NAMES)
-COLUMNS = ("speed", "speed_ms", "model", "objective", *PARAM_COLUMNS, "train_cost", "heldout_cost",
-           *(f"train_{o}" for o in ALL_OBJECTIVES), *(f"heldout_{o}" for o in ALL_OBJECTIVES), "amplitude_data_mm",
-           "amplitude_model_mm", "wavelength_data_mm", "wavelength_model_mm", "fit_source", "seed_spread",
-           "neighbour_objective", "neighbour_train_median", "neighbour_heldout_median", "neighbour_heldout_q10",
-           "neighbour_heldout_q90", "heldout_expected_cost", "heldout_expected_se")
-"""Columns of ``validate.csv`` (the held-out expected cost is empty with ``--replicas 1``)."""
+ALL = tuple(OBJECTIVES)
+"""Every objective, the default of ``--objectives``."""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -60,8 +50,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     f = p.add_argument_group("fits")
     f.add_argument("--fit", action="append", default=None, metavar="NAMES",
                    help=f"a model variant: the parameters fitted, repeatable (default {' and '.join(default_variants())})")
-    f.add_argument("--objectives", default=",".join(ALL_OBJECTIVES), metavar="LIST",
-                   help=f"training objectives compared (default {','.join(ALL_OBJECTIVES)})")
+    f.add_argument("--objectives", default=",".join(ALL), metavar="LIST",
+                   help=f"training objectives compared (default {','.join(ALL)})")
     f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
     f.add_argument("--bounds", default=None, help="NAME=lo:hi,... (default: those of wbwarp fit)")
     add_swarm_options(f, "per speed")
@@ -98,58 +88,12 @@ def _setup(args: argparse.Namespace) -> ValidateSetup:
     return setup
 
 
-def tables(setup: ValidateSetup, result: ValidateResult) -> str:
-    """``tables.md``: table (a) for each objective, then table (b)."""
-    from ..studies.validate import objective_summary, table_objectives, table_per_speed
-
-    parts = []
-    for objective in setup.objectives:
-        parts.append(f"### Training laps {','.join(map(str, setup.train_laps))}, held-out lap {setup.heldout_lap}: "
-                     f"objective {objective}\n\n{table_per_speed(result.rows, objective)}\n")
-    parts.append(f"### Objectives compared by held-out cost (lap {setup.heldout_lap}, summed over "
-                 f"{len(setup.runs)} speeds)\n\n{table_objectives(objective_summary(result.rows))}\n")
-    return "\n".join(parts)
-
-
-def _record(args: argparse.Namespace, setup: ValidateSetup, result: ValidateResult) -> dict:
-    from ..device import device_description, resolve_device
-    from ..studies.validate import objective_summary
-
-    return {
-        "command": "validate",
-        "interrupted": result.interrupted,
-        "options": {k: v for k, v in vars(args).items() if k != "func"},
-        "speeds": [{"speed": r.name, "speed_ms": r.speed_ms, "initial": r.initial, "heldout": r.heldout,
-                    "train": {str(k): v for k, v in r.train.items()}} for r in setup.runs],
-        "start_lap": setup.start_lap,
-        "train_laps": list(setup.train_laps),
-        "heldout_lap": setup.heldout_lap,
-        "variants": [",".join(v) for v in setup.variants],
-        "objectives": setup.objectives,
-        "fixed": setup.fixed,
-        "bounds": {",".join(v): {n: [float(lo), float(hi)] for n, lo, hi in
-                                 zip(setup.space(v).names, setup.space(v).lower, setup.space(v).upper)}
-                   for v in setup.variants},
-        "fit_budget": {"particles": setup.particles, "iters": setup.iters, "seeds": setup.seeds, "pso": setup.pso,
-                       "strategy": "lockstep PSO per seed, best of seeds, then the pure-creep point b = 0"},
-        "grid": {"nx": setup.nx, "ny": setup.ny, "dx_mm": setup.dx_mm},
-        "model_options": setup.options.as_dict(),
-        "rows": result.rows,
-        "objective_summary": objective_summary(result.rows),
-        "device": device_description(resolve_device(setup.device)),
-    }
-
-
 def run(args: argparse.Namespace) -> int:
-    from ..studies.validate import run_validate
+    from ..studies.validate import run_validate, write_validate
 
     setup = _setup(args)
-
-    def write(tmp: Path, result: ValidateResult, wall: float) -> tuple[str, dict]:
-        write_rows(tmp / "validate.csv", result.rows, COLUMNS)
-        np.savez(tmp / "heldout.npz", measured=result.measured, predicted=result.predicted)
-        return tables(setup, result), _record(args, setup, result)
-
+    options = {k: v for k, v in vars(args).items() if k != "func"}
     return run_protocol(args, "validate", setup.iterations, lambda on_iteration: run_validate(setup, on_iteration),
-                        write, lambda r: f"{len(setup.runs)} speeds, {len(setup.variants)} variants x "
-                                         f"{len(setup.objectives)} objectives")
+                        lambda tmp, result, wall: write_validate(tmp, setup, result, options),
+                        lambda r: f"{len(setup.runs)} speeds, {len(setup.variants)} variants x "
+                                  f"{len(setup.objectives)} objectives")

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -277,3 +278,58 @@ def table_speeds(result: JointResult) -> str:
                            f"{_fmt(r[f'{m}_amplitude_mm'])}" for m in models)
         lines.append(f"| {r['speed']} | {_fmt(r['amplitude_data_mm'])} | {cells} |")
     return "\n".join(lines)
+
+
+def joint_tables(setup: JointSetup, result: JointResult) -> str:
+    """``tables.md``: the models compared, then the per-speed table."""
+    s = setup.study
+    return (f"### Per-speed free fits against laws across speeds (lap {s.start_lap} -> {s.target_lap}, "
+            f"objective {s.objective})\n\n{table_models(result, s.objective)}\n\n### Per speed\n\n"
+            f"{table_speeds(result)}\n")
+
+
+def joint_record(setup: JointSetup, result: JointResult, options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """``joint.json`` (without what every record adds: versions, evaluations, wall time, invocation)."""
+    from ..device import device_description, resolve_device
+
+    s = setup.study
+    return {
+        "command": "joint",
+        "interrupted": result.interrupted,
+        "options": options or {},
+        "speeds": [{"speed": r.name, "speed_ms": r.speed_ms, "initial": r.initial, "target": r.target} for r in s.runs],
+        "start_lap": s.start_lap,
+        "target_lap": s.target_lap,
+        "objective": s.objective,
+        "shared": list(s.space.names[1:]),
+        "laws": setup.laws,
+        "models": [m.model for m in result.models],
+        "bounds": {n: [float(lo), float(hi)] for n, lo, hi in zip(s.space.names, s.space.lower, s.space.upper)},
+        "fixed": s.space.fixed,
+        "fit_budget": {"particles": setup.particles, "iters": setup.iters, "seeds": setup.seeds, "pso": setup.pso,
+                       "strategy": "laws: lockstep PSO per seed, best of seeds, then the pure-creep point b = 0",
+                       "free": ("the global default of wbwarp fit per seed (landscape, then swarms in its best basins), "
+                                "best of seeds" if s.space.dims <= 2 else "as the laws")},
+        "fits": {m.model: [{"source": f.source, "seed_costs": f.seed_costs, "pure_creep_cost": f.pure_creep_cost}
+                           for f in m.fits] for m in result.models},
+        "grid": {"nx": s.nx, "ny": s.ny, "dx_mm": s.dx_mm},
+        "model_options": s.options.as_dict(),
+        "rows": result.rows,
+        "comparison": result.comparison,
+        "likelihood": "per speed, independent Gaussian residuals at each independent spectral bin with that speed's "
+                      "own unknown variance (maximised out): -2 ln L = sum_s n_s ln(RSS_s / n_s); AIC = -2 ln L + 2k, "
+                      "BIC = -2 ln L + k ln N, N = sum_s n_s; k counts fitted model parameters only",
+        "onset": result.onset,
+        "device": device_description(resolve_device(s.device)),
+    }
+
+
+def write_joint(folder: Path, setup: JointSetup, result: JointResult,
+                options: dict[str, Any] | None = None) -> tuple[str, dict[str, Any]]:
+    """``joint.csv``, ``models.csv`` and ``profiles.npz`` into ``folder``; the tables' text and the record."""
+    from ..tables import write_rows
+
+    write_rows(folder / "joint.csv", result.rows)
+    write_rows(folder / "models.csv", result.comparison)
+    np.savez(folder / "profiles.npz", measured=result.measured, predicted=result.predicted)
+    return joint_tables(setup, result), joint_record(setup, result, options)

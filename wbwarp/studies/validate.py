@@ -52,7 +52,7 @@ from ..grid import Grid
 from ..metrics.amplitude import crest_to_trough
 from ..metrics.objectives import OBJECTIVES, uses_band
 from ..metrics.spectra import dominant_wavelength
-from ..params import ModelOptions, ModelParams
+from ..params import PARAM_NAMES, ModelOptions, ModelParams
 from .amplitude_growth import speed_of, speed_value
 from .candidates import candidate_profiles, objective_costs
 from .protocols import HELDOUT_LAP, TRAIN_LAPS
@@ -60,6 +60,13 @@ from .restarts import RobustFit, fit_swarms, global_fits
 
 ALL_OBJECTIVES = tuple(OBJECTIVES)
 """Every objective a candidate is scored under (direct, weighted, band, logpsd)."""
+
+COLUMNS = ("speed", "speed_ms", "model", "objective", *PARAM_NAMES, "train_cost", "heldout_cost",
+           *(f"train_{o}" for o in ALL_OBJECTIVES), *(f"heldout_{o}" for o in ALL_OBJECTIVES), "amplitude_data_mm",
+           "amplitude_model_mm", "wavelength_data_mm", "wavelength_model_mm", "fit_source", "seed_spread",
+           "neighbour_objective", "neighbour_train_median", "neighbour_heldout_median", "neighbour_heldout_q10",
+           "neighbour_heldout_q90", "heldout_expected_cost", "heldout_expected_se")
+"""Columns of ``validate.csv`` (the held-out expected cost is empty with ``--replicas 1``)."""
 
 NEIGHBOURS = 16
 """Neighbours run per candidate (item 3 of the module docstring)."""
@@ -417,3 +424,53 @@ def table_objectives(summary: list[dict[str, Any]]) -> str:
         lines.append(f"| {r['objective']} | {r['model']} | {r['speeds']} | {cells} | {_fmt(r['amplitude_abs_error_mm'])} | "
                      f"{_fmt(r['wavelength_abs_error_mm'])} |")
     return "\n".join(lines)
+
+
+def validate_tables(setup: ValidateSetup, result: ValidateResult) -> str:
+    """``tables.md``: table (a) for each objective, then table (b)."""
+    parts = []
+    for objective in setup.objectives:
+        parts.append(f"### Training laps {','.join(map(str, setup.train_laps))}, held-out lap {setup.heldout_lap}: "
+                     f"objective {objective}\n\n{table_per_speed(result.rows, objective)}\n")
+    parts.append(f"### Objectives compared by held-out cost (lap {setup.heldout_lap}, summed over "
+                 f"{len(setup.runs)} speeds)\n\n{table_objectives(objective_summary(result.rows))}\n")
+    return "\n".join(parts)
+
+
+def validate_record(setup: ValidateSetup, result: ValidateResult, options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """``validate.json`` (without what every record adds: versions, evaluations, wall time, invocation)."""
+    from ..device import device_description, resolve_device
+
+    return {
+        "command": "validate",
+        "interrupted": result.interrupted,
+        "options": options or {},
+        "speeds": [{"speed": r.name, "speed_ms": r.speed_ms, "initial": r.initial, "heldout": r.heldout,
+                    "train": {str(k): v for k, v in r.train.items()}} for r in setup.runs],
+        "start_lap": setup.start_lap,
+        "train_laps": list(setup.train_laps),
+        "heldout_lap": setup.heldout_lap,
+        "variants": [",".join(v) for v in setup.variants],
+        "objectives": setup.objectives,
+        "fixed": setup.fixed,
+        "bounds": {",".join(v): {n: [float(lo), float(hi)] for n, lo, hi in
+                                 zip(setup.space(v).names, setup.space(v).lower, setup.space(v).upper)}
+                   for v in setup.variants},
+        "fit_budget": {"particles": setup.particles, "iters": setup.iters, "seeds": setup.seeds, "pso": setup.pso,
+                       "strategy": "lockstep PSO per seed, best of seeds, then the pure-creep point b = 0"},
+        "grid": {"nx": setup.nx, "ny": setup.ny, "dx_mm": setup.dx_mm},
+        "model_options": setup.options.as_dict(),
+        "rows": result.rows,
+        "objective_summary": objective_summary(result.rows),
+        "device": device_description(resolve_device(setup.device)),
+    }
+
+
+def write_validate(folder: Path, setup: ValidateSetup, result: ValidateResult,
+                   options: dict[str, Any] | None = None) -> tuple[str, dict[str, Any]]:
+    """``validate.csv`` and ``heldout.npz`` into ``folder``; the tables' text and the record."""
+    from ..tables import write_rows
+
+    write_rows(folder / "validate.csv", result.rows, COLUMNS)
+    np.savez(folder / "heldout.npz", measured=result.measured, predicted=result.predicted)
+    return validate_tables(setup, result), validate_record(setup, result, options)
