@@ -3,18 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
-import itertools
 import math
 import os
-import sys
 from pathlib import Path
 
-from ..device import device_description, resolve_device
+from ..device import resolve_device
 from ..errors import InputError
 from ..output import OutputFile
-from ..records import versions
-from ..params import LANDINGS, SCHEMES, ModelOptions
+from ..params import LANDINGS, SCHEMES
 from . import common
 
 
@@ -59,15 +55,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _fmt_rate(r: float) -> str:
-    return f"{r / 1e9:8.2f} G" if r >= 1e8 else f"{r / 1e6:8.2f} M"
-
-
 def run(args: argparse.Namespace) -> int:
     import warp as wp
 
-    from ..bench import fit_workload, fits, landscape, summary, throughput, torch_peer
-    from ..simulation import state_bytes
+    from ..bench import throughput
+    from ..bench.suite import BenchSetup, run_suite
 
     device = resolve_device(args.device)
     is_cuda = wp.get_device(device).is_cuda
@@ -81,100 +73,11 @@ def run(args: argparse.Namespace) -> int:
     ladder = {"full": throughput.LADDER, "cpu": throughput.CPU_LADDER, "issue12": throughput.ISSUE12_LADDER}[
         args.ladder or defaults["ladder"]]
     data = args.data or Path(os.environ.get("WBWARP_DATA", Path.cwd().parent / "shared" / "data"))
-    copy_Bps = throughput.copy_bandwidth(device, nbytes=int(defaults["copy_bytes"]))
-    info = device_description(device)
-    if is_cuda:
-        info["cuda_driver_version"] = wp.get_cuda_driver_version()
-    report = {"date": _dt.datetime.now().isoformat(timespec="seconds"), "device": info, "versions": versions(),
-              "copy_bandwidth_Bps": copy_Bps, "bytes_per_site_minimum": {"float32": 16, "float64": 24},
-              "steps": [], "reference": [], "fits": [], "thesis_loop": None}
-    print(f"device {info['name']} ({device}); copy bandwidth {copy_Bps / 1e12:.3f} TB/s (read + write)")
-    print(f"{'shape':>20} {'dtype':>7} {'scheme':>11} {'landing':>7} {'kernel':>6} {'site-upd/s':>11} {'GB/s':>8} "
-          f"{'of bound':>8} {'state GiB':>9}")
-    free = wp.get_device(device).free_memory if is_cuda else None
-    configs = [c for c in itertools.product(ladder, args.dtypes.split(","), args.schemes.split(","), args.landings.split(","))
-               if throughput.wanted(c[0], c[1], c[3])]
-    print(f"{len(configs)} step configurations of {seconds:g} s each, then {len(fit_specs)} fit(s)", flush=True)
-    for shape, dtype, scheme, landing in configs:
-        opts = ModelOptions(scheme, landing, "clamp", dtype)
-        need = state_bytes(shape, dtype, landing)
-        if free is not None and need > 0.9 * free or (not is_cuda and need > 4 * 2**30):
-            print(f"{str(shape):>20} {dtype:>7} {scheme:>11} {landing:>7}  skipped: needs {need / 2**30:.1f} GiB")
-            continue
-        r = throughput.time_steps(shape, opts, device, seconds, copy_Bps)
-        report["steps"].append(throughput.as_row(r))
-        print(f"{str(shape):>20} {dtype:>7} {scheme:>11} {landing:>7} {r.kernel:>6} {_fmt_rate(r.site_updates_per_s):>11} "
-              f"{r.achieved_GBps:8.1f} {100 * (r.bound_fraction or 0):7.1f}% {need / 2**30:9.2f}", flush=True)
-    if args.breakdown:
-        shape = (1, 8192, 8192) if is_cuda else (1, 512, 512)
-        report["breakdown"] = {"shape": shape, "seconds_per_launch": throughput.breakdown(shape, "float32", device)}
-        print("breakdown (float32, " + str(shape) + "): " + ", ".join(
-            f"{k} {v * 1e3:.3f} ms ({shape[1] * shape[2] / v / 1e9:.1f} G/s)" for k, v in report["breakdown"]["seconds_per_launch"].items()))
-    if args.reference:
-        for shape in throughput.CPU_LADDER[:3]:
-            rate = throughput.time_reference(shape)
-            report["reference"].append({"shape": shape, "site_updates_per_s": rate})
-            print(f"numpy reference {shape}: {_fmt_rate(rate)} site-updates/s")
-    runs = [(p, i, "auto") for p, i in fit_specs]
-    if is_cuda and fit_specs:
-        runs.append((max(p for p, _ in fit_specs), 10, "host"))  # the host pyFFTW path, same run, for the split
-    for p, i, spectra in runs:
-        if sys.stdout.isatty():
-            print(f"fit {p} x {i}: running ...", end="\r", flush=True)
-        f = fits.time_fit(p, i, data, device, spectra)
-        report["fits"].append(f)
-        share = ", ".join(f"{k} {100 * v:.0f}%" for k, v in f["share"].items())
-        print(f"fit {p} x {i} (spectra on {f['spectra']}): {f['wall_s']:.2f} s, {f['evaluations_per_s']:.0f} "
-              f"evaluations/s, best cost {f['best_cost']:.3f} ({share})", flush=True)
-    report["variants"] = []
-    thin, wide = ((1000, 1, 4450), (4, 4096, 4096)) if is_cuda else ((10, 1, 4450), (1, 512, 512))
-    for shape, dtype, stencil, landing_pass in ((thin, "float64", "auto", False), (thin, "float64", "9-point", False),
-                                                (thin, "float64", "auto", True), (wide, "float32", "auto", False),
-                                                (wide, "float32", "auto", True)):
-        r = throughput.as_row(throughput.time_steps(shape, ModelOptions(dtype=dtype), device, seconds, copy_Bps,
-                                                    stencil, landing_pass))
-        report["variants"].append(r)
-        print(f"kernel variant {shape} {dtype} {r['kernel']} kernel, stencil {stencil}, landing "
-              f"{'own pass' if landing_pass else 'fused'}: "
-              f"{_fmt_rate(r['site_updates_per_s'])} site-updates/s, {100 * (r['bound_fraction'] or 0):.1f}% of bound",
-              flush=True)
-    report["fit_workload"] = {"runs": [], "shared_memory_bound": {}}
-    for shape, dtype, kernel, block in fit_workload.configurations(is_cuda):
-        r = fit_workload.time_runs(shape, dtype, device, kernel, seconds, block_dim=block)
-        report["fit_workload"]["runs"].append(r)
-        print(f"fit workload {tuple(shape)} {dtype} nearest, runs of {r['laps_per_run']} laps, {r['kernel']} kernel"
-              + (f" (block {r['block_dim']})" if r["block_dim"] else "") + f": {_fmt_rate(r['site_updates_per_s'])} "
-              "site-updates/s" + ("" if r["same_bits_as_global"] is not False else
-                                  "  NOT the global kernel's bits: left out of the table"), flush=True)
-    for dtype in ("float32", "float64"):
-        bound = fit_workload.shared_memory_bound(dtype, "nearest", device)
-        report["fit_workload"]["shared_memory_bound"][dtype] = bound
-        if bound:
-            print(f"track kernel shared-memory bound, {dtype} nearest: {_fmt_rate(bound['site_updates_per_s'])} "
-                  f"site-updates/s ({bound['derivation']})")
-    if members:
-        report["landscape"] = landscape.time_landscape(members, data, device, args.landscape_chunk)
-        ls = report["landscape"]
-        print(f"landscape {ls['members']} members x {ls['laps']} laps (chunks of {ls['chunk']}, spectra on "
-              f"{ls['spectra']}): {ls['wall_s']:.2f} s, {_fmt_rate(ls['site_updates_per_s'])} site-updates/s, "
-              f"best cost {ls['best_cost']:.3f}", flush=True)
-    if args.peer == "auto":
-        report["peer"] = [torch_peer.time_torch_step(shape, "float32" if shape[1] > 1 else "float64", device, seconds)
-                          for shape in ((1000, 1, 4450), (4, 4096, 4096))]
-        report["peer"].append(torch_peer.time_torch_step((1000, 1, 4450), "float32", device, seconds))
-        for r in report["peer"]:
-            print("pytorch peer: " + (r["skipped"] if "skipped" in r else
-                  f"{tuple(r['shape'])} {r['dtype']}: {_fmt_rate(r['site_updates_per_s'])} site-updates/s "
-                  f"(torch {r['torch']}, max error vs reference {r['max_error_vs_reference_mm']:.1e} mm)"))
-    if args.thesis_loop:
-        report["thesis_loop"] = fits.time_thesis_loop(data, args.thesis_loop)
-        print(f"thesis-style loop: {report['thesis_loop']['seconds_per_evaluation']:.2f} s per evaluation, "
-              f"{report['thesis_loop']['scaled_to_1000_s']:.0f} s scaled to 1000")
-    report["issue12"] = summary.issue12_table(report)
-    print(summary.format_table(report["issue12"]))
-    report["issue21"] = summary.issue21_table(report)
-    print(summary.format_table(report["issue21"], summary.GOALS21))
-    output.write_record(report)
+    setup = BenchSetup(device, tuple(ladder), tuple(args.dtypes.split(",")), tuple(args.schemes.split(",")),
+                       tuple(args.landings.split(",")), seconds, tuple(fit_specs), data, members, args.landscape_chunk,
+                       args.thesis_loop, args.reference, args.breakdown, args.peer == "auto",
+                       int(defaults["copy_bytes"]))
+    output.write_record(run_suite(setup))
     print(f"wrote {out}")
     return 0
 
