@@ -9,9 +9,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
-import os
 import sys
-from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -22,7 +20,6 @@ from .. import interrupts
 from ..defaults import BOUNDS_HELP, PSO, SYNTHETIC, resolve_cut_row
 from ..errors import InputError
 from ..memory import check_host_memory
-from ..params import ModelParams
 from ..progress import bar
 from ..records import FitRecord, invocation, versions
 from . import common
@@ -35,9 +32,8 @@ from .score import (
 )
 
 if TYPE_CHECKING:
-    from ..fit.evaluator import Evaluator
     from ..fit.problem import Problem
-    from ..fit.strategy import GlobalFit, GlobalSettings
+    from ..fit.strategy import GlobalSettings
     from ..studies.fitting import FitOutcome, FitSetup
 
 
@@ -144,74 +140,6 @@ def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, flo
         replicas_from_args(args)), known
 
 
-def _write_plots(tmp: Path, problem: Problem, evaluator: Evaluator, best: dict[str, float],
-                 args: argparse.Namespace, history: list[float]) -> None:
-    """The figures, each drawn under a hidden name and renamed, so none is left half written."""
-    from ..fit.plots import cost_figure, profile_figure, spectrum_figure
-    from ..metrics.objectives import compared_band
-
-    def save(name: str, draw: Callable[..., None], *values: object) -> None:
-        part = tmp / f".{name}"
-        try:
-            draw(part, *values)
-        except BaseException:
-            part.unlink(missing_ok=True)
-            raise
-        os.replace(part, tmp / name)
-
-    profiles = evaluator.profiles(ModelParams.broadcast(1, **best))
-    x_mm = np.arange(problem.grid.nx) * problem.grid.dx_mm
-    for target in problem.targets:
-        fitted = profiles[target.lap][0]
-        save(f"profile_lap{target.lap:02d}.png", profile_figure, x_mm, target.profile, fitted, target.lap)
-        band = compared_band(args.objective, target.profile, problem.grid.dx_mm, parse_band(args.band))
-        save(f"spectrum_lap{target.lap:02d}.png", spectrum_figure, target.profile, fitted, problem.grid.dx_mm,
-             target.lap, band)
-    save("cost_history.png", cost_figure, history)
-
-
-def _record_best_run(recorder, problem: Problem, best: dict[str, float], evaluator: Evaluator) -> None:
-    """The best parameters' evolution on timeline ``lap``, measured targets beside it."""
-    from ..simulation import Simulation, run_with_snapshots
-
-    sim = Simulation(problem.initial, ModelParams.broadcast(1, **best), problem.options,
-                     device=evaluator.device_used)
-    targets = {t.lap - problem.start_lap: t.profile for t in problem.targets}
-    steps = evaluator.steps
-    every = max(1, steps // 20)
-    marks = set(range(0, steps + 1, every)) | set(targets)
-
-    def frame(step: int, s: Simulation) -> None:
-        if step in marks:
-            recorder.log_surface_frame(step, s.heights(), evaluator.cut_row, measured=targets.get(step))
-
-    run_with_snapshots(sim, steps, 1, frame)
-
-
-def _record_global(recorder, found: GlobalFit) -> None:
-    """The global fit in the recording: its landscape (2-D fits) as an image, each refinement
-    swarm's best cost per iteration and its last particles on the landscape, and the best
-    cost of all (iteration 0: the landscape's best grid point)."""
-    land = found.landscape
-    if len(land.grid.names) == 2:
-        recorder.log_landscape(land.costs, land.grid.axes, land.grid.names)
-    histories = [fit.cost_history for fit in found.refinements]
-    finite = land.costs[np.isfinite(land.costs)]
-    best = float(finite.min()) if finite.size else float("inf")
-    if np.isfinite(best):
-        recorder.log_best_cost(0, best)
-    for i in range(max((len(h) for h in histories), default=0)):
-        for k, history in enumerate(histories):
-            if i < len(history) and np.isfinite(history[i]):
-                recorder.log_swarm_cost(k, i + 1, history[i])
-                best = min(best, history[i])
-        if np.isfinite(best):
-            recorder.log_best_cost(i + 1, best)
-    for k, fit in enumerate(found.refinements):
-        if fit.cost_history and fit.last_positions is not None:
-            recorder.log_swarm(k, len(fit.cost_history), fit.last_positions, fit.last_costs, list(fit.space.names))
-
-
 def _progress(setup: FitSetup, recorder, args: argparse.Namespace):
     """``(on_progress, on_iteration)`` for the driver: one bar over every stage's runs, and the recording's swarm."""
     budget = setup.budget()
@@ -302,6 +230,7 @@ def run(args: argparse.Namespace) -> int:
     from ..extras import require
 
     require("viz", "wbwarp fit (its figures)", ("matplotlib",))
+    from ..studies.fit_outputs import record_best_run, record_global, write_figures
     from ..studies.fitting import run_fit
 
     setup, synthetic = _setup(args)
@@ -315,13 +244,13 @@ def run(args: argparse.Namespace) -> int:
 
             outcome = run_fit(setup, *_progress(setup, recorder, args), on_search=keep)
             if recorder is not None and outcome.found is not None and not interrupts.requested():
-                _record_global(recorder, outcome.found)
+                record_global(recorder, outcome.found)
             dest.record(FitRecord.FILE, _record(outcome, args, synthetic).to_dict())
             try:
                 if outcome.fitted and not interrupts.requested():
-                    _write_plots(tmp, setup.problem, outcome.evaluator, outcome.best, args, outcome.search.cost_history)
+                    write_figures(tmp, outcome, parse_band(args.band))
                     if recorder is not None:
-                        _record_best_run(recorder, setup.problem, outcome.best, outcome.evaluator)
+                        record_best_run(recorder, outcome)
             except KeyboardInterrupt:
                 outcome.interrupted = True
             outcome.interrupted = outcome.interrupted or interrupts.requested()
