@@ -20,9 +20,8 @@ from ..defaults import OBJECTIVES
 from ..params import PARAM_NAMES, parse_name_list
 from ..studies.protocols import LAWS, shared_names
 from . import common
-from ..fit.replicas import SEARCH_REPLICAS
-from .score import add_replica_options, parse_band, replicas_from_args
-from .protocol import add_grid_options, add_swarm_options, fixed_params, run_protocol, seed_list
+from .score import parse_band, replicas_from_args
+from .protocol import add_fit_tail, add_grid_options, fixed_params, run_protocol, seed_list
 
 if TYPE_CHECKING:
     from ..studies.joint import JointSetup
@@ -47,11 +46,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--laws", default=",".join(LAWS), metavar="LIST",
                    help="laws of L0: linear (a0 + a1 v), kinetic (a0 + a1 v^2) (default both)")
     f.add_argument("--objective", choices=sorted(OBJECTIVES), default="direct", help="cost function (default direct)")
-    f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
-    f.add_argument("--bounds", default=None, help="NAME=lo:hi,... for L0 and the shared names (default: wbwarp fit's)")
-    add_swarm_options(f, "per swarm")
-    add_replica_options(p, SEARCH_REPLICAS)
-    common.add_output_options(p, "joint")
+    add_fit_tail(p, f, "joint", "NAME=lo:hi,... for L0 and the shared names (default: wbwarp fit's)", "per swarm")
     p.set_defaults(func=run)
 
 

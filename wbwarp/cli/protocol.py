@@ -38,6 +38,19 @@ def add_swarm_options(f: argparse._ArgumentGroup, particles: str) -> None:
     f.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9)")
 
 
+def add_fit_tail(p: argparse.ArgumentParser, f: argparse._ArgumentGroup, command: str, bounds_help: str,
+                 particles: str) -> None:
+    """The options that end validate's and joint's fits: --band, --bounds, the swarms, the replicas, the output."""
+    from ..fit.replicas import SEARCH_REPLICAS
+    from .score import add_replica_options
+
+    f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
+    f.add_argument("--bounds", default=None, help=bounds_help)
+    add_swarm_options(f, particles)
+    add_replica_options(p, SEARCH_REPLICAS)
+    common.add_output_options(p, command)
+
+
 def int_list(text: str, option: str) -> list[int]:
     """``"10,20,40"`` -> [10, 20, 40]; refuses non-integers, an empty list and repeats."""
     try:

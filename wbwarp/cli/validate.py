@@ -20,9 +20,8 @@ from ..defaults import OBJECTIVES
 from ..params import parse_name_list
 from ..studies.protocols import HELDOUT_LAP, TRAIN_LAPS, default_variants
 from . import common
-from ..fit.replicas import SEARCH_REPLICAS
-from .protocol import add_grid_options, add_swarm_options, fixed_params, int_list, run_protocol, seed_list
-from .score import add_replica_options, parse_band, replicas_from_args
+from .protocol import add_fit_tail, add_grid_options, fixed_params, int_list, run_protocol, seed_list
+from .score import parse_band, replicas_from_args
 
 if TYPE_CHECKING:
     from ..studies.validate import ValidateSetup
@@ -52,11 +51,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help=f"a model variant: the parameters fitted, repeatable (default {' and '.join(default_variants())})")
     f.add_argument("--objectives", default=",".join(ALL), metavar="LIST",
                    help=f"training objectives compared (default {','.join(ALL)})")
-    f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
-    f.add_argument("--bounds", default=None, help="NAME=lo:hi,... (default: those of wbwarp fit)")
-    add_swarm_options(f, "per speed")
-    add_replica_options(p, SEARCH_REPLICAS)
-    common.add_output_options(p, "validate")
+    add_fit_tail(p, f, "validate", "NAME=lo:hi,... (default: those of wbwarp fit)", "per speed")
     p.set_defaults(func=run)
 
 
