@@ -8,21 +8,17 @@ done-line.
 from __future__ import annotations
 
 import argparse
-import csv
-import math
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from .. import interrupts
 from ..errors import InputError, excerpt
 from ..params import PARAM_NAMES
 from ..progress import bar
-from ..records import SCHEMA_VERSION, invocation
+from ..records import SCHEMA_VERSION, invocation, versions
 from . import common
 
 
@@ -40,6 +36,19 @@ def add_swarm_options(f: argparse._ArgumentGroup, particles: str) -> None:
     f.add_argument("--iters", type=int, default=60, help="PSO iterations per seed (default 60)")
     f.add_argument("--seeds", default="0,1,2", metavar="LIST", help="PSO seeds, best kept, spread reported (default 0,1,2)")
     f.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9)")
+
+
+def add_fit_tail(p: argparse.ArgumentParser, f: argparse._ArgumentGroup, command: str, bounds_help: str,
+                 particles: str) -> None:
+    """The options that end validate's and joint's fits: --band, --bounds, the swarms, the replicas, the output."""
+    from ..fit.replicas import SEARCH_REPLICAS
+    from .score import add_replica_options
+
+    f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
+    f.add_argument("--bounds", default=None, help=bounds_help)
+    add_swarm_options(f, particles)
+    add_replica_options(p, SEARCH_REPLICAS)
+    common.add_output_options(p, command)
 
 
 def int_list(text: str, option: str) -> list[int]:
@@ -70,29 +79,6 @@ def fixed_params(args: argparse.Namespace) -> dict[str, float]:
     return out
 
 
-def csv_cell(value: Any) -> str:
-    """One CSV cell as every wbwarp table writes it (``sweep.csv`` too): a missing value (None or
-    NaN) as empty, a bool as ``true``/``false``, an integer or text as is, a float as its repr."""
-    if value is None:
-        return ""
-    if isinstance(value, (bool, np.bool_)):
-        return "true" if value else "false"
-    if isinstance(value, (str, int, np.integer)):
-        return str(value)
-    number = float(value)
-    return "" if math.isnan(number) else repr(number)
-
-
-def write_rows(path: Path, rows: list[dict], columns: Sequence[str] | None = None) -> None:
-    """``rows`` as CSV: ``columns`` (default: every key, first seen first), cells by :func:`csv_cell`."""
-    columns = list(columns) if columns is not None else list(dict.fromkeys(k for r in rows for k in r))
-    with path.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(columns)
-        for r in rows:
-            w.writerow([csv_cell(r.get(c)) for c in columns])
-
-
 def run_protocol(args: argparse.Namespace, command: str, iterations: int, compute: Callable[[Callable], Any],
                  write: Callable[[Path, Any, float], tuple[str, dict]], summary: Callable[[Any], str]) -> int:
     """Run ``compute(on_iteration)`` into the claimed ``--out`` folder.
@@ -118,7 +104,7 @@ def run_protocol(args: argparse.Namespace, command: str, iterations: int, comput
             progress.close()
             text, record = write(tmp, result, wall)
             (tmp / "tables.md").write_text(text)
-            record |= {"versions": common.versions(), "evaluations": result.evaluations, "wall_s": wall,
+            record |= {"versions": versions(), "evaluations": result.evaluations, "wall_s": wall,
                        "schema_version": SCHEMA_VERSION, "invocation": invocation(args, command)}
             dest.record(f"{command}.json", record)
     print(text)

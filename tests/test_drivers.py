@@ -1,0 +1,78 @@
+"""The library drivers of the commands, driven from Python with values (no argparse)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wbwarp import surfaces
+from wbwarp.errors import FieldError
+from wbwarp.params import ModelOptions, ModelParams
+from wbwarp.studies.simulate import SimulateSetup, run_simulation
+
+PARAMS = ModelParams.broadcast(1, L0=20.0, b=4.0, D=1.2, Q=0.2)
+
+
+@pytest.mark.parametrize("field, value", [("steps", -1), ("save_every", 0), ("fields_every", 0), ("cut_row", 2)])
+def test_simulate_setup_names_the_field_it_refuses(field: str, value: int, tmp_path: Path) -> None:
+    h0 = surfaces.flat(64, 2, noise_mm=0.1, seed=0)
+    extra = {"fields": tmp_path / "f.zarr"} if field.startswith("fields") else {}
+    with pytest.raises(FieldError) as caught:
+        SimulateSetup(h0, PARAMS, **extra, **{field: value})
+    assert caught.value.field == field and caught.value.value == value
+
+
+def test_a_simulation_from_python_writes_its_outputs_and_equals_two_halves(tmp_path: Path) -> None:
+    h0 = surfaces.random(96, 2, amplitude_mm=1.0, seed=3)
+    for name in ("whole", "a", "b"):
+        (tmp_path / name).mkdir()
+    whole = run_simulation(SimulateSetup(h0, PARAMS, ModelOptions(), steps=24, save_every=8, device="cpu"),
+                           tmp_path / "whole")
+    assert sorted(p.name for p in (tmp_path / "whole").iterdir()) == ["final.npy", "initial.npy", "profiles.csv"]
+    assert sorted(whole.profiles) == [0, 8, 16, 24] and not whole.interrupted
+    np.testing.assert_array_equal(np.load(tmp_path / "whole" / "final.npy"), whole.final)
+    half = run_simulation(SimulateSetup(h0, PARAMS, steps=12, device="cpu"), tmp_path / "a")
+    rest = run_simulation(SimulateSetup(half.final, PARAMS, steps=12, start_lap=12, device="cpu"), tmp_path / "b")
+    np.testing.assert_array_equal(rest.final, whole.final)
+    record = rest.record()
+    assert record.steps_done == 12 and record.start_lap == 12 and record.saved_steps == sorted(rest.profiles)
+
+
+def _small_landscape():
+    from wbwarp.fit.landscape import LandscapeGrid
+    from wbwarp.fit.problem import Problem
+    from wbwarp.studies.landscape import LandscapeSetup
+
+    h0 = surfaces.random(96, 1, amplitude_mm=1.0, seed=1)
+    problem = Problem.synthetic(h0, {"L0": 20.0, "b": 4.0}, [10], device="cpu")
+    grid = LandscapeGrid(("L0", "b"), (np.linspace(5.0, 40.0, 5), np.linspace(1.0, 8.0, 3)), {"D": 1.2, "Q": 0.2, "c": 0.0})
+    return LandscapeSetup(problem, grid, chunk=4, basins=2, device="cpu")
+
+
+@pytest.mark.parametrize("field, value", [("chunk", 0), ("basins", 0), ("separation", -1), ("margin", 1.0),
+                                          ("fresh_replicas", 0)])
+def test_landscape_setup_names_the_field_it_refuses(field: str, value: float) -> None:
+    from dataclasses import replace
+
+    with pytest.raises(FieldError) as caught:
+        replace(_small_landscape(), **{field: value})
+    assert caught.value.field == field
+
+
+def test_a_landscape_on_a_dask_client_gives_the_bits_of_the_serial_one(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    from wbwarp.studies.landscape import run_landscape
+
+    setup = _small_landscape()
+    for name in ("here", "cluster"):
+        (tmp_path / name).mkdir()
+    here = run_landscape(setup, tmp_path / "here")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as lc, \
+            distributed.Client(lc) as client:
+        there = run_landscape(setup, tmp_path / "cluster", client=client)
+    assert np.isfinite(here.landscape.costs).all() and not there.interrupted
+    np.testing.assert_array_equal(there.landscape.costs, here.landscape.costs)
+    assert there.basins == here.basins and there.cluster is not None and here.cluster is None
+    assert (tmp_path / "cluster" / "landscape.npy").read_bytes() == (tmp_path / "here" / "landscape.npy").read_bytes()
