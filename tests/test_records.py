@@ -1,8 +1,11 @@
-"""Typed run records (JSON round trip, old records, unknown keys) and ``wbwarp rerun`` (same bits)."""
+"""Typed run records (JSON round trip, old records, unknown keys, validation on reading, the committed
+JSON Schemas) and ``wbwarp rerun`` (same bits)."""
 
 from __future__ import annotations
 
 import json
+import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +14,8 @@ import pytest
 from wbwarp.cli.main import main
 from wbwarp.errors import InputError
 from wbwarp.records import (
+    RECORD_FILES,
+    RECORD_KINDS,
     SCHEMA_VERSION,
     FitRecord,
     LandscapeRecord,
@@ -18,13 +23,18 @@ from wbwarp.records import (
     SpeedsRecord,
     SweepRecord,
     ValidateRecord,
+    json_schema,
     load_record,
 )
 
 SMALL = ["--nx", "64", "--ny", "4", "--steps", "12", "--L0", "9", "--b", "2", "--quiet"]
+ROOT = Path(__file__).resolve().parents[1]
+OLD_SIMULATE = Path(__file__).parent / "data" / "records_v1_simulate"
+"""run.json and final.npy of `wbwarp simulate --nx 64 --ny 2 --steps 3` (CPU), written before the records
+were msgspec Structs."""
 
 
-@pytest.mark.parametrize("cls", [SimulateRecord, FitRecord, SweepRecord, SpeedsRecord, LandscapeRecord, ValidateRecord])
+@pytest.mark.parametrize("cls", list(RECORD_FILES.values()), ids=lambda c: c.COMMAND)
 def test_round_trip_keeps_every_field_and_unknown_keys(cls: type) -> None:
     record = cls.from_dict({"wall_s": 1.5, "device": {"device": "cpu"}, "added_by_a_tool": [1, 2]})
     assert record.command == cls.COMMAND and record.schema_version == 0
@@ -129,7 +139,7 @@ def test_rerun_landscape_gives_the_same_costs(lab_dir: Path, tmp_path: Path) -> 
     assert main([*args, "--out", str(tmp_path / "ls")]) == 0
     record = load_record(tmp_path / "ls")
     assert isinstance(record, LandscapeRecord) and record.schema_version == SCHEMA_VERSION
-    assert record.invocation["command"] == "landscape" and record.extra["axes"]["L0"]["count"] == 3
+    assert record.invocation["command"] == "landscape" and record.axes["L0"]["count"] == 3
     assert main(["rerun", str(tmp_path / "ls"), "--out", str(tmp_path / "ls2"), "--quiet"]) == 0
     assert (tmp_path / "ls2" / "landscape.npy").read_bytes() == (tmp_path / "ls" / "landscape.npy").read_bytes()
     xr = pytest.importorskip("xarray")
@@ -147,3 +157,102 @@ def test_rerun_validate_gives_the_same_rows(lab_dir: Path, tmp_path: Path) -> No
     assert isinstance(record, ValidateRecord) and record.schema_version == SCHEMA_VERSION
     assert main(["rerun", str(tmp_path / "v"), "--out", str(tmp_path / "v2"), "--quiet"]) == 0
     assert (tmp_path / "v2" / "validate.csv").read_bytes() == (tmp_path / "v" / "validate.csv").read_bytes()
+
+
+def test_a_record_reads_back_to_the_same_content(tmp_path: Path) -> None:
+    """What today's writer puts in run.json, and the committed record of an older wbwarp, read back to the
+    same keys and values (the folder's marker and contents list kept as extra keys)."""
+    assert main(["simulate", *SMALL, "--out", str(tmp_path / "a")]) == 0
+    for folder in (tmp_path / "a", OLD_SIMULATE):
+        written = json.loads((folder / "run.json").read_text())
+        record = load_record(folder)
+        assert record.to_dict() == written
+        assert set(record.extra) == {"written_by", "contents"}
+
+
+def test_an_old_record_reruns_to_the_same_bits(tmp_path: Path) -> None:
+    folder = tmp_path / "old"
+    shutil.copytree(OLD_SIMULATE, folder)
+    assert main(["rerun", str(folder), "--out", str(tmp_path / "again"), "--quiet"]) == 0
+    assert (tmp_path / "again" / "final.npy").read_bytes() == (OLD_SIMULATE / "final.npy").read_bytes()
+    assert load_record(tmp_path / "again").invocation["options"]["nx"] == 64
+
+
+def test_the_committed_schemas_are_those_of_the_records() -> None:
+    """schemas/*.schema.json cannot drift: regenerate them with wbwarp.records.write_json_schemas("schemas")."""
+    committed = {p.name for p in (ROOT / "schemas").iterdir()}
+    assert committed == {f"{kind}.schema.json" for kind in RECORD_KINDS}
+    for kind in RECORD_KINDS:
+        assert json.loads((ROOT / "schemas" / f"{kind}.schema.json").read_text()) == json_schema(kind), kind
+
+
+def test_a_schema_states_the_kind_types_and_ranges() -> None:
+    schema = json_schema("simulate")
+    defs = schema["$defs"]
+    record = defs[schema["$ref"].rpartition("/")[2]]["properties"]
+    assert record["command"]["enum"] == ["simulate"] and "extra" not in record
+    assert defs["SimulateInvocation"]["properties"]["command"]["enum"] == ["simulate"]
+    assert defs["Grid"]["properties"]["nx"]["minimum"] == 1 and defs["Grid"]["properties"]["dx_mm"]["exclusiveMinimum"] == 0
+    assert defs["ModelOptions"]["properties"]["dtype"]["enum"] == ["float32", "float64"]
+    assert record["steps_done"] == {"type": "integer", "minimum": 0, "default": 0}
+    with pytest.raises(InputError, match="record kind 'view': choose from simulate, fit, sweep"):
+        json_schema("view")
+
+
+def _edit_run_json(tmp_path: Path, edit: Callable[[dict], object]) -> Path:
+    folder = tmp_path / "edited"
+    shutil.rmtree(folder, ignore_errors=True)
+    shutil.copytree(OLD_SIMULATE, folder)
+    record = json.loads((folder / "run.json").read_text())
+    edit(record)
+    (folder / "run.json").write_text(json.dumps(record))
+    return folder
+
+
+@pytest.mark.parametrize("edit, problem", [
+    (lambda r: r.__setitem__("invocation", "hello"), "invocation: Expected object | null, got str"),
+    (lambda r: r["invocation"].__setitem__("options", [1, 2]), "invocation.options: Expected object, got array"),
+    (lambda r: r["invocation"].__setitem__("command", "view"), "invocation.command: Invalid enum value 'view'"),
+    (lambda r: r["invocation"].pop("path_options"), "invocation: Object missing required field path_options"),
+    (lambda r: r.__setitem__("command", "fit"), "command: Invalid enum value 'fit'"),
+    (lambda r: r["grid"].__setitem__("nx", -64), "grid.nx: Expected int >= 1"),
+    (lambda r: r["grid"].__setitem__("nx", "abc"), "grid.nx: Expected int, got str"),
+    (lambda r: r["grid"].__setitem__("dx_mm", 0), "grid.dx_mm: Expected float > 0.0"),
+    (lambda r: r.__setitem__("steps_done", -3), "steps_done: Expected int >= 0"),
+    (lambda r: r.__setitem__("seed", 1.5), "seed: Expected int, got float"),
+    (lambda r: r["params"].__setitem__("L0", "x"), "params.L0: Expected float, got str"),
+    (lambda r: r["options"].__setitem__("scheme", "upwind"), "options.scheme: Invalid enum value 'upwind'"),
+    (lambda r: r["saved_steps"].__setitem__(1, True), "saved_steps[1]: Expected int, got bool"),
+    (lambda r: r.__setitem__("schema_version", "1"), "schema_version: Expected int, got str"),
+], ids=["invocation-hello", "options-list", "command-view", "no-path-options", "kind-fit", "nx-negative", "nx-abc",
+        "dx-zero", "steps-negative", "seed-float", "params-L0", "scheme", "saved-bool", "version-text"])
+def test_a_tampered_record_is_one_line_naming_the_field(tmp_path: Path, edit: Callable[[dict], object],
+                                                       problem: str) -> None:
+    folder = _edit_run_json(tmp_path, edit)
+    with pytest.raises(InputError) as caught:
+        load_record(folder)
+    assert str(caught.value) == f"{folder / 'run.json'}: {problem} (the record was edited?)"
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (lambda r: r["invocation"]["options"].__setitem__("nx", "abc"), "option nx is 'abc', which --nx cannot be"),
+    (lambda r: r["invocation"]["options"].__setitem__("func", "x"), "sets 'func', which wbwarp simulate fixes"),
+    (lambda r: r["invocation"].__setitem__("options", [1, 2]), "invocation.options: Expected object, got array"),
+    (lambda r: r.__setitem__("command", "x" * 5000 + "\x1b[2J"), 'command: "Invalid enum value \'xxx'),
+], ids=["nx-abc", "func", "options-list", "long-kind"])
+def test_rerun_of_a_tampered_record_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture,
+                                                 edit: Callable[[dict], object], needle: str) -> None:
+    folder = _edit_run_json(tmp_path, edit)
+    assert main(["rerun", str(folder), "--out", str(tmp_path / "again"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err and "(the record was edited?)" in err and len(err) < 400, err
+    assert "\x1b" not in err and not (tmp_path / "again").exists()
+
+
+def test_a_record_that_is_not_an_object_or_not_text_is_one_line(tmp_path: Path) -> None:
+    (tmp_path / "run.json").write_text("[1, 2]")
+    with pytest.raises(InputError, match=r"run\.json: Expected object, got array \(the record was edited\?\)$"):
+        load_record(tmp_path)
+    (tmp_path / "run.json").write_bytes(b'{"command": "\xff"}')
+    with pytest.raises(InputError, match=r"run\.json: not valid JSON \(not UTF-8 text\)$"):
+        load_record(tmp_path)

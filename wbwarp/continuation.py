@@ -84,11 +84,12 @@ def _from_folder(folder: Path, given: str) -> ContinuePoint:
         heights = np.load(final, allow_pickle=False)
     except (OSError, ValueError) as exc:
         raise InputError(f"{final}: cannot read the final surface ({excerpt(exc, 80)})") from None
-    shape = (record.grid.get("ny"), record.grid.get("nx"))
+    grid = record.grid or {}
+    shape = (grid.get("ny"), grid.get("nx"))
     if heights.shape != shape:
         raise InputError(f"{final}: shape {heights.shape}, but the record's grid is {shape}")
     lap = int(record.start_lap) + int(record.steps_done)
-    return ContinuePoint(heights, lap, dict(record.grid), dict(record.params), dict(record.options),
+    return ContinuePoint(heights, lap, dict(grid), dict(record.params), dict(record.options),
                          f"continued from {final.resolve()} at lap {lap}")
 
 

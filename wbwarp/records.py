@@ -1,90 +1,125 @@
-"""Typed run records: what ``simulate``, ``fit``, ``sweep``, ``speeds``, ``landscape``, ``validate`` and
-``joint`` write beside their results.
+"""Typed run records: what ``simulate``, ``fit``, ``sweep``, ``speeds``, ``landscape``, ``validate``,
+``joint`` and ``posterior`` write beside their results.
 
-Each record is a dataclass with a ``schema_version`` and :meth:`RunRecord.to_json` /
-:meth:`RunRecord.from_json`; the JSON keys are the field names, so tools that read the
-files keep working (records gain fields, none is renamed). A key that a record does not
-know (from a newer wbwarp, or added by another tool) is kept in ``extra`` and written
-back. A record without ``schema_version`` (written before version 1) is read as
-version 0: its ``initial`` text ``"file PATH"`` gives :attr:`initial_file`.
+Each record is a :class:`msgspec.Struct` whose fields are the JSON keys; their types and ranges
+(``Meta(ge=...)``, ``Literal`` choices, the command's kind) are stated once, in the annotations.
+The same annotations validate every record read back (:meth:`RunRecord.from_json`, through
+:func:`msgspec.convert`) and give the records' JSON Schemas (:func:`json_schema`, committed as
+``schemas/<command>.schema.json``). A record that does not fit is refused with one line naming
+the file and the field: ``run.json: grid.nx: Expected int >= 1 (the record was edited?)``.
 
-A record is enough to re-run: ``invocation`` holds the command and every parsed option
-(paths made absolute, so it resolves from anywhere), which ``wbwarp rerun DIR`` replays
-into a new folder (see :mod:`wbwarp.cli.rerun`).
+Records gain fields, none is renamed, so tools that read the files keep working. A top-level key
+that a record does not know (from a newer wbwarp, or added by another tool, such as the folder
+marker of :mod:`wbwarp.output`) is kept in ``extra`` and written back; inside a typed object
+(``grid``, ``params``, the model ``options``, ``invocation``...) a key this wbwarp does not know
+is dropped. A record without ``schema_version`` (written before version 1) is read as version 0:
+its ``initial`` text ``"file PATH"`` gives :attr:`SimulateRecord.initial_file`.
 
-:data:`RECORD_FILES` maps each record file name to its class; :func:`load_record` reads
-a folder's record.
+A record is enough to re-run: ``invocation`` holds the command and every parsed option (paths
+made absolute, so it resolves from anywhere), which ``wbwarp rerun DIR`` replays into a new
+folder (see :mod:`wbwarp.cli.rerun`); its command must be the record's own.
+
+:data:`RECORD_FILES` maps each record file name to its class; :func:`load_record` reads a
+folder's record.
 """
-
-from __future__ import annotations
 
 import argparse
 import json
-import math
-from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, ClassVar, TypeVar
+from typing import Annotated, Any, ClassVar, Literal, Self, TypedDict
+
+import msgspec
+from msgspec import Meta
 
 from .errors import InputError, excerpt
+from .output import json_text, plain
+from .params import BACKWARDS, DTYPES, LANDINGS, PARAM_NAMES, PARAM_UNITS, SCHEMES
 
 SCHEMA_VERSION = 1
 """Version of the record layout written by this wbwarp."""
 
-R = TypeVar("R", bound="RunRecord")
+Count = Annotated[int, Meta(ge=0)]
+"""Laps, steps, members, evaluations, rows, indices: an integer >= 0."""
+Seconds = Annotated[float, Meta(ge=0, description="seconds")]
+Rate = Annotated[float, Meta(ge=0, description="per second")]
+Seed = Annotated[int, Meta(ge=0, le=2**32 - 1, description="seed of every random choice")]
+Range = Annotated[list[float], Meta(min_length=2, max_length=2, description="[low, high]")]
 
 
-def _plain(value: Any) -> Any:
-    """``value`` as strict-JSON data: numpy scalars and arrays to Python, Paths to text, non-finite floats to None."""
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, Path):
-        return str(value)
-    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):  # numpy scalar or array
-        return _plain(value.tolist())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
+class Grid(TypedDict):
+    """The lattice of a run (:class:`wbwarp.grid.Grid`)."""
+
+    nx: Annotated[int, Meta(ge=1, description="cells along the travel direction")]
+    ny: Annotated[int, Meta(ge=1, description="cells across")]
+    dx_mm: Annotated[float, Meta(gt=0, description="cell width, mm")]
 
 
-_TYPES: dict[str, tuple[type, ...]] = {"int": (int,), "float": (int, float), "str": (str,), "bool": (bool,),
-                                       "dict": (dict,), "list": (list,), "None": (type(None),), "Any": (object,)}
+def _per_parameter(name: str, value: Any, doc: str) -> Any:
+    """A TypedDict with one optional key per model parameter (:data:`wbwarp.params.PARAM_NAMES`)."""
+    kind = TypedDict(name, {n: value(n) for n in PARAM_NAMES}, total=False)  # type: ignore[misc]
+    kind.__doc__ = doc
+    return kind
 
 
-def _has_type(value: Any, annotation: str) -> bool:
-    """Whether JSON ``value`` fits the field's annotation (outer types only: ``dict[str, float] | None``)."""
-    depth, outer = 0, []
-    for ch in annotation:  # the annotation without its brackets' contents: "dict | None"
-        depth += (ch == "[") - (ch == "]")
-        if depth == 0 and ch != "]":
-            outer.append(ch)
-    for part in (p.strip() for p in "".join(outer).split("|")):
-        kinds = _TYPES.get(part, (object,))
-        if isinstance(value, bool) and bool not in kinds and object not in kinds:
-            continue
-        if isinstance(value, kinds):
-            return True
-    return False
+Params = _per_parameter("Params", lambda n: Annotated[float, Meta(description=f"unit: {PARAM_UNITS[n]}")],
+                        "Model parameters by name, each in its unit (:mod:`wbwarp.params`).")
+Bounds = _per_parameter("Bounds", lambda n: Range, "[low, high] of each fitted parameter, in its unit.")
 
 
-def _check_grid_and_params(name: str, data: dict[str, Any]) -> None:
-    """The grid (nx, ny >= 1 integers, dx_mm > 0 finite) and the parameters (numbers) of a record."""
-    grid = data.get("grid")
-    if isinstance(grid, dict) and grid:
-        for key, ok in (("nx", lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1),
-                        ("ny", lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1),
-                        ("dx_mm", lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)
-                         and math.isfinite(v) and v > 0)):
-            if key in grid and not ok(grid[key]):
-                raise InputError(f"{name}: grid.{key} is {excerpt(json.dumps(grid[key]))}, not a valid "
-                                 f"{'cell count' if key != 'dx_mm' else 'cell width'} (the record was edited?)")
-    params = data.get("params")
-    if isinstance(params, dict):
-        for key, value in params.items():
-            if not (isinstance(value, (int, float)) and not isinstance(value, bool)):
-                raise InputError(f"{name}: params.{excerpt(key)} is {excerpt(json.dumps(value))}, not a number "
-                                 "(the record was edited?)")
+class ModelOptions(TypedDict, total=False):
+    """How one step is computed (:class:`wbwarp.params.ModelOptions`)."""
+
+    scheme: Literal[SCHEMES]
+    landing: Literal[LANDINGS]
+    backward: Literal[BACKWARDS]
+    dtype: Literal[DTYPES]
+
+
+class Target(TypedDict):
+    """A fit's target: the lab file (or its stand-in, e.g. ``synthetic``) and its lap."""
+
+    file: str | None
+    lap: Count
+
+
+class SweepAxis(TypedDict):
+    """One ``--vary NAME=lo:hi:count`` axis of a sweep and its values."""
+
+    name: Literal[PARAM_NAMES]
+    lo: float
+    hi: float
+    count: Annotated[int, Meta(ge=1)]
+    values: list[float]
+
+
+class SweepGrid(TypedDict):
+    """The members of a sweep (:class:`wbwarp.studies.grid.SweepGrid`)."""
+
+    mode: Literal["grid", "one-at-a-time"]
+    axes: list[SweepAxis]
+    base: Params
+    initials: list[str]
+    members: Count
+
+
+class LandscapeAxis(TypedDict):
+    """One axis of a landscape: ``count`` values from ``lo`` to ``hi``."""
+
+    lo: float
+    hi: float
+    count: Annotated[int, Meta(ge=1)]
+
+
+LandscapeAxes = _per_parameter("LandscapeAxes", lambda n: LandscapeAxis, "The landscape's axes by parameter.")
+
+
+def _invocation(command: str) -> Any:
+    """The ``invocation`` object of a ``command`` record (:func:`invocation`): its command is ``command``."""
+    kind = TypedDict(f"{command.capitalize()}Invocation",  # type: ignore[misc]
+                     {"command": Literal[command], "options": dict[str, Any], "path_options": list[str], "cwd": str})
+    kind.__doc__ = (f"How the {command} run was invoked: its parsed options (paths absolute), which of them are "
+                    "paths, and the working folder.")
+    return kind
 
 
 def absolute_target(text: str) -> str:
@@ -106,83 +141,82 @@ def invocation(args: argparse.Namespace, command: str) -> dict[str, Any]:
         elif key == "target" and isinstance(value, list):
             value = [absolute_target(t) for t in value]
         options[key] = value
-    return {"command": command, "options": _plain(options), "path_options": paths, "cwd": str(Path.cwd())}
+    return {"command": command, "options": plain(options), "path_options": paths, "cwd": str(Path.cwd())}
 
 
-@dataclass
-class RunRecord:
-    """Fields every record has; subclasses add their command's."""
+def _field_problem(exc: msgspec.ValidationError) -> str:
+    """msgspec's ``Expected `int`, got `str` - at `$.grid.nx``` as ``grid.nx: Expected int, got str``."""
+    problem, _, at = str(exc).partition(" - at `$")
+    problem = excerpt(problem.replace("`", ""), 120)
+    path = at.rstrip("`").removeprefix(".")
+    return f"{path}: {problem}" if path else problem
+
+
+class RunRecord(msgspec.Struct, kw_only=True):
+    """Fields every record has; subclasses add their command's (and fix ``command`` to it)."""
 
     FILE: ClassVar[str] = ""
     COMMAND: ClassVar[str] = ""
 
     command: str = ""
-    device: dict[str, Any] = field(default_factory=dict)
-    versions: dict[str, str] = field(default_factory=dict)
-    wall_s: float | None = None
+    device: dict[str, Any] = {}
+    versions: dict[str, str] = {}
+    wall_s: Seconds | None = None
     invocation: dict[str, Any] | None = None
-    schema_version: int = SCHEMA_VERSION
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        self.command = self.command or self.COMMAND
+    schema_version: Annotated[int, Meta(ge=0, le=SCHEMA_VERSION)] = SCHEMA_VERSION
+    extra: dict[str, Any] = {}
+    """Not a key: the top-level keys this wbwarp does not know, written back as they came."""
 
     def to_dict(self) -> dict[str, Any]:
         """The record as strict-JSON data (``extra`` merged in at the top level)."""
-        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "extra"}
-        return _plain({**self.extra, **out})
+        out = msgspec.structs.asdict(self)
+        return plain({**out.pop("extra"), **out})
 
     def to_json(self) -> str:
         """Indented strict JSON (no NaN or Infinity)."""
-        return json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n"
+        return json_text(self.to_dict())
 
     @classmethod
-    def from_dict(cls: type[R], data: dict[str, Any]) -> R:
-        """A record from its JSON data; unknown keys go to ``extra``, missing ones take defaults."""
-        if not isinstance(data, dict):
-            raise InputError(f"{cls.FILE or 'record'}: expected a JSON object, got {type(data).__name__}")
-        data = dict(data)
-        version = data.get("schema_version", 0)
-        if not isinstance(version, int) or version > SCHEMA_VERSION:
-            raise InputError(f"{cls.FILE}: schema_version {version!r} is newer than this wbwarp reads "
-                             f"({SCHEMA_VERSION}); upgrade wbwarp")
-        if version == 0:
-            data = cls._upgrade_v0(data)
-        data["schema_version"] = version
-        names = {f.name for f in fields(cls)} - {"extra"}
-        known = {k: v for k, v in data.items() if k in names}
-        for f in fields(cls):
-            if f.name in known and not _has_type(known[f.name], str(f.type)):
-                raise InputError(f"{cls.FILE}: {f.name} is {excerpt(json.dumps(known[f.name]))}, not {f.type} "
-                                 "(the record was edited?)")
-        _check_grid_and_params(cls.FILE, known)
-        if known.get("command", cls.COMMAND) != cls.COMMAND:
-            raise InputError(f"{cls.FILE}: command {excerpt(known['command'], quote=True)} is not {cls.COMMAND!r}, "
-                             f"the only kind of record {cls.FILE} holds (the record was edited?)")
-        return cls(**known, extra={k: v for k, v in data.items() if k not in names})
+    def from_dict(cls, data: Any, source: str | Path | None = None) -> Self:
+        """A record from its JSON data (from ``source``, named in errors), validated against the class's
+        annotations; unknown top-level keys go to ``extra``, missing ones take defaults."""
+        where = source or cls.FILE
+        known, extra = data, {}
+        if isinstance(data, dict):
+            version = data.get("schema_version", 0)
+            if isinstance(version, int) and not isinstance(version, bool) and version > SCHEMA_VERSION:
+                raise InputError(f"{where}: schema_version {version} is newer than this wbwarp reads "
+                                 f"({SCHEMA_VERSION}); upgrade wbwarp")
+            names = set(cls.__struct_fields__) - {"extra"}
+            known = {"schema_version": 0} | {k: v for k, v in data.items() if k in names}
+            extra = {k: v for k, v in data.items() if k not in names}
+            if known["schema_version"] == 0:
+                known = cls._upgrade_v0(known)
+        try:
+            record = msgspec.convert(known, cls)
+        except msgspec.ValidationError as exc:
+            raise InputError(f"{where}: {_field_problem(exc)} (the record was edited?)") from None
+        record.extra = extra
+        return record
 
     @classmethod
     def _upgrade_v0(cls, data: dict[str, Any]) -> dict[str, Any]:
         text = data.get("initial")
-        if "initial_file" in {f.name for f in fields(cls)} and isinstance(text, str) and text.startswith("file "):
+        if "initial_file" in cls.__struct_fields__ and isinstance(text, str) and text.startswith("file "):
             data.setdefault("initial_file", text[5:])
         return data
 
     @classmethod
-    def from_json(cls: type[R], text: str, source: str | Path | None = None) -> R:
-        """Parse ``text`` (from ``source``, named in errors)."""
+    def from_json(cls, text: str | bytes, source: str | Path | None = None) -> Self:
+        """Parse and validate ``text`` (from ``source``, named in errors)."""
         where = source or cls.FILE
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise InputError(f"{where}:{exc.lineno}: not valid JSON ({exc.msg})") from None
-        try:
-            return cls.from_dict(data)
-        except InputError as exc:
-            text = str(exc)
-            raise InputError(f"{where}{text[len(cls.FILE):]}" if text.startswith(f"{cls.FILE}:") else text) from None
-        except TypeError as exc:
-            raise InputError(f"{where}: not a {cls.COMMAND} record ({exc})") from None
+        except UnicodeDecodeError:
+            raise InputError(f"{where}: not valid JSON (not UTF-8 text)") from None
+        return cls.from_dict(data, where)
 
     def initial_path(self) -> Path | None:
         """The lab file the run started from, if the record names one and it still exists."""
@@ -191,37 +225,37 @@ class RunRecord:
         return path if path is not None and path.is_file() else None
 
 
-@dataclass
-class SimulateRecord(RunRecord):
+class SimulateRecord(RunRecord, kw_only=True):
     """``run.json`` of ``wbwarp simulate``: grid (cells, mm), parameters, laps, timings, final metrics."""
 
     FILE: ClassVar[str] = "run.json"
     COMMAND: ClassVar[str] = "simulate"
 
+    command: Literal[COMMAND] = COMMAND
+    invocation: _invocation(COMMAND) | None = None
     interrupted: bool = False
-    steps_requested: int = 0
-    steps_done: int = 0
-    start_lap: int = 0
+    steps_requested: Count = 0
+    steps_done: Count = 0
+    start_lap: Count = 0
     start_lap_source: str = ""
     initial: str = ""
     initial_file: str | None = None
-    grid: dict[str, Any] = field(default_factory=dict)
-    params: dict[str, float] = field(default_factory=dict)
-    options: dict[str, str] = field(default_factory=dict)
-    save_every: int = 1
-    saved_steps: list[int] = field(default_factory=list)
-    cut_row: int = 0
-    seed: int = 0
+    grid: Grid | None = None
+    params: Params = {}
+    options: ModelOptions = {}
+    save_every: Annotated[int, Meta(ge=1)] = 1
+    saved_steps: list[Count] = []
+    cut_row: Count = 0
+    seed: Seed = 0
     rrd: str | None = None
     fields: dict[str, Any] | None = None
-    site_updates_per_s: float | None = None
+    site_updates_per_s: Rate | None = None
     total_height_before_mm: float | None = None
     total_height_after_mm: float | None = None
-    final_profile: dict[str, float | None] = field(default_factory=dict)
+    final_profile: dict[str, float | None] = {}
 
 
-@dataclass
-class FitRecord(RunRecord):
+class FitRecord(RunRecord, kw_only=True):
     """``fit.json`` of ``wbwarp fit``: best parameters and cost, history, swarm, problem and timings.
 
     ``best`` is the answer (the candidate of lowest fresh expected cost); ``best_cost`` is the
@@ -234,41 +268,43 @@ class FitRecord(RunRecord):
     FILE: ClassVar[str] = "fit.json"
     COMMAND: ClassVar[str] = "fit"
 
+    command: Literal[COMMAND] = COMMAND
+    invocation: _invocation(COMMAND) | None = None
     interrupted: bool = False
     synthetic: bool = False
-    known: dict[str, float] | None = None
+    known: Params | None = None
     self_check: dict[str, Any] | None = None
-    best: dict[str, float] | None = None
+    best: Params | None = None
     best_cost: float | None = None
     L0_mod_nx: float | None = None
-    cost_history: list[float | None] = field(default_factory=list)
-    iterations_done: int = 0
-    n_evaluations: int = 0
-    evaluations_per_s: float | None = None
-    timings_s: dict[str, float] = field(default_factory=dict)
-    fitted: list[str] = field(default_factory=list)
-    bounds: dict[str, list[float]] = field(default_factory=dict)
-    fixed: dict[str, float] = field(default_factory=dict)
-    pso: dict[str, float] = field(default_factory=dict)
-    particles: int = 0
-    iters: int = 0
+    cost_history: list[float | None] = []
+    iterations_done: Count = 0
+    n_evaluations: Count = 0
+    evaluations_per_s: Rate | None = None
+    timings_s: dict[str, Seconds] = {}
+    fitted: list[Literal[PARAM_NAMES]] = []
+    bounds: Bounds = {}
+    fixed: Params = {}
+    pso: dict[str, float] = {}
+    particles: Count = 0
+    iters: Count = 0
     objective: str = ""
     band: str | None = None
-    steps: int = 0
-    start_lap: int = 0
+    steps: Count = 0
+    start_lap: Count = 0
     start_lap_source: str = ""
-    targets: list[dict[str, Any]] = field(default_factory=list)
+    targets: list[Target] = []
     initial: str = ""
     initial_file: str | None = None
-    grid: dict[str, Any] = field(default_factory=dict)
-    options: dict[str, str] = field(default_factory=dict)
-    seed: int = 0
-    cut_row: int | None = None
+    grid: Grid | None = None
+    options: ModelOptions = {}
+    seed: Seed = 0
+    cut_row: Count | None = None
     rrd: str | None = None
-    final_positions: list[list[float]] = field(default_factory=list)
-    final_costs: list[float | None] = field(default_factory=list)
+    final_positions: list[list[float]] = []
+    final_costs: list[float | None] = []
     method: str = "pso"
-    stages: list[dict[str, Any]] = field(default_factory=list)
+    stages: list[dict[str, Any]] = []
     strategy: dict[str, Any] | None = None
     clamp: dict[str, Any] | None = None
     neighbourhood: dict[str, Any] | None = None
@@ -277,127 +313,190 @@ class FitRecord(RunRecord):
     expected_cost: dict[str, Any] | None = None
     single_run_cost: float | None = None
     region: dict[str, Any] | None = None
-    candidates: list[dict[str, Any]] = field(default_factory=list)
+    candidates: list[dict[str, Any]] = []
 
     def target_files(self) -> list[tuple[Path, int]]:
         """(file, lap) of each lab target (none for synthetic fits)."""
         return [(Path(t["file"]), int(t["lap"])) for t in self.targets if t.get("file") not in (None, "synthetic")]
 
 
-@dataclass
-class SweepRecord(RunRecord):
+class SweepRecord(RunRecord, kw_only=True):
     """``sweep.json`` of ``wbwarp sweep``: options, the grid of members, best member, sessions."""
 
     FILE: ClassVar[str] = "sweep.json"
     COMMAND: ClassVar[str] = "sweep"
 
-    options: dict[str, Any] = field(default_factory=dict)
-    definition: dict[str, Any] = field(default_factory=dict)
-    grid: dict[str, Any] = field(default_factory=dict)
-    members: int = 0
-    chunk: int = 0
+    command: Literal[COMMAND] = COMMAND
+    invocation: _invocation(COMMAND) | None = None
+    options: dict[str, Any] = {}
+    definition: dict[str, Any] = {}
+    grid: SweepGrid | None = None
+    members: Count = 0
+    chunk: Count = 0
     cluster: dict[str, Any] | None = None
     start_lap_source: str = ""
-    initial_surfaces: dict[str, str] = field(default_factory=dict)
+    initial_surfaces: dict[str, str] = {}
     best: dict[str, Any] | None = None
-    plots: list[str] = field(default_factory=list)
-    sessions: int | list[Any] | None = None
-    members_per_s: float | None = None
+    plots: list[str] = []
+    sessions: Count | list[Any] | None = None
+    members_per_s: Rate | None = None
 
 
-@dataclass
-class SpeedsRecord(RunRecord):
+class SpeedsRecord(RunRecord, kw_only=True):
     """``speeds.json`` of ``wbwarp speeds``: one fit per wheel speed, summary and timings."""
 
     FILE: ClassVar[str] = "speeds.json"
     COMMAND: ClassVar[str] = "speeds"
 
+    command: Literal[COMMAND] = COMMAND
+    invocation: _invocation(COMMAND) | None = None
     interrupted: bool = False
-    options: dict[str, Any] = field(default_factory=dict)
-    speeds: list[dict[str, Any]] = field(default_factory=list)
-    summary: dict[str, Any] = field(default_factory=dict)
-    fitted: list[str] = field(default_factory=list)
-    bounds: dict[str, list[float]] = field(default_factory=dict)
-    fixed: dict[str, float] = field(default_factory=dict)
-    start_lap: int = 0
-    target_lap: int = 0
-    grid: dict[str, Any] = field(default_factory=dict)
-    model_options: dict[str, str] = field(default_factory=dict)
-    members_per_iteration: int = 0
-    evaluations: int = 0
-    evaluations_per_s: float | None = None
-    timings_s: dict[str, float] = field(default_factory=dict)
+    options: dict[str, Any] = {}
+    speeds: list[dict[str, Any]] = []
+    summary: dict[str, Any] = {}
+    fitted: list[Literal[PARAM_NAMES]] = []
+    bounds: Bounds = {}
+    fixed: Params = {}
+    start_lap: Count = 0
+    target_lap: Count = 0
+    grid: Grid | None = None
+    model_options: ModelOptions = {}
+    members_per_iteration: Count = 0
+    evaluations: Count = 0
+    evaluations_per_s: Rate | None = None
+    timings_s: dict[str, Seconds] = {}
     method: str = "pso"
     amplitude_metric: str = ""
     cluster: dict[str, Any] | None = None
 
 
-@dataclass
-class LandscapeRecord(RunRecord):
-    """``landscape.json`` of ``wbwarp landscape``: axes, basins, confidence region (the rest in ``extra``)."""
+class LandscapeRecord(RunRecord, kw_only=True):
+    """``landscape.json`` of ``wbwarp landscape``: axes, costs' bookkeeping, basins, confidence region,
+    the thesis's points and the problem (:mod:`wbwarp.cli.landscape`)."""
 
     FILE: ClassVar[str] = "landscape.json"
     COMMAND: ClassVar[str] = "landscape"
 
+    command: Literal[COMMAND] = COMMAND
+    invocation: _invocation(COMMAND) | None = None
     interrupted: bool = False
+    axes: LandscapeAxes = {}
+    fixed: Params = {}
+    evaluations: Count = 0
+    members: Count = 0
+    chunk: Count = 0
+    chunks: Count = 0
+    basins: list[dict[str, Any]] = []
+    confidence_region: dict[str, Any] | None = None
+    replicas: dict[str, Any] | None = None
+    region: dict[str, Any] | None = None
+    thesis_points: list[dict[str, Any]] = []
+    objective: str = ""
+    steps: Count = 0
+    initial: str = ""
+    targets: list[str] = []
+    grid: Grid | None = None
+    options: ModelOptions = {}
+    timings_s: dict[str, Seconds] = {}
+    rrd: str | None = None
+    scheduler: str | None = None
+    cluster: dict[str, Any] | None = None
 
 
-@dataclass
-class ValidateRecord(RunRecord):
-    """``validate.json`` of ``wbwarp validate``: speeds, variants, rows (the rest in ``extra``)."""
+class ValidateRecord(RunRecord, kw_only=True):
+    """``validate.json`` of ``wbwarp validate``: speeds, laps, variants, objectives, rows and their summary."""
 
     FILE: ClassVar[str] = "validate.json"
     COMMAND: ClassVar[str] = "validate"
 
+    command: Literal[COMMAND] = COMMAND
+    invocation: _invocation(COMMAND) | None = None
     interrupted: bool = False
+    options: dict[str, Any] = {}
+    speeds: list[dict[str, Any]] = []
+    start_lap: Count = 0
+    train_laps: list[Count] = []
+    heldout_lap: Count = 0
+    variants: list[str] = []
+    objectives: list[str] = []
+    fixed: Params = {}
+    bounds: dict[str, Bounds] = {}
+    fit_budget: dict[str, Any] = {}
+    grid: Grid | None = None
+    model_options: ModelOptions = {}
+    rows: list[dict[str, Any]] = []
+    objective_summary: list[dict[str, Any]] = []
+    evaluations: Count = 0
 
 
-@dataclass
-class JointRecord(RunRecord):
-    """``joint.json`` of ``wbwarp joint``: the joint fits and the onset answer (the rest in ``extra``)."""
+class JointRecord(RunRecord, kw_only=True):
+    """``joint.json`` of ``wbwarp joint``: the free fits and the laws of L0 against speed, their comparison
+    and the onset answer."""
 
     FILE: ClassVar[str] = "joint.json"
     COMMAND: ClassVar[str] = "joint"
 
+    command: Literal[COMMAND] = COMMAND
+    invocation: _invocation(COMMAND) | None = None
     interrupted: bool = False
+    options: dict[str, Any] = {}
+    speeds: list[dict[str, Any]] = []
+    start_lap: Count = 0
+    target_lap: Count = 0
+    objective: str = ""
+    shared: list[Literal[PARAM_NAMES]] = []
+    laws: list[str] = []
+    models: list[str] = []
+    bounds: Bounds = {}
+    fixed: Params = {}
+    fit_budget: dict[str, Any] = {}
+    fits: dict[str, list[dict[str, Any]]] = {}
+    grid: Grid | None = None
+    model_options: ModelOptions = {}
+    rows: list[dict[str, Any]] = []
+    comparison: list[dict[str, Any]] = []
+    likelihood: str = ""
+    onset: dict[str, Any] = {}
+    evaluations: Count = 0
 
 
-@dataclass
-class PosteriorRecord(RunRecord):
+class PosteriorRecord(RunRecord, kw_only=True):
     """``posterior.json`` of ``wbwarp posterior``: per-parameter posterior summary, diagnostics, the stop
     reason, the statistics and their checks, the sampler's settings and the state a ``--resume`` continues."""
 
     FILE: ClassVar[str] = "posterior.json"
     COMMAND: ClassVar[str] = "posterior"
 
+    command: Literal[COMMAND] = COMMAND
+    invocation: _invocation(COMMAND) | None = None
     interrupted: bool = False
     synthetic: bool = False
-    known: dict[str, float] | None = None
+    known: Params | None = None
     self_check: dict[str, Any] | None = None
-    parameters: dict[str, dict[str, float]] = field(default_factory=dict)
-    sampled: list[str] = field(default_factory=list)
-    fixed: dict[str, float] = field(default_factory=dict)
-    prior: dict[str, Any] = field(default_factory=dict)
-    start: dict[str, Any] = field(default_factory=dict)
-    stop: dict[str, Any] = field(default_factory=dict)
-    steps: int = 0
-    acceptance_fraction: dict[str, Any] = field(default_factory=dict)
-    likelihood: dict[str, Any] = field(default_factory=dict)
-    statistics: dict[str, Any] = field(default_factory=dict)
+    parameters: dict[str, dict[str, float]] = {}
+    sampled: list[Literal[PARAM_NAMES]] = []
+    fixed: Params = {}
+    prior: dict[str, Any] = {}
+    start: dict[str, Any] = {}
+    stop: dict[str, Any] = {}
+    steps: Count = 0
+    acceptance_fraction: dict[str, Any] = {}
+    likelihood: dict[str, Any] = {}
+    statistics: dict[str, Any] = {}
     statistics_check: dict[str, Any] | None = None
-    sampler: dict[str, Any] = field(default_factory=dict)
-    checks: list[dict[str, Any]] = field(default_factory=list)
-    sampler_state: dict[str, Any] = field(default_factory=dict)
+    sampler: dict[str, Any] = {}
+    checks: list[dict[str, Any]] = []
+    sampler_state: dict[str, Any] = {}
     chain_file: str = "chain.nc"
     resumed_from: str | None = None
-    evaluations: int = 0
-    start_lap: int = 0
-    targets: list[dict[str, Any]] = field(default_factory=list)
+    evaluations: Count = 0
+    start_lap: Count = 0
+    targets: list[Target] = []
     initial: str = ""
-    grid: dict[str, Any] = field(default_factory=dict)
-    options: dict[str, str] = field(default_factory=dict)
-    seed: int = 0
-    marks: dict[str, dict[str, float]] = field(default_factory=dict)
+    grid: Grid | None = None
+    options: ModelOptions = {}
+    seed: Seed = 0
+    marks: dict[str, dict[str, float]] = {}
     saltation: dict[str, Any] | None = None
 
 
@@ -406,17 +505,41 @@ RECORD_FILES: dict[str, type[RunRecord]] = {
                               JointRecord, PosteriorRecord)}
 """Record file name -> record class, in the order a folder is searched."""
 
+RECORD_KINDS: dict[str, type[RunRecord]] = {cls.COMMAND: cls for cls in RECORD_FILES.values()}
+"""Command -> its record class: the kinds :func:`json_schema` knows."""
+
 
 def load_record(folder: str | Path) -> RunRecord:
     """The record of a ``simulate``, ``fit``, ``sweep``, ``speeds``, ``landscape``, ``validate``, ``joint`` or
-    ``posterior`` output folder."""
+    ``posterior`` output folder, validated."""
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError(f"{folder}: " + ("is a file, not an output folder" if folder.exists() else "no such folder"))
     for name, cls in RECORD_FILES.items():
         path = folder / name
         if path.is_file():
-            return cls.from_json(path.read_text(), path)
+            return cls.from_json(path.read_bytes(), path)
     names = ", ".join(RECORD_FILES)
-    commands = ", ".join(cls.COMMAND for cls in RECORD_FILES.values())
-    raise InputError(f"{folder}: none of {names} (not an output folder of {commands})")
+    raise InputError(f"{folder}: none of {names} (not an output folder of {', '.join(RECORD_KINDS)})")
+
+
+def json_schema(kind: str) -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of the record of command ``kind`` (``simulate``, ``fit``...), from its
+    class's annotations. Keys the schema does not name are allowed (``extra``)."""
+    cls = RECORD_KINDS.get(kind)
+    if cls is None:
+        raise InputError(f"record kind {excerpt(kind, quote=True)}: choose from {', '.join(RECORD_KINDS)}")
+    schema = msgspec.json.schema(cls)
+    del schema["$defs"][cls.__name__]["properties"]["extra"]  # not a key: the unknown keys, kept at the top level
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
+            "title": f"wbwarp {kind} record ({cls.FILE}), schema_version {SCHEMA_VERSION}", **schema}
+
+
+def write_json_schemas(folder: str | Path) -> list[Path]:
+    """Write ``<kind>.schema.json`` of every record kind into ``folder`` (the repository's ``schemas/``)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = [folder / f"{kind}.schema.json" for kind in RECORD_KINDS]
+    for kind, path in zip(RECORD_KINDS, paths):
+        path.write_text(json.dumps(json_schema(kind), indent=2) + "\n")
+    return paths

@@ -46,13 +46,8 @@ def replay_args(record: RunRecord, folder: Path, out: Path, quiet: bool) -> argp
     if not inv:
         raise InputError(f"{where}: the record does not say how the run was invoked (written before "
                          "record schema 1); repeat the command by hand")
-    command = inv.get("command")
-    if command != record.COMMAND:  # a folder replays only its own kind of run, never e.g. view or bench
-        raise InputError(f"{where}: the invocation's command {excerpt(command, quote=True)} is not "
-                         f"{record.COMMAND!r}, the kind of run this folder is (the record was edited?)")
-    options, paths = inv.get("options", {}), inv.get("path_options", [])
-    if not isinstance(options, dict) or not isinstance(paths, list) or not all(isinstance(p, str) for p in paths):
-        raise InputError(f"{where}: the invocation's options are not a JSON object of options (the record was edited?)")
+    # validated on reading (wbwarp.records): the command is the folder's own kind, never e.g. view or bench
+    command, options, paths = inv["command"], inv["options"], inv["path_options"]
     sub = build_parser().commands[command]
     actions = {a.dest: a for a in sub._actions if a.dest != "help"}
     values = {dest: a.default for dest, a in actions.items()}

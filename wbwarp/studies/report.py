@@ -44,13 +44,13 @@ from matplotlib.figure import Figure
 
 from .. import surfaces
 from ..defaults import resolve_cut_row
-from ..errors import InputError, excerpt
+from ..errors import InputError
 from ..metrics.amplitude import crest_to_trough
 from ..input_files import read_surface_npy
 from ..output import OutputDir, is_marked_json, write_record
 from ..params import PARAM_NAMES, ModelOptions, ModelParams
 from ..profiles import lap_files_beside, load_profile
-from ..records import FitRecord, RunRecord, SimulateRecord, SweepRecord, load_record
+from ..records import RECORD_FILES, FitRecord, RunRecord, SimulateRecord, SweepRecord, load_record
 from ..simulation import Simulation
 from . import report_figures as figs
 from .prediction_report import joint_report, validate_report
@@ -68,7 +68,7 @@ REPORT_RECORD = "report.json"
 """The report folder's record: its figures and notes (and wbwarp's marker)."""
 
 STUDY_RECORDS = {"validate.json": "validate", "joint.json": "joint"}
-"""Record files of the prediction studies (plain JSON records) -> kind of output folder."""
+"""Record files of the prediction studies (read as plain JSON, once validated) -> kind of output folder."""
 
 
 class StudyRecord(dict):
@@ -97,10 +97,7 @@ def detect(folder: Path) -> tuple[str, RunRecord]:
     for name, kind in STUDY_RECORDS.items():
         path = folder / name
         if path.is_file():
-            try:
-                return kind, StudyRecord(json.loads(path.read_text()))
-            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-                raise InputError(f"{path}: not valid JSON ({excerpt(str(exc))})") from None
+            return kind, StudyRecord(RECORD_FILES[name].from_json(path.read_bytes(), path).to_dict())
     record = load_record(folder)
     if record.COMMAND not in BUILDERS:
         raise InputError(f"{folder}: a {record.COMMAND} folder has no report (its figures are in the folder itself); "
