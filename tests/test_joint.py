@@ -13,6 +13,7 @@ from wbwarp.fit.evaluator import Evaluator
 from wbwarp.fit.pso import THESIS_PSO
 from wbwarp.fit.space import ParameterSpace
 from wbwarp.params import ModelOptions
+from wbwarp.records import load_record
 from wbwarp.studies.joint import JointSetup, LawSpace, data_points, information, onset_answer, run_joint
 from wbwarp.studies.speeds import StudySetup, build_problems, discover
 
@@ -113,5 +114,6 @@ def test_joint_cli_writes_its_record(lab_dir: Path, tmp_path: Path) -> None:
     assert sorted(p.name for p in out.iterdir()) == ["joint.csv", "joint.json", "models.csv", "profiles.npz",
                                                      "tables.md"]
     record = json.loads((out / "joint.json").read_text())
+    assert load_record(out).to_dict() == record  # the record validates and reads back whole
     assert record["models"] == ["free", "linear"] and record["shared"] == ["b"]
     assert "AIC = -2 ln L + 2k" in record["likelihood"] and set(record["onset"]) >= {"data", "free", "linear"}

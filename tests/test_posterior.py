@@ -24,6 +24,7 @@ from wbwarp.fit.replicas import Replicas
 from wbwarp.fit.space import ParameterSpace
 from wbwarp.fit.synthetic_likelihood import FlatPrior, LogPosterior
 from wbwarp.output import json_text
+from wbwarp.records import load_record
 from wbwarp.studies.posterior import (
     PosteriorSetup,
     likelihood_of,
@@ -95,6 +96,7 @@ def test_cli_record_chain_file_and_arviz_diagnostics(tmp_path: Path, capsys: pyt
     assert main(["posterior", *SMALL, "--max-steps", "10", "--check-every", "5", "--out", str(out)]) == 0
     assert "synthetic self-check" in capsys.readouterr().out
     rec = json.loads((out / "posterior.json").read_text())
+    assert load_record(out).to_dict() == rec  # the record validates and reads back whole
     assert {"chain.nc", "posterior.json", "corner.png"} <= {p.name for p in out.iterdir()}
     for name in ("L0", "b"):
         assert set(rec["parameters"][name]) >= {"median", "q05", "q16", "q84", "q95", "r_hat", "ess"}
