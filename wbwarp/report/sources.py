@@ -10,18 +10,17 @@ report cannot re-simulate the run without it.
 from __future__ import annotations
 
 import csv
-import json
 from collections.abc import Collection
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, excerpt
-from ..records import RunRecord, load_record
+from ..errors import InputError
+from ..records import RECORD_FILES, RunRecord, load_record
 from ..studies.amplitude_growth import find_growth_table, load_growth_table, speed_of
 
 STUDY_RECORDS = {"validate.json": "validate", "joint.json": "joint"}
-"""Record files of the prediction studies (plain JSON records) -> kind of output folder."""
+"""Record files of the prediction studies (read as plain JSON, once validated) -> kind of output folder."""
 
 
 class StudyRecord(dict):
@@ -37,10 +36,7 @@ def detect(folder: Path, kinds: Collection[str]) -> tuple[str, RunRecord | Study
     for name, kind in STUDY_RECORDS.items():
         path = folder / name
         if path.is_file():
-            try:
-                return kind, StudyRecord(json.loads(path.read_text()))
-            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-                raise InputError(f"{path}: not valid JSON ({excerpt(str(exc))})") from None
+            return kind, StudyRecord(RECORD_FILES[name].from_json(path.read_bytes(), path).to_dict())
     record = load_record(folder)
     if record.COMMAND not in kinds:
         raise InputError(f"{folder}: a {record.COMMAND} folder has no report (its figures are in the folder itself); "
