@@ -89,7 +89,7 @@ def on_cluster(workers: int, argv: list[str], warm: list[str], out: Path, cuda: 
 
     logging.getLogger("distributed").setLevel(logging.ERROR)
 
-    from wbwarp.distributed import GpuPerWorker
+    from wbwarp.studies.cluster import GpuPerWorker
 
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address="127.0.0.1:0") as cluster, Client(cluster) as client:

@@ -111,7 +111,7 @@ def test_importing_wbwarp_changes_neither_the_environment_nor_logging() -> None:
     first, sets its own level itself; pyswarms's logger is set to WARNING by its config)."""
     code = ("import logging, os, distributed\nbefore = ({k: v for k, v in os.environ.items()}, "
             "{n: logging.getLogger(n).level for n in ('', 'distributed', 'distributed.batched')})\n"
-            "import wbwarp, wbwarp.fit.pso, wbwarp.fit.lockstep, wbwarp.distributed, wbwarp.cli.main\n"
+            "import wbwarp, wbwarp.fit.pso, wbwarp.fit.lockstep, wbwarp.studies.cluster, wbwarp.cli.main\n"
             "after = (dict(os.environ), {n: logging.getLogger(n).level for n in ('', 'distributed', "
             "'distributed.batched')})\n"
             "print(before == after, logging.getLogger().handlers)")

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import quota
 import sigint
 
 pytestmark = pytest.mark.slow
@@ -338,3 +339,21 @@ def test_sweep_resume_refuses_a_non_finite_wall_time_and_negative_sessions(tmp_p
         (tmp_path / "o.partial" / "state.json").write_text(text)
         (tmp_path / "o.partial" / "sweep.csv").write_text("x\n")
         refused(wb([*argv, "--resume"], tmp_path), needle)
+
+
+@pytest.mark.skipif(not quota.available(), reason="the over-quota filter is written for Linux on x86-64")
+@pytest.mark.parametrize("argv", [
+    TINY_SIM, ["fit", "--nx", "32", "--steps", "2", "--particles", "2", "--iters", "1", *CPU],
+    ["landscape", *LAB_PAIR, "--x", "L0=4700:4900:3", "--y", "b=40:60:2", "--nx", "100", *CPU],
+    ["sweep", "--steps", "2", "--nx", "64", "--ny", "2", "--vary", "L0=1:3:2", *CPU],
+    ["bench", "--device", "cpu", "--seconds", "0.01", "--fits", "", "--landscape", "0", "--peer", "none"],
+], ids=["simulate", "fit", "landscape", "sweep", "bench"])
+def test_over_quota_is_one_line_and_leaves_nothing(tmp_path: Path, argv: list[str]) -> None:
+    """Item 2: EDQUOT (disk quota exceeded) is one line, exit 2, and leaves no lock or folder.
+
+    This kernel has no disk quotas, so the process is put over quota the way the kernel answers
+    one: every file or folder it creates fails with EDQUOT (:mod:`quota`, a seccomp filter)."""
+    place = tmp_path / "q"
+    place.mkdir()
+    refused(wb([*argv, "--out", str(place / "o")], tmp_path, preexec_fn=quota.over_quota), "Disk quota exceeded")
+    assert os.listdir(place) == []

@@ -9,7 +9,7 @@ The names are imported on first use (``from wbwarp import Simulation`` works as
 usual), so that importing the package, e.g. for ``wbwarp --help``, does not import Warp.
 Importing wbwarp has no side effect on the process: pyswarms is kept from writing its
 ``report.log`` where it is used (:mod:`wbwarp.fit.swarm_logging`), and Dask's loggers are
-quietened only while a cluster is connected (:func:`wbwarp.distributed.connect`).
+quietened only while a cluster is connected (:func:`wbwarp.studies.cluster.connect`).
 """
 
 from __future__ import annotations

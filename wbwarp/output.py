@@ -393,7 +393,8 @@ def _check_place(dest: Path, option: str) -> Path:
         if parent.exists() and not parent.is_dir():
             raise InputError(f"{option} {dest}: {parent} is not a folder")
     try:
-        resolved.parent.mkdir(parents=True, exist_ok=True)
+        if not resolved.parent.is_dir():
+            resolved.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"{option} {dest}: cannot create {resolved.parent} ({exc.strerror})") from None
     return resolved

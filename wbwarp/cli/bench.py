@@ -56,6 +56,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Time the campaign; write the report (also, with what was finished, after a Ctrl-C)."""
     from ..bench import campaign
+    from ..records import versions
 
     setup = BenchSetup(
         device=args.device, ladder=args.ladder, dtypes=tuple(args.dtypes.split(",")),
@@ -69,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     output = OutputFile(out, args.overwrite, option="--out")  # checked and claimed before the benchmark runs
     report: dict = {}
     try:
-        campaign.run_bench(setup, report, say=lambda line: print(line, flush=True), versions=common.versions())
+        campaign.run_bench(setup, report, say=lambda line: print(line, flush=True), versions=versions())
     except KeyboardInterrupt:
         interrupts.note()
     if "copy_bandwidth_Bps" not in report:  # stopped before the first figure was measured: nothing to keep

@@ -230,7 +230,7 @@ def run(args: argparse.Namespace) -> int:
     from ..extras import require
 
     require("viz", "wbwarp fit (its figures)", ("matplotlib",))
-    from ..studies.fit_outputs import record_best_run, record_global, write_figures
+    from ..report.fit_outputs import record_best_run, record_global, write_figures
     from ..studies.fitting import run_fit
 
     setup, synthetic = _setup(args)

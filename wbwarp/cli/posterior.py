@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import interrupts
 from ..defaults import (
     BOUNDS_HELP,
     SHORTEST_BAND_MM,
@@ -34,6 +36,7 @@ if TYPE_CHECKING:
     from ..fit.problem import Problem
     from ..fit.space import ParameterSpace
     from ..studies.posterior import PosteriorSetup
+    from ..studies.posterior_study import PosteriorOutcome
 
 REPLICAS = 32
 """Replicas per evaluation with measured targets (10 statistics per lap on the lab track)."""
@@ -235,7 +238,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..fit.thesis import BEST_2_08
     from ..records import PosteriorRecord, invocation
-    from ..studies.posterior_study import PosteriorOutcome, previous_result, run_posterior_study
+    from ..studies.posterior_study import previous_result, run_posterior_study
 
     _need_packages()
     warnings.filterwarnings("ignore", category=FutureWarning, module="arviz")
@@ -273,11 +276,24 @@ def run(args: argparse.Namespace) -> int:
         outcome = run_posterior_study(setup, tmp, previous=previous, known=known, marks=marks,
                                       start_source=start_source, resumed_from=resumed_from, on_step=on_step,
                                       on_record=keep)
-        if outcome.corner_interrupted:
-            print(f"wbwarp posterior: interrupted while drawing the corner plot; posterior.json and chain.nc are "
-                  f"kept in {dest.shown}/", file=sys.stderr)
+        if outcome.result.steps >= 4 and not interrupts.requested():
+            _corner(tmp, outcome)
     _report(outcome.result, outcome.self_check, known, dest.shown)
     return 130 if outcome.result.interrupted else 0
+
+
+def _corner(folder: Path, outcome: PosteriorOutcome) -> None:
+    """``corner.png``, drawn under a hidden name and renamed; a Ctrl-C while drawing leaves it out
+    (the chain and its record are kept)."""
+    from ..report.posterior_figures import corner_figure
+
+    part = folder / ".corner.png"
+    try:
+        corner_figure(part, outcome.result, outcome.marks)
+        os.replace(part, folder / "corner.png")
+    except KeyboardInterrupt:
+        part.unlink(missing_ok=True)
+        outcome.result.stop_reason = "interrupted"
 
 
 def _report(result, check: dict | None, known: dict | None, shown: Path) -> None:

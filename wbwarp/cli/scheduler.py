@@ -99,12 +99,12 @@ def cluster_address(args: argparse.Namespace) -> str | None:
 
 @contextlib.contextmanager
 def cluster(address: str | None) -> Iterator[Any]:
-    """A Dask client of ``address`` (:func:`wbwarp.distributed.connect`), or None without one
+    """A Dask client of ``address`` (:func:`wbwarp.studies.cluster.connect`), or None without one
     (Dask is then not imported)."""
     if address is None:
         yield None
         return
-    from ..distributed import connect
+    from ..studies.cluster import connect
 
     with connect(address) as client:
         yield client

@@ -11,7 +11,6 @@ one replica of known parameters); :func:`previous_result` reads a posterior fold
 from __future__ import annotations
 
 import importlib.metadata
-import os
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -113,7 +112,6 @@ class PosteriorOutcome:
     self_check: dict[str, Any] | None = None
     saltation: dict[str, Any] | None = None
     resumed_from: Path | None = None
-    corner_interrupted: bool = False
 
     def record(self, *, synthetic: bool = False, invocation: dict[str, Any] | None = None) -> PosteriorRecord:
         """``posterior.json``."""
@@ -148,12 +146,11 @@ def run_posterior_study(setup: PosteriorSetup, folder: Path, *, previous: Poster
                         start_source: str = "", resumed_from: Path | None = None,
                         on_step: Callable[[int, int, dict], None] | None = None,
                         on_record: Callable[[PosteriorOutcome], None] | None = None) -> PosteriorOutcome:
-    """Sample ``setup`` (continuing ``previous``), write ``chain.nc`` into ``folder``, call ``on_record(outcome)``
-    (e.g. to write the record), then draw ``corner.png`` (with ``marks``: label -> point) when the chain has at
-    least 4 steps. ``known``: the true values of a synthetic problem, checked against the 90 % intervals.
-    A Ctrl-C ends the chain at its last step; one while drawing leaves the corner plot out
-    (``corner_interrupted``)."""
-    from .posterior import corner_figure, run_posterior, saltation_probability, write_chain
+    """Sample ``setup`` (continuing ``previous``), write ``chain.nc`` into ``folder`` and call
+    ``on_record(outcome)`` (e.g. to write the record); ``marks`` (label -> point) are kept for the corner
+    plot (:func:`wbwarp.report.posterior_figures.corner_figure`). ``known``: the true values of a synthetic
+    problem, checked against the 90 % intervals. A Ctrl-C ends the chain at its last step."""
+    from .posterior import run_posterior, saltation_probability, write_chain
 
     space = setup.space
     result = run_posterior(setup, previous, on_step)
@@ -169,12 +166,4 @@ def run_posterior_study(setup: PosteriorSetup, folder: Path, *, previous: Poster
     write_chain(folder / "chain.nc", result, {"command": "wbwarp posterior", "parameters": ",".join(space.names)})
     if on_record is not None:
         on_record(outcome)
-    if result.steps >= 4:
-        try:
-            part = folder / ".corner.png"
-            corner_figure(part, result, outcome.marks)
-            os.replace(part, folder / "corner.png")
-        except KeyboardInterrupt:
-            outcome.corner_interrupted = True
-            result.stop_reason = "interrupted"
     return outcome

@@ -146,7 +146,7 @@ def _pso(study: StudySetup, search: SpeedsSearch, client: Any, bar: Bar) -> tupl
 
     swarm_costs = watch = None
     if client is not None:
-        from ..distributed import ClusterSwarmObjective, WorkerWatch
+        from .cluster import ClusterSwarmObjective, WorkerWatch
 
         watch = WorkerWatch(client)
         workers = max(1, watch.started)

@@ -1,6 +1,6 @@
 """The work of one chunk of a study, as plain picklable functions for a Dask worker.
 
-Each function here is what one Dask task runs (:mod:`wbwarp.distributed` submits them);
+Each function here is what one Dask task runs (:mod:`wbwarp.studies.cluster` submits them);
 none of them imports Dask. A worker process keeps, per thread, the last study's
 evaluator (its :class:`~wbwarp.simulation.Simulation` buffers, and through Warp's
 module cache the compiled kernels and the Warp context) between tasks, keyed by a

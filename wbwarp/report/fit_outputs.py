@@ -13,13 +13,13 @@ from ..params import ModelParams
 
 if TYPE_CHECKING:
     from ..fit.strategy import GlobalFit
-    from .fitting import FitOutcome
+    from ..studies.fitting import FitOutcome
 
 
 def write_figures(tmp: Path, outcome: FitOutcome, band: tuple[float, float] | None = None) -> None:
     """``profile_lapNN.png``, ``spectrum_lapNN.png`` per target and ``cost_history.png`` of a fitted outcome,
     each drawn under a hidden name and renamed, so none is left half written (``band``: as given, mm)."""
-    from ..report.fit_figures import cost_figure, profile_figure, spectrum_figure
+    from .fit_figures import cost_figure, profile_figure, spectrum_figure
     from ..metrics.objectives import compared_band
 
     def save(name: str, draw: Callable[..., None], *values: object) -> None:

@@ -48,9 +48,9 @@ import dask.config
 import numpy as np
 from distributed import Client, LocalCluster, WorkerPlugin, wait
 
-from .device import cuda_count, usable_cpu_count
-from .errors import ClusterError, excerpt, ref
-from .studies import tasks
+from ..device import cuda_count, usable_cpu_count
+from ..errors import ClusterError, excerpt, ref
+from . import tasks
 
 CONNECT_TIMEOUT_S = 5
 """Seconds to reach the scheduler (a refused or unroutable address fails after this)."""
