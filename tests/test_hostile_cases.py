@@ -187,7 +187,8 @@ def full_disk(tmp_path: Path):
     ["landscape", *LAB_PAIR, "--x", "L0=4700:4900:3", "--y", "b=40:60:2", "--nx", "100", *CPU],
     ["sweep", "--steps", "2", "--nx", "64", "--ny", "2", "--vary", "L0=1:3:2", *CPU],
     ["bench", "--device", "cpu", "--seconds", "0.01", "--fits", "", "--landscape", "0", "--peer", "none"],
-], ids=["simulate", "fit", "landscape", "sweep", "bench"])
+    ["posterior", "--nx", "64", "--steps", "5", "--walkers", "4", "--replicas", "4", "--max-steps", "2", *CPU],
+], ids=["simulate", "fit", "landscape", "sweep", "bench", "posterior"])
 def test_full_disk_is_one_line_and_leaves_no_lock(full_disk: Path, argv: list[str]) -> None:
     """Row: full disk (a 2 MB tmpfs): ENOSPC from the lock writer, a stale .NAME.lock left."""
     refused(wb([*argv, "--out", str(full_disk / "o")], full_disk.parent), "No space left on device")
@@ -347,7 +348,8 @@ def test_sweep_resume_refuses_a_non_finite_wall_time_and_negative_sessions(tmp_p
     ["landscape", *LAB_PAIR, "--x", "L0=4700:4900:3", "--y", "b=40:60:2", "--nx", "100", *CPU],
     ["sweep", "--steps", "2", "--nx", "64", "--ny", "2", "--vary", "L0=1:3:2", *CPU],
     ["bench", "--device", "cpu", "--seconds", "0.01", "--fits", "", "--landscape", "0", "--peer", "none"],
-], ids=["simulate", "fit", "landscape", "sweep", "bench"])
+    ["posterior", "--nx", "64", "--steps", "5", "--walkers", "4", "--replicas", "4", "--max-steps", "2", *CPU],
+], ids=["simulate", "fit", "landscape", "sweep", "bench", "posterior"])
 def test_over_quota_is_one_line_and_leaves_nothing(tmp_path: Path, argv: list[str]) -> None:
     """Item 2: EDQUOT (disk quota exceeded) is one line, exit 2, and leaves no lock or folder.
 
