@@ -11,12 +11,14 @@ from __future__ import annotations
 import inspect
 import math
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .defaults import check_cells, check_dx
+from .defaults import SURFACES, check_cells, check_dx
 from .errors import FieldError, InputError
+from .grid import Grid
 
 
 def _check_nonnegative(name: str, value: float) -> None:
@@ -108,3 +110,30 @@ def builtin_surface(
     if unknown:
         raise FieldError("surface", name, f"unknown option(s) {', '.join(unknown)}; it takes {', '.join(sorted(allowed))}")
     return make(nx, ny, seed=seed, **opts)
+
+
+def initial_surface(grid: Grid, initial: str | Path | None = None, surface: str | None = None,
+                    amplitude_mm: float | None = None, wavelength_mm: float = SURFACES.sine_wavelength_mm,
+                    noise_mm: float = SURFACES.noise_mm, seed: int = 0) -> tuple[np.ndarray, str]:
+    """A run's initial surface (ny, nx) in mm on ``grid`` and a one-line description of where it came from.
+
+    The measured profile ``initial`` (resampled onto the grid and extruded across y), else the
+    built-in ``surface`` (default :data:`wbwarp.defaults.SURFACES`'s): random of ``amplitude_mm``,
+    sine of ``amplitude_mm`` and ``wavelength_mm`` with ``noise_mm`` noise, or flat with ``noise_mm``.
+    """
+    if initial is not None:
+        from .profiles import load_profile
+
+        return extrude(load_profile(initial, grid.nx, grid.dx_mm), grid.ny), f"file {Path(initial).resolve()}"
+    name = surface or SURFACES.surface
+    opts: dict[str, float] = {}
+    if name == "random":
+        opts["amplitude_mm"] = SURFACES.amplitude_mm(name, amplitude_mm)
+    elif name == "sine":
+        opts["amplitude_mm"] = SURFACES.amplitude_mm(name, amplitude_mm)
+        opts["wavelength_mm"] = wavelength_mm
+        opts["noise_mm"] = noise_mm
+    else:
+        opts["noise_mm"] = noise_mm
+    h = builtin_surface(name, grid.nx, grid.ny, dx_mm=grid.dx_mm, seed=seed, **opts)
+    return h, f"built-in {name} " + ", ".join(f"{k}={v:g}" for k, v in opts.items())

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import FieldError
+from ..errors import FieldError, ref
 from ..params import LANDINGS, SCHEMES, ModelOptions
 
 MAX_SECONDS = 600.0
@@ -110,6 +110,19 @@ def device_defaults(device: str) -> tuple[str, DeviceDefaults]:
 
     resolved = resolve_device(device)
     return resolved, CUDA_DEFAULTS if wp.get_device(resolved).is_cuda else CPU_DEFAULTS
+
+
+def check_resources(setup: BenchSetup) -> None:
+    """Refuse, before anything is timed, a landscape or thesis loop that cannot fit or end."""
+    from ..defaults import THESIS
+    from ..memory import check_host_memory, check_run_time
+
+    device, defaults = device_defaults(setup.device)
+    members = defaults.landscape if setup.landscape is None else setup.landscape
+    check_host_memory(members * 64, f"{ref('landscape')} {members}")
+    check_run_time(float(members) * THESIS.nx * THESIS.steps, device, f"{ref('landscape')} {members}")
+    check_run_time(float(setup.thesis_loop) * THESIS.nx * 40 * THESIS.steps * 1000, "cpu",
+                   f"{ref('thesis_loop')} {setup.thesis_loop}")
 
 
 def run_bench(setup: BenchSetup, report: dict, say: Callable[[str], None] = print,

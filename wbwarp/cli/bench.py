@@ -11,7 +11,7 @@ from ..bench.campaign import CPU_DEFAULTS, CUDA_DEFAULTS, BenchSetup
 from ..errors import InputError
 from ..output import OutputFile
 from ..params import LANDINGS, SCHEMES
-from . import common
+from . import common, options
 
 
 def _fits_text(fits: tuple[tuple[int, int], ...]) -> str:
@@ -19,10 +19,11 @@ def _fits_text(fits: tuple[tuple[int, int], ...]) -> str:
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="measure step throughput, bandwidth and fit speed (table + JSON)",
-                       description="Time the batched step over a ladder of shapes, dtypes, schemes and landings, the "
-                       "achieved fraction of the copy bandwidth measured in the same run, the fit workload on both "
-                       "transport kernels, and whole PSO fits; print a table and write JSON. On the CPU the defaults take about a minute; on CUDA a few minutes.")
+    p = options.command(sub, "bench", run, help="measure step throughput, bandwidth and fit speed (table + JSON)",
+                        description="Time the batched step over a ladder of shapes, dtypes, schemes and landings, the "
+                        "achieved fraction of the copy bandwidth measured in the same run, the fit workload on both "
+                        "transport kernels, and whole PSO fits; print a table and write JSON. On the CPU the defaults "
+                        "take about a minute; on CUDA a few minutes.")
     p.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:N (default auto)")
     p.add_argument("--ladder", choices=["full", "cpu", "issue12"], default=None,
                    help="shapes to time: full (up to 32768 x 32768), cpu (small shapes) or issue12 (only the shapes of "
@@ -50,7 +51,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", "--json", dest="out", type=Path, default=None, metavar="FILE.json",
                    help="output JSON (default wbwarp-out/bench-<date>-<time>.json; --json is the old name)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file that wbwarp wrote")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         thesis_loop=args.thesis_loop, reference=args.reference, breakdown=args.breakdown, landscape=args.landscape,
         landscape_chunk=args.landscape_chunk, peer=args.peer == "auto",
         data=args.data or Path(os.environ.get("WBWARP_DATA", Path.cwd().parent / "shared" / "data")))
-    _check_resources(setup)
+    campaign.check_resources(setup)
     out = args.out or common.default_out("bench").with_suffix(".json")
     output = OutputFile(out, args.overwrite, option="--out")  # checked and claimed before the benchmark runs
     report: dict = {}
@@ -88,20 +88,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {out}" + (f" (interrupted; finished sections: {', '.join(report['sections']) or 'none'})"
                             if interrupts.requested() else ""))
     return 0
-
-
-def _check_resources(setup: BenchSetup) -> None:
-    """Refuse, before anything is timed, a landscape or thesis loop that cannot fit or end."""
-    from ..bench.campaign import device_defaults
-    from ..defaults import THESIS
-    from ..memory import check_host_memory, check_run_time
-
-    device, defaults = device_defaults(setup.device)
-    members = defaults.landscape if setup.landscape is None else setup.landscape
-    check_host_memory(members * 64, f"--landscape {members}")
-    check_run_time(float(members) * THESIS.nx * THESIS.steps, device, f"--landscape {members}")
-    check_run_time(float(setup.thesis_loop) * THESIS.nx * 40 * THESIS.steps * 1000, "cpu",
-                   f"--thesis-loop {setup.thesis_loop}")
 
 
 def _fit_spec(spec: str) -> tuple[int, int]:

@@ -1,98 +1,33 @@
-"""Options shared by the commands that run the model (simulate, score, fit, sweep)."""
+"""Reading the options that the commands running the model share into the library's values.
+
+The options themselves are declared in :mod:`wbwarp.cli.options`; what a value must satisfy
+is checked by the library that takes it (the grid and the run's size by :mod:`wbwarp.run_size`).
+"""
 
 from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import math
 import os
+from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .. import surfaces
-from ..defaults import DEMO as DEMO_PRESET
-from ..defaults import D_MAX, SURFACES, THESIS, check_grid, check_steps
+from ..defaults import DEMO, SYNTHETIC, THESIS, check_steps, resolve_cut_row
 from ..errors import InputError, excerpt
 from ..grid import Grid
-from ..memory import check_host_memory, check_run_time
 from ..output import OutputDir, OutputFile, is_wbwarp_recording
-from ..params import BACKWARDS, DTYPES, LANDINGS, SCHEME_ALIASES, SCHEMES, ModelOptions, ModelParams, check_representable
-from ..profiles import lap_from_name, load_profile
+from ..params import PARAM_NAMES, ModelOptions, ModelParams, check_representable
+from ..profiles import lap_from_name
 
-__all__ = ["DEMO", "LAB", "InputError", "check_steps"]
+if TYPE_CHECKING:
+    from ..fit.problem import Problem
+    from ..fit.space import ParameterSpace
 
-#: Built-in demo defaults (:data:`wbwarp.defaults.DEMO`); with --initial the defaults
-#: become the thesis's lab grid and values (:data:`wbwarp.defaults.THESIS`).
-DEMO = DEMO_PRESET.as_dict()
-LAB = THESIS.as_dict()
-
-
-def add_surface_options(p: argparse.ArgumentParser, initial_help: str) -> None:
-    g = p.add_argument_group("initial surface and grid")
-    src = g.add_mutually_exclusive_group()
-    src.add_argument("--initial", type=Path, metavar="FILE", help=initial_help)
-    src.add_argument("--surface", choices=["flat", "random", "sine"],
-                     help=f"built-in initial surface (default {SURFACES.surface})")
-    g.add_argument("--amplitude-mm", type=float, default=None, help="amplitude of random/sine surfaces, mm "
-                   f"(default {SURFACES.random_amplitude_mm:g} / {SURFACES.sine_amplitude_mm:g})")
-    g.add_argument("--wavelength-mm", type=float, default=SURFACES.sine_wavelength_mm,
-                   help=f"wavelength of the sine surface, mm (default {SURFACES.sine_wavelength_mm:g})")
-    g.add_argument("--noise-mm", type=float, default=SURFACES.noise_mm,
-                   help=f"uniform noise added to flat/sine surfaces, mm (default {SURFACES.noise_mm:g})")
-    g.add_argument("--nx", type=int, default=None,
-                   help=f"cells along the travel direction (default {DEMO['nx']}; {LAB['nx']} with --initial)")
-    g.add_argument("--ny", type=int, default=None,
-                   help=f"cells across the track (default {DEMO['ny']}; {LAB['ny']} with --initial)")
-    g.add_argument("--dx-mm", type=float, default=LAB["dx_mm"], help=f"cell width, mm (default {LAB['dx_mm']:g})")
-    g.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
-
-
-def add_model_options(p: argparse.ArgumentParser, with_params: bool = True, lab_only: bool = False) -> None:
-    """Model parameters and options; ``lab_only``: the command always starts from lab files
-    (L0 and b default to the thesis's values, whatever else is given)."""
-    g = p.add_argument_group("model")
-    if with_params:
-        def default(name: str) -> str:
-            return f"{LAB[name]:g}, the thesis's" if lab_only else f"{DEMO[name]:g}; {LAB[name]:g} with --initial"
-
-        g.add_argument("--L0", type=float, default=None, help=f"base saltation length, cells (default {default('L0')})")
-        g.add_argument("--b", type=float, default=None,
-                       help=f"saltation length per mm of height, cells/mm (default {default('b')})")
-        g.add_argument("--D", type=float, default=LAB["D"], help=f"creep rate in [0, {D_MAX:g}) (default {LAB['D']:g})")
-        g.add_argument("--Q", type=float, default=LAB["Q"],
-                       help=f"height ejected per cell and lap, mm (default {LAB['Q']:g})")
-        g.add_argument("--c", type=float, default=0.0,
-                       help="saltation length per unit slope along travel, cells: L = L0 + b h + c s with "
-                            "s = (h[x+1] - h[x-1]) / 2 mm/cell (default 0: the thesis's L = L0 + b h)")
-    g.add_argument("--scheme", choices=(*SCHEMES, *SCHEME_ALIASES), default="cellbedform",
-                   help="paper (alias saltation-first): saltation then creep; cellbedform (alias creep-first): "
-                        "creep, then saltation from the crept field, the thesis code's order (default)")
-    g.add_argument("--landing", choices=LANDINGS, default="nearest", help="landing of non-integer jumps (default nearest)")
-    g.add_argument("--backward", choices=BACKWARDS, default="clamp", help="negative jumps: clamp to 0 (default) or allow")
-    g.add_argument("--dtype", choices=DTYPES, default="float64", help="height precision (default float64)")
-    g.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:N (default auto: CUDA when present)")
-
-
-def add_output_options(p: argparse.ArgumentParser, command: str) -> None:
-    g = p.add_argument_group("output")
-    g.add_argument("--out", type=Path, default=None,
-                   help=f"output folder (default wbwarp-out/{command}-<date>-<time>); must not exist or be empty")
-    g.add_argument("--overwrite", action="store_true", help="replace an existing --out folder (or --rrd file) that wbwarp wrote")
-    g.add_argument("--quiet", action="store_true",
-                   help="no progress (a bar on a terminal, a line every 30 s in a log); the final line, the result, "
-                        "is still printed on stdout")
-
-
-def add_recording_options(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("Rerun recording")
-    g.add_argument("--rrd", type=Path, default=None, metavar="FILE", help="write a Rerun recording (.rrd) of the run to FILE")
-    g.add_argument("--rrd-mesh", action="store_true", help="also log a (decimated) 3-D mesh of the surface")
-    g.add_argument("--rrd-max-cells", type=int, default=1_000_000,
-                   help="cap on logged cells per surface frame; larger fields are block-averaged (default 1e6)")
-    g.add_argument("--rrd-height-range", default=None, metavar="LO:HI",
-                   help="colour range of the height field in mm, the same for every lap, e.g. --rrd-height-range=-5:5 "
-                        "(default: the range of all heights of the run, so laps compare)")
+__all__ = ["InputError", "check_steps"]
 
 
 def output_dir(args: argparse.Namespace, command: str) -> OutputDir:
@@ -163,6 +98,11 @@ def height_range(args: argparse.Namespace) -> tuple[float, float] | None:
     return low, high
 
 
+def recorded_options(args: argparse.Namespace) -> dict:
+    """Every parsed option, as a record's ``options`` stores them."""
+    return {k: v for k, v in vars(args).items() if k != "func"}
+
+
 def default_out(command: str) -> Path:
     """``wbwarp-out/COMMAND-<date>-<time>`` (see :func:`output_dir` for how it is made unique)."""
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -174,14 +114,22 @@ def lab_or_demo(args: argparse.Namespace, key: str) -> float | int:
     value = getattr(args, key, None)
     if value is not None:
         return value
-    return (LAB if getattr(args, "initial", None) else DEMO)[key]
+    return getattr(THESIS if getattr(args, "initial", None) else DEMO, key)
 
 
-#: Fewest cells along x: the spectra and the crest-to-trough filter need at least 2.
-MIN_NX = 2
-#: Host copies of one (ny, nx) float64 surface a run makes besides its batch (building
-#: it, its temporaries, the initial and final surfaces saved).
-SURFACE_COPIES = 6
+def is_synthetic(args: argparse.Namespace) -> bool:
+    """Whether the options ask for the synthetic self-check (no ``--initial``, no ``--target``)."""
+    return args.initial is None and not args.target
+
+
+def model_values(args: argparse.Namespace) -> dict[str, float]:
+    """The five model parameters of the options, L0 and b defaulting as :func:`lab_or_demo` says."""
+    return {"L0": lab_or_demo(args, "L0"), "b": lab_or_demo(args, "b"), "D": args.D, "Q": args.Q, "c": args.c}
+
+
+def lab_values(args: argparse.Namespace) -> dict[str, float]:
+    """Every model parameter's value of a lab command (``lab_only``): the options, L0 and b defaulting to the lab's."""
+    return {n: getattr(THESIS, n) if getattr(args, n, None) is None else getattr(args, n) for n in PARAM_NAMES}
 
 
 def speed_names(text: str | None) -> list[str] | None:
@@ -205,47 +153,31 @@ def check_seed(seed: int, pso: bool = False) -> int:
 
 
 def check_run_size(args: argparse.Namespace, grid: Grid, members: int) -> None:
-    """Refuse, before anything is allocated, a run of ``members`` surfaces of ``grid`` that
-    cannot fit: 32-bit indexing, the device's free memory and the host's."""
+    """Refuse, before anything is allocated, a run of ``members`` surfaces of ``grid`` that cannot
+    fit on ``--device`` (:func:`wbwarp.run_size.check_run_size`)."""
     from ..device import resolve_device  # these import Warp: only when a run is checked
-    from ..simulation import check_fits, state_bytes
+    from ..run_size import check_run_size as check
 
-    shape = (int(members), grid.ny, grid.nx)
-    what = f"--nx {grid.nx} --ny {grid.ny}" + (f" with {members} members" if members > 1 else "")
-    options = options_from_args(args)
-    device = resolve_device(args.device)
-    try:
-        check_fits(shape, options, device)
-    except InputError as exc:
-        raise InputError(f"{what}: {exc}") from None
-    cells = grid.ny * grid.nx
-    real = 4 if options.dtype == "float32" else 8
-    host = cells * 8 * SURFACE_COPIES + members * cells * (8 + real)
-    if device == "cpu":
-        host += state_bytes(shape, options.dtype, options.landing)
-    check_host_memory(host, what)
+    check(grid, members, options_from_args(args), resolve_device(args.device))
 
 
 def check_laps_time(args: argparse.Namespace, grid: Grid, members: int, laps: int, option: str) -> None:
     """Refuse, before running, ``laps`` laps of ``members`` surfaces of ``grid`` that cannot end
-    in a sane time (:func:`wbwarp.memory.check_run_time`); ``option`` set the laps."""
+    in a sane time on ``--device``; ``option`` set the laps."""
     from ..device import resolve_device
+    from ..run_size import check_laps_time as check
 
-    what = f"{option} ({laps} laps of {members} x {grid.ny} x {grid.nx} cells)"
-    check_run_time(float(laps) * members * grid.ny * grid.nx, resolve_device(args.device), what)
+    check(grid, members, laps, resolve_device(args.device), option)
 
 
 def grid_from_args(args: argparse.Namespace, members: int = 1) -> Grid:
-    """The grid of ``--nx --ny --dx-mm``, refused before allocation when ``members``
-    surfaces of it cannot fit (see :func:`check_run_size`)."""
-    if int(lab_or_demo(args, "nx")) < MIN_NX:
-        raise InputError(f"--nx {lab_or_demo(args, 'nx')}: must be >= {MIN_NX}")
-    nx, ny, dx_mm = check_grid(int(lab_or_demo(args, "nx")), int(lab_or_demo(args, "ny")), args.dx_mm)
-    if not math.isfinite(nx * dx_mm * 2):
-        raise InputError(f"--dx-mm {dx_mm:g}: the track, nx x dx = {nx} x {dx_mm:g} mm, is not a finite length")
+    """The grid of ``--nx --ny --dx-mm`` (:func:`wbwarp.run_size.checked_grid`), refused before
+    allocation when ``members`` surfaces of it cannot fit (see :func:`check_run_size`)."""
+    from ..run_size import checked_grid
+
+    grid = checked_grid(int(lab_or_demo(args, "nx")), int(lab_or_demo(args, "ny")), args.dx_mm)
     if hasattr(args, "seed"):
         check_seed(args.seed)
-    grid = Grid(nx, ny, dx_mm)
     check_run_size(args, grid, members)
     return grid
 
@@ -270,22 +202,9 @@ def start_lap(args: argparse.Namespace, default: int) -> tuple[int, str]:
 
 
 def initial_surface(args: argparse.Namespace, grid: Grid) -> tuple[np.ndarray, str]:
-    """The initial surface (ny, nx) in mm and a one-line description of where it came from."""
-    if args.initial is not None:
-        profile = load_profile(args.initial, grid.nx, grid.dx_mm)
-        return surfaces.extrude(profile, grid.ny), f"file {Path(args.initial).resolve()}"
-    name = args.surface or SURFACES.surface
-    opts: dict[str, float] = {}
-    if name == "random":
-        opts["amplitude_mm"] = SURFACES.amplitude_mm(name, args.amplitude_mm)
-    elif name == "sine":
-        opts["amplitude_mm"] = SURFACES.amplitude_mm(name, args.amplitude_mm)
-        opts["wavelength_mm"] = args.wavelength_mm
-        opts["noise_mm"] = args.noise_mm
-    else:
-        opts["noise_mm"] = args.noise_mm
-    h = surfaces.builtin_surface(name, grid.nx, grid.ny, dx_mm=grid.dx_mm, seed=args.seed, **opts)
-    return h, f"built-in {name} " + ", ".join(f"{k}={v:g}" for k, v in opts.items())
+    """The options' initial surface (ny, nx) in mm and where it came from (:func:`wbwarp.surfaces.initial_surface`)."""
+    return surfaces.initial_surface(grid, args.initial, args.surface, args.amplitude_mm, args.wavelength_mm,
+                                    args.noise_mm, args.seed)
 
 
 def options_from_args(args: argparse.Namespace) -> ModelOptions:
@@ -306,8 +225,6 @@ def synthetic_case(args: argparse.Namespace, members: int) -> tuple[int, str, Gr
     """The synthetic self-check's set-up shared by ``fit`` and ``posterior``: start lap and its source, the
     grid (``--nx``/``--ny`` default to the self-check's), the initial surface and its source, the laps and
     the known parameters (``--L0``/``--b`` default to the self-check's), checked for ``members`` members."""
-    from ..defaults import SYNTHETIC
-
     start, start_source = start_lap(args, default=THESIS.start_lap)
     args.nx = SYNTHETIC.nx if args.nx is None else args.nx
     args.ny = SYNTHETIC.ny if args.ny is None else args.ny
@@ -320,3 +237,74 @@ def synthetic_case(args: argparse.Namespace, members: int) -> tuple[int, str, Gr
              "D": args.D, "Q": args.Q, "c": args.c}
     check_params(ModelParams.broadcast(1, **known), args, initial, steps)
     return start, start_source, grid, initial, source, steps, known
+
+
+def replicas_from_args(args: argparse.Namespace, seed: int | None = None):
+    """The search ensemble of the options, its noise seeded by ``seed`` (default ``--seed``); one plain run
+    without the options."""
+    from ..fit.replicas import Replicas
+
+    return Replicas(getattr(args, "replicas", 1), getattr(args, "replica_noise_mm", 0.0),
+                    args.seed if seed is None else seed)
+
+
+def _target_lap(text: str) -> int:
+    """The lap of ``FILE@LAP`` (0 where it is not an integer: :func:`parse_target` says so)."""
+    try:
+        return int(str(text).rpartition("@")[2])
+    except ValueError:
+        return 0
+
+
+def build_problem(args: argparse.Namespace, members: int = 1) -> Problem:
+    """The options' values as a :class:`~wbwarp.fit.problem.Problem` (the lab's grid by
+    default); the grid is refused when ``members`` surfaces of it cannot fit."""
+    from ..fit.problem import Problem
+    from .syntax import parse_band, parse_target
+
+    if args.initial is not None and not args.target:
+        raise InputError("--target FILE@LAP is required with --initial")
+    if args.target and args.initial is None:
+        raise InputError("--initial FILE is required with --target")
+    start, start_source = start_lap(args, default=THESIS.start_lap)
+    grid = grid_from_args(args, members)
+    initial, source = initial_surface(args, grid)
+    laps = max(_target_lap(t) for t in args.target) - start
+    check_laps_time(args, grid, members, laps, "--target")
+    targets = [parse_target(t, grid.nx, grid.dx_mm, start) for t in args.target]
+    problem = Problem.from_lab(initial, [(t.profile, t.lap) for _, t in targets], grid, start_lap=start,
+                               objective=args.objective, band=parse_band(args.band), options=options_from_args(args),
+                               cut_row=resolve_cut_row(args.cut_row, grid.ny))
+    return replace(problem, initial_source=source, target_sources=tuple(str(Path(p).resolve()) for p, _ in targets),
+                   start_lap_source=start_source).with_replicas(replicas_from_args(args))
+
+
+def measured_problem(args: argparse.Namespace, members: int) -> Problem:
+    """:func:`build_problem` of a command whose ``--steps`` is only the synthetic case's: a
+    ``--steps`` other than the targets' laps is refused."""
+    problem = build_problem(args, members)
+    if args.steps is not None and args.steps != problem.steps:
+        raise InputError(f"--steps {args.steps}: the targets need {problem.steps} laps from --start-lap (drop --steps)")
+    return problem
+
+
+def bounded_space(args: argparse.Namespace, names: tuple[str, ...], bounds: dict[str, tuple[float, float]],
+                  fixed: dict[str, float], nx: int, initial: np.ndarray, steps: int) -> ParameterSpace:
+    """The space of ``names`` within ``bounds``, the others at ``fixed``, its corners refused where they
+    overflow over ``steps`` laps from ``initial`` (each bound named as its ``--bounds`` item)."""
+    from ..fit.space import ParameterSpace
+
+    space = ParameterSpace.build(names, bounds, {k: v for k, v in fixed.items() if k not in names}, nx)
+    check_params(space.to_params(np.stack([space.lower, space.upper])), args, initial, steps,
+                 {n: f"--bounds {n}" for n in space.names})
+    return space
+
+
+def problem_space(args: argparse.Namespace, names: tuple[str, ...], bounds: dict[str, tuple[float, float]],
+                  problem: Problem, known: dict[str, float] | None) -> ParameterSpace:
+    """The space of ``names`` over ``problem``: the self-check's (``known``) bounds and values unless
+    given, else ``bounds`` and the options' values (:func:`bounded_space`)."""
+    if known is not None and not args.bounds:
+        bounds = {k: v for k, v in SYNTHETIC.bounds.items() if k in names}
+    fixed = known if known is not None else model_values(args)
+    return bounded_space(args, names, bounds, fixed, problem.grid.nx, problem.initial, problem.steps)

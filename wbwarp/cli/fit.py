@@ -14,22 +14,14 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from .. import interrupts
-from ..defaults import BOUNDS_HELP, PSO, SYNTHETIC, resolve_cut_row
+from ..defaults import SYNTHETIC, resolve_cut_row
 from ..errors import InputError
 from ..memory import check_host_memory
 from ..progress import bar
 from ..records import FitRecord, invocation, versions
-from . import common
-from .score import (
-    add_replica_options,
-    add_target_options,
-    build_problem,
-    parse_band,
-    replicas_from_args,
-)
+from . import common, options
+from .syntax import parse_band
 
 if TYPE_CHECKING:
     from ..fit.problem import Problem
@@ -38,66 +30,21 @@ if TYPE_CHECKING:
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("fit", help="fit L0, b (and optionally D, Q, c) to measured profiles, each swarm one batched simulation",
-                       description="Fit the model to measured profiles with PSO, the whole swarm as one batched "
-                       "simulation. Without --initial/--target: a synthetic self-check with known parameters.")
-    common.add_surface_options(p, "measured initial profile (the lap --start-lap surface)")
-    common.add_model_options(p)
-    add_target_options(p)
+    p = options.command(sub, "fit", run, help="fit L0, b (and optionally D, Q, c) to measured profiles, each swarm one "
+                        "batched simulation", description="Fit the model to measured profiles with PSO, the whole swarm "
+                        "as one batched simulation. Without --initial/--target: a synthetic self-check with known "
+                        "parameters.")
+    options.add_surface_options(p)
+    options.add_model_options(p)
+    options.add_target_options(p)
     g = p.add_argument_group("fit")
-    g.add_argument("--steps", type=int, default=None, help="laps of the synthetic case (with --target the laps come from the targets)")
-    g.add_argument("--fit", default="L0,b", help="parameters to fit, any of L0,b,D,Q,c (default L0,b; the others stay at --L0 ... --c)")
-    g.add_argument("--bounds", default=None, help=f"NAME=lo:hi,... (default {BOUNDS_HELP}; in the synthetic "
-                   f"self-check {SYNTHETIC.bounds_text()})")
-    add_strategy_options(g)
-    add_expected_cost_options(p)
-    common.add_output_options(p, "fit")
-    common.add_recording_options(p)
-    p.set_defaults(func=run)
-
-
-def add_expected_cost_options(p: argparse.ArgumentParser) -> None:
-    """``--replicas``, ``--replica-noise-mm``, ``--fresh-replicas``, ``--regime``."""
-    from ..fit.replicas import FRESH_REPLICAS, PROBE_REPLICAS, REGIMES, SEARCH_REPLICAS
-
-    g = add_replica_options(p, SEARCH_REPLICAS)
-    g.add_argument("--fresh-replicas", type=int, default=FRESH_REPLICAS,
-                   help=f"N fresh replicas (another seed) on which the best point of every basin is re-scored; the "
-                        f"answer is the lowest fresh expected cost (default {FRESH_REPLICAS})")
-    g.add_argument("--regime", choices=REGIMES, default="auto",
-                   help=f"auto: {PROBE_REPLICAS} replicas at the first pass's best decide whether the problem is "
-                        "chaotic (expected cost over --replicas) or regular (one plain run is exact); or force one")
-
-
-def add_strategy_options(g: argparse._ArgumentGroup) -> None:
-    """``--method`` and the budgets of the global strategy and of plain PSO."""
-    from ..fit.strategy import REPLICA_REFINE, GlobalSettings
-
-    d = GlobalSettings()
-    rp, ri = REPLICA_REFINE["replica-coarse"]
-    fp, fi = REPLICA_REFINE["replica-fine"]
-    g.add_argument("--method", choices=("global", "pso"), default=None,
-                   help="global: a coarse landscape over the bounds, then PSO swarms in its best basins (default with "
-                        "measured targets and at most two fitted parameters); pso: one GlobalBestPSO over the bounds, "
-                        "the thesis's method (default of the synthetic self-check and of three or more fitted parameters)")
-    g.add_argument("--coarse", default=None, metavar="NxM",
-                   help="global: landscape points per fitted parameter, e.g. 166x21 (default on the CPU one per 50 cells "
-                        "of L0, 5 cells/mm of b, 0.15 of D, 0.1 mm of Q: 166x21 for L0,b on the lab track; on CUDA one "
-                        "per cell of L0 and 1 cell/mm of b, 8234x101, at most 1e6 points)")
-    g.add_argument("--basins", type=int, default=None, help=f"global: basins refined (default {d.basins})")
-    g.add_argument("--box", type=float, default=None,
-                   help=f"global: half-width of a basin's swarm bounds, in landscape steps (default {d.box:g})")
-    g.add_argument("--refine-particles", type=int, default=None,
-                   help=f"global: particles per basin swarm (default {d.particles}; on the expected cost {rp} on the "
-                        f"CPU, {fp} on CUDA)")
-    g.add_argument("--refine-iters", type=int, default=None,
-                   help=f"global: PSO iterations per basin (default {d.iters}; on the expected cost {ri} on the CPU, "
-                        f"{fi} on CUDA)")
-    g.add_argument("--particles", type=int, default=PSO.particles,
-                   help=f"pso: swarm size (default {PSO.particles}, the thesis's)")
-    g.add_argument("--iters", type=int, default=PSO.iters, help=f"pso: iterations (default {PSO.iters}, the thesis's)")
-    g.add_argument("--pso", default=None,
-                   help=f"c1=..,c2=..,w=.. of every swarm (default {PSO.coefficients_text()}, the thesis's)")
+    options.add_synthetic_steps(g)
+    options.add_parameters(g)
+    options.add_bounds(g, synthetic=True)
+    options.add_strategy_options(g)
+    options.add_expected_cost_options(p)
+    options.add_output_options(p, "fit")
+    options.add_recording_options(p)
 
 
 def budget_given(args: argparse.Namespace) -> bool:
@@ -108,8 +55,8 @@ def budget_given(args: argparse.Namespace) -> bool:
 
 def strategy_settings(args: argparse.Namespace, dims: int, replicas: int = 1) -> GlobalSettings:
     """The global strategy's settings from the options (the device's default for ``replicas`` where not given)."""
-    from .syntax import parse_pso_options
     from ..fit.strategy import GlobalSettings
+    from .syntax import parse_pso_options
 
     coarse = None
     if args.coarse is not None:
@@ -137,7 +84,7 @@ def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, flo
                                 band=parse_band(args.band), options=common.options_from_args(args),
                                 cut_row=resolve_cut_row(args.cut_row, grid.ny), device=args.device)
     return replace(problem, initial_source=source, start_lap_source=start_source).with_replicas(
-        replicas_from_args(args)), known
+        common.replicas_from_args(args)), known
 
 
 def _progress(setup: FitSetup, recorder, args: argparse.Namespace):
@@ -162,29 +109,17 @@ def _progress(setup: FitSetup, recorder, args: argparse.Namespace):
 
 def _setup(args: argparse.Namespace) -> tuple[FitSetup, bool]:
     """The options as a :class:`~wbwarp.studies.fitting.FitSetup` (and whether it is the synthetic self-check)."""
-    from ..fit.space import ParameterSpace
-    from .syntax import parse_bounds, parse_names, parse_pso_options
     from ..studies.fitting import FitSetup
+    from .syntax import parse_bounds, parse_names, parse_pso_options
 
-    synthetic = args.initial is None and not args.target
-    known: dict[str, float] | None = None
+    synthetic = common.is_synthetic(args)
     common.check_seed(args.seed, pso=True)
     pso_options = parse_pso_options(args.pso)
     names = parse_names(args.fit)
     bounds = parse_bounds(args.bounds)
-    if synthetic:
-        problem, known = _synthetic_problem(args)
-    else:
-        problem = build_problem(args, max(args.particles, 1))
-        if args.steps is not None and args.steps != problem.steps:
-            raise InputError(f"--steps {args.steps}: the targets need {problem.steps} laps from --start-lap (drop --steps)")
-    fixed_all = known if known is not None else {
-        "L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q, "c": args.c}
-    if synthetic and not args.bounds:
-        bounds = {k: v for k, v in SYNTHETIC.bounds.items() if k in names}
-    space = ParameterSpace.build(names, bounds, {k: v for k, v in fixed_all.items() if k not in names}, problem.grid.nx)
-    common.check_params(space.to_params(np.stack([space.lower, space.upper])), args, problem.initial,
-                        problem.steps, {n: f"--bounds {n}" for n in space.names})
+    problem, known = _synthetic_problem(args) if synthetic else \
+        (common.measured_problem(args, max(args.particles, 1)), None)
+    space = common.problem_space(args, names, bounds, problem, known)
     method = args.method or ("pso" if synthetic or space.dims > 2 else "global")
     settings = strategy_settings(args, space.dims, problem.replicas) if method == "global" and budget_given(args) \
         else None

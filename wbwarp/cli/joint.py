@@ -11,49 +11,40 @@ shared) is fitted to all speeds at once, every speed a member of one batch (see
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..defaults import check_target_lap
 from ..errors import InputError
-from ..fit.space import ParameterSpace
-from ..defaults import OBJECTIVES, THESIS, THESIS_TARGET_LAP, check_target_lap
 from ..params import PARAM_NAMES
-from .syntax import parse_bounds, parse_name_list, parse_pso_options
 from ..studies.protocols import LAWS, shared_names
-from . import common
-from .score import parse_band, replicas_from_args
-from .protocol import add_fit_tail, add_grid_options, fixed_params, run_protocol, seed_list
+from . import common, options
+from .protocol import run_protocol, seed_list
+from .syntax import parse_band, parse_bounds, parse_name_list, parse_pso_options
 
 if TYPE_CHECKING:
     from ..studies.joint import JointSetup
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("joint", help="one law L0(v) with shared b (and c) across all speeds, against free fits",
-                       description="Fit every speed of DIR freely, then laws of the wheel speed v for L0 "
-                       "(linear: a0 + a1 v; kinetic: a0 + a1 v^2) with the other parameters shared, all speeds in "
-                       "one batch. Compares the models by total cost, AIC and BIC, and answers whether a law "
-                       "reproduces the washboard onset between 1.03 and 1.29 m/s.")
-    p.add_argument("folder", type=Path, metavar="DIR", help="lab folder with <speed>ms/ subfolders")
-    g = p.add_argument_group("speeds and grid")
-    g.add_argument("--speeds", default=None, metavar="LIST", help="speeds, e.g. 0.78,2.08 (default every <speed>ms/)")
-    g.add_argument("--start-lap", type=int, default=THESIS.start_lap,
-                   help=f"lap of the initial surface lapSS.txt (default {THESIS.start_lap})")
-    g.add_argument("--target-lap", type=int, default=THESIS_TARGET_LAP,
-                   help=f"lap of the target lapTT.txt (default {THESIS_TARGET_LAP})")
-    add_grid_options(g)
-    common.add_model_options(p, lab_only=True)
+    p = options.command(sub, "joint", run, help="one law L0(v) with shared b (and c) across all speeds, against free "
+                        "fits", description="Fit every speed of DIR freely, then laws of the wheel speed v for L0 "
+                        "(linear: a0 + a1 v; kinetic: a0 + a1 v^2) with the other parameters shared, all speeds in "
+                        "one batch. Compares the models by total cost, AIC and BIC, and answers whether a law "
+                        "reproduces the washboard onset between 1.03 and 1.29 m/s.",
+                        folder="lab folder with <speed>ms/ subfolders")
+    options.add_lab_options(p, "speeds and grid", "<speed>ms/")
+    options.add_model_options(p, lab_only=True)
     f = p.add_argument_group("fits")
     f.add_argument("--shared", default=",".join(shared_names()), metavar="NAMES",
                    help=f"parameters one value for all speeds under a law (default {','.join(shared_names())})")
     f.add_argument("--laws", default=",".join(LAWS), metavar="LIST",
                    help="laws of L0: linear (a0 + a1 v), kinetic (a0 + a1 v^2) (default both)")
-    f.add_argument("--objective", choices=sorted(OBJECTIVES), default="direct", help="cost function (default direct)")
-    add_fit_tail(p, f, "joint", "NAME=lo:hi,... for L0 and the shared names (default: wbwarp fit's)", "per swarm")
-    p.set_defaults(func=run)
+    options.add_objective(f)
+    options.add_prediction_fits(p, f, "joint", " for L0 and the shared names", "")
 
 
 def _setup(args: argparse.Namespace) -> JointSetup:
+    from ..fit.space import ParameterSpace
     from ..studies.joint import JointSetup
     from ..studies.speeds import StudySetup, discover
 
@@ -66,12 +57,12 @@ def _setup(args: argparse.Namespace) -> JointSetup:
     shared = parse_name_list(args.shared, tuple(n for n in PARAM_NAMES if n != "L0"), "--shared", "parameter")
     laws = list(parse_name_list(args.laws, tuple(LAWS), "--laws", "law"))
     fitted = ("L0", *shared)
-    fixed = fixed_params(args)
+    fixed = common.lab_values(args)
     space = ParameterSpace.build(fitted, parse_bounds(args.bounds), {k: v for k, v in fixed.items() if k not in fitted},
                                  grid.nx)
     study = StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
                        common.options_from_args(args), args.objective, parse_band(args.band), args.device, args.cut_row,
-                       replicas_from_args(args, seed_list(args.seeds)[0]))
+                       common.replicas_from_args(args, seed_list(args.seeds)[0]))
     return JointSetup(study, laws, args.particles, args.iters, parse_pso_options(args.pso), seed_list(args.seeds))
 
 
@@ -79,7 +70,6 @@ def run(args: argparse.Namespace) -> int:
     from ..studies.joint import run_joint, write_joint
 
     setup = _setup(args)
-    options = {k: v for k, v in vars(args).items() if k != "func"}
     return run_protocol(args, "joint", setup.iterations, lambda on_iteration: run_joint(setup, on_iteration),
-                        lambda tmp, result, wall: write_joint(tmp, setup, result, options),
+                        lambda tmp, result, wall: write_joint(tmp, setup, result, common.recorded_options(args)),
                         lambda r: f"{len(setup.study.runs)} speeds, free fits and {len(setup.laws)} laws")

@@ -10,27 +10,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from .. import interrupts
-from ..defaults import (
-    BOUNDS_HELP,
-    SHORTEST_BAND_MM,
-    STATISTICS,
-    SYNTHETIC,
-    THESIS,
-    resolve_cut_row,
-)
+from ..defaults import SHORTEST_BAND_MM, STATISTICS, resolve_cut_row
 from ..errors import InputError
-from ..fit.replicas import REPLICA_NOISE_MM
 from ..params import PARAM_NAMES
 from ..progress import bar
-from . import common
+from . import common, options
+from .syntax import parse_point
 
 if TYPE_CHECKING:
     from ..fit.problem import Problem
@@ -50,27 +40,18 @@ WALKERS = 16
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("posterior", help="posterior of L0, b (credible intervals) by synthetic likelihood and emcee",
-                       description="Sample the posterior of the model's parameters given measured profiles: Wood's "
-                       "synthetic likelihood of phase-insensitive statistics over replica ensembles, flat priors over "
-                       "the bounds, emcee's ensemble sampler (all walkers x replicas one batch). Without "
-                       "--initial/--target: a synthetic self-check with known parameters.")
-    common.add_surface_options(p, "measured initial profile (the lap --start-lap surface)")
-    common.add_model_options(p)
-    g = p.add_argument_group("targets")
-    g.add_argument("--target", action="append", default=[], metavar="FILE@LAP",
-                   help="measured profile after lap LAP (repeatable: the statistics of every lap are combined)")
-    g.add_argument("--start-lap", type=int, default=None,
-                   help="lap of the initial surface (default: the lap in the --initial file's name, else "
-                        f"{THESIS.start_lap})")
-    g.add_argument("--cut-row", type=int, default=None, help="row of the simulated profile (default ny // 2)")
+    p = options.command(sub, "posterior", run, help="posterior of L0, b (credible intervals) by synthetic likelihood "
+                        "and emcee", description="Sample the posterior of the model's parameters given measured "
+                        "profiles: Wood's synthetic likelihood of phase-insensitive statistics over replica ensembles, "
+                        "flat priors over the bounds, emcee's ensemble sampler (all walkers x replicas one batch). "
+                        "Without --initial/--target: a synthetic self-check with known parameters.")
+    options.add_surface_options(p)
+    options.add_model_options(p)
+    options.add_target_options(p, "the statistics of every lap are combined", scored=False)
     g = p.add_argument_group("posterior")
-    g.add_argument("--steps", type=int, default=None,
-                   help=f"laps of the synthetic case (default {SYNTHETIC.steps}; with --target the laps come from the targets)")
-    g.add_argument("--sample", default="L0,b", help="parameters to sample, any of L0,b,D,Q,c (default L0,b; the others "
-                   "stay at --L0 ... --c)")
-    g.add_argument("--bounds", default=None, help=f"the flat prior's box, NAME=lo:hi,... (default {BOUNDS_HELP}; in "
-                   f"the synthetic self-check {SYNTHETIC.bounds_text()})")
+    options.add_synthetic_steps(g)
+    options.add_parameters(g, "--sample", "sample")
+    options.add_bounds(g, before="the flat prior's box, ", synthetic=True)
     src = g.add_mutually_exclusive_group()
     src.add_argument("--start", default=None, metavar="L0=..,b=..",
                      help="centre of the walkers' start ball (default: the expected-cost fit's best via --from-fit; "
@@ -80,8 +61,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                      help="start from the best point of a wbwarp fit folder (its fit.json)")
     g.add_argument("--replicas", type=int, default=None,
                    help=f"replicas K per evaluation (default {REPLICAS}; {SELF_CHECK['replicas']} in the self-check)")
-    g.add_argument("--replica-noise-mm", type=float, default=REPLICA_NOISE_MM,
-                   help=f"sd of the replicas' initial noise, mm (default {REPLICA_NOISE_MM:g})")
+    options.add_replica_noise(g)
     g.add_argument("--walkers", type=int, default=None,
                    help=f"emcee walkers, even, >= 2 x parameters (default {WALKERS})")
     g.add_argument("--max-steps", type=int, default=None,
@@ -104,8 +84,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--resume", type=Path, default=None, metavar="DIR",
                    help="continue the chain of a posterior folder (its options are reused; --max-steps may raise the "
                         "budget); the result goes to --out")
-    common.add_output_options(p, "posterior")
-    p.set_defaults(func=run, objective="direct", band=None)
+    options.add_output_options(p, "posterior")
+    p.set_defaults(objective="direct", band=None)
 
 
 def _resumed_args(args: argparse.Namespace) -> argparse.Namespace:
@@ -140,23 +120,6 @@ def _synthetic_problem(args: argparse.Namespace, members: int) -> tuple[Problem,
     return problem, known
 
 
-def _parse_point(text: str, names: tuple[str, ...]) -> dict[str, float]:
-    out: dict[str, float] = {}
-    for item in text.split(","):
-        name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep or name not in PARAM_NAMES:
-            raise InputError(f"--start {text}: expected NAME=value,... with names among {', '.join(PARAM_NAMES)}")
-        try:
-            out[name] = float(value)
-        except ValueError:
-            raise InputError(f"--start {text}: {value!r} is not a number") from None
-    missing = [n for n in names if n not in out]
-    if missing:
-        raise InputError(f"--start {text}: give a value for every sampled parameter ({', '.join(missing)} missing)")
-    return out
-
-
 def _fit_best(folder: Path) -> dict[str, float]:
     path = Path(folder) / "fit.json"
     try:
@@ -170,14 +133,14 @@ def _fit_best(folder: Path) -> dict[str, float]:
 
 def _start(args: argparse.Namespace, space: ParameterSpace, default: dict[str, float]) -> tuple[dict[str, float], str]:
     if args.start:
-        return {n: _parse_point(args.start, space.names)[n] for n in space.names}, "--start"
+        return {n: parse_point(args.start, space.names)[n] for n in space.names}, "--start"
     if args.from_fit is not None:
         best = _fit_best(args.from_fit)
         missing = [n for n in space.names if n not in best]
         if missing:
             raise InputError(f"--from-fit {args.from_fit}: its best point has no {', '.join(missing)}")
         return {n: best[n] for n in space.names}, f"--from-fit {Path(args.from_fit).resolve()}"
-    synthetic = args.initial is None and not args.target
+    synthetic = common.is_synthetic(args)
     return {n: float(default[n]) for n in space.names}, "known values (self-check)" if synthetic else \
         "--L0/--b (default: the thesis's 2.08 m/s set)"
 
@@ -196,13 +159,11 @@ def _need_packages() -> None:
 def _setup(args: argparse.Namespace) -> tuple[PosteriorSetup, dict[str, float] | None, str]:
     """The options as a :class:`~wbwarp.studies.posterior.PosteriorSetup`, the known values of the
     self-check (None with measured targets) and where the start point came from."""
-    from ..fit.space import ParameterSpace
     from ..metrics.statistics import SummaryStatistics
-    from .syntax import parse_bounds, parse_name_list, parse_statistics
     from ..studies.posterior import PosteriorSetup
-    from .score import build_problem
+    from .syntax import parse_bounds, parse_name_list, parse_statistics
 
-    synthetic = args.initial is None and not args.target
+    synthetic = common.is_synthetic(args)
     names = parse_name_list(args.sample, PARAM_NAMES, "--sample", "parameter")
     bounds = parse_bounds(args.bounds)
     replicas = args.replicas if args.replicas is not None else (SELF_CHECK["replicas"] if synthetic else REPLICAS)
@@ -210,21 +171,9 @@ def _setup(args: argparse.Namespace) -> tuple[PosteriorSetup, dict[str, float] |
     max_steps = args.max_steps if args.max_steps is not None else (
         SELF_CHECK["max_steps"] if synthetic else MAX_STEPS)
     members = max(1, walkers, args.check_repeats) * max(1, replicas)  # the largest batch: the start or the checks
-    known = None
-    if synthetic:
-        problem, known = _synthetic_problem(args, members)
-        if not args.bounds:
-            bounds = {k: v for k, v in SYNTHETIC.bounds.items() if k in names}
-    else:
-        problem = build_problem(args, members)
-        if args.steps is not None and args.steps != problem.steps:
-            raise InputError(f"--steps {args.steps}: the targets need {problem.steps} laps from --start-lap (drop --steps)")
-    fixed_all = known if known is not None else {
-        "L0": common.lab_or_demo(args, "L0"), "b": common.lab_or_demo(args, "b"), "D": args.D, "Q": args.Q, "c": args.c}
-    space = ParameterSpace.build(names, bounds, {k: v for k, v in fixed_all.items() if k not in names}, problem.grid.nx)
-    common.check_params(space.to_params(np.stack([space.lower, space.upper])), args, problem.initial,
-                        problem.steps, {n: f"--bounds {n}" for n in space.names})
-    start, start_source = _start(args, space, fixed_all)
+    problem, known = _synthetic_problem(args, members) if synthetic else (common.measured_problem(args, members), None)
+    space = common.problem_space(args, names, bounds, problem, known)
+    start, start_source = _start(args, space, known if known is not None else common.model_values(args))
     statistics = SummaryStatistics(parse_statistics(args.statistics), problem.grid.dx_mm, args.shortest_band_mm)
     return PosteriorSetup(problem, space, start, statistics=statistics, replicas=replicas,
                           noise_mm=args.replica_noise_mm, walkers=walkers, max_steps=max_steps,
@@ -238,6 +187,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..fit.thesis import BEST_2_08
     from ..records import PosteriorRecord, invocation
+    from ..report.posterior_figures import write_corner
     from ..studies.posterior_study import previous_result, run_posterior_study
 
     _need_packages()
@@ -277,23 +227,9 @@ def run(args: argparse.Namespace) -> int:
                                       start_source=start_source, resumed_from=resumed_from, on_step=on_step,
                                       on_record=keep)
         if outcome.result.steps >= 4 and not interrupts.requested():
-            _corner(tmp, outcome)
+            write_corner(tmp, outcome)
     _report(outcome.result, outcome.self_check, known, dest.shown)
     return 130 if outcome.result.interrupted else 0
-
-
-def _corner(folder: Path, outcome: PosteriorOutcome) -> None:
-    """``corner.png``, drawn under a hidden name and renamed; a Ctrl-C while drawing leaves it out
-    (the chain and its record are kept)."""
-    from ..report.posterior_figures import corner_figure
-
-    part = folder / ".corner.png"
-    try:
-        corner_figure(part, outcome.result, outcome.marks)
-        os.replace(part, folder / "corner.png")
-    except KeyboardInterrupt:
-        part.unlink(missing_ok=True)
-        outcome.result.stop_reason = "interrupted"
 
 
 def _report(result, check: dict | None, known: dict | None, shown: Path) -> None:

@@ -16,39 +16,9 @@ from typing import Any
 
 from .. import interrupts
 from ..errors import InputError, excerpt
-from ..params import PARAM_NAMES
 from ..progress import bar
 from ..records import SCHEMA_VERSION, invocation, versions
 from . import common
-
-
-def add_grid_options(g: argparse._ArgumentGroup) -> None:
-    """The lab grid: --nx, --ny, --dx-mm and --cut-row."""
-    g.add_argument("--nx", type=int, default=common.LAB["nx"], help="cells along the track (default 4450)")
-    g.add_argument("--ny", type=int, default=common.LAB["ny"], help="cells across (default 1)")
-    g.add_argument("--dx-mm", type=float, default=1.0, help="cell width, mm (default 1)")
-    g.add_argument("--cut-row", type=int, default=None, help="row of the simulated profile (default ny // 2)")
-
-
-def add_swarm_options(f: argparse._ArgumentGroup, particles: str) -> None:
-    """The swarms: --particles (``particles`` says per what), --iters, --seeds and --pso."""
-    f.add_argument("--particles", type=int, default=20, help=f"particles {particles} (default 20)")
-    f.add_argument("--iters", type=int, default=60, help="PSO iterations per seed (default 60)")
-    f.add_argument("--seeds", default="0,1,2", metavar="LIST", help="PSO seeds, best kept, spread reported (default 0,1,2)")
-    f.add_argument("--pso", default=None, help="c1=..,c2=..,w=.. (default c1=0.5,c2=0.3,w=0.9)")
-
-
-def add_fit_tail(p: argparse.ArgumentParser, f: argparse._ArgumentGroup, command: str, bounds_help: str,
-                 particles: str) -> None:
-    """The options that end validate's and joint's fits: --band, --bounds, the swarms, the replicas, the output."""
-    from ..fit.replicas import SEARCH_REPLICAS
-    from .score import add_replica_options
-
-    f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
-    f.add_argument("--bounds", default=None, help=bounds_help)
-    add_swarm_options(f, particles)
-    add_replica_options(p, SEARCH_REPLICAS)
-    common.add_output_options(p, command)
 
 
 def int_list(text: str, option: str) -> list[int]:
@@ -69,14 +39,6 @@ def seed_list(text: str) -> list[int]:
         if not 0 <= seed <= 2**32 - 1:
             raise InputError(f"--seeds {excerpt(text)}: seed {seed} must lie in 0 .. 2**32 - 1 (the PSO's random generator)")
     return seeds
-
-
-def fixed_params(args: argparse.Namespace) -> dict[str, float]:
-    """Every model parameter's value where it is not fitted: the options, L0 and b defaulting to the lab's."""
-    out = {n: getattr(args, n) for n in PARAM_NAMES if getattr(args, n, None) is not None}
-    out.setdefault("L0", common.LAB["L0"])
-    out.setdefault("b", common.LAB["b"])
-    return out
 
 
 def run_protocol(args: argparse.Namespace, command: str, iterations: int, compute: Callable[[Callable], Any],

@@ -3,20 +3,20 @@
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 from ..errors import InputError, excerpt
+from .options import command
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("report", help="figures and one HTML page (DIR/report/) of a simulate, fit, sweep, validate or joint folder",
-                       description="Write DIR/report/: PNG figures (profiles against the measurement, spectra, "
-                       "space-time diagram, amplitude against the thesis model's growth table; cost history and particles for "
-                       "fits; heatmaps for sweeps; tables for validate and joint) and report.html, which embeds them with the "
-                       "run's parameters. An earlier report is replaced. speeds and landscape folders hold their figures "
-                       "already and have no report.")
-    p.add_argument("folder", type=Path, metavar="DIR", help="output folder of wbwarp simulate, fit, sweep, validate or joint")
+    p = command(sub, "report", run, help="figures and one HTML page (DIR/report/) of a simulate, fit, sweep, "
+                        "validate or joint folder", description="Write DIR/report/: PNG figures (profiles against the "
+                        "measurement, spectra, space-time diagram, amplitude against the thesis model's growth table; "
+                        "cost history and particles for fits; heatmaps for sweeps; tables for validate and joint) and "
+                        "report.html, which embeds them with the run's parameters. An earlier report is replaced. "
+                        "speeds and landscape folders hold their figures already and have no report.",
+                        folder="output folder of wbwarp simulate, fit, sweep, validate or joint")
     p.add_argument("--device", default="auto", help="device of the short re-simulations (default auto)")
     f = p.add_argument_group("stored fields (simulate --fields)")
     f.add_argument("--fields", type=Path, default=None, metavar="DIR.zarr",
@@ -25,23 +25,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="part of the field shown and recorded, in mm (default: the whole field)")
     f.add_argument("--rrd", type=Path, default=None, metavar="FILE.rrd",
                    help="also write a Rerun recording of the stored fields in --window at full resolution")
-    p.set_defaults(func=run)
-
-
-def _record(args: argparse.Namespace, store: Path, cut_row: int | None) -> str:
-    """Write ``--rrd`` from the store (temporary name, then rename); a one-line summary."""
-    from ..output import new_sibling
-    from ..report.fields_view import open_store, record_fields, window_of
-
-    ds = open_store(store)
-    w = window_of(ds, args.window)
-    tmp = new_sibling(args.rrd, "tmp")
-    try:
-        frames = record_fields(ds, w, tmp, cut_row)
-        os.replace(tmp, args.rrd)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return f"{frames} fields of {w.y1 - w.y0} x {w.x1 - w.x0} cells at full resolution in {args.rrd}"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,6 +40,7 @@ def run(args: argparse.Namespace) -> int:
         if not args.rrd.parent.is_dir():
             raise InputError(f"--rrd {args.rrd}: the folder {args.rrd.parent} does not exist")
     from ..report.build import build_report
+    from ..report.fields_view import write_recording
     from ..report.sources import fields_store
 
     try:
@@ -74,5 +58,5 @@ def run(args: argparse.Namespace) -> int:
     for note in report.notes:
         print(f"  note: {note}")
     if args.rrd is not None:
-        print(f"  recording: {_record(args, store, getattr(report.record, 'cut_row', None))}")
+        print(f"  recording: {write_recording(store, args.window, args.rrd, getattr(report.record, 'cut_row', None))}")
     return 0

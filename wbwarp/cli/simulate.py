@@ -13,11 +13,11 @@ import numpy as np
 
 from ..defaults import DEMO, THESIS, check_steps
 from ..errors import InputError
-from ..params import ModelParams
+from ..params import ModelOptions, ModelParams
 from ..profiles import lap_files_beside
 from ..progress import bar
 from ..records import SimulateRecord, invocation
-from . import common
+from . import common, options
 
 if TYPE_CHECKING:
     from ..continuation import ContinuePoint
@@ -25,14 +25,12 @@ if TYPE_CHECKING:
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "simulate",
-        help="run the model and save surfaces, profiles and a run record (the default command)",
-        description="Run the washboard model. With no options: a built-in random 512 x 64 surface "
-        "for 300 laps, which forms ripples within seconds on a laptop CPU.",
-    )
-    common.add_surface_options(p, "measured profile to start from (x in m, height in mm), extruded across y")
-    common.add_model_options(p)
+    p = options.command(sub, "simulate", run,
+                        help="run the model and save surfaces, profiles and a run record (the default command)",
+                        description="Run the washboard model. With no options: a built-in random 512 x 64 surface "
+                        "for 300 laps, which forms ripples within seconds on a laptop CPU.")
+    options.add_surface_options(p, "measured profile to start from (x in m, height in mm), extruded across y")
+    options.add_model_options(p)
     g = p.add_argument_group("run")
     g.add_argument("--steps", type=int, default=None,
                    help=f"laps to simulate (default {DEMO.steps}; {THESIS.steps} with --initial)")
@@ -56,9 +54,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="start from a stored lap of a fields store (default its last) or from a simulate folder's "
                         "final surface: the lap, grid, parameters and options are the run's (give the same model "
                         "options), so N + M laps equal one run of all of them bit for bit")
-    common.add_output_options(p, "simulate")
-    common.add_recording_options(p)
-    p.set_defaults(func=run)
+    options.add_output_options(p, "simulate")
+    options.add_recording_options(p)
 
 
 def _check_apart(args: argparse.Namespace, out: Path) -> None:
@@ -95,11 +92,11 @@ def _continue_point(args: argparse.Namespace) -> ContinuePoint | None:
     return point
 
 
-def _check_same_model(point: ContinuePoint, params: ModelParams, options) -> None:
+def _check_same_model(point: ContinuePoint, params: ModelParams, model: ModelOptions) -> None:
     """Refuse continuing with other parameters or options than the run continued."""
     from ..continuation import mismatches
 
-    differ = mismatches(point, params.as_dict(0), options.as_dict())
+    differ = mismatches(point, params.as_dict(0), model.as_dict())
     if differ:
         raise InputError(f"--continue-from: the run continued ({point.source}) used {', '.join(differ)}; give the "
                          "same model options to continue it (or --initial for a new run)")
@@ -123,13 +120,12 @@ def _setup(args: argparse.Namespace) -> SimulateSetup:
         h0, source = common.initial_surface(args, grid)
     else:
         h0, source = point.heights.astype(np.float64), point.source
-    params = ModelParams.broadcast(1, L0=common.lab_or_demo(args, "L0"), b=common.lab_or_demo(args, "b"), D=args.D,
-                                   Q=args.Q, c=args.c)
+    params = ModelParams.broadcast(1, **common.model_values(args))
     common.check_params(params, args, h0, steps)
-    options = common.options_from_args(args)
+    model = common.options_from_args(args)
     if point is not None:
-        _check_same_model(point, params, options)
-    return SimulateSetup(h0, params, options, steps, grid.dx_mm, args.save_every, args.cut_row,
+        _check_same_model(point, params, model)
+    return SimulateSetup(h0, params, model, steps, grid.dx_mm, args.save_every, args.cut_row,
                          lap_files_beside(args.initial) if args.initial is not None else {}, start_lap, args.device,
                          args.fields, args.fields_every, args.fields_keepbits, args.seed, source, start_lap_source)
 

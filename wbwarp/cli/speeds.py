@@ -12,28 +12,22 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .. import interrupts
-from ..defaults import BOUNDS_HELP, OBJECTIVES, THESIS, THESIS_TARGET_LAP, check_target_lap, resolve_cut_row
+from ..defaults import check_target_lap, resolve_cut_row
 from ..errors import ClusterError, InputError
 from ..output import written_whole
 from ..profiles import load_profile
 from ..progress import bar
 from ..records import SpeedsRecord, invocation
 from ..tables import write_rows
-from . import common
-from .fit import (
-    add_expected_cost_options,
-    add_strategy_options,
-    budget_given,
-    strategy_settings,
-)
-from .scheduler import add_scheduler_option, cluster, cluster_address
-from .score import parse_band, replicas_from_args
+from . import common, options
+from .fit import budget_given, strategy_settings
+from .scheduler import cluster, cluster_address
+from .syntax import parse_band
 
 if TYPE_CHECKING:
     from ..studies.speeds import StudySetup
@@ -41,43 +35,31 @@ if TYPE_CHECKING:
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("speeds", help="fit L0, b for every wheel speed of a lab folder (expected cost over replicas)",
-                       description="Fit the model to each wheel speed's run (DIR/<speed>ms/lapSS.txt -> lapTT.txt) "
-                       "as `wbwarp fit` does: the expected cost over --replicas replicas where the speed is chaotic, "
-                       "re-scored on fresh replicas beside the thesis's sets. With --replicas 1 the plain cost, all "
-                       "speeds' swarms batched into one simulation per iteration. Does L0 track the speed, and "
-                       "does the model reproduce the washboard onset between 1.03 and 1.29 m/s?")
-    p.add_argument("folder", type=Path, metavar="DIR", help="lab folder with <speed>ms/ subfolders")
-    g = p.add_argument_group("speeds and grid")
-    g.add_argument("--speeds", default=None, metavar="LIST",
-                   help="speeds to fit, e.g. 1.03,1.29 (default: every <speed>ms/)")
-    g.add_argument("--start-lap", type=int, default=THESIS.start_lap,
-                   help=f"lap of the initial surface lapSS.txt (default {THESIS.start_lap})")
-    g.add_argument("--target-lap", type=int, default=THESIS_TARGET_LAP,
-                   help=f"lap of the target lapTT.txt (default {THESIS_TARGET_LAP})")
-    g.add_argument("--nx", type=int, default=THESIS.nx, help=f"cells along the track (default {THESIS.nx})")
-    g.add_argument("--ny", type=int, default=THESIS.ny, help=f"cells across (default {THESIS.ny})")
-    g.add_argument("--dx-mm", type=float, default=THESIS.dx_mm, help=f"cell width, mm (default {THESIS.dx_mm:g})")
-    g.add_argument("--cut-row", type=int, default=None, help="row of the simulated profile (default ny // 2)")
-    common.add_model_options(p, lab_only=True)
+    p = options.command(sub, "speeds", run, help="fit L0, b for every wheel speed of a lab folder (expected cost over "
+                        "replicas)", description="Fit the model to each wheel speed's run (DIR/<speed>ms/lapSS.txt -> "
+                        "lapTT.txt) as `wbwarp fit` does: the expected cost over --replicas replicas where the speed is "
+                        "chaotic, re-scored on fresh replicas beside the thesis's sets. With --replicas 1 the plain "
+                        "cost, all speeds' swarms batched into one simulation per iteration. Does L0 track the speed, "
+                        "and does the model reproduce the washboard onset between 1.03 and 1.29 m/s?",
+                        folder="lab folder with <speed>ms/ subfolders")
+    options.add_lab_options(p, "speeds and grid", "<speed>ms/")
+    options.add_model_options(p, lab_only=True)
     f = p.add_argument_group("fit")
-    f.add_argument("--objective", choices=sorted(OBJECTIVES), default="direct", help="cost function (default direct)")
-    f.add_argument("--band", default=None, metavar="LO:HI", help="wavelength band in mm for band/logpsd")
-    f.add_argument("--fit", default="L0,b", help="parameters to fit (default L0,b; the others stay at --L0 ... --c)")
-    f.add_argument("--bounds", default=None, help=f"NAME=lo:hi,... (default {BOUNDS_HELP})")
-    add_strategy_options(f)
+    options.add_objective(f)
+    options.add_band(f)
+    options.add_parameters(f)
+    options.add_bounds(f)
+    options.add_strategy_options(f)
     f.add_argument("--seed", type=int, default=0,
                    help="seed of every swarm and replica (default 0: each speed as `wbwarp fit --seed 0`)")
-    add_expected_cost_options(p)
-    add_scheduler_option(p)
-    common.add_output_options(p, "speeds")
-    p.set_defaults(func=run)
+    options.add_expected_cost_options(p)
+    options.add_scheduler_options(p)
+    options.add_output_options(p, "speeds")
 
 
 def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
-    from ..fit.space import ParameterSpace
-    from .syntax import parse_bounds, parse_names, parse_pso_options
     from ..studies.speeds import StudySetup, discover
+    from .syntax import parse_bounds, parse_names, parse_pso_options
 
     check_target_lap(args.target_lap, args.start_lap)
     common.check_seed(args.seed, pso=True)
@@ -86,18 +68,13 @@ def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
     grid = common.grid_from_args(args, max(args.particles, 1))
     runs = discover(args.folder, args.start_lap, args.target_lap, names)
     common.check_run_size(args, grid, max(args.particles, 1) * len(runs))
-    fitted = parse_names(args.fit)
-    fixed = {"L0": THESIS.L0 if args.L0 is None else args.L0, "b": THESIS.b if args.b is None else args.b,
-             "D": args.D, "Q": args.Q, "c": args.c}
-    space = ParameterSpace.build(fitted, parse_bounds(args.bounds), {k: v for k, v in fixed.items() if k not in fitted},
-                                 grid.nx)
     initials = np.stack([load_profile(r.initial, grid.nx, grid.dx_mm) for r in runs])
-    common.check_params(space.to_params(np.stack([space.lower, space.upper])), args, initials,
-                        args.target_lap - args.start_lap, {n: f"--bounds {n}" for n in space.names})
+    space = common.bounded_space(args, parse_names(args.fit), parse_bounds(args.bounds), common.lab_values(args),
+                                 grid.nx, initials, args.target_lap - args.start_lap)
     resolve_cut_row(args.cut_row, grid.ny)
     return StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
                       common.options_from_args(args), args.objective, parse_band(args.band), args.device,
-                      args.cut_row, replicas_from_args(args)), pso
+                      args.cut_row, common.replicas_from_args(args)), pso
 
 
 def _method(args: argparse.Namespace, setup: StudySetup) -> str:
@@ -128,8 +105,8 @@ def run(args: argparse.Namespace) -> int:
     from ..extras import require
 
     require("viz", "wbwarp speeds (its figures)", ("matplotlib",))
-    from ..studies.speeds import EXPECTED_COLUMNS
     from ..report.speeds_figures import speeds_figure
+    from ..studies.speeds import EXPECTED_COLUMNS
     from ..studies.speeds_study import COLUMNS, format_table, run_speeds
 
     address = cluster_address(args)  # checked first, and the cluster reached below before any folder is made
@@ -148,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
                                    "run the command again on a working cluster, or without --scheduler") from None
             rows, result = outcome.rows, outcome.result
             write_rows(tmp / "speeds.csv", rows, COLUMNS + EXPECTED_COLUMNS)  # a missing value empty, as in sweep.csv
-            record = outcome.record(options={k: v for k, v in vars(args).items() if k != "func"},
+            record = outcome.record(options=common.recorded_options(args),
                                     invocation=invocation(args, "speeds"), scheduler=address)
             dest.record(SpeedsRecord.FILE, record.to_dict())
             if all(np.isfinite(r["cost"]) for r in rows) and not interrupts.requested():

@@ -23,25 +23,23 @@ from ..output import OutputDir, write_record
 from ..progress import bar
 from ..records import SweepRecord, invocation
 from ..studies.grid import SweepGrid
-from .syntax import parse_initials, parse_vary
 from ..studies.workfolder import ROWS, WorkFolder, work_path
-from . import common
-from .scheduler import add_scheduler_option, cluster, cluster_address
-from .score import add_target_options, parse_band
+from . import common, options
+from .scheduler import cluster, cluster_address
+from .syntax import parse_band, parse_initials, parse_vary
 
 if TYPE_CHECKING:
     from ..studies.sweep import SweepSetup
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("sweep", help="run the model over a grid of parameters and initial surfaces",
-                       description="Vary L0, b, D, Q, c (a full grid, or one at a time around --L0 --b --D --Q --c) and the "
-                       "initial surface, as batched simulations; score each member against --target profiles when "
-                       "given. Writes sweep.csv, sweep.json and heatmaps (two varied parameters) or curves (one).")
-    common.add_surface_options(p, "measured initial profile (the lap --start-lap surface); needed by --target and "
-                                  "--vary-initial measured")
-    common.add_model_options(p)
-    add_target_options(p)
+    p = options.command(sub, "sweep", run, help="run the model over a grid of parameters and initial surfaces",
+                        description="Vary L0, b, D, Q, c (a full grid, or one at a time around --L0 --b --D --Q --c) and "
+                        "the initial surface, as batched simulations; score each member against --target profiles when "
+                        "given. Writes sweep.csv, sweep.json and heatmaps (two varied parameters) or curves (one).")
+    options.add_surface_options(p, f"{options.MEASURED_INITIAL}; needed by --target and --vary-initial measured")
+    options.add_model_options(p)
+    options.add_target_options(p)
     g = p.add_argument_group("sweep")
     g.add_argument("--vary", action="append", default=[], metavar="NAME=LO:HI:COUNT",
                    help="vary L0, b, D, Q or c over COUNT values from LO to HI (linspace; repeatable, a full grid)")
@@ -57,9 +55,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="members per batched simulation (default: as many as keep a batch under 5e7 cells)")
     g.add_argument("--resume", action="store_true",
                    help="continue the interrupted sweep in DIR.partial (run the same command again with --resume)")
-    add_scheduler_option(p)
-    common.add_output_options(p, "sweep")
-    p.set_defaults(func=run)
+    options.add_scheduler_options(p)
+    options.add_output_options(p, "sweep")
 
 
 def _surfaces(args: argparse.Namespace, grid: common.Grid,
@@ -82,12 +79,12 @@ def _surfaces(args: argparse.Namespace, grid: common.Grid,
 def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str, str], int]:
     """The sweep, its surface grid, where each initial surface came from and the members per
     batch, every size and parameter checked before anything large is allocated."""
-    from .syntax import parse_target
     from ..metrics.amplitude import crest_to_trough
     from ..metrics.objectives import MultiTargetObjective
     from ..metrics.spectra import DETERMINISTIC
     from ..studies.sweep import SweepSetup, default_chunk
     from ..studies.sweep_study import extremes
+    from .syntax import parse_target
 
     initials = parse_initials(args.vary_initial) if args.vary_initial is not None else None
     start, start_source = common.start_lap(args, default=THESIS.start_lap)
@@ -103,8 +100,7 @@ def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str,
             raise InputError(f"--steps {args.steps}: the targets need {steps} laps from --start-lap (drop --steps)")
     else:
         steps = check_steps(int(common.lab_or_demo(args, "steps")))
-    base = {"L0": float(common.lab_or_demo(args, "L0")), "b": float(common.lab_or_demo(args, "b")),
-            "D": float(args.D), "Q": float(args.Q), "c": float(args.c)}
+    base = {k: float(v) for k, v in common.model_values(args).items()}
     names = initials or ("measured" if args.initial else (args.surface or SURFACES.surface),)
     sweep_grid = SweepGrid(tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, base, names)
     chunk = default_chunk(grid.ny, grid.nx) if args.chunk is None else args.chunk
@@ -184,14 +180,14 @@ def _finish(args: argparse.Namespace, setup: SweepSetup, folder: WorkFolder, des
             cluster_record: dict | None, sources: dict[str, str]) -> int:
     """Plots and ``sweep.json`` of a finished sweep, then its folder published."""
     from ..report.sweep_figures import write_sweep_plots
-    from ..studies.sweep_table import read_table
     from ..studies.sweep_study import best_row, sweep_record
+    from ..studies.sweep_table import read_table
 
     table = read_table(folder.path / ROWS)
     plots = write_sweep_plots(folder.path, setup.grid, table)
     best = best_row(table)
     record = sweep_record(setup, folder, chunk, cluster=cluster_record, sources=sources, best=best,
-                          plots=[p.name for p in plots], options={k: v for k, v in vars(args).items() if k != "func"},
+                          plots=[p.name for p in plots], options=common.recorded_options(args),
                           invocation=invocation(args, "sweep"))
     write_record(folder.path / SweepRecord.FILE, record.to_dict())
     folder.finish()

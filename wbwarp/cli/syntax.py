@@ -18,6 +18,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from ..defaults import PSO, check_coefficients
 from ..errors import FieldError, InputError, excerpt
 from ..params import PARAM_NAMES, check_names
@@ -151,3 +153,57 @@ def parse_statistics(text: str) -> tuple[str, ...]:
 
     with as_typed(text):
         return check_statistics(tuple(n.strip() for n in text.split(",") if n.strip()))
+
+
+def parse_band(text: str | None) -> tuple[float, float] | None:
+    """``"0.5:2"`` -> (0.5, 2.0), a wavelength band in mm (``--band``; None without one)."""
+    if text is None:
+        return None
+    try:
+        lo, hi = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise InputError(f"--band {text}: expected LO:HI in mm") from None
+    if not (0 < lo < hi):
+        raise InputError(f"--band {text}: need 0 < LO < HI (mm)")
+    return lo, hi
+
+
+MAX_AXIS = 10_000_000
+"""Most values on one axis of ``--x``/``--y`` (the whole grid is checked against memory and time as well)."""
+
+
+def parse_axis(text: str, option: str) -> tuple[str, np.ndarray]:
+    """``NAME=LO:HI:COUNT`` -> (name, linspace values) (``--x``, ``--y`` of ``wbwarp landscape``)."""
+    name, sep, rng = text.partition("=")
+    parts = rng.split(":")
+    if not sep or len(parts) != 3:
+        raise InputError(f"{option} {text}: expected NAME=LO:HI:COUNT (e.g. L0=-1000:7000:801)")
+    if name not in PARAM_NAMES:
+        raise InputError(f"{option} {text}: unknown parameter {name!r} (choose from {', '.join(PARAM_NAMES)})")
+    try:
+        lo, hi, count = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise InputError(f"{option} {text}: LO and HI must be numbers and COUNT an integer") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi and np.isfinite(hi - lo)) or count < 2:
+        raise InputError(f"{option} {excerpt(text)}: need finite LO < HI (HI - LO finite too) and COUNT >= 2")
+    if count > MAX_AXIS:
+        raise InputError(f"{option} {excerpt(text)}: COUNT {count} is more than {MAX_AXIS} values on one axis")
+    return name, np.linspace(lo, hi, count)
+
+
+def parse_point(text: str, names: tuple[str, ...]) -> dict[str, float]:
+    """``"L0=40,b=5"`` -> {"L0": 40.0, "b": 5.0}, a value for each of ``names`` (``--start``)."""
+    out: dict[str, float] = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or name not in PARAM_NAMES:
+            raise InputError(f"--start {text}: expected NAME=value,... with names among {', '.join(PARAM_NAMES)}")
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise InputError(f"--start {text}: {value!r} is not a number") from None
+    missing = [n for n in names if n not in out]
+    if missing:
+        raise InputError(f"--start {text}: give a value for every sampled parameter ({', '.join(missing)} missing)")
+    return out

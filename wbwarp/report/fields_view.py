@@ -102,6 +102,24 @@ def record_fields(ds: Any, w: Window, rrd: Path, cut_row: int | None = None) -> 
     return len(laps)
 
 
+def write_recording(store: Path, window: str | None, rrd: Path, cut_row: int | None = None) -> str:
+    """Write the Rerun recording ``rrd`` of the stored fields in ``window`` (:func:`record_fields`), under a
+    temporary name, then renamed; a one-line summary."""
+    import os
+
+    from ..output import new_sibling
+
+    ds = open_store(store)
+    w = window_of(ds, window)
+    tmp = new_sibling(rrd, "tmp")
+    try:
+        frames = record_fields(ds, w, tmp, cut_row)
+        os.replace(tmp, rrd)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return f"{frames} fields of {w.y1 - w.y0} x {w.x1 - w.x0} cells at full resolution in {rrd}"
+
+
 def fields_figure(ds: Any, w: Window, row: int) -> Figure:
     """The window at the first, middle and last stored lap, and row ``row`` at every stored lap."""
     dx = grid_of(ds.attrs)[2]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -13,6 +14,19 @@ from ..studies.speeds import ONSET_MS
 
 if TYPE_CHECKING:
     from ..studies.posterior import PosteriorResult
+    from ..studies.posterior_study import PosteriorOutcome
+
+
+def write_corner(folder: Path, outcome: PosteriorOutcome) -> None:
+    """``corner.png``, drawn under a hidden name and renamed; a Ctrl-C while drawing leaves it out
+    (the chain and its record are kept)."""
+    part = folder / ".corner.png"
+    try:
+        corner_figure(part, outcome.result, outcome.marks)
+        os.replace(part, folder / "corner.png")
+    except KeyboardInterrupt:
+        part.unlink(missing_ok=True)
+        outcome.result.stop_reason = "interrupted"
 
 
 def corner_figure(path: Path, result: PosteriorResult, marks: dict[str, dict[str, float]]) -> None:

@@ -1,8 +1,9 @@
 """Chunks of a study as tasks on a Dask cluster: what ``--scheduler`` and ``--scheduler-file`` do.
 
 Only the commands given one of them import this module (and with it Dask); the address is
-checked (:func:`wbwarp.cli.scheduler.cluster_address`) and the cluster reached
-(:func:`connect`) before any output folder is made, so a failed connect leaves nothing.
+checked (:func:`check_address`, :func:`address_from_file`, :func:`address_from_config`) and
+the cluster reached (:func:`connect`) before any output folder is made, so a failed connect
+leaves nothing.
 
 - ``--scheduler local`` starts a cluster on this machine: with GPUs and dask-cuda
   installed a ``dask_cuda.LocalCUDACluster`` (one worker per GPU, each seeing only its
@@ -34,7 +35,9 @@ how to go on (a sweep's ``--resume``).
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
+import os
 import tempfile
 import time
 import uuid
@@ -42,15 +45,20 @@ import warnings
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import CancelledError
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
 import dask.config
 import numpy as np
 from distributed import Client, LocalCluster, WorkerPlugin, wait
 
 from ..device import cuda_count, usable_cpu_count
-from ..errors import ClusterError, excerpt, ref
+from ..errors import ClusterError, FieldError, InputError, excerpt, ref
 from . import tasks
+
+SCHEMES = ("tcp", "tls", "ucx")
+"""Address schemes of a Dask scheduler that wbwarp accepts (``host:port`` means ``tcp://``)."""
 
 CONNECT_TIMEOUT_S = 5
 """Seconds to reach the scheduler (a refused or unroutable address fails after this)."""
@@ -69,6 +77,48 @@ RETRIES = 3
 
 CHECKED_PACKAGES = ("wbwarp", "warp", "numpy", "pyswarms", "pyFFTW")
 """Packages whose versions must be the same on the client and every worker (besides Dask's own)."""
+
+
+def check_address(address: str, where: str = ref("scheduler")) -> str:
+    """``address`` as Dask takes it (``host:port`` -> ``tcp://host:port``), or one line saying
+    what is wrong with it (starting with ``where``, the setting that gave it)."""
+    text = address.strip()
+    parts = urlsplit(text if "://" in text else f"tcp://{text}")
+    try:
+        port = parts.port
+    except ValueError:
+        port = None
+    if parts.scheme not in SCHEMES or not parts.hostname or port is None or parts.path not in ("", "/") \
+            or parts.query or parts.fragment:
+        raise InputError(f"{where} {excerpt(address, 80)}: not a Dask scheduler address (expected 'local', "
+                         f"'config' or {'|'.join(SCHEMES)}://HOST:PORT, e.g. tcp://127.0.0.1:8786)")
+    return f"{parts.scheme}://{parts.netloc}"
+
+
+def address_from_file(path: Path) -> str:
+    """The checked address in the JSON file ``dask scheduler --scheduler-file FILE`` wrote."""
+    try:
+        data: Any = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise FieldError("scheduler_file", path, "no such file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise FieldError("scheduler_file", path, f"not a scheduler file ({excerpt(exc, 80)})") from None
+    address = data.get("address") if isinstance(data, dict) else None
+    if not isinstance(address, str):
+        raise FieldError("scheduler_file", path, "names no scheduler address (no \"address\" text in it)")
+    return check_address(address, f"{ref('scheduler_file')} {path}: address")
+
+
+def address_from_config() -> str:
+    """The checked scheduler of Dask's configuration (``scheduler-address``, else ``scheduler-file``)."""
+    address = dask.config.get("scheduler-address", None)
+    if address:
+        return check_address(str(address), f"{ref('scheduler')} config: scheduler-address")
+    file = dask.config.get("scheduler-file", None)
+    if file:
+        return address_from_file(Path(os.path.expanduser(str(file))))
+    raise FieldError("scheduler", "config", "Dask's configuration names no scheduler (set $DASK_SCHEDULER_ADDRESS, "
+                     "or scheduler-address in ~/.config/dask/*.yaml)")
 
 
 class GpuPerWorker(WorkerPlugin):

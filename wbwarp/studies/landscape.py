@@ -21,7 +21,7 @@ import numpy as np
 
 from .. import __version__, interrupts
 from ..defaults import LANDSCAPE_MEMBERS, batch_members, default_bounds
-from ..errors import FieldError
+from ..errors import FieldError, InputError, ref
 from ..fit.replicas import FRESH_REPLICAS
 from ..params import ModelParams
 
@@ -57,6 +57,28 @@ def default_axes(nx: int, replicas: int = 1, device: str = "auto") -> tuple[tupl
     b_lo, b_hi = default_bounds(nx)["b"]
     return (("L0", np.linspace(lo, hi, int(np.ceil((hi - lo) / step["L0"])) + 1)),
             ("b", np.linspace(b_lo, b_hi, int(np.ceil((b_hi - b_lo) / step["b"])) + 1)))
+
+
+LANDSCAPE_BYTES = 64
+"""Host bytes per landscape point: its cost, and the basin search's temporaries over the grid."""
+
+
+def landscape_grid(nx: int, fixed: dict[str, float], replicas: int = 1, device: str = "auto",
+                   x: tuple[str, np.ndarray] | None = None, y: tuple[str, np.ndarray] | None = None) -> LandscapeGrid:
+    """The grid of the two parameters ``x`` and ``y`` (name, values; by default :func:`default_axes`),
+    the others at ``fixed``; refused when both name one parameter, when its costs cannot fit in the
+    host's memory, or when its values are not the model's."""
+    from ..fit.landscape import LandscapeGrid
+    from ..memory import check_host_memory
+
+    default_x, default_y = default_axes(nx, replicas, device)
+    x, y = x or default_x, y or default_y
+    if x[0] == y[0]:
+        raise InputError(f"{ref('x')}/{ref('y')}: both name {x[0]}; choose two different parameters")
+    check_host_memory(x[1].size * y[1].size * LANDSCAPE_BYTES, f"{ref('x')}/{ref('y')} ({x[1].size} x {y[1].size} points)")
+    rest = {k: v for k, v in fixed.items() if k not in (x[0], y[0])}
+    ModelParams.broadcast(1, **rest, **{x[0]: x[1][0], y[0]: y[1][0]})
+    return LandscapeGrid((x[0], y[0]), (x[1], y[1]), rest)
 
 
 @dataclass(frozen=True)
