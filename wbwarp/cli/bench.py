@@ -18,12 +18,15 @@ def _fits_text(fits: tuple[tuple[int, int], ...]) -> str:
     return ",".join(f"{p}x{i}" for p, i in fits)
 
 
+HELP = "measure step throughput, bandwidth and fit speed (table + JSON)"
+
+DESCRIPTION = """Time the batched step over a ladder of shapes, dtypes, schemes and landings, the achieved fraction of the copy
+bandwidth measured in the same run, the fit workload on both transport kernels, and whole PSO fits; print a
+table and write JSON. On the CPU the defaults take about a minute; on CUDA a few minutes."""
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = options.command(sub, "bench", run, help="measure step throughput, bandwidth and fit speed (table + JSON)",
-                        description="Time the batched step over a ladder of shapes, dtypes, schemes and landings, the "
-                        "achieved fraction of the copy bandwidth measured in the same run, the fit workload on both "
-                        "transport kernels, and whole PSO fits; print a table and write JSON. On the CPU the defaults "
-                        "take about a minute; on CUDA a few minutes.")
+    p = options.command(sub, "bench", run, help=HELP, description=DESCRIPTION)
     p.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:N (default auto)")
     p.add_argument("--ladder", choices=["full", "cpu", "issue12"], default=None,
                    help="shapes to time: full (up to 32768 x 32768), cpu (small shapes) or issue12 (only the shapes of "

@@ -29,14 +29,15 @@ if TYPE_CHECKING:
     from ..studies.fitting import FitOutcome, FitSetup
 
 
+HELP = "fit L0, b (and optionally D, Q, c) to measured profiles, each swarm one batched simulation"
+
+DESCRIPTION = """Fit the model to measured profiles with PSO, the whole swarm as one batched simulation. Without
+--initial/--target: a synthetic self-check with known parameters."""
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = options.command(sub, "fit", run, help="fit L0, b (and optionally D, Q, c) to measured profiles, each swarm one "
-                        "batched simulation", description="Fit the model to measured profiles with PSO, the whole swarm "
-                        "as one batched simulation. Without --initial/--target: a synthetic self-check with known "
-                        "parameters.")
-    options.add_surface_options(p)
-    options.add_model_options(p)
-    options.add_target_options(p)
+    p = options.command(sub, "fit", run, help=HELP, description=DESCRIPTION)
+    options.add_scored_run_options(p)
     g = p.add_argument_group("fit")
     options.add_synthetic_steps(g)
     options.add_parameters(g)

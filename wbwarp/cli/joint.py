@@ -25,15 +25,16 @@ if TYPE_CHECKING:
     from ..studies.joint import JointSetup
 
 
+HELP = "one law L0(v) with shared b (and c) across all speeds, against free fits"
+
+DESCRIPTION = """Fit every speed of DIR freely, then laws of the wheel speed v for L0 (linear: a0 + a1 v; kinetic: a0 + a1 v^2)
+with the other parameters shared, all speeds in one batch. Compares the models by total cost, AIC and BIC, and
+answers whether a law reproduces the washboard onset between 1.03 and 1.29 m/s."""
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = options.command(sub, "joint", run, help="one law L0(v) with shared b (and c) across all speeds, against free "
-                        "fits", description="Fit every speed of DIR freely, then laws of the wheel speed v for L0 "
-                        "(linear: a0 + a1 v; kinetic: a0 + a1 v^2) with the other parameters shared, all speeds in "
-                        "one batch. Compares the models by total cost, AIC and BIC, and answers whether a law "
-                        "reproduces the washboard onset between 1.03 and 1.29 m/s.",
-                        folder="lab folder with <speed>ms/ subfolders")
-    options.add_lab_options(p, "speeds and grid", "<speed>ms/")
-    options.add_model_options(p, lab_only=True)
+    p = options.lab_command(sub, "joint", run, HELP, DESCRIPTION, "lab folder with <speed>ms/ subfolders",
+                            "speeds and grid", "<speed>ms/")
     f = p.add_argument_group("fits")
     f.add_argument("--shared", default=",".join(shared_names()), metavar="NAMES",
                    help=f"parameters one value for all speeds under a law (default {','.join(shared_names())})")

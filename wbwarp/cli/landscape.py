@@ -37,18 +37,19 @@ if TYPE_CHECKING:
     from ..studies.landscape import LandscapeOutcome, LandscapeSetup
 
 
+HELP = "the fitting cost over a grid of two parameters: basins, confidence region, heatmap"
+
+DESCRIPTION = """Evaluate the objective on a grid of two parameters over the default fit bounds (L0 -nx/4 to 1.6 nx, b 0 to
+100), in batched chunks. With --replicas K > 1 (default 16) each point is the expected cost over K replicas,
+on a grid of 20 cells of L0 x 2 cells/mm of b on CUDA (100 x 10 on the CPU), and the basins are re-scored on
+fresh replicas: their statistical region is reported. With --replicas 1: the plain cost at one cell of L0 x 1
+cell/mm of b on CUDA (831 500 runs), every 50 cells x 5 cells/mm on the CPU (166 x 21), and the ranges within
+--margin of the best."""
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = options.command(sub, "landscape", run, help="the fitting cost over a grid of two parameters: basins, confidence "
-                        "region, heatmap", description="Evaluate the objective on a grid of two parameters over the "
-                        "default fit bounds (L0 -nx/4 to 1.6 nx, b 0 to 100), in batched chunks. With --replicas K > 1 "
-                        "(default 16) each point is the expected cost over K replicas, on a grid of 20 cells of L0 x 2 "
-                        "cells/mm of b on CUDA (100 x 10 on the CPU), and the basins are re-scored on fresh replicas: "
-                        "their statistical region is reported. With --replicas 1: the plain cost at one cell of L0 x 1 "
-                        "cell/mm of b on CUDA (831 500 runs), every 50 cells x 5 cells/mm on the CPU (166 x 21), and "
-                        "the ranges within --margin of the best.")
-    options.add_surface_options(p)
-    options.add_model_options(p)
-    options.add_target_options(p)
+    p = options.command(sub, "landscape", run, help=HELP, description=DESCRIPTION)
+    options.add_scored_run_options(p)
     g = p.add_argument_group("landscape")
     g.add_argument("--x", default=None, metavar="NAME=LO:HI:COUNT",
                    help="first parameter (default L0 over -nx/4:1.6nx: with replicas every 20 cells on CUDA, 100 on "

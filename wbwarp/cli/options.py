@@ -43,6 +43,15 @@ def command(sub: argparse._SubParsersAction, name: str, run: Callable[[argparse.
     return p
 
 
+def add_scored_run_options(p: argparse.ArgumentParser, initial_help: str = MEASURED_INITIAL,
+                           repeated: str = "several laps combine into one cost", scored: bool = True) -> None:
+    """The options of a command that runs the model from an initial surface against targets:
+    :func:`add_surface_options`, :func:`add_model_options`, :func:`add_target_options`."""
+    add_surface_options(p, initial_help)
+    add_model_options(p)
+    add_target_options(p, repeated, scored)
+
+
 def add_surface_options(p: argparse.ArgumentParser, initial_help: str = MEASURED_INITIAL) -> None:
     """The initial surface (a file or a built-in one) and the grid: ``--initial`` ... ``--seed``."""
     g = p.add_argument_group("initial surface and grid")
@@ -245,6 +254,17 @@ def add_strategy_options(g: Group) -> None:
                    help=f"global: PSO iterations per basin (default {d.iters}; on the expected cost {ri} on the CPU, "
                         f"{fi} on CUDA)")
     add_swarm_options(g, PSO.particles, PSO.iters, "pso: ")
+
+
+def lab_command(sub: argparse._SubParsersAction, name: str, run: Callable[[argparse.Namespace], int], help: str,
+                description: str, folder: str, title: str, subfolder: str,
+                laps: Callable[[Group], None] | None = None) -> argparse.ArgumentParser:
+    """The parser of a command over the speeds of a lab folder (:func:`command`), with
+    :func:`add_lab_options` and the model's options (L0 and b the thesis's by default)."""
+    p = command(sub, name, run, help, description, folder)
+    add_lab_options(p, title, subfolder, laps)
+    add_model_options(p, lab_only=True)
+    return p
 
 
 def add_lab_options(p: argparse.ArgumentParser, title: str, subfolder: str,

@@ -39,15 +39,16 @@ MAX_STEPS = 2000
 WALKERS = 16
 
 
+HELP = "posterior of L0, b (credible intervals) by synthetic likelihood and emcee"
+
+DESCRIPTION = """Sample the posterior of the model's parameters given measured profiles: Wood's synthetic likelihood of
+phase-insensitive statistics over replica ensembles, flat priors over the bounds, emcee's ensemble sampler
+(all walkers x replicas one batch). Without --initial/--target: a synthetic self-check with known parameters."""
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = options.command(sub, "posterior", run, help="posterior of L0, b (credible intervals) by synthetic likelihood "
-                        "and emcee", description="Sample the posterior of the model's parameters given measured "
-                        "profiles: Wood's synthetic likelihood of phase-insensitive statistics over replica ensembles, "
-                        "flat priors over the bounds, emcee's ensemble sampler (all walkers x replicas one batch). "
-                        "Without --initial/--target: a synthetic self-check with known parameters.")
-    options.add_surface_options(p)
-    options.add_model_options(p)
-    options.add_target_options(p, "the statistics of every lap are combined", scored=False)
+    p = options.command(sub, "posterior", run, help=HELP, description=DESCRIPTION)
+    options.add_scored_run_options(p, repeated="the statistics of every lap are combined", scored=False)
     g = p.add_argument_group("posterior")
     options.add_synthetic_steps(g)
     options.add_parameters(g, "--sample", "sample")

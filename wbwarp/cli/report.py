@@ -9,14 +9,17 @@ from ..errors import InputError, excerpt
 from .options import command
 
 
+HELP = "figures and one HTML page (DIR/report/) of a simulate, fit, sweep, validate or joint folder"
+
+DESCRIPTION = """Write DIR/report/: PNG figures (profiles against the measurement, spectra, space-time diagram, amplitude
+against the thesis model's growth table; cost history and particles for fits; heatmaps for sweeps; tables for
+validate and joint) and report.html, which embeds them with the run's parameters. An earlier report is
+replaced. speeds and landscape folders hold their figures already and have no report."""
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = command(sub, "report", run, help="figures and one HTML page (DIR/report/) of a simulate, fit, sweep, "
-                        "validate or joint folder", description="Write DIR/report/: PNG figures (profiles against the "
-                        "measurement, spectra, space-time diagram, amplitude against the thesis model's growth table; "
-                        "cost history and particles for fits; heatmaps for sweeps; tables for validate and joint) and "
-                        "report.html, which embeds them with the run's parameters. An earlier report is replaced. "
-                        "speeds and landscape folders hold their figures already and have no report.",
-                        folder="output folder of wbwarp simulate, fit, sweep, validate or joint")
+    p = command(sub, "report", run, help=HELP, description=DESCRIPTION,
+                folder="output folder of wbwarp simulate, fit, sweep, validate or joint")
     p.add_argument("--device", default="auto", help="device of the short re-simulations (default auto)")
     f = p.add_argument_group("stored fields (simulate --fields)")
     f.add_argument("--fields", type=Path, default=None, metavar="DIR.zarr",

@@ -18,12 +18,15 @@ from ..records import RunRecord, load_record
 from .options import command
 
 
+HELP = "repeat the run that produced DIR into a new folder (same bits on the same device)"
+
+DESCRIPTION = """Read the record of a simulate, fit, sweep, speeds, landscape, validate, joint or posterior folder and run the
+same command with the same options into a new folder. The recording (--rrd) is not repeated."""
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = command(sub, "rerun", run, help="repeat the run that produced DIR into a new folder (same bits on the same device)",
-                description="Read the record of a simulate, fit, sweep, speeds, landscape, validate, joint or posterior "
-                "folder and run the same command with the same options into a new folder. The recording (--rrd) is not "
-                "repeated.", folder="output folder of wbwarp simulate, fit, sweep, speeds, landscape, validate, joint or "
-                "posterior")
+    p = command(sub, "rerun", run, help=HELP, description=DESCRIPTION,
+                folder="output folder of wbwarp simulate, fit, sweep, speeds, landscape, validate, joint or posterior")
     p.add_argument("--out", type=Path, default=None, help="new output folder (default DIR-rerun, DIR-rerun-2, ...)")
     p.add_argument("--quiet", action="store_true", help="no progress (as the command itself takes it)")
 

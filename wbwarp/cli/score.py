@@ -14,9 +14,7 @@ from . import common, options
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = options.command(sub, "score", run, help="evaluate the fitting objective at given parameters (JSON on stdout)",
                         description="Run the model at the given parameters and print the objective as JSON.")
-    options.add_surface_options(p)
-    options.add_model_options(p)
-    options.add_target_options(p)
+    options.add_scored_run_options(p)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -24,11 +24,22 @@ if TYPE_CHECKING:
     from ..studies.simulate import SimulateOutcome, SimulateSetup
 
 
+HELP = "run the model and save surfaces, profiles and a run record (the default command)"
+
+DESCRIPTION = """Run the washboard model. With no options: a built-in random 512 x 64 surface for 300 laps, which forms ripples
+within seconds on a laptop CPU."""
+
+KEEPBITS_HELP = """lossy store (opt-in): keep BITS mantissa bits of each height (BitRound) and compress with zstd
+bit-shuffle; every stored height is within max|h| * 2^-(BITS+1) mm of the simulated one (recorded as
+max_abs_error_mm; default: lossless)"""
+
+CONTINUE_HELP = """start from a stored lap of a fields store (default its last) or from a simulate folder's final
+surface: the lap, grid, parameters and options are the run's (give the same model options), so N + M laps equal
+one run of all of them bit for bit"""
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = options.command(sub, "simulate", run,
-                        help="run the model and save surfaces, profiles and a run record (the default command)",
-                        description="Run the washboard model. With no options: a built-in random 512 x 64 surface "
-                        "for 300 laps, which forms ripples within seconds on a laptop CPU.")
+    p = options.command(sub, "simulate", run, help=HELP, description=DESCRIPTION)
     options.add_surface_options(p, "measured profile to start from (x in m, height in mm), extruded across y")
     options.add_model_options(p)
     g = p.add_argument_group("run")
@@ -46,14 +57,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="write the whole height field every --fields-every laps into this Zarr store (dims lap, y, x)")
     f.add_argument("--fields-every", type=int, default=None, metavar="N",
                    help="laps between stored fields (default: --save-every); lap 0 and the last lap are always stored")
-    f.add_argument("--fields-keepbits", type=int, default=None, metavar="BITS",
-                   help="lossy store (opt-in): keep BITS mantissa bits of each height (BitRound) and compress with zstd "
-                        "bit-shuffle; every stored height is within max|h| * 2^-(BITS+1) mm of the simulated one "
-                        "(recorded as max_abs_error_mm; default: lossless)")
-    g.add_argument("--continue-from", default=None, metavar="STORE.zarr[@LAP]|DIR",
-                   help="start from a stored lap of a fields store (default its last) or from a simulate folder's "
-                        "final surface: the lap, grid, parameters and options are the run's (give the same model "
-                        "options), so N + M laps equal one run of all of them bit for bit")
+    f.add_argument("--fields-keepbits", type=int, default=None, metavar="BITS", help=KEEPBITS_HELP)
+    g.add_argument("--continue-from", default=None, metavar="STORE.zarr[@LAP]|DIR", help=CONTINUE_HELP)
     options.add_output_options(p, "simulate")
     options.add_recording_options(p)
 

@@ -34,16 +34,17 @@ if TYPE_CHECKING:
     from ..studies.speeds_study import SpeedsSearch
 
 
+HELP = "fit L0, b for every wheel speed of a lab folder (expected cost over replicas)"
+
+DESCRIPTION = """Fit the model to each wheel speed's run (DIR/<speed>ms/lapSS.txt -> lapTT.txt) as `wbwarp fit` does: the
+expected cost over --replicas replicas where the speed is chaotic, re-scored on fresh replicas beside the
+thesis's sets. With --replicas 1 the plain cost, all speeds' swarms batched into one simulation per iteration.
+Does L0 track the speed, and does the model reproduce the washboard onset between 1.03 and 1.29 m/s?"""
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = options.command(sub, "speeds", run, help="fit L0, b for every wheel speed of a lab folder (expected cost over "
-                        "replicas)", description="Fit the model to each wheel speed's run (DIR/<speed>ms/lapSS.txt -> "
-                        "lapTT.txt) as `wbwarp fit` does: the expected cost over --replicas replicas where the speed is "
-                        "chaotic, re-scored on fresh replicas beside the thesis's sets. With --replicas 1 the plain "
-                        "cost, all speeds' swarms batched into one simulation per iteration. Does L0 track the speed, "
-                        "and does the model reproduce the washboard onset between 1.03 and 1.29 m/s?",
-                        folder="lab folder with <speed>ms/ subfolders")
-    options.add_lab_options(p, "speeds and grid", "<speed>ms/")
-    options.add_model_options(p, lab_only=True)
+    p = options.lab_command(sub, "speeds", run, HELP, DESCRIPTION, "lab folder with <speed>ms/ subfolders",
+                            "speeds and grid", "<speed>ms/")
     f = p.add_argument_group("fit")
     options.add_objective(f)
     options.add_band(f)

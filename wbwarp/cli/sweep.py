@@ -32,14 +32,16 @@ if TYPE_CHECKING:
     from ..studies.sweep import SweepSetup
 
 
+HELP = "run the model over a grid of parameters and initial surfaces"
+
+DESCRIPTION = """Vary L0, b, D, Q, c (a full grid, or one at a time around --L0 --b --D --Q --c) and the initial surface, as
+batched simulations; score each member against --target profiles when given. Writes sweep.csv, sweep.json and
+heatmaps (two varied parameters) or curves (one)."""
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = options.command(sub, "sweep", run, help="run the model over a grid of parameters and initial surfaces",
-                        description="Vary L0, b, D, Q, c (a full grid, or one at a time around --L0 --b --D --Q --c) and "
-                        "the initial surface, as batched simulations; score each member against --target profiles when "
-                        "given. Writes sweep.csv, sweep.json and heatmaps (two varied parameters) or curves (one).")
-    options.add_surface_options(p, f"{options.MEASURED_INITIAL}; needed by --target and --vary-initial measured")
-    options.add_model_options(p)
-    options.add_target_options(p)
+    p = options.command(sub, "sweep", run, help=HELP, description=DESCRIPTION)
+    options.add_scored_run_options(p, f"{options.MEASURED_INITIAL}; needed by --target and --vary-initial measured")
     g = p.add_argument_group("sweep")
     g.add_argument("--vary", action="append", default=[], metavar="NAME=LO:HI:COUNT",
                    help="vary L0, b, D, Q or c over COUNT values from LO to HI (linspace; repeatable, a full grid)")

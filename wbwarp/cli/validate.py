@@ -33,28 +33,30 @@ ALL = tuple(OBJECTIVES)
 """Every objective, the default of ``--objectives``."""
 
 
+HELP = "fit laps 10, 20, 40 together and predict the unseen lap 80, per speed"
+
+DESCRIPTION = """Fit each model variant with each objective to the training laps of every DIR/<speed>ms/laps/ run (all speeds'
+swarms in one batch, several seeds, checked against pure creep b = 0), then predict the held-out lap. Reports
+per speed the training and held-out cost of each fit, of the thesis's parameters and of pure creep, and
+compares the objectives by the held-out cost."""
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = options.command(sub, "validate", run, help="fit laps 10, 20, 40 together and predict the unseen lap 80, per "
-                        "speed", description="Fit each model variant with each objective to the training laps of every "
-                        "DIR/<speed>ms/laps/ run (all speeds' swarms in one batch, several seeds, checked against "
-                        "pure creep b = 0), then predict the held-out lap. Reports per speed the training and "
-                        "held-out cost of each fit, of the thesis's parameters and of pure creep, and compares the "
-                        "objectives by the held-out cost.", folder="lab folder with <speed>ms/laps/lapNN.txt")
-
-    def laps(g: options.Group) -> None:
-        g.add_argument("--train-laps", default=",".join(map(str, TRAIN_LAPS)), metavar="LIST",
-                       help=f"laps fitted together (default {','.join(map(str, TRAIN_LAPS))})")
-        g.add_argument("--heldout-lap", type=int, default=HELDOUT_LAP,
-                       help=f"lap predicted, never fitted (default {HELDOUT_LAP})")
-
-    options.add_lab_options(p, "speeds, laps and grid", "<speed>ms/laps/", laps)
-    options.add_model_options(p, lab_only=True)
+    p = options.lab_command(sub, "validate", run, HELP, DESCRIPTION, "lab folder with <speed>ms/laps/lapNN.txt",
+                            "speeds, laps and grid", "<speed>ms/laps/", _laps)
     f = p.add_argument_group("fits")
     f.add_argument("--fit", action="append", default=None, metavar="NAMES",
                    help=f"a model variant: the parameters fitted, repeatable (default {' and '.join(default_variants())})")
     f.add_argument("--objectives", default=",".join(ALL), metavar="LIST",
                    help=f"training objectives compared (default {','.join(ALL)})")
     options.add_prediction_fits(p, f, "validate", "", " per speed")
+
+
+def _laps(g: options.Group) -> None:
+    """``--train-laps`` and ``--heldout-lap``, in the group of the speeds and the grid."""
+    g.add_argument("--train-laps", default=",".join(map(str, TRAIN_LAPS)), metavar="LIST",
+                   help=f"laps fitted together (default {','.join(map(str, TRAIN_LAPS))})")
+    g.add_argument("--heldout-lap", type=int, default=HELDOUT_LAP, help=f"lap predicted, never fitted (default {HELDOUT_LAP})")
 
 
 def _setup(args: argparse.Namespace) -> ValidateSetup:
