@@ -118,3 +118,23 @@ def mismatches(point: ContinuePoint, params: dict[str, float], options: dict[str
             said.append(f"{ref(name)} {value} (this command: {options[name]})")
     return said
 
+
+def check_same_grid(point: ContinuePoint, nx: int | None, ny: int | None, dx_mm: float,
+                    start_lap: int | None) -> None:
+    """Refuse a grid or start lap given for a continued run (None: not given) that is not the run's."""
+    for name, given in (("nx", nx), ("ny", ny)):
+        if given is not None and given != point.grid[name]:
+            raise FieldError(name, given, f"the run continued has {name} {point.grid[name]} (drop {ref(name)})")
+    if dx_mm != point.grid["dx_mm"]:
+        raise FieldError("dx_mm", f"{dx_mm:g}", f"the run continued has dx_mm {point.grid['dx_mm']:g} "
+                         f"(give {ref('dx_mm')} {point.grid['dx_mm']:g})")
+    if start_lap is not None and start_lap != point.lap:
+        raise FieldError("start_lap", start_lap, f"the surface continued from is lap {point.lap} (drop {ref('start_lap')})")
+
+
+def check_same_model(point: ContinuePoint, params: dict[str, float], options: dict[str, str]) -> None:
+    """Refuse continuing with other parameters or options than the run continued (:func:`mismatches`)."""
+    differ = mismatches(point, params, options)
+    if differ:
+        raise InputError(f"{ref('continue_from')}: the run continued ({point.source}) used {', '.join(differ)}; give "
+                         f"the same model options to continue it (or {ref('initial')} for a new run)")

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..defaults import DEMO, THESIS, check_steps
 from ..errors import InputError
-from ..params import ModelOptions, ModelParams
+from ..params import ModelParams
 from ..profiles import lap_files_beside
 from ..progress import bar
 from ..records import SimulateRecord, invocation
@@ -81,30 +81,12 @@ def _continue_point(args: argparse.Namespace) -> ContinuePoint | None:
         return None
     if args.initial is not None or args.surface is not None:
         raise InputError("--continue-from: not with --initial or --surface (it names the initial surface)")
-    from ..continuation import load_continue_point
+    from ..continuation import check_same_grid, load_continue_point
 
     point = load_continue_point(args.continue_from)
-    for name in ("nx", "ny"):
-        given = getattr(args, name)
-        if given is not None and given != point.grid[name]:
-            raise InputError(f"--{name} {given}: the run continued has {name} {point.grid[name]} (drop --{name})")
-        setattr(args, name, int(point.grid[name]))
-    if args.dx_mm != point.grid["dx_mm"]:
-        raise InputError(f"--dx-mm {args.dx_mm:g}: the run continued has dx_mm {point.grid['dx_mm']:g} "
-                         f"(give --dx-mm {point.grid['dx_mm']:g})")
-    if args.start_lap is not None and args.start_lap != point.lap:
-        raise InputError(f"--start-lap {args.start_lap}: the surface continued from is lap {point.lap} (drop --start-lap)")
+    check_same_grid(point, args.nx, args.ny, args.dx_mm, args.start_lap)
+    args.nx, args.ny = int(point.grid["nx"]), int(point.grid["ny"])
     return point
-
-
-def _check_same_model(point: ContinuePoint, params: ModelParams, model: ModelOptions) -> None:
-    """Refuse continuing with other parameters or options than the run continued."""
-    from ..continuation import mismatches
-
-    differ = mismatches(point, params.as_dict(0), model.as_dict())
-    if differ:
-        raise InputError(f"--continue-from: the run continued ({point.source}) used {', '.join(differ)}; give the "
-                         "same model options to continue it (or --initial for a new run)")
 
 
 def _setup(args: argparse.Namespace) -> SimulateSetup:
@@ -129,7 +111,9 @@ def _setup(args: argparse.Namespace) -> SimulateSetup:
     common.check_params(params, args, h0, steps)
     model = common.options_from_args(args)
     if point is not None:
-        _check_same_model(point, params, model)
+        from ..continuation import check_same_model
+
+        check_same_model(point, params.as_dict(0), model.as_dict())
     return SimulateSetup(h0, params, model, steps, grid.dx_mm, args.save_every, args.cut_row,
                          lap_files_beside(args.initial) if args.initial is not None else {}, start_lap, args.device,
                          args.fields, args.fields_every, args.fields_keepbits, args.seed, source, start_lap_source)
