@@ -15,6 +15,7 @@ from wbwarp.cli import view
 from wbwarp.cli.main import main
 from wbwarp.errors import InputError
 from wbwarp.viz import Recorder, rerun_subprocess_env
+from wbwarp.viz.viewer import DEFAULT_BIND, has_display, viewer_command
 
 
 @pytest.fixture
@@ -35,7 +36,7 @@ def headless(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_without_a_display_it_says_how_to_view_elsewhere(
     recording: Path, headless: None, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    status = view.run(argparse.Namespace(file=recording, bind=view.DEFAULT_BIND, web=False, web_port=0))
+    status = view.run(argparse.Namespace(file=recording, bind=DEFAULT_BIND, web=False, web_port=0))
     err = capsys.readouterr().err
     assert status == 2
     assert err.count("\n") == 1 and err.startswith("wbwarp: no display here")
@@ -53,18 +54,18 @@ def test_the_command_line_reaches_the_same_message(
 def test_missing_or_foreign_files_are_input_errors(tmp_path: Path, name: str) -> None:
     (tmp_path / "run.txt").write_text("not a recording")
     with pytest.raises(InputError, match=name):
-        view.run(argparse.Namespace(file=tmp_path / name, bind=view.DEFAULT_BIND))
+        view.run(argparse.Namespace(file=tmp_path / name, bind=DEFAULT_BIND))
 
 
 def test_display_detection(monkeypatch: pytest.MonkeyPatch, headless: None) -> None:
-    assert not view.has_display()
+    assert not has_display()
     monkeypatch.setenv("WAYLAND_DISPLAY", "wayland-0")
-    assert view.has_display()
+    assert has_display()
 
 
 @pytest.mark.slow
 def test_viewer_entry_point_is_the_bundled_rerun(recording: Path) -> None:
-    command = view.viewer_command(recording)
+    command = viewer_command(recording)
     assert command[:3] == [sys.executable, "-m", "rerun_cli"] and command[-2:] == ["--", str(recording)]
     assert command[command.index("--bind") + 1] == "127.0.0.1"
     version = subprocess.run(

@@ -27,8 +27,6 @@ if TYPE_CHECKING:
     from ..fit.problem import Problem
     from ..fit.space import ParameterSpace
 
-__all__ = ["InputError", "check_steps"]
-
 
 def output_dir(args: argparse.Namespace, command: str) -> OutputDir:
     """The ``--out`` folder, checked and claimed before the work.

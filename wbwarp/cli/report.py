@@ -8,7 +8,6 @@ from pathlib import Path
 from ..errors import InputError, excerpt
 from .options import command
 
-
 HELP = "figures and one HTML page (DIR/report/) of a simulate, fit, sweep, validate or joint folder"
 
 DESCRIPTION = """Write DIR/report/: PNG figures (profiles against the measurement, spectra, space-time diagram, amplitude

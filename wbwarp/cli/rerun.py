@@ -17,7 +17,6 @@ from ..errors import InputError, excerpt
 from ..records import RunRecord, load_record
 from .options import command
 
-
 HELP = "repeat the run that produced DIR into a new folder (same bits on the same device)"
 
 DESCRIPTION = """Read the record of a simulate, fit, sweep, speeds, landscape, validate, joint or posterior folder and run the
