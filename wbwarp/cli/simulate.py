@@ -17,22 +17,31 @@ from ..params import ModelParams
 from ..profiles import lap_files_beside
 from ..progress import bar
 from ..records import SimulateRecord, invocation
-from . import common
+from . import common, options
 
 if TYPE_CHECKING:
     from ..continuation import ContinuePoint
     from ..studies.simulate import SimulateOutcome, SimulateSetup
 
 
+HELP = "run the model and save surfaces, profiles and a run record (the default command)"
+
+DESCRIPTION = """Run the washboard model. With no options: a built-in random 512 x 64 surface for 300 laps, which forms ripples
+within seconds on a laptop CPU."""
+
+KEEPBITS_HELP = """lossy store (opt-in): keep BITS mantissa bits of each height (BitRound) and compress with zstd
+bit-shuffle; every stored height is within max|h| * 2^-(BITS+1) mm of the simulated one (recorded as
+max_abs_error_mm; default: lossless)"""
+
+CONTINUE_HELP = """start from a stored lap of a fields store (default its last) or from a simulate folder's final
+surface: the lap, grid, parameters and options are the run's (give the same model options), so N + M laps equal
+one run of all of them bit for bit"""
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "simulate",
-        help="run the model and save surfaces, profiles and a run record (the default command)",
-        description="Run the washboard model. With no options: a built-in random 512 x 64 surface "
-        "for 300 laps, which forms ripples within seconds on a laptop CPU.",
-    )
-    common.add_surface_options(p, "measured profile to start from (x in m, height in mm), extruded across y")
-    common.add_model_options(p)
+    p = options.command(sub, "simulate", run, help=HELP, description=DESCRIPTION)
+    options.add_surface_options(p, "measured profile to start from (x in m, height in mm), extruded across y")
+    options.add_model_options(p)
     g = p.add_argument_group("run")
     g.add_argument("--steps", type=int, default=None,
                    help=f"laps to simulate (default {DEMO.steps}; {THESIS.steps} with --initial)")
@@ -48,17 +57,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="write the whole height field every --fields-every laps into this Zarr store (dims lap, y, x)")
     f.add_argument("--fields-every", type=int, default=None, metavar="N",
                    help="laps between stored fields (default: --save-every); lap 0 and the last lap are always stored")
-    f.add_argument("--fields-keepbits", type=int, default=None, metavar="BITS",
-                   help="lossy store (opt-in): keep BITS mantissa bits of each height (BitRound) and compress with zstd "
-                        "bit-shuffle; every stored height is within max|h| * 2^-(BITS+1) mm of the simulated one "
-                        "(recorded as max_abs_error_mm; default: lossless)")
-    g.add_argument("--continue-from", default=None, metavar="STORE.zarr[@LAP]|DIR",
-                   help="start from a stored lap of a fields store (default its last) or from a simulate folder's "
-                        "final surface: the lap, grid, parameters and options are the run's (give the same model "
-                        "options), so N + M laps equal one run of all of them bit for bit")
-    common.add_output_options(p, "simulate")
-    common.add_recording_options(p)
-    p.set_defaults(func=run)
+    f.add_argument("--fields-keepbits", type=int, default=None, metavar="BITS", help=KEEPBITS_HELP)
+    g.add_argument("--continue-from", default=None, metavar="STORE.zarr[@LAP]|DIR", help=CONTINUE_HELP)
+    options.add_output_options(p, "simulate")
+    options.add_recording_options(p)
 
 
 def _check_apart(args: argparse.Namespace, out: Path) -> None:
@@ -79,30 +81,12 @@ def _continue_point(args: argparse.Namespace) -> ContinuePoint | None:
         return None
     if args.initial is not None or args.surface is not None:
         raise InputError("--continue-from: not with --initial or --surface (it names the initial surface)")
-    from ..continuation import load_continue_point
+    from ..continuation import check_same_grid, load_continue_point
 
     point = load_continue_point(args.continue_from)
-    for name in ("nx", "ny"):
-        given = getattr(args, name)
-        if given is not None and given != point.grid[name]:
-            raise InputError(f"--{name} {given}: the run continued has {name} {point.grid[name]} (drop --{name})")
-        setattr(args, name, int(point.grid[name]))
-    if args.dx_mm != point.grid["dx_mm"]:
-        raise InputError(f"--dx-mm {args.dx_mm:g}: the run continued has dx_mm {point.grid['dx_mm']:g} "
-                         f"(give --dx-mm {point.grid['dx_mm']:g})")
-    if args.start_lap is not None and args.start_lap != point.lap:
-        raise InputError(f"--start-lap {args.start_lap}: the surface continued from is lap {point.lap} (drop --start-lap)")
+    check_same_grid(point, args.nx, args.ny, args.dx_mm, args.start_lap)
+    args.nx, args.ny = int(point.grid["nx"]), int(point.grid["ny"])
     return point
-
-
-def _check_same_model(point: ContinuePoint, params: ModelParams, options) -> None:
-    """Refuse continuing with other parameters or options than the run continued."""
-    from ..continuation import mismatches
-
-    differ = mismatches(point, params.as_dict(0), options.as_dict())
-    if differ:
-        raise InputError(f"--continue-from: the run continued ({point.source}) used {', '.join(differ)}; give the "
-                         "same model options to continue it (or --initial for a new run)")
 
 
 def _setup(args: argparse.Namespace) -> SimulateSetup:
@@ -123,13 +107,14 @@ def _setup(args: argparse.Namespace) -> SimulateSetup:
         h0, source = common.initial_surface(args, grid)
     else:
         h0, source = point.heights.astype(np.float64), point.source
-    params = ModelParams.broadcast(1, L0=common.lab_or_demo(args, "L0"), b=common.lab_or_demo(args, "b"), D=args.D,
-                                   Q=args.Q, c=args.c)
+    params = ModelParams.broadcast(1, **common.model_values(args))
     common.check_params(params, args, h0, steps)
-    options = common.options_from_args(args)
+    model = common.options_from_args(args)
     if point is not None:
-        _check_same_model(point, params, options)
-    return SimulateSetup(h0, params, options, steps, grid.dx_mm, args.save_every, args.cut_row,
+        from ..continuation import check_same_model
+
+        check_same_model(point, params.as_dict(0), model.as_dict())
+    return SimulateSetup(h0, params, model, steps, grid.dx_mm, args.save_every, args.cut_row,
                          lap_files_beside(args.initial) if args.initial is not None else {}, start_lap, args.device,
                          args.fields, args.fields_every, args.fields_keepbits, args.seed, source, start_lap_source)
 
