@@ -178,7 +178,8 @@ def _field_problem(exc: msgspec.ValidationError) -> str:
 
 
 class RunRecord(msgspec.Struct, kw_only=True):
-    """Fields every record has; subclasses add their command's (and fix ``command`` to it)."""
+    """Fields every record has. A command's record derives from :func:`_for_command` (which fixes ``command``)
+    over the base whose fields it shares (:class:`InterruptibleRecord`...), and adds its own."""
 
     FILE: ClassVar[str] = ""
     COMMAND: ClassVar[str] = ""
@@ -250,15 +251,41 @@ class RunRecord(msgspec.Struct, kw_only=True):
         return path if path is not None and path.is_file() else None
 
 
-class SimulateRecord(RunRecord, kw_only=True):
+def _for_command(base: type[RunRecord], command: str, file: str = "") -> Any:
+    """The base class of ``command``'s record: ``base`` with ``command`` fixed to it (checked on reading),
+    ``invocation`` typed for it, and its file name (``<command>.json`` unless ``file``)."""
+    return msgspec.defstruct(f"{command.capitalize()}Command", [("command", Literal[command], command),
+                                                               ("invocation", _invocation(command) | None, None)],
+                             bases=(base,), module=__name__, kw_only=True,
+                             namespace={"COMMAND": command, "FILE": file or f"{command}.json"})
+
+
+class InterruptibleRecord(RunRecord, kw_only=True):
+    """A record of a command that Ctrl-C stops cleanly: it is written with ``interrupted`` true."""
+
+    interrupted: bool = False
+
+
+class SelfCheckedRecord(InterruptibleRecord, kw_only=True):
+    """A record of a command that may aim at a synthetic profile made from ``known`` parameters, and then
+    says how close it came to them (``self_check``): ``fit`` and ``posterior``."""
+
+    synthetic: bool = False
+    known: Params | None = None
+    self_check: dict[str, Any] | None = None
+
+
+class PerSpeedRecord(InterruptibleRecord, kw_only=True):
+    """A record of a command run once per wheel speed (``speeds``, ``validate``, ``joint``): its options and
+    the speeds (each with its lab files)."""
+
+    options: dict[str, Any] = {}
+    speeds: list[dict[str, Any]] = []
+
+
+class SimulateRecord(_for_command(InterruptibleRecord, "simulate", "run.json"), kw_only=True):
     """``run.json`` of ``wbwarp simulate``: grid (cells, mm), parameters, laps, timings, final metrics."""
 
-    FILE: ClassVar[str] = "run.json"
-    COMMAND: ClassVar[str] = "simulate"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
-    interrupted: bool = False
     steps_requested: Count = 0
     steps_done: Count = 0
     start_lap: Count = 0
@@ -280,7 +307,7 @@ class SimulateRecord(RunRecord, kw_only=True):
     final_profile: dict[str, float | None] = {}
 
 
-class FitRecord(RunRecord, kw_only=True):
+class FitRecord(_for_command(SelfCheckedRecord, "fit"), kw_only=True):
     """``fit.json`` of ``wbwarp fit``: best parameters and cost, history, swarm, problem and timings.
 
     ``best`` is the answer (the candidate of lowest fresh expected cost); ``best_cost`` is the
@@ -290,15 +317,6 @@ class FitRecord(RunRecord, kw_only=True):
     ``candidates`` and ``replicas`` (the search's ensemble): see :mod:`wbwarp.studies.fitting`.
     """
 
-    FILE: ClassVar[str] = "fit.json"
-    COMMAND: ClassVar[str] = "fit"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
-    interrupted: bool = False
-    synthetic: bool = False
-    known: Params | None = None
-    self_check: dict[str, Any] | None = None
     best: Params | None = None
     best_cost: float | None = None
     L0_mod_nx: float | None = None
@@ -345,14 +363,9 @@ class FitRecord(RunRecord, kw_only=True):
         return [(Path(t["file"]), int(t["lap"])) for t in self.targets if t.get("file") not in (None, "synthetic")]
 
 
-class SweepRecord(RunRecord, kw_only=True):
+class SweepRecord(_for_command(RunRecord, "sweep"), kw_only=True):
     """``sweep.json`` of ``wbwarp sweep``: options, the grid of members, best member, sessions."""
 
-    FILE: ClassVar[str] = "sweep.json"
-    COMMAND: ClassVar[str] = "sweep"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
     options: dict[str, Any] = {}
     definition: dict[str, Any] = {}
     grid: SweepGrid | None = None
@@ -367,17 +380,9 @@ class SweepRecord(RunRecord, kw_only=True):
     members_per_s: Rate | None = None
 
 
-class SpeedsRecord(RunRecord, kw_only=True):
+class SpeedsRecord(_for_command(PerSpeedRecord, "speeds"), kw_only=True):
     """``speeds.json`` of ``wbwarp speeds``: one fit per wheel speed, summary and timings."""
 
-    FILE: ClassVar[str] = "speeds.json"
-    COMMAND: ClassVar[str] = "speeds"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
-    interrupted: bool = False
-    options: dict[str, Any] = {}
-    speeds: list[dict[str, Any]] = []
     summary: dict[str, Any] = {}
     fitted: list[Literal[PARAM_NAMES]] = []
     bounds: Bounds = {}
@@ -395,16 +400,10 @@ class SpeedsRecord(RunRecord, kw_only=True):
     cluster: dict[str, Any] | None = None
 
 
-class LandscapeRecord(RunRecord, kw_only=True):
+class LandscapeRecord(_for_command(InterruptibleRecord, "landscape"), kw_only=True):
     """``landscape.json`` of ``wbwarp landscape``: axes, costs' bookkeeping, basins, confidence region,
     the thesis's points and the problem (:mod:`wbwarp.cli.landscape`)."""
 
-    FILE: ClassVar[str] = "landscape.json"
-    COMMAND: ClassVar[str] = "landscape"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
-    interrupted: bool = False
     axes: LandscapeAxes = {}
     fixed: Params = {}
     evaluations: Count = 0
@@ -428,17 +427,9 @@ class LandscapeRecord(RunRecord, kw_only=True):
     cluster: dict[str, Any] | None = None
 
 
-class ValidateRecord(RunRecord, kw_only=True):
+class ValidateRecord(_for_command(PerSpeedRecord, "validate"), kw_only=True):
     """``validate.json`` of ``wbwarp validate``: speeds, laps, variants, objectives, rows and their summary."""
 
-    FILE: ClassVar[str] = "validate.json"
-    COMMAND: ClassVar[str] = "validate"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
-    interrupted: bool = False
-    options: dict[str, Any] = {}
-    speeds: list[dict[str, Any]] = []
     start_lap: Count = 0
     train_laps: list[Count] = []
     heldout_lap: Count = 0
@@ -454,18 +445,10 @@ class ValidateRecord(RunRecord, kw_only=True):
     evaluations: Count = 0
 
 
-class JointRecord(RunRecord, kw_only=True):
+class JointRecord(_for_command(PerSpeedRecord, "joint"), kw_only=True):
     """``joint.json`` of ``wbwarp joint``: the free fits and the laws of L0 against speed, their comparison
     and the onset answer."""
 
-    FILE: ClassVar[str] = "joint.json"
-    COMMAND: ClassVar[str] = "joint"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
-    interrupted: bool = False
-    options: dict[str, Any] = {}
-    speeds: list[dict[str, Any]] = []
     start_lap: Count = 0
     target_lap: Count = 0
     objective: str = ""
@@ -485,19 +468,10 @@ class JointRecord(RunRecord, kw_only=True):
     evaluations: Count = 0
 
 
-class PosteriorRecord(RunRecord, kw_only=True):
+class PosteriorRecord(_for_command(SelfCheckedRecord, "posterior"), kw_only=True):
     """``posterior.json`` of ``wbwarp posterior``: per-parameter posterior summary, diagnostics, the stop
     reason, the statistics and their checks, the sampler's settings and the state a ``--resume`` continues."""
 
-    FILE: ClassVar[str] = "posterior.json"
-    COMMAND: ClassVar[str] = "posterior"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
-    interrupted: bool = False
-    synthetic: bool = False
-    known: Params | None = None
-    self_check: dict[str, Any] | None = None
     parameters: dict[str, dict[str, float | None]] = {}  # R-hat and ESS are null before a chain can give them
     sampled: list[Literal[PARAM_NAMES]] = []
     fixed: Params = {}
