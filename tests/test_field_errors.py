@@ -1,7 +1,7 @@
 """Every public setup field refuses a bad value with a FieldError naming that field, never an option.
 
 One case per field of ModelOptions, ModelParams, Simulation, Replicas, Problem, ParameterSpace,
-GlobalSettings, FitSetup, StudySetup (speeds), ValidateSetup, JointSetup, PosteriorSetup, Axis and
+GlobalSettings, FitSetup, SpeedsSearch, StudySetup (speeds), ValidateSetup, JointSetup, PosteriorSetup, Axis and
 SummaryStatistics; each builds the object from good values with one field bad. No simulation runs
 longer than a lap. The CLI says the same error with the field's option (:mod:`wbwarp.cli.flags`).
 """
@@ -52,6 +52,12 @@ def _fit_setup(**fields: object):
     from wbwarp.studies.fitting import FitSetup
 
     return FitSetup(_problem(), _space(), **fields)
+
+
+def _speeds_search(**fields: object):
+    from wbwarp.studies.speeds_study import SpeedsSearch
+
+    return SpeedsSearch(**fields)
 
 
 def _study(**fields: object):
@@ -154,6 +160,13 @@ CASES: dict[str, tuple[Callable[[], object], str]] = {
     "speeds.dx_mm": (lambda: _study(dx_mm=0.0), "dx_mm"),
     "speeds.target_lap": (lambda: _study(target_lap=5), "target_lap"),
     "speeds.cut_row": (lambda: _study(cut_row=1), "cut_row"),
+    # SpeedsSearch (the Search of FitSetup)
+    "speeds.method": (lambda: _speeds_search(method="newton"), "method"),
+    "speeds.particles": (lambda: _speeds_search(particles=0), "particles"),
+    "speeds.iters": (lambda: _speeds_search(iters=0), "iters"),
+    "speeds.pso": (lambda: _speeds_search(pso={"c1": 0.5}), "pso"),
+    "speeds.seed": (lambda: _speeds_search(seed=2**32), "seed"),
+    "speeds.settings": (lambda: _speeds_search(settings=GlobalSettings(basins=0)), "settings.basins"),
     # ValidateSetup
     "validate.ny": (lambda: _validate(ny=0), "ny"),
     "validate.objectives": (lambda: _validate(objectives=["nope"]), "objectives"),

@@ -56,7 +56,7 @@ import warp as wp
 
 from .errors import FieldError, ref
 from . import interrupts
-from .output import _Claim, new_sibling, say, stale_siblings
+from .output import StaleWords, _Claim, new_sibling
 
 MARK = "wbwarp_fields"
 """Attribute naming the store's writer and layout version."""
@@ -181,6 +181,11 @@ def check_destination(path: Path, overwrite: bool) -> Path:
     return path
 
 
+STORE_LEFTOVERS = StaleWords("the unfinished fields store of a run that was killed",
+                             "it looks like an unfinished fields store, but wbwarp did not write it",
+                             "a fields store an interrupted run had replaced")
+
+
 class FieldsClaim(_Claim):
     """The ``--fields`` path, checked and locked before the work (see :class:`wbwarp.output.OutputFile`);
     temporary stores a killed run left beside it are removed when they are wbwarp's."""
@@ -196,20 +201,8 @@ class FieldsClaim(_Claim):
         check_destination(path, self.overwrite)
 
     def _clean_stale(self) -> None:
-        for stale in stale_siblings(self.path, "tmp"):
-            if stale.is_dir() and not stale.is_symlink() and (is_wbwarp_store(stale) or not any(stale.iterdir())):
-                shutil.rmtree(stale)
-                say(f"removed {stale}, the unfinished fields store of a run that was killed")
-            else:
-                say(f"left {stale} in place: it looks like an unfinished fields store, but wbwarp did not write it")
-        for old in stale_siblings(self.path, "old"):
-            if old.is_dir() and not old.is_symlink() and is_wbwarp_store(old):
-                if os.path.lexists(self.path):
-                    shutil.rmtree(old)
-                    say(f"removed {old}, a fields store an interrupted run had replaced")
-                else:
-                    os.replace(old, self.path)
-                    say(f"restored {self.path} from {old}, which an interrupted run had moved aside")
+        self._clean_stale_folders(lambda stale: is_wbwarp_store(stale) or not any(stale.iterdir()), is_wbwarp_store,
+                                  STORE_LEFTOVERS)
 
 
 @dataclass

@@ -52,6 +52,7 @@ import shutil
 import sys
 import weakref
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -400,6 +401,18 @@ def _check_place(dest: Path, option: str) -> Path:
     return resolved
 
 
+@dataclass(frozen=True)
+class StaleWords:
+    """How the messages of :meth:`_Claim._clean_stale_folders` name a killed run's folders: ``unfinished``, a
+    removed ``.tmp-``; ``unsure``, why another ``.tmp-`` stays; ``replaced``, a removed ``.old-``;
+    ``not_replaced``, why another ``.old-`` stays (empty: it stays unsaid)."""
+
+    unfinished: str
+    unsure: str
+    replaced: str
+    not_replaced: str = ""
+
+
 class _Claim:
     """A checked, locked destination; released when the run ends (also at exit)."""
 
@@ -435,6 +448,29 @@ class _Claim:
 
     def _clean_stale(self) -> None:
         """Temporary files an interrupted run left here."""
+
+    def _clean_stale_folders(self, unfinished: Callable[[Path], bool], replaced: Callable[[Path], bool],
+                             words: StaleWords) -> None:
+        """The folders a killed run left beside the destination, each said on stderr in ``words``: a
+        ``.NAME.tmp-*`` folder that ``unfinished`` says wbwarp was writing is removed (another is left);
+        a ``.NAME.old-*`` folder that ``replaced`` says wbwarp wrote is put back where the destination is
+        missing, else removed (another is left)."""
+        for stale in stale_siblings(self.path, "tmp"):
+            if stale.is_dir() and not stale.is_symlink() and unfinished(stale):
+                shutil.rmtree(stale)
+                say(f"removed {stale}, {words.unfinished}")
+            else:
+                say(f"left {stale} in place: {words.unsure}")
+        for old in stale_siblings(self.path, "old"):
+            if not old.is_dir() or old.is_symlink() or not replaced(old):
+                if words.not_replaced:
+                    say(f"left {old} in place: {words.not_replaced}")
+            elif os.path.lexists(self.path):
+                shutil.rmtree(old)
+                say(f"removed {old}, {words.replaced}")
+            else:
+                os.replace(old, self.path)
+                say(f"restored {self.path} from {old}, which an interrupted run had moved aside")
 
     def release(self) -> None:
         """Give up the claim (remove the lock file)."""
@@ -483,6 +519,12 @@ class OutputFile(_Claim):
             write_bytes_atomic(self.path, data)
         finally:
             self.release()
+
+
+OUTPUT_LEFTOVERS = StaleWords("the unfinished output of an interrupted run",
+                              "it looks like an interrupted run's output, but wbwarp cannot tell",
+                              "an output an interrupted run had replaced",
+                              "it looks like a replaced output, but holds no wbwarp record")
 
 
 def stale_siblings(path: Path, kind: str) -> list[Path]:
@@ -540,21 +582,7 @@ class OutputDir(_Claim):
                              "refusing to replace it (move those out, or delete the folder yourself)")
 
     def _clean_stale(self) -> None:
-        for stale in stale_siblings(self.path, "tmp"):
-            if stale.is_dir() and not stale.is_symlink() and (stale / UNFINISHED).is_file():
-                shutil.rmtree(stale)
-                say(f"removed {stale}, the unfinished output of an interrupted run")
-            else:
-                say(f"left {stale} in place: it looks like an interrupted run's output, but wbwarp cannot tell")
-        for old in stale_siblings(self.path, "old"):
-            if not old.is_dir() or old.is_symlink() or not is_wbwarp_folder(old):
-                say(f"left {old} in place: it looks like a replaced output, but holds no wbwarp record")
-            elif os.path.lexists(self.path):
-                shutil.rmtree(old)
-                say(f"removed {old}, an output an interrupted run had replaced")
-            else:
-                os.rename(old, self.path)
-                say(f"restored {self.path} from {old}, which an interrupted run had moved aside")
+        self._clean_stale_folders(lambda stale: (stale / UNFINISHED).is_file(), is_wbwarp_folder, OUTPUT_LEFTOVERS)
 
     def keep(self) -> None:
         """From now on an interruption publishes the folder as it is (its record is written)."""

@@ -177,9 +177,24 @@ def _field_problem(exc: msgspec.ValidationError) -> str:
     return f"{path}: {problem}" if path else problem
 
 
-class RunRecord(msgspec.Struct, kw_only=True):
-    """Fields every record has. A command's record derives from :func:`_for_command` (which fixes ``command``)
-    over the base whose fields it shares (:class:`InterruptibleRecord`...), and adds its own."""
+class _CommandRecord(msgspec.StructMeta):
+    """The records' metaclass: ``class XRecord(Base, command="x")`` derives the record from ``Base`` with
+    ``command`` fixed to ``"x"`` (checked on reading), ``invocation`` typed for that command, and the
+    file name ``x.json`` (or ``file=``)."""
+
+    def __new__(mcls, name: str, bases: tuple[type, ...], namespace: dict[str, Any], command: str = "",
+                file: str = "", **config: Any) -> Any:
+        if command:
+            fixed = {"__module__": namespace["__module__"], "command": command, "invocation": None,
+                     "__annotations__": {"command": Literal[command], "invocation": _invocation(command) | None}}
+            bases = (super().__new__(mcls, f"{command.capitalize()}Command", bases, fixed, kw_only=True),)
+            namespace |= {"COMMAND": command, "FILE": file or f"{command}.json"}
+        return super().__new__(mcls, name, bases, namespace, **config)
+
+
+class RunRecord(msgspec.Struct, kw_only=True, metaclass=_CommandRecord):
+    """Fields every record has. A command's record derives from the base whose fields it shares
+    (:class:`InterruptibleRecord`...) with its ``command=`` (see :class:`_CommandRecord`), and adds its own."""
 
     FILE: ClassVar[str] = ""
     COMMAND: ClassVar[str] = ""
@@ -251,15 +266,6 @@ class RunRecord(msgspec.Struct, kw_only=True):
         return path if path is not None and path.is_file() else None
 
 
-def _for_command(base: type[RunRecord], command: str, file: str = "") -> Any:
-    """The base class of ``command``'s record: ``base`` with ``command`` fixed to it (checked on reading),
-    ``invocation`` typed for it, and its file name (``<command>.json`` unless ``file``)."""
-    return msgspec.defstruct(f"{command.capitalize()}Command", [("command", Literal[command], command),
-                                                               ("invocation", _invocation(command) | None, None)],
-                             bases=(base,), module=__name__, kw_only=True,
-                             namespace={"COMMAND": command, "FILE": file or f"{command}.json"})
-
-
 class InterruptibleRecord(RunRecord, kw_only=True):
     """A record of a command that Ctrl-C stops cleanly: it is written with ``interrupted`` true."""
 
@@ -283,7 +289,7 @@ class PerSpeedRecord(InterruptibleRecord, kw_only=True):
     speeds: list[dict[str, Any]] = []
 
 
-class SimulateRecord(_for_command(InterruptibleRecord, "simulate", "run.json"), kw_only=True):
+class SimulateRecord(InterruptibleRecord, kw_only=True, command="simulate", file="run.json"):
     """``run.json`` of ``wbwarp simulate``: grid (cells, mm), parameters, laps, timings, final metrics."""
 
     steps_requested: Count = 0
@@ -307,7 +313,7 @@ class SimulateRecord(_for_command(InterruptibleRecord, "simulate", "run.json"), 
     final_profile: dict[str, float | None] = {}
 
 
-class FitRecord(_for_command(SelfCheckedRecord, "fit"), kw_only=True):
+class FitRecord(SelfCheckedRecord, kw_only=True, command="fit"):
     """``fit.json`` of ``wbwarp fit``: best parameters and cost, history, swarm, problem and timings.
 
     ``best`` is the answer (the candidate of lowest fresh expected cost); ``best_cost`` is the
@@ -363,7 +369,7 @@ class FitRecord(_for_command(SelfCheckedRecord, "fit"), kw_only=True):
         return [(Path(t["file"]), int(t["lap"])) for t in self.targets if t.get("file") not in (None, "synthetic")]
 
 
-class SweepRecord(_for_command(RunRecord, "sweep"), kw_only=True):
+class SweepRecord(RunRecord, kw_only=True, command="sweep"):
     """``sweep.json`` of ``wbwarp sweep``: options, the grid of members, best member, sessions."""
 
     options: dict[str, Any] = {}
@@ -380,7 +386,7 @@ class SweepRecord(_for_command(RunRecord, "sweep"), kw_only=True):
     members_per_s: Rate | None = None
 
 
-class SpeedsRecord(_for_command(PerSpeedRecord, "speeds"), kw_only=True):
+class SpeedsRecord(PerSpeedRecord, kw_only=True, command="speeds"):
     """``speeds.json`` of ``wbwarp speeds``: one fit per wheel speed, summary and timings."""
 
     summary: dict[str, Any] = {}
@@ -400,7 +406,7 @@ class SpeedsRecord(_for_command(PerSpeedRecord, "speeds"), kw_only=True):
     cluster: dict[str, Any] | None = None
 
 
-class LandscapeRecord(_for_command(InterruptibleRecord, "landscape"), kw_only=True):
+class LandscapeRecord(InterruptibleRecord, kw_only=True, command="landscape"):
     """``landscape.json`` of ``wbwarp landscape``: axes, costs' bookkeeping, basins, confidence region,
     the thesis's points and the problem (:mod:`wbwarp.cli.landscape`)."""
 
@@ -427,7 +433,7 @@ class LandscapeRecord(_for_command(InterruptibleRecord, "landscape"), kw_only=Tr
     cluster: dict[str, Any] | None = None
 
 
-class ValidateRecord(_for_command(PerSpeedRecord, "validate"), kw_only=True):
+class ValidateRecord(PerSpeedRecord, kw_only=True, command="validate"):
     """``validate.json`` of ``wbwarp validate``: speeds, laps, variants, objectives, rows and their summary."""
 
     start_lap: Count = 0
@@ -445,7 +451,7 @@ class ValidateRecord(_for_command(PerSpeedRecord, "validate"), kw_only=True):
     evaluations: Count = 0
 
 
-class JointRecord(_for_command(PerSpeedRecord, "joint"), kw_only=True):
+class JointRecord(PerSpeedRecord, kw_only=True, command="joint"):
     """``joint.json`` of ``wbwarp joint``: the free fits and the laws of L0 against speed, their comparison
     and the onset answer."""
 
@@ -468,7 +474,7 @@ class JointRecord(_for_command(PerSpeedRecord, "joint"), kw_only=True):
     evaluations: Count = 0
 
 
-class PosteriorRecord(_for_command(SelfCheckedRecord, "posterior"), kw_only=True):
+class PosteriorRecord(SelfCheckedRecord, kw_only=True, command="posterior"):
     """``posterior.json`` of ``wbwarp posterior``: per-parameter posterior summary, diagnostics, the stop
     reason, the statistics and their checks, the sampler's settings and the state a ``--resume`` continues."""
 

@@ -53,7 +53,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import interrupts
-from ..defaults import PSO, check_coefficients, check_count, check_swarm
+from ..defaults import check_count
 from ..errors import FieldError
 from ..fit.evaluator import Evaluator
 from ..fit.expected import (
@@ -75,6 +75,7 @@ from ..fit.replicas import (
     fresh_seed,
 )
 from ..fit.strategy import GlobalSettings
+from .search import Search
 
 if TYPE_CHECKING:
     from ..fit.problem import Problem
@@ -83,7 +84,6 @@ if TYPE_CHECKING:
     from ..fit.strategy import GlobalFit
     from ..records import FitRecord
 
-METHODS = ("global", "pso")
 CANDIDATES_PER_PSO = 4
 """Distinct final positions of a plain PSO (besides its best) re-scored on fresh replicas."""
 
@@ -96,29 +96,26 @@ Progress = Callable[[str, int, int], None]
 
 
 @dataclass(frozen=True)
-class FitSetup:
-    """Everything a fit needs, as values.
-
-    ``problem``: what is fitted, with its search ensemble (``problem.replicas`` K, noise,
-    and the seed of its noise); ``space``: fitted names, bounds (cells, cells/mm, -, mm,
-    cells) and fixed values; ``method``: ``global`` or ``pso``; ``settings``: the global
-    strategy's budget (``None``: :meth:`GlobalSettings.for_device` for the device and K);
-    ``particles`` x ``iters`` and ``pso`` (c1, c2, w): the swarm of ``method="pso"``;
-    ``seed``: every random choice of the search; ``regime``: ``auto`` (probe), ``chaotic``
-    or ``regular``; ``fresh_replicas``: N of the fresh re-scoring; ``probe_replicas``: K of
-    the probe; ``known``: the true parameters of a synthetic problem; ``neighbours``:
-    also score 32 neighbours within 1e-3 cell of the answer
-    (:func:`~wbwarp.fit.roughness.neighbourhood`).
-    """
+class FitSubject:
+    """What a fit is about: ``problem``, what is fitted, with its search ensemble (``problem.replicas`` K,
+    noise, and the seed of its noise); ``space``: fitted names, bounds (cells, cells/mm, -, mm, cells) and
+    fixed values."""
 
     problem: Problem
     space: ParameterSpace
-    method: str = "global"
-    settings: GlobalSettings | None = None
-    particles: int = PSO.particles
-    iters: int = PSO.iters
-    pso: dict[str, float] = field(default_factory=lambda: dict(PSO.coefficients))
-    seed: int = 0
+
+
+@dataclass(frozen=True)
+class FitSetup(Search, FitSubject):
+    """Everything a fit needs, as values, its fields in this order (the last base's come first):
+    ``problem`` and ``space`` (:class:`FitSubject`); the search's (:class:`~wbwarp.studies.search.Search`:
+    ``method``, ``settings``, whose ``None`` is :meth:`GlobalSettings.for_device` for the device and K,
+    ``particles``, ``iters``, ``pso``, ``seed``); then ``device``; ``regime``: ``auto`` (probe),
+    ``chaotic`` or ``regular``; ``fresh_replicas``: N of the fresh re-scoring; ``probe_replicas``:
+    K of the probe; ``known``: the true parameters of a synthetic problem; ``neighbours``: also
+    score 32 neighbours within 1e-3 cell of the answer (:func:`~wbwarp.fit.roughness.neighbourhood`).
+    """
+
     device: str = "auto"
     regime: str = "auto"
     fresh_replicas: int = FRESH_REPLICAS
@@ -127,20 +124,13 @@ class FitSetup:
     neighbours: bool = True
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise FieldError("method", self.method, f"must be one of {', '.join(METHODS)}")
+        super().__post_init__()
         if self.regime not in REGIMES:
             raise FieldError("regime", self.regime, f"must be one of {', '.join(REGIMES)}")
-        check_swarm(self.particles, self.iters)
         check_count("fresh_replicas", self.fresh_replicas)
         check_count("probe_replicas", self.probe_replicas)
-        check_coefficients(self.pso)
         if self.probe_replicas < 2:
             raise FieldError("probe_replicas", self.probe_replicas, "must be >= 2 (a spread needs two runs)")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < 2**32:
-            raise FieldError("seed", self.seed, "must be an integer in [0, 2^32 - 1] (pyswarms's generator)")
-        if self.settings is not None:
-            self.settings.check()
 
     @property
     def search_replicas(self) -> Replicas:

@@ -9,12 +9,12 @@ lockstep swarms of method ``pso``, whose swarms may run on a Dask ``client``.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
-from ..defaults import PSO
 from ..errors import FieldError
 from ..fit.replicas import FRESH_REPLICAS
+from .search import Search
 
 if TYPE_CHECKING:
     from ..fit.strategy import GlobalSettings
@@ -37,28 +37,13 @@ Bar = Callable[[int, str, str], Any]
 
 
 @dataclass(frozen=True)
-class SpeedsSearch:
-    """How every speed is fitted: ``method`` ``global`` or ``pso``; ``settings``: the global strategy's
-    budget (None: per device and regime); ``particles`` x ``iters`` and ``pso`` (c1, c2, w): the
-    swarms of ``pso``; ``seed``; ``regime`` and ``fresh_replicas``: the expected-cost protocol's."""
+class SpeedsSearch(Search):
+    """How every speed is fitted: the :class:`~wbwarp.studies.search.Search` (``method``, ``settings``,
+    ``particles`` x ``iters`` and ``pso``: the swarms of ``pso``, ``seed``), then ``regime`` and
+    ``fresh_replicas``: the expected-cost protocol's (:class:`~wbwarp.studies.fitting.FitSetup`'s)."""
 
-    method: str = "global"
-    settings: GlobalSettings | None = None
-    particles: int = PSO.particles
-    iters: int = PSO.iters
-    pso: dict[str, float] = field(default_factory=lambda: dict(PSO.coefficients))
-    seed: int = 0
     regime: str = "auto"
     fresh_replicas: int = FRESH_REPLICAS
-
-    def __post_init__(self) -> None:
-        from .fitting import METHODS
-
-        if self.method not in METHODS:
-            raise FieldError("method", self.method, f"must be one of {', '.join(METHODS)}")
-        for name in ("particles", "iters"):
-            if getattr(self, name) < 1:
-                raise FieldError(name, getattr(self, name), "must be >= 1")
 
     def expected(self, study: StudySetup) -> bool:
         """Whether the speeds are fitted by the expected-cost protocol (global, K > 1 replicas)."""
