@@ -7,8 +7,8 @@ import importlib
 
 import pytest
 
-MODULES = ("wbwarp.fit.problem", "wbwarp.fit.evaluator", "wbwarp.fit.replicas", "wbwarp.studies.fitting",
-           "wbwarp.studies.simulate")
+MODULES = ("wbwarp.simulation", "wbwarp.fit.problem", "wbwarp.fit.evaluator", "wbwarp.fit.replicas",
+           "wbwarp.studies.fitting", "wbwarp.studies.simulate")
 """Modules whose docstring examples are part of the documentation."""
 
 

@@ -41,13 +41,13 @@ def test_a_simulation_from_python_writes_its_outputs_and_equals_two_halves(tmp_p
 
 
 def _small_landscape():
-    from wbwarp.fit.landscape import LandscapeGrid
+    from wbwarp.fit.landscape import LandscapeAxes
     from wbwarp.fit.problem import Problem
     from wbwarp.studies.landscape import LandscapeSetup
 
     h0 = surfaces.random(96, 1, amplitude_mm=1.0, seed=1)
     problem = Problem.synthetic(h0, {"L0": 20.0, "b": 4.0}, [10], device="cpu")
-    grid = LandscapeGrid(("L0", "b"), (np.linspace(5.0, 40.0, 5), np.linspace(1.0, 8.0, 3)), {"D": 1.2, "Q": 0.2, "c": 0.0})
+    grid = LandscapeAxes(("L0", "b"), (np.linspace(5.0, 40.0, 5), np.linspace(1.0, 8.0, 3)), {"D": 1.2, "Q": 0.2, "c": 0.0})
     return LandscapeSetup(problem, grid, chunk=4, basins=2, device="cpu")
 
 

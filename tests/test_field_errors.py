@@ -26,7 +26,7 @@ from wbwarp.grid import Grid
 from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.metrics.statistics import SummaryStatistics
 from wbwarp.params import ModelOptions, ModelParams
-from wbwarp.studies.grid import Axis
+from wbwarp.studies.sweep_plan import Axis
 
 NX = 32
 GOOD_PARAMS = {"L0": 10.0, "b": 2.0, "D": 1.2, "Q": 0.2, "c": 0.0}

@@ -14,7 +14,7 @@ from wbwarp.cli.main import main
 from wbwarp.errors import InputError
 from wbwarp.fit import Evaluator, ParameterSpace, Problem
 from wbwarp.fit.clamp import clamp_fraction, clamp_report
-from wbwarp.fit.landscape import Landscape, LandscapeGrid, chunk_costs, compute_landscape
+from wbwarp.fit.landscape import Landscape, LandscapeAxes, chunk_costs, compute_landscape
 from wbwarp.fit.replicas import Replicas
 from wbwarp.fit.strategy import GlobalSettings, global_fit
 from wbwarp.fit.thesis import BEST_2_08, GROWTH_TABLE_PARAMS
@@ -120,7 +120,7 @@ def test_landscape_chunks_are_independent() -> None:
     interrupted pass keeps its chunks and resumes."""
     problem = _small_problem(200)
     space = ParameterSpace.build(("L0", "b"), {"L0": (-50.0, 250.0), "b": (0.0, 10.0)}, {"D": 1.2, "Q": 0.2}, 200)
-    grid = LandscapeGrid.over(space, (7, 3))
+    grid = LandscapeAxes.over(space, (7, 3))
     whole = compute_landscape(Evaluator(problem, device="cpu"), grid, 4)
     assert grid.chunk_count(4) == 6 and whole.evaluations == 21 and not whole.interrupted
     for k in (5, 2, 0):
@@ -135,7 +135,7 @@ def test_landscape_chunks_are_independent() -> None:
 
 def test_basins_and_confidence_region() -> None:
     x = np.linspace(0, 10, 11)
-    grid = LandscapeGrid(("L0", "b"), (x, x[:5]), {})
+    grid = LandscapeAxes(("L0", "b"), (x, x[:5]), {})
     costs = np.full((11, 5), 10.0)
     costs[2, 1], costs[8, 3], costs[9, 3], costs[5, 0] = 1.0, 1.04, 1.2, 3.0
     basins = Landscape(grid, costs).basins(5, separation=1)
@@ -170,7 +170,7 @@ def test_fine_resolution_is_one_cell_of_L0_within_the_budget() -> None:
 
     assert GlobalSettings().counts(SPACE) == (166, 21)
     assert GlobalSettings(resolution="fine").counts(SPACE) == (8234, 101)  # -1112.5..7120 by 1 cell, b 0..100 by 1
-    grid = LandscapeGrid.over(SPACE, (8234, 101))
+    grid = LandscapeAxes.over(SPACE, (8234, 101))
     assert np.diff(grid.axes[0]).max() <= 1.0 and np.diff(grid.axes[1]).max() <= 1.0
     space3 = ParameterSpace.build(("L0", "b", "c"), {}, {"D": 1.2, "Q": 0.2}, 4450)
     counts = GlobalSettings(resolution="fine").counts(space3)

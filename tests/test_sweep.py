@@ -22,7 +22,7 @@ from wbwarp.metrics.spectra import dominant_wavelength, rms
 from wbwarp.params import PARAM_NAMES, ModelOptions
 from wbwarp.profiles import load_profile
 from wbwarp.cli.syntax import parse_vary
-from wbwarp.studies.grid import Axis, SweepGrid
+from wbwarp.studies.sweep_plan import Axis, SweepPlan
 from wbwarp.metrics.spectra import DETERMINISTIC
 from wbwarp.studies.sweep import CSV_HEADER
 from wbwarp.report.sweep_figures import curves_figure, heatmap_figure
@@ -59,16 +59,16 @@ def test_vary_is_a_linspace() -> None:
 def test_grid_and_one_at_a_time_members() -> None:
     base = {"L0": 40.0, "b": 5.0, "D": 1.2, "Q": 0.2}
     axes = (parse_vary("L0=10:30:3"), parse_vary("b=1:2:2"))
-    grid = SweepGrid(axes, False, base, ("random", "flat"))
+    grid = SweepPlan(axes, False, base, ("random", "flat"))
     members = grid.members()
     assert grid.size == len(members) == 12
     assert [m.index for m in members] == list(range(12))
     assert [(m.params["L0"], m.params["b"]) for m in members[:6]] == [
         (10, 1), (10, 2), (20, 1), (20, 2), (30, 1), (30, 2)]
     assert {m.initial for m in members[:6]} == {"random"} and {m.initial for m in members[6:]} == {"flat"}
-    oat = SweepGrid(axes, True, base, ("random",)).members()
+    oat = SweepPlan(axes, True, base, ("random",)).members()
     assert [(m.params["L0"], m.params["b"]) for m in oat] == [(10, 5), (20, 5), (30, 5), (40, 1), (40, 2)]
-    assert SweepGrid.from_dict(grid.as_dict()) == grid
+    assert SweepPlan.from_dict(grid.as_dict()) == grid
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -168,7 +168,7 @@ def test_random_initial_has_the_measured_rms(lab_dir: Path, tmp_path: Path) -> N
 def test_heatmap_axes_match_the_grid(tmp_path: Path) -> None:
     out = tmp_path / "s"
     assert main([*SMALL, "--vary", "L0=10:50:5", "--vary", "b=1:7:4", "--vary", "D=1.0:1.2:2", "--out", str(out)]) == 0
-    grid = SweepGrid.from_dict(json.loads((out / "sweep.json").read_text())["grid"])
+    grid = SweepPlan.from_dict(json.loads((out / "sweep.json").read_text())["grid"])
     table = read_table(out / "sweep.csv")
     fig = heatmap_figure(grid, table, "amplitude_mm")
     ax = fig.axes[0]
@@ -186,7 +186,7 @@ def test_heatmap_axes_match_the_grid(tmp_path: Path) -> None:
 def test_one_at_a_time_curves(tmp_path: Path) -> None:
     out = tmp_path / "s"
     assert main([*SMALL, "--vary", "L0=10:50:5", "--vary", "b=1:7:3", "--one-at-a-time", "--out", str(out)]) == 0
-    grid = SweepGrid.from_dict(json.loads((out / "sweep.json").read_text())["grid"])
+    grid = SweepPlan.from_dict(json.loads((out / "sweep.json").read_text())["grid"])
     table = read_table(out / "sweep.csv")
     assert grid.one_at_a_time and len(table.initial) == 8
     fig = curves_figure(grid, table, "wavelength_mm")

@@ -117,8 +117,8 @@ class SweepAxis(TypedDict):
     values: list[float]
 
 
-class SweepGrid(TypedDict):
-    """The members of a sweep (:class:`wbwarp.studies.grid.SweepGrid`)."""
+class SweepPlan(TypedDict):
+    """The members of a sweep (:class:`wbwarp.studies.sweep_plan.SweepPlan`)."""
 
     mode: Literal["grid", "one-at-a-time"]
     axes: list[SweepAxis]
@@ -374,7 +374,7 @@ class SweepRecord(RunRecord, kw_only=True, command="sweep"):
 
     options: dict[str, Any] = {}
     definition: dict[str, Any] = {}
-    grid: SweepGrid | None = None
+    grid: SweepPlan | None = None
     members: Count = 0
     chunk: Count = 0
     cluster: dict[str, Any] | None = None

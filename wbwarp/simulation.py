@@ -1,15 +1,20 @@
 """The simulation driver: a batch of periodic surfaces stepped lap by lap on a Warp device.
 
-Example::
+Example (four values of L0 on one random track, 100 laps on the CPU)::
 
-    import numpy as np
-    from wbwarp import Simulation, ModelParams, ModelOptions, surfaces
-
-    h0 = surfaces.random(nx=512, ny=1, seed=1)
-    params = ModelParams.broadcast(4, L0=[30, 40, 50, 60], b=5.0, D=1.2, Q=0.2)
-    sim = Simulation(h0, params, ModelOptions(scheme="paper"), device="cpu")
-    sim.run(100)
-    profiles = sim.profiles(row=0)          # (4, 512) numpy array, mm
+    >>> import numpy as np
+    >>> from wbwarp import ModelOptions, ModelParams, Simulation, surfaces
+    >>> h0 = surfaces.random(nx=512, ny=1, seed=1)  # (1, 512) heights, mm
+    >>> params = ModelParams.broadcast(4, L0=[30, 40, 50, 60], b=5.0, D=1.2, Q=0.2)
+    >>> sim = Simulation(h0, params, ModelOptions(scheme="paper"), device="cpu")
+    >>> sim.run(100)
+    >>> profiles = sim.profiles(row=0)  # mm
+    >>> profiles.shape
+    (4, 512)
+    >>> bool(np.allclose(profiles.mean(axis=1), h0.mean()))  # grains move, none is lost
+    True
+    >>> bool((profiles.std(axis=1) > 5 * h0.std()).all())  # the ripples have grown
+    True
 """
 
 from __future__ import annotations

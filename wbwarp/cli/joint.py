@@ -19,7 +19,7 @@ from ..fit.space import ParameterSpace
 from ..defaults import OBJECTIVES, THESIS, THESIS_TARGET_LAP, check_target_lap
 from ..params import PARAM_NAMES
 from .syntax import parse_bounds, parse_name_list, parse_pso_options
-from ..studies.protocols import LAWS, shared_names
+from ..studies.prediction_defaults import LAWS, shared_names
 from . import common
 from .score import parse_band, replicas_from_args
 from .protocol import add_fit_tail, add_grid_options, fixed_params, run_protocol, seed_list

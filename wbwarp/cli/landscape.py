@@ -36,7 +36,7 @@ from .scheduler import add_scheduler_option, cluster, cluster_address
 from .score import add_replica_options, add_target_options, build_problem
 
 if TYPE_CHECKING:
-    from ..fit.landscape import LandscapeGrid
+    from ..fit.landscape import LandscapeAxes as LandscapeGrid
     from ..studies.landscape import LandscapeOutcome, LandscapeSetup
 
 MAX_AXIS = 10_000_000
@@ -102,7 +102,7 @@ def parse_axis(text: str, option: str) -> tuple[str, np.ndarray]:
 
 
 def _grid(args: argparse.Namespace, nx: int, fixed: dict[str, float]) -> LandscapeGrid:
-    from ..fit.landscape import LandscapeGrid
+    from ..fit.landscape import LandscapeAxes as LandscapeGrid
     from ..studies.landscape import default_axes
 
     dx, dy = default_axes(nx, args.replicas, args.device)

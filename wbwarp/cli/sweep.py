@@ -22,7 +22,7 @@ from ..errors import ClusterError, InputError
 from ..output import OutputDir, write_record
 from ..progress import bar
 from ..records import SweepRecord, invocation
-from ..studies.grid import SweepGrid
+from ..studies.sweep_plan import SweepPlan as SweepGrid
 from .syntax import parse_initials, parse_vary
 from ..studies.workfolder import ROWS, WorkFolder, work_path
 from . import common

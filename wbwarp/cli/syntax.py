@@ -24,7 +24,7 @@ from ..params import PARAM_NAMES, check_names
 
 if TYPE_CHECKING:
     from ..metrics.objectives import Target
-    from ..studies.grid import Axis
+    from ..studies.sweep_plan import Axis
 
 
 @contextlib.contextmanager
@@ -115,7 +115,7 @@ def parse_target(text: str, nx: int, dx_mm: float, start_lap: int) -> tuple[Path
 
 def parse_vary(text: str) -> Axis:
     """``"L0=100:4400:64"`` -> Axis (``--vary NAME=lo:hi:count``)."""
-    from ..studies.grid import Axis
+    from ..studies.sweep_plan import Axis
 
     name, sep, spec = text.partition("=")
     name = name.strip()
@@ -140,7 +140,7 @@ def parse_vary(text: str) -> Axis:
 
 def parse_initials(text: str) -> tuple[str, ...]:
     """``"measured,flat,random"`` -> names (``--vary-initial``)."""
-    from ..studies.grid import INITIALS
+    from ..studies.sweep_plan import INITIALS
 
     return parse_name_list(text, INITIALS, "--vary-initial", "surface")
 

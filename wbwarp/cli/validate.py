@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 from ..errors import InputError
 from ..defaults import HELDOUT_LAP, OBJECTIVES, THESIS, TRAIN_LAPS
 from .syntax import parse_bounds, parse_name_list, parse_names, parse_pso_options
-from ..studies.protocols import default_variants
+from ..studies.prediction_defaults import default_variants
 from . import common
 from .protocol import add_fit_tail, add_grid_options, fixed_params, int_list, run_protocol, seed_list
 from .score import parse_band, replicas_from_args

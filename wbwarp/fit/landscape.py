@@ -1,7 +1,7 @@
 """The cost over a grid of parameters: chunks of members, basins, confidence region.
 
-A :class:`LandscapeGrid` is a regular grid over some fitted parameters (the others
-fixed). Its members are split into chunks of ``chunk_size``; :func:`chunk_costs` turns
+A :class:`LandscapeAxes` holds the landscape's axes, the values of some fitted parameters
+(the others fixed), whose points form a regular grid. Its members are split into chunks of ``chunk_size``; :func:`chunk_costs` turns
 one chunk index into its costs with an :class:`~wbwarp.fit.evaluator.Evaluator`, and
 depends on nothing else, so chunks can run in any order, in any process (a Dask task
 per chunk needs only the problem, the grid, the chunk size and the index).
@@ -28,8 +28,8 @@ if TYPE_CHECKING:
 
 
 @dataclass(frozen=True)
-class LandscapeGrid:
-    """A regular grid: ``axes[d]`` holds the values of parameter ``names[d]``.
+class LandscapeAxes:
+    """The axes of a landscape: ``axes[d]`` holds the values of parameter ``names[d]``.
 
     Member ``k`` is the grid point ``np.unravel_index(k, shape)`` (the last axis
     fastest); the parameters not on the grid take ``fixed``.
@@ -40,7 +40,7 @@ class LandscapeGrid:
     fixed: dict[str, float]
 
     @classmethod
-    def over(cls, space: ParameterSpace, counts: Sequence[int]) -> LandscapeGrid:
+    def over(cls, space: ParameterSpace, counts: Sequence[int]) -> LandscapeAxes:
         """``counts[d]`` evenly spaced values over the bounds of each fitted parameter."""
         if len(counts) != space.dims:
             raise InputError(f"grid: {len(counts)} counts for {space.dims} fitted parameters ({', '.join(space.names)})")
@@ -83,7 +83,7 @@ class LandscapeGrid:
         return np.arange(chunk * chunk_size, min((chunk + 1) * chunk_size, self.members))
 
 
-def chunk_costs(evaluator: Evaluator, grid: LandscapeGrid, chunk: int, chunk_size: int, problem: int = 0) -> np.ndarray:
+def chunk_costs(evaluator: Evaluator, grid: LandscapeAxes, chunk: int, chunk_size: int, problem: int = 0) -> np.ndarray:
     """Costs of chunk ``chunk`` of ``grid`` against ``evaluator``'s problem ``problem``.
 
     A plain function of its arguments (no state beyond the evaluator's reused buffers):
@@ -108,7 +108,7 @@ class Basin:
 class Landscape:
     """Costs on a grid (``grid.shape``; NaN where not computed)."""
 
-    grid: LandscapeGrid
+    grid: LandscapeAxes
     costs: np.ndarray
     interrupted: bool = False
 
@@ -167,7 +167,7 @@ class Landscape:
 
 def compute_landscape(
     evaluator: Evaluator,
-    grid: LandscapeGrid,
+    grid: LandscapeAxes,
     chunk_size: int,
     problem: int = 0,
     on_chunk: Callable[[int, np.ndarray], None] | None = None,

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..defaults import LANDSCAPE_MEMBERS, PSO, batch_members, check_coefficients
 from ..errors import FieldError, InputError
-from .landscape import Basin, Landscape, LandscapeGrid, compute_landscape
+from .landscape import Basin, Landscape, LandscapeAxes, compute_landscape
 from .space import ParameterSpace
 
 if TYPE_CHECKING:
@@ -162,7 +162,7 @@ class GlobalFit:
         return None
 
 
-def _box(space: ParameterSpace, grid: LandscapeGrid, basin: Basin, half_steps: float) -> ParameterSpace:
+def _box(space: ParameterSpace, grid: LandscapeAxes, basin: Basin, half_steps: float) -> ParameterSpace:
     """``space`` narrowed to ``half_steps`` grid steps either side of the basin."""
     lower, upper = space.lower.copy(), space.upper.copy()
     for d, (axis, i) in enumerate(zip(grid.axes, basin.index)):
@@ -196,7 +196,7 @@ def global_fit(
 
     settings.check()
     problems = len(evaluator.problems)
-    grid = LandscapeGrid.over(space, settings.counts(space))
+    grid = LandscapeAxes.over(space, settings.counts(space))
     t0 = time.perf_counter()
     done: list[Landscape] = []
     k = evaluator.replicas.count

@@ -30,7 +30,7 @@ from ..params import PARAM_NAMES
 from ..profiles import lap_files_beside, load_profile
 from ..records import FitRecord, SimulateRecord, SweepRecord
 from ..studies.amplitude_growth import measured_development
-from ..studies.grid import SweepGrid
+from ..studies.sweep_plan import SweepPlan
 from ..studies.sweep_table import read_table
 from . import run_figures as figs
 from .contents import Report, add_figure
@@ -125,7 +125,7 @@ def sweep_report(folder: Path, report: Report, out: Path, device: str) -> None:
     """The sweep's heatmaps or curves, redrawn in the report's style, and its lowest-cost member."""
     r = report.record
     assert isinstance(r, SweepRecord)
-    grid = SweepGrid.from_dict(r.grid)
+    grid = SweepPlan.from_dict(r.grid)
     table = read_table(folder / "sweep.csv")
     for metric, name in FILES.items():
         if metric == "cost" and not table.has_cost:

@@ -18,7 +18,7 @@ from matplotlib.axes import Axes
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 
-from ..studies.grid import SweepGrid, label
+from ..studies.sweep_plan import SweepPlan, label
 from ..studies.sweep_table import SweepTable
 
 METRICS = {"cost": "cost", "amplitude_mm": "crest-to-trough amplitude (mm)", "wavelength_mm": "dominant wavelength (mm)"}
@@ -28,7 +28,7 @@ FILES = {"cost": "cost.png", "amplitude_mm": "amplitude.png", "wavelength_mm": "
 """File name of each metric's figure."""
 
 
-def _grid_index(grid: SweepGrid, table: SweepTable) -> tuple[int, ...]:
+def _grid_index(grid: SweepPlan, table: SweepTable) -> tuple[int, ...]:
     """Grid indices (one per axis) of the lowest-cost member, or the middle of each axis."""
     counts = [a.count for a in grid.axes]
     cost = table.columns["cost"]
@@ -55,7 +55,7 @@ def _set_ticks(ax: Axes, values: np.ndarray, which: str) -> None:
         getattr(ax, f"set_{which}ticks")(values, [f"{v:g}" for v in values])
 
 
-def heatmap_figure(grid: SweepGrid, table: SweepTable, metric: str) -> Figure:
+def heatmap_figure(grid: SweepPlan, table: SweepTable, metric: str) -> Figure:
     """The metric over the first two varied parameters, one panel per initial surface."""
     plotted = [k for k, a in enumerate(grid.axes) if a.count > 1][:2]
     ax_x, ax_y = (grid.axes[k] for k in plotted)
@@ -85,7 +85,7 @@ def heatmap_figure(grid: SweepGrid, table: SweepTable, metric: str) -> Figure:
     return fig
 
 
-def _panels(grid: SweepGrid, table: SweepTable, metric: str) -> list[tuple[str, np.ndarray, np.ndarray]]:
+def _panels(grid: SweepPlan, table: SweepTable, metric: str) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """(parameter, values, metric (n_initials, count)) per curve panel."""
     per_initial = table.columns[metric].reshape(len(grid.initials), grid.points_per_initial)
     if grid.one_at_a_time:
@@ -98,7 +98,7 @@ def _panels(grid: SweepGrid, table: SweepTable, metric: str) -> list[tuple[str, 
     return [(a.name, a.values, per_initial)]
 
 
-def curves_figure(grid: SweepGrid, table: SweepTable, metric: str) -> Figure:
+def curves_figure(grid: SweepPlan, table: SweepTable, metric: str) -> Figure:
     """The metric against each varied parameter (one panel each), one curve per initial surface."""
     panels = _panels(grid, table, metric)
     fig = Figure(figsize=(0.6 + 4.2 * len(panels), 3.6), dpi=150, layout="constrained")
@@ -115,7 +115,7 @@ def curves_figure(grid: SweepGrid, table: SweepTable, metric: str) -> Figure:
     return fig
 
 
-def bars_figure(grid: SweepGrid, table: SweepTable, metric: str) -> Figure:
+def bars_figure(grid: SweepPlan, table: SweepTable, metric: str) -> Figure:
     """The metric of each initial surface (nothing else varied)."""
     fig = Figure(figsize=(4.5, 3.6), dpi=150, layout="constrained")
     ax = fig.subplots()
@@ -124,7 +124,7 @@ def bars_figure(grid: SweepGrid, table: SweepTable, metric: str) -> Figure:
     return fig
 
 
-def sweep_figure(grid: SweepGrid, table: SweepTable, metric: str) -> Figure:
+def sweep_figure(grid: SweepPlan, table: SweepTable, metric: str) -> Figure:
     """The figure of one metric for this grid's layout (see the module docstring)."""
     plotted = [a for a in grid.axes if a.count > 1]
     if grid.one_at_a_time:
@@ -136,7 +136,7 @@ def sweep_figure(grid: SweepGrid, table: SweepTable, metric: str) -> Figure:
     return bars_figure(grid, table, metric)
 
 
-def write_sweep_plots(folder: Path, grid: SweepGrid, table: SweepTable) -> list[Path]:
+def write_sweep_plots(folder: Path, grid: SweepPlan, table: SweepTable) -> list[Path]:
     """Write the cost (with targets), amplitude and wavelength figures; returns their paths."""
     paths = []
     for metric, name in FILES.items():

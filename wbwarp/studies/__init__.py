@@ -1,17 +1,24 @@
 """Studies built on the batched model: the library drivers of the commands and what they share.
 
-- :mod:`.grid`, :mod:`.sweep`, :mod:`.workfolder`, :mod:`.sweep_table`: ``wbwarp sweep``
-  (members of a parameter grid as chunks of one batched simulation, resumable);
-- :mod:`.fitting`, :mod:`.restarts`, :mod:`.candidates`: ``wbwarp fit`` and the fits the
-  other studies run;
-- :mod:`.amplitude_growth`: crest-to-trough amplitude per lap from cut rows only, and the
-  thesis model's growth table (simulated, row n = lap 5 + n);
-- :mod:`.speeds`: ``wbwarp speeds`` (one fit per wheel speed, all speeds in one evaluator);
+Each driver takes a setup of values (never ``argparse``) and returns an outcome that gives its record:
+
+- :mod:`.simulate` (``wbwarp simulate``), :mod:`.score` (``wbwarp score``);
+- :mod:`.fitting` (``wbwarp fit``; its :class:`~.search.Search` in :mod:`.search`), with
+  :mod:`.restarts` and :mod:`.candidates` for the fits the other studies run;
+- :mod:`.landscape` (``wbwarp landscape``);
+- :mod:`.sweep_study` (``wbwarp sweep``), over :mod:`.sweep_plan` (what varies), :mod:`.sweep`
+  (chunks of members as batched simulations), :mod:`.workfolder` (resumable) and
+  :mod:`.sweep_table` (``sweep.csv``);
+- :mod:`.speeds_study` (``wbwarp speeds``: one fit per wheel speed, all speeds in one evaluator,
+  :mod:`.speeds`), with :mod:`.amplitude_growth` (crest-to-trough amplitude per lap, and the
+  thesis model's growth table);
 - the prediction studies, :mod:`.validate` (``wbwarp validate``: a held-out lap) and
   :mod:`.joint` (``wbwarp joint``: one law across speeds), with their defaults in
-  :mod:`.protocols`;
-- :mod:`.posterior`: ``wbwarp posterior`` (synthetic-likelihood posterior sampled with emcee);
-- :mod:`.tasks`: the work of one chunk of a study, for a Dask worker.
+  :mod:`.prediction_defaults`;
+- :mod:`.posterior_study` (``wbwarp posterior``: the synthetic-likelihood posterior of
+  :mod:`.posterior`, sampled with emcee);
+- :mod:`.cluster` (a Dask client for ``--scheduler``) and :mod:`.tasks` (the work of one chunk,
+  for a Dask worker).
 
 Their figures and reports are in :mod:`wbwarp.report`. Importing this package imports
 none of them (the command modules import what they use).

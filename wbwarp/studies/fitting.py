@@ -296,10 +296,10 @@ def _stage(outcome_walls: dict[str, float], evals: dict[str, int], name: str, t0
 
 def _first_pass_global(setup: FitSetup, plain: Evaluator, tell: Progress):
     from ..defaults import LANDSCAPE_MEMBERS, batch_members
-    from ..fit.landscape import LandscapeGrid, compute_landscape
+    from ..fit.landscape import LandscapeAxes, compute_landscape
 
     settings = setup.search_settings(False)
-    grid = LandscapeGrid.over(setup.space, settings.counts(setup.space))
+    grid = LandscapeAxes.over(setup.space, settings.counts(setup.space))
     size = settings.chunk or batch_members(setup.problem.initial.size, LANDSCAPE_MEMBERS)
     chunks = grid.chunk_count(size)
     return compute_landscape(plain, grid, size, 0, lambda k, _m: tell("first pass", k + 1, chunks))

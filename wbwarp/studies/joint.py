@@ -44,7 +44,7 @@ from ..metrics.objectives import default_band, uses_band
 from ..metrics.spectra import wavelengths_mm
 from ..params import check_names
 from .candidates import candidate_profiles
-from .protocols import LAWS
+from .prediction_defaults import LAWS
 from .restarts import RobustFit, fit_swarms, global_fits
 from .speeds import ONSET_MS, StudySetup, build_problems
 

@@ -27,7 +27,7 @@ from ..params import ModelParams
 
 if TYPE_CHECKING:
     from ..fit.evaluator import Evaluator
-    from ..fit.landscape import Landscape, LandscapeGrid
+    from ..fit.landscape import Landscape, LandscapeAxes
     from ..fit.problem import Problem
 
 DEFAULT_B_COUNT = 101
@@ -73,7 +73,7 @@ class LandscapeSetup:
     """
 
     problem: Problem
-    grid: LandscapeGrid
+    grid: LandscapeAxes
     chunk: int | None = None
     basins: int = 10
     separation: int = 2
@@ -151,7 +151,7 @@ class LandscapeOutcome:
         }
 
 
-def thesis_points(evaluator: Evaluator, grid: LandscapeGrid, speed: str | None) -> list[dict[str, Any]]:
+def thesis_points(evaluator: Evaluator, grid: LandscapeAxes, speed: str | None) -> list[dict[str, Any]]:
     """The published thesis sets of ``speed``, scored (none unless the grid is L0 x b)."""
     from ..fit.thesis import published_sets
 
@@ -220,7 +220,7 @@ def recording(landscape: Landscape) -> bytes:
     return binary.read(flush=False) or b""
 
 
-def fresh_region(setup: LandscapeSetup, evaluator: Evaluator, grid: LandscapeGrid,
+def fresh_region(setup: LandscapeSetup, evaluator: Evaluator, grid: LandscapeAxes,
                  basins: list[dict[str, Any]]) -> dict[str, Any]:
     """The listed basins' points on fresh replicas, and those within two combined SE of the best."""
     from ..fit.expected import best_candidate, region, rescore

@@ -35,7 +35,7 @@ from ..metrics.objectives import MultiTargetObjective
 from ..metrics.spectra import DETERMINISTIC, dominant_wavelength, rms
 from ..params import PARAM_NAMES, ModelOptions, ModelParams
 from ..simulation import Simulation
-from .grid import Member, SweepGrid
+from .sweep_plan import Member, SweepPlan
 
 CSV_HEADER = "member,initial," + ",".join(PARAM_NAMES) + ",cost,wavelength_mm,amplitude_mm,rms_mm"
 """Header line of ``sweep.csv``."""
@@ -49,7 +49,7 @@ def default_chunk(ny: int, nx: int) -> int:
 class SweepSetup:
     """Everything that determines the rows: surfaces (ny, nx) in mm by name, model, targets."""
 
-    grid: SweepGrid
+    grid: SweepPlan
     surfaces: dict[str, np.ndarray]
     options: ModelOptions
     device: str

@@ -23,8 +23,8 @@ from ..profiles import load_profile
 
 if TYPE_CHECKING:
     from ..records import SweepRecord
-    from .grid import Member, SweepGrid
     from .sweep import SweepSetup
+    from .sweep_plan import Member, SweepPlan
     from .workfolder import WorkFolder
 
 
@@ -33,7 +33,7 @@ def digest(a: np.ndarray) -> str:
     return hashlib.sha256(np.ascontiguousarray(a, dtype=np.float64).tobytes()).hexdigest()[:16]
 
 
-def extremes(grid: SweepGrid) -> ModelParams:
+def extremes(grid: SweepPlan) -> ModelParams:
     """Two members holding every parameter's smallest and largest value in the sweep."""
     values = {n: [v] for n, v in grid.base.items()}
     for axis in grid.axes:

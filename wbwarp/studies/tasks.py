@@ -23,12 +23,12 @@ from typing import TypeVar
 import numpy as np
 
 from ..fit.evaluator import Evaluator
-from ..fit.landscape import LandscapeGrid, chunk_costs
+from ..fit.landscape import LandscapeAxes, chunk_costs
 from ..fit.problem import Problem
 from ..fit.pso import SwarmObjective
 from ..fit.space import ParameterSpace
-from .grid import Member
 from .sweep import ChunkRunner, SweepSetup, chunk_params, format_rows
+from .sweep_plan import Member
 
 T = TypeVar("T")
 
@@ -86,7 +86,7 @@ def swarm_costs(group: tuple[list[Problem], ParameterSpace, str], study: str,
     return objective(positions)
 
 
-def landscape_chunk(study_setup: tuple[Problem, LandscapeGrid, int, str], study: str, chunk: int) -> np.ndarray:
+def landscape_chunk(study_setup: tuple[Problem, LandscapeAxes, int, str], study: str, chunk: int) -> np.ndarray:
     """Costs of chunk ``chunk`` of a landscape; ``study_setup`` is (problem, grid, chunk size, device)."""
     problem, grid, chunk_size, device = study_setup
     evaluator = cached(study, None, lambda: Evaluator(problem, device=worker_device(device)))

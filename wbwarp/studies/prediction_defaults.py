@@ -1,4 +1,6 @@
-"""Defaults of the prediction studies: the laps of ``wbwarp validate`` and the laws of ``wbwarp joint``.
+"""Defaults of the prediction studies: the model variants of ``wbwarp validate``, the laws of ``wbwarp joint``
+and the names they share across speeds (the laps are :data:`wbwarp.defaults.TRAIN_LAPS` and
+:data:`~wbwarp.defaults.HELDOUT_LAP`).
 
 Light on purpose (numpy and wbwarp.params only): the command-line help of
 ``wbwarp validate`` and ``wbwarp joint`` shows them without importing Warp or pyswarms.

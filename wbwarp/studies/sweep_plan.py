@@ -1,4 +1,4 @@
-"""What a sweep varies: parameter axes (``vary``), the mode, and the initial surfaces.
+"""What a sweep varies (its :class:`SweepPlan`): parameter axes (``vary``), the mode, and the initial surfaces.
 
 A sweep is a list of members, each a full parameter set (L0, b, D, Q) and the name of
 its initial surface. Members are ordered initial-major: every initial surface (in the
@@ -82,8 +82,9 @@ class Member:
 
 
 @dataclass(frozen=True)
-class SweepGrid:
-    """The varied axes, the mode, the base parameter values and the initial surfaces."""
+class SweepPlan:
+    """A sweep's members, as a plan: the varied axes, the mode, the base parameter values and the initial
+    surfaces."""
 
     axes: tuple[Axis, ...]
     one_at_a_time: bool
@@ -129,6 +130,6 @@ class SweepGrid:
                 "base": self.base, "initials": list(self.initials), "members": self.size}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> SweepGrid:
+    def from_dict(cls, d: dict[str, Any]) -> SweepPlan:
         axes = tuple(Axis(a["name"], float(a["lo"]), float(a["hi"]), int(a["count"])) for a in d["axes"])
         return cls(axes, d["mode"] == "one-at-a-time", {k: float(v) for k, v in d["base"].items()}, tuple(d["initials"]))
