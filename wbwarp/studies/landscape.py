@@ -241,9 +241,8 @@ def fresh_region(setup: LandscapeSetup, evaluator: Evaluator, grid: LandscapeAxe
 def _on_cluster(client: Any, setup: LandscapeSetup, progress: Any) -> tuple[Landscape, dict[str, Any]]:
     """The chunks as Dask tasks (the same chunks as here, so the same costs) and the workers seen
     and lost; Ctrl-C keeps every chunk finished, as :func:`compute_landscape` does."""
-    from .. import distributed
     from ..fit.landscape import Landscape
-    from . import tasks
+    from . import cluster, tasks
 
     grid, chunk = setup.grid, setup.chunk_size
     flat = np.full(grid.members, np.nan)
@@ -254,11 +253,11 @@ def _on_cluster(client: Any, setup: LandscapeSetup, progress: Any) -> tuple[Land
         progress.update(members.size)
 
     interrupted = False
-    watch = distributed.WorkerWatch(client)
+    watch = cluster.WorkerWatch(client)
     progress.set_description(f"landscape on {watch.started} Dask worker{'s' if watch.started != 1 else ''}")
     try:
-        distributed.map_unordered(client, tasks.landscape_chunk, (setup.problem, grid, chunk, setup.device),
-                                  range(grid.chunk_count(chunk)), arrived, watch)
+        cluster.map_unordered(client, tasks.landscape_chunk, (setup.problem, grid, chunk, setup.device),
+                              range(grid.chunk_count(chunk)), arrived, watch)
     except KeyboardInterrupt:
         interrupted = True
     return Landscape(grid, flat.reshape(grid.shape), interrupted), watch.as_dict()

@@ -74,11 +74,10 @@ def _on_cluster(client: Any, setup: SweepSetup, todo: list[Member], asked: int |
     """The members ``todo`` as Dask tasks of one chunk each, their rows added to ``folder`` in member
     order as they arrive; the chunk size used and what the cluster did. Without ``asked`` the members
     are cut into at least 4 chunks per worker (at most ``largest`` members each)."""
-    from .. import distributed
-    from . import tasks
+    from . import cluster, tasks
     from .sweep import chunks
 
-    watch = distributed.WorkerWatch(client)
+    watch = cluster.WorkerWatch(client)
     workers = max(1, watch.started)
     chunk = asked if asked is not None else max(1, min(largest, -(-len(todo) // (4 * workers))))
     parts = list(chunks(todo, 0, chunk))
@@ -92,8 +91,8 @@ def _on_cluster(client: Any, setup: SweepSetup, todo: list[Member], asked: int |
         compute[0] += result[1]
         clock[0] = now
 
-    distributed.map_in_order(client, tasks.sweep_chunk, setup, parts, add,
-                             on_done=lambda k: progress.update(len(parts[k])), watch=watch)
+    cluster.map_in_order(client, tasks.sweep_chunk, setup, parts, add,
+                         on_done=lambda k: progress.update(len(parts[k])), watch=watch)
     return chunk, {**watch.as_dict(), "tasks": len(parts), "worker_compute_s": compute[0]}
 
 
