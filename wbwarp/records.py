@@ -117,8 +117,8 @@ class SweepAxis(TypedDict):
     values: list[float]
 
 
-class SweepGrid(TypedDict):
-    """The members of a sweep (:class:`wbwarp.studies.grid.SweepGrid`)."""
+class SweepPlan(TypedDict):
+    """The members of a sweep (:class:`wbwarp.studies.sweep_plan.SweepPlan`)."""
 
     mode: Literal["grid", "one-at-a-time"]
     axes: list[SweepAxis]
@@ -177,8 +177,24 @@ def _field_problem(exc: msgspec.ValidationError) -> str:
     return f"{path}: {problem}" if path else problem
 
 
-class RunRecord(msgspec.Struct, kw_only=True):
-    """Fields every record has; subclasses add their command's (and fix ``command`` to it)."""
+class _CommandRecord(msgspec.StructMeta):
+    """The records' metaclass: ``class XRecord(Base, command="x")`` derives the record from ``Base`` with
+    ``command`` fixed to ``"x"`` (checked on reading), ``invocation`` typed for that command, and the
+    file name ``x.json`` (or ``file=``)."""
+
+    def __new__(mcls, name: str, bases: tuple[type, ...], namespace: dict[str, Any], command: str = "",
+                file: str = "", **config: Any) -> Any:
+        if command:
+            fixed = {"__module__": namespace["__module__"], "command": command, "invocation": None,
+                     "__annotations__": {"command": Literal[command], "invocation": _invocation(command) | None}}
+            bases = (super().__new__(mcls, f"{command.capitalize()}Command", bases, fixed, kw_only=True),)
+            namespace |= {"COMMAND": command, "FILE": file or f"{command}.json"}
+        return super().__new__(mcls, name, bases, namespace, **config)
+
+
+class RunRecord(msgspec.Struct, kw_only=True, metaclass=_CommandRecord):
+    """Fields every record has. A command's record derives from the base whose fields it shares
+    (:class:`InterruptibleRecord`...) with its ``command=`` (see :class:`_CommandRecord`), and adds its own."""
 
     FILE: ClassVar[str] = ""
     COMMAND: ClassVar[str] = ""
@@ -250,15 +266,32 @@ class RunRecord(msgspec.Struct, kw_only=True):
         return path if path is not None and path.is_file() else None
 
 
-class SimulateRecord(RunRecord, kw_only=True):
+class InterruptibleRecord(RunRecord, kw_only=True):
+    """A record of a command that Ctrl-C stops cleanly: it is written with ``interrupted`` true."""
+
+    interrupted: bool = False
+
+
+class SelfCheckedRecord(InterruptibleRecord, kw_only=True):
+    """A record of a command that may aim at a synthetic profile made from ``known`` parameters, and then
+    says how close it came to them (``self_check``): ``fit`` and ``posterior``."""
+
+    synthetic: bool = False
+    known: Params | None = None
+    self_check: dict[str, Any] | None = None
+
+
+class PerSpeedRecord(InterruptibleRecord, kw_only=True):
+    """A record of a command run once per wheel speed (``speeds``, ``validate``, ``joint``): its options and
+    the speeds (each with its lab files)."""
+
+    options: dict[str, Any] = {}
+    speeds: list[dict[str, Any]] = []
+
+
+class SimulateRecord(InterruptibleRecord, kw_only=True, command="simulate", file="run.json"):
     """``run.json`` of ``wbwarp simulate``: grid (cells, mm), parameters, laps, timings, final metrics."""
 
-    FILE: ClassVar[str] = "run.json"
-    COMMAND: ClassVar[str] = "simulate"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
-    interrupted: bool = False
     steps_requested: Count = 0
     steps_done: Count = 0
     start_lap: Count = 0
@@ -280,7 +313,7 @@ class SimulateRecord(RunRecord, kw_only=True):
     final_profile: dict[str, float | None] = {}
 
 
-class FitRecord(RunRecord, kw_only=True):
+class FitRecord(SelfCheckedRecord, kw_only=True, command="fit"):
     """``fit.json`` of ``wbwarp fit``: best parameters and cost, history, swarm, problem and timings.
 
     ``best`` is the answer (the candidate of lowest fresh expected cost); ``best_cost`` is the
@@ -290,15 +323,6 @@ class FitRecord(RunRecord, kw_only=True):
     ``candidates`` and ``replicas`` (the search's ensemble): see :mod:`wbwarp.studies.fitting`.
     """
 
-    FILE: ClassVar[str] = "fit.json"
-    COMMAND: ClassVar[str] = "fit"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
-    interrupted: bool = False
-    synthetic: bool = False
-    known: Params | None = None
-    self_check: dict[str, Any] | None = None
     best: Params | None = None
     best_cost: float | None = None
     L0_mod_nx: float | None = None
@@ -345,17 +369,12 @@ class FitRecord(RunRecord, kw_only=True):
         return [(Path(t["file"]), int(t["lap"])) for t in self.targets if t.get("file") not in (None, "synthetic")]
 
 
-class SweepRecord(RunRecord, kw_only=True):
+class SweepRecord(RunRecord, kw_only=True, command="sweep"):
     """``sweep.json`` of ``wbwarp sweep``: options, the grid of members, best member, sessions."""
 
-    FILE: ClassVar[str] = "sweep.json"
-    COMMAND: ClassVar[str] = "sweep"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
     options: dict[str, Any] = {}
     definition: dict[str, Any] = {}
-    grid: SweepGrid | None = None
+    grid: SweepPlan | None = None
     members: Count = 0
     chunk: Count = 0
     cluster: dict[str, Any] | None = None
@@ -367,17 +386,9 @@ class SweepRecord(RunRecord, kw_only=True):
     members_per_s: Rate | None = None
 
 
-class SpeedsRecord(RunRecord, kw_only=True):
+class SpeedsRecord(PerSpeedRecord, kw_only=True, command="speeds"):
     """``speeds.json`` of ``wbwarp speeds``: one fit per wheel speed, summary and timings."""
 
-    FILE: ClassVar[str] = "speeds.json"
-    COMMAND: ClassVar[str] = "speeds"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
-    interrupted: bool = False
-    options: dict[str, Any] = {}
-    speeds: list[dict[str, Any]] = []
     summary: dict[str, Any] = {}
     fitted: list[Literal[PARAM_NAMES]] = []
     bounds: Bounds = {}
@@ -395,16 +406,10 @@ class SpeedsRecord(RunRecord, kw_only=True):
     cluster: dict[str, Any] | None = None
 
 
-class LandscapeRecord(RunRecord, kw_only=True):
+class LandscapeRecord(InterruptibleRecord, kw_only=True, command="landscape"):
     """``landscape.json`` of ``wbwarp landscape``: axes, costs' bookkeeping, basins, confidence region,
     the thesis's points and the problem (:mod:`wbwarp.cli.landscape`)."""
 
-    FILE: ClassVar[str] = "landscape.json"
-    COMMAND: ClassVar[str] = "landscape"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
-    interrupted: bool = False
     axes: LandscapeAxes = {}
     fixed: Params = {}
     evaluations: Count = 0
@@ -428,17 +433,9 @@ class LandscapeRecord(RunRecord, kw_only=True):
     cluster: dict[str, Any] | None = None
 
 
-class ValidateRecord(RunRecord, kw_only=True):
+class ValidateRecord(PerSpeedRecord, kw_only=True, command="validate"):
     """``validate.json`` of ``wbwarp validate``: speeds, laps, variants, objectives, rows and their summary."""
 
-    FILE: ClassVar[str] = "validate.json"
-    COMMAND: ClassVar[str] = "validate"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
-    interrupted: bool = False
-    options: dict[str, Any] = {}
-    speeds: list[dict[str, Any]] = []
     start_lap: Count = 0
     train_laps: list[Count] = []
     heldout_lap: Count = 0
@@ -454,18 +451,10 @@ class ValidateRecord(RunRecord, kw_only=True):
     evaluations: Count = 0
 
 
-class JointRecord(RunRecord, kw_only=True):
+class JointRecord(PerSpeedRecord, kw_only=True, command="joint"):
     """``joint.json`` of ``wbwarp joint``: the free fits and the laws of L0 against speed, their comparison
     and the onset answer."""
 
-    FILE: ClassVar[str] = "joint.json"
-    COMMAND: ClassVar[str] = "joint"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
-    interrupted: bool = False
-    options: dict[str, Any] = {}
-    speeds: list[dict[str, Any]] = []
     start_lap: Count = 0
     target_lap: Count = 0
     objective: str = ""
@@ -485,19 +474,10 @@ class JointRecord(RunRecord, kw_only=True):
     evaluations: Count = 0
 
 
-class PosteriorRecord(RunRecord, kw_only=True):
+class PosteriorRecord(SelfCheckedRecord, kw_only=True, command="posterior"):
     """``posterior.json`` of ``wbwarp posterior``: per-parameter posterior summary, diagnostics, the stop
     reason, the statistics and their checks, the sampler's settings and the state a ``--resume`` continues."""
 
-    FILE: ClassVar[str] = "posterior.json"
-    COMMAND: ClassVar[str] = "posterior"
-
-    command: Literal[COMMAND] = COMMAND
-    invocation: _invocation(COMMAND) | None = None
-    interrupted: bool = False
-    synthetic: bool = False
-    known: Params | None = None
-    self_check: dict[str, Any] | None = None
     parameters: dict[str, dict[str, float | None]] = {}  # R-hat and ESS are null before a chain can give them
     sampled: list[Literal[PARAM_NAMES]] = []
     fixed: Params = {}

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 from ..defaults import check_target_lap
 from ..errors import InputError
 from ..params import PARAM_NAMES
-from ..studies.protocols import LAWS, shared_names
+from ..studies.prediction_defaults import LAWS, shared_names
 from . import common, options
 from .protocol import run_protocol, seed_list
 from .syntax import parse_band, parse_bounds, parse_name_list, parse_pso_options

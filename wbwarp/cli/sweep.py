@@ -22,7 +22,7 @@ from ..errors import ClusterError, InputError
 from ..output import OutputDir, write_record
 from ..progress import bar
 from ..records import SweepRecord, invocation
-from ..studies.grid import SweepGrid
+from ..studies.sweep_plan import SweepPlan
 from ..studies.workfolder import ROWS, WorkFolder, work_path
 from . import common, options
 from .scheduler import cluster, cluster_address
@@ -104,7 +104,7 @@ def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str,
         steps = check_steps(int(common.lab_or_demo(args, "steps")))
     base = {k: float(v) for k, v in common.model_values(args).items()}
     names = initials or ("measured" if args.initial else (args.surface or SURFACES.surface),)
-    sweep_grid = SweepGrid(tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, base, names)
+    sweep_grid = SweepPlan(tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, base, names)
     chunk = default_chunk(grid.ny, grid.nx) if args.chunk is None else args.chunk
     if chunk < 1:
         raise InputError(f"--chunk {chunk}: must be >= 1")

@@ -1,9 +1,9 @@
 """The command line's own syntax: ``FILE@LAP``, ``NAME=lo:hi,...``, ``k=v,...`` and name lists.
 
 Each parser turns an option's text into the values the library takes (paths and laps,
-dicts, tuples, :class:`~wbwarp.studies.grid.Axis`) and refuses text it cannot read,
+dicts, tuples, :class:`~wbwarp.studies.sweep_plan.Axis`) and refuses text it cannot read,
 quoting it. What the values must satisfy is checked by the library, once (the bounds
-by :func:`wbwarp.fit.space.check_bounds`, an axis by :class:`~wbwarp.studies.grid.Axis`,
+by :func:`wbwarp.fit.space.check_bounds`, an axis by :class:`~wbwarp.studies.sweep_plan.Axis`,
 the swarm's coefficients by :func:`wbwarp.defaults.check_coefficients`); its error is
 shown here with the text as it was typed (:func:`as_typed`).
 
@@ -26,7 +26,7 @@ from ..params import PARAM_NAMES, check_names
 
 if TYPE_CHECKING:
     from ..metrics.objectives import Target
-    from ..studies.grid import Axis
+    from ..studies.sweep_plan import Axis
 
 
 @contextlib.contextmanager
@@ -117,7 +117,7 @@ def parse_target(text: str, nx: int, dx_mm: float, start_lap: int) -> tuple[Path
 
 def parse_vary(text: str) -> Axis:
     """``"L0=100:4400:64"`` -> Axis (``--vary NAME=lo:hi:count``)."""
-    from ..studies.grid import Axis
+    from ..studies.sweep_plan import Axis
 
     name, sep, spec = text.partition("=")
     name = name.strip()
@@ -142,7 +142,7 @@ def parse_vary(text: str) -> Axis:
 
 def parse_initials(text: str) -> tuple[str, ...]:
     """``"measured,flat,random"`` -> names (``--vary-initial``)."""
-    from ..studies.grid import INITIALS
+    from ..studies.sweep_plan import INITIALS
 
     return parse_name_list(text, INITIALS, "--vary-initial", "surface")
 

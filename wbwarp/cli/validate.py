@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 from ..defaults import HELDOUT_LAP, OBJECTIVES, TRAIN_LAPS
 from ..errors import InputError
-from ..studies.protocols import default_variants
+from ..studies.prediction_defaults import default_variants
 from . import common, options
 from .protocol import int_list, run_protocol, seed_list
 from .syntax import (

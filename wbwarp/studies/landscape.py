@@ -27,7 +27,7 @@ from ..params import ModelParams
 
 if TYPE_CHECKING:
     from ..fit.evaluator import Evaluator
-    from ..fit.landscape import Landscape, LandscapeGrid
+    from ..fit.landscape import Landscape, LandscapeAxes
     from ..fit.problem import Problem
 
 DEFAULT_B_COUNT = 101
@@ -64,11 +64,11 @@ LANDSCAPE_BYTES = 64
 
 
 def landscape_grid(nx: int, fixed: dict[str, float], replicas: int = 1, device: str = "auto",
-                   x: tuple[str, np.ndarray] | None = None, y: tuple[str, np.ndarray] | None = None) -> LandscapeGrid:
+                   x: tuple[str, np.ndarray] | None = None, y: tuple[str, np.ndarray] | None = None) -> LandscapeAxes:
     """The grid of the two parameters ``x`` and ``y`` (name, values; by default :func:`default_axes`),
     the others at ``fixed``; refused when both name one parameter, when its costs cannot fit in the
     host's memory, or when its values are not the model's."""
-    from ..fit.landscape import LandscapeGrid
+    from ..fit.landscape import LandscapeAxes
     from ..memory import check_host_memory
 
     default_x, default_y = default_axes(nx, replicas, device)
@@ -78,7 +78,7 @@ def landscape_grid(nx: int, fixed: dict[str, float], replicas: int = 1, device: 
     check_host_memory(x[1].size * y[1].size * LANDSCAPE_BYTES, f"{ref('x')}/{ref('y')} ({x[1].size} x {y[1].size} points)")
     rest = {k: v for k, v in fixed.items() if k not in (x[0], y[0])}
     ModelParams.broadcast(1, **rest, **{x[0]: x[1][0], y[0]: y[1][0]})
-    return LandscapeGrid((x[0], y[0]), (x[1], y[1]), rest)
+    return LandscapeAxes((x[0], y[0]), (x[1], y[1]), rest)
 
 
 @dataclass(frozen=True)
@@ -95,7 +95,7 @@ class LandscapeSetup:
     """
 
     problem: Problem
-    grid: LandscapeGrid
+    grid: LandscapeAxes
     chunk: int | None = None
     basins: int = 10
     separation: int = 2
@@ -173,7 +173,7 @@ class LandscapeOutcome:
         }
 
 
-def thesis_points(evaluator: Evaluator, grid: LandscapeGrid, speed: str | None) -> list[dict[str, Any]]:
+def thesis_points(evaluator: Evaluator, grid: LandscapeAxes, speed: str | None) -> list[dict[str, Any]]:
     """The published thesis sets of ``speed``, scored (none unless the grid is L0 x b)."""
     from ..fit.thesis import published_sets
 
@@ -242,7 +242,7 @@ def recording(landscape: Landscape) -> bytes:
     return binary.read(flush=False) or b""
 
 
-def fresh_region(setup: LandscapeSetup, evaluator: Evaluator, grid: LandscapeGrid,
+def fresh_region(setup: LandscapeSetup, evaluator: Evaluator, grid: LandscapeAxes,
                  basins: list[dict[str, Any]]) -> dict[str, Any]:
     """The listed basins' points on fresh replicas, and those within two combined SE of the best."""
     from ..fit.expected import best_candidate, region, rescore
