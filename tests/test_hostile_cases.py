@@ -162,6 +162,18 @@ def test_cpu_landscape_default_is_coarse_and_chunked(tmp_path: Path) -> None:
 # -- tracebacks where one line is due ----------------------------------------------------
 
 
+WRITERS = {
+    "simulate": TINY_SIM,
+    "fit": ["fit", "--nx", "32", "--steps", "2", "--particles", "2", "--iters", "1", *CPU],
+    "landscape": ["landscape", *LAB_PAIR, "--x", "L0=4700:4900:3", "--y", "b=40:60:2", "--nx", "100", *CPU],
+    "sweep": ["sweep", "--steps", "2", "--nx", "64", "--ny", "2", "--vary", "L0=1:3:2", *CPU],
+    "bench": ["bench", "--device", "cpu", "--seconds", "0.01", "--fits", "", "--landscape", "0", "--peer", "none"],
+    "posterior": ["posterior", "--nx", "64", "--steps", "5", "--walkers", "4", "--replicas", "4", "--max-steps", "2",
+                  *CPU],
+}
+"""A tiny run of each command that claims an output, for the full-disk and over-quota cases."""
+
+
 @pytest.fixture
 def full_disk(tmp_path: Path):
     """A 2 MB tmpfs, filled (root only: skipped elsewhere)."""
@@ -182,13 +194,7 @@ def full_disk(tmp_path: Path):
         subprocess.run(["umount", str(mnt)], capture_output=True, check=False)
 
 
-@pytest.mark.parametrize("argv", [
-    TINY_SIM, ["fit", "--nx", "32", "--steps", "2", "--particles", "2", "--iters", "1", *CPU],
-    ["landscape", *LAB_PAIR, "--x", "L0=4700:4900:3", "--y", "b=40:60:2", "--nx", "100", *CPU],
-    ["sweep", "--steps", "2", "--nx", "64", "--ny", "2", "--vary", "L0=1:3:2", *CPU],
-    ["bench", "--device", "cpu", "--seconds", "0.01", "--fits", "", "--landscape", "0", "--peer", "none"],
-    ["posterior", "--nx", "64", "--steps", "5", "--walkers", "4", "--replicas", "4", "--max-steps", "2", *CPU],
-], ids=["simulate", "fit", "landscape", "sweep", "bench", "posterior"])
+@pytest.mark.parametrize("argv", WRITERS.values(), ids=WRITERS.keys())
 def test_full_disk_is_one_line_and_leaves_no_lock(full_disk: Path, argv: list[str]) -> None:
     """Row: full disk (a 2 MB tmpfs): ENOSPC from the lock writer, a stale .NAME.lock left."""
     refused(wb([*argv, "--out", str(full_disk / "o")], full_disk.parent), "No space left on device")
@@ -343,13 +349,7 @@ def test_sweep_resume_refuses_a_non_finite_wall_time_and_negative_sessions(tmp_p
 
 
 @pytest.mark.skipif(not quota.available(), reason="the over-quota filter is written for Linux on x86-64")
-@pytest.mark.parametrize("argv", [
-    TINY_SIM, ["fit", "--nx", "32", "--steps", "2", "--particles", "2", "--iters", "1", *CPU],
-    ["landscape", *LAB_PAIR, "--x", "L0=4700:4900:3", "--y", "b=40:60:2", "--nx", "100", *CPU],
-    ["sweep", "--steps", "2", "--nx", "64", "--ny", "2", "--vary", "L0=1:3:2", *CPU],
-    ["bench", "--device", "cpu", "--seconds", "0.01", "--fits", "", "--landscape", "0", "--peer", "none"],
-    ["posterior", "--nx", "64", "--steps", "5", "--walkers", "4", "--replicas", "4", "--max-steps", "2", *CPU],
-], ids=["simulate", "fit", "landscape", "sweep", "bench", "posterior"])
+@pytest.mark.parametrize("argv", WRITERS.values(), ids=WRITERS.keys())
 def test_over_quota_is_one_line_and_leaves_nothing(tmp_path: Path, argv: list[str]) -> None:
     """Item 2: EDQUOT (disk quota exceeded) is one line, exit 2, and leaves no lock or folder.
 

@@ -76,18 +76,17 @@ def run(args: argparse.Namespace) -> int:
         campaign.run_bench(setup, report, say=lambda line: print(line, flush=True), versions=versions())
     except KeyboardInterrupt:
         interrupts.note()
-    if "copy_bandwidth_Bps" not in report:  # stopped before the first figure was measured: nothing to keep
-        output.release()
+    with interrupts.held():  # a Ctrl-C from here (one or more) takes effect once the report is written
+        if "copy_bandwidth_Bps" not in report:  # stopped before the first figure was measured: nothing to keep
+            output.release()
+            return 0
+        tables = campaign.finish(report)
         if interrupts.requested():
-            raise KeyboardInterrupt
-        return 0
-    for table in campaign.finish(report):
-        print(table)
-    if interrupts.requested():
-        report["interrupted"] = True
-    with interrupts.held():
+            report["interrupted"] = True
         output.write_record(report)
         interrupts.kept(out)
+    for table in tables:
+        print(table)
     print(f"wrote {out}" + (f" (interrupted; finished sections: {', '.join(report['sections']) or 'none'})"
                             if interrupts.requested() else ""))
     return 0
