@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .. import interrupts
 from ..errors import FieldError
 
 if TYPE_CHECKING:
@@ -158,7 +159,7 @@ def run_posterior_study(setup: PosteriorSetup, folder: Path, *, previous: Poster
     if known is not None and result.summary:
         inside = {n: bool(result.summary[n]["q05"] <= known[n] <= result.summary[n]["q95"]) for n in space.names}
         outcome.self_check = {"known_within_90pct": inside, "passed": all(inside.values())}
-    if "L0" in space.names and result.steps >= 2:
+    if "L0" in space.names and result.steps >= 2 and not interrupts.requested():  # an extra: skipped after Ctrl-C
         try:
             outcome.saltation = saltation_probability(setup.problem, space, result.kept(), seed=setup.seed)
         except KeyboardInterrupt:
