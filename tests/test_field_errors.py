@@ -252,3 +252,18 @@ def test_replace_keeps_the_checks() -> None:
     with pytest.raises(FieldError) as info:
         replace(_problem(), cut_row=2)
     assert info.value.field == "cut_row"
+
+
+@pytest.mark.parametrize("argv,start", [
+    (["fit", "--nx", "64", "--steps", "3", "--dtype", "float32", "--bounds", "L0=0:1e39"], "--bounds L0 1e+39: "),
+    (["sweep", "--nx", "64", "--ny", "2", "--steps", "3", "--dtype", "float32", "--vary", "L0=0:1e39:2"], "--vary "),
+], ids=["fit-bounds", "sweep-vary"])
+def test_a_parameter_set_by_an_option_item_is_named_by_that_option(tmp_path: Path, capsys: pytest.CaptureFixture,
+                                                                    argv: list[str], start: str) -> None:
+    """A bound or sweep value that overflows the dtype is named by its option, with no mention marks left."""
+    from wbwarp.cli.main import main
+
+    assert main([*argv, "--device", "cpu", "--out", str(tmp_path / "o")]) == 2
+    line = capsys.readouterr().err.strip()
+    assert line.startswith(f"wbwarp: error: {start}") and "overflows float32" in line, line
+    assert not any("\ue000" <= ch <= "\uf8ff" for ch in line), ascii(line)

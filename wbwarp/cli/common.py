@@ -289,12 +289,12 @@ def measured_problem(args: argparse.Namespace, members: int) -> Problem:
 def bounded_space(args: argparse.Namespace, names: tuple[str, ...], bounds: dict[str, tuple[float, float]],
                   fixed: dict[str, float], nx: int, initial: np.ndarray, steps: int) -> ParameterSpace:
     """The space of ``names`` within ``bounds``, the others at ``fixed``, its corners refused where they
-    overflow over ``steps`` laps from ``initial`` (each bound named as its ``--bounds`` item)."""
+    overflow over ``steps`` laps from ``initial`` (each bound named by its field, ``bounds``)."""
     from ..fit.space import ParameterSpace
 
     space = ParameterSpace.build(names, bounds, {k: v for k, v in fixed.items() if k not in names}, nx)
     check_params(space.to_params(np.stack([space.lower, space.upper])), args, initial, steps,
-                 {n: f"--bounds {n}" for n in space.names})
+                 {n: "bounds" for n in space.names})
     return space
 
 

@@ -177,13 +177,13 @@ def parse_axis(text: str, option: str) -> tuple[str, np.ndarray]:
     name, sep, rng = text.partition("=")
     parts = rng.split(":")
     if not sep or len(parts) != 3:
-        raise InputError(f"{option} {text}: expected NAME=LO:HI:COUNT (e.g. L0=-1000:7000:801)")
+        raise InputError(f"{option} {excerpt(text)}: expected NAME=LO:HI:COUNT (e.g. L0=-1000:7000:801)")
     if name not in PARAM_NAMES:
-        raise InputError(f"{option} {text}: unknown parameter {name!r} (choose from {', '.join(PARAM_NAMES)})")
+        raise InputError(f"{option} {excerpt(text)}: unknown parameter {name!r} (choose from {', '.join(PARAM_NAMES)})")
     try:
         lo, hi, count = float(parts[0]), float(parts[1]), int(parts[2])
     except ValueError:
-        raise InputError(f"{option} {text}: LO and HI must be numbers and COUNT an integer") from None
+        raise InputError(f"{option} {excerpt(text)}: LO and HI must be numbers and COUNT an integer") from None
     if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi and np.isfinite(hi - lo)) or count < 2:
         raise InputError(f"{option} {excerpt(text)}: need finite LO < HI (HI - LO finite too) and COUNT >= 2")
     if count > MAX_AXIS:
