@@ -167,6 +167,8 @@ CASES: dict[str, tuple[Callable[[], object], str]] = {
     "speeds.pso": (lambda: _speeds_search(pso={"c1": 0.5}), "pso"),
     "speeds.seed": (lambda: _speeds_search(seed=2**32), "seed"),
     "speeds.settings": (lambda: _speeds_search(settings=GlobalSettings(basins=0)), "settings.basins"),
+    "speeds.regime": (lambda: _speeds_search(regime="calm"), "regime"),
+    "speeds.fresh_replicas": (lambda: _speeds_search(fresh_replicas=0), "fresh_replicas"),
     # ValidateSetup
     "validate.ny": (lambda: _validate(ny=0), "ny"),
     "validate.objectives": (lambda: _validate(objectives=["nope"]), "objectives"),
@@ -238,7 +240,7 @@ def test_the_library_speaks_no_option() -> None:
     root = Path(wbwarp.__file__).parent
     found = []
     for path in root.rglob("*.py"):
-        if "cli" in path.relative_to(root).parts or "bench" in path.relative_to(root).parts:
+        if "cli" in path.relative_to(root).parts:
             continue
         for no, line in enumerate(path.read_text().splitlines(), 1):
             code = line.split("#")[0]

@@ -17,9 +17,10 @@ import datetime as _dt
 import itertools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from pathlib import Path
 
+from .. import interrupts
 from ..errors import FieldError, ref
 from ..params import LANDINGS, SCHEMES, ModelOptions
 
@@ -87,6 +88,13 @@ class BenchSetup:
         if self.landscape_chunk < 1:
             raise FieldError("landscape_chunk", self.landscape_chunk, "must be >= 1")
 
+    def filled(self, defaults: DeviceDefaults) -> BenchSetup:
+        """This setup with ``defaults`` (the device's) wherever it says ``None``."""
+        return replace(self, ladder=self.ladder or defaults.ladder,
+                       seconds=defaults.seconds if self.seconds is None else self.seconds,
+                       fits=defaults.fits if self.fits is None else self.fits,
+                       landscape=defaults.landscape if self.landscape is None else self.landscape)
+
 
 @dataclass
 class _Campaign:
@@ -95,11 +103,9 @@ class _Campaign:
     setup: BenchSetup
     device: str
     is_cuda: bool
-    seconds: float
+    copy_Bps: float
     report: dict
     say: Callable[[str], None]
-    copy_Bps: float = 0.0
-    defaults: DeviceDefaults = field(default=CPU_DEFAULTS)
 
 
 def device_defaults(device: str) -> tuple[str, DeviceDefaults]:
@@ -118,7 +124,7 @@ def check_resources(setup: BenchSetup) -> None:
     from ..memory import check_host_memory, check_run_time
 
     device, defaults = device_defaults(setup.device)
-    members = defaults.landscape if setup.landscape is None else setup.landscape
+    members = setup.filled(defaults).landscape
     check_host_memory(members * 64, f"{ref('landscape')} {members}")
     check_run_time(float(members) * THESIS.nx * THESIS.steps, device, f"{ref('landscape')} {members}")
     check_run_time(float(setup.thesis_loop) * THESIS.nx * 40 * THESIS.steps * 1000, "cpu",
@@ -141,19 +147,19 @@ def run_bench(setup: BenchSetup, report: dict, say: Callable[[str], None] = prin
 
     device, defaults = device_defaults(setup.device)
     is_cuda = wp.get_device(device).is_cuda
-    run = _Campaign(setup, device, is_cuda, defaults.seconds if setup.seconds is None else setup.seconds, report, say,
-                    defaults=defaults)
     info = device_description(device)
     if is_cuda:
         info["cuda_driver_version"] = wp.get_cuda_driver_version()
     report.update({"date": _dt.datetime.now().isoformat(timespec="seconds"), "device": info, "versions": versions or {},
                    "bytes_per_site_minimum": {"float32": 16, "float64": 24}, "sections": [],
                    "steps": [], "reference": [], "fits": [], "thesis_loop": None})
-    run.copy_Bps = throughput.copy_bandwidth(device, nbytes=defaults.copy_bytes)
-    report["copy_bandwidth_Bps"] = run.copy_Bps
-    say(f"device {info['name']} ({device}); copy bandwidth {run.copy_Bps / 1e12:.3f} TB/s (read + write)")
+    copy_Bps = report["copy_bandwidth_Bps"] = throughput.copy_bandwidth(device, nbytes=defaults.copy_bytes)
+    say(f"device {info['name']} ({device}); copy bandwidth {copy_Bps / 1e12:.3f} TB/s (read + write)")
+    run = _Campaign(setup.filled(defaults), device, is_cuda, copy_Bps, report, say)
     for name, section in SECTIONS:
         section(run)
+        if interrupts.requested():  # a Ctrl-C that a section absorbed (e.g. an import cut short): stop here
+            break
         report["sections"].append(name)
     return report
 
@@ -182,19 +188,18 @@ def _steps(run: _Campaign) -> None:
 
     s = run.setup
     ladder = {"full": throughput.LADDER, "cpu": throughput.CPU_LADDER, "issue12": throughput.ISSUE12_LADDER}[
-        s.ladder or run.defaults.ladder]
+        s.ladder]
     configs = [c for c in itertools.product(ladder, s.dtypes, s.schemes, s.landings) if throughput.wanted(c[0], c[1], c[3])]
-    fits = run.defaults.fits if s.fits is None else s.fits
     run.say(f"{'shape':>20} {'dtype':>7} {'scheme':>11} {'landing':>7} {'kernel':>6} {'site-upd/s':>11} {'GB/s':>8} "
             f"{'of bound':>8} {'state GiB':>9}")
-    run.say(f"{len(configs)} step configurations of {run.seconds:g} s each, then {len(fits)} fit(s)")
+    run.say(f"{len(configs)} step configurations of {run.setup.seconds:g} s each, then {len(s.fits)} fit(s)")
     free = wp.get_device(run.device).free_memory if run.is_cuda else None
     for shape, dtype, scheme, landing in configs:
         need = state_bytes(shape, dtype, landing)
         if free is not None and need > 0.9 * free or (not run.is_cuda and need > 4 * 2**30):
             run.say(f"{shape!s:>20} {dtype:>7} {scheme:>11} {landing:>7}  skipped: needs {need / 2**30:.1f} GiB")
             continue
-        r = throughput.time_steps(shape, ModelOptions(scheme, landing, "clamp", dtype), run.device, run.seconds, run.copy_Bps)
+        r = throughput.time_steps(shape, ModelOptions(scheme, landing, "clamp", dtype), run.device, run.setup.seconds, run.copy_Bps)
         run.report["steps"].append(throughput.as_row(r))
         run.say(f"{shape!s:>20} {dtype:>7} {scheme:>11} {landing:>7} {r.kernel:>6} {_rate(r.site_updates_per_s):>11} "
                 f"{r.achieved_GBps:8.1f} {100 * (r.bound_fraction or 0):7.1f}% {need / 2**30:9.2f}")
@@ -229,7 +234,7 @@ def _fits(run: _Campaign) -> None:
     """Whole PSO fits of the thesis problem; on CUDA also the largest with the host's pyFFTW spectra."""
     from . import fits
 
-    specs = run.defaults.fits if run.setup.fits is None else run.setup.fits
+    specs = run.setup.fits
     runs = [(p, i, "auto") for p, i in specs]
     if run.is_cuda and specs:
         runs.append((max(p for p, _ in specs), 10, "host"))
@@ -250,7 +255,7 @@ def _variants(run: _Campaign) -> None:
     for shape, dtype, stencil, landing_pass in ((thin, "float64", "auto", False), (thin, "float64", "9-point", False),
                                                 (thin, "float64", "auto", True), (wide, "float32", "auto", False),
                                                 (wide, "float32", "auto", True)):
-        r = throughput.as_row(throughput.time_steps(shape, ModelOptions(dtype=dtype), run.device, run.seconds,
+        r = throughput.as_row(throughput.time_steps(shape, ModelOptions(dtype=dtype), run.device, run.setup.seconds,
                                                     run.copy_Bps, stencil, landing_pass))
         run.report["variants"].append(r)
         run.say(f"kernel variant {shape} {dtype} {r['kernel']} kernel, stencil {stencil}, landing "
@@ -264,7 +269,7 @@ def _fit_workload(run: _Campaign) -> None:
 
     run.report["fit_workload"] = {"runs": [], "shared_memory_bound": {}}
     for shape, dtype, kernel, block in fit_workload.configurations(run.is_cuda):
-        r = fit_workload.time_runs(shape, dtype, run.device, kernel, run.seconds, block_dim=block)
+        r = fit_workload.time_runs(shape, dtype, run.device, kernel, run.setup.seconds, block_dim=block)
         run.report["fit_workload"]["runs"].append(r)
         run.say(f"fit workload {tuple(shape)} {dtype} nearest, runs of {r['laps_per_run']} laps, {r['kernel']} kernel"
                 + (f" (block {r['block_dim']})" if r["block_dim"] else "") + f": {_rate(r['site_updates_per_s'])} "
@@ -282,7 +287,7 @@ def _landscape(run: _Campaign) -> None:
     """An L0 x b landscape of the thesis problem (``landscape`` members, 0: none)."""
     from . import landscape
 
-    members = run.defaults.landscape if run.setup.landscape is None else run.setup.landscape
+    members = run.setup.landscape
     if not members:
         return
     ls = run.report["landscape"] = landscape.time_landscape(members, run.setup.data, run.device, run.setup.landscape_chunk)
@@ -297,9 +302,9 @@ def _peer(run: _Campaign) -> None:
 
     if not run.setup.peer:
         return
-    rows = [torch_peer.time_torch_step(shape, "float32" if shape[1] > 1 else "float64", run.device, run.seconds)
+    rows = [torch_peer.time_torch_step(shape, "float32" if shape[1] > 1 else "float64", run.device, run.setup.seconds)
             for shape in ((1000, 1, 4450), (4, 4096, 4096))]
-    rows.append(torch_peer.time_torch_step((1000, 1, 4450), "float32", run.device, run.seconds))
+    rows.append(torch_peer.time_torch_step((1000, 1, 4450), "float32", run.device, run.setup.seconds))
     run.report["peer"] = rows
     for r in rows:
         run.say("pytorch peer: " + (r["skipped"] if "skipped" in r else

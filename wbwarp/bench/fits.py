@@ -50,6 +50,8 @@ def time_fit(particles: int, iters: int, data_dir: Path | None, device: str, spe
     t0 = time.perf_counter()
     result = run_pso(objective, space, particles, iters, seed=0, keep_history=False)
     wall = time.perf_counter() - t0
+    if result.interrupted:  # the PSO driver keeps a cut-short fit; as a timing it is no measurement
+        raise KeyboardInterrupt
     t = evaluator.timings
     other = wall - t.simulate_s - t.transfer_s - t.objective_s
     return {

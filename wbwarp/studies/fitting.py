@@ -69,13 +69,12 @@ from ..fit.expected import (
 from ..fit.replicas import (
     FRESH_REPLICAS,
     PROBE_REPLICAS,
-    REGIMES,
     ExpectedCost,
     Replicas,
     fresh_seed,
 )
 from ..fit.strategy import GlobalSettings
-from .search import Search
+from .search import Search, check_protocol
 
 if TYPE_CHECKING:
     from ..fit.problem import Problem
@@ -125,9 +124,7 @@ class FitSetup(Search, FitSubject):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.regime not in REGIMES:
-            raise FieldError("regime", self.regime, f"must be one of {', '.join(REGIMES)}")
-        check_count("fresh_replicas", self.fresh_replicas)
+        check_protocol(self.regime, self.fresh_replicas)
         check_count("probe_replicas", self.probe_replicas)
         if self.probe_replicas < 2:
             raise FieldError("probe_replicas", self.probe_replicas, "must be >= 2 (a spread needs two runs)")

@@ -307,12 +307,13 @@ def run_landscape(setup: LandscapeSetup, folder: Path, *, client: Any = None, pr
         land = compute_landscape(evaluator, setup.grid, setup.chunk_size, 0, lambda _k, m: progress.update(m.size))
     else:
         land, workers = _on_cluster(client, setup, progress)
-    progress.close()
-    np.save(folder / "landscape.npy", land.costs)
-    write_netcdf(folder / "landscape.nc", land, setup.problem.objective.objective)
-    basins = write_basins(folder / "basins.csv", land, setup.basins, setup.separation)
-    outcome = LandscapeOutcome(setup, land, evaluator, basins, cluster=workers)
-    tell(outcome)
+    with interrupts.held():  # the costs are finished: a Ctrl-C from here takes effect once they are kept
+        progress.close()
+        np.save(folder / "landscape.npy", land.costs)
+        write_netcdf(folder / "landscape.nc", land, setup.problem.objective.objective)
+        basins = write_basins(folder / "basins.csv", land, setup.basins, setup.separation)
+        outcome = LandscapeOutcome(setup, land, evaluator, basins, cluster=workers)
+        tell(outcome)
     if not land.interrupted and not interrupts.requested():
         outcome.thesis = thesis_points(evaluator, setup.grid, setup.speed)
         tell(outcome)

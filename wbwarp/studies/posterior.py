@@ -340,16 +340,19 @@ def run_posterior(setup: PosteriorSetup, previous: PosteriorResult | None = None
                     break
     except KeyboardInterrupt:
         reason = "interrupted"
-    if steps_c:
-        chain.append(np.stack(steps_c, axis=1))
-        lp.append(np.stack(lp_c, axis=1))
-    full = np.concatenate(chain, axis=1) if chain else np.empty((setup.walkers, 0, ndim))
-    full_lp = np.concatenate(lp, axis=1) if lp else np.empty((setup.walkers, 0))
-    result = PosteriorResult(names, full, full_lp, last, reason, checks, {}, statistics_check,
-                             (previous.wall_s if previous else 0.0) + time.perf_counter() - t0,
-                             (previous.evaluations if previous else 0) + likelihood.members,
-                             likelihood.evaluator.device_used)
-    result.summary = diagnose(full, names)
+    with interrupts.held(reraise=False):  # the chain is finished: a Ctrl-C now only marks it interrupted
+        if steps_c:
+            chain.append(np.stack(steps_c, axis=1))
+            lp.append(np.stack(lp_c, axis=1))
+        full = np.concatenate(chain, axis=1) if chain else np.empty((setup.walkers, 0, ndim))
+        full_lp = np.concatenate(lp, axis=1) if lp else np.empty((setup.walkers, 0))
+        result = PosteriorResult(names, full, full_lp, last, reason, checks, {}, statistics_check,
+                                 (previous.wall_s if previous else 0.0) + time.perf_counter() - t0,
+                                 (previous.evaluations if previous else 0) + likelihood.members,
+                                 likelihood.evaluator.device_used)
+        result.summary = diagnose(full, names)
+    if interrupts.requested():
+        result.stop_reason = "interrupted"
     return result
 
 

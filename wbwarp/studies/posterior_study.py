@@ -164,7 +164,8 @@ def run_posterior_study(setup: PosteriorSetup, folder: Path, *, previous: Poster
             outcome.saltation = saltation_probability(setup.problem, space, result.kept(), seed=setup.seed)
         except KeyboardInterrupt:
             result.stop_reason = "interrupted"
-    write_chain(folder / "chain.nc", result, {"command": "wbwarp posterior", "parameters": ",".join(space.names)})
-    if on_record is not None:
-        on_record(outcome)
+    with interrupts.held():  # the chain file and its record, kept whole before a Ctrl-C takes effect
+        write_chain(folder / "chain.nc", result, {"command": "wbwarp posterior", "parameters": ",".join(space.names)})
+        if on_record is not None:
+            on_record(outcome)
     return outcome

@@ -11,7 +11,7 @@ import numbers
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from ..defaults import PSO, check_coefficients, check_swarm
+from ..defaults import PSO, check_coefficients, check_count, check_swarm
 from ..errors import FieldError
 
 if TYPE_CHECKING:
@@ -44,3 +44,13 @@ class Search:
             raise FieldError("seed", self.seed, "must be an integer in [0, 2^32 - 1] (pyswarms's generator)")
         if self.settings is not None:
             self.settings.check()
+
+
+def check_protocol(regime: str, fresh_replicas: int) -> None:
+    """The expected-cost protocol's choices: ``regime`` (``auto``, ``chaotic``, ``regular``) and
+    ``fresh_replicas`` (N of the fresh re-scoring, >= 1), as a fit and a speeds study take them."""
+    from ..fit.replicas import REGIMES
+
+    if regime not in REGIMES:
+        raise FieldError("regime", regime, f"must be one of {', '.join(REGIMES)}")
+    check_count("fresh_replicas", fresh_replicas)

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..errors import FieldError
 from ..fit.replicas import FRESH_REPLICAS
-from .search import Search
+from .search import Search, check_protocol
 
 if TYPE_CHECKING:
     from ..fit.strategy import GlobalSettings
@@ -44,6 +44,10 @@ class SpeedsSearch(Search):
 
     regime: str = "auto"
     fresh_replicas: int = FRESH_REPLICAS
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_protocol(self.regime, self.fresh_replicas)
 
     def expected(self, study: StudySetup) -> bool:
         """Whether the speeds are fitted by the expected-cost protocol (global, K > 1 replicas)."""
