@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -168,6 +169,21 @@ def test_report_draws_and_records_a_window_at_full_resolution(run_argv: list[str
         np.testing.assert_array_equal(image, reference[step][4:12, 101:220].astype(np.float32))
     assert main(["report", str(out), "--rrd", str(rrd)]) == 2
     assert "exists" in capsys.readouterr().err
+
+
+def test_the_library_recording_never_replaces_a_file(run_argv: list[str], tmp_path: Path) -> None:
+    """``write_recording`` from Python refuses an existing ``rrd`` and leaves it, and nothing beside it, as it was."""
+    from wbwarp.errors import FieldError
+    from wbwarp.report.fields_view import write_recording
+
+    store = tmp_path / "s.zarr"
+    assert main([*run_argv, "--fields", str(store), "--out", str(tmp_path / "out")]) == 0
+    mine = tmp_path / "rec" / "mine.rrd"
+    mine.parent.mkdir()
+    mine.write_bytes(b"the user's")
+    with pytest.raises(FieldError, match="exists"):
+        write_recording(store, None, mine)
+    assert mine.read_bytes() == b"the user's" and os.listdir(mine.parent) == ["mine.rrd"]
 
 
 def test_report_refuses_a_bad_window(run_argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

@@ -104,17 +104,26 @@ def record_fields(ds: Any, w: Window, rrd: Path, cut_row: int | None = None) -> 
 
 def write_recording(store: Path, window: str | None, rrd: Path, cut_row: int | None = None) -> str:
     """Write the Rerun recording ``rrd`` of the stored fields in ``window`` (:func:`record_fields`), under a
-    temporary name, then renamed; a one-line summary."""
+    temporary name, then linked into place; a one-line summary. An existing ``rrd`` is never replaced
+    (the link fails if anything appeared there meanwhile)."""
     import os
 
     from ..output import new_sibling
 
+    def exists() -> FieldError:
+        return FieldError("rrd", rrd, "exists (wbwarp report does not replace it)")
+
+    if os.path.lexists(rrd):
+        raise exists()
     ds = open_store(store)
     w = window_of(ds, window)
     tmp = new_sibling(rrd, "tmp")
     try:
         frames = record_fields(ds, w, tmp, cut_row)
-        os.replace(tmp, rrd)
+        try:
+            os.link(tmp, rrd)
+        except FileExistsError:
+            raise exists() from None
     finally:
         tmp.unlink(missing_ok=True)
     return f"{frames} fields of {w.y1 - w.y0} x {w.x1 - w.x0} cells at full resolution in {rrd}"
