@@ -269,3 +269,18 @@ def test_a_parameter_set_by_an_option_item_is_named_by_that_option(tmp_path: Pat
     line = capsys.readouterr().err.strip()
     assert line.startswith(f"wbwarp: error: {start}") and "overflows float32" in line, line
     assert not any("\ue000" <= ch <= "\uf8ff" for ch in line), ascii(line)
+
+
+def test_a_refused_reset_leaves_the_run_as_it_was() -> None:
+    """``Simulation.reset`` checks new parameters before it touches anything: a refused reset keeps the
+    surface, the lap and the parameters of the run."""
+    from wbwarp import Simulation, surfaces
+
+    sim = Simulation(surfaces.random(64, 2, seed=1), ModelParams.broadcast(1, L0=30.0, b=4.0),
+                     ModelOptions(dtype="float32"), device="cpu")
+    sim.run(6)
+    heights, params = sim.heights().copy(), sim.params
+    with pytest.raises(FieldError, match="overflows float32"):
+        sim.reset(params=ModelParams.broadcast(1, L0=1e39, b=4.0))
+    assert sim.step == 6 and sim.params is params
+    np.testing.assert_array_equal(sim.heights(), heights)

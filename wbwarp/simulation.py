@@ -235,18 +235,20 @@ class Simulation:
         it the run restarts from the previous initial surface (kept on the device after
         the first reset). ``params`` replaces the parameters (same M).
         """
-        if heights is not None:
-            h0 = as_batch(heights, self.members)
-            self._h_max = self._check_heights(h0, params or self.params)
+        if params is not None and params.members != self.members:
+            raise InputError(f"reset: {params.members} parameter sets for a batch of {self.members}")
+        h0 = None if heights is None else as_batch(heights, self.members)
+        h_max = self._h_max if h0 is None else float(max(h0.max(), -h0.min()))
+        if h0 is not None or params is not None:  # checked once, before anything changes
+            check_reach(params or self.params, self.options.dtype, h_max, self.site_count, self.shape[2], 0)
+        if h0 is not None:
+            self._h_max = h_max
             self._initial = h0.astype(self._np_dtype)
             self._initial_dev = None
         if self._initial_dev is None:
             self._initial_dev = wp.array(self._initial, dtype=self._g[0].dtype, device=self.device)
         wp.copy(self._g[0], self._initial_dev)
         if params is not None:
-            if params.members != self.members:
-                raise InputError(f"reset: {params.members} parameter sets for a batch of {self.members}")
-            check_reach(params, self.options.dtype, self._h_max, self.site_count, self.shape[2], 0)
             for arr, k in zip(self._par, PARAM_NAMES):
                 arr.assign(getattr(params, k).astype(self._np_dtype))
             self.params = params
