@@ -37,7 +37,10 @@ def test_a_simulation_from_python_writes_its_outputs_and_equals_two_halves(tmp_p
     rest = run_simulation(SimulateSetup(half.final, PARAMS, steps=12, start_lap=12, device="cpu"), tmp_path / "b")
     np.testing.assert_array_equal(rest.final, whole.final)
     record = rest.record()
-    assert record.steps_done == 12 and record.start_lap == 12 and record.saved_steps == sorted(rest.profiles)
+    assert record.steps_done == 12 and record.start_lap == 12
+    header = (tmp_path / "b" / "profiles.csv").read_text().splitlines()[0].split(",")
+    saved = sorted(int(c.split("_")[1]) for c in header if c.startswith("step_"))
+    assert record.saved_steps == saved and saved[0] == 0 and saved[-1] == 12  # what the file holds, lap 0 to 12
 
 
 def _small_landscape():

@@ -10,7 +10,7 @@ import pytest
 
 from wbwarp.cli.main import main
 from wbwarp.fit.evaluator import Evaluator
-from wbwarp.fit.pso import THESIS_PSO
+from wbwarp.defaults import PSO
 from wbwarp.fit.space import ParameterSpace
 from wbwarp.params import ModelOptions
 from wbwarp.records import load_record
@@ -69,7 +69,7 @@ def test_joint_costs_are_the_batch_costs_of_each_speed(lab_dir: Path) -> None:
     space = ParameterSpace.build(("L0", "b"), {"L0": (-200.0, 600.0), "b": (0.0, 80.0)},
                                  {"D": 1.2, "Q": 0.2, "c": 0.0}, NX)
     study = StudySetup(runs, NX, 1, 1.0, 5, 80, space, ModelOptions(), "direct", None, "cpu", None)
-    result = run_joint(JointSetup(study, ["linear", "kinetic"], 4, 3, dict(THESIS_PSO), [0, 1]))
+    result = run_joint(JointSetup(study, ["linear", "kinetic"], 4, 3, dict(PSO.coefficients), [0, 1]))
     free, linear, kinetic = result.models
     assert (free.model, free.k, linear.k, kinetic.k) == ("free", 6, 3, 3)
     evaluator = Evaluator(build_problems(study), device="cpu")

@@ -11,7 +11,7 @@ import pytest
 
 from wbwarp import reference, surfaces
 from wbwarp.cli.main import main
-from wbwarp.fit.pso import THESIS_PSO
+from wbwarp.defaults import PSO
 from wbwarp.fit.space import ParameterSpace
 from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.params import ModelOptions, ModelParams
@@ -37,7 +37,7 @@ def _setup(lab: Path, objectives: list[str], seeds: list[int], names: list[str] 
     runs = discover_evolutions(lab, names=names)
     return ValidateSetup(runs, NX, 1, 1.0, 5, (10, 20, 40), 80, [("L0", "b")], objectives,
                          {"L0": (-200.0, 800.0), "b": (0.0, 80.0)}, {"L0": 4808.85, "b": 50.94, "D": 1.2, "Q": 0.2},
-                         ModelOptions(), None, "cpu", None, 4, 3, dict(THESIS_PSO), seeds)
+                         ModelOptions(), None, "cpu", None, 4, 3, dict(PSO.coefficients), seeds)
 
 
 def test_discover_finds_the_three_evolution_runs(lab_dir: Path) -> None:
@@ -114,8 +114,8 @@ def test_fit_swarms_keeps_the_best_seed_and_falls_back_to_pure_creep() -> None:
     space = ParameterSpace(("L0", "b"), np.array([-10.0, 0.0]), np.array([10.0, 4.0]), {})
     creep = pure_creep_position(space)
     assert creep is not None and list(creep) == [0.0, 0.0]
-    fits = fit_swarms(_bowl, 2, space, 3, 2, dict(THESIS_PSO), [0, 1, 2])
-    again = fit_swarms(_bowl, 2, space, 3, 2, dict(THESIS_PSO), [0, 1, 2])
+    fits = fit_swarms(_bowl, 2, space, 3, 2, dict(PSO.coefficients), [0, 1, 2])
+    again = fit_swarms(_bowl, 2, space, 3, 2, dict(PSO.coefficients), [0, 1, 2])
     assert all(np.array_equal(a.position, b.position) and a.seed_costs == b.seed_costs for a, b in zip(fits, again))
     assert fits[0].source == "pure creep" and fits[0].cost == 1.0  # L0 = 0, b = 0 is swarm 0's minimum
     assert len(fits[1].seed_costs) == 3 and fits[1].cost <= min(fits[1].seed_costs)
@@ -149,7 +149,7 @@ def test_the_slope_law_starts_from_the_plain_fit_and_is_never_worse(lab_dir: Pat
     setup = ValidateSetup(runs, NX, 1, 1.0, 5, (10, 20, 40), 80, [("L0", "b", "c"), ("L0", "b")], ["direct"],
                           {"L0": (-200.0, 800.0), "b": (0.0, 80.0), "c": (-100.0, 100.0)},
                           {"L0": 4808.85, "b": 50.94, "D": 1.2, "Q": 0.2, "c": 0.0}, ModelOptions(), None, "cpu",
-                          None, 3, 2, dict(THESIS_PSO), [0])
+                          None, 3, 2, dict(PSO.coefficients), [0])
     result = run_validate(setup)
     slope, plain = result.fits  # in the order asked for, though the plain variant is fitted first
     assert slope.variant == ("L0", "b", "c") and plain.variant == ("L0", "b")

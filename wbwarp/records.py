@@ -48,12 +48,13 @@ CLUSTER_PACKAGES = ("dask", "distributed", "dask-cuda")
 FIELDS_PACKAGES = ("zarr", "xarray", "numcodecs")
 
 
-def versions(cluster: bool = False, fields: bool = False) -> dict[str, str]:
+def versions(cluster: bool = False, fields: bool = False, extra: tuple[str, ...] = ()) -> dict[str, str]:
     """Versions of wbwarp and of the packages that shape its numbers, with those of Dask
-    (``cluster``: the run used a Dask cluster) and of Zarr and xarray (``fields``)."""
+    (``cluster``: the run used a Dask cluster), of Zarr and xarray (``fields``) and of the
+    command's own ``extra`` packages (named ``not installed`` where missing)."""
     out = {"python": platform.python_version()}
     optional = (*(CLUSTER_PACKAGES if cluster else ()), *(FIELDS_PACKAGES if fields else ()))
-    for dist in (*RECORDED_PACKAGES, *optional):
+    for dist in (*RECORDED_PACKAGES, *extra, *optional):
         try:
             out[dist] = importlib.metadata.version(dist)
         except importlib.metadata.PackageNotFoundError:

@@ -14,14 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..defaults import PSO
 from .evaluator import Evaluator
 from .pso_results import FitResult, IterationRecord
 from .space import ParameterSpace
-
-#: The thesis's PSO options.
-THESIS_PSO = PSO.coefficients
-
 
 @dataclass(frozen=True)
 class SwarmObjective:

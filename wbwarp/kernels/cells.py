@@ -44,7 +44,6 @@ class CellFuncs(NamedTuple):
     grain_units: Any
     wrap: Any
     flat_height: Any
-    crept: Any
     launch_height: Any
     jump_length: Any
     with_slope: Any
@@ -63,11 +62,11 @@ def cell_funcs(dtype: str, landing: str, thin: bool) -> CellFuncs:
     """
     wrap = index_funcs(dtype)[0]
     flat_height = pending_height(dtype, landing)
-    crept, launch_height = creep_funcs(dtype, landing, thin)
+    launch_height = creep_funcs(dtype, landing, thin)[1]
     jump_length, with_slope, clamped = jump_funcs(dtype)
     grain_cell, linear_split = landing_funcs(dtype, landing)
     return CellFuncs(WARP_DTYPES[dtype], count_dtype(landing), landing == "linear",
-                     wp.int64(1 << FIXED_POINT_BITS), wrap, flat_height, crept, launch_height, jump_length,
+                     wp.int64(1 << FIXED_POINT_BITS), wrap, flat_height, launch_height, jump_length,
                      with_slope, clamped, grain_cell, linear_split)
 
 

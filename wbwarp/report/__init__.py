@@ -1,4 +1,5 @@
-"""Figures and HTML reports of output folders; every figure is drawn on a matplotlib Figure (no pyplot).
+"""Figures and HTML reports of output folders; figures are drawn on a matplotlib Figure (no pyplot), except the
+posterior's corner plot (the ``corner`` package draws with pyplot).
 
 ``wbwarp report DIR`` (:func:`.build.build_report`), in pieces with one job each:
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -21,15 +20,11 @@ def write_figures(tmp: Path, outcome: FitOutcome, band: tuple[float, float] | No
     each drawn under a hidden name and renamed, so none is left half written (``band``: as given, mm)."""
     from .fit_figures import cost_figure, profile_figure, spectrum_figure
     from ..metrics.objectives import compared_band
+    from ..output import written_whole
 
     def save(name: str, draw: Callable[..., None], *values: object) -> None:
-        part = tmp / f".{name}"
-        try:
+        with written_whole(tmp / name) as part:
             draw(part, *values)
-        except BaseException:
-            part.unlink(missing_ok=True)
-            raise
-        os.replace(part, tmp / name)
 
     problem, evaluator, best = outcome.setup.problem, outcome.evaluator, outcome.best
     profiles = evaluator.profiles(ModelParams.broadcast(1, **best))

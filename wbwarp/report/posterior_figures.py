@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -20,12 +19,12 @@ if TYPE_CHECKING:
 def write_corner(folder: Path, outcome: PosteriorOutcome) -> None:
     """``corner.png``, drawn under a hidden name and renamed; a Ctrl-C while drawing leaves it out
     (the chain and its record are kept)."""
-    part = folder / ".corner.png"
+    from ..output import written_whole
+
     try:
-        corner_figure(part, outcome.result, outcome.marks)
-        os.replace(part, folder / "corner.png")
+        with written_whole(folder / "corner.png") as part:
+            corner_figure(part, outcome.result, outcome.marks)
     except KeyboardInterrupt:
-        part.unlink(missing_ok=True)
         outcome.result.stop_reason = "interrupted"
 
 

@@ -240,11 +240,6 @@ def worker_names(client: Client) -> set[str]:
     return set(client.scheduler_info(n_workers=-1)["workers"])
 
 
-def worker_count(client: Client) -> int:
-    """Workers connected to the scheduler now."""
-    return len(worker_names(client))
-
-
 @dataclass
 class WorkerWatch:
     """Which workers a study saw: its record's ``workers`` (at the start), ``workers_seen``

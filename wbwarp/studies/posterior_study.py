@@ -10,7 +10,6 @@ one replica of known parameters); :func:`previous_result` reads a posterior fold
 
 from __future__ import annotations
 
-import importlib.metadata
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -77,16 +76,10 @@ def previous_result(folder: Path, names: tuple[str, ...]) -> PosteriorResult:
 
 
 def versions() -> dict[str, str]:
-    """:func:`wbwarp.records.versions` and those of the sampler's packages."""
+    """:func:`wbwarp.records.versions` with those of the sampler's packages."""
     from ..records import versions as recorded
 
-    out = recorded()
-    for dist in SAMPLER_PACKAGES:
-        try:
-            out[dist] = importlib.metadata.version(dist)
-        except importlib.metadata.PackageNotFoundError:
-            out[dist] = "not installed"
-    return out
+    return recorded(extra=SAMPLER_PACKAGES)
 
 
 def statistics_record(setup: PosteriorSetup) -> dict[str, Any]:
