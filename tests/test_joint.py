@@ -115,5 +115,6 @@ def test_joint_cli_writes_its_record(lab_dir: Path, tmp_path: Path) -> None:
                                                      "tables.md"]
     record = json.loads((out / "joint.json").read_text())
     assert load_record(out).to_dict() == record  # the record validates and reads back whole
+    assert set(load_record(out).extra) == {"written_by", "contents"}  # every other key a declared field
     assert record["models"] == ["free", "linear"] and record["shared"] == ["b"]
     assert "AIC = -2 ln L + 2k" in record["likelihood"] and set(record["onset"]) >= {"data", "free", "linear"}

@@ -140,6 +140,7 @@ def test_rerun_landscape_gives_the_same_costs(lab_dir: Path, tmp_path: Path) -> 
     record = load_record(tmp_path / "ls")
     assert isinstance(record, LandscapeRecord) and record.schema_version == SCHEMA_VERSION
     assert record.invocation["command"] == "landscape" and record.axes["L0"]["count"] == 3
+    assert set(record.extra) == {"written_by", "contents"}  # the writer's keys are the class's fields
     assert main(["rerun", str(tmp_path / "ls"), "--out", str(tmp_path / "ls2"), "--quiet"]) == 0
     assert (tmp_path / "ls2" / "landscape.npy").read_bytes() == (tmp_path / "ls" / "landscape.npy").read_bytes()
     xr = pytest.importorskip("xarray")
@@ -155,6 +156,7 @@ def test_rerun_validate_gives_the_same_rows(lab_dir: Path, tmp_path: Path) -> No
     assert main([*args, "--out", str(tmp_path / "v")]) == 0
     record = load_record(tmp_path / "v")
     assert isinstance(record, ValidateRecord) and record.schema_version == SCHEMA_VERSION
+    assert set(record.extra) == {"written_by", "contents"}  # the writer's keys are the class's fields
     assert main(["rerun", str(tmp_path / "v"), "--out", str(tmp_path / "v2"), "--quiet"]) == 0
     assert (tmp_path / "v2" / "validate.csv").read_bytes() == (tmp_path / "v" / "validate.csv").read_bytes()
 

@@ -1,4 +1,4 @@
-"""CSV tables as every wbwarp command writes them (``sweep.csv``, ``speeds.csv``, ``validate.csv``, ...)."""
+"""The CSV tables of the speeds, validate and joint studies (``speeds.csv``, ``validate.csv``, ``joint.csv``)."""
 
 from __future__ import annotations
 
