@@ -353,8 +353,9 @@ def test_sweep_resume_refuses_a_non_finite_wall_time_and_negative_sessions(tmp_p
 def test_over_quota_is_one_line_and_leaves_nothing(tmp_path: Path, argv: list[str]) -> None:
     """Item 2: EDQUOT (disk quota exceeded) is one line, exit 2, and leaves no lock or folder.
 
-    This kernel has no disk quotas, so the process is put over quota the way the kernel answers
-    one: every file or folder it creates fails with EDQUOT (:mod:`quota`, a seccomp filter)."""
+    This kernel has no disk quotas, so the process is put over quota with a seccomp filter
+    (:mod:`quota`): exclusive creates (``O_CREAT | O_EXCL``: wbwarp's temporary files and names) and
+    ``mkdir`` fail with EDQUOT; here the run's work folder is the first to fail."""
     place = tmp_path / "q"
     place.mkdir()
     refused(wb([*argv, "--out", str(place / "o")], tmp_path, preexec_fn=quota.over_quota), "Disk quota exceeded")

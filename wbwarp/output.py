@@ -394,7 +394,7 @@ def _check_place(dest: Path, option: str) -> Path:
         if parent.exists() and not parent.is_dir():
             raise InputError(f"{option} {dest}: {parent} is not a folder")
     try:
-        if not resolved.parent.is_dir():
+        if not resolved.parent.is_dir():  # an existing folder needs no mkdir (which a full quota may refuse)
             resolved.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"{option} {dest}: cannot create {resolved.parent} ({exc.strerror})") from None

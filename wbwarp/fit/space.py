@@ -54,6 +54,11 @@ class ParameterSpace:
         return cls(names, lower, upper, dict(fixed))
 
     @property
+    def bounds(self) -> dict[str, list[float]]:
+        """The box as a record holds it: {name: [lo, hi]} in the parameters' units."""
+        return {n: [float(lo), float(hi)] for n, lo, hi in zip(self.names, self.lower, self.upper)}
+
+    @property
     def dims(self) -> int:
         return len(self.names)
 

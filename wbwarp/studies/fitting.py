@@ -236,8 +236,7 @@ class FitOutcome:
                  "replicas": self.evaluator.replicas.count, "best_cost": float(np.nanmin(found.landscape.costs)),
                  "basins": [{"rank": b.rank, **b.position, "cost": b.cost} for b in found.basins]},
                 {"stage": "refine", "evaluations": evals.get("refine", 0), "wall_s": walls.get("refine", 0.0),
-                 "swarms": [{"basin": b.rank, "best_cost": f.best_cost, "best": f.best, "bounds": {
-                     n: [float(lo), float(hi)] for n, lo, hi in zip(f.space.names, f.space.lower, f.space.upper)}}
+                 "swarms": [{"basin": b.rank, "best_cost": f.best_cost, "best": f.best, "bounds": f.space.bounds}
                      for b, f in zip(found.basins, found.refinements)],
                  "best_basin": found.best_basin}]
         if "fresh" in evals:
@@ -267,7 +266,7 @@ class FitOutcome:
             timings_s={"simulate": ev.timings.simulate_s, "transfer": ev.timings.transfer_s,
                        "objective": ev.timings.objective_s, **{f"stage {k}": v for k, v in self.stage_wall_s.items()}},
             fitted=list(space.names),
-            bounds={n: [float(lo), float(hi)] for n, lo, hi in zip(space.names, space.lower, space.upper)},
+            bounds=space.bounds,
             fixed=space.fixed, pso=setup.pso, particles=setup.particles, iters=setup.iters,
             objective=problem.objective.objective, band=band, steps=problem.steps, start_lap=problem.start_lap,
             start_lap_source=problem.start_lap_source,

@@ -314,7 +314,7 @@ def joint_record(setup: JointSetup, result: JointResult, options: dict[str, Any]
         "shared": list(s.space.names[1:]),
         "laws": setup.laws,
         "models": [m.model for m in result.models],
-        "bounds": {n: [float(lo), float(hi)] for n, lo, hi in zip(s.space.names, s.space.lower, s.space.upper)},
+        "bounds": s.space.bounds,
         "fixed": s.space.fixed,
         "fit_budget": {"particles": setup.particles, "iters": setup.iters, "seeds": setup.seeds, "pso": setup.pso,
                        "strategy": "laws: lockstep PSO per seed, best of seeds, then the pure-creep point b = 0",

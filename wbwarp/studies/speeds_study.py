@@ -96,7 +96,7 @@ class SpeedsOutcome:
                      "thesis_costs": r.thesis_costs, "expected": r.expected, **_global_details(r)}
                     for row, r in zip(self.rows, result.results)],
             summary=summary(self.rows), fitted=list(s.space.names),
-            bounds={n: [float(lo), float(hi)] for n, lo, hi in zip(s.space.names, s.space.lower, s.space.upper)},
+            bounds=s.space.bounds,
             fixed=s.space.fixed, start_lap=s.start_lap, target_lap=s.target_lap,
             grid={"nx": s.nx, "ny": s.ny, "dx_mm": s.dx_mm}, model_options=s.options.as_dict(),
             device=device_description(result.device), versions=versions(cluster=cluster is not None),

@@ -471,9 +471,7 @@ def validate_record(setup: ValidateSetup, result: ValidateResult, options: dict[
         "variants": [",".join(v) for v in setup.variants],
         "objectives": setup.objectives,
         "fixed": setup.fixed,
-        "bounds": {",".join(v): {n: [float(lo), float(hi)] for n, lo, hi in
-                                 zip(setup.space(v).names, setup.space(v).lower, setup.space(v).upper)}
-                   for v in setup.variants},
+        "bounds": {",".join(v): setup.space(v).bounds for v in setup.variants},
         "fit_budget": {"particles": setup.particles, "iters": setup.iters, "seeds": setup.seeds, "pso": setup.pso,
                        "strategy": "lockstep PSO per seed, best of seeds, then the pure-creep point b = 0"},
         "grid": {"nx": setup.nx, "ny": setup.ny, "dx_mm": setup.dx_mm},
