@@ -47,8 +47,8 @@ def test_parsers_take_their_defaults_from_the_presets() -> None:
         defaults.PSO.particles, defaults.PSO.iters, defaults.THESIS.D, defaults.THESIS.Q)
     # --start-lap is inferred from the --initial file's name; without one it is the thesis's
     profile = parser.commands["fit"].parse_args(["--initial", "lap05.txt"])
-    assert fit.start_lap is None and common.start_lap(profile, 0) == (defaults.THESIS.start_lap, "file name lap05.txt")
-    assert common.start_lap(parser.commands["fit"].parse_args(["--initial", "p.txt"]), 0)[0] == defaults.THESIS.start_lap
+    assert fit.start_lap is None and common.inputs(profile).start(0) == (defaults.THESIS.start_lap, "file name lap05.txt")
+    assert common.inputs(parser.commands["fit"].parse_args(["--initial", "p.txt"])).start(0)[0] == defaults.THESIS.start_lap
     speeds = parser.commands["speeds"].parse_args(["somewhere"])
     assert (speeds.nx, speeds.ny, speeds.target_lap) == (defaults.THESIS.nx, defaults.THESIS.ny,
                                                          defaults.THESIS_TARGET_LAP)

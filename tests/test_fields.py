@@ -272,7 +272,7 @@ def test_fifty_and_fifty_laps_equal_a_hundred_bit_for_bit(tmp_path: Path, capsys
                      "50", "--device", "cpu", "--quiet", "--out", str(out)]) == 0
         np.testing.assert_array_equal(np.load(out / "final.npy"), whole)  # bit for bit
         record = json.loads((out / "run.json").read_text())
-        assert record["start_lap"] == 50 and record["start_lap_source"] == "--continue-from"
+        assert record["start_lap"] == 50 and record["start_lap_source"] == "continue_from"
         assert record["initial"].startswith("continued from")
     ds = xr.open_zarr(tmp_path / "all.zarr")
     np.testing.assert_array_equal(ds.height.sel(lap=100).values, whole)

@@ -189,6 +189,6 @@ def test_walkers_start_from_a_fit_folder(tmp_path: Path) -> None:
                  "--out", str(tmp_path / "p")]) == 0
     rec = json.loads((tmp_path / "p" / "posterior.json").read_text())
     assert rec["start"]["point"] == {"L0": best["L0"], "b": best["b"]}
-    assert rec["start"]["source"].startswith("--from-fit") and "expected-cost fit" in rec["marks"]
+    assert rec["start"]["source"].startswith("from_fit") and "expected-cost fit" in rec["marks"]
     chain, _ = read_chain(tmp_path / "p" / "chain.nc", ("L0", "b"))
     assert np.all(np.abs(chain[:, 0, 0] - best["L0"]) < 5 * 0.01 * 90)   # the ball: sd 1 % of the prior width

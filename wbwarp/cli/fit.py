@@ -8,23 +8,18 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 import sys
-from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .. import interrupts
-from ..defaults import SYNTHETIC, resolve_cut_row
-from ..errors import InputError
-from ..memory import check_host_memory
+from ..defaults import SYNTHETIC
 from ..progress import bar
 from ..records import FitRecord, invocation, versions
 from . import common, options
 from .syntax import parse_band
 
 if TYPE_CHECKING:
-    from ..fit.problem import Problem
     from ..fit.strategy import GlobalSettings
     from ..studies.fitting import FitOutcome, FitSetup
 
@@ -48,44 +43,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     options.add_recording_options(p)
 
 
-def budget_given(args: argparse.Namespace) -> bool:
-    """Whether any option of the global strategy's budget was given (else the driver picks it per regime)."""
-    return any(getattr(args, n) is not None for n in ("coarse", "basins", "box", "refine_particles", "refine_iters",
-                                                       "pso"))
+def strategy_settings(args: argparse.Namespace, dims: int, default: bool = False) -> GlobalSettings | None:
+    """The global strategy's budget from the options; where none was given, None (the driver picks it per
+    regime) or, with ``default``, the device's default."""
+    from ..studies import fitting
+    from .syntax import parse_coarse, parse_pso_options
 
-
-def strategy_settings(args: argparse.Namespace, dims: int, replicas: int = 1) -> GlobalSettings:
-    """The global strategy's settings from the options (the device's default for ``replicas`` where not given)."""
-    from ..fit.strategy import GlobalSettings
-    from .syntax import parse_pso_options
-
-    coarse = None
-    if args.coarse is not None:
-        try:
-            coarse = tuple(int(v) for v in args.coarse.lower().split("x"))
-        except ValueError:
-            raise InputError(f"--coarse {args.coarse}: expected counts like 166x21") from None
-        if len(coarse) != dims:
-            raise InputError(f"--coarse {args.coarse}: give one count per fitted parameter ({dims})")
-        check_host_memory(math.prod(coarse) * 64, f"--coarse {args.coarse}")
-    settings = GlobalSettings.for_device(args.device, replicas, coarse=coarse, basins=args.basins, box=args.box,
-                                         particles=args.refine_particles, iters=args.refine_iters,
-                                         pso=parse_pso_options(args.pso))
-    settings.check()
-    return settings
-
-
-def _synthetic_problem(args: argparse.Namespace) -> tuple[Problem, dict[str, float]]:
-    """A 'measurement' simulated from known parameters plus seeded noise."""
-    from ..fit.problem import Problem
-
-    start, start_source, grid, initial, source, steps, known = common.synthetic_case(args, max(args.particles, 1))
-    problem = Problem.synthetic(initial, known, [start + steps], start_lap=start,
-                                noise_mm=SYNTHETIC.noise_mm, seed=args.seed, dx_mm=grid.dx_mm, objective=args.objective,
-                                band=parse_band(args.band), options=common.options_from_args(args),
-                                cut_row=resolve_cut_row(args.cut_row, grid.ny), device=args.device)
-    return replace(problem, initial_source=source, start_lap_source=start_source).with_replicas(
-        common.replicas_from_args(args)), known
+    names = ("coarse", "basins", "box", "refine_particles", "refine_iters", "pso")
+    if not default and all(getattr(args, n) is None for n in names):
+        return None
+    return fitting.strategy_settings(args.device, dims, args.replicas, parse_coarse(args.coarse), basins=args.basins,
+                             box=args.box, particles=args.refine_particles, iters=args.refine_iters,
+                             pso=parse_pso_options(args.pso))
 
 
 def _progress(setup: FitSetup, recorder, args: argparse.Namespace):
@@ -108,24 +77,15 @@ def _progress(setup: FitSetup, recorder, args: argparse.Namespace):
     return on_progress, on_iteration
 
 
-def _setup(args: argparse.Namespace) -> tuple[FitSetup, bool]:
-    """The options as a :class:`~wbwarp.studies.fitting.FitSetup` (and whether it is the synthetic self-check)."""
-    from ..studies.fitting import FitSetup
+def _setup(args: argparse.Namespace) -> FitSetup:
+    """The options as a :class:`~wbwarp.studies.fitting.FitSetup`."""
+    from ..studies.fitting import fit_setup
     from .syntax import parse_bounds, parse_names, parse_pso_options
 
-    synthetic = common.is_synthetic(args)
-    common.check_seed(args.seed, pso=True)
-    pso_options = parse_pso_options(args.pso)
     names = parse_names(args.fit)
-    bounds = parse_bounds(args.bounds)
-    problem, known = _synthetic_problem(args) if synthetic else \
-        (common.measured_problem(args, max(args.particles, 1)), None)
-    space = common.problem_space(args, names, bounds, problem, known)
-    method = args.method or ("pso" if synthetic or space.dims > 2 else "global")
-    settings = strategy_settings(args, space.dims, problem.replicas) if method == "global" and budget_given(args) \
-        else None
-    return FitSetup(problem, space, method, settings, args.particles, args.iters, pso_options, args.seed,
-                    args.device, args.regime, args.fresh_replicas, known=known), synthetic
+    return fit_setup(common.inputs(args), names, parse_bounds(args.bounds), args.method,
+                     strategy_settings(args, len(names)) if args.method != "pso" else None, args.particles, args.iters,
+                     parse_pso_options(args.pso), args.regime, args.fresh_replicas)
 
 
 def _record(outcome: FitOutcome, args: argparse.Namespace, synthetic: bool) -> FitRecord:
@@ -169,7 +129,8 @@ def run(args: argparse.Namespace) -> int:
     from ..report.fit_outputs import record_best_run, record_global, write_figures
     from ..studies.fitting import run_fit
 
-    setup, synthetic = _setup(args)
+    setup = _setup(args)
+    synthetic = setup.known is not None
     dest = common.output_dir(args, "fit")
     rrd_claim = common.recording_claim(args, dest)
     with dest as tmp:

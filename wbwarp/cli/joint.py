@@ -19,7 +19,7 @@ from ..params import PARAM_NAMES
 from ..studies.prediction_defaults import LAWS, shared_names
 from . import common, options
 from .protocol import run_protocol, seed_list
-from .syntax import parse_band, parse_bounds, parse_name_list, parse_pso_options
+from .syntax import parse_bounds, parse_name_list, parse_pso_options, parse_speeds
 
 if TYPE_CHECKING:
     from ..studies.joint import JointSetup
@@ -50,20 +50,21 @@ def _setup(args: argparse.Namespace) -> JointSetup:
     from ..studies.speeds import StudySetup, discover
 
     check_target_lap(args.target_lap, args.start_lap)
-    grid = common.grid_from_args(args)
-    names = common.speed_names(args.speeds)
+    inputs = common.inputs(args)
+    grid = inputs.grid()
+    names = parse_speeds(args.speeds)
     runs = discover(args.folder, args.start_lap, args.target_lap, names)
     if len(runs) < 3:
         raise InputError(f"--speeds: a law of two coefficients needs at least 3 speeds, got {len(runs)}")
     shared = parse_name_list(args.shared, tuple(n for n in PARAM_NAMES if n != "L0"), "--shared", "parameter")
     laws = list(parse_name_list(args.laws, tuple(LAWS), "--laws", "law"))
     fitted = ("L0", *shared)
-    fixed = common.lab_values(args)
+    fixed = inputs.lab_values()
     space = ParameterSpace.build(fitted, parse_bounds(args.bounds), {k: v for k, v in fixed.items() if k not in fitted},
                                  grid.nx)
     study = StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
-                       common.options_from_args(args), args.objective, parse_band(args.band), args.device, args.cut_row,
-                       common.replicas_from_args(args, seed_list(args.seeds)[0]))
+                       inputs.options(), args.objective, inputs.band, args.device, args.cut_row,
+                       inputs.replica_ensemble(seed_list(args.seeds)[0]))
     return JointSetup(study, laws, args.particles, args.iters, parse_pso_options(args.pso), seed_list(args.seeds))
 
 

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .. import interrupts
-from ..errors import ClusterError, InputError
+from ..errors import ClusterError
 from ..records import invocation
 from . import common, options
 from .scheduler import cluster, cluster_address
@@ -75,20 +75,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def _setup(args: argparse.Namespace) -> LandscapeSetup:
     """The options as a :class:`~wbwarp.studies.landscape.LandscapeSetup`, its size checked before the work."""
-    from ..studies.amplitude_growth import speed_of
-    from ..studies.landscape import LandscapeSetup, landscape_grid
+    from ..studies.landscape import landscape_setup
 
-    if not args.target or args.initial is None:
-        raise InputError("--initial FILE and --target FILE@LAP are required")
-    problem = common.build_problem(args)
-    fixed = {k: v for k, v in common.model_values(args).items() if k != "c"}
-    grid = landscape_grid(problem.grid.nx, fixed, args.replicas, args.device,
-                          parse_axis(args.x, "--x") if args.x else None, parse_axis(args.y, "--y") if args.y else None)
-    setup = LandscapeSetup(problem, grid, args.chunk, args.basins, args.separation, args.margin, args.fresh_replicas,
-                           args.seed, args.device, speed_of(args.initial))
-    common.check_run_size(args, problem.grid, min(setup.chunk_size, grid.members))
-    common.check_laps_time(args, problem.grid, grid.members, problem.steps, "--x/--y")
-    return setup
+    return landscape_setup(common.inputs(args), parse_axis(args.x, "--x") if args.x else None,
+                           parse_axis(args.y, "--y") if args.y else None, args.chunk, args.basins, args.separation,
+                           args.margin, args.fresh_replicas)
 
 
 def _write_figures(args: argparse.Namespace, tmp: Path, outcome: LandscapeOutcome, dest, rrd_claim) -> None:

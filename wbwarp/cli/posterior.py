@@ -9,35 +9,22 @@ passes when each known value lies within its 90 % interval.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .. import interrupts
-from ..defaults import SHORTEST_BAND_MM, STATISTICS, resolve_cut_row
+from ..defaults import SHORTEST_BAND_MM, STATISTICS
 from ..errors import InputError
 from ..params import PARAM_NAMES
 from ..progress import bar
+from ..studies.posterior_study import MAX_STEPS, REPLICAS, SELF_CHECK, WALKERS
 from . import common, options
 from .syntax import parse_point
 
 if TYPE_CHECKING:
-    from ..fit.problem import Problem
-    from ..fit.space import ParameterSpace
     from ..studies.posterior import PosteriorSetup
     from ..studies.posterior_study import PosteriorOutcome
-
-REPLICAS = 32
-"""Replicas per evaluation with measured targets (10 statistics per lap on the lab track)."""
-
-SELF_CHECK = {"replicas": 16, "max_steps": 400, "walkers": 16}
-"""The self-check's size: 16 walkers x 16 replicas of the 512-cell, 100-lap synthetic track
-(about 0.5 s a step on a 2-core CPU), at most 400 steps."""
-
-MAX_STEPS = 2000
-WALKERS = 16
-
 
 HELP = "posterior of L0, b (credible intervals) by synthetic likelihood and emcee"
 
@@ -108,44 +95,6 @@ def _resumed_args(args: argparse.Namespace) -> argparse.Namespace:
     return replay
 
 
-def _synthetic_problem(args: argparse.Namespace, members: int) -> tuple[Problem, dict[str, float]]:
-    """One replica of known parameters as the 'measurement' (data exactly from the model)."""
-    from ..studies.posterior_study import synthetic_measurement
-
-    start, start_source, grid, initial, source, steps, known = common.synthetic_case(args, members)
-    problem = synthetic_measurement(initial, known, steps, start_lap=start, dx_mm=grid.dx_mm,
-                                    options=common.options_from_args(args),
-                                    cut_row=resolve_cut_row(args.cut_row, grid.ny), seed=args.seed,
-                                    noise_mm=args.replica_noise_mm, device=args.device, initial_source=source,
-                                    start_lap_source=start_source)
-    return problem, known
-
-
-def _fit_best(folder: Path) -> dict[str, float]:
-    path = Path(folder) / "fit.json"
-    try:
-        best = json.loads(path.read_text()).get("best")
-    except (OSError, ValueError) as exc:
-        raise InputError(f"--from-fit {folder}: cannot read {path} ({exc})") from None
-    if not isinstance(best, dict):
-        raise InputError(f"--from-fit {folder}: {path} has no best point (an interrupted or failed fit?)")
-    return {k: float(v) for k, v in best.items()}
-
-
-def _start(args: argparse.Namespace, space: ParameterSpace, default: dict[str, float]) -> tuple[dict[str, float], str]:
-    if args.start:
-        return {n: parse_point(args.start, space.names)[n] for n in space.names}, "--start"
-    if args.from_fit is not None:
-        best = _fit_best(args.from_fit)
-        missing = [n for n in space.names if n not in best]
-        if missing:
-            raise InputError(f"--from-fit {args.from_fit}: its best point has no {', '.join(missing)}")
-        return {n: best[n] for n in space.names}, f"--from-fit {Path(args.from_fit).resolve()}"
-    synthetic = common.is_synthetic(args)
-    return {n: float(default[n]) for n in space.names}, "known values (self-check)" if synthetic else \
-        "--L0/--b (default: the thesis's 2.08 m/s set)"
-
-
 def _need_packages() -> None:
     missing = []
     for mod in ("emcee", "arviz", "corner"):
@@ -160,27 +109,16 @@ def _need_packages() -> None:
 def _setup(args: argparse.Namespace) -> tuple[PosteriorSetup, dict[str, float] | None, str]:
     """The options as a :class:`~wbwarp.studies.posterior.PosteriorSetup`, the known values of the
     self-check (None with measured targets) and where the start point came from."""
-    from ..metrics.statistics import SummaryStatistics
-    from ..studies.posterior import PosteriorSetup
+    from ..studies.posterior_study import posterior_setup
     from .syntax import parse_bounds, parse_name_list, parse_statistics
 
-    synthetic = common.is_synthetic(args)
     names = parse_name_list(args.sample, PARAM_NAMES, "--sample", "parameter")
-    bounds = parse_bounds(args.bounds)
-    replicas = args.replicas if args.replicas is not None else (SELF_CHECK["replicas"] if synthetic else REPLICAS)
-    walkers = args.walkers if args.walkers is not None else WALKERS
-    max_steps = args.max_steps if args.max_steps is not None else (
-        SELF_CHECK["max_steps"] if synthetic else MAX_STEPS)
-    members = max(1, walkers, args.check_repeats) * max(1, replicas)  # the largest batch: the start or the checks
-    problem, known = _synthetic_problem(args, members) if synthetic else (common.measured_problem(args, members), None)
-    space = common.problem_space(args, names, bounds, problem, known)
-    start, start_source = _start(args, space, known if known is not None else common.model_values(args))
-    statistics = SummaryStatistics(parse_statistics(args.statistics), problem.grid.dx_mm, args.shortest_band_mm)
-    return PosteriorSetup(problem, space, start, statistics=statistics, replicas=replicas,
-                          noise_mm=args.replica_noise_mm, walkers=walkers, max_steps=max_steps,
-                          check_every=args.check_every, rhat_max=args.rhat_max, ess_min=args.ess_min, ball=args.ball,
-                          seed=common.check_seed(args.seed), device=args.device, check_repeats=args.check_repeats,
-                          moves=args.moves), known, start_source
+    return posterior_setup(common.inputs(args), names, parse_bounds(args.bounds),
+                           start=parse_point(args.start, names) if args.start else None, from_fit=args.from_fit,
+                           replicas=args.replicas, walkers=args.walkers, max_steps=args.max_steps,
+                           statistics=parse_statistics(args.statistics), shortest_band_mm=args.shortest_band_mm,
+                           check_repeats=args.check_repeats, check_every=args.check_every, rhat_max=args.rhat_max,
+                           ess_min=args.ess_min, ball=args.ball, moves=args.moves)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -200,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
     setup, known, start_source = _setup(args)
     previous = previous_result(resumed_from, setup.space.names) if resumed_from is not None else None
     marks = {"known": known} if known is not None else {"thesis 2.08 m/s best fit": BEST_2_08}
-    if start_source.startswith("--from-fit"):
+    if start_source.startswith("from_fit"):
         marks["expected-cost fit"] = setup.start
     elif known is None:
         marks["start"] = setup.start

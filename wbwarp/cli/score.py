@@ -22,8 +22,9 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.target:
         raise InputError("--target FILE@LAP is required (and --initial FILE)")
-    problem = common.build_problem(args)
-    params = ModelParams.broadcast(1, **common.model_values(args))
-    common.check_params(params, args, problem.initial, problem.steps)
+    inputs = common.inputs(args)
+    problem = inputs.problem()
+    params = ModelParams.broadcast(1, **inputs.model_values())
+    inputs.check_params(params, problem.initial, problem.steps)
     print(json.dumps(plain(score(problem, params, args.device)), allow_nan=False))  # strict JSON: a cost not finite is null
     return 0

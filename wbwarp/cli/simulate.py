@@ -9,19 +9,14 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
-from ..defaults import DEMO, THESIS, check_steps
+from ..defaults import DEMO, THESIS
 from ..errors import InputError
-from ..params import ModelParams
-from ..profiles import lap_files_beside
 from ..progress import bar
 from ..records import SimulateRecord, invocation
 from . import common, options
 
 if TYPE_CHECKING:
-    from ..continuation import ContinuePoint
-    from ..studies.simulate import SimulateOutcome, SimulateSetup
+    from ..studies.simulate import SimulateOutcome
 
 
 HELP = "run the model and save surfaces, profiles and a run record (the default command)"
@@ -74,56 +69,12 @@ def _check_apart(args: argparse.Namespace, out: Path) -> None:
         raise InputError(f"--rrd {args.rrd}: lies inside the --fields store {args.fields}; name a file beside it")
 
 
-def _continue_point(args: argparse.Namespace) -> ContinuePoint | None:
-    """``--continue-from``: the surface and its run, its grid put into ``args`` (a differing
-    --nx, --ny, --dx-mm or --start-lap refused)."""
-    if args.continue_from is None:
-        return None
-    if args.initial is not None or args.surface is not None:
-        raise InputError("--continue-from: not with --initial or --surface (it names the initial surface)")
-    from ..continuation import check_same_grid, load_continue_point
-
-    point = load_continue_point(args.continue_from)
-    check_same_grid(point, args.nx, args.ny, args.dx_mm, args.start_lap)
-    args.nx, args.ny = int(point.grid["nx"]), int(point.grid["ny"])
-    return point
-
-
-def _setup(args: argparse.Namespace) -> SimulateSetup:
-    """The options as a :class:`~wbwarp.studies.simulate.SimulateSetup`, every value checked."""
-    from ..studies.simulate import SimulateSetup
-
-    point = _continue_point(args)
-    grid = common.grid_from_args(args)
-    steps = check_steps(int(common.lab_or_demo(args, "steps")))
-    if point is None:
-        start_lap, start_lap_source = common.start_lap(args, default=DEMO.start_lap)
-    else:
-        start_lap, start_lap_source = point.lap, "--continue-from"
-    for option in ("fields_every", "fields_keepbits"):
-        if args.fields is None and getattr(args, option) is not None:
-            raise InputError(f"--{option.replace('_', '-')}: needs --fields DIR.zarr")
-    if point is None:
-        h0, source = common.initial_surface(args, grid)
-    else:
-        h0, source = point.heights.astype(np.float64), point.source
-    params = ModelParams.broadcast(1, **common.model_values(args))
-    common.check_params(params, args, h0, steps)
-    model = common.options_from_args(args)
-    if point is not None:
-        from ..continuation import check_same_model
-
-        check_same_model(point, params.as_dict(0), model.as_dict())
-    return SimulateSetup(h0, params, model, steps, grid.dx_mm, args.save_every, args.cut_row,
-                         lap_files_beside(args.initial) if args.initial is not None else {}, start_lap, args.device,
-                         args.fields, args.fields_every, args.fields_keepbits, args.seed, source, start_lap_source)
-
-
 def run(args: argparse.Namespace) -> int:
     from ..metrics.spectra import dominant_wavelength, rms
-    from ..studies.simulate import run_simulation
+    from ..studies.simulate import run_simulation, simulate_setup
 
-    setup = _setup(args)
+    setup = simulate_setup(common.inputs(args), args.save_every, args.fields, args.fields_every, args.fields_keepbits,
+                           args.continue_from)
     dest = common.output_dir(args, "simulate")
     fields_claim = None
     try:

@@ -25,9 +25,9 @@ from ..progress import bar
 from ..records import SpeedsRecord, invocation
 from ..tables import write_rows
 from . import common, options
-from .fit import budget_given, strategy_settings
+from .fit import strategy_settings
 from .scheduler import cluster, cluster_address
-from .syntax import parse_band
+from .syntax import parse_speeds
 
 if TYPE_CHECKING:
     from ..studies.speeds import StudySetup
@@ -63,19 +63,20 @@ def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
     from .syntax import parse_bounds, parse_names, parse_pso_options
 
     check_target_lap(args.target_lap, args.start_lap)
-    common.check_seed(args.seed, pso=True)
+    inputs = common.inputs(args)
+    inputs.checked_seed(pso=True)
     pso = parse_pso_options(args.pso)
-    names = common.speed_names(args.speeds)
-    grid = common.grid_from_args(args, max(args.particles, 1))
+    names = parse_speeds(args.speeds)
+    grid = inputs.grid(max(args.particles, 1))
     runs = discover(args.folder, args.start_lap, args.target_lap, names)
-    common.check_run_size(args, grid, max(args.particles, 1) * len(runs))
+    inputs.check_run_size(grid, max(args.particles, 1) * len(runs))
     initials = np.stack([load_profile(r.initial, grid.nx, grid.dx_mm) for r in runs])
-    space = common.bounded_space(args, parse_names(args.fit), parse_bounds(args.bounds), common.lab_values(args),
-                                 grid.nx, initials, args.target_lap - args.start_lap)
+    space = inputs.bounded_space(parse_names(args.fit), parse_bounds(args.bounds), inputs.lab_values(), grid.nx,
+                                  initials, args.target_lap - args.start_lap)
     resolve_cut_row(args.cut_row, grid.ny)
     return StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
-                      common.options_from_args(args), args.objective, parse_band(args.band), args.device,
-                      args.cut_row, common.replicas_from_args(args)), pso
+                      inputs.options(), args.objective, inputs.band, args.device, args.cut_row,
+                      inputs.replica_ensemble()), pso
 
 
 def _method(args: argparse.Namespace, setup: StudySetup) -> str:
@@ -97,8 +98,7 @@ def _search(args: argparse.Namespace, study: StudySetup, pso: dict[str, float]) 
 
     method = _method(args, study)
     plain = args.replicas == 1
-    settings = strategy_settings(args, study.space.dims, args.replicas) \
-        if method == "global" and (plain or budget_given(args)) else None
+    settings = strategy_settings(args, study.space.dims, default=plain) if method == "global" else None
     return SpeedsSearch(method, settings, args.particles, args.iters, pso, args.seed, args.regime, args.fresh_replicas)
 
 

@@ -16,19 +16,18 @@ import sys
 from typing import TYPE_CHECKING
 
 from .. import interrupts
-from ..defaults import DEMO, SURFACES, THESIS, check_steps, resolve_cut_row
-from ..device import resolve_device
+from ..defaults import DEMO, THESIS
 from ..errors import ClusterError, InputError
 from ..output import OutputDir, write_record
 from ..progress import bar
 from ..records import SweepRecord, invocation
-from ..studies.sweep_plan import SweepPlan
 from ..studies.workfolder import ROWS, WorkFolder, work_path
 from . import common, options
 from .scheduler import cluster, cluster_address
-from .syntax import parse_band, parse_initials, parse_vary
+from .syntax import parse_initials, parse_vary
 
 if TYPE_CHECKING:
+    from ..grid import Grid
     from ..studies.sweep import SweepSetup
 
 
@@ -61,67 +60,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     options.add_output_options(p, "sweep")
 
 
-def _surfaces(args: argparse.Namespace, grid: common.Grid,
-              names: tuple[str, ...] | None) -> tuple[dict, dict[str, str]]:
-    """Initial surfaces (ny, nx) in mm by name, and where each came from."""
-    from ..studies.sweep_study import initial_surfaces
-
-    if names is None:
-        h, source = common.initial_surface(args, grid)
-        name = "measured" if args.initial else (args.surface or SURFACES.surface)
-        return {name: h}, {name: source}
-    if args.surface is not None:
-        raise InputError("--surface: not with --vary-initial (which names the initial surfaces)")
-    if "measured" in names and args.initial is None:
-        raise InputError("--vary-initial measured: needs --initial FILE")
-    return initial_surfaces(names, grid.nx, grid.ny, grid.dx_mm, initial=args.initial, noise_mm=args.noise_mm,
-                            amplitude_mm=args.amplitude_mm, seed=args.seed)
-
-
-def _setup(args: argparse.Namespace) -> tuple[SweepSetup, common.Grid, dict[str, str], int]:
-    """The sweep, its surface grid, where each initial surface came from and the members per
-    batch, every size and parameter checked before anything large is allocated."""
-    from ..metrics.amplitude import crest_to_trough
-    from ..metrics.objectives import MultiTargetObjective
-    from ..metrics.spectra import DETERMINISTIC
-    from ..studies.sweep import SweepSetup, default_chunk
-    from ..studies.sweep_study import extremes
-    from .syntax import parse_target
+def _setup(args: argparse.Namespace) -> tuple[SweepSetup, Grid, dict[str, str], int]:
+    """The sweep of the options (:func:`~wbwarp.studies.sweep_study.sweep_setup`)."""
+    from ..studies.sweep_study import sweep_setup
 
     initials = parse_initials(args.vary_initial) if args.vary_initial is not None else None
-    start, start_source = common.start_lap(args, default=THESIS.start_lap)
-    grid = common.grid_from_args(args)
-    objective = None
-    if args.target:
-        if args.initial is None:
-            raise InputError("--initial FILE is required with --target")
-        targets = [parse_target(t, grid.nx, grid.dx_mm, start)[1] for t in args.target]
-        objective = MultiTargetObjective(targets, args.objective, grid.dx_mm, parse_band(args.band), planner=DETERMINISTIC)
-        steps = max(objective.laps) - start
-        if args.steps is not None and args.steps != steps:
-            raise InputError(f"--steps {args.steps}: the targets need {steps} laps from --start-lap (drop --steps)")
-    else:
-        steps = check_steps(int(common.lab_or_demo(args, "steps")))
-    base = {k: float(v) for k, v in common.model_values(args).items()}
-    names = initials or ("measured" if args.initial else (args.surface or SURFACES.surface),)
-    sweep_grid = SweepPlan(tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, base, names)
-    chunk = default_chunk(grid.ny, grid.nx) if args.chunk is None else args.chunk
-    if chunk < 1:
-        raise InputError(f"--chunk {chunk}: must be >= 1")
-    common.check_run_size(args, grid, min(chunk, sweep_grid.points_per_initial))
-    found, sources = _surfaces(args, grid, initials)
-    labels = {a.name: "vary" for a in sweep_grid.axes}
-    for h in found.values():
-        common.check_params(extremes(sweep_grid), args, h, steps, labels)
-    cut_row = resolve_cut_row(args.cut_row, grid.ny)
-    for h in found.values():
-        crest_to_trough(h[cut_row], grid.dx_mm)  # refuses a grid too short for the amplitude filter
-    setup = SweepSetup(sweep_grid, found, common.options_from_args(args), resolve_device(args.device), cut_row,
-                       grid.dx_mm, steps, start, objective, start_source)
-    return setup, grid, sources, chunk
+    return sweep_setup(common.inputs(args), tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, initials,
+                       args.chunk)
 
 
-def _definition(args: argparse.Namespace, setup: SweepSetup, grid: common.Grid) -> dict:
+def _definition(args: argparse.Namespace, setup: SweepSetup, grid: Grid) -> dict:
     """Every option that shapes the rows: a resumed sweep must match it."""
     from ..studies.sweep_study import digest
 

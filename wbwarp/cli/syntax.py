@@ -25,7 +25,6 @@ from ..errors import FieldError, InputError, excerpt
 from ..params import PARAM_NAMES, check_names
 
 if TYPE_CHECKING:
-    from ..metrics.objectives import Target
     from ..studies.sweep_plan import Axis
 
 
@@ -100,19 +99,35 @@ def parse_pso_options(text: str | None) -> dict[str, float]:
     return opts
 
 
-def parse_target(text: str, nx: int, dx_mm: float, start_lap: int) -> tuple[Path, Target]:
-    """``FILE@LAP`` (``--target``) -> the file and its measured profile resampled onto the grid, as a Target."""
-    from ..fit.problem import load_target
-    from ..grid import Grid
+def parse_coarse(text: str | None) -> tuple[int, ...] | None:
+    """``--coarse 166x21`` -> landscape points per fitted parameter (None without it)."""
+    if text is None:
+        return None
+    try:
+        return tuple(int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--coarse {text}: expected counts like 166x21") from None
 
+
+def parse_target(text: str) -> tuple[Path, int]:
+    """``FILE@LAP`` (``--target``) -> the file and the lap after which it was measured."""
     path_s, sep, lap_s = text.rpartition("@")
     if not sep or not path_s:
         raise InputError(f"--target {excerpt(text)}: expected FILE@LAP (e.g. lap80.txt@80)")
     try:
-        lap = int(lap_s)
+        return Path(path_s), int(lap_s)
     except ValueError:
         raise InputError(f"--target {excerpt(text)}: lap {excerpt(lap_s, quote=True)} is not an integer") from None
-    return Path(path_s), load_target(path_s, lap, Grid(nx, 1, dx_mm), start_lap, shown=excerpt(text))
+
+
+def parse_speeds(text: str | None) -> list[str] | None:
+    """``--speeds 0.78,2.08`` as a list of names (``None``: every speed of the folder)."""
+    if text is None:
+        return None
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise InputError(f"--speeds {excerpt(text, quote=True)}: names no speed (give e.g. 1.03,2.08)")
+    return names
 
 
 def parse_vary(text: str) -> Axis:

@@ -19,11 +19,11 @@ from ..studies.prediction_defaults import default_variants
 from . import common, options
 from .protocol import int_list, run_protocol, seed_list
 from .syntax import (
-    parse_band,
     parse_bounds,
     parse_name_list,
     parse_names,
     parse_pso_options,
+    parse_speeds,
 )
 
 if TYPE_CHECKING:
@@ -62,8 +62,9 @@ def _laps(g: options.Group) -> None:
 def _setup(args: argparse.Namespace) -> ValidateSetup:
     from ..studies.validate import ValidateSetup, discover_evolutions
 
-    grid = common.grid_from_args(args)
-    names = common.speed_names(args.speeds)
+    inputs = common.inputs(args)
+    grid = inputs.grid()
+    names = parse_speeds(args.speeds)
     train = tuple(sorted(int_list(args.train_laps, "--train-laps")))
     runs = discover_evolutions(args.folder, args.start_lap, train, args.heldout_lap, names)
     variants = list(dict.fromkeys(parse_names(v) for v in (args.fit or default_variants())))
@@ -74,9 +75,9 @@ def _setup(args: argparse.Namespace) -> ValidateSetup:
     if extra:
         raise InputError(f"--bounds: {', '.join(sorted(extra))} is not fitted by any --fit variant")
     setup = ValidateSetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, train, args.heldout_lap, variants,
-                          objectives, bounds, common.lab_values(args), common.options_from_args(args), parse_band(args.band),
+                          objectives, bounds, inputs.lab_values(), inputs.options(), inputs.band,
                           args.device, args.cut_row, args.particles, args.iters, parse_pso_options(args.pso),
-                          seed_list(args.seeds), common.replicas_from_args(args, seed_list(args.seeds)[0]))
+                          seed_list(args.seeds), inputs.replica_ensemble(seed_list(args.seeds)[0]))
     for v in variants:
         setup.space(v)
     return setup

@@ -45,6 +45,7 @@ Example (a small synthetic track, two fitted parameters)::
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -53,8 +54,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import interrupts
-from ..defaults import check_count
-from ..errors import FieldError
+from ..defaults import PSO, SYNTHETIC, check_count, resolve_cut_row
+from ..errors import FieldError, ref
 from ..fit.evaluator import Evaluator
 from ..fit.expected import (
     Candidate,
@@ -82,6 +83,7 @@ if TYPE_CHECKING:
     from ..fit.space import ParameterSpace
     from ..fit.strategy import GlobalFit
     from ..records import FitRecord
+    from .inputs import RunInputs
 
 CANDIDATES_PER_PSO = 4
 """Distinct final positions of a plain PSO (besides its best) re-scored on fresh replicas."""
@@ -173,6 +175,55 @@ class FitSetup(Search, FitSubject):
                    "refine": self.particles * self.iters * k}
         out["fresh"] = candidates * (self.fresh_replicas if k > 1 else self.probe_replicas)
         return out
+
+
+
+def strategy_settings(device: str, dims: int, replicas: int = 1, coarse: tuple[int, ...] | None = None,
+                      **budget: object) -> GlobalSettings:
+    """The global strategy's settings on ``device`` for ``dims`` fitted parameters and K ``replicas``
+    (:meth:`GlobalSettings.for_device`), with the ``coarse`` landscape points per parameter and the
+    ``budget`` (``basins``, ``box``, ``particles``, ``iters``, ``pso``) where given."""
+    from ..memory import check_host_memory
+
+    if coarse is not None:
+        if len(coarse) != dims:
+            raise FieldError("coarse", "x".join(map(str, coarse)), f"give one count per fitted parameter ({dims})")
+        check_host_memory(math.prod(coarse) * 64, f"{ref('coarse')} {'x'.join(map(str, coarse))}")
+    settings = GlobalSettings.for_device(device, replicas, coarse=coarse, **budget)
+    settings.check()
+    return settings
+
+
+def fit_setup(inputs: RunInputs, fit: tuple[str, ...] = ("L0", "b"), bounds: dict[str, tuple[float, float]] | None = None,
+              method: str | None = None, settings: GlobalSettings | None = None, particles: int = PSO.particles,
+              iters: int = PSO.iters, pso: dict[str, float] | None = None, regime: str = "auto",
+              fresh_replicas: int = FRESH_REPLICAS) -> FitSetup:
+    """The fit of ``fit`` within ``bounds`` over the problem of ``inputs``: its measured targets, or
+    without ``initial`` and ``targets`` the synthetic self-check (a 'measurement' simulated from known
+    parameters plus seeded noise: :data:`~wbwarp.defaults.SYNTHETIC`). ``method`` None: ``pso`` for
+    the self-check and for three or more parameters, else ``global``; ``settings``: the global
+    strategy's (None: chosen per regime by the driver)."""
+    from ..fit.problem import Problem
+
+    inputs.checked_seed(pso=True)
+    members = max(particles, 1)
+    known = None
+    if inputs.synthetic:
+        case = inputs.synthetic_case(members)
+        known = case.known
+        problem = Problem.synthetic(case.initial, known, [case.start_lap + case.steps], start_lap=case.start_lap,
+                                    noise_mm=SYNTHETIC.noise_mm, seed=inputs.seed, dx_mm=case.grid.dx_mm,
+                                    objective=inputs.objective, band=inputs.band, options=inputs.options(),
+                                    cut_row=resolve_cut_row(inputs.cut_row, case.grid.ny), device=inputs.device)
+        problem = replace(problem, initial_source=case.initial_source,
+                          start_lap_source=case.start_lap_source).with_replicas(inputs.replica_ensemble())
+    else:
+        problem = inputs.problem(members)
+    space = inputs.problem_space(fit, bounds or {}, problem, known)
+    method = method or ("pso" if known is not None or space.dims > 2 else "global")
+    return FitSetup(problem, space, method, settings if method == "global" else None, particles, iters,
+                    dict(PSO.coefficients) if pso is None else pso,
+                    inputs.seed, inputs.device, regime, fresh_replicas, known=known)
 
 
 @dataclass

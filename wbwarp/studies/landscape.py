@@ -29,6 +29,7 @@ if TYPE_CHECKING:
     from ..fit.evaluator import Evaluator
     from ..fit.landscape import Landscape, LandscapeAxes
     from ..fit.problem import Problem
+    from .inputs import RunInputs
 
 DEFAULT_B_COUNT = 101
 """Default count of b values with one plain run on CUDA: 0 to 100 cells/mm in steps of 1."""
@@ -127,6 +128,26 @@ class LandscapeSetup:
         cells = self.problem.grid.nx * self.problem.grid.ny
         members = LANDSCAPE_MEMBERS if fine_device(self.device) else CHUNK
         return max(1, batch_members(cells, members) // self.problem.replicas)
+
+
+
+def landscape_setup(inputs: RunInputs, x: tuple[str, np.ndarray] | None = None, y: tuple[str, np.ndarray] | None = None,
+                    chunk: int | None = None, basins: int = 10, separation: int = 2, margin: float = 0.05,
+                    fresh_replicas: int = FRESH_REPLICAS) -> LandscapeSetup:
+    """The landscape over the measured problem of ``inputs`` (:func:`landscape_grid` of ``x`` and ``y``),
+    its size checked before the work."""
+    from .amplitude_growth import speed_of
+
+    if not inputs.targets or inputs.initial is None:
+        raise InputError(f"{ref('initial')} FILE and {ref('targets')} FILE@LAP are required")
+    problem = inputs.problem()
+    fixed = {k: v for k, v in inputs.model_values().items() if k != "c"}
+    grid = landscape_grid(problem.grid.nx, fixed, inputs.replicas, inputs.device, x, y)
+    setup = LandscapeSetup(problem, grid, chunk, basins, separation, margin, fresh_replicas, inputs.seed,
+                           inputs.device, speed_of(inputs.initial))
+    inputs.check_run_size(problem.grid, min(setup.chunk_size, grid.members))
+    inputs.check_laps_time(problem.grid, grid.members, problem.steps, f"{ref('x')}/{ref('y')}")
+    return setup
 
 
 @dataclass

@@ -18,12 +18,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import interrupts
+from ..defaults import SHORTEST_BAND_MM, STATISTICS, resolve_cut_row
 from ..errors import FieldError
 
 if TYPE_CHECKING:
     from ..fit.problem import Problem
     from ..params import ModelOptions
     from ..records import PosteriorRecord
+    from .inputs import RunInputs
     from .posterior import PosteriorResult, PosteriorSetup
 
 DATA_STREAM = 0x64617461
@@ -54,6 +56,90 @@ def synthetic_measurement(initial: np.ndarray, known: dict[str, float], laps: in
                                 dx_mm=dx_mm, cut_row=cut_row, device=device)
     return replace(problem, initial=initial, initial_source=initial_source, start_lap_source=start_lap_source,
                    target_sources=(f"synthetic: one replica (noise seed {data_seed}) of the known parameters",))
+
+
+
+REPLICAS = 32
+"""Replicas per evaluation with measured targets (10 statistics per lap on the lab track)."""
+
+SELF_CHECK = {"replicas": 16, "max_steps": 400, "walkers": 16}
+"""The self-check's size: 16 walkers x 16 replicas of the 512-cell, 100-lap synthetic track
+(about 0.5 s a step on a 2-core CPU), at most 400 steps."""
+
+MAX_STEPS = 2000
+"""Step budget with measured targets."""
+WALKERS = 16
+
+
+def fit_best(folder: Path) -> dict[str, float]:
+    """The best point of the wbwarp fit folder ``folder`` (its ``fit.json``; field ``from_fit``)."""
+    import json
+
+    path = Path(folder) / "fit.json"
+    try:
+        best = json.loads(path.read_text()).get("best")
+    except (OSError, ValueError) as exc:
+        raise FieldError("from_fit", folder, f"cannot read {path} ({exc})") from None
+    if not isinstance(best, dict):
+        raise FieldError("from_fit", folder, f"{path} has no best point (an interrupted or failed fit?)")
+    return {k: float(v) for k, v in best.items()}
+
+
+def start_point(names: tuple[str, ...], start: dict[str, float] | None, from_fit: Path | None,
+                default: dict[str, float], synthetic: bool) -> tuple[dict[str, float], str]:
+    """The centre of the walkers' start ball over ``names`` and where it came from: ``start``, else the
+    best point of the fit folder ``from_fit``, else ``default`` (the known values of the self-check)."""
+    if start is not None:
+        return {n: float(start[n]) for n in names}, "start"
+    if from_fit is not None:
+        best = fit_best(from_fit)
+        missing = [n for n in names if n not in best]
+        if missing:
+            raise FieldError("from_fit", from_fit, f"its best point has no {', '.join(missing)}")
+        return {n: best[n] for n in names}, f"from_fit {Path(from_fit).resolve()}"
+    return {n: float(default[n]) for n in names}, "known values (self-check)" if synthetic else \
+        "L0/b (default: the thesis's 2.08 m/s set)"
+
+
+def posterior_setup(inputs: RunInputs, sample: tuple[str, ...] = ("L0", "b"),
+                    bounds: dict[str, tuple[float, float]] | None = None, *, start: dict[str, float] | None = None,
+                    from_fit: Path | None = None, replicas: int | None = None, walkers: int | None = None,
+                    max_steps: int | None = None, statistics: tuple[str, ...] = STATISTICS,
+                    shortest_band_mm: float = SHORTEST_BAND_MM, check_repeats: int = 8,
+                    **sampler: Any) -> tuple[PosteriorSetup, dict[str, float] | None, str]:
+    """The posterior of ``sample`` within ``bounds`` (the flat prior's box) over the problem of ``inputs``
+    (without ``initial`` and ``targets`` the self-check: the 'measurement' one replica of known
+    parameters, :func:`synthetic_measurement`), the known values (None with measured targets) and
+    where the start point came from (:func:`start_point`). ``None`` sizes default to the self-check's
+    (:data:`SELF_CHECK`) or to :data:`REPLICAS`, :data:`WALKERS`, :data:`MAX_STEPS`; ``sampler``: the
+    rest of :class:`~.posterior.PosteriorSetup` (``check_every``, ``rhat_max``, ``ess_min``, ``ball``, ``moves``)."""
+    from ..metrics.statistics import SummaryStatistics
+    from .posterior import PosteriorSetup
+
+    synthetic = inputs.synthetic
+    replicas = replicas if replicas is not None else (SELF_CHECK["replicas"] if synthetic else REPLICAS)
+    walkers = walkers if walkers is not None else WALKERS
+    max_steps = max_steps if max_steps is not None else (SELF_CHECK["max_steps"] if synthetic else MAX_STEPS)
+    members = max(1, walkers, check_repeats) * max(1, replicas)  # the largest batch: the start or the checks
+    known = None
+    if synthetic:
+        case = inputs.synthetic_case(members)
+        known = case.known
+        problem = synthetic_measurement(case.initial, known, case.steps, start_lap=case.start_lap,
+                                        dx_mm=case.grid.dx_mm, options=inputs.options(),
+                                        cut_row=resolve_cut_row(inputs.cut_row, case.grid.ny), seed=inputs.seed,
+                                        noise_mm=inputs.replica_noise_mm, device=inputs.device,
+                                        initial_source=case.initial_source, start_lap_source=case.start_lap_source)
+    else:
+        problem = inputs.problem(members)
+    space = inputs.problem_space(sample, bounds or {}, problem, known)
+    centre, source = start_point(space.names, start, from_fit, known if known is not None else inputs.model_values(),
+                                 synthetic)
+    setup = PosteriorSetup(problem, space, centre, statistics=SummaryStatistics(statistics, problem.grid.dx_mm,
+                                                                                shortest_band_mm),
+                           replicas=replicas, noise_mm=inputs.replica_noise_mm, walkers=walkers, max_steps=max_steps,
+                           seed=inputs.checked_seed(), device=inputs.device, check_repeats=check_repeats, **sampler)
+    return setup, known, source
 
 
 def previous_result(folder: Path, names: tuple[str, ...]) -> PosteriorResult:

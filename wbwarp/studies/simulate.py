@@ -30,7 +30,7 @@ from __future__ import annotations
 import csv
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -38,13 +38,14 @@ import numpy as np
 
 from .. import interrupts
 from ..defaults import DEMO, check_steps, resolve_cut_row
-from ..errors import FieldError
+from ..errors import FieldError, ref
 from ..params import ModelOptions, ModelParams
-from ..profiles import load_profile
+from ..profiles import lap_files_beside, load_profile
 
 if TYPE_CHECKING:
     from ..records import SimulateRecord
     from ..simulation import Simulation
+    from .inputs import RunInputs
 
 
 @dataclass(frozen=True)
@@ -120,6 +121,43 @@ class SimulateSetup:
         from ..simulation import snapshot_steps
 
         return snapshot_steps(self.steps, self.fields_every or self.every) if self.fields is not None else []
+
+
+
+def simulate_setup(inputs: RunInputs, save_every: int | None = None, fields: Path | None = None,
+                   fields_every: int | None = None, fields_keepbits: int | None = None,
+                   continue_from: str | None = None) -> SimulateSetup:
+    """The run of ``inputs`` as a :class:`SimulateSetup`, every value checked before anything large is
+    allocated; ``continue_from`` (``STORE.zarr[@LAP]`` or a simulate folder, :mod:`wbwarp.continuation`)
+    starts from a stored surface, whose grid, lap, parameters and options the run must share."""
+    from ..continuation import check_same_grid, check_same_model, load_continue_point
+
+    point = None
+    if continue_from is not None:
+        if inputs.initial is not None or inputs.surface is not None:
+            raise FieldError("continue_from", None, f"not with {ref('initial')} or {ref('surface')} (it names the "
+                             "initial surface)")
+        point = load_continue_point(continue_from)
+        check_same_grid(point, inputs.nx, inputs.ny, inputs.dx_mm, inputs.start_lap)
+        inputs = replace(inputs, nx=int(point.grid["nx"]), ny=int(point.grid["ny"]))
+    grid = inputs.grid()
+    steps = check_steps(int(inputs.lab_or_demo("steps")))
+    for name, value in (("fields_every", fields_every), ("fields_keepbits", fields_keepbits)):
+        if fields is None and value is not None:
+            raise FieldError(name, None, f"needs {ref('fields')} DIR.zarr")
+    if point is None:
+        start_lap, start_lap_source = inputs.start(default=DEMO.start_lap)
+        h0, source = inputs.initial_surface(grid)
+    else:
+        start_lap, start_lap_source = point.lap, "continue_from"
+        h0, source = point.heights.astype(np.float64), point.source
+    params = ModelParams.broadcast(1, **inputs.model_values())
+    inputs.check_params(params, h0, steps)
+    if point is not None:
+        check_same_model(point, params.as_dict(0), inputs.options().as_dict())
+    return SimulateSetup(h0, params, inputs.options(), steps, grid.dx_mm, save_every, inputs.cut_row,
+                         lap_files_beside(inputs.initial) if inputs.initial is not None else {}, start_lap,
+                         inputs.device, fields, fields_every, fields_keepbits, inputs.seed, source, start_lap_source)
 
 
 @dataclass

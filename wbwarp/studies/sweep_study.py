@@ -18,13 +18,16 @@ import numpy as np
 
 from .. import interrupts, surfaces
 from ..defaults import SURFACES
+from ..errors import FieldError, InputError, ref
 from ..params import ModelParams
 from ..profiles import load_profile
 
 if TYPE_CHECKING:
+    from ..grid import Grid
     from ..records import SweepRecord
+    from .inputs import RunInputs
     from .sweep import SweepSetup
-    from .sweep_plan import Member, SweepPlan
+    from .sweep_plan import Axis, Member, SweepPlan
     from .workfolder import WorkFolder
 
 
@@ -67,6 +70,69 @@ def initial_surfaces(names: tuple[str, ...], nx: int, ny: int, dx_mm: float, *, 
             out[name] = z * (rms(measured.ravel()) / rms(z.ravel()))
             sources[name] = f"built-in random scaled to the RMS of {initial} ({rms(measured.ravel()):.4g} mm)"
     return out, sources
+
+
+
+def sweep_surfaces(inputs: RunInputs, grid: Grid, names: tuple[str, ...] | None) -> tuple[dict, dict[str, str]]:
+    """Initial surfaces (ny, nx) in mm by name (``names``: those of ``vary_initial``; None: the inputs'
+    one), and where each came from."""
+    if names is None:
+        h, source = inputs.initial_surface(grid)
+        name = "measured" if inputs.initial else (inputs.surface or SURFACES.surface)
+        return {name: h}, {name: source}
+    if inputs.surface is not None:
+        raise FieldError("surface", None, f"not with {ref('vary_initial')} (which names the initial surfaces)")
+    if "measured" in names and inputs.initial is None:
+        raise FieldError("vary_initial", "measured", f"needs {ref('initial')} FILE")
+    return initial_surfaces(names, grid.nx, grid.ny, grid.dx_mm, initial=inputs.initial, noise_mm=inputs.noise_mm,
+                            amplitude_mm=inputs.amplitude_mm, seed=inputs.seed)
+
+
+def sweep_setup(inputs: RunInputs, vary: tuple[Axis, ...], one_at_a_time: bool = False,
+                vary_initial: tuple[str, ...] | None = None,
+                chunk: int | None = None) -> tuple[SweepSetup, Grid, dict[str, str], int]:
+    """The sweep of ``vary`` (a full grid, or ``one_at_a_time`` around the inputs' values) from each
+    surface of ``vary_initial`` (default the inputs' one), its surface grid, where each initial surface
+    came from and the members per batch (``chunk``; default :func:`~.sweep.default_chunk`), every size
+    and parameter checked before anything large is allocated."""
+    from ..defaults import THESIS, check_steps, resolve_cut_row
+    from ..device import resolve_device
+    from ..metrics.amplitude import crest_to_trough
+    from ..metrics.objectives import MultiTargetObjective
+    from ..metrics.spectra import DETERMINISTIC
+    from .sweep import SweepSetup, default_chunk
+    from .sweep_plan import SweepPlan
+
+    start, start_source = inputs.start(default=THESIS.start_lap)
+    grid = inputs.grid()
+    objective = None
+    if inputs.targets:
+        if inputs.initial is None:
+            raise InputError(f"{ref('initial')} FILE is required with {ref('targets')}")
+        objective = MultiTargetObjective(inputs.load_targets(grid, start), inputs.objective, grid.dx_mm, inputs.band,
+                                         planner=DETERMINISTIC)
+        steps = max(objective.laps) - start
+        if inputs.steps is not None and inputs.steps != steps:
+            raise FieldError("steps", inputs.steps, f"the targets need {steps} laps from {ref('start_lap')} "
+                                                    f"(drop {ref('steps')})")
+    else:
+        steps = check_steps(int(inputs.lab_or_demo("steps")))
+    base = {k: float(v) for k, v in inputs.model_values().items()}
+    names = vary_initial or ("measured" if inputs.initial else (inputs.surface or SURFACES.surface),)
+    plan = SweepPlan(tuple(vary), one_at_a_time, base, names)
+    chunk = default_chunk(grid.ny, grid.nx) if chunk is None else chunk
+    if chunk < 1:
+        raise FieldError("chunk", chunk, "must be >= 1")
+    inputs.check_run_size(grid, min(chunk, plan.points_per_initial))
+    found, sources = sweep_surfaces(inputs, grid, vary_initial)
+    labels = {a.name: "vary" for a in plan.axes}
+    cut_row = resolve_cut_row(inputs.cut_row, grid.ny)
+    for h in found.values():
+        inputs.check_params(extremes(plan), h, steps, labels)
+        crest_to_trough(h[cut_row], grid.dx_mm)  # refuses a grid too short for the amplitude filter
+    setup = SweepSetup(plan, found, inputs.options(), resolve_device(inputs.device), cut_row, grid.dx_mm, steps,
+                       start, objective, start_source)
+    return setup, grid, sources, chunk
 
 
 def _on_cluster(client: Any, setup: SweepSetup, todo: list[Member], asked: int | None, largest: int,
