@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .. import interrupts
-from ..defaults import SYNTHETIC
 from ..progress import bar
 from ..records import FitRecord, invocation, versions
 from . import common, options
@@ -95,33 +94,6 @@ def _record(outcome: FitOutcome, args: argparse.Namespace, synthetic: bool) -> F
                           synthetic=synthetic, versions=versions())
 
 
-def _done_lines(setup: FitSetup, outcome: FitOutcome, shown: str, rrd: str | None) -> list[str]:
-    """What the terminal is told at the end."""
-    from ..fit.expected import describe_region
-    from ..fit.roughness import describe
-
-    names = setup.space.names
-    state = "interrupted" if outcome.interrupted else "done"
-    best = ", ".join(f"{n}={outcome.best[n]:.6g}" for n in names) if outcome.fitted else "none"
-    lines = [f"wbwarp fit {state} ({setup.method}, regime {outcome.regime.name}): {outcome.evaluations} runs in "
-             f"{outcome.wall_s:.1f} s; best {best}; results in {shown}/" + (f", recording in {rrd}" if rrd else "")]
-    if outcome.expected is not None:
-        lines.append(f"{outcome.expected.describe()}; one unperturbed run there scores {outcome.single_run_cost:.6g} "
-                     f"(one draw); search cost {outcome.chosen.search_cost:.6g}")
-        lines.append(f"region: {describe_region(outcome.region)}")
-    lines.append(f"regime: {outcome.regime.reason}")
-    if outcome.self_check is not None:
-        check = outcome.self_check
-        lines.append("synthetic self-check: " + ", ".join(
-            f"{n} known {setup.known[n]:g} recovered {outcome.best[n]:.4g} ({100 * check['relative_errors'][n]:.1f} % off)"
-            for n in names) + f": {'PASS' if check['passed'] else 'FAIL'} (tolerance {SYNTHETIC.tolerance_text(names)})")
-    if outcome.clamp is not None and "L0" in names:
-        lines.append(f"L0 {outcome.best['L0']:.6g}: {outcome.clamp['L0_mod_nx_note']}")
-    if outcome.neighbourhood is not None:
-        lines.append(f"around the best point: {describe(outcome.neighbourhood)}")
-    return lines
-
-
 def run(args: argparse.Namespace) -> int:
     from ..extras import require
 
@@ -151,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
             except KeyboardInterrupt:
                 outcome.interrupted = True
             outcome.interrupted = outcome.interrupted or interrupts.requested()
-    lines = _done_lines(setup, outcome, dest.shown, args.rrd)
+    lines = outcome.summary_lines(dest.shown, args.rrd)
     print(lines[0], file=sys.stderr if outcome.interrupted else sys.stdout)
     for line in lines[1:]:
         print(line)

@@ -167,22 +167,8 @@ def run(args: argparse.Namespace) -> int:
                                       on_record=keep)
         if outcome.result.steps >= 4 and not interrupts.requested():
             write_corner(tmp, outcome)
-    _report(outcome.result, outcome.self_check, known, dest.shown)
+    lines = outcome.summary_lines(dest.shown)
+    for line in lines[:-1]:
+        print(line)
+    print(lines[-1], file=sys.stderr if outcome.result.interrupted else sys.stdout)
     return 130 if outcome.result.interrupted else 0
-
-
-def _report(result, check: dict | None, known: dict | None, shown: Path) -> None:
-    parts = []
-    for n, s in result.summary.items():
-        parts.append(f"{n} {s['median']:.5g} (90 %: {s['q05']:.5g}-{s['q95']:.5g}; R-hat {s['r_hat']:.3f}, "
-                     f"ESS {s['ess']:.0f})")
-    if check is not None:
-        print("synthetic self-check: " + ", ".join(
-            f"{n} known {known[n]:g} {'inside' if v else 'OUTSIDE'} its 90 % interval"
-            for n, v in check["known_within_90pct"].items()) + f": {'PASS' if check['passed'] else 'FAIL'}")
-    state = "interrupted" if result.interrupted else f"done ({result.stop_reason})"
-    acc = float(result.acceptance.mean()) if result.acceptance.size else float("nan")
-    print(f"wbwarp posterior {state}: {result.steps} steps x {result.chain.shape[0]} walkers in "
-          f"{result.wall_s:.1f} s, acceptance {acc:.2f}; " + ("; ".join(parts) or "too short for a summary (it needs "
-          "8 steps: 4 after burn-in)") + f"; {'the finished work is kept' if result.interrupted else 'results'} in "
-          f"{shown}/", file=sys.stderr if result.interrupted else sys.stdout)

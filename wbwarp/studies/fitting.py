@@ -295,6 +295,35 @@ class FitOutcome:
                         "candidates": len(self.candidates)})
         return out
 
+    def summary_lines(self, folder: object, rrd: object = None) -> list[str]:
+        """What the end of the fit says: the first line its state, runs, time, best point and where the
+        results (``folder``) and recording (``rrd``) are; then the expected cost, region, regime,
+        self-check, clamp and neighbourhood, where known."""
+        from ..fit.expected import describe_region
+        from ..fit.roughness import describe
+
+        setup, names = self.setup, self.setup.space.names
+        state = "interrupted" if self.interrupted else "done"
+        best = ", ".join(f"{n}={self.best[n]:.6g}" for n in names) if self.fitted else "none"
+        lines = [f"wbwarp fit {state} ({setup.method}, regime {self.regime.name}): {self.evaluations} runs in "
+                 f"{self.wall_s:.1f} s; best {best}; results in {folder}/" + (f", recording in {rrd}" if rrd else "")]
+        if self.expected is not None:
+            lines.append(f"{self.expected.describe()}; one unperturbed run there scores {self.single_run_cost:.6g} "
+                         f"(one draw); search cost {self.chosen.search_cost:.6g}")
+            lines.append(f"region: {describe_region(self.region)}")
+        lines.append(f"regime: {self.regime.reason}")
+        if self.self_check is not None:
+            errors = self.self_check["relative_errors"]
+            lines.append("synthetic self-check: " + ", ".join(
+                f"{n} known {setup.known[n]:g} recovered {self.best[n]:.4g} ({100 * errors[n]:.1f} % off)"
+                for n in names) + f": {'PASS' if self.self_check['passed'] else 'FAIL'} "
+                f"(tolerance {SYNTHETIC.tolerance_text(names)})")
+        if self.clamp is not None and "L0" in names:
+            lines.append(f"L0 {self.best['L0']:.6g}: {self.clamp['L0_mod_nx_note']}")
+        if self.neighbourhood is not None:
+            lines.append(f"around the best point: {describe(self.neighbourhood)}")
+        return lines
+
     def record(self, *, band: str | None = None, invocation: dict[str, Any] | None = None, rrd: str | None = None,
                initial_file: str | None = None, synthetic: bool = False,
                versions: dict[str, str] | None = None) -> FitRecord:

@@ -193,6 +193,25 @@ class PosteriorOutcome:
     saltation: dict[str, Any] | None = None
     resumed_from: Path | None = None
 
+    def summary_lines(self, folder: object) -> list[str]:
+        """What the end of the sampling says: the self-check (if any), then a line of the state, steps,
+        acceptance, each parameter's median, 90 % interval, R-hat and ESS, and where the results (``folder``) are."""
+        result, lines = self.result, []
+        if self.self_check is not None:
+            lines.append("synthetic self-check: " + ", ".join(
+                f"{n} known {self.known[n]:g} {'inside' if v else 'OUTSIDE'} its 90 % interval"
+                for n, v in self.self_check["known_within_90pct"].items())
+                + f": {'PASS' if self.self_check['passed'] else 'FAIL'}")
+        parts = [f"{n} {s['median']:.5g} (90 %: {s['q05']:.5g}-{s['q95']:.5g}; R-hat {s['r_hat']:.3f}, "
+                 f"ESS {s['ess']:.0f})" for n, s in result.summary.items()]
+        state = "interrupted" if result.interrupted else f"done ({result.stop_reason})"
+        acc = float(result.acceptance.mean()) if result.acceptance.size else float("nan")
+        kept = "the finished work is kept" if result.interrupted else "results"
+        lines.append(f"wbwarp posterior {state}: {result.steps} steps x {result.chain.shape[0]} walkers in "
+                     f"{result.wall_s:.1f} s, acceptance {acc:.2f}; " + ("; ".join(parts) or "too short for a summary "
+                     "(it needs 8 steps: 4 after burn-in)") + f"; {kept} in {folder}/")
+        return lines
+
     def record(self, *, synthetic: bool = False, invocation: dict[str, Any] | None = None) -> PosteriorRecord:
         """``posterior.json``."""
         from ..device import device_description
