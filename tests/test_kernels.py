@@ -76,10 +76,11 @@ def test_launch_inputs_follow_the_buffer_rotation(device: str) -> None:
     sim = Simulation(h, params, ModelOptions("paper"), device=device)
     assert sim.launch_flags(0) == (0, 0, 1) and sim.launch_flags(1) == (1, 1, 1)
     for k in range(7):
-        args = sim.launch_inputs(k)
-        assert args[0].ptr == sim.launch_inputs(k + 2)[0].ptr != sim.launch_inputs(k + 1)[0].ptr
-        assert args[1].ptr == sim.launch_inputs(k + 3)[1].ptr and args[3].ptr == sim.launch_inputs(k + 1)[1].ptr
-        assert args[4].ptr == sim.launch_inputs(k + 2)[1].ptr
+        src, dst, clear = sim.launch_inputs(k)[:3]
+        assert src.g.ptr == sim.launch_inputs(k + 2)[0].g.ptr != sim.launch_inputs(k + 1)[0].g.ptr
+        assert dst.g.ptr == sim.launch_inputs(k + 1)[0].g.ptr
+        assert src.n.ptr == sim.launch_inputs(k + 3)[0].n.ptr and dst.n.ptr == sim.launch_inputs(k + 1)[0].n.ptr
+        assert clear.ptr == sim.launch_inputs(k + 2)[0].n.ptr
     cb = Simulation(h, params, ModelOptions("creep-first"), device=device)
     assert cb.options.scheme == "cellbedform" and cb.launch_flags(0) == (0, 1, 1) and cb.launch_flags(5) == (1, 1, 1)
     assert ModelOptions("saltation-first").scheme == "paper"

@@ -98,6 +98,7 @@ KERNEL_SCRIPT = textwrap.dedent("""
     import numpy as np, warp as wp
     from wbwarp.device import init_warp
     from wbwarp.kernels import count_dtype, get_kernels
+    from wbwarp.kernels.structs import batch_model, surface_state
     init_warp()
     M, ny, nx = 9, 2, 16
     for dtype in ("float32", "float64"):
@@ -113,10 +114,12 @@ KERNEL_SCRIPT = textwrap.dedent("""
             counts = [wp.zeros(cells, dtype=ct) for _ in range(3)]
             c = L0[::-1].copy() if slope else np.zeros(M, dtype)
             par = [wp.array(a, dtype=real) for a in (L0, b, np.full(M, 1.2, dtype), np.full(M, 0.2, dtype), c)]
+            src = surface_state(dtype, landing, g, counts[0])
+            dst = surface_state(dtype, landing, wp.zeros(cells, dtype=real), counts[1])
             for clamp in (0, 1):
                 counts[1].zero_()
-                wp.launch(step, dim=cells, inputs=[g, counts[0], wp.zeros(cells, dtype=real), counts[1], counts[2],
-                                                   *par, nx, ny, 0, 1, 1, 0, clamp], device="cpu")
+                model = batch_model(dtype, *par, lift=False, clamp=bool(clamp))
+                wp.launch(step, dim=cells, inputs=[src, dst, counts[2], model, nx, ny, 0, 1, 1], device="cpu")
                 n = counts[1].numpy().reshape(M, ny, nx).astype(np.int64)
                 unit = 2**44 if landing == "linear" else 1
                 assert (n.sum(axis=2) == nx * unit).all(), (dtype, landing, n.sum(axis=2))

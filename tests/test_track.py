@@ -172,6 +172,7 @@ def test_track_lands_every_grain_in_its_row_for_any_float(landing: str, slope: b
     """Non-finite and huge jumps (the parameter checks bypassed): every grain is counted in
     its own member's row, none lands outside the tile."""
     from wbwarp.kernels.cells import FIXED_POINT_BITS, count_dtype
+    from wbwarp.kernels.structs import batch_model, surface_state
     from wbwarp.kernels.track import BLOCK_DIM, get_track_kernel
 
     for dtype in ("float32", "float64"):
@@ -186,8 +187,10 @@ def test_track_lands_every_grain_in_its_row_for_any_float(landing: str, slope: b
         par = [wp.array(a, dtype=real, device=device) for a in (L0, b, np.full(m, 1.2, dtype), np.full(m, 0.2, dtype), c)]
         for clamp in (0, 1):
             counts = [wp.zeros(m * NX, dtype=count_dtype(landing), device=device) for _ in range(2)]
-            wp.launch_tiled(kernel, dim=[m], inputs=[g, counts[0], wp.zeros_like(g), counts[1], *par, 1, 0, 1, 0, clamp],
-                            block_dim=BLOCK_DIM, device=device)
+            src = surface_state(dtype, landing, g, counts[0])
+            dst = surface_state(dtype, landing, wp.zeros_like(g), counts[1])
+            model = batch_model(dtype, *par, lift=False, clamp=bool(clamp))
+            wp.launch_tiled(kernel, dim=[m], inputs=[src, dst, model, 1, 0, 1], block_dim=BLOCK_DIM, device=device)
             n = counts[1].numpy().reshape(m, NX).astype(np.int64)
             unit = 2**FIXED_POINT_BITS if landing == "linear" else 1
             assert (n.sum(axis=1) == NX * unit).all(), (dtype, landing, clamp, n.sum(axis=1))

@@ -20,6 +20,7 @@ Example (four values of L0 on one random track, 100 laps on the CPU)::
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+from typing import Any
 
 import numpy as np
 import warp as wp
@@ -28,11 +29,9 @@ from .defaults import check_steps, resolve_cut_row
 from .device import available_host_memory, init_warp, resolve_device
 from .errors import FieldError, InputError
 from .kernels import count_dtype, get_kernels
+from .kernels.structs import batch_model, surface_state
 from .kernels.track import BLOCK_DIM, get_track_kernel, shared_bytes, shared_limit
 from .params import PARAM_NAMES, ModelOptions, ModelParams, check_reach
-
-_Q = PARAM_NAMES.index("Q")
-"""Row of ``Q`` (ejected height, mm) among the per-member parameter arrays (in :data:`PARAM_NAMES` order)."""
 
 _NP_DTYPES = {"float32": np.float32, "float64": np.float64}
 
@@ -195,13 +194,16 @@ class Simulation:
         with wp.ScopedDevice(self.device):
             self._g = [wp.array(self._initial, dtype=real), wp.zeros(self.shape, dtype=real)]
             self._n = [wp.zeros(self.shape, dtype=counts_t) for _ in range(3)]
-            self._par = [wp.array(getattr(params, k).astype(self._np_dtype), dtype=real) for k in PARAM_NAMES]
+            self._par = {k: wp.array(getattr(params, k).astype(self._np_dtype), dtype=real) for k in PARAM_NAMES}
             self._rows: dict[int, tuple[wp.array, wp.array | None]] = {}
-        self._flat_g = [a.reshape(-1) for a in self._g]
         self._flat_n = [a.reshape(-1) for a in self._n]
+        # The kernels' struct arguments, built once over buffers that are only ever overwritten
+        # in place (captured graphs keep their pointers); the states: :meth:`_state_of`.
+        self._model = batch_model(self.options.dtype, **self._par, lift=self.options.scheme == "paper",
+                                  clamp=self.options.backward == "clamp")
+        self._states = [surface_state(self.options.dtype, self.options.landing, self._g[k % 2].reshape(-1),
+                                      self._flat_n[k % 3]) for k in range(self.GRAPH_CYCLE)]
         self._reset_counters()
-        self._lift = 1 if self.options.scheme == "paper" else 0
-        self._clamp = 1 if self.options.backward == "clamp" else 0
         self.use_graphs = wp.get_device(self.device).is_cuda
 
     def _select_kernels(self) -> None:
@@ -249,7 +251,7 @@ class Simulation:
             self._initial_dev = wp.array(self._initial, dtype=self._g[0].dtype, device=self.device)
         wp.copy(self._g[0], self._initial_dev)
         if params is not None:
-            for arr, k in zip(self._par, PARAM_NAMES):
+            for k, arr in self._par.items():
                 arr.assign(getattr(params, k).astype(self._np_dtype))
             self.params = params
             self._select_kernels()
@@ -277,23 +279,24 @@ class Simulation:
     def launch_inputs(self, k: int, flags: tuple[int, int, int] | None = None) -> list:
         """The positional arguments of launch ``k`` of the transport kernel.
 
-        Buffers rotate with ``k``: heights ``g[k % 2] -> g[(k + 1) % 2]``, pending
-        landing ``n[k % 3]``, landing counted into ``n[(k + 1) % 3]``, ``n[(k + 2) % 3]``
-        cleared. ``flags`` overrides ``(pending, do_creep, do_saltation)`` (default
-        :meth:`launch_flags`); benchmarks use it to time parts of the kernel.
+        Buffers rotate with ``k``: from the state of launch ``k`` (heights ``g[k % 2]``,
+        pending landing ``n[k % 3]``) into that of launch ``k + 1`` (``g[(k + 1) % 2]``,
+        landing counted into ``n[(k + 1) % 3]``), ``n[(k + 2) % 3]`` cleared; the model
+        struct holds the parameters. ``flags`` overrides ``(pending, do_creep,
+        do_saltation)`` (default :meth:`launch_flags`); benchmarks use it to time parts of
+        the kernel.
         """
         pending, do_creep, do_saltation = self.launch_flags(k) if flags is None else flags
         if self.landing_pass:
             pending = 0  # applied by launch()'s landing pass
-        g, n = self._flat_g, self._flat_n
-        return [g[k % 2], n[k % 3], g[(k + 1) % 2], n[(k + 1) % 3], n[(k + 2) % 3], *self._par,
-                self.shape[2], self.shape[1], pending, do_creep, do_saltation, self._lift, self._clamp]
+        return [self._state_of(k), self._state_of(k + 1), self._flat_n[(k + 2) % 3], self._model,
+                self.shape[2], self.shape[1], pending, do_creep, do_saltation]
 
     def launch(self, k: int, flags: tuple[int, int, int] | None = None, block_dim: int | None = None) -> None:
         """Queue launch ``k`` (one pass over every cell of the batch); changes no counter."""
         if self.landing_pass and (self.launch_flags(k) if flags is None else flags)[0]:
             cells = self.shape[1] * self.shape[2]
-            wp.launch(self._apply_landing, dim=self.site_count, inputs=[self._flat_g[k % 2], self._flat_n[k % 3], self._par[_Q], cells],
+            wp.launch(self._apply_landing, dim=self.site_count, inputs=[self._state_of(k), self._model, cells],
                       device=self.device)
         wp.launch(self._step_kernel, dim=self.site_count, inputs=self.launch_inputs(k, flags), device=self.device,
                   block_dim=block_dim)
@@ -347,10 +350,8 @@ class Simulation:
         k0 = self._launches
         k1 = k0 + steps + int(self.options.scheme == "paper" and k0 == 0)
         pending, do_creep, _ = self.launch_flags(k0)
-        g, n = self._flat_g, self._flat_n
         wp.launch_tiled(self._track, dim=[self.members],
-                        inputs=[g[k0 % 2], n[k0 % 3], g[k1 % 2], n[k1 % 3], *self._par,
-                                k1 - k0, pending, do_creep, self._lift, self._clamp],
+                        inputs=[self._state_of(k0), self._state_of(k1), self._model, k1 - k0, pending, do_creep],
                         block_dim=self.track_block_dim, device=self.device)
         self._launches = k1
         self.step += steps
@@ -392,12 +393,14 @@ class Simulation:
 
     # -- reading back -------------------------------------------------------------
 
-    def _state(self) -> tuple[wp.array, wp.array, int]:
-        """Current (heights, counts, pending) where the height is g - Q + Q n when pending."""
+    def _state_of(self, k: int) -> Any:
+        """The state struct launch ``k`` reads: heights ``g[k % 2]``, pending counts ``n[k % 3]``."""
+        return self._states[k % self.GRAPH_CYCLE]
+
+    def _state(self) -> tuple[Any, int]:
+        """The current state struct and ``pending``: whether its height is g - Q + Q n (else g)."""
         k = self._launches
-        g, n = self._g[k % 2], self._n[k % 3]
-        pending = int(self.options.scheme == "cellbedform" and k > 0)
-        return g, n, pending
+        return self._state_of(k), int(self.options.scheme == "cellbedform" and k > 0)
 
     def _rows_buffers(self, rows: int) -> tuple[wp.array, wp.array | None]:
         """Device buffer for ``rows`` materialised rows, and on CUDA a pinned host twin."""
@@ -411,9 +414,8 @@ class Simulation:
     def materialize(self, out: wp.array, row0: int = 0) -> None:
         """Queue the heights (mm) of rows ``row0 .. row0 + out.shape[1] - 1`` into ``out``
         (M, rows, nx) on this device; on CUDA the launch is asynchronous (stream order)."""
-        g, n, pending = self._state()
-        wp.launch(self._materialize, dim=out.shape,
-                  inputs=[g.reshape(-1), n.reshape(-1), self._par[_Q], pending, self.shape[1], row0, out],
+        state, pending = self._state()
+        wp.launch(self._materialize, dim=out.shape, inputs=[state, self._model, pending, self.shape[1], row0, out],
                   device=self.device)
 
     def _read_rows(self, row0: int, rows: int) -> np.ndarray:
@@ -431,9 +433,9 @@ class Simulation:
         row = self._checked_row(row)
         if out.ndim != 2 or out.shape[0] < self.members or out.shape[1] < self.shape[2] or out.dtype != wp.float64:
             raise ValueError(f"cut_profiles_into: need a float64 array of at least {(self.members, self.shape[2])}")
-        g, n, pending = self._state()
+        state, pending = self._state()
         wp.launch(self._cut_profile, dim=(self.members, self.shape[2]),
-                  inputs=[g.reshape(-1), n.reshape(-1), self._par[_Q], pending, self.shape[1], self.shape[2], row, out],
+                  inputs=[state, self._model, pending, self.shape[1], self.shape[2], row, out],
                   device=self.device)
 
     def _checked_row(self, row: int | None) -> int:

@@ -44,6 +44,7 @@ from typing import Any
 import warp as wp
 
 from .cells import cell_funcs
+from .structs import model_struct, state_struct
 
 #: Threads per block of the track kernel (one block per member). 1024: two blocks of a
 #: float32 or float64 track of 4450 cells fill an H100 SM (2048 threads) within its shared
@@ -139,32 +140,20 @@ def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int, block_dim: 
     Tile shapes are compile-time constants, so each ``nx`` is its own kernel; the block
     size is compiled in as CUDA launch bounds (so the compiler keeps to the registers a
     block of that size may use). Launch it with
-    ``wp.launch_tiled(kernel, dim=[M], block_dim=block_dim)`` on (M, 1, nx) buffers.
+    ``wp.launch_tiled(kernel, dim=[M], block_dim=block_dim)`` on the states of (M, 1, nx)
+    buffers (:mod:`.structs`).
     """
     f = cell_funcs(dtype, landing, True)
     real, count_t = f.real, f.count_t
+    State, Model = state_struct(dtype, landing), model_struct(dtype)
     lap = lap_func(dtype, landing, slope, nx, block_dim)
     NX = nx
 
     @wp.kernel(module="unique", enable_backward=False, launch_bounds=block_dim)
-    def track_laps(
-        g_in: wp.array(dtype=real),
-        n_in: wp.array(dtype=count_t),
-        g_out: wp.array(dtype=real),
-        n_out: wp.array(dtype=count_t),
-        L0: wp.array(dtype=real),
-        b: wp.array(dtype=real),
-        D: wp.array(dtype=real),
-        Q: wp.array(dtype=real),
-        c: wp.array(dtype=real),
-        laps: int,
-        pending: int,
-        do_creep: int,
-        lift: int,
-        clamp: int,
-    ):
-        """``laps`` >= 1 launches of the global kernel for member m; the first with the flags
-        ``pending`` and ``do_creep``, the rest with both set (as every launch after launch 0).
+    def track_laps(src: State, dst: State, model: Model, laps: int, pending: int, do_creep: int):
+        """``laps`` >= 1 launches of the global kernel for member m, from ``src`` into ``dst``;
+        the first with the flags ``pending`` and ``do_creep``, the rest with both set (as
+        every launch after launch 0).
 
         Rows 0 and 1 of the (2, nx) height and count tiles alternate: lap j reads row
         j % 2 and writes row (j + 1) % 2. The laps are unrolled by two so that the rows and,
@@ -182,11 +171,12 @@ def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int, block_dim: 
             gv = real(0.0)
             nv = count_t(0)
             if live:
-                gv = g_in[row + x]
-                nv = n_in[row + x]
+                gv = src.g[row + x]
+                nv = src.n[row + x]
             wp.tile_scatter_masked(g, 0, x, gv, live)
             wp.tile_scatter_masked(n, 0, x, nv, live)
-        q, d, l0, bm, cm = Q[m], D[m], L0[m], b[m], c[m]
+        q, d, l0, bm, cm = model.Q[m], model.D[m], model.L0[m], model.b[m], model.c[m]
+        lift, clamp = model.lift, model.clamp
         lap(g[0], n[0], g[1], n[1], lane, q, d, l0, bm, cm, pending, do_creep, lift, clamp)
         for _ in range((laps - 1) / 2):
             lap(g[1], n[1], g[0], n[0], lane, q, d, l0, bm, cm, 1, 1, lift, clamp)
@@ -197,7 +187,7 @@ def get_track_kernel(dtype: str, landing: str, slope: bool, nx: int, block_dim: 
         for r in range(rounds):
             x = r * block + lane
             if x < NX:
-                g_out[row + x] = g[last, x]
-                n_out[row + x] = n[last, x]
+                dst.g[row + x] = g[last, x]
+                dst.n[row + x] = n[last, x]
 
     return track_laps

@@ -3,7 +3,8 @@
 State of a batch between launches: a height buffer ``g[m, y, x]`` and a buffer of
 *landing counts* ``n[m, y, x]`` holding the grains that have left their cells but whose
 landing has not yet been added to ``g``. The height is ``g - Q + Q * n / UNIT`` when a
-landing is pending, ``g`` otherwise.
+landing is pending, ``g`` otherwise. A kernel takes such a pair as one ``State`` struct
+and the batch's parameters as one ``Model`` struct (:mod:`.structs`).
 
 One launch of :func:`transport_step` (1-D over the flattened batch, with 32-bit index
 arithmetic: batches are limited to 2**31 - 1 cells) does, for every cell:
@@ -44,6 +45,7 @@ from typing import Any, NamedTuple
 import warp as wp
 
 from .cells import FIXED_POINT_BITS, cell_funcs, count_dtype
+from .structs import model_struct, state_struct
 
 __all__ = ["FIXED_POINT_BITS", "TransportKernels", "count_dtype", "get_kernels"]
 
@@ -115,47 +117,41 @@ def row_neighbours(i: int, x: int, nx: int):
 def step_kernel(dtype: str, landing: str, slope: bool, thin: bool) -> wp.Kernel:
     """``transport_step``: one fused lap (pending landing, creep, jump, landing count) of every cell."""
     f = cell_funcs(dtype, landing, thin)
-    real, count_t, launch_height = f.real, f.count_t, f.launch_height
+    count_t, launch_height = f.count_t, f.launch_height
+    State, Model = state_struct(dtype, landing), model_struct(dtype)
     jump_length, with_slope, clamped = f.jump_length, f.with_slope, f.clamped
     land = land_func(dtype, landing)
 
     @wp.kernel(module="unique")
     def transport_step(
-        g_in: wp.array(dtype=real),
-        n_in: wp.array(dtype=count_t),
-        g_out: wp.array(dtype=real),
-        n_out: wp.array(dtype=count_t),
+        src: State,
+        dst: State,
         n_clear: wp.array(dtype=count_t),
-        L0: wp.array(dtype=real),
-        b: wp.array(dtype=real),
-        D: wp.array(dtype=real),
-        Q: wp.array(dtype=real),
-        c: wp.array(dtype=real),
+        model: Model,
         nx: int,
         ny: int,
         pending: int,
         do_creep: int,
         do_saltation: int,
-        lift: int,
-        clamp: int,
     ):
-        """One launch over the flattened batch: i = (m * ny + y) * nx + x (32-bit)."""
+        """One launch over the flattened batch: i = (m * ny + y) * nx + x (32-bit), from ``src`` into ``dst``."""
         i = wp.tid()
         r = i / nx
         x = i - r * nx
         m = r / ny
         y = r - m * ny
-        q = Q[m]
-        u = launch_height(g_in, n_in, i, x, y, nx, ny, q, D[m], pending, do_creep)
-        g_out[i] = u
+        g_in, n_in = src.g, src.n
+        q, d = model.Q[m], model.D[m]
+        u = launch_height(g_in, n_in, i, x, y, nx, ny, q, d, pending, do_creep)
+        dst.g[i] = u
         if do_saltation != 0:
-            jump = jump_length(u, q, L0[m], b[m], lift)
+            jump = jump_length(u, q, model.L0[m], model.b[m], model.lift)
             if wp.static(slope):
                 ip, xp, im, xm = row_neighbours(i, x, nx)
-                up = launch_height(g_in, n_in, ip, xp, y, nx, ny, q, D[m], pending, do_creep)
-                um = launch_height(g_in, n_in, im, xm, y, nx, ny, q, D[m], pending, do_creep)
-                jump = with_slope(jump, c[m], up, um)
-            land(n_out, i - x, x, clamped(jump, clamp), nx)
+                up = launch_height(g_in, n_in, ip, xp, y, nx, ny, q, d, pending, do_creep)
+                um = launch_height(g_in, n_in, im, xm, y, nx, ny, q, d, pending, do_creep)
+                jump = with_slope(jump, model.c[m], up, um)
+            land(dst.n, i - x, x, clamped(jump, model.clamp), nx)
         n_clear[i] = count_t(0)
 
     return transport_step
@@ -165,42 +161,27 @@ def step_kernel(dtype: str, landing: str, slope: bool, thin: bool) -> wp.Kernel:
 def read_kernels(dtype: str, landing: str) -> tuple[wp.Kernel, wp.Kernel, wp.Kernel]:
     """``materialize``, ``cut_profile`` and ``apply_landing``: heights with the pending landing applied."""
     f = cell_funcs(dtype, landing, False)
-    real, count_t, flat_height = f.real, f.count_t, f.flat_height
+    real, flat_height = f.real, f.flat_height
+    State, Model = state_struct(dtype, landing), model_struct(dtype)
 
     @wp.kernel(module="unique")
-    def materialize(
-        g: wp.array(dtype=real),
-        n: wp.array(dtype=count_t),
-        Q: wp.array(dtype=real),
-        pending: int,
-        ny: int,
-        row0: int,
-        out: wp.array3d(dtype=real),
-    ):
+    def materialize(state: State, model: Model, pending: int, ny: int, row0: int, out: wp.array3d(dtype=real)):
         """Heights of rows row0 .. row0 + out.shape[1] - 1 (pending landing applied)."""
         m, j, x = wp.tid()
         nx = out.shape[2]
-        out[m, j, x] = flat_height(g, n, (m * ny + row0 + j) * nx + x, Q[m], pending)
+        out[m, j, x] = flat_height(state.g, state.n, (m * ny + row0 + j) * nx + x, model.Q[m], pending)
 
     @wp.kernel(module="unique")
-    def cut_profile(
-        g: wp.array(dtype=real),
-        n: wp.array(dtype=count_t),
-        Q: wp.array(dtype=real),
-        pending: int,
-        ny: int,
-        nx: int,
-        row: int,
-        out: wp.array2d(dtype=wp.float64),
-    ):
+    def cut_profile(state: State, model: Model, pending: int, ny: int, nx: int, row: int,
+                    out: wp.array2d(dtype=wp.float64)):
         """out[m, x] = height of row ``row`` as float64 (``out`` may be wider and taller)."""
         m, x = wp.tid()
-        out[m, x] = wp.float64(flat_height(g, n, (m * ny + row) * nx + x, Q[m], pending))
+        out[m, x] = wp.float64(flat_height(state.g, state.n, (m * ny + row) * nx + x, model.Q[m], pending))
 
     @wp.kernel(module="unique")
-    def apply_landing(g: wp.array(dtype=real), n: wp.array(dtype=count_t), Q: wp.array(dtype=real), cells: int):
+    def apply_landing(state: State, model: Model, cells: int):
         """g[i] = height with the pending landing applied, in place (``cells`` per member)."""
         i = wp.tid()
-        g[i] = flat_height(g, n, i, Q[i / cells], 1)
+        state.g[i] = flat_height(state.g, state.n, i, model.Q[i / cells], 1)
 
     return materialize, cut_profile, apply_landing
