@@ -85,13 +85,13 @@ class SyntheticCase:
 
     L0: float = 40.0
     b: float = 5.0
+    bounds: dict[str, tuple[float, float]] = field(default_factory=lambda: {"L0": (10.0, 100.0), "b": (1.0, 10.0)})
+    """Fit bounds of the self-check (narrower than :func:`default_bounds`: 10 particles do not
+    find L0 = 40 over the whole 512-cell track)."""
     nx: int = 512
     ny: int = 1
     steps: int = 100
     noise_mm: float = 0.02
-    bounds: dict[str, tuple[float, float]] = field(default_factory=lambda: {"L0": (10.0, 100.0), "b": (1.0, 10.0)})
-    """Fit bounds of the self-check (narrower than :func:`default_bounds`: 10 particles do not
-    find L0 = 40 over the whole 512-cell track)."""
     tolerance: dict[str, float] = field(default_factory=lambda: {"L0": 0.05, "b": 0.15, "D": 0.05, "Q": 0.05})
     """Largest relative error of each recovered parameter for the verdict ``PASS``. b is
     weakly determined (with nearest landing, nearby b give the same landings for most
