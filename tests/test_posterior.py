@@ -192,3 +192,16 @@ def test_walkers_start_from_a_fit_folder(tmp_path: Path) -> None:
     assert rec["start"]["source"].startswith("from_fit") and "expected-cost fit" in rec["marks"]
     chain, _ = read_chain(tmp_path / "p" / "chain.nc", ("L0", "b"))
     assert np.all(np.abs(chain[:, 0, 0] - best["L0"]) < 5 * 0.01 * 90)   # the ball: sd 1 % of the prior width
+
+
+def test_measured_targets_take_the_default_replicas(lab_dir: Path, tmp_path: Path) -> None:
+    """Without --replicas a posterior on measured targets runs with K = REPLICAS (it once refused
+    its own default: the problem's ensemble got K None)."""
+    from wbwarp.studies.posterior_study import REPLICAS
+
+    d = lab_dir / "2.08ms"
+    assert main(["posterior", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80",
+                 "--walkers", "4", "--check-repeats", "2", "--max-steps", "2", "--check-every", "2",
+                 "--device", "cpu", "--quiet", "--out", str(tmp_path / "p")]) == 0
+    rec = json.loads((tmp_path / "p" / "posterior.json").read_text())
+    assert rec["sampler"]["replicas"]["count"] == REPLICAS

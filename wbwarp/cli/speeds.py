@@ -17,10 +17,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .. import interrupts
-from ..defaults import check_target_lap, resolve_cut_row
 from ..errors import ClusterError, InputError
 from ..output import written_whole
-from ..profiles import load_profile
 from ..progress import bar
 from ..records import SpeedsRecord, invocation
 from ..tables import write_rows
@@ -59,24 +57,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
-    from ..studies.speeds import StudySetup, discover
+    from ..studies.speeds import study_setup
     from .syntax import parse_bounds, parse_names, parse_pso_options
 
-    check_target_lap(args.target_lap, args.start_lap)
-    inputs = common.inputs(args)
-    inputs.checked_seed(pso=True)
     pso = parse_pso_options(args.pso)
-    names = parse_speeds(args.speeds)
-    grid = inputs.grid(max(args.particles, 1))
-    runs = discover(args.folder, args.start_lap, args.target_lap, names)
-    inputs.check_run_size(grid, max(args.particles, 1) * len(runs))
-    initials = np.stack([load_profile(r.initial, grid.nx, grid.dx_mm) for r in runs])
-    space = inputs.bounded_space(parse_names(args.fit), parse_bounds(args.bounds), inputs.lab_values(), grid.nx,
-                                  initials, args.target_lap - args.start_lap)
-    resolve_cut_row(args.cut_row, grid.ny)
-    return StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
-                      inputs.options(), args.objective, inputs.band, args.device, args.cut_row,
-                      inputs.replica_ensemble()), pso
+    return study_setup(common.inputs(args), args.folder, args.target_lap, parse_names(args.fit),
+                       parse_bounds(args.bounds), parse_speeds(args.speeds), args.particles), pso
 
 
 def _method(args: argparse.Namespace, setup: StudySetup) -> str:

@@ -121,6 +121,7 @@ def posterior_setup(inputs: RunInputs, sample: tuple[str, ...] = ("L0", "b"),
     walkers = walkers if walkers is not None else WALKERS
     max_steps = max_steps if max_steps is not None else (SELF_CHECK["max_steps"] if synthetic else MAX_STEPS)
     members = max(1, walkers, check_repeats) * max(1, replicas)  # the largest batch: the start or the checks
+    inputs = replace(inputs, replicas=replicas)
     known = None
     if synthetic:
         case = inputs.synthetic_case(members)

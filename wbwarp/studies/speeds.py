@@ -39,7 +39,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from .. import interrupts
-from ..defaults import check_grid, check_target_lap, resolve_cut_row
+from ..defaults import THESIS, check_grid, check_target_lap, resolve_cut_row
 from ..errors import FieldError, InputError, ref
 from ..fit.clamp import clamp_report
 from ..fit.evaluator import Evaluator, Timings
@@ -56,7 +56,9 @@ from ..grid import Grid
 from ..metrics.amplitude import growth_table_metric
 from ..metrics.spectra import dominant_wavelength
 from ..params import PARAM_NAMES, ModelOptions, ModelParams
+from ..profiles import load_profile
 from .amplitude_growth import find_growth_table, load_growth_table, speed_value
+from .inputs import RunInputs
 
 ONSET_MS = (1.03, 1.29)
 """Wheel speeds (m/s) between which the lab runs start to form washboard."""
@@ -128,6 +130,26 @@ class StudySetup:
         check_grid(self.nx, self.ny, self.dx_mm)
         check_target_lap(self.target_lap, self.start_lap)
         resolve_cut_row(self.cut_row, self.ny)
+
+
+
+def study_setup(inputs: RunInputs, folder: Path, target_lap: int, fit: tuple[str, ...] = ("L0", "b"),
+                bounds: dict[str, tuple[float, float]] | None = None, speeds: list[str] | None = None,
+                particles: int = 1) -> StudySetup:
+    """The study of the speeds of the lab folder ``folder`` (``speeds``: names such as ``2.08``; None:
+    every ``<speed>ms/``), each fitted from its lap ``inputs.start_lap`` surface to ``target_lap``, with
+    ``fit`` within ``bounds`` (L0 and b default to the lab's); the batch of ``particles`` members per speed
+    refused before any allocation where it cannot fit, the bounds' corners where they overflow."""
+    start = inputs.start(THESIS.start_lap)[0]
+    check_target_lap(target_lap, start)
+    inputs.checked_seed(pso=True)
+    grid = inputs.grid(max(particles, 1))
+    runs = discover(folder, start, target_lap, speeds)
+    inputs.check_run_size(grid, max(particles, 1) * len(runs))
+    initials = np.stack([load_profile(r.initial, grid.nx, grid.dx_mm) for r in runs])
+    space = inputs.bounded_space(fit, bounds or {}, inputs.lab_values(), grid.nx, initials, target_lap - start)
+    return StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, start, target_lap, space, inputs.options(),
+                      inputs.objective, inputs.band, inputs.device, inputs.cut_row, inputs.replica_ensemble())
 
 
 @dataclass(frozen=True)
