@@ -1,8 +1,9 @@
 """Every public setup field refuses a bad value with a FieldError naming that field, never an option.
 
 One case per field of ModelOptions, ModelParams, Simulation, Replicas, Problem, ParameterSpace,
-GlobalSettings, FitSetup, SpeedsSearch, StudySetup (speeds), ValidateSetup, JointSetup, PosteriorSetup, Axis and
-SummaryStatistics; each builds the object from good values with one field bad. No simulation runs
+GlobalSettings, FitSetup, SpeedsSearch, StudySetup (speeds), ValidateSetup, JointSetup, PosteriorSetup, Axis,
+SummaryStatistics and RunInputs (through what it builds, and the setup builders that take it); each builds
+the object from good values with one field bad. No simulation runs
 longer than a lap. The CLI says the same error with the field's option (:mod:`wbwarp.cli.flags`).
 """
 
@@ -26,6 +27,7 @@ from wbwarp.grid import Grid
 from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.metrics.statistics import SummaryStatistics
 from wbwarp.params import ModelOptions, ModelParams
+from wbwarp.studies.inputs import RunInputs
 from wbwarp.studies.sweep_plan import Axis
 
 NX = 32
@@ -91,6 +93,19 @@ def _posterior(**fields: object):
 
     base = {"problem": _problem(), "space": _space(), "start": {"L0": 10.0, "b": 2.0}}
     return PosteriorSetup(**(base | fields))
+
+
+def _inputs(**fields: object) -> RunInputs:
+    """Small synthetic inputs on the CPU, ``fields`` replacing them."""
+    return RunInputs(**({"nx": NX, "ny": 1, "steps": 2, "device": "cpu"} | fields))
+
+
+def _built(builder: str, *args: object, **fields: object) -> object:
+    """``builder`` of :mod:`wbwarp.studies` (``fitting.fit_setup``) over ``_inputs(**fields)``."""
+    import importlib
+
+    module, name = builder.split(".")
+    return getattr(importlib.import_module(f"wbwarp.studies.{module}"), name)(_inputs(**fields), *args)
 
 
 def _settings(**fields: object) -> None:
@@ -199,6 +214,48 @@ CASES: dict[str, tuple[Callable[[], object], str]] = {
     "statistics.names": (lambda: SummaryStatistics(("rms", "rms")), "statistics"),
     "statistics.dx_mm": (lambda: SummaryStatistics(dx_mm=0.0), "dx_mm"),
     "statistics.shortest_band_mm": (lambda: SummaryStatistics(shortest_band_mm=-1.0), "shortest_band_mm"),
+    # RunInputs, through what it builds
+    "inputs.seed": (lambda: _inputs(seed=-1).grid(), "seed"),
+    "inputs.seed.pso": (lambda: _inputs(seed=2**32).checked_seed(pso=True), "seed"),
+    "inputs.nx": (lambda: _inputs(nx=0).grid(), "nx"),
+    "inputs.ny": (lambda: _inputs(ny=0).grid(), "ny"),
+    "inputs.dx_mm": (lambda: _inputs(dx_mm=0.0).grid(), "dx_mm"),
+    "inputs.start_lap": (lambda: _inputs(start_lap=-1).start(0), "start_lap"),
+    "inputs.steps": (lambda: _inputs(steps=0).synthetic_case(1), "steps"),
+    "inputs.surface": (lambda: _inputs(surface="hill").initial_surface(Grid(NX, 1)), "surface"),
+    "inputs.amplitude_mm": (lambda: _inputs(surface="random", amplitude_mm=-1.0).initial_surface(Grid(NX, 1)),
+                            "amplitude_mm"),
+    "inputs.wavelength_mm": (lambda: _inputs(surface="sine", wavelength_mm=0.0).initial_surface(Grid(NX, 1)),
+                             "wavelength_mm"),
+    "inputs.noise_mm": (lambda: _inputs(surface="flat", noise_mm=float("nan")).initial_surface(Grid(NX, 1)), "noise_mm"),
+    "inputs.L0": (lambda: _inputs(L0=float("nan")).synthetic_case(1), "L0"),
+    "inputs.b": (lambda: _inputs(b=float("inf")).synthetic_case(1), "b"),
+    "inputs.D": (lambda: _inputs(D=1.5).synthetic_case(1), "D"),
+    "inputs.Q": (lambda: _inputs(Q=-0.2).synthetic_case(1), "Q"),
+    "inputs.c": (lambda: _inputs(dtype="float32", c=1e39).synthetic_case(1), "c"),
+    "inputs.scheme": (lambda: _inputs(scheme="upwind").options(), "scheme"),
+    "inputs.landing": (lambda: _inputs(landing="ceil").options(), "landing"),
+    "inputs.backward": (lambda: _inputs(backward="wrap").options(), "backward"),
+    "inputs.dtype": (lambda: _inputs(dtype="float16").options(), "dtype"),
+    "inputs.targets": (lambda: _inputs(initial="lap05.txt").problem(), "targets"),
+    "inputs.initial": (lambda: _inputs(targets=(("lap80.txt", 80),)).problem(), "initial"),
+    "inputs.replicas": (lambda: _inputs(replicas=0).replica_ensemble(), "replicas"),
+    "inputs.replica_noise_mm": (lambda: _inputs(replicas=2, replica_noise_mm=-1.0).replica_ensemble(),
+                                "replica_noise_mm"),
+    # the setup builders: a field of RunInputs, or one of their own
+    "fit_setup.cut_row": (lambda: _built("fitting.fit_setup", cut_row=1), "cut_row"),
+    "fit_setup.objective": (lambda: _built("fitting.fit_setup", objective="nope"), "objective"),
+    "fit_setup.coarse": (lambda: __import__("wbwarp.studies.fitting", fromlist=["x"]).strategy_settings(
+        "cpu", 2, coarse=(3, 3, 3)), "coarse"),
+    "simulate_setup.fields_every": (lambda: _built("simulate.simulate_setup", None, None, 2), "fields_every"),
+    "simulate_setup.continue_from": (lambda: _built("simulate.simulate_setup", None, None, None, None, "x.zarr",
+                                                    surface="flat"), "continue_from"),
+    "landscape_setup.initial": (lambda: _built("landscape.landscape_setup"), "initial"),
+    "sweep_setup.chunk": (lambda: _built("sweep_study.sweep_setup", (Axis("L0", 10.0, 20.0, 2),), False, None, 0), "chunk"),
+    "sweep_setup.vary_initial": (lambda: _built("sweep_study.sweep_setup", (Axis("L0", 10.0, 20.0, 2),), False,
+                                                     ("measured",)), "vary_initial"),
+    "posterior_setup.from_fit": (lambda: __import__("wbwarp.studies.posterior_study", fromlist=["x"]).fit_best(
+        Path("no-such-fit")), "from_fit"),
 }
 
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import surfaces
 from ..defaults import DEMO, SURFACES, SYNTHETIC, THESIS, check_steps, resolve_cut_row
-from ..errors import FieldError, InputError, ref
+from ..errors import FieldError, ref
 from ..fit.replicas import REPLICA_NOISE_MM
 from ..grid import Grid
 from ..params import PARAM_NAMES, ModelOptions, ModelParams, check_representable
@@ -223,9 +223,9 @@ class RunInputs:
         from ..fit.problem import Problem
 
         if self.initial is not None and not self.targets:
-            raise InputError(f"{ref('targets')} FILE@LAP is required with {ref('initial')}")
+            raise FieldError("targets", None, f"FILE@LAP is required with {ref('initial')}")
         if self.targets and self.initial is None:
-            raise InputError(f"{ref('initial')} FILE is required with {ref('targets')}")
+            raise FieldError("initial", None, f"FILE is required with {ref('targets')}")
         start, start_source = self.start(default=THESIS.start_lap)
         grid = self.grid(members)
         initial, source = self.initial_surface(grid)

@@ -138,8 +138,10 @@ def landscape_setup(inputs: RunInputs, x: tuple[str, np.ndarray] | None = None, 
     its size checked before the work."""
     from .amplitude_growth import speed_of
 
-    if not inputs.targets or inputs.initial is None:
-        raise InputError(f"{ref('initial')} FILE and {ref('targets')} FILE@LAP are required")
+    if inputs.initial is None:
+        raise FieldError("initial", None, f"FILE is required (and {ref('targets')} FILE@LAP)")
+    if not inputs.targets:
+        raise FieldError("targets", None, f"FILE@LAP is required (and {ref('initial')} FILE)")
     problem = inputs.problem()
     fixed = {k: v for k, v in inputs.model_values().items() if k != "c"}
     grid = landscape_grid(problem.grid.nx, fixed, inputs.replicas, inputs.device, x, y)

@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import interrupts, surfaces
 from ..defaults import SURFACES
-from ..errors import FieldError, InputError, ref
+from ..errors import FieldError, ref
 from ..params import ModelParams
 from ..profiles import load_profile
 
@@ -108,7 +108,7 @@ def sweep_setup(inputs: RunInputs, vary: tuple[Axis, ...], one_at_a_time: bool =
     objective = None
     if inputs.targets:
         if inputs.initial is None:
-            raise InputError(f"{ref('initial')} FILE is required with {ref('targets')}")
+            raise FieldError("initial", None, f"FILE is required with {ref('targets')}")
         objective = MultiTargetObjective(inputs.load_targets(grid, start), inputs.objective, grid.dx_mm, inputs.band,
                                          planner=DETERMINISTIC)
         steps = max(objective.laps) - start
