@@ -8,7 +8,7 @@ import importlib
 import pytest
 
 MODULES = ("wbwarp.simulation", "wbwarp.fit.problem", "wbwarp.fit.evaluator", "wbwarp.fit.replicas",
-           "wbwarp.studies.fitting", "wbwarp.studies.simulate")
+           "wbwarp.studies.fitting", "wbwarp.studies.simulate", "wbwarp.studies.inputs")
 """Modules whose docstring examples are part of the documentation."""
 
 

@@ -79,3 +79,34 @@ def test_a_landscape_on_a_dask_client_gives_the_bits_of_the_serial_one(tmp_path:
     np.testing.assert_array_equal(there.landscape.costs, here.landscape.costs)
     assert there.basins == here.basins and there.cluster is not None and here.cluster is None
     assert (tmp_path / "cluster" / "landscape.npy").read_bytes() == (tmp_path / "here" / "landscape.npy").read_bytes()
+
+
+def test_run_inputs_from_python_give_the_bits_of_the_command_line(lab_dir: Path, tmp_path: Path) -> None:
+    """A fit on lab profiles built from RunInputs in Python and the same `wbwarp fit` give the same best
+    point, costs and history; so do a simulation and `wbwarp simulate`."""
+    import json
+
+    from wbwarp.cli.main import main
+    from wbwarp.studies.fitting import fit_setup, run_fit
+    from wbwarp.studies.inputs import RunInputs
+    from wbwarp.studies.simulate import simulate_setup
+
+    d = lab_dir / "2.08ms"
+    argv = ["--initial", str(d / "lap05.txt"), "--target", f"{d / 'laps' / 'lap10.txt'}@10", "--nx", "400",
+            "--replicas", "2", "--seed", "3", "--device", "cpu"]
+    assert main(["fit", *argv, "--method", "pso", "--particles", "4", "--iters", "2", "--regime", "regular",
+                 "--bounds", "L0=10:300,b=0:60", "--quiet", "--out", str(tmp_path / "fit")]) == 0
+    inputs = RunInputs(initial=d / "lap05.txt", targets=((d / "laps" / "lap10.txt", 10),), nx=400, replicas=2, seed=3,
+                       device="cpu")
+    outcome = run_fit(fit_setup(inputs, ("L0", "b"), {"L0": (10.0, 300.0), "b": (0.0, 60.0)}, method="pso",
+                                particles=4, iters=2, regime="regular"))
+    cli = json.loads((tmp_path / "fit" / "fit.json").read_text())
+    assert cli["best"] == {k: outcome.best[k] for k in cli["best"]}
+    assert cli["best_cost"] == outcome.record().best_cost
+
+    assert main(["simulate", "--initial", str(d / "lap05.txt"), "--nx", "400", "--ny", "3", "--steps", "6",
+                 "--seed", "3", "--device", "cpu", "--quiet", "--out", str(tmp_path / "sim")]) == 0
+    (tmp_path / "py").mkdir()
+    run_simulation(simulate_setup(RunInputs(initial=d / "lap05.txt", nx=400, ny=3, steps=6, seed=3, device="cpu")),
+                   tmp_path / "py")
+    assert (tmp_path / "py" / "final.npy").read_bytes() == (tmp_path / "sim" / "final.npy").read_bytes()
