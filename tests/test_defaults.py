@@ -73,3 +73,52 @@ def test_self_check_verdict() -> None:
     assert good["passed"] and good["relative_errors"]["L0"] == pytest.approx(0.025)
     bad = defaults.SYNTHETIC.verdict(known, {"L0": 43.0, "b": 5.0}, ("L0", "b"))
     assert not bad["passed"] and bad["tolerance"] == {"L0": 0.05, "b": 0.15}
+
+
+def _library_defaults() -> dict[str, dict[str, object]]:
+    """Per command, the library's default of each field an option of the same name feeds."""
+    import dataclasses
+    import inspect
+
+    from wbwarp.studies import fitting, landscape, posterior, posterior_study, simulate, sweep_study
+    from wbwarp.studies.inputs import RunInputs
+
+    def of(*callables) -> dict[str, object]:
+        found: dict[str, object] = {}
+        for c in callables:
+            if dataclasses.is_dataclass(c):
+                found |= {f.name: f.default for f in dataclasses.fields(c) if f.default is not dataclasses.MISSING}
+            else:
+                found |= {n: p.default for n, p in inspect.signature(c).parameters.items()
+                          if p.default is not inspect.Parameter.empty}
+        return found
+
+    inputs = of(RunInputs)
+    return {"simulate": inputs | of(simulate.simulate_setup), "score": inputs,
+            "fit": inputs | of(fitting.fit_setup), "landscape": inputs | of(landscape.landscape_setup),
+            "sweep": inputs | of(sweep_study.sweep_setup),
+            "posterior": of(posterior.PosteriorSetup) | of(posterior_study.posterior_setup) | inputs}
+
+
+def test_the_command_line_defaults_are_the_library_defaults() -> None:
+    """An option left out means what the library's field left out means: the same default (None leaves
+    the choice to the library, e.g. the lab's or the demo's L0, or the study's replicas)."""
+    from wbwarp.cli.main import build_parser
+
+    parser, library = build_parser(), _library_defaults()
+    compared, differ = 0, []
+    for command, fields in library.items():
+        for action in parser.commands[command]._actions:
+            if action.dest not in fields or action.dest in ("fit", "sample", "statistics"):
+                continue  # fit/sample/statistics: text a parser reads (L0,b), checked as such below
+            if action.dest == "replicas" and fields["replicas"] is None:  # the library's None: the study's K
+                from wbwarp.fit.replicas import SEARCH_REPLICAS
+
+                fields = fields | {"replicas": SEARCH_REPLICAS if command in ("fit", "landscape") else None}
+            compared += 1
+            if action.default != fields[action.dest]:
+                differ.append(f"{command} {action.option_strings[0]}: {action.default!r} vs {fields[action.dest]!r}")
+    assert not differ, "\n".join(differ)
+    assert compared > 40
+    assert parser.commands["fit"].parse_args([]).fit == ",".join(library["fit"]["fit"])
+    assert parser.commands["posterior"].parse_args([]).statistics == ",".join(library["posterior"]["statistics"])

@@ -202,9 +202,11 @@ def fit_setup(inputs: RunInputs, fit: tuple[str, ...] = ("L0", "b"), bounds: dic
     without ``initial`` and ``targets`` the synthetic self-check (a 'measurement' simulated from known
     parameters plus seeded noise: :data:`~wbwarp.defaults.SYNTHETIC`). ``method`` None: ``pso`` for
     the self-check and for three or more parameters, else ``global``; ``settings``: the global
-    strategy's (None: chosen per regime by the driver)."""
+    strategy's (None: chosen per regime by the driver). ``inputs.replicas`` None: K =
+    :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`."""
     from ..fit.problem import Problem
 
+    inputs = inputs.searched()
     inputs.checked_seed(pso=True)
     members = max(particles, 1)
     known = None

@@ -27,7 +27,7 @@ import numpy as np
 from .. import surfaces
 from ..defaults import DEMO, SURFACES, SYNTHETIC, THESIS, check_steps, resolve_cut_row
 from ..errors import FieldError, ref
-from ..fit.replicas import REPLICA_NOISE_MM
+from ..fit.replicas import REPLICA_NOISE_MM, SEARCH_REPLICAS
 from ..grid import Grid
 from ..params import PARAM_NAMES, ModelOptions, ModelParams, check_representable
 from ..profiles import lap_from_name
@@ -90,8 +90,9 @@ class RunInputs:
     """Row (y index) of the simulated profile (default ny // 2)."""
     steps: int | None = None
     """Laps to run where no target sets them."""
-    replicas: int = 1
-    """Replicas per candidate whose mean cost is scored (1: one plain run)."""
+    replicas: int | None = None
+    """Replicas K per candidate whose mean cost is scored (1: one plain run; None: the study's default,
+    :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS` for a fit or landscape, one plain run for a score)."""
     replica_noise_mm: float = REPLICA_NOISE_MM
     """Sd of the replicas' initial noise, mm."""
 
@@ -205,11 +206,18 @@ class RunInputs:
         case.check_params(ModelParams.broadcast(1, **known), initial, steps)
         return SyntheticInputs(start, start_source, grid, initial, source, steps, known)
 
+    def searched(self) -> RunInputs:
+        """These inputs with the replicas of a search: ``replicas`` None becomes
+        :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS` (the expected cost of a chaotic model)."""
+        return self if self.replicas is not None else replace(self, replicas=SEARCH_REPLICAS)
+
     def replica_ensemble(self, seed: int | None = None) -> Replicas:
-        """The search ensemble, its noise seeded by ``seed`` (default ``seed``)."""
+        """The ensemble whose mean cost is scored (``replicas`` None: one plain run), its noise seeded by
+        ``seed`` (default ``seed``)."""
         from ..fit.replicas import Replicas
 
-        return Replicas(self.replicas, self.replica_noise_mm, self.seed if seed is None else seed)
+        return Replicas(1 if self.replicas is None else self.replicas, self.replica_noise_mm,
+                        self.seed if seed is None else seed)
 
     def load_targets(self, grid: Grid, start_lap: int) -> list[Target]:
         """The measured targets resampled onto ``grid``, each lap after ``start_lap``."""

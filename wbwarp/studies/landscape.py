@@ -134,10 +134,11 @@ class LandscapeSetup:
 def landscape_setup(inputs: RunInputs, x: tuple[str, np.ndarray] | None = None, y: tuple[str, np.ndarray] | None = None,
                     chunk: int | None = None, basins: int = 10, separation: int = 2, margin: float = 0.05,
                     fresh_replicas: int = FRESH_REPLICAS) -> LandscapeSetup:
-    """The landscape over the measured problem of ``inputs`` (:func:`landscape_grid` of ``x`` and ``y``),
-    its size checked before the work."""
+    """The landscape over the measured problem of ``inputs`` (:func:`landscape_grid` of ``x`` and ``y``;
+    ``inputs.replicas`` None: K = :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`), its size checked before the work."""
     from .amplitude_growth import speed_of
 
+    inputs = inputs.searched()
     if inputs.initial is None:
         raise FieldError("initial", None, f"FILE is required (and {ref('targets')} FILE@LAP)")
     if not inputs.targets:

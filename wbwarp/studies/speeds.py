@@ -139,7 +139,9 @@ def study_setup(inputs: RunInputs, folder: Path, target_lap: int, fit: tuple[str
     """The study of the speeds of the lab folder ``folder`` (``speeds``: names such as ``2.08``; None:
     every ``<speed>ms/``), each fitted from its lap ``inputs.start_lap`` surface to ``target_lap``, with
     ``fit`` within ``bounds`` (L0 and b default to the lab's); the batch of ``particles`` members per speed
-    refused before any allocation where it cannot fit, the bounds' corners where they overflow."""
+    refused before any allocation where it cannot fit, the bounds' corners where they overflow
+    (``inputs.replicas`` None: K = :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`)."""
+    inputs = inputs.searched()
     start = inputs.start(THESIS.start_lap)[0]
     check_target_lap(target_lap, start)
     inputs.checked_seed(pso=True)
