@@ -80,7 +80,7 @@ def _library_defaults() -> dict[str, dict[str, object]]:
     import dataclasses
     import inspect
 
-    from wbwarp.studies import fitting, landscape, posterior, posterior_study, simulate, sweep_study
+    from wbwarp.studies import fitting, landscape, posterior, posterior_study, simulate, speeds, sweep_study
     from wbwarp.studies.inputs import RunInputs
 
     def of(*callables) -> dict[str, object]:
@@ -94,7 +94,9 @@ def _library_defaults() -> dict[str, dict[str, object]]:
         return found
 
     inputs = of(RunInputs)
-    return {"simulate": inputs | of(simulate.simulate_setup), "score": inputs,
+    lab = inputs | {f.name: getattr(RunInputs().lab(), f.name) for f in dataclasses.fields(RunInputs)} | {
+        "start_lap": RunInputs().start(defaults.THESIS.start_lap)[0]}
+    return {"speeds": lab | of(speeds.study_setup),"simulate": inputs | of(simulate.simulate_setup), "score": inputs,
             "fit": inputs | of(fitting.fit_setup), "landscape": inputs | of(landscape.landscape_setup),
             "sweep": inputs | of(sweep_study.sweep_setup),
             "posterior": of(posterior.PosteriorSetup) | of(posterior_study.posterior_setup) | inputs}
@@ -114,7 +116,7 @@ def test_the_command_line_defaults_are_the_library_defaults() -> None:
             if action.dest == "replicas" and fields["replicas"] is None:  # the library's None: the study's K
                 from wbwarp.fit.replicas import SEARCH_REPLICAS
 
-                fields = fields | {"replicas": SEARCH_REPLICAS if command in ("fit", "landscape") else None}
+                fields = fields | {"replicas": SEARCH_REPLICAS if command in ("fit", "landscape", "speeds") else None}
             compared += 1
             if action.default != fields[action.dest]:
                 differ.append(f"{command} {action.option_strings[0]}: {action.default!r} vs {fields[action.dest]!r}")

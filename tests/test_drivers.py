@@ -110,3 +110,20 @@ def test_run_inputs_from_python_give_the_bits_of_the_command_line(lab_dir: Path,
     run_simulation(simulate_setup(RunInputs(initial=d / "lap05.txt", nx=400, ny=3, steps=6, seed=3, device="cpu")),
                    tmp_path / "py")
     assert (tmp_path / "py" / "final.npy").read_bytes() == (tmp_path / "sim" / "final.npy").read_bytes()
+
+
+def test_builders_of_lab_studies_and_posteriors_take_the_command_line_defaults(lab_dir: Path) -> None:
+    """From Python, as on the command line: a speeds study is on the lab's grid and fits with K =
+    SEARCH_REPLICAS; a posterior's K is the inputs' replicas."""
+    from wbwarp.defaults import THESIS
+    from wbwarp.fit.replicas import SEARCH_REPLICAS
+    from wbwarp.studies.inputs import RunInputs
+    from wbwarp.studies.posterior_study import posterior_setup
+    from wbwarp.studies.speeds import study_setup
+
+    study = study_setup(RunInputs(device="cpu"), lab_dir, 80, speeds=["2.08"])
+    assert (study.nx, study.ny, study.start_lap) == (THESIS.nx, THESIS.ny, THESIS.start_lap)
+    assert study.replicas.count == SEARCH_REPLICAS
+    setup, known, _ = posterior_setup(RunInputs(nx=64, steps=3, replicas=5, device="cpu"), walkers=4,
+                                      check_repeats=2)
+    assert setup.replicas == 5 and known is not None

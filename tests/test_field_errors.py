@@ -239,14 +239,15 @@ CASES: dict[str, tuple[Callable[[], object], str]] = {
     "inputs.dtype": (lambda: _inputs(dtype="float16").options(), "dtype"),
     "inputs.targets": (lambda: _inputs(initial="lap05.txt").problem(), "targets"),
     "inputs.initial": (lambda: _inputs(targets=(("lap80.txt", 80),)).problem(), "initial"),
+    "inputs.targets.none": (lambda: _inputs().problem(), "targets"),
     "inputs.replicas": (lambda: _inputs(replicas=0).replica_ensemble(), "replicas"),
     "inputs.replica_noise_mm": (lambda: _inputs(replicas=2, replica_noise_mm=-1.0).replica_ensemble(),
                                 "replica_noise_mm"),
     # the setup builders: a field of RunInputs, or one of their own
     "fit_setup.cut_row": (lambda: _built("fitting.fit_setup", cut_row=1), "cut_row"),
     "fit_setup.objective": (lambda: _built("fitting.fit_setup", objective="nope"), "objective"),
-    "fit_setup.coarse": (lambda: __import__("wbwarp.studies.fitting", fromlist=["x"]).strategy_settings(
-        "cpu", 2, coarse=(3, 3, 3)), "coarse"),
+    "fit_setup.coarse": (lambda: _built("fitting.fit_setup", ("L0", "b"), {}, "global", {"coarse": (3, 3, 3)}),
+                         "coarse"),
     "simulate_setup.fields_every": (lambda: _built("simulate.simulate_setup", None, None, 2), "fields_every"),
     "simulate_setup.continue_from": (lambda: _built("simulate.simulate_setup", None, None, None, None, "x.zarr",
                                                     surface="flat"), "continue_from"),

@@ -19,7 +19,6 @@ from . import common, options
 from .syntax import parse_band
 
 if TYPE_CHECKING:
-    from ..fit.strategy import GlobalSettings
     from ..studies.fitting import FitOutcome, FitSetup
 
 
@@ -42,18 +41,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     options.add_recording_options(p)
 
 
-def strategy_settings(args: argparse.Namespace, dims: int, default: bool = False) -> GlobalSettings | None:
-    """The global strategy's budget from the options; where none was given, None (the driver picks it per
-    regime) or, with ``default``, the device's default."""
-    from ..studies import fitting
+def strategy_budget(args: argparse.Namespace) -> dict[str, object] | None:
+    """The options of the global strategy's budget that were given (None: none; the driver picks it per regime)."""
     from .syntax import parse_coarse, parse_pso_options
 
-    names = ("coarse", "basins", "box", "refine_particles", "refine_iters", "pso")
-    if not default and all(getattr(args, n) is None for n in names):
-        return None
-    return fitting.strategy_settings(args.device, dims, args.replicas, parse_coarse(args.coarse), basins=args.basins,
-                             box=args.box, particles=args.refine_particles, iters=args.refine_iters,
-                             pso=parse_pso_options(args.pso))
+    given = {"coarse": parse_coarse(args.coarse), "basins": args.basins, "box": args.box,
+             "particles": args.refine_particles, "iters": args.refine_iters,
+             "pso": None if args.pso is None else parse_pso_options(args.pso)}
+    return {k: v for k, v in given.items() if v is not None} or None
 
 
 def _progress(setup: FitSetup, recorder, args: argparse.Namespace):
@@ -81,10 +76,9 @@ def _setup(args: argparse.Namespace) -> FitSetup:
     from ..studies.fitting import fit_setup
     from .syntax import parse_bounds, parse_names, parse_pso_options
 
-    names = parse_names(args.fit)
-    return fit_setup(common.inputs(args), names, parse_bounds(args.bounds), args.method,
-                     strategy_settings(args, len(names)) if args.method != "pso" else None, args.particles, args.iters,
-                     parse_pso_options(args.pso), args.regime, args.fresh_replicas)
+    return fit_setup(common.inputs(args), parse_names(args.fit), parse_bounds(args.bounds), args.method,
+                     strategy_budget(args), args.particles, args.iters, parse_pso_options(args.pso), args.regime,
+                     args.fresh_replicas)
 
 
 def _record(outcome: FitOutcome, args: argparse.Namespace, synthetic: bool) -> FitRecord:

@@ -115,7 +115,7 @@ def _setup(args: argparse.Namespace) -> tuple[PosteriorSetup, dict[str, float] |
     names = parse_name_list(args.sample, PARAM_NAMES, "--sample", "parameter")
     return posterior_setup(common.inputs(args), names, parse_bounds(args.bounds),
                            start=parse_point(args.start, names) if args.start else None, from_fit=args.from_fit,
-                           replicas=args.replicas, walkers=args.walkers, max_steps=args.max_steps,
+                           walkers=args.walkers, max_steps=args.max_steps,
                            statistics=parse_statistics(args.statistics), shortest_band_mm=args.shortest_band_mm,
                            check_repeats=args.check_repeats, check_every=args.check_every, rhat_max=args.rhat_max,
                            ess_min=args.ess_min, ball=args.ball, moves=args.moves)

@@ -23,7 +23,7 @@ from ..progress import bar
 from ..records import SpeedsRecord, invocation
 from ..tables import write_rows
 from . import common, options
-from .fit import strategy_settings
+from .fit import strategy_budget
 from .scheduler import cluster, cluster_address
 from .syntax import parse_speeds
 
@@ -80,11 +80,14 @@ def _method(args: argparse.Namespace, setup: StudySetup) -> str:
 
 def _search(args: argparse.Namespace, study: StudySetup, pso: dict[str, float]) -> SpeedsSearch:
     """The options' search: ``--method`` (or its default), the global strategy's budget where given."""
+    from ..studies.fitting import strategy_settings
     from ..studies.speeds_study import SpeedsSearch
 
     method = _method(args, study)
     plain = args.replicas == 1
-    settings = strategy_settings(args, study.space.dims, default=plain) if method == "global" else None
+    budget = strategy_budget(args)
+    settings = strategy_settings(args.device, study.space.dims, args.replicas, **(budget or {})) \
+        if method == "global" and (plain or budget) else None
     return SpeedsSearch(method, settings, args.particles, args.iters, pso, args.seed, args.regime, args.fresh_replicas)
 
 

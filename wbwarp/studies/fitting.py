@@ -178,12 +178,16 @@ class FitSetup(Search, FitSubject):
 
 
 
-def strategy_settings(device: str, dims: int, replicas: int = 1, coarse: tuple[int, ...] | None = None,
+def strategy_settings(device: str, dims: int, replicas: int | None = None, coarse: tuple[int, ...] | None = None,
                       **budget: object) -> GlobalSettings:
     """The global strategy's settings on ``device`` for ``dims`` fitted parameters and K ``replicas``
-    (:meth:`GlobalSettings.for_device`), with the ``coarse`` landscape points per parameter and the
-    ``budget`` (``basins``, ``box``, ``particles``, ``iters``, ``pso``) where given."""
+    (None: :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`; :meth:`GlobalSettings.for_device`), with the
+    ``coarse`` landscape points per parameter and the ``budget`` (``basins``, ``box``, ``particles``,
+    ``iters``, ``pso``) where given."""
+    from ..fit.replicas import SEARCH_REPLICAS
     from ..memory import check_host_memory
+
+    replicas = SEARCH_REPLICAS if replicas is None else replicas
 
     if coarse is not None:
         if len(coarse) != dims:
@@ -195,15 +199,16 @@ def strategy_settings(device: str, dims: int, replicas: int = 1, coarse: tuple[i
 
 
 def fit_setup(inputs: RunInputs, fit: tuple[str, ...] = ("L0", "b"), bounds: dict[str, tuple[float, float]] | None = None,
-              method: str | None = None, settings: GlobalSettings | None = None, particles: int = PSO.particles,
+              method: str | None = None, budget: dict[str, Any] | None = None, particles: int = PSO.particles,
               iters: int = PSO.iters, pso: dict[str, float] | None = None, regime: str = "auto",
               fresh_replicas: int = FRESH_REPLICAS) -> FitSetup:
     """The fit of ``fit`` within ``bounds`` over the problem of ``inputs``: its measured targets, or
     without ``initial`` and ``targets`` the synthetic self-check (a 'measurement' simulated from known
     parameters plus seeded noise: :data:`~wbwarp.defaults.SYNTHETIC`). ``method`` None: ``pso`` for
-    the self-check and for three or more parameters, else ``global``; ``settings``: the global
-    strategy's (None: chosen per regime by the driver). ``inputs.replicas`` None: K =
-    :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`."""
+    the self-check and for three or more parameters, else ``global``; ``budget``: the global strategy's
+    (the keywords of :func:`strategy_settings`: ``coarse``, ``basins``, ``box``, ``particles``, ``iters``,
+    ``pso``), checked only where the method is global (None: chosen per regime by the driver).
+    ``inputs.replicas`` None: K = :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`."""
     from ..fit.problem import Problem
 
     inputs = inputs.searched()
@@ -223,7 +228,9 @@ def fit_setup(inputs: RunInputs, fit: tuple[str, ...] = ("L0", "b"), bounds: dic
         problem = inputs.problem(members)
     space = inputs.problem_space(fit, bounds or {}, problem, known)
     method = method or ("pso" if known is not None or space.dims > 2 else "global")
-    return FitSetup(problem, space, method, settings if method == "global" else None, particles, iters,
+    settings = strategy_settings(inputs.device, space.dims, problem.replicas, **budget) \
+        if method == "global" and budget else None
+    return FitSetup(problem, space, method, settings, particles, iters,
                     dict(PSO.coefficients) if pso is None else pso,
                     inputs.seed, inputs.device, regime, fresh_replicas, known=known)
 

@@ -206,6 +206,11 @@ class RunInputs:
         case.check_params(ModelParams.broadcast(1, **known), initial, steps)
         return SyntheticInputs(start, start_source, grid, initial, source, steps, known)
 
+    def lab(self) -> RunInputs:
+        """These inputs on the lab's grid where ``nx`` and ``ny`` are not given (:data:`~wbwarp.defaults.THESIS`):
+        a study of lab folders, whose files name no ``initial``."""
+        return replace(self, nx=THESIS.nx if self.nx is None else self.nx, ny=THESIS.ny if self.ny is None else self.ny)
+
     def searched(self) -> RunInputs:
         """These inputs with the replicas of a search: ``replicas`` None becomes
         :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS` (the expected cost of a chaotic model)."""
@@ -230,8 +235,9 @@ class RunInputs:
         surfaces of it cannot fit, and ``steps``, if given, must be the targets' laps."""
         from ..fit.problem import Problem
 
-        if self.initial is not None and not self.targets:
-            raise FieldError("targets", None, f"FILE@LAP is required with {ref('initial')}")
+        if not self.targets:
+            raise FieldError("targets", None, f"FILE@LAP is required with {ref('initial')}" if self.initial is not None
+                             else f"FILE@LAP is required (and {ref('initial')} FILE)")
         if self.targets and self.initial is None:
             raise FieldError("initial", None, f"FILE is required with {ref('targets')}")
         start, start_source = self.start(default=THESIS.start_lap)

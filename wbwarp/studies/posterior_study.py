@@ -103,21 +103,22 @@ def start_point(names: tuple[str, ...], start: dict[str, float] | None, from_fit
 
 def posterior_setup(inputs: RunInputs, sample: tuple[str, ...] = ("L0", "b"),
                     bounds: dict[str, tuple[float, float]] | None = None, *, start: dict[str, float] | None = None,
-                    from_fit: Path | None = None, replicas: int | None = None, walkers: int | None = None,
+                    from_fit: Path | None = None, walkers: int | None = None,
                     max_steps: int | None = None, statistics: tuple[str, ...] = STATISTICS,
                     shortest_band_mm: float = SHORTEST_BAND_MM, check_repeats: int = 8,
                     **sampler: Any) -> tuple[PosteriorSetup, dict[str, float] | None, str]:
     """The posterior of ``sample`` within ``bounds`` (the flat prior's box) over the problem of ``inputs``
     (without ``initial`` and ``targets`` the self-check: the 'measurement' one replica of known
     parameters, :func:`synthetic_measurement`), the known values (None with measured targets) and
-    where the start point came from (:func:`start_point`). ``None`` sizes default to the self-check's
+    where the start point came from (:func:`start_point`). ``None`` sizes (``inputs.replicas``, K per
+    evaluation, among them) default to the self-check's
     (:data:`SELF_CHECK`) or to :data:`REPLICAS`, :data:`WALKERS`, :data:`MAX_STEPS`; ``sampler``: the
     rest of :class:`~.posterior.PosteriorSetup` (``check_every``, ``rhat_max``, ``ess_min``, ``ball``, ``moves``)."""
     from ..metrics.statistics import SummaryStatistics
     from .posterior import PosteriorSetup
 
     synthetic = inputs.synthetic
-    replicas = replicas if replicas is not None else (SELF_CHECK["replicas"] if synthetic else REPLICAS)
+    replicas = inputs.replicas if inputs.replicas is not None else (SELF_CHECK["replicas"] if synthetic else REPLICAS)
     walkers = walkers if walkers is not None else WALKERS
     max_steps = max_steps if max_steps is not None else (SELF_CHECK["max_steps"] if synthetic else MAX_STEPS)
     members = max(1, walkers, check_repeats) * max(1, replicas)  # the largest batch: the start or the checks

@@ -39,7 +39,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from .. import interrupts
-from ..defaults import THESIS, check_grid, check_target_lap, resolve_cut_row
+from ..defaults import PSO, THESIS, check_grid, check_target_lap, resolve_cut_row
 from ..errors import FieldError, InputError, ref
 from ..fit.clamp import clamp_report
 from ..fit.evaluator import Evaluator, Timings
@@ -135,13 +135,13 @@ class StudySetup:
 
 def study_setup(inputs: RunInputs, folder: Path, target_lap: int, fit: tuple[str, ...] = ("L0", "b"),
                 bounds: dict[str, tuple[float, float]] | None = None, speeds: list[str] | None = None,
-                particles: int = 1) -> StudySetup:
+                particles: int = PSO.particles) -> StudySetup:
     """The study of the speeds of the lab folder ``folder`` (``speeds``: names such as ``2.08``; None:
     every ``<speed>ms/``), each fitted from its lap ``inputs.start_lap`` surface to ``target_lap``, with
-    ``fit`` within ``bounds`` (L0 and b default to the lab's); the batch of ``particles`` members per speed
+    ``fit`` within ``bounds`` (the grid, L0 and b default to the lab's); the batch of ``particles`` members per speed
     refused before any allocation where it cannot fit, the bounds' corners where they overflow
     (``inputs.replicas`` None: K = :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`)."""
-    inputs = inputs.searched()
+    inputs = inputs.lab().searched()
     start = inputs.start(THESIS.start_lap)[0]
     check_target_lap(target_lap, start)
     inputs.checked_seed(pso=True)
