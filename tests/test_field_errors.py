@@ -246,6 +246,8 @@ CASES: dict[str, tuple[Callable[[], object], str]] = {
     # the setup builders: a field of RunInputs, or one of their own
     "fit_setup.cut_row": (lambda: _built("fitting.fit_setup", cut_row=1), "cut_row"),
     "fit_setup.objective": (lambda: _built("fitting.fit_setup", objective="nope"), "objective"),
+    "fit_setup.band": (lambda: _built("fitting.fit_setup", band=(1.0, 2.0)), "band"),
+    "fit_setup.device": (lambda: _built("fitting.fit_setup", device="tpu"), "device"),
     "fit_setup.coarse": (lambda: _built("fitting.fit_setup", ("L0", "b"), {}, "global", {"coarse": (3, 3, 3)}),
                          "coarse"),
     "simulate_setup.fields_every": (lambda: _built("simulate.simulate_setup", None, None, 2), "fields_every"),
