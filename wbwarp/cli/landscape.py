@@ -125,9 +125,5 @@ def run(args: argparse.Namespace) -> int:
                                    "--scheduler") from None
             if np.isfinite(outcome.landscape.costs).any() and not interrupts.requested():
                 _write_figures(args, tmp, outcome, dest, rrd_claim)
-    basins, state = outcome.basins, "interrupted" if outcome.interrupted else "done"
-    best = f"best cost {basins[0]['cost']:.6g} at " + ", ".join(f"{n}={basins[0][n]:.6g}" for n in setup.grid.names) \
-        if basins else "no cost"
-    print(f"wbwarp landscape {state}: {outcome.landscape.evaluations} of {setup.grid.members} runs, {best}; results "
-          f"in {dest.shown}/", file=sys.stderr if outcome.interrupted else sys.stdout)
+    print(outcome.summary_lines(dest.shown)[0], file=sys.stderr if outcome.interrupted else sys.stdout)
     return 130 if outcome.interrupted else 0

@@ -70,7 +70,6 @@ def _check_apart(args: argparse.Namespace, out: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..metrics.spectra import dominant_wavelength, rms
     from ..studies.simulate import run_simulation, simulate_setup
 
     setup = simulate_setup(common.inputs(args), args.save_every, args.fields, args.fields_every, args.fields_keepbits,
@@ -101,10 +100,5 @@ def run(args: argparse.Namespace) -> int:
             progress = bar(setup.steps, "simulate", "lap", quiet=args.quiet)
             outcome = run_simulation(setup, tmp, recorder=recorder, on_progress=progress.update,
                                      fields_claim=fields_claim, overwrite=args.overwrite, on_saved=keep)
-    z = outcome.final_profile
-    state = "interrupted after" if outcome.interrupted else "done:"
-    print(f"wbwarp simulate {state} {outcome.steps_done} laps of {setup.nx} x {setup.ny} on {outcome.device} in "
-          f"{outcome.wall_s:.2f} s; dominant wavelength {dominant_wavelength(z - z.mean(), setup.dx_mm)[0]:.1f} mm, "
-          f"RMS {rms(z):.3f} mm; results in {dest.shown}/" + (f", recording in {args.rrd}" if args.rrd else ""),
-          file=sys.stderr if outcome.interrupted else sys.stdout)
+    print(outcome.summary_lines(dest.shown, args.rrd)[0], file=sys.stderr if outcome.interrupted else sys.stdout)
     return 130 if outcome.interrupted else 0

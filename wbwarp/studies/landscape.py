@@ -170,6 +170,16 @@ class LandscapeOutcome:
     def interrupted(self) -> bool:
         return self.landscape.interrupted
 
+    def summary_lines(self, folder: object) -> list[str]:
+        """What the end of the landscape says: its state, the runs done, the best basin, where the results
+        (``folder``) are."""
+        names, basins = self.setup.grid.names, self.basins
+        state = "interrupted" if self.interrupted else "done"
+        best = f"best cost {basins[0]['cost']:.6g} at " + ", ".join(f"{n}={basins[0][n]:.6g}" for n in names) \
+            if basins else "no cost"
+        return [f"wbwarp landscape {state}: {self.landscape.evaluations} of {self.setup.grid.members} runs, {best}; "
+                f"results in {folder}/"]
+
     def record(self, *, invocation: dict[str, Any] | None = None, rrd: str | None = None,
                scheduler: str | None = None) -> dict[str, Any]:
         """``landscape.json``; the arguments are what only the caller knows."""

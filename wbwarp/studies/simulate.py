@@ -180,6 +180,17 @@ class SimulateOutcome:
         """The final cut profile, mm."""
         return self.final[self.setup.row]
 
+    def summary_lines(self, folder: object, rrd: object = None) -> list[str]:
+        """What the end of the run says: its state, laps, size, device and time, the final profile's
+        dominant wavelength and RMS, and where the results (``folder``) and recording (``rrd``) are."""
+        from ..metrics.spectra import dominant_wavelength, rms
+
+        z, s = self.final_profile, self.setup
+        state = "interrupted after" if self.interrupted else "done:"
+        return [f"wbwarp simulate {state} {self.steps_done} laps of {s.nx} x {s.ny} on {self.device} in "
+                f"{self.wall_s:.2f} s; dominant wavelength {dominant_wavelength(z - z.mean(), s.dx_mm)[0]:.1f} mm, "
+                f"RMS {rms(z):.3f} mm; results in {folder}/" + (f", recording in {rrd}" if rrd else "")]
+
     def record(self, *, invocation: dict[str, Any] | None = None, rrd: str | None = None,
                initial_file: str | None = None) -> SimulateRecord:
         """``run.json``; the arguments are what only the caller knows (command line, recording, initial file)."""
