@@ -253,7 +253,7 @@ CASES: dict[str, tuple[Callable[[], object], str]] = {
     "simulate_setup.fields_every": (lambda: _built("simulate.simulate_setup", None, None, 2), "fields_every"),
     "simulate_setup.continue_from": (lambda: _built("simulate.simulate_setup", None, None, None, None, "x.zarr",
                                                     surface="flat"), "continue_from"),
-    "landscape_setup.initial": (lambda: _built("landscape.landscape_setup"), "initial"),
+    "landscape_setup.initial": (lambda: _built("landscape.landscape_setup", targets=(("lap80.txt", 80),)), "initial"),
     "sweep_setup.chunk": (lambda: _built("sweep_study.sweep_setup", (Axis("L0", 10.0, 20.0, 2),), False, None, 0), "chunk"),
     "sweep_setup.vary_initial": (lambda: _built("sweep_study.sweep_setup", (Axis("L0", 10.0, 20.0, 2),), False,
                                                      ("measured",)), "vary_initial"),

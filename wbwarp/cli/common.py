@@ -101,12 +101,12 @@ def default_out(command: str) -> Path:
     return Path("wbwarp-out") / f"{command}-{stamp}"
 
 
-def inputs(args: argparse.Namespace, **given: object) -> RunInputs:
+def inputs(args: argparse.Namespace) -> RunInputs:
     """The options as :class:`~wbwarp.studies.inputs.RunInputs` (``--target FILE@LAP`` and ``--band LO:HI``
-    parsed), ``given`` replacing them."""
+    parsed)."""
     from ..studies.inputs import RunInputs
     from .syntax import parse_band, parse_target
 
     parsed = {"targets": tuple(parse_target(t) for t in getattr(args, "target", ())),
               "band": parse_band(getattr(args, "band", None))}
-    return RunInputs.of(args, **{**parsed, **given})
+    return RunInputs.of(args, **parsed)

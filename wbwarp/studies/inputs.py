@@ -37,6 +37,7 @@ if TYPE_CHECKING:
     from ..fit.replicas import Replicas
     from ..fit.space import ParameterSpace
 
+
 @dataclass(frozen=True)
 class RunInputs:
     """What a model run from an initial surface against measured targets is given.
@@ -137,9 +138,7 @@ class RunInputs:
 
     def check_run_size(self, grid: Grid, members: int) -> None:
         """Refuse, before anything is allocated, ``members`` surfaces of ``grid`` that cannot fit on the device."""
-        from ..device import (
-            resolve_device,  # these import Warp: only when a run is checked
-        )
+        from ..device import resolve_device  # these import Warp: only when a run is checked
         from ..run_size import check_run_size
 
         check_run_size(grid, members, self.options(), resolve_device(self.device))
@@ -238,7 +237,7 @@ class RunInputs:
         if not self.targets:
             raise FieldError("targets", None, f"FILE@LAP is required with {ref('initial')}" if self.initial is not None
                              else f"FILE@LAP is required (and {ref('initial')} FILE)")
-        if self.targets and self.initial is None:
+        if self.initial is None:
             raise FieldError("initial", None, f"FILE is required with {ref('targets')}")
         start, start_source = self.start(default=THESIS.start_lap)
         grid = self.grid(members)
@@ -248,12 +247,16 @@ class RunInputs:
         problem = Problem.from_lab(initial, [(t.profile, t.lap) for t in targets], grid, start_lap=start,
                                    objective=self.objective, band=self.band, options=self.options(),
                                    cut_row=resolve_cut_row(self.cut_row, grid.ny))
-        if self.steps is not None and self.steps != problem.steps:
-            raise FieldError("steps", self.steps, f"the targets need {problem.steps} laps from {ref('start_lap')} "
-                                                  f"(drop {ref('steps')})")
+        self.check_target_laps(problem.steps)
         return replace(problem, initial_source=source, start_lap_source=start_source,
                        target_sources=tuple(str(Path(p).resolve()) for p, _ in self.targets)).with_replicas(
             self.replica_ensemble())
+
+    def check_target_laps(self, laps: int) -> None:
+        """Refuse ``steps``, where given, other than the ``laps`` from the start lap to the last target."""
+        if self.steps is not None and self.steps != laps:
+            raise FieldError("steps", self.steps, f"the targets need {laps} laps from {ref('start_lap')} "
+                                                  f"(drop {ref('steps')})")
 
     def bounded_space(self, names: tuple[str, ...], bounds: dict[str, tuple[float, float]],
                       fixed: dict[str, float], nx: int, initial: np.ndarray, steps: int) -> ParameterSpace:

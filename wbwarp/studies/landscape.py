@@ -139,10 +139,6 @@ def landscape_setup(inputs: RunInputs, x: tuple[str, np.ndarray] | None = None, 
     from .amplitude_growth import speed_of
 
     inputs = inputs.searched()
-    if inputs.initial is None:
-        raise FieldError("initial", None, f"FILE is required (and {ref('targets')} FILE@LAP)")
-    if not inputs.targets:
-        raise FieldError("targets", None, f"FILE@LAP is required (and {ref('initial')} FILE)")
     problem = inputs.problem()
     fixed = {k: v for k, v in inputs.model_values().items() if k != "c"}
     grid = landscape_grid(problem.grid.nx, fixed, inputs.replicas, inputs.device, x, y)

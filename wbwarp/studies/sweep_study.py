@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import interrupts, surfaces
-from ..defaults import SURFACES
+from ..defaults import SURFACES, THESIS, check_steps, resolve_cut_row
 from ..errors import FieldError, ref
 from ..params import ModelParams
 from ..profiles import load_profile
@@ -95,7 +95,6 @@ def sweep_setup(inputs: RunInputs, vary: tuple[Axis, ...], one_at_a_time: bool =
     surface of ``vary_initial`` (default the inputs' one), its surface grid, where each initial surface
     came from and the members per batch (``chunk``; default :func:`~.sweep.default_chunk`), every size
     and parameter checked before anything large is allocated."""
-    from ..defaults import THESIS, check_steps, resolve_cut_row
     from ..device import resolve_device
     from ..metrics.amplitude import crest_to_trough
     from ..metrics.objectives import MultiTargetObjective
@@ -112,9 +111,7 @@ def sweep_setup(inputs: RunInputs, vary: tuple[Axis, ...], one_at_a_time: bool =
         objective = MultiTargetObjective(inputs.load_targets(grid, start), inputs.objective, grid.dx_mm, inputs.band,
                                          planner=DETERMINISTIC)
         steps = max(objective.laps) - start
-        if inputs.steps is not None and inputs.steps != steps:
-            raise FieldError("steps", inputs.steps, f"the targets need {steps} laps from {ref('start_lap')} "
-                                                    f"(drop {ref('steps')})")
+        inputs.check_target_laps(steps)
     else:
         steps = check_steps(int(inputs.lab_or_demo("steps")))
     base = {k: float(v) for k, v in inputs.model_values().items()}
