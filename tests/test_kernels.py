@@ -75,12 +75,14 @@ def test_launch_inputs_follow_the_buffer_rotation(device: str) -> None:
     h, params = random_case(rng, members=2, ny=3, nx=16)
     sim = Simulation(h, params, ModelOptions("paper"), device=device)
     assert sim.launch_flags(0) == (0, 0, 1) and sim.launch_flags(1) == (1, 1, 1)
+    heights = [g.ptr for g in sim._g]
+    counts = [n.ptr for n in sim._n]
+    assert len(set(heights)) == 2 and len(set(counts)) == 3
     for k in range(7):
         src, dst, clear = sim.launch_inputs(k)[:3]
-        assert src.g.ptr == sim.launch_inputs(k + 2)[0].g.ptr != sim.launch_inputs(k + 1)[0].g.ptr
-        assert dst.g.ptr == sim.launch_inputs(k + 1)[0].g.ptr
-        assert src.n.ptr == sim.launch_inputs(k + 3)[0].n.ptr and dst.n.ptr == sim.launch_inputs(k + 1)[0].n.ptr
-        assert clear.ptr == sim.launch_inputs(k + 2)[0].n.ptr
+        assert (src.g.ptr, dst.g.ptr) == (heights[k % 2], heights[(k + 1) % 2])
+        assert (src.n.ptr, dst.n.ptr, clear.ptr) == (counts[k % 3], counts[(k + 1) % 3], counts[(k + 2) % 3])
+        assert src.g.ptr == sim.launch_inputs(k + 2)[0].g.ptr and dst.n.ptr == sim.launch_inputs(k + 1)[0].n.ptr
     cb = Simulation(h, params, ModelOptions("creep-first"), device=device)
     assert cb.options.scheme == "cellbedform" and cb.launch_flags(0) == (0, 1, 1) and cb.launch_flags(5) == (1, 1, 1)
     assert ModelOptions("saltation-first").scheme == "paper"
