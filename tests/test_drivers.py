@@ -127,3 +127,29 @@ def test_builders_of_lab_studies_and_posteriors_take_the_command_line_defaults(l
     setup, known, _ = posterior_setup(RunInputs(nx=64, steps=3, replicas=5, device="cpu"), walkers=4,
                                       check_repeats=2)
     assert setup.replicas == 5 and known is not None
+
+
+@pytest.mark.parametrize("calls", [1, 2], ids=["after-the-costs", "before-the-region"])
+def test_a_ctrl_c_after_the_costs_is_recorded_as_an_interruption(calls: int, tmp_path: Path) -> None:
+    """A Ctrl-C that reaches the landscape once its costs are kept (held to the end of their block, or
+    in the thesis or fresh-region stage) keeps the costs and records the run as interrupted."""
+    from dataclasses import replace
+
+    from wbwarp.fit.replicas import Replicas
+    from wbwarp.studies.landscape import run_landscape
+
+    small = _small_landscape()
+    setup = replace(small, problem=small.problem.with_replicas(Replicas(2, seed=0)), fresh_replicas=2)
+    records: list[dict] = []
+
+    def keep(outcome) -> None:
+        records.append(outcome.record())
+        if len(records) == calls:
+            raise KeyboardInterrupt
+
+    outcome = run_landscape(setup, tmp_path, on_record=keep)
+    assert outcome.interrupted and outcome.region is None and np.isfinite(outcome.landscape.costs).all()
+    assert records[-1]["interrupted"] and len(records) == calls + 1
+    assert (tmp_path / "landscape.npy").exists() and "interrupted" in outcome.summary_lines(tmp_path)[0]
+    (tmp_path / "whole").mkdir()
+    assert run_landscape(setup, tmp_path / "whole").region is not None  # uninterrupted, the region is scored

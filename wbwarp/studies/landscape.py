@@ -22,7 +22,7 @@ import numpy as np
 from .. import __version__, interrupts
 from ..defaults import LANDSCAPE_MEMBERS, batch_members, default_bounds
 from ..errors import FieldError, InputError, ref
-from ..fit.replicas import FRESH_REPLICAS
+from ..fit.replicas import FRESH_REPLICAS, ExpectedCost
 from ..params import ModelParams
 
 if TYPE_CHECKING:
@@ -144,8 +144,9 @@ def landscape_setup(inputs: RunInputs, x: tuple[str, np.ndarray] | None = None, 
     grid = landscape_grid(problem.grid.nx, fixed, inputs.replicas, inputs.device, x, y)
     setup = LandscapeSetup(problem, grid, chunk, basins, separation, margin, fresh_replicas, inputs.seed,
                            inputs.device, speed_of(inputs.initial))
-    inputs.check_run_size(problem.grid, min(setup.chunk_size, grid.members))
-    inputs.check_laps_time(problem.grid, grid.members, problem.steps, f"{ref('x')}/{ref('y')}")
+    k = problem.replicas  # surfaces per grid point
+    inputs.check_run_size(problem.grid, min(setup.chunk_size, grid.members) * k)
+    inputs.check_laps_time(problem.grid, grid.members * k, problem.steps, f"{ref('x')}/{ref('y')}")
     return setup
 
 
@@ -161,18 +162,29 @@ class LandscapeOutcome:
     thesis: list[dict[str, Any]] = field(default_factory=list)
     region: dict[str, Any] | None = None
     cluster: dict[str, Any] | None = None
+    stopped: bool = False
+    """A Ctrl-C after the costs: the thesis points or the fresh region were not (all) scored."""
 
     @property
     def interrupted(self) -> bool:
-        return self.landscape.interrupted
+        """Whether a Ctrl-C cut the chunks, or a later stage."""
+        return self.landscape.interrupted or self.stopped
 
     def summary_lines(self, folder: object) -> list[str]:
         """What the end of the landscape says: its state, the runs done, the best basin, where the results
         (``folder``) are."""
         names, basins = self.setup.grid.names, self.basins
         state = "interrupted" if self.interrupted else "done"
-        best = f"best cost {basins[0]['cost']:.6g} at " + ", ".join(f"{n}={basins[0][n]:.6g}" for n in names) \
-            if basins else "no cost"
+        if self.region is not None:  # the answer: the fresh expected cost, not the lowest of the noisy search costs
+            point = self.region["best"]
+            best = (f"best {point['source']} at " + ", ".join(f"{n}={point[n]:.6g}" for n in names)
+                    + f", fresh {ExpectedCost(**self.region['expected_cost']).describe()}")
+        elif basins:
+            what = "one run" if self.evaluator.replicas.plain else f"search ensemble of {self.evaluator.replicas.count}"
+            best = f"lowest cost {basins[0]['cost']:.6g} ({what}) at " + ", ".join(
+                f"{n}={basins[0][n]:.6g}" for n in names)
+        else:
+            best = "no cost"
         return [f"wbwarp landscape {state}: {self.landscape.evaluations} of {self.setup.grid.members} runs, {best}; "
                 f"results in {folder}/"]
 
@@ -185,7 +197,7 @@ class LandscapeOutcome:
         s, land, ev = self.setup, self.landscape, self.evaluator
         problem, grid = s.problem, s.grid
         return {
-            "command": "landscape", "interrupted": land.interrupted,
+            "command": "landscape", "interrupted": self.interrupted,
             "axes": {n: {"lo": float(a[0]), "hi": float(a[-1]), "count": int(a.size)}
                      for n, a in zip(grid.names, grid.axes)},
             "fixed": grid.fixed, "evaluations": land.evaluations, "members": grid.members,
@@ -337,17 +349,25 @@ def run_landscape(setup: LandscapeSetup, folder: Path, *, client: Any = None, pr
         land = compute_landscape(evaluator, setup.grid, setup.chunk_size, 0, lambda _k, m: progress.update(m.size))
     else:
         land, workers = _on_cluster(client, setup, progress)
-    with interrupts.held():  # the costs are finished: a Ctrl-C from here takes effect once they are kept
-        progress.close()
-        np.save(folder / "landscape.npy", land.costs)
-        write_netcdf(folder / "landscape.nc", land, setup.problem.objective.objective)
-        basins = write_basins(folder / "basins.csv", land, setup.basins, setup.separation)
-        outcome = LandscapeOutcome(setup, land, evaluator, basins, cluster=workers)
-        tell(outcome)
-    if not land.interrupted and not interrupts.requested():
-        outcome.thesis = thesis_points(evaluator, setup.grid, setup.speed)
-        tell(outcome)
-    if not evaluator.replicas.plain and basins and not land.interrupted and not interrupts.requested():
-        outcome.region = fresh_region(setup, evaluator, setup.grid, basins)
-        tell(outcome)
+    outcome = None
+    try:
+        with interrupts.held():  # the costs are finished: a Ctrl-C from here takes effect once they are kept
+            progress.close()
+            np.save(folder / "landscape.npy", land.costs)
+            write_netcdf(folder / "landscape.nc", land, setup.problem.objective.objective)
+            basins = write_basins(folder / "basins.csv", land, setup.basins, setup.separation)
+            outcome = LandscapeOutcome(setup, land, evaluator, basins, cluster=workers)
+            tell(outcome)
+        if not land.interrupted and not interrupts.requested():
+            outcome.thesis = thesis_points(evaluator, setup.grid, setup.speed)
+            tell(outcome)
+        if not evaluator.replicas.plain and basins and not land.interrupted and not interrupts.requested():
+            outcome.region = fresh_region(setup, evaluator, setup.grid, basins)
+            tell(outcome)
+    except KeyboardInterrupt:  # held back to the end of the block above, or in a later stage: the costs stay
+        if outcome is None:  # (no interrupts.install: nothing was held, the costs were not kept)
+            raise
+        outcome.stopped = True
+        with interrupts.held():
+            tell(outcome)
     return outcome
