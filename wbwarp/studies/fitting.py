@@ -213,7 +213,7 @@ def fit_setup(inputs: RunInputs, fit: tuple[str, ...] = ("L0", "b"), bounds: dic
 
     inputs = inputs.searched()
     inputs.checked_seed(pso=True)
-    members = max(particles, 1)
+    members = max(particles, 1) * inputs.replicas  # a swarm's batch: K surfaces per particle
     known = None
     if inputs.synthetic:
         case = inputs.synthetic_case(members)

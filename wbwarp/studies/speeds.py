@@ -145,9 +145,9 @@ def study_setup(inputs: RunInputs, folder: Path, target_lap: int, fit: tuple[str
     start = inputs.start(THESIS.start_lap)[0]
     check_target_lap(target_lap, start)
     inputs.checked_seed(pso=True)
-    grid = inputs.grid(max(particles, 1))
     runs = discover(folder, start, target_lap, speeds)
-    inputs.check_run_size(grid, max(particles, 1) * len(runs))
+    # the largest batch: every speed's swarm at once on the plain cost, one speed's K replicas per particle else
+    grid = inputs.grid(max(particles, 1) * (len(runs) if inputs.replicas == 1 else inputs.replicas))
     initials = np.stack([load_profile(r.initial, grid.nx, grid.dx_mm) for r in runs])
     space = inputs.bounded_space(fit, bounds or {}, inputs.lab_values(), grid.nx, initials, target_lap - start)
     return StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, start, target_lap, space, inputs.options(),
