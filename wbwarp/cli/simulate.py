@@ -75,17 +75,19 @@ def run(args: argparse.Namespace) -> int:
     setup = simulate_setup(common.inputs(args), args.save_every, args.fields, args.fields_every, args.fields_keepbits,
                            args.continue_from)
     dest = common.output_dir(args, "simulate")
-    fields_claim = None
+    fields_claim = rrd_claim = None
     try:
         _check_apart(args, dest.path)  # before the store is claimed: an overlap is named as such
+        rrd_claim = common.recording_claim(args, dest)
         if args.fields is not None:
             from ..fields import FieldsClaim
 
             fields_claim = FieldsClaim(args.fields, args.overwrite)
-    except InputError:
-        dest.release()
+    except InputError:  # nothing claimed stays claimed
+        for claim in (rrd_claim, dest):
+            if claim is not None:
+                claim.release()
         raise
-    rrd_claim = common.recording_claim(args, dest)
     initial_file = str(Path(args.initial).resolve()) if args.initial is not None else None
 
     def keep(outcome: SimulateOutcome) -> None:

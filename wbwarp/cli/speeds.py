@@ -114,10 +114,11 @@ def run(args: argparse.Namespace) -> int:
                 raise ClusterError(f"--scheduler {address}: {exc}; the study was not written (it has no --resume): "
                                    "run the command again on a working cluster, or without --scheduler") from None
             rows, result = outcome.rows, outcome.result
-            write_rows(tmp / "speeds.csv", rows, COLUMNS + EXPECTED_COLUMNS)  # a missing value empty, as in sweep.csv
-            record = outcome.record(options=common.recorded_options(args),
-                                    invocation=invocation(args, "speeds"), scheduler=address)
-            dest.record(SpeedsRecord.FILE, record.to_dict())
+            with interrupts.held():  # every speed is fitted: a Ctrl-C now waits for the table and the record
+                write_rows(tmp / "speeds.csv", rows, COLUMNS + EXPECTED_COLUMNS)  # a missing value empty
+                record = outcome.record(options=common.recorded_options(args),
+                                        invocation=invocation(args, "speeds"), scheduler=address)
+                dest.record(SpeedsRecord.FILE, record.to_dict())
             if all(np.isfinite(r["cost"]) for r in rows) and not interrupts.requested():
                 with written_whole(tmp / "speeds.png") as part:
                     speeds_figure(rows, study.nx, study.target_lap, result.wall_s).savefig(part)
