@@ -332,3 +332,20 @@ def test_keepbits_needs_fields_and_a_range(tmp_path: Path, capsys: pytest.Captur
     assert main([*base, "--fields", str(tmp_path / "f.zarr"), "--fields-keepbits", "30", "--dtype", "float32"]) == 2
     assert "--fields-keepbits 30: must lie in [1, 23] for --dtype float32" in capsys.readouterr().err
     assert not (tmp_path / "o").exists() and not (tmp_path / "f.zarr").exists()
+
+
+def test_a_continued_run_reruns_from_another_folder_to_the_same_bits(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                                       capsys: pytest.CaptureFixture) -> None:
+    """``--continue-from`` given relative to the working folder is recorded absolute: ``wbwarp rerun``
+    from elsewhere continues the same surface."""
+    monkeypatch.chdir(tmp_path)
+    assert main([*CONTINUE, "--steps", "6", "--fields", "half.zarr", "--fields-every", "3", "--out", "half"]) == 0
+    assert main(["simulate", "--continue-from", "half.zarr@3", "--L0", "30", "--b", "4", "--dtype", "float32",
+                 "--steps", "4", "--device", "cpu", "--quiet", "--out", "more"]) == 0
+    recorded = json.loads((tmp_path / "more" / "run.json").read_text())["invocation"]["options"]["continue_from"]
+    assert recorded == f"{tmp_path / 'half.zarr'}@3"
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    assert main(["rerun", str(tmp_path / "more"), "--out", str(tmp_path / "again")]) == 0
+    assert (tmp_path / "again" / "final.npy").read_bytes() == (tmp_path / "more" / "final.npy").read_bytes()
+    capsys.readouterr()

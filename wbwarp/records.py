@@ -154,6 +154,15 @@ def absolute_target(text: str) -> str:
     return f"{Path(path).absolute()}@{lap}" if sep else str(Path(text).absolute())
 
 
+def absolute_continue_from(text: str) -> str:
+    """``STORE.zarr[@LAP]`` or a folder (``--continue-from``) with the path made absolute, the lap kept
+    (the split of :mod:`wbwarp.continuation`)."""
+    path, sep, lap = str(text).rpartition("@")
+    if sep and path.endswith(".zarr"):
+        return f"{Path(path).absolute()}@{lap}"
+    return str(Path(text).absolute())
+
+
 def invocation(args: argparse.Namespace, command: str) -> dict[str, Any]:
     """The command and its parsed options, paths absolute: what :mod:`wbwarp.cli.rerun` replays."""
     options: dict[str, Any] = {}
@@ -166,6 +175,8 @@ def invocation(args: argparse.Namespace, command: str) -> dict[str, Any]:
             value = str(value.absolute())
         elif key == "target" and isinstance(value, list):
             value = [absolute_target(t) for t in value]
+        elif key == "continue_from" and isinstance(value, str):
+            value = absolute_continue_from(value)
         options[key] = value
     return {"command": command, "options": plain(options), "path_options": paths, "cwd": str(Path.cwd())}
 
