@@ -158,6 +158,9 @@ BATCH_CELLS = 50_000_000
 LANDSCAPE_MEMBERS = 8192
 """Most members of a default landscape batch (8192 members of the 4450-cell lab track: 36 M cells)."""
 
+LANDSCAPE_BYTES = 64
+"""Host bytes per landscape point: its cost, and the basin search's temporaries over the grid."""
+
 
 def batch_members(cells: int, most: int | None = None) -> int:
     """Members per default batch of members of ``cells`` cells each: at most :data:`BATCH_CELLS`

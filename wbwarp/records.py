@@ -420,7 +420,7 @@ class SpeedsRecord(PerSpeedRecord, kw_only=True, command="speeds"):
 
 class LandscapeRecord(InterruptibleRecord, kw_only=True, command="landscape"):
     """``landscape.json`` of ``wbwarp landscape``: axes, costs' bookkeeping, basins, confidence region,
-    the thesis's points and the problem (:mod:`wbwarp.cli.landscape`)."""
+    the thesis's points and the problem (:mod:`wbwarp.studies.landscape`)."""
 
     axes: LandscapeAxes = {}
     fixed: Params = {}

@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .. import interrupts
+from ..defaults import LANDSCAPE_BYTES
 from ..errors import FieldError, ref
 from ..params import LANDINGS, SCHEMES, ModelOptions
 
@@ -125,7 +126,7 @@ def check_resources(setup: BenchSetup) -> None:
 
     device, defaults = device_defaults(setup.device)
     members = setup.filled(defaults).landscape
-    check_host_memory(members * 64, f"{ref('landscape')} {members}")
+    check_host_memory(members * LANDSCAPE_BYTES, f"{ref('landscape')} {members}")
     check_run_time(float(members) * THESIS.nx * THESIS.steps, device, f"{ref('landscape')} {members}")
     check_run_time(float(setup.thesis_loop) * THESIS.nx * 40 * THESIS.steps * 1000, "cpu",
                    f"{ref('thesis_loop')} {setup.thesis_loop}")

@@ -1,6 +1,7 @@
 """Studies built on the batched model: the library drivers of the commands and what they share.
 
-Each driver takes a setup of values (never ``argparse``) and returns an outcome that gives its record:
+Each driver takes a setup of values (never ``argparse``) and returns an outcome that gives its record (sweep,
+validate and joint: a function of their module writes it):
 
 - :mod:`.simulate` (``wbwarp simulate``), :mod:`.score` (``wbwarp score``);
 - :mod:`.fitting` (``wbwarp fit``; its :class:`~.search.Search` in :mod:`.search`), with

@@ -54,7 +54,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import interrupts
-from ..defaults import PSO, SYNTHETIC, check_count, resolve_cut_row
+from ..defaults import LANDSCAPE_BYTES, PSO, SYNTHETIC, check_count, resolve_cut_row
 from ..errors import FieldError, ref
 from ..fit.evaluator import Evaluator
 from ..fit.expected import (
@@ -192,7 +192,7 @@ def strategy_settings(device: str, dims: int, replicas: int | None = None, coars
     if coarse is not None:
         if len(coarse) != dims:
             raise FieldError("coarse", "x".join(map(str, coarse)), f"give one count per fitted parameter ({dims})")
-        check_host_memory(math.prod(coarse) * 64, f"{ref('coarse')} {'x'.join(map(str, coarse))}")
+        check_host_memory(math.prod(coarse) * LANDSCAPE_BYTES, f"{ref('coarse')} {'x'.join(map(str, coarse))}")
     settings = GlobalSettings.for_device(device, replicas, coarse=coarse, **budget)
     settings.check()
     return settings

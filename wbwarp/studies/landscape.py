@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import __version__, interrupts
-from ..defaults import LANDSCAPE_MEMBERS, batch_members, default_bounds
+from ..defaults import LANDSCAPE_BYTES, LANDSCAPE_MEMBERS, batch_members, default_bounds
 from ..errors import FieldError, InputError, ref
 from ..fit.replicas import FRESH_REPLICAS, ExpectedCost
 from ..params import ModelParams
@@ -58,10 +58,6 @@ def default_axes(nx: int, replicas: int = 1, device: str = "auto") -> tuple[tupl
     b_lo, b_hi = default_bounds(nx)["b"]
     return (("L0", np.linspace(lo, hi, int(np.ceil((hi - lo) / step["L0"])) + 1)),
             ("b", np.linspace(b_lo, b_hi, int(np.ceil((b_hi - b_lo) / step["b"])) + 1)))
-
-
-LANDSCAPE_BYTES = 64
-"""Host bytes per landscape point: its cost, and the basin search's temporaries over the grid."""
 
 
 def landscape_grid(nx: int, fixed: dict[str, float], replicas: int = 1, device: str = "auto",
