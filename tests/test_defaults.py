@@ -29,7 +29,7 @@ def test_checks_name_the_field() -> None:
 
 def test_the_D_range_is_checked_once_for_params_bounds_and_sweeps() -> None:
     from wbwarp.fit.space import ParameterSpace
-    from wbwarp.cli.syntax import parse_vary
+    from wbwarp.cli.syntax import parse_axis
 
     with pytest.raises(FieldError, match=r"^D 1\.6: D must stay in \[0, 1\.5\)"):
         ModelParams.broadcast(1, D=1.6)
@@ -37,7 +37,7 @@ def test_the_D_range_is_checked_once_for_params_bounds_and_sweeps() -> None:
         ParameterSpace.build(("D",), {"D": (0.0, 1.6)}, {"L0": 1.0, "b": 1.0, "Q": 0.2}, 10)
     assert info.value.message(flag).startswith("--bounds D=0:1.6: ")
     with pytest.raises(FieldError, match=r"^vary D=0:1\.5:3: D must stay in"):
-        parse_vary("D=0:1.5:3")
+        parse_axis("D=0:1.5:3", "--vary")
 
 
 def test_parsers_take_their_defaults_from_the_presets() -> None:

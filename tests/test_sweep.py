@@ -21,7 +21,7 @@ from wbwarp.metrics.objectives import MultiTargetObjective, Target
 from wbwarp.metrics.spectra import dominant_wavelength, rms
 from wbwarp.params import PARAM_NAMES, ModelOptions
 from wbwarp.profiles import load_profile
-from wbwarp.cli.syntax import parse_vary
+from wbwarp.cli.syntax import parse_axis
 from wbwarp.studies.sweep_plan import Axis, SweepPlan
 from wbwarp.metrics.spectra import DETERMINISTIC
 from wbwarp.studies.sweep import CSV_HEADER
@@ -50,15 +50,15 @@ def single_run(h0: np.ndarray, row: dict[str, str], steps: int) -> np.ndarray:
 
 
 def test_vary_is_a_linspace() -> None:
-    axis = parse_vary("L0=100:4400:64")
+    axis = parse_axis("L0=100:4400:64", "--vary")
     assert axis == Axis("L0", 100.0, 4400.0, 64)
     np.testing.assert_array_equal(axis.values, np.linspace(100, 4400, 64))
-    np.testing.assert_array_equal(parse_vary("D=0.5:0.5:1").values, [0.5])
+    np.testing.assert_array_equal(parse_axis("D=0.5:0.5:1", "--vary").values, [0.5])
 
 
 def test_grid_and_one_at_a_time_members() -> None:
     base = {"L0": 40.0, "b": 5.0, "D": 1.2, "Q": 0.2}
-    axes = (parse_vary("L0=10:30:3"), parse_vary("b=1:2:2"))
+    axes = (parse_axis("L0=10:30:3", "--vary"), parse_axis("b=1:2:2", "--vary"))
     grid = SweepPlan(axes, False, base, ("random", "flat"))
     members = grid.members()
     assert grid.size == len(members) == 12

@@ -24,7 +24,7 @@ from ..records import SweepRecord, invocation
 from ..studies.workfolder import ROWS, WorkFolder, work_path
 from . import common, options
 from .scheduler import cluster, cluster_address
-from .syntax import parse_initials, parse_vary
+from .syntax import parse_axis, parse_initials
 
 if TYPE_CHECKING:
     from ..grid import Grid
@@ -65,7 +65,7 @@ def _setup(args: argparse.Namespace) -> tuple[SweepSetup, Grid, dict[str, str], 
     from ..studies.sweep_study import sweep_setup
 
     initials = parse_initials(args.vary_initial) if args.vary_initial is not None else None
-    return sweep_setup(common.inputs(args), tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, initials,
+    return sweep_setup(common.inputs(args), tuple(parse_axis(v, "--vary") for v in args.vary), args.one_at_a_time, initials,
                        args.chunk)
 
 

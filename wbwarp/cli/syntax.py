@@ -18,15 +18,12 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from ..defaults import PSO, check_coefficients
 from ..errors import FieldError, InputError, excerpt
 from ..params import PARAM_NAMES, check_names
 
 if TYPE_CHECKING:
     from ..studies.sweep_plan import Axis
-
 
 @contextlib.contextmanager
 def as_typed(text: str) -> Iterator[None]:
@@ -36,18 +33,15 @@ def as_typed(text: str) -> Iterator[None]:
     except FieldError as exc:
         raise FieldError(exc.field, text, exc.problem) from None
 
-
 def parse_name_list(text: str, allowed: tuple[str, ...], option: str, noun: str) -> tuple[str, ...]:
     """``"a,b"`` -> ("a", "b") for the option ``option`` (``--fit``), refusing an empty list,
     unknown names and repeats (:func:`wbwarp.params.check_names`)."""
     names = tuple(n.strip() for n in text.split(",") if n.strip())
     return check_names(option.removeprefix("--").replace("-", "_"), names, allowed, noun, shown=text)
 
-
 def parse_names(text: str) -> tuple[str, ...]:
     """``"L0,b"`` -> ("L0", "b"), refusing unknown or repeated names (``--fit``)."""
     return parse_name_list(text, PARAM_NAMES, "--fit", "parameter")
-
 
 def parse_bounds(text: str | None) -> dict[str, tuple[float, float]]:
     """``"L0=0:4450,b=0:80"`` -> {"L0": (0, 4450), "b": (0, 80)} (``--bounds``)."""
@@ -75,7 +69,6 @@ def parse_bounds(text: str | None) -> dict[str, tuple[float, float]]:
             out[name] = check_bounds(name, lo, hi)
     return out
 
-
 def parse_pso_options(text: str | None) -> dict[str, float]:
     """``"c1=0.5,c2=0.3,w=0.9"`` -> dict (``--pso``); missing keys take the thesis's values."""
     opts = dict(PSO.coefficients)
@@ -98,7 +91,6 @@ def parse_pso_options(text: str | None) -> dict[str, float]:
             check_coefficients(opts)
     return opts
 
-
 def parse_coarse(text: str | None) -> tuple[int, ...] | None:
     """``--coarse 166x21`` -> landscape points per fitted parameter (None without it)."""
     if text is None:
@@ -107,7 +99,6 @@ def parse_coarse(text: str | None) -> tuple[int, ...] | None:
         return tuple(int(v) for v in text.lower().split("x"))
     except ValueError:
         raise InputError(f"--coarse {text}: expected counts like 166x21") from None
-
 
 def parse_target(text: str) -> tuple[Path, int]:
     """``FILE@LAP`` (``--target``) -> the file and the lap after which it was measured."""
@@ -119,7 +110,6 @@ def parse_target(text: str) -> tuple[Path, int]:
     except ValueError:
         raise InputError(f"--target {excerpt(text)}: lap {excerpt(lap_s, quote=True)} is not an integer") from None
 
-
 def parse_speeds(text: str | None) -> list[str] | None:
     """``--speeds 0.78,2.08`` as a list of names (``None``: every speed of the folder)."""
     if text is None:
@@ -129,31 +119,25 @@ def parse_speeds(text: str | None) -> list[str] | None:
         raise InputError(f"--speeds {excerpt(text, quote=True)}: names no speed (give e.g. 1.03,2.08)")
     return names
 
-
-def parse_vary(text: str) -> Axis:
-    """``"L0=100:4400:64"`` -> Axis (``--vary NAME=lo:hi:count``)."""
+def parse_axis(text: str, option: str) -> Axis:
+    """``"L0=100:4400:64"`` -> Axis of ``count`` values from lo to hi (``--vary``, and ``--x``/``--y`` of
+    ``wbwarp landscape``: NAME=lo:hi:count), its error naming ``option``."""
     from ..studies.sweep_plan import Axis
 
     name, sep, spec = text.partition("=")
-    name = name.strip()
-    if not sep:
-        raise InputError(f"--vary {excerpt(text)}: expected NAME=lo:hi:count (e.g. L0=100:4400:64)")
-    if name not in PARAM_NAMES:
-        raise InputError(f"--vary {excerpt(text)}: unknown parameter {excerpt(name, quote=True)} (choose from {', '.join(PARAM_NAMES)})")
     fields = spec.split(":")
-    if len(fields) != 3:
-        raise InputError(f"--vary {excerpt(text)}: expected NAME=lo:hi:count (e.g. {name}=1:10:5)")
+    if not sep or len(fields) != 3:
+        raise InputError(f"{option} {excerpt(text)}: expected NAME=lo:hi:count (e.g. L0=100:4400:64)")
     try:
         lo, hi = float(fields[0]), float(fields[1])
     except ValueError:
-        raise InputError(f"--vary {excerpt(text)}: lo and hi must be numbers") from None
+        raise InputError(f"{option} {excerpt(text)}: lo and hi must be numbers") from None
     try:
         count = int(fields[2])
     except ValueError:
-        raise InputError(f"--vary {excerpt(text)}: count {excerpt(fields[2], quote=True)} is not an integer") from None
+        raise InputError(f"{option} {excerpt(text)}: count {excerpt(fields[2], quote=True)} is not an integer") from None
     with as_typed(excerpt(text)):
-        return Axis(name, lo, hi, count)
-
+        return Axis(name.strip(), lo, hi, count, field=option.removeprefix("--"))
 
 def parse_initials(text: str) -> tuple[str, ...]:
     """``"measured,flat,random"`` -> names (``--vary-initial``)."""
@@ -161,14 +145,12 @@ def parse_initials(text: str) -> tuple[str, ...]:
 
     return parse_name_list(text, INITIALS, "--vary-initial", "surface")
 
-
 def parse_statistics(text: str) -> tuple[str, ...]:
     """``"band_power,rms"`` -> ("band_power", "rms") in :data:`~wbwarp.defaults.STATISTICS` order (``--statistics``)."""
     from ..metrics.statistics import check_statistics
 
     with as_typed(text):
         return check_statistics(tuple(n.strip() for n in text.split(",") if n.strip()))
-
 
 def parse_band(text: str | None) -> tuple[float, float] | None:
     """``"0.5:2"`` -> (0.5, 2.0), a wavelength band in mm (``--band``; None without one)."""
@@ -181,30 +163,6 @@ def parse_band(text: str | None) -> tuple[float, float] | None:
     if not (0 < lo < hi):
         raise InputError(f"--band {text}: need 0 < LO < HI (mm)")
     return lo, hi
-
-
-MAX_AXIS = 10_000_000
-"""Most values on one axis of ``--x``/``--y`` (the whole grid is checked against memory and time as well)."""
-
-
-def parse_axis(text: str, option: str) -> tuple[str, np.ndarray]:
-    """``NAME=LO:HI:COUNT`` -> (name, linspace values) (``--x``, ``--y`` of ``wbwarp landscape``)."""
-    name, sep, rng = text.partition("=")
-    parts = rng.split(":")
-    if not sep or len(parts) != 3:
-        raise InputError(f"{option} {excerpt(text)}: expected NAME=LO:HI:COUNT (e.g. L0=-1000:7000:801)")
-    if name not in PARAM_NAMES:
-        raise InputError(f"{option} {excerpt(text)}: unknown parameter {name!r} (choose from {', '.join(PARAM_NAMES)})")
-    try:
-        lo, hi, count = float(parts[0]), float(parts[1]), int(parts[2])
-    except ValueError:
-        raise InputError(f"{option} {excerpt(text)}: LO and HI must be numbers and COUNT an integer") from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi and np.isfinite(hi - lo)) or count < 2:
-        raise InputError(f"{option} {excerpt(text)}: need finite LO < HI (HI - LO finite too) and COUNT >= 2")
-    if count > MAX_AXIS:
-        raise InputError(f"{option} {excerpt(text)}: COUNT {count} is more than {MAX_AXIS} values on one axis")
-    return name, np.linspace(lo, hi, count)
-
 
 def parse_point(text: str, names: tuple[str, ...]) -> dict[str, float]:
     """``"L0=40,b=5"`` -> {"L0": 40.0, "b": 5.0}, a value for each of ``names`` (``--start``)."""

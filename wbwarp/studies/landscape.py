@@ -30,6 +30,10 @@ if TYPE_CHECKING:
     from ..fit.landscape import Landscape, LandscapeAxes
     from ..fit.problem import Problem
     from .inputs import RunInputs
+    from .sweep_plan import Axis
+
+MAX_AXIS = 10_000_000
+"""Most values on one axis of a landscape (the whole grid is checked against memory and time as well)."""
 
 DEFAULT_B_COUNT = 101
 """Default count of b values with one plain run on CUDA: 0 to 100 cells/mm in steps of 1."""
@@ -58,6 +62,16 @@ def default_axes(nx: int, replicas: int = 1, device: str = "auto") -> tuple[tupl
     b_lo, b_hi = default_bounds(nx)["b"]
     return (("L0", np.linspace(lo, hi, int(np.ceil((hi - lo) / step["L0"])) + 1)),
             ("b", np.linspace(b_lo, b_hi, int(np.ceil((b_hi - b_lo) / step["b"])) + 1)))
+
+
+def landscape_axis(axis: Axis) -> tuple[str, np.ndarray]:
+    """A landscape's axis as (name, values): at least 2 values, at most :data:`MAX_AXIS`, from ``lo`` < ``hi``
+    with a finite width; the error names the axis's field (``x`` or ``y``)."""
+    if axis.count < 2 or not axis.lo < axis.hi or not np.isfinite(axis.hi - axis.lo):
+        raise FieldError(axis.field, axis.shown, "need lo < hi (hi - lo finite too) and count >= 2")
+    if axis.count > MAX_AXIS:
+        raise FieldError(axis.field, axis.shown, f"count {axis.count} is more than {MAX_AXIS} values on one axis")
+    return axis.name, axis.values
 
 
 def landscape_grid(nx: int, fixed: dict[str, float], replicas: int = 1, device: str = "auto",
@@ -127,17 +141,19 @@ class LandscapeSetup:
 
 
 
-def landscape_setup(inputs: RunInputs, x: tuple[str, np.ndarray] | None = None, y: tuple[str, np.ndarray] | None = None,
+def landscape_setup(inputs: RunInputs, x: Axis | None = None, y: Axis | None = None,
                     chunk: int | None = None, basins: int = 10, separation: int = 2, margin: float = 0.05,
                     fresh_replicas: int = FRESH_REPLICAS) -> LandscapeSetup:
-    """The landscape over the measured problem of ``inputs`` (:func:`landscape_grid` of ``x`` and ``y``;
+    """The landscape over the measured problem of ``inputs`` (:func:`landscape_grid` of the axes ``x`` and
+    ``y``, :class:`~wbwarp.studies.sweep_plan.Axis` with ``field`` "x"/"y", each checked by :func:`landscape_axis`;
     ``inputs.replicas`` None: K = :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`), its size checked before the work."""
     from .amplitude_growth import speed_of
 
+    axes = [None if a is None else landscape_axis(a) for a in (x, y)]
     inputs = inputs.searched()
     problem = inputs.problem()
     fixed = {k: v for k, v in inputs.model_values().items() if k != "c"}
-    grid = landscape_grid(problem.grid.nx, fixed, inputs.replicas, inputs.device, x, y)
+    grid = landscape_grid(problem.grid.nx, fixed, inputs.replicas, inputs.device, *axes)
     setup = LandscapeSetup(problem, grid, chunk, basins, separation, margin, fresh_replicas, inputs.seed,
                            inputs.device, speed_of(inputs.initial))
     k = problem.replicas  # surfaces per grid point

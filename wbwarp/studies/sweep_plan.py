@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -41,32 +41,38 @@ def label(name: str) -> str:
 
 @dataclass(frozen=True)
 class Axis:
-    """One varied parameter: ``count`` values from ``lo`` to ``hi`` (numpy.linspace)."""
+    """One varied parameter: ``count`` values from ``lo`` to ``hi`` (numpy.linspace); ``field``: the
+    setting that gave it, named by its errors (``vary`` of a sweep, ``x``/``y`` of a landscape)."""
 
     name: str
     lo: float
     hi: float
     count: int
+    field: str = field(default="vary", compare=False, repr=False)
 
     @property
     def values(self) -> np.ndarray:
         return np.linspace(self.lo, self.hi, self.count)
 
+    @property
+    def shown(self) -> str:
+        """The axis as ``NAME=lo:hi:count``, for messages."""
+        return f"{excerpt(self.name)}={self.lo:g}:{self.hi:g}:{self.count}"
+
     def __post_init__(self) -> None:
-        shown = f"{excerpt(self.name)}={self.lo:g}:{self.hi:g}:{self.count}"
         if self.name not in PARAM_NAMES:
-            raise FieldError("vary", shown, f"unknown parameter {excerpt(self.name, quote=True)} "
+            raise FieldError(self.field, self.shown, f"unknown parameter {excerpt(self.name, quote=True)} "
                              f"(choose from {', '.join(PARAM_NAMES)})")
         if not (np.isfinite(self.lo) and np.isfinite(self.hi)):
-            raise FieldError("vary", shown, "lo and hi must be finite")
+            raise FieldError(self.field, self.shown, "lo and hi must be finite")
         if self.count < 1:
-            raise FieldError("vary", shown, "count must be >= 1")
+            raise FieldError(self.field, self.shown, "count must be >= 1")
         if self.lo > self.hi:
-            raise FieldError("vary", shown, "lo must be <= hi")
+            raise FieldError(self.field, self.shown, "lo must be <= hi")
         if self.name == "D":
-            check_D(self.lo, self.hi, "vary", shown)
+            check_D(self.lo, self.hi, self.field, self.shown)
         if self.name == "Q" and self.lo < 0:
-            raise FieldError("vary", shown, "Q must be >= 0 (mm)")
+            raise FieldError(self.field, self.shown, "Q must be >= 0 (mm)")
 
     def as_dict(self) -> dict[str, Any]:
         return {"name": self.name, "lo": self.lo, "hi": self.hi, "count": self.count, "values": self.values.tolist()}
