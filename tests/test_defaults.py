@@ -80,7 +80,7 @@ def _library_defaults() -> dict[str, dict[str, object]]:
     import dataclasses
     import inspect
 
-    from wbwarp.studies import fitting, landscape, posterior, posterior_study, simulate, speeds, sweep_study
+    from wbwarp.studies import fitting, landscape, posterior, posterior_study, simulate, speeds, speeds_study, sweep_study
     from wbwarp.studies.inputs import RunInputs
 
     def of(*callables) -> dict[str, object]:
@@ -96,7 +96,7 @@ def _library_defaults() -> dict[str, dict[str, object]]:
     inputs = of(RunInputs)
     lab = inputs | {f.name: getattr(RunInputs().lab(), f.name) for f in dataclasses.fields(RunInputs)} | {
         "start_lap": RunInputs().start(defaults.THESIS.start_lap)[0]}
-    return {"speeds": lab | of(speeds.study_setup),"simulate": inputs | of(simulate.simulate_setup), "score": inputs,
+    return {"speeds": lab | of(speeds.study_setup) | of(speeds_study.speeds_search), "simulate": inputs | of(simulate.simulate_setup), "score": inputs,
             "fit": inputs | of(fitting.fit_setup), "landscape": inputs | of(landscape.landscape_setup),
             "sweep": inputs | of(sweep_study.sweep_setup),
             "posterior": of(posterior.PosteriorSetup) | of(posterior_study.posterior_setup) | inputs}

@@ -129,6 +129,33 @@ def test_builders_of_lab_studies_and_posteriors_take_the_command_line_defaults(l
     assert setup.replicas == 5 and known is not None
 
 
+def test_speeds_search_defaults_its_method_and_refuses_a_cluster_it_cannot_use(lab_dir: Path) -> None:
+    """From Python: two fitted parameters are fitted by the global method; only method pso's lockstep
+    swarms go to a cluster, said as the client in Python and as --scheduler on the command line."""
+    from wbwarp.cli.flags import flag
+    from wbwarp.errors import FieldError, InputError
+    from wbwarp.studies.inputs import RunInputs
+    from wbwarp.studies.speeds import study_setup
+    from wbwarp.studies.speeds_study import speeds_search
+
+    expected = study_setup(RunInputs(device="cpu"), lab_dir, 80, speeds=["2.08"])
+    plain = study_setup(RunInputs(device="cpu", replicas=1), lab_dir, 80, speeds=["2.08"])
+    search = speeds_search(plain)
+    assert search.method == "global" and search.settings is not None and not search.expected(plain)
+    assert speeds_search(expected).settings is None and speeds_search(expected).expected(expected)
+    assert speeds_search(plain, "pso", on_cluster=True).method == "pso"
+    for study, tail in ((expected, "the expected-cost fits run here (drop --scheduler)"),
+                        (plain, "the global method runs here (drop --scheduler, or add --method pso)")):
+        with pytest.raises(InputError) as info:
+            speeds_search(study, on_cluster=True)
+        assert str(info.value).startswith("client: runs the lockstep swarms of method pso")
+        said = info.value.message(flag)
+        assert said.startswith("--scheduler: runs the lockstep swarms of --method pso") and said.endswith(tail)
+    with pytest.raises(FieldError) as bad:
+        study_setup(RunInputs(device="cpu"), lab_dir, 80, speeds=["2.08"], particles=0)
+    assert bad.value.field == "particles"
+
+
 @pytest.mark.parametrize("calls", [1, 2], ids=["after-the-costs", "before-the-region"])
 def test_a_ctrl_c_after_the_costs_is_recorded_as_an_interruption(calls: int, tmp_path: Path) -> None:
     """A Ctrl-C that reaches the landscape once its costs are kept (held to the end of their block, or

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 FLAGS: dict[str, str] = {
     "targets": "--target",
+    "client": "--scheduler",
     "settings.particles": "--refine-particles",
     "settings.iters": "--refine-iters",
 }

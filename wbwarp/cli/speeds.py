@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .. import interrupts
-from ..errors import ClusterError, InputError
+from ..errors import ClusterError
 from ..output import written_whole
 from ..progress import bar
 from ..records import SpeedsRecord, invocation
@@ -56,39 +56,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     options.add_output_options(p, "speeds")
 
 
-def _setup(args: argparse.Namespace) -> tuple[StudySetup, dict[str, float]]:
+def _setup(args: argparse.Namespace) -> tuple[StudySetup, SpeedsSearch]:
+    """The study of the options and how its speeds are fitted (:func:`~wbwarp.studies.speeds_study.speeds_search`)."""
     from ..studies.speeds import study_setup
+    from ..studies.speeds_study import speeds_search
     from .syntax import parse_bounds, parse_names, parse_pso_options
 
-    pso = parse_pso_options(args.pso)
-    return study_setup(common.inputs(args), args.folder, args.target_lap, parse_names(args.fit),
-                       parse_bounds(args.bounds), parse_speeds(args.speeds), args.particles), pso
-
-
-def _method(args: argparse.Namespace, setup: StudySetup) -> str:
-    """``--method``, or its default; ``--scheduler`` only with pso (and not the expected-cost path)."""
-    method = args.method or ("global" if setup.space.dims <= 2 else "pso")
+    study = study_setup(common.inputs(args), args.folder, args.target_lap, parse_names(args.fit),
+                        parse_bounds(args.bounds), parse_speeds(args.speeds), args.particles)
     on_cluster = args.scheduler is not None or args.scheduler_file is not None
-    if on_cluster and method == "global" and args.replicas > 1:
-        raise InputError("--scheduler: runs the lockstep swarms of --method pso --replicas 1 on a cluster; the "
-                         "expected-cost fits run here (drop --scheduler)")
-    if on_cluster and method != "pso":
-        raise InputError("--scheduler: runs the lockstep swarms of --method pso on a cluster; the global method "
-                         "runs here (drop --scheduler, or add --method pso)")
-    return method
-
-
-def _search(args: argparse.Namespace, study: StudySetup, pso: dict[str, float]) -> SpeedsSearch:
-    """The options' search: ``--method`` (or its default), the global strategy's budget where given."""
-    from ..studies.fitting import strategy_settings
-    from ..studies.speeds_study import SpeedsSearch
-
-    method = _method(args, study)
-    plain = args.replicas == 1
-    budget = strategy_budget(args)
-    settings = strategy_settings(args.device, study.space.dims, args.replicas, **(budget or {})) \
-        if method == "global" and (plain or budget) else None
-    return SpeedsSearch(method, settings, args.particles, args.iters, pso, args.seed, args.regime, args.fresh_replicas)
+    return study, speeds_search(study, args.method, strategy_budget(args), args.particles, args.iters,
+                                parse_pso_options(args.pso), args.seed, args.regime, args.fresh_replicas, on_cluster)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -100,10 +78,7 @@ def run(args: argparse.Namespace) -> int:
     from ..studies.speeds_study import COLUMNS, format_table, run_speeds
 
     address = cluster_address(args)  # checked first, and the cluster reached below before any folder is made
-    study, pso = _setup(args)
-    if args.particles < 1:
-        raise InputError(f"--particles {args.particles}: must be >= 1")
-    search = _search(args, study, pso)
+    study, search = _setup(args)
     with cluster(address) as client:  # checked and reached before any folder is made
         dest = common.output_dir(args, "speeds")
         with dest as tmp:

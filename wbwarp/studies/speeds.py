@@ -39,7 +39,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from .. import interrupts
-from ..defaults import PSO, THESIS, check_grid, check_target_lap, resolve_cut_row
+from ..defaults import PSO, THESIS, check_count, check_grid, check_target_lap, resolve_cut_row
 from ..errors import FieldError, InputError, ref
 from ..fit.clamp import clamp_report
 from ..fit.evaluator import Evaluator, Timings
@@ -141,13 +141,14 @@ def study_setup(inputs: RunInputs, folder: Path, target_lap: int, fit: tuple[str
     ``fit`` within ``bounds`` (the grid, L0 and b default to the lab's); the batch of ``particles`` members per speed
     refused before any allocation where it cannot fit, the bounds' corners where they overflow
     (``inputs.replicas`` None: K = :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`)."""
+    check_count("particles", particles)
     inputs = inputs.lab().searched()
     start = inputs.start(THESIS.start_lap)[0]
     check_target_lap(target_lap, start)
     inputs.checked_seed(pso=True)
     runs = discover(folder, start, target_lap, speeds)
     # the largest batch: every speed's swarm at once on the plain cost, one speed's K replicas per particle else
-    grid = inputs.grid(max(particles, 1) * (len(runs) if inputs.replicas == 1 else inputs.replicas))
+    grid = inputs.grid(particles * (len(runs) if inputs.replicas == 1 else inputs.replicas))
     initials = np.stack([load_profile(r.initial, grid.nx, grid.dx_mm) for r in runs])
     space = inputs.bounded_space(fit, bounds or {}, inputs.lab_values(), grid.nx, initials, target_lap - start)
     return StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, start, target_lap, space, inputs.options(),

@@ -12,7 +12,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
-from ..errors import FieldError
+from ..defaults import PSO
+from ..errors import FieldError, InputError, ref
 from ..fit.replicas import FRESH_REPLICAS
 from .search import Search, check_protocol
 
@@ -191,6 +192,30 @@ def _expected(study: StudySetup, search: SpeedsSearch, bar: Bar) -> StudyResult:
     result = run_expected_study(study, search.seed, search.fresh_replicas, search.regime, search.settings, on_progress)
     progress.close()
     return result
+
+
+def speeds_search(study: StudySetup, method: str | None = None, budget: dict[str, Any] | None = None,
+                  particles: int = PSO.particles, iters: int = PSO.iters, pso: dict[str, float] | None = None,
+                  seed: int = 0, regime: str = "auto", fresh_replicas: int = FRESH_REPLICAS,
+                  on_cluster: bool = False) -> SpeedsSearch:
+    """How every speed of ``study`` is fitted. ``method`` None: ``global`` for at most two fitted parameters,
+    else ``pso``; ``budget``: the global strategy's (the keywords of
+    :func:`~wbwarp.studies.fitting.strategy_settings`; None: its default on the plain cost, chosen per regime
+    on the expected cost); ``on_cluster``: the swarms are to run on a Dask ``client``, which only the
+    lockstep swarms of method ``pso`` do (refused otherwise, before a cluster is reached)."""
+    from .fitting import strategy_settings
+
+    method = method or ("global" if study.space.dims <= 2 else "pso")
+    if on_cluster and method != "pso":
+        which = (f"{ref('method')} pso {ref('replicas')} 1 on a cluster; the expected-cost fits run here"
+                 if study.replicas.count > 1 else f"{ref('method')} pso on a cluster; the global method runs here")
+        raise InputError(f"{ref('client')}: runs the lockstep swarms of {which} (drop {ref('client')}"
+                         + (")" if study.replicas.count > 1 else f", or add {ref('method')} pso)"))
+    settings = None
+    if method == "global" and (study.replicas.count == 1 or budget):
+        settings = strategy_settings(study.device, study.space.dims, study.replicas.count, **(budget or {}))
+    return SpeedsSearch(method, settings, particles, iters, pso or dict(PSO.coefficients), seed, regime,
+                        fresh_replicas)
 
 
 def run_speeds(study: StudySetup, search: SpeedsSearch, *, client: Any = None, bar: Bar | None = None) -> SpeedsOutcome:
