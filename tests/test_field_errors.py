@@ -100,12 +100,23 @@ def _inputs(**fields: object) -> RunInputs:
     return RunInputs(**({"nx": NX, "ny": 1, "steps": 2, "device": "cpu"} | fields))
 
 
-def _built(builder: str, *args: object, **fields: object) -> object:
-    """``builder`` of :mod:`wbwarp.studies` (``fitting.fit_setup``) over ``_inputs(**fields)``."""
+def _builder(builder: str) -> Callable[..., object]:
+    """The setup builder ``builder`` of :mod:`wbwarp.studies` (``fitting.fit_setup``)."""
     import importlib
 
     module, name = builder.split(".")
-    return getattr(importlib.import_module(f"wbwarp.studies.{module}"), name)(_inputs(**fields), *args)
+    return getattr(importlib.import_module(f"wbwarp.studies.{module}"), name)
+
+
+def _built(builder: str, *args: object, **fields: object) -> object:
+    """``builder`` of :mod:`wbwarp.studies` (``fitting.fit_setup``) over ``_inputs(**fields)``."""
+    return _builder(builder)(_inputs(**fields), *args)
+
+
+def _prediction(builder: str, **given: object) -> object:
+    """``builder`` (``validate.validate_setup``) over small inputs and a lab folder that does not exist,
+    ``given`` its own values: a bad one is refused before the folder is read."""
+    return _builder(builder)(_inputs(), Path("no-such-lab"), **given)
 
 
 def _settings(**fields: object) -> None:
@@ -257,6 +268,15 @@ CASES: dict[str, tuple[Callable[[], object], str]] = {
     "sweep_setup.chunk": (lambda: _built("sweep_study.sweep_setup", (Axis("L0", 10.0, 20.0, 2),), False, None, 0), "chunk"),
     "sweep_setup.vary_initial": (lambda: _built("sweep_study.sweep_setup", (Axis("L0", 10.0, 20.0, 2),), False,
                                                      ("measured",)), "vary_initial"),
+    "validate_setup.seeds": (lambda: _prediction("validate.validate_setup", seeds=[2**32]), "seeds"),
+    "validate_setup.train_laps": (lambda: _prediction("validate.validate_setup", train_laps=[10, 10]), "train_laps"),
+    "validate_setup.variants": (lambda: _prediction("validate.validate_setup", variants=[]), "variants"),
+    "validate_setup.bounds": (lambda: _prediction("validate.validate_setup", variants=[("L0", "b")],
+                                             bounds={"D": (0.0, 1.0)}), "bounds"),
+    "joint_setup.seeds": (lambda: _prediction("joint.joint_setup", seeds=[-1]), "seeds"),
+    "joint_setup.shared": (lambda: _prediction("joint.joint_setup", shared=("L0",)), "shared"),
+    "joint_setup.bounds": (lambda: _prediction("joint.joint_setup", shared=("b",), bounds={"c": (0.0, 1.0)}),
+                           "bounds"),
     "posterior_setup.from_fit": (lambda: __import__("wbwarp.studies.posterior_study", fromlist=["x"]).fit_best(
         Path("no-such-fit")), "from_fit"),
 }

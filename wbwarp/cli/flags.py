@@ -12,6 +12,7 @@ FLAGS: dict[str, str] = {
     "targets": "--target",
     "settings.particles": "--refine-particles",
     "settings.iters": "--refine-iters",
+    "variants": "--fit",
 }
 """Library field -> option, where the option is not the rule's (see the module docstring)."""
 

@@ -13,12 +13,9 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from ..defaults import check_target_lap
-from ..errors import InputError
-from ..params import PARAM_NAMES
-from ..studies.prediction_defaults import LAWS, shared_names
+from ..studies.prediction_defaults import LAWS, SHAREABLE, shared_names
 from . import common, options
-from .protocol import run_protocol, seed_list
+from .protocol import int_list, run_protocol
 from .syntax import parse_bounds, parse_name_list, parse_pso_options, parse_speeds
 
 if TYPE_CHECKING:
@@ -45,27 +42,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _setup(args: argparse.Namespace) -> JointSetup:
-    from ..fit.space import ParameterSpace
-    from ..studies.joint import JointSetup
-    from ..studies.speeds import StudySetup, discover
+    from ..studies.joint import joint_setup
 
-    check_target_lap(args.target_lap, args.start_lap)
-    inputs = common.inputs(args)
-    grid = inputs.grid()
-    names = parse_speeds(args.speeds)
-    runs = discover(args.folder, args.start_lap, args.target_lap, names)
-    if len(runs) < 3:
-        raise InputError(f"--speeds: a law of two coefficients needs at least 3 speeds, got {len(runs)}")
-    shared = parse_name_list(args.shared, tuple(n for n in PARAM_NAMES if n != "L0"), "--shared", "parameter")
-    laws = list(parse_name_list(args.laws, tuple(LAWS), "--laws", "law"))
-    fitted = ("L0", *shared)
-    fixed = inputs.lab_values()
-    space = ParameterSpace.build(fitted, parse_bounds(args.bounds), {k: v for k, v in fixed.items() if k not in fitted},
-                                 grid.nx)
-    study = StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, args.target_lap, space,
-                       inputs.options(), args.objective, inputs.band, args.device, args.cut_row,
-                       inputs.replica_ensemble(seed_list(args.seeds)[0]))
-    return JointSetup(study, laws, args.particles, args.iters, parse_pso_options(args.pso), seed_list(args.seeds))
+    return joint_setup(common.inputs(args), args.folder, args.target_lap, parse_speeds(args.speeds),
+                       parse_name_list(args.shared, SHAREABLE, "--shared", "parameter"),
+                       parse_name_list(args.laws, tuple(LAWS), "--laws", "law"), parse_bounds(args.bounds),
+                       args.particles, args.iters, parse_pso_options(args.pso), int_list(args.seeds, "--seeds"))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -73,5 +55,5 @@ def run(args: argparse.Namespace) -> int:
 
     setup = _setup(args)
     return run_protocol(args, "joint", setup.iterations, lambda on_iteration: run_joint(setup, on_iteration),
-                        lambda tmp, result, wall: write_joint(tmp, setup, result, common.recorded_options(args)),
+                        lambda tmp, result, *recorded: write_joint(tmp, setup, result, *recorded),
                         lambda r: f"{len(setup.study.runs)} speeds, free fits and {len(setup.laws)} laws")

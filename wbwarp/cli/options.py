@@ -223,8 +223,10 @@ def add_swarm_options(g: Group, particles: int, iters: int, prefix: str, per: st
     g.add_argument("--iters", type=int, default=iters,
                    help=f"{prefix}iterations{' per seed' if seeds else ''} (default {iters}{thesis})")
     if seeds:
-        g.add_argument("--seeds", default="0,1,2", metavar="LIST",
-                       help="PSO seeds, best kept, spread reported (default 0,1,2)")
+        from ..studies.prediction_defaults import SEEDS
+
+        text = ",".join(map(str, SEEDS))
+        g.add_argument("--seeds", default=text, metavar="LIST", help=f"PSO seeds, best kept, spread reported (default {text})")
     g.add_argument("--pso", default=None,
                    help=f"c1=..,c2=..,w=.. of every swarm (default {PSO.coefficients_text()}, the thesis's)")
 
@@ -292,10 +294,11 @@ def add_prediction_fits(p: argparse.ArgumentParser, f: Group, command: str, boun
     """The options that end validate's and joint's fits: --band, --bounds (of the ``bounded``
     parameters), the swarms (``per`` what), the replicas, the output."""
     from ..fit.replicas import SEARCH_REPLICAS
+    from ..studies.prediction_defaults import ITERS, PARTICLES
 
     add_band(f)
     add_bounds(f, after=bounded, default="those of wbwarp fit")
-    add_swarm_options(f, 20, 60, "PSO ", per, seeds=True)
+    add_swarm_options(f, PARTICLES, ITERS, "PSO ", per, seeds=True)
     add_replica_options(p, SEARCH_REPLICAS)
     add_output_options(p, command)
 

@@ -1,8 +1,8 @@
 """Pieces shared by the prediction-study commands (``validate``, ``joint``).
 
-Both run lockstep swarms with a progress bar into a claimed ``--out`` folder, write
-their rows as CSV, a ``tables.md`` and a marked record, then print the tables and one
-done-line.
+Both run lockstep swarms with a progress bar into a claimed ``--out`` folder, where the
+library writes their rows, a ``tables.md`` and the stamped record; then they print the
+tables and one done-line.
 """
 
 from __future__ import annotations
@@ -17,38 +17,28 @@ from typing import Any
 from .. import interrupts
 from ..errors import InputError, excerpt
 from ..progress import bar
-from ..records import SCHEMA_VERSION, invocation, versions
+from ..records import invocation
 from . import common
 
 
 def int_list(text: str, option: str) -> list[int]:
-    """``"10,20,40"`` -> [10, 20, 40]; refuses non-integers, an empty list and repeats."""
+    """``"10,20,40"`` -> [10, 20, 40] (``option`` the option's name); refuses text that is not integers
+    separated by commas (what the values must satisfy the library checks: :mod:`wbwarp.studies.prediction`)."""
     try:
-        values = [int(v) for v in text.split(",") if v.strip()]
+        return [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise InputError(f"{option} {text}: expected integers separated by commas") from None
-    if not values or len(set(values)) != len(values):
-        raise InputError(f"{option} {text}: give at least one value, none twice")
-    return values
-
-
-def seed_list(text: str) -> list[int]:
-    """``--seeds 0,1,2``: distinct seeds the PSO's generator takes (0 .. 2**32 - 1), checked before any work."""
-    seeds = int_list(text, "--seeds")
-    for seed in seeds:
-        if not 0 <= seed <= 2**32 - 1:
-            raise InputError(f"--seeds {excerpt(text)}: seed {seed} must lie in 0 .. 2**32 - 1 (the PSO's random generator)")
-    return seeds
+        raise InputError(f"{option} {excerpt(text)}: expected integers separated by commas") from None
 
 
 def run_protocol(args: argparse.Namespace, command: str, iterations: int, compute: Callable[[Callable], Any],
-                 write: Callable[[Path, Any, float], tuple[str, dict]], summary: Callable[[Any], str]) -> int:
+                 write: Callable[[Path, Any, float, dict, dict], tuple[str, dict]],
+                 summary: Callable[[Any], str]) -> int:
     """Run ``compute(on_iteration)`` into the claimed ``--out`` folder.
 
-    ``write(folder, result, wall_s)`` writes the command's files and returns the tables'
-    text and the record (written last, as ``COMMAND.json``, with the package versions,
-    evaluations, wall time, ``schema_version`` and ``invocation`` added: ``wbwarp rerun`` replays it); ``summary(result)`` is the
-    done-line's middle. Exit 0, or 130 when the swarms were interrupted.
+    ``write(folder, result, wall_s, options, invocation)`` (the library's ``write_validate`` or
+    ``write_joint``) writes the command's files and returns the tables' text and the stamped record,
+    written last as ``COMMAND.json`` (``invocation``: what ``wbwarp rerun`` replays); ``summary(result)``
+    is the done-line's middle. Exit 0, or 130 when the swarms were interrupted.
     """
     dest = common.output_dir(args, command)
     with dest as tmp:
@@ -64,10 +54,7 @@ def run_protocol(args: argparse.Namespace, command: str, iterations: int, comput
         wall = time.perf_counter() - t0
         with interrupts.held():  # saving the finished fits: a Ctrl-C now waits for the record
             progress.close()
-            text, record = write(tmp, result, wall)
-            (tmp / "tables.md").write_text(text)
-            record |= {"versions": versions(), "evaluations": result.evaluations, "wall_s": wall,
-                       "schema_version": SCHEMA_VERSION, "invocation": invocation(args, command)}
+            text, record = write(tmp, result, wall, common.recorded_options(args), invocation(args, command))
             dest.record(f"{command}.json", record)
     print(text)
     state = "interrupted" if result.interrupted else "done"

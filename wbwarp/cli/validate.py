@@ -14,10 +14,9 @@ import argparse
 from typing import TYPE_CHECKING
 
 from ..defaults import HELDOUT_LAP, OBJECTIVES, TRAIN_LAPS
-from ..errors import InputError
 from ..studies.prediction_defaults import default_variants
 from . import common, options
-from .protocol import int_list, run_protocol, seed_list
+from .protocol import int_list, run_protocol
 from .syntax import (
     parse_bounds,
     parse_name_list,
@@ -60,27 +59,14 @@ def _laps(g: options.Group) -> None:
 
 
 def _setup(args: argparse.Namespace) -> ValidateSetup:
-    from ..studies.validate import ValidateSetup, discover_evolutions
+    from ..studies.validate import validate_setup
 
-    inputs = common.inputs(args)
-    grid = inputs.grid()
-    names = parse_speeds(args.speeds)
-    train = tuple(sorted(int_list(args.train_laps, "--train-laps")))
-    runs = discover_evolutions(args.folder, args.start_lap, train, args.heldout_lap, names)
-    variants = list(dict.fromkeys(parse_names(v) for v in (args.fit or default_variants())))
-    objectives = list(parse_name_list(args.objectives, tuple(sorted(OBJECTIVES)), "--objectives", "objective"))
-    bounds = parse_bounds(args.bounds)
-    fitted = {n for v in variants for n in v}
-    extra = set(bounds) - fitted
-    if extra:
-        raise InputError(f"--bounds: {', '.join(sorted(extra))} is not fitted by any --fit variant")
-    setup = ValidateSetup(runs, grid.nx, grid.ny, grid.dx_mm, args.start_lap, train, args.heldout_lap, variants,
-                          objectives, bounds, inputs.lab_values(), inputs.options(), inputs.band,
-                          args.device, args.cut_row, args.particles, args.iters, parse_pso_options(args.pso),
-                          seed_list(args.seeds), inputs.replica_ensemble(seed_list(args.seeds)[0]))
-    for v in variants:
-        setup.space(v)
-    return setup
+    variants = [parse_names(v) for v in args.fit] if args.fit else None
+    return validate_setup(common.inputs(args), args.folder, parse_speeds(args.speeds),
+                          int_list(args.train_laps, "--train-laps"), args.heldout_lap, variants,
+                          parse_name_list(args.objectives, tuple(sorted(OBJECTIVES)), "--objectives", "objective"),
+                          parse_bounds(args.bounds), args.particles, args.iters, parse_pso_options(args.pso),
+                          int_list(args.seeds, "--seeds"))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -88,6 +74,6 @@ def run(args: argparse.Namespace) -> int:
 
     setup = _setup(args)
     return run_protocol(args, "validate", setup.iterations, lambda on_iteration: run_validate(setup, on_iteration),
-                        lambda tmp, result, wall: write_validate(tmp, setup, result, common.recorded_options(args)),
+                        lambda tmp, result, *recorded: write_validate(tmp, setup, result, *recorded),
                         lambda r: f"{len(setup.runs)} speeds, {len(setup.variants)} variants x "
                                   f"{len(setup.objectives)} objectives")

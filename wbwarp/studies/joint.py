@@ -26,16 +26,16 @@ The S variances are the same in every model and left out of k.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .. import interrupts
-from ..defaults import check_coefficients, check_swarm
-from ..errors import FieldError
+from ..defaults import PSO, THESIS_TARGET_LAP, check_coefficients, check_swarm
+from ..errors import FieldError, ref
 from ..fit.evaluator import Evaluator
 from ..fit.pso import SwarmObjective
 from ..fit.space import ParameterSpace
@@ -44,9 +44,13 @@ from ..metrics.objectives import default_band, uses_band
 from ..metrics.spectra import wavelengths_mm
 from ..params import check_names
 from .candidates import candidate_profiles
-from .prediction_defaults import LAWS
+from .prediction import check_seeds, write_tables_and_record
+from .prediction_defaults import ITERS, LAWS, PARTICLES, SEEDS, SHAREABLE, shared_names
 from .restarts import RobustFit, fit_swarms, global_fits
-from .speeds import ONSET_MS, StudySetup, build_problems
+from .speeds import ONSET_MS, StudySetup, build_problems, study_setup
+
+if TYPE_CHECKING:
+    from .inputs import RunInputs
 
 FREE = "free"
 
@@ -115,6 +119,34 @@ class JointSetup:
     @property
     def iterations(self) -> int:
         return (1 + len(self.laws)) * len(self.seeds) * self.iters
+
+
+MIN_SPEEDS = 3
+"""Speeds a law of two coefficients needs (with two, every law passes through both free fits' L0)."""
+
+
+def joint_setup(inputs: RunInputs, folder: Path, target_lap: int = THESIS_TARGET_LAP, speeds: list[str] | None = None,
+                shared: Sequence[str] | None = None, laws: Sequence[str] = tuple(LAWS),
+                bounds: dict[str, tuple[float, float]] | None = None, particles: int = PARTICLES,
+                iters: int = ITERS, pso: dict[str, float] | None = None, seeds: Sequence[int] = SEEDS) -> JointSetup:
+    """The joint study of the speeds of the lab folder ``folder`` (``speeds``: names such as ``2.08``; None:
+    every ``<speed>ms/``, at least :data:`MIN_SPEEDS`), each from its lap ``inputs.start_lap`` surface to
+    ``target_lap``: free fits of L0 and the ``shared`` names (None: :func:`~.prediction_defaults.shared_names`)
+    within ``bounds``, then each of ``laws``, by swarms of ``particles`` for ``iters`` iterations per seed of
+    ``seeds`` (``pso``: their coefficients, default the thesis's). The grid, L0 and b default to the lab's,
+    ``inputs.replicas`` None to :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`; the replicas' noise is seeded by
+    the first seed (:func:`~.speeds.study_setup` checks the batch and the bounds before the work)."""
+    seeds = check_seeds(seeds)
+    shared = check_names("shared", tuple(shared_names() if shared is None else shared), SHAREABLE, "parameter")
+    fitted = ("L0", *shared)
+    extra = set(bounds or {}) - set(fitted)
+    if extra:
+        raise FieldError("bounds", None, f"{', '.join(sorted(extra))} is neither L0 nor a {ref('shared')} name")
+    study = study_setup(replace(inputs, seed=seeds[0]), folder, target_lap, fitted, bounds, speeds, particles)
+    if len(study.runs) < MIN_SPEEDS:
+        raise FieldError("speeds", None, f"a law of two coefficients needs at least {MIN_SPEEDS} speeds, "
+                                         f"got {len(study.runs)}")
+    return JointSetup(study, list(laws), particles, iters, dict(PSO.coefficients) if pso is None else pso, seeds)
 
 
 @dataclass
@@ -334,12 +366,17 @@ def joint_record(setup: JointSetup, result: JointResult, options: dict[str, Any]
     }
 
 
-def write_joint(folder: Path, setup: JointSetup, result: JointResult,
-                options: dict[str, Any] | None = None) -> tuple[str, dict[str, Any]]:
-    """``joint.csv``, ``models.csv`` and ``profiles.npz`` into ``folder``; the tables' text and the record."""
+def write_joint(folder: Path, setup: JointSetup, result: JointResult, wall_s: float,
+                options: dict[str, Any] | None = None, invocation: dict[str, Any] | None = None
+                ) -> tuple[str, dict[str, Any]]:
+    """``joint.csv``, ``models.csv``, ``profiles.npz`` and ``tables.md`` into ``folder``; the tables' text and
+    the record, stamped (:func:`~.prediction.write_tables_and_record`: ``wall_s`` in s, the command line's
+    ``options`` and ``invocation``), for the caller to write as ``joint.json``."""
     from ..tables import write_rows
 
     write_rows(folder / "joint.csv", result.rows)
     write_rows(folder / "models.csv", result.comparison)
     np.savez(folder / "profiles.npz", measured=result.measured, predicted=result.predicted)
-    return joint_tables(setup, result), joint_record(setup, result, options)
+    tables = joint_tables(setup, result)
+    return tables, write_tables_and_record(folder, tables, joint_record(setup, result, options), result.evaluations,
+                                           wall_s, invocation)

@@ -32,15 +32,15 @@ better.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .. import interrupts
-from ..defaults import HELDOUT_LAP, TRAIN_LAPS, check_coefficients, check_grid, check_swarm, resolve_cut_row
+from ..defaults import HELDOUT_LAP, PSO, TRAIN_LAPS, check_coefficients, check_grid, check_swarm, resolve_cut_row
 from ..defaults import THESIS as THESIS_PRESET
 from ..errors import FieldError, InputError, ref
 from ..fit.evaluator import Evaluator
@@ -57,7 +57,12 @@ from ..metrics.spectra import dominant_wavelength
 from ..params import PARAM_NAMES, ModelOptions, ModelParams, check_names
 from .amplitude_growth import speed_of, speed_value
 from .candidates import candidate_profiles, objective_costs
+from .prediction import check_seeds, distinct_ints, write_tables_and_record
+from .prediction_defaults import ITERS, PARTICLES, SEEDS, default_variants
 from .restarts import RobustFit, fit_swarms, global_fits
+
+if TYPE_CHECKING:
+    from .inputs import RunInputs
 
 ALL_OBJECTIVES = tuple(OBJECTIVES)
 """Every objective a candidate is scored under (direct, weighted, band, logpsd)."""
@@ -169,6 +174,46 @@ class ValidateSetup:
     def iterations(self) -> int:
         """PSO iterations of the whole protocol (every objective, variant and seed)."""
         return len(self.objectives) * len(self.variants) * len(self.seeds) * self.iters
+
+
+def validate_setup(inputs: RunInputs, folder: Path, speeds: list[str] | None = None,
+                   train_laps: Sequence[int] = TRAIN_LAPS, heldout_lap: int = HELDOUT_LAP,
+                   variants: Sequence[tuple[str, ...]] | None = None, objectives: Sequence[str] = ALL_OBJECTIVES,
+                   bounds: dict[str, tuple[float, float]] | None = None, particles: int = PARTICLES,
+                   iters: int = ITERS, pso: dict[str, float] | None = None, seeds: Sequence[int] = SEEDS
+                   ) -> ValidateSetup:
+    """The validation of the ``<speed>ms/laps/`` runs of the lab folder ``folder`` (``speeds``: names such
+    as ``2.08``; None: every one).
+
+    Each model variant (its fitted names; None: :func:`~.prediction_defaults.default_variants`) is fitted
+    with each of ``objectives`` to the laps ``train_laps`` from the lap ``inputs.start_lap`` surface,
+    within ``bounds`` (of fitted names only; the others those of ``wbwarp fit``), the other parameters at
+    the lab's values, by swarms of ``particles`` for ``iters`` iterations per seed of ``seeds`` (``pso``:
+    their coefficients, default the thesis's), then predicts ``heldout_lap``. The grid, L0 and b default
+    to the lab's, ``inputs.replicas`` None to :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`; the replicas'
+    noise is seeded by the first seed.
+    """
+    seeds = check_seeds(seeds)
+    train = tuple(sorted(distinct_ints("train_laps", train_laps)))
+    variants = [tuple(v.split(",")) for v in default_variants()] if variants is None else variants
+    if not variants:
+        raise FieldError("variants", None, "name at least one model variant")
+    variants = list(dict.fromkeys(check_names("variants", tuple(v), PARAM_NAMES, "parameter") for v in variants))
+    bounds = dict(bounds or {})
+    extra = set(bounds) - {n for v in variants for n in v}
+    if extra:
+        raise FieldError("bounds", None, f"{', '.join(sorted(extra))} is not fitted by any {ref('variants')} variant")
+    inputs = inputs.lab().searched()
+    grid = inputs.grid()
+    start = inputs.start(THESIS_PRESET.start_lap)[0]
+    runs = discover_evolutions(folder, start, train, heldout_lap, speeds)
+    setup = ValidateSetup(runs, grid.nx, grid.ny, grid.dx_mm, start, train, heldout_lap, variants, list(objectives),
+                          bounds, inputs.lab_values(), inputs.options(), inputs.band, inputs.device, inputs.cut_row,
+                          particles, iters, dict(PSO.coefficients) if pso is None else pso, seeds,
+                          inputs.replica_ensemble(seeds[0]))
+    for v in variants:
+        setup.space(v)  # every variant's bounds checked before the work
+    return setup
 
 
 @dataclass(frozen=True)
@@ -482,11 +527,16 @@ def validate_record(setup: ValidateSetup, result: ValidateResult, options: dict[
     }
 
 
-def write_validate(folder: Path, setup: ValidateSetup, result: ValidateResult,
-                   options: dict[str, Any] | None = None) -> tuple[str, dict[str, Any]]:
-    """``validate.csv`` and ``heldout.npz`` into ``folder``; the tables' text and the record."""
+def write_validate(folder: Path, setup: ValidateSetup, result: ValidateResult, wall_s: float,
+                   options: dict[str, Any] | None = None, invocation: dict[str, Any] | None = None
+                   ) -> tuple[str, dict[str, Any]]:
+    """``validate.csv``, ``heldout.npz`` and ``tables.md`` into ``folder``; the tables' text and the record,
+    stamped (:func:`~.prediction.write_tables_and_record`: ``wall_s`` in s, the command line's ``options``
+    and ``invocation``), for the caller to write as ``validate.json``."""
     from ..tables import write_rows
 
     write_rows(folder / "validate.csv", result.rows, COLUMNS)
     np.savez(folder / "heldout.npz", measured=result.measured, predicted=result.predicted)
-    return validate_tables(setup, result), validate_record(setup, result, options)
+    tables = validate_tables(setup, result)
+    return tables, write_tables_and_record(folder, tables, validate_record(setup, result, options), result.evaluations,
+                                           wall_s, invocation)
