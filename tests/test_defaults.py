@@ -80,8 +80,10 @@ def _library_defaults() -> dict[str, dict[str, object]]:
     import dataclasses
     import inspect
 
-    from wbwarp.studies import fitting, landscape, posterior, posterior_study, simulate, speeds, sweep_study
+    from wbwarp.studies import fitting, joint, landscape, posterior, posterior_study, simulate, speeds, sweep_study
+    from wbwarp.studies import validate
     from wbwarp.studies.inputs import RunInputs
+    from wbwarp.studies.prediction_defaults import shared_names
 
     def of(*callables) -> dict[str, object]:
         found: dict[str, object] = {}
@@ -99,7 +101,9 @@ def _library_defaults() -> dict[str, dict[str, object]]:
     return {"speeds": lab | of(speeds.study_setup),"simulate": inputs | of(simulate.simulate_setup), "score": inputs,
             "fit": inputs | of(fitting.fit_setup), "landscape": inputs | of(landscape.landscape_setup),
             "sweep": inputs | of(sweep_study.sweep_setup),
-            "posterior": of(posterior.PosteriorSetup) | of(posterior_study.posterior_setup) | inputs}
+            "posterior": of(posterior.PosteriorSetup) | of(posterior_study.posterior_setup) | inputs,
+            "validate": lab | of(validate.validate_setup),
+            "joint": lab | of(joint.joint_setup) | {"shared": shared_names()}}  # shared None: shared_names()
 
 
 def test_the_command_line_defaults_are_the_library_defaults() -> None:
@@ -116,10 +120,14 @@ def test_the_command_line_defaults_are_the_library_defaults() -> None:
             if action.dest == "replicas" and fields["replicas"] is None:  # the library's None: the study's K
                 from wbwarp.fit.replicas import SEARCH_REPLICAS
 
-                fields = fields | {"replicas": SEARCH_REPLICAS if command in ("fit", "landscape", "speeds") else None}
+                searched = ("fit", "landscape", "speeds", "validate", "joint")
+                fields = fields | {"replicas": SEARCH_REPLICAS if command in searched else None}
             compared += 1
-            if action.default != fields[action.dest]:
-                differ.append(f"{command} {action.option_strings[0]}: {action.default!r} vs {fields[action.dest]!r}")
+            expected = fields[action.dest]
+            if isinstance(action.default, str) and isinstance(expected, tuple):  # a list the option types: 10,20,40
+                expected = ",".join(map(str, expected))
+            if action.default != expected:
+                differ.append(f"{command} {action.option_strings[0]}: {action.default!r} vs {expected!r}")
     assert not differ, "\n".join(differ)
     assert compared > 40
     assert parser.commands["fit"].parse_args([]).fit == ",".join(library["fit"]["fit"])

@@ -15,7 +15,7 @@ validate and joint: a function of their module writes it):
   thesis model's growth table);
 - the prediction studies, :mod:`.validate` (``wbwarp validate``: a held-out lap) and
   :mod:`.joint` (``wbwarp joint``: one law across speeds), with their defaults in
-  :mod:`.prediction_defaults`;
+  :mod:`.prediction_defaults` and what they share (seeds, laps, the stamped record) in :mod:`.prediction`;
 - :mod:`.posterior_study` (``wbwarp posterior``: the synthetic-likelihood posterior of
   :mod:`.posterior`, sampled with emcee);
 - :mod:`.cluster` (a Dask client for ``--scheduler``) and :mod:`.tasks` (the work of one chunk,
