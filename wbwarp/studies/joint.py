@@ -122,7 +122,7 @@ class JointSetup:
 
 
 MIN_SPEEDS = 3
-"""Speeds a law of two coefficients needs (with two, every law passes through both free fits' L0)."""
+"""Speeds a law of two coefficients needs (it fits any two speeds' L0 exactly: two would test nothing)."""
 
 
 def joint_setup(inputs: RunInputs, folder: Path, target_lap: int = THESIS_TARGET_LAP, speeds: list[str] | None = None,
