@@ -112,6 +112,27 @@ def test_run_inputs_from_python_give_the_bits_of_the_command_line(lab_dir: Path,
     assert (tmp_path / "py" / "final.npy").read_bytes() == (tmp_path / "sim" / "final.npy").read_bytes()
 
 
+def test_a_driver_replaces_no_file_and_needs_its_folder(tmp_path: Path) -> None:
+    """A user's final.npy or basins.csv in the folder given to a driver is refused before the work, untouched;
+    a folder that does not exist is refused before the work, not after it."""
+    from wbwarp.errors import FieldError
+    from wbwarp.studies.landscape import run_landscape
+
+    mine = tmp_path / "final.npy"
+    mine.write_bytes(b"the user's own")
+    setup = SimulateSetup(surfaces.random(32, 1, amplitude_mm=1.0, seed=0), PARAMS, steps=2, device="cpu")
+    with pytest.raises(FieldError, match=r"^folder .*: already holds final\.npy") as info:
+        run_simulation(setup, tmp_path)
+    assert info.value.field == "folder" and mine.read_bytes() == b"the user's own"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["final.npy"]
+    with pytest.raises(FieldError, match="is not an existing folder"):
+        run_simulation(setup, tmp_path / "missing")
+    (tmp_path / "basins.csv").write_text("mine\n")
+    with pytest.raises(FieldError, match="already holds basins.csv"):
+        run_landscape(_small_landscape(), tmp_path)
+    assert (tmp_path / "basins.csv").read_text() == "mine\n" and not (tmp_path / "landscape.npy").exists()
+
+
 def test_builders_of_lab_studies_and_posteriors_take_the_command_line_defaults(lab_dir: Path) -> None:
     """From Python, as on the command line: a speeds study is on the lab's grid and fits with K =
     SEARCH_REPLICAS; a posterior's K is the inputs' replicas."""

@@ -59,7 +59,7 @@ from typing import Any
 import numpy as np
 
 from . import interrupts
-from .errors import InputError, excerpt, ref
+from .errors import FieldError, InputError, excerpt, ref
 
 OUT = ref("out")
 """The setting an output folder comes from, as messages name it (``out``; the CLI's ``--out``)."""
@@ -687,6 +687,19 @@ class OutputDir(_Claim):
             interrupts.kept(self.shown)
             if old is not None:
                 shutil.rmtree(old)
+
+
+def check_unwritten(folder: str | Path, names: tuple[str, ...]) -> Path:
+    """``folder`` of a library driver that writes the files ``names`` into it: an existing folder that
+    holds none of them, checked before the work (a driver never replaces a file it did not write)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FieldError("folder", excerpt(folder, 120), "is not an existing folder (make it first)")
+    taken = [n for n in names if os.path.lexists(folder / n)]
+    if taken:
+        raise FieldError("folder", excerpt(folder, 120), f"already holds {', '.join(taken)}; give a new or empty "
+                         "folder (a driver replaces no file)")
+    return folder
 
 
 def atomic_output_dir(out: Path, overwrite: bool = False, *, unique: bool = False, option: str = OUT) -> OutputDir:

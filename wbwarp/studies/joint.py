@@ -371,9 +371,11 @@ def write_joint(folder: Path, setup: JointSetup, result: JointResult, wall_s: fl
                 ) -> tuple[str, dict[str, Any]]:
     """``joint.csv``, ``models.csv``, ``profiles.npz`` and ``tables.md`` into ``folder``; the tables' text and
     the record, stamped (:func:`~.prediction.write_tables_and_record`: ``wall_s`` in s, the command line's
-    ``options`` and ``invocation``), for the caller to write as ``joint.json``."""
+    ``options`` and ``invocation``), for the caller to write as ``joint.json``; ``folder`` must exist and hold none of the four."""
+    from ..output import check_unwritten
     from ..tables import write_rows
 
+    folder = check_unwritten(folder, ("joint.csv", "models.csv", "profiles.npz", "tables.md"))
     write_rows(folder / "joint.csv", result.rows)
     write_rows(folder / "models.csv", result.comparison)
     np.savez(folder / "profiles.npz", measured=result.measured, predicted=result.predicted)

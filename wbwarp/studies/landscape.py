@@ -32,6 +32,9 @@ if TYPE_CHECKING:
     from .inputs import RunInputs
     from .sweep_plan import Axis
 
+LANDSCAPE_FILES = ("landscape.npy", "landscape.nc", "basins.csv")
+"""What :func:`run_landscape` writes into its folder."""
+
 MAX_AXIS = 10_000_000
 """Most values on one axis of a landscape (the whole grid is checked against memory and time as well)."""
 
@@ -347,11 +350,14 @@ def run_landscape(setup: LandscapeSetup, folder: Path, *, client: Any = None, pr
     ``progress``: a tqdm-like bar told of every grid point done; ``on_record(outcome)``: called
     after the costs, the thesis points and the region, each time with what is known (e.g. to
     write the record, the costs first). A :class:`~wbwarp.errors.ClusterError` is raised
-    when the cluster cannot finish the chunks.
+    when the cluster cannot finish the chunks. ``folder`` must exist and hold none of the three files.
     """
     from ..fit.evaluator import Evaluator
     from ..fit.landscape import compute_landscape
+    from ..output import check_unwritten
     from ..progress import bar
+
+    folder = check_unwritten(folder, LANDSCAPE_FILES)
 
     progress = progress if progress is not None else bar(setup.grid.members, "landscape", "point", quiet=True)
     tell = on_record or (lambda _outcome: None)

@@ -47,6 +47,9 @@ if TYPE_CHECKING:
     from ..simulation import Simulation
     from .inputs import RunInputs
 
+SIMULATE_FILES = ("initial.npy", "final.npy", "profiles.csv")
+"""What :func:`run_simulation` writes into its folder."""
+
 
 @dataclass(frozen=True)
 class SimulateSetup:
@@ -276,9 +279,12 @@ def run_simulation(setup: SimulateSetup, folder: Path, *, recorder: Any = None,
     and ``overwrite``: how the fields store takes its place (:class:`wbwarp.fields.FieldsClaim`);
     ``on_saved(outcome)``: called once the files are written, before a held-back Ctrl-C is
     raised (e.g. to write the record). A Ctrl-C during the laps ends them: what finished is
-    saved and the outcome is ``interrupted``.
+    saved and the outcome is ``interrupted``. ``folder`` must exist and hold none of the three files.
     """
+    from ..output import check_unwritten
     from ..simulation import Simulation, run_with_snapshots, snapshot_steps
+
+    folder = check_unwritten(folder, SIMULATE_FILES)
 
     row = setup.row
     profile_steps = set(snapshot_steps(setup.steps, setup.every, setup.measured_steps))

@@ -532,9 +532,11 @@ def write_validate(folder: Path, setup: ValidateSetup, result: ValidateResult, w
                    ) -> tuple[str, dict[str, Any]]:
     """``validate.csv``, ``heldout.npz`` and ``tables.md`` into ``folder``; the tables' text and the record,
     stamped (:func:`~.prediction.write_tables_and_record`: ``wall_s`` in s, the command line's ``options``
-    and ``invocation``), for the caller to write as ``validate.json``."""
+    and ``invocation``), for the caller to write as ``validate.json``; ``folder`` must exist and hold none of the three."""
+    from ..output import check_unwritten
     from ..tables import write_rows
 
+    folder = check_unwritten(folder, ("validate.csv", "heldout.npz", "tables.md"))
     write_rows(folder / "validate.csv", result.rows, COLUMNS)
     np.savez(folder / "heldout.npz", measured=result.measured, predicted=result.predicted)
     tables = validate_tables(setup, result)
