@@ -62,7 +62,7 @@ def cell_funcs(dtype: str, landing: str, thin: bool) -> CellFuncs:
     """
     wrap = index_funcs(dtype)[0]
     flat_height = pending_height(dtype, landing)
-    launch_height = creep_funcs(dtype, landing, thin)[1]
+    launch_height = launch_height_func(dtype, landing, thin)
     jump_length, with_slope, clamped = jump_funcs(dtype)
     grain_cell, linear_split = landing_funcs(dtype, landing)
     return CellFuncs(WARP_DTYPES[dtype], count_dtype(landing), landing == "linear",
@@ -119,8 +119,8 @@ def pending_height(dtype: str, landing: str) -> Any:
 
 
 @functools.cache
-def creep_funcs(dtype: str, landing: str, thin: bool) -> tuple[Any, Any]:
-    """``crept`` (the creep stencil) and ``launch_height`` (the height a launch writes)."""
+def launch_height_func(dtype: str, landing: str, thin: bool) -> Any:
+    """``launch_height``, the height a launch writes: crept (the creep stencil ``crept``) or only landed."""
     real = WARP_DTYPES[dtype]
     flat_height = pending_height(dtype, landing)
     sixth = real(1.0 / 6.0)
@@ -162,7 +162,7 @@ def creep_funcs(dtype: str, landing: str, thin: bool) -> tuple[Any, Any]:
             return crept(g, n, i, x, y, nx, ny, q, d, pending)
         return flat_height(g, n, i, q, pending)
 
-    return crept, launch_height
+    return launch_height
 
 
 @functools.cache
