@@ -99,7 +99,7 @@ def choose_kernel(shape: tuple[int, int, int], options: ModelOptions, device: st
 
     ``auto`` takes ``track`` for ny = 1 tracks whose tiles fit one block's shared memory
     (:func:`wbwarp.kernels.track.shared_bytes`), on CUDA and on the CPU alike (where it
-    is about 4x faster than the global kernel on the fit workload, benchmarks/NOTES.md),
+    is 3-5x faster than the global kernel on the fit workload, benchmarks/NOTES.md),
     ``global`` otherwise. ``variant`` (a global-kernel variant was asked for: the
     9-point stencil or the landing pass) keeps ``global``. An explicit ``track`` that
     cannot run is refused.
