@@ -97,3 +97,18 @@ def test_recordings_of_every_wbwarp_application_id_are_recognised(tmp_path: Path
         path = tmp_path / f"{app}.rrd"
         path.write_bytes(stream.read(flush=False) or b"")
         assert is_wbwarp_recording(path) is ours, app
+
+
+def test_landscape_recording_is_named_in_its_record_once_written(lab_dir: Path, tmp_path: Path) -> None:
+    """``landscape --rrd``, beside and inside ``--out``: the heatmap is read back, and landscape.json names
+    the recording that was written (and none without one)."""
+    d = lab_dir / "2.08ms"
+    base = ["landscape", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--replicas", "1",
+            "--x", "L0=4700:4900:3", "--y", "b=40:60:2", "--nx", "100", "--device", "cpu", "--quiet"]
+    for out, rrd in ((tmp_path / "a", tmp_path / "heat.rrd"), (tmp_path / "b", tmp_path / "b" / "heat.rrd")):
+        assert main([*base, "--out", str(out), "--rrd", str(rrd)]) == 0
+        assert json.loads((out / "landscape.json").read_text())["rrd"] == str(rrd.resolve())
+        assert {"/landscape/log10_cost", "/landscape/axes"} <= entities(rrd)
+        assert [r.application_id for r in rr.chunk.RrdReader(rrd).recordings()] == ["wbwarp-landscape"]
+    assert main([*base, "--out", str(tmp_path / "c")]) == 0
+    assert json.loads((tmp_path / "c" / "landscape.json").read_text())["rrd"] is None

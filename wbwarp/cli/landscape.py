@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -82,8 +83,10 @@ def _setup(args: argparse.Namespace) -> LandscapeSetup:
                            args.margin, args.fresh_replicas)
 
 
-def _write_figures(args: argparse.Namespace, tmp: Path, outcome: LandscapeOutcome, dest, rrd_claim) -> None:
-    """``landscape.png`` and, with ``--rrd``, the heatmap's recording (each whole or not at all)."""
+def _write_figures(args: argparse.Namespace, tmp: Path, outcome: LandscapeOutcome, dest, rrd_claim,
+                   keep: Callable[[LandscapeOutcome, str | None], None]) -> None:
+    """``landscape.png`` and, with ``--rrd``, the heatmap's recording (each whole or not at all), which
+    ``keep`` then names in landscape.json (a recording not written is not named)."""
     from ..output import write_bytes_atomic, written_whole
     from ..report.fit_figures import landscape_figure
     from ..studies.landscape import recording
@@ -92,10 +95,12 @@ def _write_figures(args: argparse.Namespace, tmp: Path, outcome: LandscapeOutcom
         landscape_figure(part, outcome.landscape, outcome.basins, outcome.thesis)
     if args.rrd is not None:
         data = recording(outcome.landscape)
-        if rrd_claim is not None:
-            rrd_claim.write_bytes(data)
-        else:
-            write_bytes_atomic(dest.inside(args.rrd), data)
+        with interrupts.held():  # the recording and the record that names it
+            if rrd_claim is not None:
+                rrd_claim.write_bytes(data)
+            else:
+                write_bytes_atomic(dest.inside(args.rrd), data)
+            keep(outcome, common.recording_path(args))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -111,9 +116,10 @@ def run(args: argparse.Namespace) -> int:
         dest = common.output_dir(args, "landscape")
         rrd_claim = common.recording_claim(args, dest)
         with dest as tmp:
-            def keep(outcome: LandscapeOutcome) -> None:  # the costs first: a Ctrl-C from here keeps them
+            # the costs first: a Ctrl-C from here keeps them; a recording is named once it is written
+            def keep(outcome: LandscapeOutcome, rrd: str | None = None) -> None:
                 dest.record("landscape.json", outcome.record(invocation=invocation(args, "landscape"),
-                                                             rrd=common.recording_path(args), scheduler=address))
+                                                             rrd=rrd, scheduler=address))
 
             progress = bar(setup.grid.members, "landscape", "point", quiet=args.quiet)
             try:
@@ -124,6 +130,6 @@ def run(args: argparse.Namespace) -> int:
                                    "--resume): run the command again on a working cluster, or without "
                                    "--scheduler") from None
             if np.isfinite(outcome.landscape.costs).any() and not interrupts.requested():
-                _write_figures(args, tmp, outcome, dest, rrd_claim)
+                _write_figures(args, tmp, outcome, dest, rrd_claim, keep)
     print(outcome.summary_lines(dest.shown)[0], file=sys.stderr if outcome.interrupted else sys.stdout)
     return 130 if outcome.interrupted else 0
