@@ -2,11 +2,21 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from wbwarp import reference
 from wbwarp.params import ModelOptions, ModelParams
 from wbwarp.simulation import Simulation
+
+
+def profile_file(path: Path, phase: float) -> Path:
+    """A profile file of 64 points 1 mm apart (x in m, height in mm): a sine of about 15.7 mm
+    wavelength, shifted by ``phase`` (rad)."""
+    x = np.arange(1, 65) * 1e-3
+    path.write_text("x\tz\n" + "".join(f"{a:.4f}\t{np.sin(a * 400 + phase):.6f}\n" for a in x))
+    return path
 
 
 def random_case(rng: np.random.Generator, members: int = 4, ny: int = 6, nx: int = 48,

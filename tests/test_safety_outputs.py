@@ -27,6 +27,8 @@ from wbwarp import ModelOptions, ModelParams, Simulation
 from wbwarp.output import OutputDir, write_json, write_record
 from wbwarp.viz import Recorder
 
+from support import profile_file
+
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["--nx", "64", "--ny", "4", "--steps", "3", "--quiet", "--device", "cpu"]
 
@@ -375,12 +377,6 @@ def test_view_binds_localhost_and_reports_a_viewer_that_cannot_open(place: Place
 
 
 # -- case 18: report from another directory -------------------------------------------------
-
-
-def profile_file(path: Path, phase: float) -> Path:
-    x = np.arange(1, 65) * 1e-3  # m
-    path.write_text("x\tz\n" + "".join(f"{a:.4f}\t{np.sin(a * 400 + phase):.6f}\n" for a in x))
-    return path
 
 
 @pytest.mark.slow

@@ -14,21 +14,24 @@ import pytest
 from wbwarp import ModelParams, Simulation, surfaces
 from wbwarp.cli import sweep as cli_sweep
 from wbwarp.cli.main import main
+from wbwarp.cli.syntax import parse_vary
 from wbwarp.fit.evaluator import Evaluator
 from wbwarp.fit.problem import Problem
 from wbwarp.metrics.amplitude import crest_to_trough
 from wbwarp.metrics.objectives import MultiTargetObjective, Target
-from wbwarp.metrics.spectra import dominant_wavelength, rms
+from wbwarp.metrics.spectra import DETERMINISTIC, dominant_wavelength, rms
+from wbwarp.output import OutputDir
 from wbwarp.params import PARAM_NAMES, ModelOptions
 from wbwarp.profiles import load_profile
-from wbwarp.cli.syntax import parse_vary
-from wbwarp.studies.sweep_plan import Axis, SweepPlan
-from wbwarp.metrics.spectra import DETERMINISTIC
-from wbwarp.studies.sweep import CSV_HEADER
 from wbwarp.report.sweep_figures import curves_figure, heatmap_figure
+from wbwarp.studies.inputs import RunInputs
+from wbwarp.studies.sweep import CSV_HEADER
+from wbwarp.studies.sweep_plan import Axis, SweepPlan
+from wbwarp.studies.sweep_study import finish_sweep, run_sweep, sweep_definition, sweep_setup
 from wbwarp.studies.sweep_table import read_table
+from wbwarp.studies.workfolder import WorkFolder
 
-from support import InterruptAfterFirstChunk
+from support import InterruptAfterFirstChunk, profile_file
 
 SMALL = ["sweep", "--nx", "200", "--ny", "2", "--steps", "30", "--device", "cpu", "--quiet"]
 
@@ -251,3 +254,54 @@ def test_resume_refuses_a_changed_sweep(tmp_path: Path, monkeypatch: pytest.Monk
     assert "--resume: grid.axes[1] differs from the interrupted sweep" in capsys.readouterr().err
     assert main([*argv, "--overwrite"]) == 0
     assert len(rows(tmp_path / "s" / "sweep.csv")) == 4 and not (tmp_path / "s.partial").exists()
+
+
+# --- the driver from Python ---------------------------------------------------------------
+
+
+def scored_sweep(tmp_path: Path) -> tuple[RunInputs, tuple[Axis, ...], list[str]]:
+    """A sweep of L0 from lap 5 scored against lap 8 with the band objective: the inputs, the axes
+    and the same sweep's command line."""
+    initial, target = profile_file(tmp_path / "lap05.txt", 0.0), profile_file(tmp_path / "lap08.txt", 0.5)
+    inputs = RunInputs(initial=initial, targets=((target, 8),), objective="band", band=(4.0, 16.0), nx=64,
+                       device="cpu")
+    argv = ["sweep", "--initial", str(initial), "--target", f"{target}@8", "--objective", "band", "--band",
+            "4.0:16.0", "--nx", "64", "--device", "cpu", "--vary", "L0=15:45:3", "--quiet"]
+    return inputs, (Axis("L0", 15.0, 45.0, 3),), argv
+
+
+def test_the_definition_from_python_is_the_one_an_interrupted_sweep_stored(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    inputs, axes, argv = scored_sweep(tmp_path)
+    with monkeypatch.context() as m:
+        m.setattr(cli_sweep, "bar", InterruptAfterFirstChunk)
+        assert main([*argv, "--chunk", "2", "--out", str(tmp_path / "s")]) == 130
+    stored = json.loads((tmp_path / "s.partial" / "state.json").read_text())["definition"]
+    setup, grid, _, _ = sweep_setup(inputs, axes, chunk=2)
+    definition = sweep_definition(setup, inputs, grid)
+    assert json.loads(json.dumps(definition, default=str)) == stored
+    assert stored["targets"] == [f"{tmp_path / 'lap08.txt'}@8"] and stored["band"] == "4.0:16.0"
+    written = sweep_definition(setup, inputs, grid, targets=[f"{tmp_path / 'lap08.txt'}@08"], band="4:16")
+    assert (written["targets"], written["band"]) == ([f"{tmp_path / 'lap08.txt'}@08"], "4:16")  # kept as written
+
+
+def test_a_sweep_from_python_finishes_as_the_command_line_does(tmp_path: Path) -> None:
+    inputs, axes, argv = scored_sweep(tmp_path)
+    assert main([*argv, "--out", str(tmp_path / "cli")]) == 0
+    setup, grid, sources, chunk = sweep_setup(inputs, axes)
+    folder = WorkFolder.open(OutputDir(tmp_path / "py"), CSV_HEADER, sweep_definition(setup, inputs, grid), False)
+    chunk, cluster = run_sweep(setup, folder, chunk)
+    record, best = finish_sweep(setup, folder, chunk, cluster=cluster, sources=sources)
+    assert sorted(p.name for p in (tmp_path / "py").iterdir()) == ["sweep.csv", "sweep.json"]  # no draw, no plots
+    assert not (tmp_path / "py.partial").exists()
+    text = (tmp_path / "py" / "sweep.csv").read_text()
+    assert text == (tmp_path / "cli" / "sweep.csv").read_text()
+    costs = [float(r["cost"]) for r in rows(tmp_path / "py" / "sweep.csv")]
+    assert best is not None and best["member"] == int(np.argmin(costs)) and best["cost"] == min(costs)
+    stored = json.loads((tmp_path / "py" / "sweep.json").read_text())
+    assert stored == {**json.loads(json.dumps(record.to_dict(), default=str)), "written_by": "wbwarp",
+                      "contents": ["sweep.csv", "sweep.json"]}
+    assert stored["plots"] == []
+    cli = json.loads((tmp_path / "cli" / "sweep.json").read_text())
+    assert stored["definition"] == cli["definition"] and stored["best"] == cli["best"]
+    assert cli["plots"] == ["cost.png", "amplitude.png", "wavelength.png"]

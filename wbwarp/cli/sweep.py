@@ -18,16 +18,14 @@ from typing import TYPE_CHECKING
 from .. import interrupts
 from ..defaults import DEMO, THESIS
 from ..errors import ClusterError, InputError
-from ..output import OutputDir, write_record
 from ..progress import bar
-from ..records import SweepRecord, invocation
+from ..records import invocation
 from ..studies.workfolder import ROWS, WorkFolder, work_path
 from . import common, options
 from .scheduler import cluster, cluster_address
 from .syntax import parse_initials, parse_vary
 
 if TYPE_CHECKING:
-    from ..grid import Grid
     from ..studies.sweep import SweepSetup
 
 
@@ -60,48 +58,36 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     options.add_output_options(p, "sweep")
 
 
-def _setup(args: argparse.Namespace) -> tuple[SweepSetup, Grid, dict[str, str], int]:
-    """The sweep of the options (:func:`~wbwarp.studies.sweep_study.sweep_setup`)."""
-    from ..studies.sweep_study import sweep_setup
+def _setup(args: argparse.Namespace) -> tuple[SweepSetup, dict[str, str], int, dict]:
+    """The sweep of the options (:func:`~wbwarp.studies.sweep_study.sweep_setup`, less its surface grid) and its
+    definition (:func:`~wbwarp.studies.sweep_study.sweep_definition`, ``--target`` and ``--band`` as written)."""
+    from ..studies.sweep_study import sweep_definition, sweep_setup
 
+    inputs = common.inputs(args)
     initials = parse_initials(args.vary_initial) if args.vary_initial is not None else None
-    return sweep_setup(common.inputs(args), tuple(parse_vary(v) for v in args.vary), args.one_at_a_time, initials,
-                       args.chunk)
-
-
-def _definition(args: argparse.Namespace, setup: SweepSetup, grid: Grid) -> dict:
-    """Every option that shapes the rows: a resumed sweep must match it."""
-    from ..studies.sweep_study import digest
-
-    return {
-        "grid": setup.grid.as_dict(), "surface_grid": vars(grid), "steps": setup.steps, "start_lap": setup.start_lap,
-        "cut_row": setup.cut_row, "options": setup.options.as_dict(), "device": setup.device, "seed": args.seed,
-        "initial": None if args.initial is None else str(args.initial), "surface": args.surface,
-        "amplitude_mm": args.amplitude_mm, "wavelength_mm": args.wavelength_mm, "noise_mm": args.noise_mm,
-        "surfaces_sha256": {k: digest(v) for k, v in setup.surfaces.items()},
-        "targets": list(args.target), "objective": args.objective if args.target else None,
-        "band": args.band if args.target else None,
-        "targets_sha256": [digest(t.profile) for t in setup.objective.targets] if setup.objective else [],
-    }
+    setup, grid, sources, chunk = sweep_setup(inputs, tuple(parse_vary(v) for v in args.vary), args.one_at_a_time,
+                                              initials, args.chunk)
+    return setup, sources, chunk, sweep_definition(setup, inputs, grid, targets=args.target, band=args.band)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..extras import require
 
     require("viz", "wbwarp sweep (its figures)", ("matplotlib",))
+    from ..report.sweep_figures import write_sweep_plots
     from ..studies.sweep import CSV_HEADER, check_rows
-    from ..studies.sweep_study import run_sweep
+    from ..studies.sweep_study import finish_sweep, run_sweep
 
     address = cluster_address(args)  # checked first, and the cluster reached below before any folder is made
     if args.resume and args.out is None:
         raise InputError("--resume: give --out DIR, the folder of the interrupted sweep")
-    setup, grid, sources, chunk = _setup(args)
+    setup, sources, chunk, definition = _setup(args)
     if args.resume:
         WorkFolder.check_resumable(args.out)
     members = setup.grid.members()
     with cluster(address) as client:
         dest = common.output_dir(args, "sweep")
-        folder = WorkFolder.open(dest, CSV_HEADER, _definition(args, setup, grid), args.resume,
+        folder = WorkFolder.open(dest, CSV_HEADER, definition, args.resume,
                                  lambda rows, path: check_rows(rows, members, setup.objective is not None, path))
         progress = bar(len(members), "sweep", "member", quiet=args.quiet)
         progress.update(len(folder.rows))
@@ -121,27 +107,11 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--scheduler {address}: {exc}; {kept()}; run the same "
                              "command with --resume to continue (on a working cluster, or without --scheduler)") from None
     progress.close()
-    with interrupts.held():  # every row is done: the plots, the record and the publication come whole
-        return _finish(args, setup, folder, dest, chunk, None if cluster_record is None else
-                       {"scheduler": address, **cluster_record}, sources)
-
-
-def _finish(args: argparse.Namespace, setup: SweepSetup, folder: WorkFolder, dest: OutputDir, chunk: int,
-            cluster_record: dict | None, sources: dict[str, str]) -> int:
-    """Plots and ``sweep.json`` of a finished sweep, then its folder published."""
-    from ..report.sweep_figures import write_sweep_plots
-    from ..studies.sweep_study import best_row, sweep_record
-    from ..studies.sweep_table import read_table
-
-    table = read_table(folder.path / ROWS)
-    plots = write_sweep_plots(folder.path, setup.grid, table)
-    best = best_row(table)
-    record = sweep_record(setup, folder, chunk, cluster=cluster_record, sources=sources, best=best,
-                          plots=[p.name for p in plots], options=common.recorded_options(args),
-                          invocation=invocation(args, "sweep"))
-    write_record(folder.path / SweepRecord.FILE, record.to_dict())
-    folder.finish()
-    summary = f"lowest cost {best['cost']:.6g} at member {best['member']}; " if best else ""
-    print(f"wbwarp sweep done: {record.members} members in {folder.wall_s:.2f} s on {setup.device}; "
-          f"{summary}results in {dest.shown}/")
+    with interrupts.held():  # every row is done: the plots, the record, the publication and its line come whole
+        record, best = finish_sweep(setup, folder, chunk, sources=sources, draw=write_sweep_plots,
+                                    cluster=None if cluster_record is None else {"scheduler": address, **cluster_record},
+                                    options=common.recorded_options(args), invocation=invocation(args, "sweep"))
+        summary = f"lowest cost {best['cost']:.6g} at member {best['member']}; " if best else ""
+        print(f"wbwarp sweep done: {record.members} members in {folder.wall_s:.2f} s on {setup.device}; "
+              f"{summary}results in {dest.shown}/")
     return 0

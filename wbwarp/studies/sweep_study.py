@@ -3,7 +3,9 @@ folder, here or as Dask tasks on a given ``client`` (no argparse).
 
 :func:`run_sweep` adds each chunk's rows to a :class:`~wbwarp.studies.workfolder.WorkFolder` in
 member order, its state saved whole (a Ctrl-C keeps every finished chunk, and the same
-command with ``--resume`` continues after them); :func:`sweep_record` is ``sweep.json``.
+command with ``--resume`` continues after them); :func:`sweep_definition` is the identity a
+resumed sweep must match; :func:`finish_sweep` writes the plots and ``sweep.json`` of a finished
+sweep and publishes its folder (:func:`sweep_record` is ``sweep.json``).
 :func:`initial_surfaces` builds the named initial surfaces of ``--vary-initial``.
 """
 
@@ -11,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -28,6 +31,7 @@ if TYPE_CHECKING:
     from .inputs import RunInputs
     from .sweep import SweepSetup
     from .sweep_plan import Axis, Member, SweepPlan
+    from .sweep_table import SweepTable
     from .workfolder import WorkFolder
 
 
@@ -132,6 +136,30 @@ def sweep_setup(inputs: RunInputs, vary: tuple[Axis, ...], one_at_a_time: bool =
     return setup, grid, sources, chunk
 
 
+def sweep_definition(setup: SweepSetup, inputs: RunInputs, grid: Grid, *, targets: list[str] | None = None,
+                     band: str | None = None) -> dict[str, Any]:
+    """Every value that shapes the rows of the sweep ``setup`` of ``inputs`` on ``grid``: a resumed
+    sweep must match it (:meth:`~wbwarp.studies.workfolder.WorkFolder.open`).
+
+    ``targets`` and ``band`` are kept as written (the command line's ``FILE@LAP`` and ``LO:HI`` texts,
+    so a sweep resumes only with the same text); by default they are written from ``inputs``.
+    """
+    if targets is None:
+        targets = [f"{file}@{lap}" for file, lap in inputs.targets]
+    if band is None and inputs.band is not None:
+        band = f"{inputs.band[0]!r}:{inputs.band[1]!r}"
+    scored = bool(inputs.targets)
+    return {
+        "grid": setup.grid.as_dict(), "surface_grid": vars(grid), "steps": setup.steps, "start_lap": setup.start_lap,
+        "cut_row": setup.cut_row, "options": setup.options.as_dict(), "device": setup.device, "seed": inputs.seed,
+        "initial": None if inputs.initial is None else str(inputs.initial), "surface": inputs.surface,
+        "amplitude_mm": inputs.amplitude_mm, "wavelength_mm": inputs.wavelength_mm, "noise_mm": inputs.noise_mm,
+        "surfaces_sha256": {k: digest(v) for k, v in setup.surfaces.items()},
+        "targets": list(targets), "objective": inputs.objective if scored else None, "band": band if scored else None,
+        "targets_sha256": [digest(t.profile) for t in setup.objective.targets] if setup.objective else [],
+    }
+
+
 def _on_cluster(client: Any, setup: SweepSetup, todo: list[Member], asked: int | None, largest: int,
                 folder: WorkFolder, progress: Any) -> tuple[int, dict[str, Any]]:
     """The members ``todo`` as Dask tasks of one chunk each, their rows added to ``folder`` in member
@@ -210,3 +238,28 @@ def sweep_record(setup: SweepSetup, folder: WorkFolder, chunk: int, *, cluster: 
         wall_s=folder.wall_s,  # computing the chunks, all sessions together
         sessions=folder.sessions, members_per_s=members / folder.wall_s if folder.wall_s > 0 else None,
         invocation=invocation)
+
+
+def finish_sweep(setup: SweepSetup, folder: WorkFolder, chunk: int, *, cluster: dict[str, Any] | None,
+                 sources: dict[str, str],
+                 draw: Callable[[Path, SweepPlan, SweepTable], list[Path]] | None = None,
+                 options: dict[str, Any] | None = None,
+                 invocation: dict[str, Any] | None = None) -> tuple[SweepRecord, dict[str, Any] | None]:
+    """The end of a sweep whose every row is in ``folder``: its plots (``draw(folder, grid, table)``,
+    e.g. :func:`wbwarp.report.sweep_figures.write_sweep_plots`; none without it), ``sweep.json``
+    (:func:`sweep_record`), then the folder published in place of ``DIR``, all held whole against a
+    Ctrl-C. The record and the row of the lowest cost (None without targets)."""
+    from ..output import write_record
+    from ..records import SweepRecord
+    from .sweep_table import read_table
+    from .workfolder import ROWS
+
+    with interrupts.held():
+        table = read_table(folder.path / ROWS)
+        plots = draw(folder.path, setup.grid, table) if draw is not None else []
+        best = best_row(table)
+        record = sweep_record(setup, folder, chunk, cluster=cluster, sources=sources, best=best,
+                              plots=[p.name for p in plots], options=options, invocation=invocation)
+        write_record(folder.path / SweepRecord.FILE, record.to_dict())
+        folder.finish()
+    return record, best
