@@ -49,18 +49,19 @@ def test_viewer_packages_are_an_extra() -> None:
     assert {Requirement(r).name for r in PROJECT["optional-dependencies"]["viz"]} == {"rerun-sdk", "matplotlib"}
 
 
-@pytest.mark.parametrize(("argv", "module"), [
-    (["sweep", "--nx", "64", "--ny", "1", "--steps", "2", "--vary", "L0=1:2:2", "--quiet"], "matplotlib"),
-    (["simulate", "--nx", "64", "--ny", "1", "--steps", "2", "--quiet", "--rrd", "r.rrd"], "rerun"),
+@pytest.mark.parametrize(("argv", "module", "extra"), [
+    (["sweep", "--nx", "64", "--ny", "1", "--steps", "2", "--vary", "L0=1:2:2", "--quiet"], "matplotlib", "viz"),
+    (["simulate", "--nx", "64", "--ny", "1", "--steps", "2", "--quiet", "--rrd", "r.rrd"], "rerun", "viz"),
+    (["posterior", "--nx", "64", "--steps", "2", "--quiet"], "corner", "posterior"),
 ])
-def test_a_missing_extra_is_one_line_before_the_work(argv: list[str], module: str, tmp_path: Path,
+def test_a_missing_extra_is_one_line_before_the_work(argv: list[str], module: str, extra: str, tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch,
                                                       capsys: pytest.CaptureFixture) -> None:
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setitem(sys.modules, module, None)  # what an install without the viz extra imports
+    monkeypatch.setitem(sys.modules, module, None)  # what an install without the extra imports
     assert main([*argv, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and f"needs {module}, which is not installed" in err and "wbwarp[viz]" in err
+    assert err.count("\n") == 1 and f"needs {module}, which is not installed" in err and f"wbwarp[{extra}]" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 

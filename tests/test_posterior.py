@@ -23,14 +23,19 @@ from wbwarp.fit.problem import Problem
 from wbwarp.fit.replicas import Replicas
 from wbwarp.fit.space import ParameterSpace
 from wbwarp.fit.synthetic_likelihood import FlatPrior, LogPosterior
+from wbwarp.fit.thesis import BEST_2_08
 from wbwarp.output import json_text
 from wbwarp.records import load_record
+from wbwarp.studies.inputs import RunInputs
 from wbwarp.studies.posterior import (
     PosteriorSetup,
     likelihood_of,
     read_chain,
     run_posterior,
 )
+from wbwarp.studies.posterior_study import corner_marks, posterior_setup
+
+from support import profile_file
 
 pytest.importorskip("emcee")
 with warnings.catch_warnings():
@@ -205,3 +210,24 @@ def test_measured_targets_take_the_default_replicas(lab_dir: Path, tmp_path: Pat
                  "--device", "cpu", "--quiet", "--out", str(tmp_path / "p")]) == 0
     rec = json.loads((tmp_path / "p" / "posterior.json").read_text())
     assert rec["sampler"]["replicas"]["count"] == REPLICAS
+
+
+def test_corner_marks_of_the_self_check_and_of_measured_targets(tmp_path: Path) -> None:
+    """The self-check marks its known values (its start is them), measured targets the thesis's 2.08 m/s
+    fit and the start; a start from a fit folder is marked as the expected-cost fit in both."""
+    (tmp_path / "fit").mkdir()
+    (tmp_path / "fit" / "fit.json").write_text(json.dumps({"best": {"L0": 30.0, "b": 3.0, "D": 1.2, "Q": 0.2}}))
+    self_check = RunInputs(nx=128, steps=30, device="cpu")
+    setup, known, source = posterior_setup(self_check)
+    assert known is not None and corner_marks(setup, known, source) == {"known": known}
+    setup, known, source = posterior_setup(self_check, from_fit=tmp_path / "fit")
+    assert corner_marks(setup, known, source) == {"known": known, "expected-cost fit": {"L0": 30.0, "b": 3.0}}
+    measured = RunInputs(initial=profile_file(tmp_path / "lap05.txt", 0.0),
+                         targets=((profile_file(tmp_path / "lap08.txt", 0.5), 8),), nx=64, device="cpu")
+    setup, known, source = posterior_setup(measured, start={"L0": 20.0, "b": 2.0})
+    assert known is None and source == "start"
+    assert corner_marks(setup, known, source) == {"thesis 2.08 m/s best fit": BEST_2_08,
+                                                  "start": {"L0": 20.0, "b": 2.0}}
+    setup, known, source = posterior_setup(measured, from_fit=tmp_path / "fit")
+    assert corner_marks(setup, known, source) == {"thesis 2.08 m/s best fit": BEST_2_08,
+                                                  "expected-cost fit": {"L0": 30.0, "b": 3.0}}

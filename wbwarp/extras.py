@@ -3,7 +3,7 @@ before its work when it needs one.
 
 The core (Warp, numpy, scipy, pyswarms, pyFFTW, tqdm, psutil) runs every simulation and
 fit, and is all a headless Dask worker needs. Figures and Rerun recordings need ``viz``,
-``--scheduler`` needs ``cluster``, ``--fields`` needs ``fields``.
+``--scheduler`` needs ``cluster``, ``--fields`` needs ``fields``, ``wbwarp posterior`` needs ``posterior``.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "viz": ("matplotlib", "rerun"),
     "cluster": ("dask", "distributed"),
     "fields": ("zarr", "xarray"),
+    "posterior": ("emcee", "arviz", "corner", "h5netcdf"),
 }
 """Extra -> the modules it installs."""
 

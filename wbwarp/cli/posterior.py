@@ -95,17 +95,6 @@ def _resumed_args(args: argparse.Namespace) -> argparse.Namespace:
     return replay
 
 
-def _need_packages() -> None:
-    missing = []
-    for mod in ("emcee", "arviz", "corner"):
-        try:
-            __import__(mod)
-        except ImportError:
-            missing.append(mod)
-    if missing:
-        raise InputError(f"wbwarp posterior needs {', '.join(missing)}: pip install 'wbwarp[posterior]'")
-
-
 def _setup(args: argparse.Namespace) -> tuple[PosteriorSetup, dict[str, float] | None, str]:
     """The options as a :class:`~wbwarp.studies.posterior.PosteriorSetup`, the known values of the
     self-check (None with measured targets) and where the start point came from."""
@@ -124,12 +113,12 @@ def _setup(args: argparse.Namespace) -> tuple[PosteriorSetup, dict[str, float] |
 def run(args: argparse.Namespace) -> int:
     import warnings
 
-    from ..fit.thesis import BEST_2_08
+    from ..extras import require
     from ..records import PosteriorRecord, invocation
     from ..report.posterior_figures import write_corner
     from ..studies.posterior_study import previous_result, run_posterior_study
 
-    _need_packages()
+    require("posterior", "wbwarp posterior", ("emcee", "arviz", "corner"))
     warnings.filterwarnings("ignore", category=FutureWarning, module="arviz")
     resumed_from = None
     if args.resume:  # wbwarp rerun replays a posterior folder with resume=False
@@ -137,11 +126,6 @@ def run(args: argparse.Namespace) -> int:
         args = _resumed_args(args)
     setup, known, start_source = _setup(args)
     previous = previous_result(resumed_from, setup.space.names) if resumed_from is not None else None
-    marks = {"known": known} if known is not None else {"thesis 2.08 m/s best fit": BEST_2_08}
-    if start_source.startswith("from_fit"):
-        marks["expected-cost fit"] = setup.start
-    elif known is None:
-        marks["start"] = setup.start
     dest = common.output_dir(args, "posterior")
     with dest as tmp:
         progress = bar(setup.max_steps, "posterior", "step", quiet=args.quiet)
@@ -162,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
             dest.record(PosteriorRecord.FILE, outcome.record(synthetic=known is not None,
                                                              invocation=invocation(args, "posterior")).to_dict())
 
-        outcome = run_posterior_study(setup, tmp, previous=previous, known=known, marks=marks,
+        outcome = run_posterior_study(setup, tmp, previous=previous, known=known,
                                       start_source=start_source, resumed_from=resumed_from, on_step=on_step,
                                       on_record=keep)
         if outcome.result.steps >= 4 and not interrupts.requested():

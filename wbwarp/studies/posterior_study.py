@@ -5,7 +5,8 @@ its corner plot out (no argparse).
 synthetic problem's known values against their 90 % intervals, estimates the saltation
 probability, writes ``chain.nc``, hands the outcome to the caller to record, then draws
 ``corner.png``. :func:`synthetic_measurement` is the self-check's problem (the 'measurement'
-one replica of known parameters); :func:`previous_result` reads a posterior folder to continue.
+one replica of known parameters); :func:`corner_marks` are the points the corner plot marks;
+:func:`previous_result` reads a posterior folder to continue.
 """
 
 from __future__ import annotations
@@ -144,6 +145,22 @@ def posterior_setup(inputs: RunInputs, sample: tuple[str, ...] = ("L0", "b"),
     return setup, known, source
 
 
+def corner_marks(setup: PosteriorSetup, known: dict[str, float] | None, start_source: str
+                 ) -> dict[str, dict[str, float]]:
+    """The points (label -> parameter values) the corner plot marks: the ``known`` values of the
+    self-check, else the thesis's 2.08 m/s best fit; then the walkers' start, labelled the
+    expected-cost fit with a ``from_fit`` start (:func:`start_point`'s ``start_source``), left out in
+    the self-check (where it is the known values)."""
+    from ..fit.thesis import BEST_2_08
+
+    marks = {"known": known} if known is not None else {"thesis 2.08 m/s best fit": BEST_2_08}
+    if start_source.startswith("from_fit"):
+        marks["expected-cost fit"] = setup.start
+    elif known is None:
+        marks["start"] = setup.start
+    return marks
+
+
 def previous_result(folder: Path, names: tuple[str, ...]) -> PosteriorResult:
     """The chain and sampler state of the posterior folder ``folder``, to continue (field ``resume``)."""
     from ..records import PosteriorRecord, load_record
@@ -248,14 +265,16 @@ def run_posterior_study(setup: PosteriorSetup, folder: Path, *, previous: Poster
                         on_step: Callable[[int, int, dict], None] | None = None,
                         on_record: Callable[[PosteriorOutcome], None] | None = None) -> PosteriorOutcome:
     """Sample ``setup`` (continuing ``previous``), write ``chain.nc`` into ``folder`` and call
-    ``on_record(outcome)`` (e.g. to write the record); ``marks`` (label -> point) are kept for the corner
-    plot (:func:`wbwarp.report.posterior_figures.corner_figure`). ``known``: the true values of a synthetic
-    problem, checked against the 90 % intervals. A Ctrl-C ends the chain at its last step."""
+    ``on_record(outcome)`` (e.g. to write the record); ``marks`` (label -> point; default
+    :func:`corner_marks`) are kept for the corner plot (:func:`wbwarp.report.posterior_figures.corner_figure`).
+    ``known``: the true values of a synthetic problem, checked against the 90 % intervals. A Ctrl-C ends
+    the chain at its last step."""
     from .posterior import run_posterior, saltation_probability, write_chain
 
     space = setup.space
     result = run_posterior(setup, previous, on_step)
-    outcome = PosteriorOutcome(setup, result, start_source, marks or {}, known, resumed_from=resumed_from)
+    marks = corner_marks(setup, known, start_source) if marks is None else marks
+    outcome = PosteriorOutcome(setup, result, start_source, marks, known, resumed_from=resumed_from)
     if known is not None and result.summary:
         inside = {n: bool(result.summary[n]["q05"] <= known[n] <= result.summary[n]["q95"]) for n in space.names}
         outcome.self_check = {"known_within_90pct": inside, "passed": all(inside.values())}
