@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import profile_file
 
 from wbwarp import surfaces
 from wbwarp.cli.main import main
@@ -34,8 +35,6 @@ from wbwarp.studies.posterior import (
     run_posterior,
 )
 from wbwarp.studies.posterior_study import corner_marks, posterior_setup
-
-from support import profile_file
 
 pytest.importorskip("emcee")
 with warnings.catch_warnings():

@@ -22,12 +22,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun as rr
+from support import profile_file
 
 from wbwarp import ModelOptions, ModelParams, Simulation
 from wbwarp.output import OutputDir, write_json, write_record
 from wbwarp.viz import Recorder
-
-from support import profile_file
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["--nx", "64", "--ny", "4", "--steps", "3", "--quiet", "--device", "cpu"]

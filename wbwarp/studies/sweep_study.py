@@ -138,7 +138,7 @@ def sweep_setup(inputs: RunInputs, vary: tuple[Axis, ...], one_at_a_time: bool =
 
 def sweep_definition(setup: SweepSetup, inputs: RunInputs, grid: Grid, *, targets: list[str] | None = None,
                      band: str | None = None) -> dict[str, Any]:
-    """Every value that shapes the rows of the sweep ``setup`` of ``inputs`` on ``grid``: a resumed
+    """Every value that shapes the rows of the sweep ``setup`` of ``inputs`` on the surface ``grid``: a resumed
     sweep must match it (:meth:`~wbwarp.studies.workfolder.WorkFolder.open`).
 
     ``targets`` and ``band`` are kept as written (the command line's ``FILE@LAP`` and ``LO:HI`` texts,
