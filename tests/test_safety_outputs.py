@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun as rr
+from support import profile_file
 
 from wbwarp import ModelOptions, ModelParams, Simulation
 from wbwarp.output import OutputDir, write_json, write_record
@@ -375,12 +376,6 @@ def test_view_binds_localhost_and_reports_a_viewer_that_cannot_open(place: Place
 
 
 # -- case 18: report from another directory -------------------------------------------------
-
-
-def profile_file(path: Path, phase: float) -> Path:
-    x = np.arange(1, 65) * 1e-3  # m
-    path.write_text("x\tz\n" + "".join(f"{a:.4f}\t{np.sin(a * 400 + phase):.6f}\n" for a in x))
-    return path
 
 
 @pytest.mark.slow
