@@ -268,9 +268,11 @@ def run_posterior_study(setup: PosteriorSetup, folder: Path, *, previous: Poster
     ``on_record(outcome)`` (e.g. to write the record); ``marks`` (label -> point; default
     :func:`corner_marks`) are kept for the corner plot (:func:`wbwarp.report.posterior_figures.corner_figure`).
     ``known``: the true values of a synthetic problem, checked against the 90 % intervals. A Ctrl-C ends
-    the chain at its last step."""
+    the chain at its last step. ``folder`` must exist and hold no ``chain.nc``."""
+    from ..output import check_unwritten
     from .posterior import run_posterior, saltation_probability, write_chain
 
+    folder = check_unwritten(folder, ("chain.nc",))
     space = setup.space
     result = run_posterior(setup, previous, on_step)
     marks = corner_marks(setup, known, start_source) if marks is None else marks
