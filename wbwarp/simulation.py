@@ -63,6 +63,11 @@ MAX_CELLS = 2**31 - 1
 MAX_LAPS = 2**31 - 2
 
 
+def _largest(h: np.ndarray) -> float:
+    """The largest |height| of ``h``, mm."""
+    return float(max(h.max(), -h.min()))
+
+
 def state_bytes(shape: tuple[int, int, int], dtype: str, landing: str) -> int:
     """Device memory a run holds: two height buffers and three landing-count buffers."""
     cells = int(np.prod(shape))
@@ -178,7 +183,7 @@ class Simulation:
         h0 = as_batch(heights, params.members)
         self.shape: tuple[int, int, int] = tuple(int(s) for s in h0.shape)  # type: ignore[assignment]
         self._np_dtype = _NP_DTYPES[self.options.dtype]
-        self._h_max = self._check_heights(h0, params)
+        self._h_max = self._check_reach(params, _largest(h0))
         #: The transport kernel this run uses: ``global`` or ``track``.
         self.kernel_name = choose_kernel(self.shape, self.options, self.device, kernel,
                                          variant=stencil != "auto" or landing_pass)
@@ -240,9 +245,9 @@ class Simulation:
         if params is not None and params.members != self.members:
             raise InputError(f"reset: {params.members} parameter sets for a batch of {self.members}")
         h0 = None if heights is None else as_batch(heights, self.members)
-        h_max = self._h_max if h0 is None else float(max(h0.max(), -h0.min()))
+        h_max = self._h_max if h0 is None else _largest(h0)
         if h0 is not None or params is not None:  # checked once, before anything changes
-            check_reach(params or self.params, self.options.dtype, h_max, self.site_count, self.shape[2], 0)
+            self._check_reach(params or self.params, h_max)
         if h0 is not None:
             self._h_max = h_max
             self._initial = h0.astype(self._np_dtype)
@@ -328,11 +333,10 @@ class Simulation:
         self._launches += 1
         self.step += 1
 
-    def _check_heights(self, h0: np.ndarray, params: ModelParams) -> float:
-        """The largest |height| (mm) of ``h0``, its surface and ``params`` checked to be
-        representable in the dtype (over one lap)."""
-        h_max = float(max(h0.max(), -h0.min()))
-        check_reach(params, self.options.dtype, h_max, h0.size, h0.shape[-1], 0)
+    def _check_reach(self, params: ModelParams, h_max: float) -> float:
+        """``h_max``, the largest |height| (mm) of a surface of this run's shape, checked with ``params``
+        to be representable in the dtype over one lap."""
+        check_reach(params, self.options.dtype, h_max, self.site_count, self.shape[2], 0)
         return h_max
 
     def run(self, steps: int) -> None:
