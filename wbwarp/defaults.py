@@ -232,20 +232,13 @@ def resolve_cut_row(row: int | None, ny: int) -> int:
 
 
 def check_lap_after(field: str, lap: int, start_lap: int, shown: str | None = None) -> int:
-    """A lap of ``field`` (a target's) after the start lap, itself >= 0; the error shows the
-    value as ``shown`` (``None``: the field alone)."""
+    """A lap of ``field`` (a target's, a study's ``target_lap``) after the start lap, itself >= 0; the
+    error shows the value as ``shown`` (``None``: the field alone)."""
     if start_lap < 0:
         raise FieldError("start_lap", start_lap, "must be >= 0")
     if lap <= start_lap:
         raise FieldError(field, shown, f"lap {lap} must come after the start lap {start_lap} ({ref('start_lap')})")
     return int(lap)
-
-
-def check_target_lap(target_lap: int, start_lap: int) -> int:
-    """A study's target lap: after its start lap, itself >= 0."""
-    if start_lap < 0 or target_lap <= start_lap:
-        raise FieldError("target_lap", target_lap, f"must come after {ref('start_lap')} {start_lap} (>= 0)")
-    return int(target_lap)
 
 
 def check_count(field: str, value: int, least: int = 1) -> int:

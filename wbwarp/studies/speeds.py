@@ -39,7 +39,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from .. import interrupts
-from ..defaults import PSO, THESIS, check_count, check_grid, check_target_lap, resolve_cut_row
+from ..defaults import PSO, THESIS, check_count, check_grid, check_lap_after, resolve_cut_row
 from ..errors import FieldError, InputError, ref
 from ..fit.clamp import clamp_report
 from ..fit.evaluator import Evaluator, Timings
@@ -128,7 +128,7 @@ class StudySetup:
 
     def __post_init__(self) -> None:
         check_grid(self.nx, self.ny, self.dx_mm)
-        check_target_lap(self.target_lap, self.start_lap)
+        check_lap_after("target_lap", self.target_lap, self.start_lap, self.target_lap)
         resolve_cut_row(self.cut_row, self.ny)
 
 
@@ -144,7 +144,7 @@ def study_setup(inputs: RunInputs, folder: Path, target_lap: int, fit: tuple[str
     check_count("particles", particles)
     inputs = inputs.lab().searched()
     start = inputs.start(THESIS.start_lap)[0]
-    check_target_lap(target_lap, start)
+    check_lap_after("target_lap", target_lap, start, target_lap)
     inputs.checked_seed(pso=True)
     runs = discover(folder, start, target_lap, speeds)
     # the largest batch: every speed's swarm at once on the plain cost, one speed's K replicas per particle else
