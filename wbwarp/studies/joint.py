@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import interrupts
-from ..defaults import PSO, THESIS_TARGET_LAP, check_coefficients, check_swarm
+from ..defaults import PSO, THESIS_TARGET_LAP
 from ..errors import FieldError, ref
 from ..fit.evaluator import Evaluator
 from ..fit.pso import SwarmObjective
@@ -44,7 +44,7 @@ from ..metrics.objectives import default_band, uses_band
 from ..metrics.spectra import wavelengths_mm
 from ..params import check_names
 from .candidates import candidate_profiles
-from .prediction import check_seeds, write_tables_and_record
+from .prediction import check_seeds, check_swarms, write_tables_and_record
 from .prediction_defaults import ITERS, LAWS, PARTICLES, SEEDS, SHAREABLE, shared_names
 from .restarts import RobustFit, fit_swarms, global_fits
 from .speeds import ONSET_MS, StudySetup, build_problems, study_setup
@@ -107,10 +107,7 @@ class JointSetup:
 
     def __post_init__(self) -> None:
         check_names("laws", tuple(self.laws), tuple(LAWS), "law")
-        check_swarm(self.particles, self.iters)
-        check_coefficients(self.pso)
-        if not self.seeds:
-            raise FieldError("seeds", None, "need at least one seed")
+        check_swarms(self.particles, self.iters, self.pso, self.seeds)
 
     @property
     def speeds_ms(self) -> np.ndarray:

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ..defaults import check_coefficients, check_swarm
 from ..errors import FieldError, excerpt
 
 SEED_MAX = 2**32 - 1
@@ -34,6 +35,14 @@ def check_seeds(seeds: Sequence[int]) -> list[int]:
             raise FieldError("seeds", excerpt(",".join(map(str, seeds))),
                              f"seed {seed} must lie in 0 .. 2**32 - 1 (the PSO's random generator)")
     return seeds
+
+
+def check_swarms(particles: int, iters: int, pso: dict[str, float], seeds: Sequence[int]) -> None:
+    """The swarms of a prediction study: ``particles`` x ``iters``, the coefficients ``pso`` (c1, c2, w)
+    and the ``seeds`` (:func:`check_seeds`), one swarm per seed."""
+    check_swarm(particles, iters)
+    check_coefficients(pso)
+    check_seeds(seeds)
 
 
 def write_tables_and_record(folder: Path, tables: str, record: dict[str, Any], evaluations: int, wall_s: float,

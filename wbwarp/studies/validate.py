@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import interrupts
-from ..defaults import HELDOUT_LAP, PSO, TRAIN_LAPS, check_coefficients, check_grid, check_swarm, resolve_cut_row
+from ..defaults import HELDOUT_LAP, PSO, TRAIN_LAPS, check_grid, resolve_cut_row
 from ..defaults import THESIS as THESIS_PRESET
 from ..errors import FieldError, InputError, ref
 from ..fit.evaluator import Evaluator
@@ -57,7 +57,7 @@ from ..metrics.spectra import dominant_wavelength
 from ..params import PARAM_NAMES, ModelOptions, ModelParams, check_names
 from .amplitude_growth import speed_of, speed_value
 from .candidates import candidate_profiles, objective_costs
-from .prediction import check_seeds, distinct_ints, write_tables_and_record
+from .prediction import check_seeds, check_swarms, distinct_ints, write_tables_and_record
 from .prediction_defaults import ITERS, PARTICLES, SEEDS, default_variants
 from .restarts import RobustFit, fit_swarms, global_fits
 
@@ -160,10 +160,7 @@ class ValidateSetup:
         check_evolution_laps(self.start_lap, self.train_laps, self.heldout_lap)
         check_names("objectives", tuple(self.objectives), OBJECTIVES, "objective")
         resolve_cut_row(self.cut_row, self.ny)
-        check_swarm(self.particles, self.iters)
-        check_coefficients(self.pso)
-        if not self.seeds:
-            raise FieldError("seeds", None, "need at least one seed")
+        check_swarms(self.particles, self.iters, self.pso, self.seeds)
 
     def space(self, variant: tuple[str, ...]) -> ParameterSpace:
         """The fitted space of one variant: its names within the bounds, the rest at ``fixed``."""
