@@ -53,6 +53,7 @@ def test_viewer_packages_are_an_extra() -> None:
     (["sweep", "--nx", "64", "--ny", "1", "--steps", "2", "--vary", "L0=1:2:2", "--quiet"], "matplotlib", "viz"),
     (["simulate", "--nx", "64", "--ny", "1", "--steps", "2", "--quiet", "--rrd", "r.rrd"], "rerun", "viz"),
     (["posterior", "--nx", "64", "--steps", "2", "--quiet"], "corner", "posterior"),
+    (["posterior", "--nx", "64", "--steps", "2", "--quiet"], "h5netcdf", "posterior"),  # writes the chain
 ])
 def test_a_missing_extra_is_one_line_before_the_work(argv: list[str], module: str, extra: str, tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch,

@@ -118,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
     from ..report.posterior_figures import write_corner
     from ..studies.posterior_study import previous_result, run_posterior_study
 
-    require("posterior", "wbwarp posterior", ("emcee", "arviz", "corner"))
+    require("posterior", "wbwarp posterior")  # h5netcdf too: the chain is written with it
     warnings.filterwarnings("ignore", category=FutureWarning, module="arviz")
     resumed_from = None
     if args.resume:  # wbwarp rerun replays a posterior folder with resume=False

@@ -25,6 +25,7 @@ from ..params import PARAM_NAMES, check_names
 if TYPE_CHECKING:
     from ..studies.sweep_plan import Axis
 
+
 @contextlib.contextmanager
 def as_typed(text: str) -> Iterator[None]:
     """A :class:`FieldError` raised within shows its value as ``text``, as the option was typed."""
@@ -33,15 +34,18 @@ def as_typed(text: str) -> Iterator[None]:
     except FieldError as exc:
         raise FieldError(exc.field, text, exc.problem) from None
 
+
 def parse_name_list(text: str, allowed: tuple[str, ...], option: str, noun: str) -> tuple[str, ...]:
     """``"a,b"`` -> ("a", "b") for the option ``option`` (``--fit``), refusing an empty list,
     unknown names and repeats (:func:`wbwarp.params.check_names`)."""
     names = tuple(n.strip() for n in text.split(",") if n.strip())
     return check_names(option.removeprefix("--").replace("-", "_"), names, allowed, noun, shown=text)
 
+
 def parse_names(text: str) -> tuple[str, ...]:
     """``"L0,b"`` -> ("L0", "b"), refusing unknown or repeated names (``--fit``)."""
     return parse_name_list(text, PARAM_NAMES, "--fit", "parameter")
+
 
 def parse_bounds(text: str | None) -> dict[str, tuple[float, float]]:
     """``"L0=0:4450,b=0:80"`` -> {"L0": (0, 4450), "b": (0, 80)} (``--bounds``)."""
@@ -69,6 +73,7 @@ def parse_bounds(text: str | None) -> dict[str, tuple[float, float]]:
             out[name] = check_bounds(name, lo, hi)
     return out
 
+
 def parse_pso_options(text: str | None) -> dict[str, float]:
     """``"c1=0.5,c2=0.3,w=0.9"`` -> dict (``--pso``); missing keys take the thesis's values."""
     opts = dict(PSO.coefficients)
@@ -91,6 +96,7 @@ def parse_pso_options(text: str | None) -> dict[str, float]:
             check_coefficients(opts)
     return opts
 
+
 def parse_coarse(text: str | None) -> tuple[int, ...] | None:
     """``--coarse 166x21`` -> landscape points per fitted parameter (None without it)."""
     if text is None:
@@ -99,6 +105,7 @@ def parse_coarse(text: str | None) -> tuple[int, ...] | None:
         return tuple(int(v) for v in text.lower().split("x"))
     except ValueError:
         raise InputError(f"--coarse {text}: expected counts like 166x21") from None
+
 
 def parse_target(text: str) -> tuple[Path, int]:
     """``FILE@LAP`` (``--target``) -> the file and the lap after which it was measured."""
@@ -110,6 +117,7 @@ def parse_target(text: str) -> tuple[Path, int]:
     except ValueError:
         raise InputError(f"--target {excerpt(text)}: lap {excerpt(lap_s, quote=True)} is not an integer") from None
 
+
 def parse_speeds(text: str | None) -> list[str] | None:
     """``--speeds 0.78,2.08`` as a list of names (``None``: every speed of the folder)."""
     if text is None:
@@ -118,6 +126,7 @@ def parse_speeds(text: str | None) -> list[str] | None:
     if not names:
         raise InputError(f"--speeds {excerpt(text, quote=True)}: names no speed (give e.g. 1.03,2.08)")
     return names
+
 
 def parse_axis(text: str, option: str) -> Axis:
     """``"L0=100:4400:64"`` -> Axis of ``count`` values from lo to hi (``--vary``, and ``--x``/``--y`` of
@@ -136,8 +145,8 @@ def parse_axis(text: str, option: str) -> Axis:
         count = int(fields[2])
     except ValueError:
         raise InputError(f"{option} {excerpt(text)}: count {excerpt(fields[2], quote=True)} is not an integer") from None
-    with as_typed(excerpt(text)):
-        return Axis(name.strip(), lo, hi, count, field=option.removeprefix("--"))
+    return Axis(name.strip(), lo, hi, count, field=option.removeprefix("--"), text=excerpt(text))
+
 
 def parse_initials(text: str) -> tuple[str, ...]:
     """``"measured,flat,random"`` -> names (``--vary-initial``)."""
@@ -145,12 +154,14 @@ def parse_initials(text: str) -> tuple[str, ...]:
 
     return parse_name_list(text, INITIALS, "--vary-initial", "surface")
 
+
 def parse_statistics(text: str) -> tuple[str, ...]:
     """``"band_power,rms"`` -> ("band_power", "rms") in :data:`~wbwarp.defaults.STATISTICS` order (``--statistics``)."""
     from ..metrics.statistics import check_statistics
 
     with as_typed(text):
         return check_statistics(tuple(n.strip() for n in text.split(",") if n.strip()))
+
 
 def parse_band(text: str | None) -> tuple[float, float] | None:
     """``"0.5:2"`` -> (0.5, 2.0), a wavelength band in mm (``--band``; None without one)."""
@@ -163,6 +174,7 @@ def parse_band(text: str | None) -> tuple[float, float] | None:
     if not (0 < lo < hi):
         raise InputError(f"--band {text}: need 0 < LO < HI (mm)")
     return lo, hi
+
 
 def parse_point(text: str, names: tuple[str, ...]) -> dict[str, float]:
     """``"L0=40,b=5"`` -> {"L0": 40.0, "b": 5.0}, a value for each of ``names`` (``--start``)."""

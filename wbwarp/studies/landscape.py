@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import csv
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -147,12 +147,13 @@ class LandscapeSetup:
 def landscape_setup(inputs: RunInputs, x: Axis | None = None, y: Axis | None = None,
                     chunk: int | None = None, basins: int = 10, separation: int = 2, margin: float = 0.05,
                     fresh_replicas: int = FRESH_REPLICAS) -> LandscapeSetup:
-    """The landscape over the measured problem of ``inputs`` (:func:`landscape_grid` of the axes ``x`` and
-    ``y``, :class:`~wbwarp.studies.sweep_plan.Axis` with ``field`` "x"/"y", each checked by :func:`landscape_axis`;
-    ``inputs.replicas`` None: K = :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`), its size checked before the work."""
+    """The landscape over the measured problem of ``inputs``: :func:`landscape_grid` of the axes ``x`` and
+    ``y`` (:class:`~wbwarp.studies.sweep_plan.Axis`, each checked by :func:`landscape_axis`, its errors naming
+    ``x`` or ``y``; None: the default axis) with K = ``inputs.replicas`` replicas (None:
+    :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`), its size checked before the work."""
     from .amplitude_growth import speed_of
 
-    axes = [None if a is None else landscape_axis(a) for a in (x, y)]
+    axes = [None if a is None else landscape_axis(replace(a, field=name)) for a, name in ((x, "x"), (y, "y"))]
     inputs = inputs.searched()
     problem = inputs.problem()
     fixed = {k: v for k, v in inputs.model_values().items() if k != "c"}

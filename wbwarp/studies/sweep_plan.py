@@ -12,9 +12,10 @@ mix two initial surfaces. Within one initial:
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -42,13 +43,15 @@ def label(name: str) -> str:
 @dataclass(frozen=True)
 class Axis:
     """One varied parameter: ``count`` values from ``lo`` to ``hi`` (numpy.linspace); ``field``: the
-    setting that gave it, named by its errors (``vary`` of a sweep, ``x``/``y`` of a landscape)."""
+    setting that gave it, named by its errors (``vary`` of a sweep, ``x``/``y`` of a landscape), and
+    ``text``: the axis as it was written, shown by them (None: ``NAME=lo:hi:count`` of the values)."""
 
     name: str
     lo: float
     hi: float
     count: int
-    field: str = field(default="vary", compare=False, repr=False)
+    field: str = dataclasses.field(default="vary", compare=False, repr=False)
+    text: str | None = dataclasses.field(default=None, compare=False, repr=False)
 
     @property
     def values(self) -> np.ndarray:
@@ -56,8 +59,8 @@ class Axis:
 
     @property
     def shown(self) -> str:
-        """The axis as ``NAME=lo:hi:count``, for messages."""
-        return f"{excerpt(self.name)}={self.lo:g}:{self.hi:g}:{self.count}"
+        """The axis as written, else as ``NAME=lo:hi:count``, for messages."""
+        return self.text if self.text is not None else f"{excerpt(self.name)}={self.lo:g}:{self.hi:g}:{self.count}"
 
     def __post_init__(self) -> None:
         if self.name not in PARAM_NAMES:
