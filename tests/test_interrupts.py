@@ -37,7 +37,8 @@ def _commands(tmp: Path) -> dict[str, tuple[list[str], str]]:
         "speeds": (["speeds", str(LAB), "--speeds", "1.03,2.08", "--method", "pso", "--particles", "3", "--iters", "3",
                     "--nx", "300", *CPU], "speeds.json"),
         "landscape": (["landscape", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80", "--x",
-                       "L0=4700:4900:20", "--y", "b=40:60:10", "--chunk", "20", "--nx", "300", *CPU], "landscape.json"),
+                       "L0=4700:4900:20", "--y", "b=40:60:10", "--chunk", "20", "--nx", "300", "--rrd",
+                       str(tmp / "o" / "heat.rrd"), *CPU], "landscape.json"),
         "simulate": (["simulate", "--nx", "64", "--ny", "16", "--steps", "400", "--fields", str(tmp / "F.zarr"),
                       "--fields-every", "20", *CPU], "run.json"),
         "validate": (["validate", str(LAB), "--speeds", "0.78", "--objectives", "direct", "--fit", "L0,b", "--nx", "300",
@@ -60,6 +61,9 @@ def _trial(command: str, tmp_path: Path, event: str, delay_s: float, double_s: f
     sigint.check_kept(trial, out, record)
     if command == "simulate" and (tmp_path / "F.zarr").exists():
         assert out.is_dir(), "a fields store without its run folder"
+    if command == "landscape" and out.is_dir():  # the record names the recording if and only if it was written
+        named = json.loads((out / record).read_text())["rrd"]
+        assert (named is not None) == (out / "heat.rrd").is_file(), (named, os.listdir(out))
     return trial
 
 

@@ -13,7 +13,7 @@ import pytest
 
 from wbwarp.cli.flags import flag
 from wbwarp.defaults import PSO, THESIS
-from wbwarp.errors import FieldError, ref
+from wbwarp.errors import FieldError
 from wbwarp.fit.replicas import SEARCH_REPLICAS
 from wbwarp.studies.inputs import RunInputs
 from wbwarp.studies.joint import joint_setup
@@ -78,7 +78,7 @@ VALIDATE_CASES = {
     "variants.none": ({"variants": []}, "variants", "name at least one model variant"),
     "variants.unknown": ({"variants": [("L0", "x")]}, "variants", "unknown parameter 'x'"),
     "bounds.unfitted": ({"variants": [("L0", "b")], "bounds": {"c": (0.0, 1.0)}}, "bounds",
-                        "c is not fitted by any variants variant"),
+                        "c is not fitted by any variant (variants)"),
 }
 
 
@@ -93,7 +93,7 @@ def test_validate_setup_refuses_a_bad_value_by_its_field(lab_dir: Path, case: st
 
 JOINT_CASES = {
     "speeds.two": ({"speeds": ["0.78", "2.08"]}, "speeds", "a law of two coefficients needs at least 3 speeds, got 2"),
-    "shared.L0": ({"shared": ("L0",)}, "shared", "unknown parameter 'L0'"),
+    "shared.L0": ({"shared": ("L0",)}, "shared", "L0 follows the law of the speed; share any of b, D, Q, c"),
     "shared.repeated": ({"shared": ("b", "b")}, "shared", "a parameter is named twice"),
     "bounds.unshared": ({"shared": ("b",), "bounds": {"c": (0.0, 1.0)}}, "bounds", "c is neither L0 nor a shared name"),
     "seeds.range": ({"seeds": [2**32]}, "seeds", "seed 4294967296 must lie in 0 .. 2**32 - 1"),
@@ -111,6 +111,7 @@ def test_joint_setup_refuses_a_bad_value_by_its_field(lab_dir: Path, case: str) 
     assert info.value.message(flag).startswith(flag(field))
 
 
-def test_the_cli_says_the_variants_field_as_fit() -> None:
-    error = FieldError("bounds", None, f"c is not fitted by any {ref('variants')} variant")
-    assert error.message(flag) == "--bounds: c is not fitted by any --fit variant"
+def test_the_cli_says_the_variants_field_as_fit(lab_dir: Path) -> None:
+    with pytest.raises(FieldError) as info:
+        validate_setup(SMALL, lab_dir, **VALIDATE_CASES["bounds.unfitted"][0])
+    assert info.value.message(flag) == "--bounds: c is not fitted by any variant (--fit)"

@@ -112,7 +112,7 @@ def test_cli_writes_table_json_and_plot(lab_dir: Path, tmp_path: Path, main, cap
 
 @pytest.mark.parametrize("argv, message", [
     (["--speeds", "4.2"], "4.2ms/lap05.txt: no such file"),
-    (["--target-lap", "5"], "--target-lap 5: lap 5 must come after the start lap 5 (--start-lap)"),
+    (["--target-lap", "5"], "--target-lap: lap 5 must come after the start lap 5 (--start-lap)"),
     (["--fit", "L0,X"], "unknown parameter 'X'"),
     (["--cut-row", "3"], "--cut-row 3"),
 ])

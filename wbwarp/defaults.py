@@ -231,7 +231,7 @@ def resolve_cut_row(row: int | None, ny: int) -> int:
     return int(row)
 
 
-def check_lap_after(field: str, lap: int, start_lap: int, shown: str | None = None) -> int:
+def check_lap_after(field: str, lap: int, start_lap: int, shown: object = None) -> int:
     """A lap of ``field`` (a target's, a study's ``target_lap``) after the start lap, itself >= 0; the
     error shows the value as ``shown`` (``None``: the field alone)."""
     if start_lap < 0:

@@ -1,8 +1,8 @@
 """Pieces shared by the prediction-study commands (``validate``, ``joint``).
 
 Both run lockstep swarms with a progress bar into a claimed ``--out`` folder, where the
-library writes their rows, a ``tables.md`` and the stamped record; then they print the
-tables and one done-line.
+library writes their rows and ``tables.md`` and stamps their record, which is written here as
+``COMMAND.json``; then they print the tables and one done-line.
 """
 
 from __future__ import annotations

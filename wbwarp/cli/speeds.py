@@ -62,11 +62,12 @@ def _setup(args: argparse.Namespace) -> tuple[StudySetup, SpeedsSearch]:
     from ..studies.speeds_study import speeds_search
     from .syntax import parse_bounds, parse_names, parse_pso_options
 
+    pso, budget = parse_pso_options(args.pso), strategy_budget(args)  # the text first, then the values
     study = study_setup(common.inputs(args), args.folder, args.target_lap, parse_names(args.fit),
                         parse_bounds(args.bounds), parse_speeds(args.speeds), args.particles)
     on_cluster = args.scheduler is not None or args.scheduler_file is not None
-    return study, speeds_search(study, args.method, strategy_budget(args), args.particles, args.iters,
-                                parse_pso_options(args.pso), args.seed, args.regime, args.fresh_replicas, on_cluster)
+    return study, speeds_search(study, args.method, budget, args.particles, args.iters, pso, args.seed, args.regime,
+                                args.fresh_replicas, on_cluster)
 
 
 def run(args: argparse.Namespace) -> int:

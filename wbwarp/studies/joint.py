@@ -42,9 +42,10 @@ from ..fit.space import ParameterSpace
 from ..metrics.amplitude import crest_to_trough
 from ..metrics.objectives import default_band, uses_band
 from ..metrics.spectra import wavelengths_mm
+from ..grid import Grid
 from ..params import check_names
 from .candidates import candidate_profiles
-from .prediction import check_seeds, check_swarms, write_tables_and_record
+from .prediction import check_swarms, write_tables_and_record
 from .prediction_defaults import ITERS, LAWS, PARTICLES, SEEDS, SHAREABLE, shared_names
 from .restarts import RobustFit, fit_swarms, global_fits
 from .speeds import ONSET_MS, StudySetup, build_problems, study_setup
@@ -132,9 +133,16 @@ def joint_setup(inputs: RunInputs, folder: Path, target_lap: int = THESIS_TARGET
     within ``bounds``, then each of ``laws``, by swarms of ``particles`` for ``iters`` iterations per seed of
     ``seeds`` (``pso``: their coefficients, default the thesis's). The grid, L0 and b default to the lab's,
     ``inputs.replicas`` None to :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`; the replicas' noise is seeded by
-    the first seed (:func:`~.speeds.study_setup` checks the batch and the bounds before the work)."""
-    seeds = check_seeds(seeds)
-    shared = check_names("shared", tuple(shared_names() if shared is None else shared), SHAREABLE, "parameter")
+    the first seed. Every value is checked before the work: the names, swarms and seeds first, then the
+    bounds' corners (:func:`~.speeds.study_setup`) and the largest batch, every speed's ``particles`` x K
+    replicas at once."""
+    pso = dict(PSO.coefficients) if pso is None else pso
+    seeds = check_swarms(particles, iters, pso, seeds)
+    check_names("laws", tuple(laws), tuple(LAWS), "law")
+    shared = tuple(shared_names() if shared is None else shared)
+    if "L0" in shared:
+        raise FieldError("shared", "L0", f"L0 follows the law of the speed; share any of {', '.join(SHAREABLE)}")
+    shared = check_names("shared", shared, SHAREABLE, "parameter")
     fitted = ("L0", *shared)
     extra = set(bounds or {}) - set(fitted)
     if extra:
@@ -143,7 +151,8 @@ def joint_setup(inputs: RunInputs, folder: Path, target_lap: int = THESIS_TARGET
     if len(study.runs) < MIN_SPEEDS:
         raise FieldError("speeds", None, f"a law of two coefficients needs at least {MIN_SPEEDS} speeds, "
                                          f"got {len(study.runs)}")
-    return JointSetup(study, list(laws), particles, iters, dict(PSO.coefficients) if pso is None else pso, seeds)
+    inputs.check_run_size(Grid(study.nx, study.ny, study.dx_mm), particles * len(study.runs) * study.replicas.count)
+    return JointSetup(study, list(laws), particles, iters, pso, seeds)
 
 
 @dataclass
@@ -373,9 +382,10 @@ def write_joint(folder: Path, setup: JointSetup, result: JointResult, wall_s: fl
     from ..tables import write_rows
 
     folder = check_unwritten(folder, ("joint.csv", "models.csv", "profiles.npz", "tables.md"))
-    write_rows(folder / "joint.csv", result.rows)
-    write_rows(folder / "models.csv", result.comparison)
-    np.savez(folder / "profiles.npz", measured=result.measured, predicted=result.predicted)
     tables = joint_tables(setup, result)
-    return tables, write_tables_and_record(folder, tables, joint_record(setup, result, options), result.evaluations,
-                                           wall_s, invocation)
+    with interrupts.held():  # the files whole before a Ctrl-C takes effect
+        write_rows(folder / "joint.csv", result.rows)
+        write_rows(folder / "models.csv", result.comparison)
+        np.savez(folder / "profiles.npz", measured=result.measured, predicted=result.predicted)
+        return tables, write_tables_and_record(folder, tables, joint_record(setup, result, options),
+                                               result.evaluations, wall_s, invocation)

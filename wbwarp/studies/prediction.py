@@ -37,12 +37,12 @@ def check_seeds(seeds: Sequence[int]) -> list[int]:
     return seeds
 
 
-def check_swarms(particles: int, iters: int, pso: dict[str, float], seeds: Sequence[int]) -> None:
+def check_swarms(particles: int, iters: int, pso: dict[str, float], seeds: Sequence[int]) -> list[int]:
     """The swarms of a prediction study: ``particles`` x ``iters``, the coefficients ``pso`` (c1, c2, w)
-    and the ``seeds`` (:func:`check_seeds`), one swarm per seed."""
+    and the ``seeds``, one swarm per seed (returned as :func:`check_seeds` does)."""
     check_swarm(particles, iters)
     check_coefficients(pso)
-    check_seeds(seeds)
+    return check_seeds(seeds)
 
 
 def write_tables_and_record(folder: Path, tables: str, record: dict[str, Any], evaluations: int, wall_s: float,

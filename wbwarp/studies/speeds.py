@@ -128,7 +128,7 @@ class StudySetup:
 
     def __post_init__(self) -> None:
         check_grid(self.nx, self.ny, self.dx_mm)
-        check_lap_after("target_lap", self.target_lap, self.start_lap, self.target_lap)
+        check_lap_after("target_lap", self.target_lap, self.start_lap)
         resolve_cut_row(self.cut_row, self.ny)
 
 
@@ -144,7 +144,7 @@ def study_setup(inputs: RunInputs, folder: Path, target_lap: int, fit: tuple[str
     check_count("particles", particles)
     inputs = inputs.lab().searched()
     start = inputs.start(THESIS.start_lap)[0]
-    check_lap_after("target_lap", target_lap, start, target_lap)
+    check_lap_after("target_lap", target_lap, start)
     inputs.checked_seed(pso=True)
     runs = discover(folder, start, target_lap, speeds)
     # the largest batch: every speed's swarm at once on the plain cost, one speed's K replicas per particle else

@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 from ..defaults import PSO
-from ..errors import FieldError, InputError, ref
+from ..errors import InputError, ref
 from ..fit.replicas import FRESH_REPLICAS
 from .search import Search, check_protocol
 
@@ -194,6 +194,16 @@ def _expected(study: StudySetup, search: SpeedsSearch, bar: Bar) -> StudyResult:
     return result
 
 
+def check_on_cluster(study: StudySetup, method: str) -> None:
+    """Refuse a Dask client for any method but ``pso``: only its lockstep swarms run on a cluster."""
+    if method == "pso":
+        return
+    which = (f"{ref('method')} pso {ref('replicas')} 1 on a cluster; the expected-cost fits run here"
+             if study.replicas.count > 1 else f"{ref('method')} pso on a cluster; the global method runs here")
+    raise InputError(f"{ref('client')}: runs the lockstep swarms of {which} (drop {ref('client')}"
+                     + (")" if study.replicas.count > 1 else f", or add {ref('method')} pso)"))
+
+
 def speeds_search(study: StudySetup, method: str | None = None, budget: dict[str, Any] | None = None,
                   particles: int = PSO.particles, iters: int = PSO.iters, pso: dict[str, float] | None = None,
                   seed: int = 0, regime: str = "auto", fresh_replicas: int = FRESH_REPLICAS,
@@ -206,11 +216,8 @@ def speeds_search(study: StudySetup, method: str | None = None, budget: dict[str
     from .fitting import strategy_settings
 
     method = method or ("global" if study.space.dims <= 2 else "pso")
-    if on_cluster and method != "pso":
-        which = (f"{ref('method')} pso {ref('replicas')} 1 on a cluster; the expected-cost fits run here"
-                 if study.replicas.count > 1 else f"{ref('method')} pso on a cluster; the global method runs here")
-        raise InputError(f"{ref('client')}: runs the lockstep swarms of {which} (drop {ref('client')}"
-                         + (")" if study.replicas.count > 1 else f", or add {ref('method')} pso)"))
+    if on_cluster:
+        check_on_cluster(study, method)
     settings = None
     if method == "global" and (study.replicas.count == 1 or budget):
         settings = strategy_settings(study.device, study.space.dims, study.replicas.count, **(budget or {}))
@@ -225,8 +232,8 @@ def run_speeds(study: StudySetup, search: SpeedsSearch, *, client: Any = None, b
     from .speeds import result_rows
 
     bar = bar or _quiet
-    if client is not None and search.method != "pso":
-        raise FieldError("method", search.method, "a Dask client runs the lockstep swarms of method pso only")
+    if client is not None:
+        check_on_cluster(study, search.method)
     cluster = None
     if search.expected(study):
         result = _expected(study, search, bar)

@@ -147,7 +147,7 @@ def sweep_definition(setup: SweepSetup, inputs: RunInputs, grid: Grid, *, target
     if targets is None:
         targets = [f"{file}@{lap}" for file, lap in inputs.targets]
     if band is None and inputs.band is not None:
-        band = f"{inputs.band[0]!r}:{inputs.band[1]!r}"
+        band = f"{float(inputs.band[0])!r}:{float(inputs.band[1])!r}"
     scored = bool(inputs.targets)
     return {
         "grid": setup.grid.as_dict(), "surface_grid": vars(grid), "steps": setup.steps, "start_lap": setup.start_lap,

@@ -57,7 +57,7 @@ from ..metrics.spectra import dominant_wavelength
 from ..params import PARAM_NAMES, ModelOptions, ModelParams, check_names
 from .amplitude_growth import speed_of, speed_value
 from .candidates import candidate_profiles, objective_costs
-from .prediction import check_seeds, check_swarms, distinct_ints, write_tables_and_record
+from .prediction import check_swarms, distinct_ints, write_tables_and_record
 from .prediction_defaults import ITERS, PARTICLES, SEEDS, default_variants
 from .restarts import RobustFit, fit_swarms, global_fits
 
@@ -188,10 +188,17 @@ def validate_setup(inputs: RunInputs, folder: Path, speeds: list[str] | None = N
     the lab's values, by swarms of ``particles`` for ``iters`` iterations per seed of ``seeds`` (``pso``:
     their coefficients, default the thesis's), then predicts ``heldout_lap``. The grid, L0 and b default
     to the lab's, ``inputs.replicas`` None to :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`; the replicas'
-    noise is seeded by the first seed.
+    noise is seeded by the first seed. Every value is checked before the work: the swarms, laps, names
+    and bounds first, then the runs found, every variant's bounds' corners and, where a variant of more
+    than two names is fitted by swarms, the largest batch (every speed's ``particles`` x K replicas).
     """
-    seeds = check_seeds(seeds)
+    pso = dict(PSO.coefficients) if pso is None else pso
+    seeds = check_swarms(particles, iters, pso, seeds)
+    inputs = inputs.lab().searched()
+    start = inputs.start(THESIS_PRESET.start_lap)[0]
     train = tuple(sorted(distinct_ints("train_laps", train_laps)))
+    check_evolution_laps(start, train, heldout_lap)
+    check_names("objectives", tuple(objectives), OBJECTIVES, "objective")
     variants = [tuple(v.split(",")) for v in default_variants()] if variants is None else variants
     if not variants:
         raise FieldError("variants", None, "name at least one model variant")
@@ -199,17 +206,16 @@ def validate_setup(inputs: RunInputs, folder: Path, speeds: list[str] | None = N
     bounds = dict(bounds or {})
     extra = set(bounds) - {n for v in variants for n in v}
     if extra:
-        raise FieldError("bounds", None, f"{', '.join(sorted(extra))} is not fitted by any {ref('variants')} variant")
-    inputs = inputs.lab().searched()
+        raise FieldError("bounds", None, f"{', '.join(sorted(extra))} is not fitted by any variant ({ref('variants')})")
     grid = inputs.grid()
-    start = inputs.start(THESIS_PRESET.start_lap)[0]
     runs = discover_evolutions(folder, start, train, heldout_lap, speeds)
     setup = ValidateSetup(runs, grid.nx, grid.ny, grid.dx_mm, start, train, heldout_lap, variants, list(objectives),
                           bounds, inputs.lab_values(), inputs.options(), inputs.band, inputs.device, inputs.cut_row,
-                          particles, iters, dict(PSO.coefficients) if pso is None else pso, seeds,
-                          inputs.replica_ensemble(seeds[0]))
+                          particles, iters, pso, seeds, inputs.replica_ensemble(seeds[0]))
     for v in variants:
         setup.space(v)  # every variant's bounds checked before the work
+    if any(len(v) > 2 for v in variants):  # fitted by lockstep swarms (two names: the global strategy's chunks)
+        inputs.check_run_size(grid, particles * len(runs) * setup.replicas.count)
     return setup
 
 
@@ -534,8 +540,9 @@ def write_validate(folder: Path, setup: ValidateSetup, result: ValidateResult, w
     from ..tables import write_rows
 
     folder = check_unwritten(folder, ("validate.csv", "heldout.npz", "tables.md"))
-    write_rows(folder / "validate.csv", result.rows, COLUMNS)
-    np.savez(folder / "heldout.npz", measured=result.measured, predicted=result.predicted)
     tables = validate_tables(setup, result)
-    return tables, write_tables_and_record(folder, tables, validate_record(setup, result, options), result.evaluations,
-                                           wall_s, invocation)
+    with interrupts.held():  # the files whole before a Ctrl-C takes effect
+        write_rows(folder / "validate.csv", result.rows, COLUMNS)
+        np.savez(folder / "heldout.npz", measured=result.measured, predicted=result.predicted)
+        return tables, write_tables_and_record(folder, tables, validate_record(setup, result, options),
+                                               result.evaluations, wall_s, invocation)
