@@ -269,7 +269,7 @@ CASES: dict[str, tuple[Callable[[], object], str]] = {
     "landscape_setup.x": (lambda: _built("landscape.landscape_setup", Axis("L0", 5.0, 5.0, 3)), "x"),
     "landscape_setup.y": (lambda: _built("landscape.landscape_setup", None, Axis("b", 0.0, 10.0, 1)), "y"),
     "landscape_setup.x.count": (lambda: _built("landscape.landscape_setup", Axis("L0", 0.0, 1.0, 10**8)), "x"),
-    "axis.name": (lambda: Axis("h", 0.0, 1.0, 3, field="y"), "y"),
+    "axis.field": (lambda: Axis("h", 0.0, 1.0, 3, field="y"), "y"),
     "sweep_setup.chunk": (lambda: _built("sweep_study.sweep_setup", (Axis("L0", 10.0, 20.0, 2),), False, None, 0), "chunk"),
     "sweep_setup.vary_initial": (lambda: _built("sweep_study.sweep_setup", (Axis("L0", 10.0, 20.0, 2),), False,
                                                      ("measured",)), "vary_initial"),
