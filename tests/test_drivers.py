@@ -175,6 +175,13 @@ def test_speeds_search_defaults_its_method_and_refuses_a_cluster_it_cannot_use(l
     with pytest.raises(FieldError) as bad:
         study_setup(RunInputs(device="cpu"), lab_dir, 80, speeds=["2.08"], particles=0)
     assert bad.value.field == "particles"
+    distributed = pytest.importorskip("distributed")
+    from wbwarp.studies.speeds_study import run_speeds
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as lc, \
+            distributed.Client(lc) as client, pytest.raises(InputError) as given:  # the driver keeps the same rule
+        run_speeds(plain, search, client=client)
+    assert given.value.message(flag).endswith("the global method runs here (drop --scheduler, or add --method pso)")
 
 
 @pytest.mark.parametrize("calls", [1, 2], ids=["after-the-costs", "before-the-region"])
