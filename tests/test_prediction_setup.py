@@ -82,15 +82,6 @@ VALIDATE_CASES = {
 }
 
 
-@pytest.mark.parametrize("case", sorted(VALIDATE_CASES))
-def test_validate_setup_refuses_a_bad_value_by_its_field(lab_dir: Path, case: str) -> None:
-    given, field, problem = VALIDATE_CASES[case]
-    with pytest.raises(FieldError) as info:
-        validate_setup(SMALL, lab_dir, **given)
-    assert info.value.field == field and problem in str(info.value), info.value
-    assert info.value.message(flag).startswith(flag(field))
-
-
 JOINT_CASES = {
     "speeds.two": ({"speeds": ["0.78", "2.08"]}, "speeds", "a law of two coefficients needs at least 3 speeds, got 2"),
     "shared.L0": ({"shared": ("L0",)}, "shared", "L0 follows the law of the speed; share any of b, D, Q, c"),
@@ -102,11 +93,15 @@ JOINT_CASES = {
 }
 
 
-@pytest.mark.parametrize("case", sorted(JOINT_CASES))
-def test_joint_setup_refuses_a_bad_value_by_its_field(lab_dir: Path, case: str) -> None:
-    given, field, problem = JOINT_CASES[case]
+BUILDERS = {"validate_setup": (validate_setup, VALIDATE_CASES), "joint_setup": (joint_setup, JOINT_CASES)}
+
+
+@pytest.mark.parametrize(("builder", "case"), [(b, c) for b, (_, cases) in BUILDERS.items() for c in sorted(cases)])
+def test_a_prediction_setup_refuses_a_bad_value_by_its_field(lab_dir: Path, builder: str, case: str) -> None:
+    build, cases = BUILDERS[builder]
+    given, field, problem = cases[case]
     with pytest.raises(FieldError) as info:
-        joint_setup(SMALL, lab_dir, **given)
+        build(SMALL, lab_dir, **given)
     assert info.value.field == field and problem in str(info.value), info.value
     assert info.value.message(flag).startswith(flag(field))
 
