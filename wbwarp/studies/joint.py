@@ -42,7 +42,6 @@ from ..fit.space import ParameterSpace
 from ..metrics.amplitude import crest_to_trough
 from ..metrics.objectives import default_band, uses_band
 from ..metrics.spectra import wavelengths_mm
-from ..grid import Grid
 from ..params import check_names
 from .candidates import candidate_profiles
 from .prediction import check_swarms, write_tables_and_record
@@ -134,8 +133,8 @@ def joint_setup(inputs: RunInputs, folder: Path, target_lap: int = THESIS_TARGET
     ``seeds`` (``pso``: their coefficients, default the thesis's). The grid, L0 and b default to the lab's,
     ``inputs.replicas`` None to :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`; the replicas' noise is seeded by
     the first seed. Every value is checked before the work: the names, swarms and seeds first, then the
-    bounds' corners (:func:`~.speeds.study_setup`) and the largest batch, every speed's ``particles`` x K
-    replicas at once."""
+    bounds' corners and the largest batch, every speed's ``particles`` x K replicas at once
+    (:func:`~.speeds.study_setup` ``together``)."""
     pso = dict(PSO.coefficients) if pso is None else pso
     seeds = check_swarms(particles, iters, pso, seeds)
     check_names("laws", tuple(laws), tuple(LAWS), "law")
@@ -147,11 +146,11 @@ def joint_setup(inputs: RunInputs, folder: Path, target_lap: int = THESIS_TARGET
     extra = set(bounds or {}) - set(fitted)
     if extra:
         raise FieldError("bounds", None, f"{', '.join(sorted(extra))} is neither L0 nor a {ref('shared')} name")
-    study = study_setup(replace(inputs, seed=seeds[0]), folder, target_lap, fitted, bounds, speeds, particles)
+    study = study_setup(replace(inputs, seed=seeds[0]), folder, target_lap, fitted, bounds, speeds, particles,
+                        together=True)
     if len(study.runs) < MIN_SPEEDS:
         raise FieldError("speeds", None, f"a law of two coefficients needs at least {MIN_SPEEDS} speeds, "
                                          f"got {len(study.runs)}")
-    inputs.check_run_size(Grid(study.nx, study.ny, study.dx_mm), particles * len(study.runs) * study.replicas.count)
     return JointSetup(study, list(laws), particles, iters, pso, seeds)
 
 

@@ -135,24 +135,25 @@ class StudySetup:
 
 def study_setup(inputs: RunInputs, folder: Path, target_lap: int, fit: tuple[str, ...] = ("L0", "b"),
                 bounds: dict[str, tuple[float, float]] | None = None, speeds: list[str] | None = None,
-                particles: int = PSO.particles) -> StudySetup:
+                particles: int = PSO.particles, together: bool = False) -> StudySetup:
     """The study of the speeds of the lab folder ``folder`` (``speeds``: names such as ``2.08``; None:
     every ``<speed>ms/``), each fitted from its lap ``inputs.start_lap`` surface to ``target_lap``, with
-    ``fit`` within ``bounds`` (the grid, L0 and b default to the lab's); the batch of ``particles`` members per speed
-    refused before any allocation where it cannot fit, the bounds' corners where they overflow
-    (``inputs.replicas`` None: K = :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`)."""
+    ``fit`` within ``bounds`` (the grid, L0 and b default to the lab's), the bounds' corners refused where they
+    overflow (``inputs.replicas`` None: K = :data:`~wbwarp.fit.replicas.SEARCH_REPLICAS`). Its largest batch
+    is refused before any allocation where it cannot fit: ``particles`` x K surfaces of every speed at once
+    on the plain cost (K = 1) or with ``together`` (the joint study's swarms), of one speed at a time else."""
     check_count("particles", particles)
     inputs = inputs.lab().searched()
     start = inputs.start(THESIS.start_lap)[0]
     check_lap_after("target_lap", target_lap, start)
     inputs.checked_seed(pso=True)
     runs = discover(folder, start, target_lap, speeds)
-    # the largest batch: every speed's swarm at once on the plain cost, one speed's K replicas per particle else
-    grid = inputs.grid(particles * (len(runs) if inputs.replicas == 1 else inputs.replicas))
+    replicas = inputs.replica_ensemble()
+    grid = inputs.grid(particles * (len(runs) if together or replicas.count == 1 else 1) * replicas.count)
     initials = np.stack([load_profile(r.initial, grid.nx, grid.dx_mm) for r in runs])
     space = inputs.bounded_space(fit, bounds or {}, inputs.lab_values(), grid.nx, initials, target_lap - start)
     return StudySetup(runs, grid.nx, grid.ny, grid.dx_mm, start, target_lap, space, inputs.options(),
-                      inputs.objective, inputs.band, inputs.device, inputs.cut_row, inputs.replica_ensemble())
+                      inputs.objective, inputs.band, inputs.device, inputs.cut_row, replicas)
 
 
 @dataclass(frozen=True)

@@ -207,15 +207,15 @@ def validate_setup(inputs: RunInputs, folder: Path, speeds: list[str] | None = N
     extra = set(bounds) - {n for v in variants for n in v}
     if extra:
         raise FieldError("bounds", None, f"{', '.join(sorted(extra))} is not fitted by any variant ({ref('variants')})")
-    grid = inputs.grid()
     runs = discover_evolutions(folder, start, train, heldout_lap, speeds)
+    swarms = any(len(v) > 2 for v in variants)  # lockstep swarms of every speed (two names: the global strategy's chunks)
+    replicas = inputs.replica_ensemble(seeds[0])
+    grid = inputs.grid(particles * len(runs) * replicas.count if swarms else 1)
     setup = ValidateSetup(runs, grid.nx, grid.ny, grid.dx_mm, start, train, heldout_lap, variants, list(objectives),
                           bounds, inputs.lab_values(), inputs.options(), inputs.band, inputs.device, inputs.cut_row,
-                          particles, iters, pso, seeds, inputs.replica_ensemble(seeds[0]))
+                          particles, iters, pso, seeds, replicas)
     for v in variants:
         setup.space(v)  # every variant's bounds checked before the work
-    if any(len(v) > 2 for v in variants):  # fitted by lockstep swarms (two names: the global strategy's chunks)
-        inputs.check_run_size(grid, particles * len(runs) * setup.replicas.count)
     return setup
 
 
