@@ -30,15 +30,22 @@ class ContinuePoint:
     source: str
 
 
+def split_store_lap(text: str) -> tuple[str, str | None]:
+    """``STORE.zarr@LAP`` -> (``STORE.zarr``, ``LAP`` as written); a folder or a store without ``@`` ->
+    (the text, None)."""
+    path, sep, lap = text.rpartition("@")
+    return (path, lap) if sep and path.endswith(".zarr") else (text, None)
+
+
 def _split(text: str) -> tuple[Path, int | None]:
     """``STORE.zarr@LAP`` -> (path, lap); a path without ``@`` -> (path, None)."""
-    path, sep, lap = text.rpartition("@")
-    if sep and path.endswith(".zarr"):
-        try:
-            return Path(path), int(lap)
-        except ValueError:
-            raise FieldError("continue_from", excerpt(text, 80), "the lap after @ must be an integer") from None
-    return Path(text), None
+    path, lap = split_store_lap(text)
+    if lap is None:
+        return Path(path), None
+    try:
+        return Path(path), int(lap)
+    except ValueError:
+        raise FieldError("continue_from", excerpt(text, 80), "the lap after @ must be an integer") from None
 
 
 def _from_store(path: Path, lap: int | None, given: str) -> ContinuePoint:

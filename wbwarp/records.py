@@ -156,11 +156,11 @@ def absolute_target(text: str) -> str:
 
 def absolute_continue_from(text: str) -> str:
     """``STORE.zarr[@LAP]`` or a folder (``--continue-from``) with the path made absolute, the lap kept
-    (the split of :mod:`wbwarp.continuation`)."""
-    path, sep, lap = str(text).rpartition("@")
-    if sep and path.endswith(".zarr"):
-        return f"{Path(path).absolute()}@{lap}"
-    return str(Path(text).absolute())
+    (split as :func:`wbwarp.continuation.split_store_lap` splits it)."""
+    from .continuation import split_store_lap
+
+    path, lap = split_store_lap(str(text))
+    return str(Path(path).absolute()) + ("" if lap is None else f"@{lap}")
 
 
 def invocation(args: argparse.Namespace, command: str) -> dict[str, Any]:
