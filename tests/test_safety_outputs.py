@@ -270,6 +270,44 @@ def test_a_file_size_limit_ends_the_run_with_a_clear_error(place: Place) -> None
     assert tree(place.root) == before  # no output folder, no half-written recording, no temporary file
 
 
+@pytest.mark.slow
+def test_a_write_that_fails_after_the_record_keeps_the_finished_work(place: Place, lab_dir: Path) -> None:
+    d = lab_dir / "2.08ms"
+    small = ["--replicas", "1", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80",
+             "--x", "L0=100:200:3", "--y", "b=40:60:2", "--nx", "300", "--device", "cpu", "--quiet"]
+    done = place.run("landscape", *small, "--out", "whole")
+    assert done.returncode == 0, done.stderr
+    assert (place.cwd / "whole" / "landscape.png").stat().st_size > 40 * 1024  # over the limit below
+    # the costs and landscape.json fit under 40 kB, the heatmap does not: it fails after the record
+    proc = place.run("landscape", *small, "--out", "o", shell="ulimit -f 40")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert proc.stderr.strip() == ("wbwarp: error: o/landscape.png: cannot write (File too large); the work "
+                                   "finished before the error is kept in o/ (its record is from before it)")
+    kept = place.cwd / "o"
+    assert sorted(p.name for p in kept.iterdir()) == ["basins.csv", "landscape.json", "landscape.nc", "landscape.npy"]
+    assert np.array_equal(np.load(kept / "landscape.npy"), np.load(place.cwd / "whole" / "landscape.npy"))
+    assert sorted(p.name for p in place.tmp.iterdir()) == []
+
+
+def test_an_error_after_the_record_publishes_the_folder_and_says_so(tmp_path: Path,
+                                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    dest = OutputDir(tmp_path / "o")
+    with pytest.raises(ValueError, match="a figure failed"):
+        with dest as tmp:
+            (tmp / "costs.txt").write_text("1.5\n")
+            dest.record("run.json", {"wbwarp": "test"})
+            raise ValueError("a figure failed")
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["costs.txt", "run.json"]
+    assert capsys.readouterr().err == ("wbwarp: the work finished before the error is kept in "
+                                       f"{tmp_path / 'o'}/ (its record is from before it)\n")
+    before = OutputDir(tmp_path / "p")
+    with pytest.raises(ValueError):
+        with before as tmp:
+            (tmp / "costs.txt").write_text("1.5\n")
+            raise ValueError("before the record")
+    assert not (tmp_path / "p").exists() and sorted(p.name for p in tmp_path.iterdir()) == ["o"]
+
+
 @pytest.mark.parametrize(
     ("out", "says"),
     [("afile/sub", "afile is not a folder"), ("/proc/x", "/proc"), ("n" * 300, "longer than file names")],

@@ -291,13 +291,16 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
 @contextlib.contextmanager
 def written_whole(path: Path) -> Iterator[Path]:
     """``with written_whole(path) as part:`` write to ``part`` (a hidden name beside ``path``), renamed
-    to ``path`` when the block ends; on an exception (Ctrl-C included) ``part`` is removed."""
+    to ``path`` when the block ends; on an exception (Ctrl-C included) ``part`` is removed, and a
+    failed write that names no file (a writer given an open file) names ``path``."""
     path = Path(path)
     part = path.with_name(f".{path.stem}.part{path.suffix}")  # the suffix kept: it tells matplotlib the format
     try:
         yield part
-    except BaseException:
+    except BaseException as exc:
         part.unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename is None:
+            exc.filename = os.fspath(path)
         raise
     os.replace(part, path)
 
@@ -541,8 +544,11 @@ class OutputDir(_Claim):
     Build it before the work (it checks and locks the destination); ``with dest as tmp``
     yields the hidden temporary folder, renamed to :attr:`path` when the block succeeds.
     On an exception the temporary folder is removed and the destination is left as it
-    was; an ``OSError`` becomes a one-line :class:`OutputError`. After :meth:`keep`, a
-    Ctrl-C (``KeyboardInterrupt``) still publishes what the folder holds.
+    was; an ``OSError`` becomes a one-line :class:`OutputError`. After :meth:`keep` (the
+    record is written) the folder is published as it is whatever ends the block: a Ctrl-C
+    (``KeyboardInterrupt``), or an error, which is raised after, saying what was kept
+    (what is written after the record is written whole or not at all,
+    :func:`written_whole`).
 
     Attributes
     ----------
@@ -621,25 +627,40 @@ class OutputDir(_Claim):
 
     def _exit(self, exc_type: type[BaseException] | None, exc: BaseException | None) -> bool:
         assert self.tmp is not None
-        publish = exc_type is None or (self._keep and issubclass(exc_type, KeyboardInterrupt))
         try:
-            if publish:
-                try:
-                    self._publish()
-                except OSError as failed:
-                    shutil.rmtree(self.tmp, ignore_errors=True)
-                    raise _failed(failed, self.shown, f"; nothing was saved to {self.shown}") from None
-                return False
+            if exc_type is None or self._keep:
+                return self._exit_published(exc)
             failed = None
             if isinstance(exc, OSError):
-                where = self._shown_name(exc.filename) or self._shown_name(self._newest()) or self.shown
-                failed = _failed(exc, where, f"; nothing was saved to {self.shown}")
+                failed = _failed(exc, self._failed_at(exc), f"; nothing was saved to {self.shown}")
             shutil.rmtree(self.tmp, ignore_errors=True)
             if failed is not None:
                 raise failed from None
             return False
         finally:
             self.release()
+
+    def _exit_published(self, exc: BaseException | None) -> bool:
+        """Publish the folder: the block ended, or failed after :meth:`keep`. A failure after the record
+        (not a Ctrl-C) still ends the run with its error, which then says what was kept."""
+        assert self.tmp is not None
+        where = self._failed_at(exc) if isinstance(exc, OSError) else None  # before the folder moves
+        try:
+            self._publish()
+        except OSError as failed:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            raise _failed(failed, self.shown, f"; nothing was saved to {self.shown}") from None
+        if exc is None or isinstance(exc, KeyboardInterrupt):
+            return False
+        kept = f"the work finished before the error is kept in {self.shown}/ (its record is from before it)"
+        if isinstance(exc, OSError):
+            raise _failed(exc, where, f"; {kept}") from None
+        say(kept)
+        return False
+
+    def _failed_at(self, exc: OSError) -> Path:
+        """Where a failed write was, as the user knows the folder."""
+        return self._shown_name(exc.filename) or self._shown_name(self._newest()) or self.shown
 
     def _newest(self) -> Path | None:
         """The file a write without a file name (numpy's ``np.save``) was at: the newest in the folder."""
