@@ -150,6 +150,32 @@ def test_fields_every_needs_fields(run_argv: list[str], tmp_path: Path, capsys: 
     assert "--fields-every: needs --fields" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(("fields", "rrd", "says"), [
+    (".", None, "--fields {t}: is the --out folder or overlaps it; name a store beside it"),
+    ("o/s.zarr", None, "--fields {t}/o/s.zarr: is the --out folder or overlaps it; name a store beside it"),
+    (".", None, "--fields {t}: is the --out folder or overlaps it; name a store beside it"),
+    ("s.zarr", "s.zarr/r.rrd", "--rrd {t}/s.zarr/r.rrd: lies inside the --fields store {t}/s.zarr; name a file beside it"),
+])
+def test_the_store_is_refused_where_it_overlaps_the_outputs(run_argv: list[str], tmp_path: Path, fields: str,
+                                                          rrd: str | None, says: str,
+                                                          capsys: pytest.CaptureFixture) -> None:
+    extra = [] if rrd is None else ["--rrd", str(tmp_path / rrd)]
+    assert main([*run_argv, "--fields", str(tmp_path / fields), "--out", str(tmp_path / "o"), *extra]) == 2
+    assert capsys.readouterr().err == f"wbwarp: error: {says.format(t=tmp_path)}\n"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_driver_refuses_a_store_inside_its_folder(tmp_path: Path) -> None:
+    from wbwarp.errors import FieldError
+    from wbwarp.studies.simulate import SimulateSetup, run_simulation
+
+    setup = SimulateSetup(np.zeros((4, 64)), ModelParams.broadcast(1, L0=20.0, b=2.0), steps=2,
+                          fields=tmp_path / "s.zarr", device="cpu")
+    with pytest.raises(FieldError, match="is the out folder or overlaps it") as err:
+        run_simulation(setup, tmp_path)
+    assert err.value.field == "fields" and list(tmp_path.iterdir()) == []
+
+
 # --- report and recording from the store ------------------------------------------------------
 
 
@@ -169,6 +195,24 @@ def test_report_draws_and_records_a_window_at_full_resolution(run_argv: list[str
         np.testing.assert_array_equal(image, reference[step][4:12, 101:220].astype(np.float32))
     assert main(["report", str(out), "--rrd", str(rrd)]) == 2
     assert "exists" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("fields", "rrd", "says"), [
+    (False, "r.rrd", "--rrd: needs a fields store (run simulate with --fields, or give --fields DIR.zarr)"),
+    (True, "r.txt", "--rrd {t}/r.txt: the file name must end in .rrd"),
+    (True, "none/r.rrd", "--rrd {t}/none/r.rrd: the folder {t}/none does not exist"),
+    (True, "keep.rrd", "--rrd {t}/keep.rrd: exists (wbwarp report does not replace it)"),
+])
+def test_a_report_recording_is_refused_before_the_report_is_drawn(run_argv: list[str], tmp_path: Path, fields: bool,
+                                                                 rrd: str, says: str,
+                                                                 capsys: pytest.CaptureFixture) -> None:
+    store = ["--fields", str(tmp_path / "s.zarr")] if fields else []
+    assert main([*run_argv, *store, "--out", str(tmp_path / "out")]) == 0
+    (tmp_path / "keep.rrd").write_bytes(b"a user's file")
+    capsys.readouterr()
+    assert main(["report", str(tmp_path / "out"), "--rrd", str(tmp_path / rrd)]) == 2
+    assert capsys.readouterr().err == f"wbwarp: error: {says.format(t=tmp_path)}\n"
+    assert not (tmp_path / "out" / "report").exists() and (tmp_path / "keep.rrd").read_bytes() == b"a user's file"
 
 
 def test_the_library_recording_never_replaces_a_file(run_argv: list[str], tmp_path: Path) -> None:

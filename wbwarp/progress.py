@@ -45,6 +45,12 @@ class LogProgress:
         if self._written and self.n != self._shown_n:
             self._write()
 
+    def __enter__(self) -> LogProgress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def _write(self) -> None:
         share = f" ({100.0 * self.n / self.total:.0f} %)" if self.total else ""
         tail = f", {self.postfix}" if self.postfix else ""

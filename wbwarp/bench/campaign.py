@@ -23,6 +23,7 @@ from pathlib import Path
 from .. import interrupts
 from ..defaults import LANDSCAPE_BYTES
 from ..errors import FieldError, ref
+from ..output import OutputFile
 from ..params import LANDINGS, SCHEMES, ModelOptions
 
 MAX_SECONDS = 600.0
@@ -163,6 +164,32 @@ def run_bench(setup: BenchSetup, report: dict, say: Callable[[str], None] = prin
             break
         report["sections"].append(name)
     return report
+
+
+def bench_into(setup: BenchSetup, output: OutputFile, say: Callable[[str], None] = print,
+               versions: dict[str, str] | None = None) -> tuple[dict, list[str]] | None:
+    """Time the campaign (:func:`run_bench`) and write its report, with the summary tables
+    (:func:`finish`), through the claimed ``output``; the report and the tables' printed form.
+
+    A Ctrl-C keeps what was measured: the report is written with the finished sections and
+    ``interrupted``, any later Ctrl-C held back until it is; stopped before the first figure
+    (the copy bandwidth), nothing is written, ``output`` is released and the result is None.
+    """
+    report: dict = {}
+    try:
+        run_bench(setup, report, say, versions)
+    except KeyboardInterrupt:
+        interrupts.note()
+    with interrupts.held():
+        if "copy_bandwidth_Bps" not in report:
+            output.release()
+            return None
+        tables = finish(report)
+        if interrupts.requested():
+            report["interrupted"] = True
+        output.write_record(report)
+        interrupts.kept(output.given)
+    return report, tables
 
 
 def finish(report: dict) -> list[str]:

@@ -71,20 +71,10 @@ def run(args: argparse.Namespace) -> int:
     campaign.check_resources(setup)
     out = args.out or common.default_out("bench").with_suffix(".json")
     output = OutputFile(out, args.overwrite, option="--out")  # checked and claimed before the benchmark runs
-    report: dict = {}
-    try:
-        campaign.run_bench(setup, report, say=lambda line: print(line, flush=True), versions=versions())
-    except KeyboardInterrupt:
-        interrupts.note()
-    with interrupts.held():  # a Ctrl-C from here (one or more) takes effect once the report is written
-        if "copy_bandwidth_Bps" not in report:  # stopped before the first figure was measured: nothing to keep
-            output.release()
-            return 0
-        tables = campaign.finish(report)
-        if interrupts.requested():
-            report["interrupted"] = True
-        output.write_record(report)
-        interrupts.kept(out)
+    done = campaign.bench_into(setup, output, say=lambda line: print(line, flush=True), versions=versions())
+    if done is None:  # stopped before the first figure was measured: nothing to keep
+        return 0
+    report, tables = done
     for table in tables:
         print(table)
     print(f"wrote {out}" + (f" (interrupted; finished sections: {', '.join(report['sections']) or 'none'})"

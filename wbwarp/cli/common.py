@@ -10,13 +10,14 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import os
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import InputError
-from ..output import OutputDir, OutputFile, is_wbwarp_recording
+from ..output import OutputDir, OutputFile, is_wbwarp_recording, write_bytes_atomic
 
 if TYPE_CHECKING:
     from ..studies.inputs import RunInputs
@@ -58,6 +59,14 @@ def recording_claim(args: argparse.Namespace, dest: OutputDir) -> OutputFile | N
     return OutputFile(args.rrd, args.overwrite, option="--rrd", is_ours=is_wbwarp_recording)
 
 
+def recording_writer(args: argparse.Namespace, dest: OutputDir, claim: OutputFile | None):
+    """Writes a recording's bytes to ``--rrd`` (inside ``with dest``: through ``claim``, or whole into the
+    folder's temporary copy), or None without one."""
+    if args.rrd is None:
+        return None
+    return claim.write_bytes if claim is not None else lambda data: write_bytes_atomic(dest.inside(args.rrd), data)
+
+
 def recording_path(args: argparse.Namespace) -> str | None:
     """``--rrd`` as the record stores it: absolute, links resolved (None without one)."""
     return None if args.rrd is None else os.path.realpath(args.rrd)
@@ -93,6 +102,17 @@ def height_range(args: argparse.Namespace) -> tuple[float, float] | None:
 def recorded_options(args: argparse.Namespace) -> dict:
     """Every parsed option, as a record's ``options`` stores them."""
     return {k: v for k, v in vars(args).items() if k != "func"}
+
+
+def finish(done: str, interrupted: bool, before: tuple[str, ...] = (), after: tuple[str, ...] = ()) -> int:
+    """Print a command's last words: ``before``, its done-line (on stderr when ``interrupted``), ``after``
+    (on stdout); the exit status, 130 when interrupted, else 0."""
+    for line in before:
+        print(line)
+    print(done, file=sys.stderr if interrupted else sys.stdout)
+    for line in after:
+        print(line)
+    return 130 if interrupted else 0
 
 
 def default_out(command: str) -> Path:

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -117,8 +116,5 @@ def run(args: argparse.Namespace) -> int:
             except KeyboardInterrupt:
                 outcome.interrupted = True
             outcome.interrupted = outcome.interrupted or interrupts.requested()
-    lines = outcome.summary_lines(dest.shown, args.rrd)
-    print(lines[0], file=sys.stderr if outcome.interrupted else sys.stdout)
-    for line in lines[1:]:
-        print(line)
-    return 130 if outcome.interrupted else 0
+    done, *notes = outcome.summary_lines(dest.shown, args.rrd)
+    return common.finish(done, outcome.interrupted, after=tuple(notes))

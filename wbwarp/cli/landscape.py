@@ -1,34 +1,20 @@
-"""``wbwarp landscape``: the fitting cost over a grid of two parameters, its basins and confidence region.
+"""``wbwarp landscape``: parse the options -> :class:`~wbwarp.studies.landscape.LandscapeSetup` -> the driver -> write.
 
-Writes ``landscape.npy`` (costs, shape (count of the first parameter, count of the
-second)), the same costs as ``landscape.nc`` (a netCDF dataset with the parameters as
-coordinates, with units: ``xarray.open_dataset`` reads it), ``basins.csv`` (the distinct local minima, best first), ``landscape.png``
-(log-colour heatmap with the best point and the thesis's points marked),
-``landscape.json`` (axes, best, basins, the ranges within ``--margin`` of the best,
-the thesis points' costs, device, wall time) and, with ``--rrd``, a Rerun recording of
-the heatmap. The grid is evaluated in chunks of ``--chunk`` grid points
-(:func:`wbwarp.fit.landscape.chunk_costs`); Ctrl-C keeps the finished chunks.
-
-With ``--replicas K`` > 1 (the default, 16) each point's cost is the expected cost over K
-replicas (:mod:`wbwarp.fit.replicas`), the default grid is the expected cost's
-(:data:`wbwarp.fit.strategy.REPLICA_STEP`: 20 cells of L0 x 2 cells/mm of b on CUDA, 100 x
-10 on the CPU), and the listed basins' points are re-scored on ``--fresh-replicas`` fresh
-replicas: ``region`` in landscape.json holds those within two combined standard errors of
-the best (the 5 % margin region of a single-run landscape is only given with K = 1).
+The driver (:func:`wbwarp.studies.landscape.run_landscape`) writes the costs (``landscape.npy``,
+``landscape.nc``) and ``basins.csv``; this module adds ``landscape.json`` (the record, the costs'
+first), ``landscape.png`` and, with ``--rrd``, the heatmap's recording
+(:mod:`wbwarp.report.landscape_outputs`). Ctrl-C keeps the finished chunks.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
-from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .. import interrupts
-from ..errors import ClusterError
 from ..records import invocation
 from . import common, options
 from .scheduler import cluster, cluster_address
@@ -46,6 +32,9 @@ on a grid of 20 cells of L0 x 2 cells/mm of b on CUDA (100 x 10 on the CPU), and
 fresh replicas: their statistical region is reported. With --replicas 1: the plain cost at one cell of L0 x 1
 cell/mm of b on CUDA (831 500 runs), every 50 cells x 5 cells/mm on the CPU (166 x 21), and the ranges within
 --margin of the best."""
+
+LOST = ("the landscape was not written (it has no --resume): run the command again on a working cluster, or "
+        "without --scheduler")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -83,36 +72,17 @@ def _setup(args: argparse.Namespace) -> LandscapeSetup:
                            args.margin, args.fresh_replicas)
 
 
-def _write_figures(args: argparse.Namespace, tmp: Path, outcome: LandscapeOutcome, dest, rrd_claim,
-                   keep: Callable[[LandscapeOutcome, str | None], None]) -> None:
-    """``landscape.png`` and, with ``--rrd``, the heatmap's recording (each whole or not at all), which
-    ``keep`` then names in landscape.json (a recording not written is not named)."""
-    from ..output import write_bytes_atomic, written_whole
-    from ..report.fit_figures import landscape_figure
-    from ..studies.landscape import recording
-
-    with written_whole(tmp / "landscape.png") as part:
-        landscape_figure(part, outcome.landscape, outcome.basins, outcome.thesis)
-    if args.rrd is not None:
-        data = recording(outcome.landscape)
-        with interrupts.held():  # the recording and the record that names it
-            if rrd_claim is not None:
-                rrd_claim.write_bytes(data)
-            else:
-                write_bytes_atomic(dest.inside(args.rrd), data)
-            keep(outcome, common.recording_path(args))
-
-
 def run(args: argparse.Namespace) -> int:
     from ..extras import require
 
     require("viz", "wbwarp landscape (its figures)", ("matplotlib",))
     from ..progress import bar
+    from ..report.landscape_outputs import write_landscape_outputs
     from ..studies.landscape import run_landscape
 
     address = cluster_address(args)  # checked first, and the cluster reached below before any folder is made
     setup = _setup(args)
-    with cluster(address) as client:
+    with cluster(address, LOST) as client:
         dest = common.output_dir(args, "landscape")
         rrd_claim = common.recording_claim(args, dest)
         with dest as tmp:
@@ -121,15 +91,9 @@ def run(args: argparse.Namespace) -> int:
                 dest.record("landscape.json", outcome.record(invocation=invocation(args, "landscape"),
                                                              rrd=rrd, scheduler=address))
 
-            progress = bar(setup.grid.members, "landscape", "point", quiet=args.quiet)
-            try:
+            with bar(setup.grid.members, "landscape", "point", quiet=args.quiet) as progress:  # closed on an error
                 outcome = run_landscape(setup, tmp, client=client, progress=progress, on_record=keep)
-            except ClusterError as exc:
-                progress.close()
-                raise ClusterError(f"--scheduler {address}: {exc}; the landscape was not written (it has no "
-                                   "--resume): run the command again on a working cluster, or without "
-                                   "--scheduler") from None
             if np.isfinite(outcome.landscape.costs).any() and not interrupts.requested():
-                _write_figures(args, tmp, outcome, dest, rrd_claim, keep)
-    print(outcome.summary_lines(dest.shown)[0], file=sys.stderr if outcome.interrupted else sys.stdout)
-    return 130 if outcome.interrupted else 0
+                write_landscape_outputs(tmp, outcome, common.recording_writer(args, dest, rrd_claim),
+                                        lambda: keep(outcome, common.recording_path(args)))
+    return common.finish(outcome.summary_lines(dest.shown)[0], outcome.interrupted)

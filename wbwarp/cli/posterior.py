@@ -9,7 +9,6 @@ passes when each known value lies within its 90 % interval.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -151,8 +150,5 @@ def run(args: argparse.Namespace) -> int:
                                       on_record=keep)
         if outcome.result.steps >= 4 and not interrupts.requested():
             write_corner(tmp, outcome)
-    lines = outcome.summary_lines(dest.shown)
-    for line in lines[:-1]:
-        print(line)
-    print(lines[-1], file=sys.stderr if outcome.result.interrupted else sys.stdout)
-    return 130 if outcome.result.interrupted else 0
+    *lines, done = outcome.summary_lines(dest.shown)
+    return common.finish(done, outcome.result.interrupted, before=tuple(lines))

@@ -8,7 +8,6 @@ library writes their rows and ``tables.md`` and stamps their record, which is wr
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -56,8 +55,6 @@ def run_protocol(args: argparse.Namespace, command: str, iterations: int, comput
             progress.close()
             text, record = write(tmp, result, wall, common.recorded_options(args), invocation(args, command))
             dest.record(f"{command}.json", record)
-    print(text)
     state = "interrupted" if result.interrupted else "done"
-    print(f"wbwarp {command} {state}: {summary(result)}, {result.evaluations} evaluations in {wall:.1f} s; "
-          f"results in {dest.shown}/", file=sys.stderr if result.interrupted else sys.stdout)
-    return 130 if result.interrupted else 0
+    return common.finish(f"wbwarp {command} {state}: {summary(result)}, {result.evaluations} evaluations in "
+                         f"{wall:.1f} s; results in {dest.shown}/", result.interrupted, before=(text,))

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..errors import InputError, excerpt
 from .options import command
 
 HELP = "figures and one HTML page (DIR/report/) of a simulate, fit, sweep, validate or joint folder"
@@ -35,30 +34,13 @@ def run(args: argparse.Namespace) -> int:
     require("viz", "wbwarp report (its figures)", ("matplotlib",))
     if args.rrd is not None:
         require("viz", "--rrd", ("rerun",))
-        if args.rrd.suffix != ".rrd":
-            raise InputError(f"--rrd {args.rrd}: the file name must end in .rrd")
-        if args.rrd.exists() or args.rrd.is_symlink():
-            raise InputError(f"--rrd {args.rrd}: exists (wbwarp report does not replace it)")
-        if not args.rrd.parent.is_dir():
-            raise InputError(f"--rrd {args.rrd}: the folder {args.rrd.parent} does not exist")
     from ..report.build import build_report
-    from ..report.fields_view import write_recording
-    from ..report.sources import fields_store
 
-    try:
-        report = build_report(args.folder, args.device, args.fields, args.window)
-    except InputError:
-        raise
-    except (ValueError, KeyError, TypeError, IndexError, RuntimeError, UnicodeError) as exc:  # a tampered file
-        raise InputError(f"{args.folder}: a file in it is not as wbwarp wrote it, the report cannot be drawn "
-                         f"({type(exc).__name__}: {excerpt(exc, 100)})") from None
-    store = fields_store(report.record, args.fields) if report.kind == "simulate" else None
-    if args.rrd is not None and store is None:
-        raise InputError("--rrd: needs a fields store (run simulate with --fields, or give --fields DIR.zarr)")
+    report = build_report(args.folder, args.device, args.fields, args.window, args.rrd)
     names = ", ".join(name for name, _ in report.figures)
     print(f"wbwarp report ({report.kind}): {names} and report.html in {Path(args.folder) / 'report'}/")
     for note in report.notes:
         print(f"  note: {note}")
-    if args.rrd is not None:
-        print(f"  recording: {write_recording(store, args.window, args.rrd, getattr(report.record, 'cut_row', None))}")
+    if report.recording is not None:
+        print(f"  recording: {report.recording}")
     return 0

@@ -36,13 +36,20 @@ def cluster_address(args: argparse.Namespace) -> str | None:
 
 
 @contextlib.contextmanager
-def cluster(address: str | None) -> Iterator[Any]:
+def cluster(address: str | None, lost: str | None = None) -> Iterator[Any]:
     """A Dask client of ``address`` (:func:`wbwarp.studies.cluster.connect`), or None without one
-    (Dask is then not imported)."""
+    (Dask is then not imported). Given ``lost`` (what became of the work), a
+    :class:`~wbwarp.errors.ClusterError` within is said as one of ``--scheduler``, ending with it."""
     if address is None:
         yield None
         return
+    from ..errors import ClusterError
     from ..studies.cluster import connect
 
     with connect(address) as client:
-        yield client
+        try:
+            yield client
+        except ClusterError as exc:
+            if lost is None:
+                raise
+            raise ClusterError(f"--scheduler {address}: {exc}; {lost}") from None

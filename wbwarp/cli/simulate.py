@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -58,26 +56,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     options.add_recording_options(p)
 
 
-def _check_apart(args: argparse.Namespace, out: Path) -> None:
-    """Refuse, before the work, a ``--fields`` store that is ``--out`` or overlaps it, and a ``--rrd`` inside the store."""
-    if args.fields is None:
-        return
-    store = Path(os.path.realpath(args.fields))
-    if store == out or store.is_relative_to(out) or out.is_relative_to(store):
-        raise InputError(f"--fields {args.fields}: is the --out folder or overlaps it; name a store beside it")
-    if args.rrd is not None and Path(os.path.realpath(args.rrd)).is_relative_to(store):
-        raise InputError(f"--rrd {args.rrd}: lies inside the --fields store {args.fields}; name a file beside it")
-
-
 def run(args: argparse.Namespace) -> int:
-    from ..studies.simulate import run_simulation, simulate_setup
+    from ..studies.simulate import check_apart, run_simulation, simulate_setup
 
     setup = simulate_setup(common.inputs(args), args.save_every, args.fields, args.fields_every, args.fields_keepbits,
                            args.continue_from)
     dest = common.output_dir(args, "simulate")
     fields_claim = rrd_claim = None
     try:
-        _check_apart(args, dest.path)  # before the store is claimed: an overlap is named as such
+        check_apart(dest.path, args.fields, args.rrd)  # before the store is claimed: an overlap is named as such
         rrd_claim = common.recording_claim(args, dest)
         if args.fields is not None:
             from ..fields import FieldsClaim
@@ -102,5 +89,4 @@ def run(args: argparse.Namespace) -> int:
             progress = bar(setup.steps, "simulate", "lap", quiet=args.quiet)
             outcome = run_simulation(setup, tmp, recorder=recorder, on_progress=progress.update,
                                      fields_claim=fields_claim, overwrite=args.overwrite, on_saved=keep)
-    print(outcome.summary_lines(dest.shown, args.rrd)[0], file=sys.stderr if outcome.interrupted else sys.stdout)
-    return 130 if outcome.interrupted else 0
+    return common.finish(outcome.summary_lines(dest.shown, args.rrd)[0], outcome.interrupted)

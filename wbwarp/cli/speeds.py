@@ -11,17 +11,11 @@ batched job) and ``speeds.png``, and prints the table.
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from .. import interrupts
-from ..errors import ClusterError
-from ..output import written_whole
 from ..progress import bar
 from ..records import SpeedsRecord, invocation
-from ..tables import write_rows
 from . import common, options
 from .fit import strategy_budget
 from .scheduler import cluster, cluster_address
@@ -38,6 +32,8 @@ DESCRIPTION = """Fit the model to each wheel speed's run (DIR/<speed>ms/lapSS.tx
 expected cost over --replicas replicas where the speed is chaotic, re-scored on fresh replicas beside the
 thesis's sets. With --replicas 1 the plain cost, all speeds' swarms batched into one simulation per iteration.
 Does L0 track the speed, and does the model reproduce the washboard onset between 1.03 and 1.29 m/s?"""
+
+LOST = "the study was not written (it has no --resume): run the command again on a working cluster, or without --scheduler"
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -74,33 +70,22 @@ def run(args: argparse.Namespace) -> int:
     from ..extras import require
 
     require("viz", "wbwarp speeds (its figures)", ("matplotlib",))
-    from ..report.speeds_figures import speeds_figure
-    from ..studies.speeds import EXPECTED_COLUMNS
-    from ..studies.speeds_study import COLUMNS, format_table, run_speeds
+    from ..report.speeds_figures import write_speeds_figure
+    from ..studies.speeds_study import run_speeds
 
     address = cluster_address(args)  # checked first, and the cluster reached below before any folder is made
     study, search = _setup(args)
-    with cluster(address) as client:  # checked and reached before any folder is made
+    with cluster(address, LOST) as client:  # checked and reached before any folder is made
         dest = common.output_dir(args, "speeds")
         with dest as tmp:
-            try:
-                outcome = run_speeds(study, search, client=client,
-                                     bar=lambda total, desc, unit: bar(total, desc, unit, quiet=args.quiet))
-            except ClusterError as exc:
-                raise ClusterError(f"--scheduler {address}: {exc}; the study was not written (it has no --resume): "
-                                   "run the command again on a working cluster, or without --scheduler") from None
-            rows, result = outcome.rows, outcome.result
+            outcome = run_speeds(study, search, client=client,
+                                 bar=lambda total, desc, unit: bar(total, desc, unit, quiet=args.quiet))
             with interrupts.held():  # every speed is fitted: a Ctrl-C now waits for the table and the record
-                write_rows(tmp / "speeds.csv", rows, COLUMNS + EXPECTED_COLUMNS)  # a missing value empty
+                outcome.write_table(tmp)
                 record = outcome.record(options=common.recorded_options(args),
                                         invocation=invocation(args, "speeds"), scheduler=address)
                 dest.record(SpeedsRecord.FILE, record.to_dict())
-            if all(np.isfinite(r["cost"]) for r in rows) and not interrupts.requested():
-                with written_whole(tmp / "speeds.png") as part:
-                    speeds_figure(rows, study.nx, study.target_lap, result.wall_s).savefig(part)
-    print(format_table(rows))
-    state = "interrupted" if result.interrupted else "done"
-    print(f"wbwarp speeds {state} ({result.method}): {len(rows)} speeds, {result.evaluations} evaluations "
-          f"in {result.wall_s:.1f} s on {result.device}; results in {dest.shown}/",
-          file=sys.stderr if result.interrupted else sys.stdout)
-    return 130 if result.interrupted else 0
+            if not interrupts.requested():
+                write_speeds_figure(tmp, outcome)
+    table, done = outcome.summary_lines(dest.shown)
+    return common.finish(done, outcome.result.interrupted, before=(table,))

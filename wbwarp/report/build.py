@@ -17,7 +17,7 @@ from pathlib import Path
 
 import matplotlib
 
-from ..errors import FieldError, InputError
+from ..errors import FieldError, InputError, excerpt, ref
 from ..output import OutputDir, is_marked_json, write_record
 from .contents import Report
 from .html_page import render_html
@@ -43,18 +43,46 @@ def earlier_figures(folder: Path) -> set[str]:
     return {str(name) for name in json.loads(path.read_text()).get("figures", [])}
 
 
-def build_report(folder: Path, device: str = "auto", fields: Path | None = None, window: str | None = None) -> Report:
+def build_report(folder: Path, device: str = "auto", fields: Path | None = None, window: str | None = None,
+                 rrd: Path | None = None) -> Report:
     """Write ``folder/report/`` (figures, ``report.html``, ``report.json``) and return what it holds.
 
     A simulate folder's report adds ``fields.png`` from its ``--fields`` store (or ``fields``),
-    within ``window`` (``x=LO:HI,y=LO:HI`` mm).
+    within ``window`` (``x=LO:HI,y=LO:HI`` mm); ``rrd``: also a Rerun recording of the stored fields
+    in the window at full resolution, a new ``.rrd`` file (:attr:`Report.recording` says what it holds).
+    A file of ``folder`` that is not as wbwarp wrote it is an :class:`~wbwarp.errors.InputError`.
     """
     folder = Path(folder)
+    if rrd is not None:
+        check_new_recording(Path(rrd))
+    try:
+        return _build(folder, device, fields, window, rrd)
+    except InputError:
+        raise
+    except (ValueError, KeyError, TypeError, IndexError, RuntimeError, UnicodeError) as exc:  # a tampered file
+        raise InputError(f"{folder}: a file in it is not as wbwarp wrote it, the report cannot be drawn "
+                         f"({type(exc).__name__}: {excerpt(exc, 100)})") from None
+
+
+def check_new_recording(rrd: Path) -> None:
+    """Refuse a recording path that is not a new ``.rrd`` file in an existing folder."""
+    if rrd.suffix != ".rrd":
+        raise FieldError("rrd", rrd, "the file name must end in .rrd")
+    if rrd.exists() or rrd.is_symlink():
+        raise FieldError("rrd", rrd, "exists (wbwarp report does not replace it)")
+    if not rrd.parent.is_dir():
+        raise FieldError("rrd", rrd, f"the folder {rrd.parent} does not exist")
+
+
+def _build(folder: Path, device: str, fields: Path | None, window: str | None, rrd: Path | None) -> Report:
     kind, record = detect(folder, BUILDERS)
     report = Report(kind, record)
     store = fields_store(record, fields) if kind == "simulate" else None
     if fields is not None and kind != "simulate":
         raise FieldError("fields", None, f"only for simulate folders ({folder} is a {kind} folder)")
+    if rrd is not None and store is None:
+        raise FieldError("rrd", None, f"needs a fields store (run simulate with {ref('fields')}, or give "
+                                      f"{ref('fields')} DIR.zarr)")
     if store is not None:
         from .fields_view import open_store, window_of
 
@@ -74,4 +102,8 @@ def build_report(folder: Path, device: str = "auto", fields: Path | None = None,
         (tmp / "report.html").write_text(render_html(report, tmp, folder))
         write_record(tmp / REPORT_RECORD, {"command": "report", "kind": kind, "source": str(folder.resolve()),
                                            "figures": [name for name, _ in report.figures], "notes": report.notes})
+    if rrd is not None:
+        from .fields_view import write_recording
+
+        report.recording = write_recording(store, window, rrd, getattr(record, "cut_row", None))
     return report

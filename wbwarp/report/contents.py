@@ -17,12 +17,14 @@ from .sources import StudyRecord
 
 @dataclass
 class Report:
-    """What a report shows: (file, caption) per figure, and notes on what was left out."""
+    """What a report shows: (file, caption) per figure, notes on what was left out, and its recording."""
 
     kind: str
     record: RunRecord | StudyRecord
     figures: list[tuple[str, str]] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    recording: str | None = None
+    """What the recording of the stored fields holds and where (None: none was asked for)."""
 
 
 def add_figure(fig: Figure, out: Path, name: str, caption: str, report: Report) -> None:

@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import TYPE_CHECKING
+
 import numpy as np
 from matplotlib.figure import Figure
 
 from ..studies.speeds import ONSET_MS
+
+if TYPE_CHECKING:
+    from ..studies.speeds_study import SpeedsOutcome
 
 
 def _column(rows: list[dict], key: str) -> np.ndarray:
@@ -45,3 +51,15 @@ def speeds_figure(rows: list[dict], nx: int, target_lap: int, wall_s: float) -> 
     fig.suptitle(f"Speed study: {len(rows)} speeds fitted in one batched job of {wall_s:.1f} s "
                  f"(shaded: onset {ONSET_MS[0]}-{ONSET_MS[1]} m/s)")
     return fig
+
+
+def write_speeds_figure(folder: Path, outcome: SpeedsOutcome) -> None:
+    """``speeds.png`` (:func:`speeds_figure`) in ``folder``, drawn under a hidden name and renamed; none when a
+    speed has no finite cost."""
+    from ..output import written_whole
+
+    rows, study = outcome.rows, outcome.study
+    if not all(np.isfinite(r["cost"]) for r in rows):
+        return
+    with written_whole(Path(folder) / "speeds.png") as part:
+        speeds_figure(rows, study.nx, study.target_lap, outcome.result.wall_s).savefig(part)

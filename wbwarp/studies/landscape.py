@@ -7,6 +7,14 @@
 with replicas, re-scores the basins on fresh replicas (their statistical region).
 Ctrl-C keeps the finished chunks (:mod:`wbwarp.interrupts`); the stages after the costs are
 skipped once an interrupt came.
+
+``landscape.npy`` holds the costs, shape (count of the first parameter, count of the second),
+NaN where not evaluated; ``landscape.nc`` the same costs as a netCDF dataset with the parameters
+as coordinates, with units (``xarray.open_dataset`` reads it); ``basins.csv`` the distinct local
+minima, best first. :meth:`LandscapeOutcome.record` is ``landscape.json``: the axes, basins, the
+ranges within ``margin`` of the best (one plain run per point) or the fresh region (replicas:
+the re-scored basins within two combined standard errors of the best), the thesis points' costs,
+device and timings.
 """
 
 from __future__ import annotations

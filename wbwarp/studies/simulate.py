@@ -28,6 +28,7 @@ Example (a small random track on the CPU)::
 from __future__ import annotations
 
 import csv
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -268,6 +269,18 @@ def _close_fields(setup: SimulateSetup, store: Any, writer: Any, overwrite: bool
             "keepbits": setup.fields_keepbits, "max_abs_error_mm": error}
 
 
+def check_apart(out: Path, fields: Path | None, rrd: Path | None = None) -> None:
+    """Refuse a fields store that is the output folder ``out`` or overlaps it, and a recording ``rrd``
+    inside the store (links resolved)."""
+    if fields is None:
+        return
+    store, out = Path(os.path.realpath(fields)), Path(os.path.realpath(out))
+    if store == out or store.is_relative_to(out) or out.is_relative_to(store):
+        raise FieldError("fields", fields, f"is the {ref('out')} folder or overlaps it; name a store beside it")
+    if rrd is not None and Path(os.path.realpath(rrd)).is_relative_to(store):
+        raise FieldError("rrd", rrd, f"lies inside the {ref('fields')} store {fields}; name a file beside it")
+
+
 def run_simulation(setup: SimulateSetup, folder: Path, *, recorder: Any = None,
                    on_progress: Callable[[int], None] | None = None, fields_claim: Any = None,
                    overwrite: bool = False, on_saved: Callable[[SimulateOutcome], None] | None = None
@@ -285,6 +298,7 @@ def run_simulation(setup: SimulateSetup, folder: Path, *, recorder: Any = None,
     from ..simulation import Simulation, run_with_snapshots, snapshot_steps
 
     folder = check_unwritten(folder, SIMULATE_FILES)
+    check_apart(folder, setup.fields)
 
     row = setup.row
     profile_steps = set(snapshot_steps(setup.steps, setup.every, setup.measured_steps))

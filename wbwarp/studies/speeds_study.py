@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..defaults import PSO
@@ -80,6 +81,22 @@ class SpeedsOutcome:
     result: StudyResult
     rows: list[dict[str, Any]]
     cluster: dict[str, Any] | None = None
+
+    def write_table(self, folder: Path) -> None:
+        """``speeds.csv`` in ``folder``: one row per speed, :data:`COLUMNS` then
+        :data:`~wbwarp.studies.speeds.EXPECTED_COLUMNS` (a missing value empty)."""
+        from ..tables import write_rows
+        from .speeds import EXPECTED_COLUMNS
+
+        write_rows(Path(folder) / "speeds.csv", self.rows, COLUMNS + EXPECTED_COLUMNS)
+
+    def summary_lines(self, folder: object) -> list[str]:
+        """What the end of the study says: the table, then its state, size and where the results (``folder``) are."""
+        result = self.result
+        state = "interrupted" if result.interrupted else "done"
+        return [format_table(self.rows),
+                f"wbwarp speeds {state} ({result.method}): {len(self.rows)} speeds, {result.evaluations} evaluations "
+                f"in {result.wall_s:.1f} s on {result.device}; results in {folder}/"]
 
     def record(self, *, options: dict[str, Any] | None = None, invocation: dict[str, Any] | None = None,
                scheduler: str | None = None) -> SpeedsRecord:
