@@ -388,3 +388,18 @@ def test_speeds_global_method_refuses_a_scheduler(lab_dir: Path, tmp_path: Path,
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "--scheduler: runs the lockstep swarms of --method pso" in err and err.count("\n") == 1
+
+
+def test_a_cluster_failure_names_the_scheduler_and_what_became_of_the_work(cluster: str) -> None:
+    from wbwarp.cli.landscape import LOST
+    from wbwarp.cli.scheduler import cluster as reach
+    from wbwarp.errors import ClusterError
+
+    with pytest.raises(ClusterError) as err:
+        with reach(cluster, LOST) as client:
+            assert client is not None and client.scheduler_info()["address"]
+            raise ClusterError("every Dask worker was lost")
+    assert str(err.value) == f"--scheduler {cluster}: every Dask worker was lost; {LOST}"
+    with pytest.raises(ClusterError, match="^every Dask worker was lost$"):  # without lost: as raised (sweep's own)
+        with reach(cluster):
+            raise ClusterError("every Dask worker was lost")
