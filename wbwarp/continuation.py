@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from .errors import FieldError, InputError, excerpt, ref
+from .records import SimulateRecord, load_record, split_store_lap
 
 
 @dataclass(frozen=True)
@@ -28,13 +29,6 @@ class ContinuePoint:
     params: dict[str, float]
     options: dict[str, str]
     source: str
-
-
-def split_store_lap(text: str) -> tuple[str, str | None]:
-    """``STORE.zarr@LAP`` -> (``STORE.zarr``, ``LAP`` as written); a folder or a store without ``@`` ->
-    (the text, None)."""
-    path, sep, lap = text.rpartition("@")
-    return (path, lap) if sep and path.endswith(".zarr") else (text, None)
 
 
 def _split(text: str) -> tuple[Path, int | None]:
@@ -81,8 +75,6 @@ def _from_store(path: Path, lap: int | None, given: str) -> ContinuePoint:
 
 
 def _from_folder(folder: Path, given: str) -> ContinuePoint:
-    from .records import SimulateRecord, load_record
-
     record = load_record(folder)
     if not isinstance(record, SimulateRecord):
         raise FieldError("continue_from", given, f"a {record.COMMAND} folder; give a simulate folder or a fields store")

@@ -154,11 +154,16 @@ def absolute_target(text: str) -> str:
     return f"{Path(path).absolute()}@{lap}" if sep else str(Path(text).absolute())
 
 
+def split_store_lap(text: str) -> tuple[str, str | None]:
+    """``STORE.zarr@LAP`` -> (``STORE.zarr``, ``LAP`` as written); a folder or a store without ``@`` ->
+    (the text, None): how a ``continue_from`` is read (:mod:`wbwarp.continuation`) and recorded."""
+    path, sep, lap = text.rpartition("@")
+    return (path, lap) if sep and path.endswith(".zarr") else (text, None)
+
+
 def absolute_continue_from(text: str) -> str:
     """``STORE.zarr[@LAP]`` or a folder (``--continue-from``) with the path made absolute, the lap kept
-    (split as :func:`wbwarp.continuation.split_store_lap` splits it)."""
-    from .continuation import split_store_lap
-
+    (:func:`split_store_lap`)."""
     path, lap = split_store_lap(str(text))
     return str(Path(path).absolute()) + ("" if lap is None else f"@{lap}")
 
