@@ -123,15 +123,15 @@ def add_recording_options(p: argparse.ArgumentParser) -> None:
                         "(default: the range of all heights of the run, so laps compare)")
 
 
-def add_start_lap(g: Group) -> None:
-    """``--start-lap`` of a command given ``--initial``: by default the lap in the file's name."""
+def add_start_lap(g: Group, otherwise: str = f"{THESIS.start_lap}, the thesis's") -> None:
+    """``--start-lap``: by default the lap in the ``--initial`` file's name, else ``otherwise``."""
     g.add_argument("--start-lap", type=int, default=None,
                    help="lap of the initial surface (default: the lap in the --initial file's name, lapNN or "
-                        f"VueltaNN, else {THESIS.start_lap}, the thesis's)")
+                        f"VueltaNN, else {otherwise})")
 
 
 def add_cut_row(g: Group) -> None:
-    g.add_argument("--cut-row", type=int, default=None, help="row of the simulated profile (default ny // 2)")
+    g.add_argument("--cut-row", type=int, default=None, help="row (y index) of the simulated profile (default ny // 2)")
 
 
 def add_objective(g: Group) -> None:

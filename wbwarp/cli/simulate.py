@@ -38,13 +38,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g = p.add_argument_group("run")
     g.add_argument("--steps", type=int, default=None,
                    help=f"laps to simulate (default {DEMO.steps}; {THESIS.steps} with --initial)")
-    g.add_argument("--start-lap", type=int, default=None,
-                   help="lap number of the initial surface (default: the lap in the --initial file's name, lapNN "
-                        f"or VueltaNN, else {THESIS.start_lap} with --initial and {DEMO.start_lap} without)")
+    options.add_start_lap(g, f"{THESIS.start_lap} with --initial and {DEMO.start_lap} without")
     g.add_argument("--save-every", type=int, default=None,
                    help="save the cut profile every N laps (default: steps/10, and the laps of the measured "
                         "lapNN.txt files beside --initial)")
-    g.add_argument("--cut-row", type=int, default=None, help="row (y index) of the saved profile (default ny // 2)")
+    options.add_cut_row(g)
     f = p.add_argument_group("fields")
     f.add_argument("--fields", type=Path, default=None, metavar="DIR.zarr",
                    help="write the whole height field every --fields-every laps into this Zarr store (dims lap, y, x)")
