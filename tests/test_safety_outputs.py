@@ -308,6 +308,24 @@ def test_an_error_after_the_record_publishes_the_folder_and_says_so(tmp_path: Pa
     assert not (tmp_path / "p").exists() and sorted(p.name for p in tmp_path.iterdir()) == ["o"]
 
 
+def test_a_library_writer_replaces_no_file(tmp_path: Path) -> None:
+    from wbwarp.errors import FieldError
+    from wbwarp.output import written_whole
+
+    with written_whole(tmp_path / "figure.png") as part:
+        part.write_bytes(b"drawn")
+    assert (tmp_path / "figure.png").read_bytes() == b"drawn"
+    with pytest.raises(FieldError, match="already holds figure.png; give a new or empty folder"):
+        with written_whole(tmp_path / "figure.png") as part:
+            part.write_bytes(b"drawn again")
+    with pytest.raises(FieldError, match="already holds late.png"):
+        with written_whole(tmp_path / "late.png") as part:
+            part.write_bytes(b"drawn")
+            (tmp_path / "late.png").write_bytes(b"a user's file, made meanwhile")
+    assert (tmp_path / "late.png").read_bytes() == b"a user's file, made meanwhile"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["figure.png", "late.png"]  # no part left
+
+
 @pytest.mark.parametrize(
     ("out", "says"),
     [("afile/sub", "afile is not a folder"), ("/proc/x", "/proc"), ("n" * 300, "longer than file names")],

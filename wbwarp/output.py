@@ -292,11 +292,15 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
 def written_whole(path: Path) -> Iterator[Path]:
     """``with written_whole(path) as part:`` write to ``part`` (a hidden name beside ``path``), renamed
     to ``path`` when the block ends; on an exception (Ctrl-C included) ``part`` is removed, and a
-    failed write that names no file (a writer given an open file) names ``path``."""
+    failed write that names no file (a writer given an open file) names ``path``. A ``path`` that
+    exists is refused, before the block and again before the rename (:func:`check_unwritten`): the
+    library's writers replace no file."""
     path = Path(path)
+    check_unwritten(path.parent, (path.name,))
     part = path.with_name(f".{path.stem}.part{path.suffix}")  # the suffix kept: it tells matplotlib the format
     try:
         yield part
+        check_unwritten(path.parent, (path.name,))
     except BaseException as exc:
         part.unlink(missing_ok=True)
         if isinstance(exc, OSError) and exc.filename is None:

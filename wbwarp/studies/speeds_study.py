@@ -83,12 +83,13 @@ class SpeedsOutcome:
     cluster: dict[str, Any] | None = None
 
     def write_table(self, folder: Path) -> None:
-        """``speeds.csv`` in ``folder``: one row per speed, :data:`COLUMNS` then
+        """``speeds.csv`` in ``folder`` (which must not hold one): one row per speed, :data:`COLUMNS` then
         :data:`~wbwarp.studies.speeds.EXPECTED_COLUMNS` (a missing value empty)."""
+        from ..output import check_unwritten
         from ..tables import write_rows
         from .speeds import EXPECTED_COLUMNS
 
-        write_rows(Path(folder) / "speeds.csv", self.rows, COLUMNS + EXPECTED_COLUMNS)
+        write_rows(check_unwritten(folder, ("speeds.csv",)) / "speeds.csv", self.rows, COLUMNS + EXPECTED_COLUMNS)
 
     def summary_lines(self, folder: object) -> list[str]:
         """What the end of the study says: the table, then its state, size and where the results (``folder``) are."""
