@@ -255,12 +255,37 @@ def test_case10_profile_in_mm_refused(work: Path) -> None:
 @pytest.mark.parametrize("args, names", [
     ([*FIT, "--pso", "c1=nan"], ("--pso", "c1")),
     ([*FIT, "--pso", "c2=-0.3"], ("--pso", "c2", ">= 0")),
-    ([*FIT, "--bounds", "b=1:2,b=3:4"], ("--bounds", "b is bounded twice")),
+    ([*FIT, "--bounds", "b=1:2,b=3:4"], ("--bounds", "b is given twice")),
     ([*SCORE, "--start-lap", "-10"], ("--start-lap -10",)),
 ])
 def test_case11_bad_fit_options_named(work: Path, args: list[str], names: tuple[str, ...]) -> None:
     out = ["--out", "o"] if args[0] == "fit" else []
     assert "--L0" not in refused(work, *args, *out, names=names)
+
+
+@pytest.mark.parametrize("parse, text, says", [
+    ("bounds", "b=1:2,b=3:4", "--bounds b=1:2,b=3:4: b is given twice"),
+    ("bounds", "b", "--bounds b: expected NAME=lo:hi"),
+    ("bounds", "b=1", "--bounds b=1: expected NAME=lo:hi"),
+    ("pso", "c1=0.5,c1=0.6", "--pso c1=0.5,c1=0.6: c1 is given twice"),
+    ("pso", "c3=1", "--pso c3=1: expected c1=, c2= or w= followed by a number"),
+    ("pso", "w", "--pso w: expected c1=, c2= or w= followed by a number"),
+    ("point", "L0=40,L0=50,b=5", "--start L0=40,L0=50,b=5: L0 is given twice"),
+    ("point", "L0=40,x=5", "--start x=5: expected NAME=value,... with names among L0, b, D, Q, c"),
+    ("point", "L0=forty,b=5", "--start L0=forty: 'forty' is not a number"),
+    ("point", "L0=40", "--start L0=40: give a value for every sampled parameter (b missing)"),
+])
+def test_the_name_value_lists_share_one_grammar(parse: str, text: str, says: str) -> None:
+    from wbwarp.cli import syntax
+    from wbwarp.errors import InputError
+
+    call = {"bounds": syntax.parse_bounds, "pso": syntax.parse_pso_options,
+            "point": lambda t: syntax.parse_point(t, ("L0", "b"))}[parse]
+    with pytest.raises(InputError) as err:
+        call(text)
+    assert err.value.message() == says
+    assert syntax.parse_point("b=5, L0=40", ("L0", "b")) == {"b": 5.0, "L0": 40.0}
+    assert syntax.parse_pso_options("w=0.5")["w"] == 0.5 and syntax.parse_bounds("") == {}
 
 
 # -- case 12: --resume validates the whole partial table before computing ------------------------

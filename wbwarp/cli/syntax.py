@@ -47,20 +47,30 @@ def parse_names(text: str) -> tuple[str, ...]:
     return parse_name_list(text, PARAM_NAMES, "--fit", "parameter")
 
 
+def assignments(text: str, option: str, expected: str) -> Iterator[tuple[str, str, str]]:
+    """``"a=1,b=2"`` -> ("a", "1", "a=1"), ("b", "2", "b=2"): each item's name, value text and the item
+    itself, for the option ``option``; an item without ``=`` is refused as not ``expected`` (the syntax
+    wanted), a name given twice as such."""
+    seen: set[str] = set()
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep:
+            raise InputError(f"{option} {excerpt(item)}: expected {expected}")
+        if name in seen:
+            raise InputError(f"{option} {excerpt(text)}: {name} is given twice")
+        seen.add(name)
+        yield name, value, item
+
+
 def parse_bounds(text: str | None) -> dict[str, tuple[float, float]]:
     """``"L0=0:4450,b=0:80"`` -> {"L0": (0, 4450), "b": (0, 80)} (``--bounds``)."""
     from ..fit.space import check_bounds
 
     out: dict[str, tuple[float, float]] = {}
-    if not text:
-        return out
-    for item in text.split(","):
-        name, sep, rng = item.partition("=")
-        name = name.strip()
-        if not sep or ":" not in rng:
+    for name, rng, item in assignments(text, "--bounds", "NAME=lo:hi") if text else ():
+        if ":" not in rng:
             raise InputError(f"--bounds {excerpt(item)}: expected NAME=lo:hi")
-        if name in out:
-            raise InputError(f"--bounds {excerpt(text)}: {name} is bounded twice")
         lo_s, hi_s = rng.split(":", 1)
         if name in PARAM_NAMES:
             try:
@@ -77,17 +87,10 @@ def parse_bounds(text: str | None) -> dict[str, tuple[float, float]]:
 def parse_pso_options(text: str | None) -> dict[str, float]:
     """``"c1=0.5,c2=0.3,w=0.9"`` -> dict (``--pso``); missing keys take the thesis's values."""
     opts = dict(PSO.coefficients)
-    if not text:
-        return opts
-    given: set[str] = set()
-    for item in text.split(","):
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep or key not in PSO.coefficients:
-            raise InputError(f"--pso {excerpt(item)}: expected c1=, c2= or w= followed by a number")
-        if key in given:
-            raise InputError(f"--pso {excerpt(text)}: {key} is given twice")
-        given.add(key)
+    expected = "c1=, c2= or w= followed by a number"
+    for key, value, item in assignments(text, "--pso", expected) if text else ():
+        if key not in PSO.coefficients:
+            raise InputError(f"--pso {excerpt(item)}: expected {expected}")
         try:
             opts[key] = float(value)
         except ValueError:
@@ -179,16 +182,15 @@ def parse_band(text: str | None) -> tuple[float, float] | None:
 def parse_point(text: str, names: tuple[str, ...]) -> dict[str, float]:
     """``"L0=40,b=5"`` -> {"L0": 40.0, "b": 5.0}, a value for each of ``names`` (``--start``)."""
     out: dict[str, float] = {}
-    for item in text.split(","):
-        name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep or name not in PARAM_NAMES:
-            raise InputError(f"--start {text}: expected NAME=value,... with names among {', '.join(PARAM_NAMES)}")
+    expected = f"NAME=value,... with names among {', '.join(PARAM_NAMES)}"
+    for name, value, item in assignments(text, "--start", expected):
+        if name not in PARAM_NAMES:
+            raise InputError(f"--start {excerpt(item)}: expected {expected}")
         try:
             out[name] = float(value)
         except ValueError:
-            raise InputError(f"--start {text}: {value!r} is not a number") from None
+            raise InputError(f"--start {excerpt(item)}: {excerpt(value, quote=True)} is not a number") from None
     missing = [n for n in names if n not in out]
     if missing:
-        raise InputError(f"--start {text}: give a value for every sampled parameter ({', '.join(missing)} missing)")
+        raise InputError(f"--start {excerpt(text)}: give a value for every sampled parameter ({', '.join(missing)} missing)")
     return out
