@@ -140,3 +140,8 @@ def test_progress_in_a_log_is_plain_lines(monkeypatch: pytest.MonkeyPatch) -> No
     quiet.update(3)
     quiet.close()
     assert log.getvalue().count("\n") == 2
+    with progress.bar(2, "posterior", "step") as p:  # tqdm's ways to set the postfix: a dict first, then names
+        p.interval_s = 0.0
+        p.set_postfix({"accept": "0.25", "rhat": "1.2"}, refresh=False, ess="40")
+        p.update(1)
+    assert log.getvalue().endswith("posterior: 1/2 step (50 %), accept=0.25, rhat=1.2, ess=40\n")

@@ -151,7 +151,7 @@ def test_fields_every_needs_fields(run_argv: list[str], tmp_path: Path, capsys: 
 
 
 @pytest.mark.parametrize(("fields", "rrd", "says"), [
-    (".", None, "--fields {t}: is the --out folder or overlaps it; name a store beside it"),
+    ("o", None, "--fields {t}/o: is the --out folder or overlaps it; name a store beside it"),
     ("o/s.zarr", None, "--fields {t}/o/s.zarr: is the --out folder or overlaps it; name a store beside it"),
     (".", None, "--fields {t}: is the --out folder or overlaps it; name a store beside it"),
     ("s.zarr", "s.zarr/r.rrd", "--rrd {t}/s.zarr/r.rrd: lies inside the --fields store {t}/s.zarr; name a file beside it"),

@@ -141,6 +141,17 @@ def test_fit_on_lab_data_is_no_worse_than_the_thesis(lab_dir: Path, tmp_path: Pa
     assert (out / "profile_lap80.png").exists() and (out / "spectrum_lap80.png").exists()
 
 
+def test_two_targets_at_one_lap_each_get_their_figures(lab_dir: Path, tmp_path: Path) -> None:
+    d = lab_dir / "2.08ms"
+    argv = ["fit", "--replicas", "1", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80",
+            "--target", f"{d / 'laps' / 'lap80.txt'}@80", "--nx", "300", "--method", "pso", "--particles", "3",
+            "--iters", "2", "--device", "cpu", "--quiet", "--out", str(tmp_path / "o")]
+    assert main(argv) == 0
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == [
+        "cost_history.png", "fit.json", "profile_lap80.png", "profile_lap80_2.png", "spectrum_lap80.png",
+        "spectrum_lap80_2.png"]
+
+
 @pytest.mark.slow
 def test_ctrl_c_writes_best_so_far(tmp_path: Path) -> None:
     out = tmp_path / "f"

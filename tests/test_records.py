@@ -82,7 +82,8 @@ def _files(folder: Path, names: list[str]) -> dict[str, bytes]:
     return {n: (folder / n).read_bytes() for n in names}
 
 
-def test_rerun_simulate_gives_the_same_bits(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_rerun_simulate_gives_the_same_bits(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                            capsys: pytest.CaptureFixture) -> None:
     monkeypatch.chdir(tmp_path)
     assert main(["simulate", *SMALL, "--surface", "random", "--seed", "3", "--out", "first"]) == 0
     elsewhere = tmp_path / "elsewhere"
@@ -96,6 +97,11 @@ def test_rerun_simulate_gives_the_same_bits(tmp_path: Path, monkeypatch: pytest.
     assert (a.params, a.grid, a.seed, a.total_height_after_mm) == (b.params, b.grid, b.seed, b.total_height_after_mm)
     assert main(["rerun", str(tmp_path / "first"), "--quiet"]) == 0
     assert (tmp_path / "first-rerun-2" / "final.npy").read_bytes() == (tmp_path / "first" / "final.npy").read_bytes()
+    capsys.readouterr()
+    assert main(["rerun", str(tmp_path / "first"), "--quiet", "--out", str(again)]) == 2
+    assert "(pass --overwrite to replace a folder wbwarp wrote)" in capsys.readouterr().err  # an option rerun has
+    assert main(["rerun", str(tmp_path / "first"), "--quiet", "--out", str(again), "--overwrite"]) == 0
+    assert (again / "final.npy").read_bytes() == (tmp_path / "first" / "final.npy").read_bytes()
 
 
 def test_rerun_fit_gives_the_same_fit(tmp_path: Path) -> None:

@@ -289,6 +289,42 @@ def test_a_write_that_fails_after_the_record_keeps_the_finished_work(place: Plac
     assert sorted(p.name for p in place.tmp.iterdir()) == []
 
 
+@pytest.mark.slow
+def test_an_error_after_the_record_never_replaces_an_earlier_folder(place: Place, lab_dir: Path) -> None:
+    d = lab_dir / "2.08ms"
+    small = ["--replicas", "1", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80",
+             "--x", "L0=100:200:3", "--y", "b=40:60:2", "--nx", "300", "--device", "cpu", "--quiet", "--out", "o"]
+    assert place.run("landscape", *small).returncode == 0
+    earlier = tree(place.cwd / "o")
+    proc = place.run("landscape", *small, "--overwrite", shell="ulimit -f 40")  # the heatmap does not fit
+    kept = [p for p in place.cwd.iterdir() if p.name.startswith("o.unpublished-")]
+    assert proc.returncode == 2 and len(kept) == 1, proc.stderr
+    assert proc.stderr.strip() == (f"wbwarp: error: o/landscape.png: cannot write (File too large); the work finished "
+                                   f"before the error is kept in {kept[0]}/ (o/ is as it was)")
+    assert tree(place.cwd / "o") == earlier
+    assert sorted(p.name for p in kept[0].iterdir()) == ["basins.csv", "landscape.json", "landscape.nc",
+                                                         "landscape.npy"]
+    assert record(kept[0], "landscape.json")["command"] == "landscape"
+    assert sorted(p.name for p in place.cwd.iterdir()) == sorted(["keep.txt", "o", kept[0].name])
+
+
+@pytest.mark.slow
+def test_a_record_names_only_a_recording_that_was_written(place: Place, lab_dir: Path) -> None:
+    d = lab_dir / "2.08ms"
+    fit = ["fit", "--replicas", "1", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80",
+           "--nx", "300", "--device", "cpu", "--method", "pso", "--particles", "6", "--iters", "4", "--quiet"]
+    done = place.run(*fit, "--out", "whole", "--rrd", "whole/r.rrd")
+    assert done.returncode == 0
+    assert record(place.cwd / "whole", "fit.json")["rrd"] == str((place.cwd / "whole" / "r.rrd").resolve())
+    assert (place.cwd / "whole" / "r.rrd").stat().st_size > 100 * 1024  # over the limit below; the figures are not
+    proc = place.run(*fit, "--out", "o", "--rrd", "o/r.rrd", shell="ulimit -f 100")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert proc.stderr.strip() == ("wbwarp: error: o/r.rrd: cannot write (File too large); the work finished before "
+                                   "the error is kept in o/ (its record is from before it)")
+    assert record(place.cwd / "o", "fit.json")["rrd"] is None and not (place.cwd / "o" / "r.rrd").exists()
+    assert (place.cwd / "o" / "profile_lap80.png").is_file()
+
+
 def test_an_error_after_the_record_publishes_the_folder_and_says_so(tmp_path: Path,
                                                                     capsys: pytest.CaptureFixture[str]) -> None:
     dest = OutputDir(tmp_path / "o")

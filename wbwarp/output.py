@@ -27,12 +27,15 @@ Every command writes its results through this module:
   ends with the new folder in place. :meth:`OutputDir.record` writes the command's
   record and marks the folder as kept in one held step: from then on an interruption
   publishes what the folder holds (:func:`wbwarp.interrupts.published` lists what a run
-  published, for the interrupted line of :mod:`wbwarp.cli.main`). The next run at the same place removes ``.tmp-`` folders a killed run left
+  published, for the interrupted line of :mod:`wbwarp.cli.main`), and so does an error,
+  unless it would replace an earlier folder: then the work goes to a visible
+  ``NAME.unpublished-XXXX`` beside it. The next run at the same place removes ``.tmp-`` folders a killed run left
   (those holding :data:`UNFINISHED`) and puts back or deletes an ``.old-`` folder, and
   says so on stderr. Files are written to a hidden temporary file and renamed.
 - **Modes follow the umask** (folders ``0o777``, files ``0o666`` before the umask).
 - **Failed writes** (disk full, ``EFBIG`` under ``ulimit -f``, permissions) end the run
-  with a one-line :class:`OutputError` naming the file; nothing half written is left.
+  with a one-line :class:`OutputError` naming the file (and, after the record, where the
+  finished work was kept); nothing half written is left.
 - **Strict JSON.** :func:`write_json` writes standard JSON only: a float that is not
   finite (NaN, +-Infinity) is written as ``null``, never as the non-standard tokens
   ``NaN`` / ``Infinity``.
@@ -549,10 +552,11 @@ class OutputDir(_Claim):
     yields the hidden temporary folder, renamed to :attr:`path` when the block succeeds.
     On an exception the temporary folder is removed and the destination is left as it
     was; an ``OSError`` becomes a one-line :class:`OutputError`. After :meth:`keep` (the
-    record is written) the folder is published as it is whatever ends the block: a Ctrl-C
-    (``KeyboardInterrupt``), or an error, which is raised after, saying what was kept
-    (what is written after the record is written whole or not at all,
-    :func:`written_whole`).
+    record is written) the folder is kept as it is whatever ends the block: a Ctrl-C
+    (``KeyboardInterrupt``) publishes it; an error publishes it too, or, where that would
+    replace an earlier folder, renames it to a visible ``NAME.unpublished-XXXX`` beside
+    the destination, and is raised after, saying where (what is written after the record
+    is written whole or not at all, :func:`written_whole`).
 
     Attributes
     ----------
@@ -595,8 +599,14 @@ class OutputDir(_Claim):
         self._clean_stale_folders(lambda stale: (stale / UNFINISHED).is_file(), is_wbwarp_folder, OUTPUT_LEFTOVERS)
 
     def keep(self) -> None:
-        """From now on an interruption publishes the folder as it is (its record is written)."""
+        """From now on the folder is kept as it is whatever ends the block (its record is written): a
+        Ctrl-C publishes it, an error keeps it too (see the class docstring)."""
         self._keep = True
+
+    @property
+    def kept(self) -> bool:
+        """Whether :meth:`keep` was called (the folder has its record)."""
+        return self._keep
 
     def record(self, name: str, record: dict[str, Any]) -> None:
         """Write the command's record ``name`` (marked) into the folder and :meth:`keep` it, Ctrl-C held
@@ -632,11 +642,15 @@ class OutputDir(_Claim):
     def _exit(self, exc_type: type[BaseException] | None, exc: BaseException | None) -> bool:
         assert self.tmp is not None
         try:
-            if exc_type is None or self._keep:
-                return self._exit_published(exc)
+            if exc_type is None or (self._keep and issubclass(exc_type, KeyboardInterrupt)):
+                return self._exit_published()
+            if self._keep and isinstance(exc, Exception):
+                return self._exit_failed_after_record(exc)
             failed = None
             if isinstance(exc, OSError):
                 failed = _failed(exc, self._failed_at(exc), f"; nothing was saved to {self.shown}")
+            elif isinstance(exc, InputError) and str(self.tmp) in exc.template:
+                failed = self._shown_error(exc, f"nothing was saved to {self.shown}")
             shutil.rmtree(self.tmp, ignore_errors=True)
             if failed is not None:
                 raise failed from None
@@ -644,23 +658,46 @@ class OutputDir(_Claim):
         finally:
             self.release()
 
-    def _exit_published(self, exc: BaseException | None) -> bool:
-        """Publish the folder: the block ended, or failed after :meth:`keep`. A failure after the record
-        (not a Ctrl-C) still ends the run with its error, which then says what was kept."""
+    def _exit_published(self) -> bool:
+        """Publish the folder: the block ended, or a Ctrl-C came after :meth:`keep`."""
         assert self.tmp is not None
-        where = self._failed_at(exc) if isinstance(exc, OSError) else None  # before the folder moves
         try:
             self._publish()
         except OSError as failed:
             shutil.rmtree(self.tmp, ignore_errors=True)
             raise _failed(failed, self.shown, f"; nothing was saved to {self.shown}") from None
-        if exc is None or isinstance(exc, KeyboardInterrupt):
-            return False
-        kept = f"the work finished before the error is kept in {self.shown}/ (its record is from before it)"
+        return False
+
+    def _exit_failed_after_record(self, exc: Exception) -> bool:
+        """An error after :meth:`keep`: keep the finished work, and end with the error, saying where.
+
+        The folder is published, unless that would replace an earlier one (``overwrite``): then the
+        earlier folder stays and the work goes to a visible ``NAME.unpublished-XXXX`` beside it.
+        """
+        assert self.tmp is not None
+        where = self._failed_at(exc) if isinstance(exc, OSError) else None  # before the folder moves
+        if _holds_anything(self.path):
+            kept_in = self.path.with_name(f"{self.path.name}.unpublished-{secrets.token_hex(4)}")
+            with interrupts.held():
+                _write_contents(self.tmp)
+                (self.tmp / UNFINISHED).unlink(missing_ok=True)
+                os.rename(self.tmp, kept_in)
+            kept = f"the work finished before the error is kept in {kept_in}/ ({self.shown}/ is as it was)"
+        else:
+            self._exit_published()
+            kept = f"the work finished before the error is kept in {self.shown}/ (its record is from before it)"
         if isinstance(exc, OSError):
             raise _failed(exc, where, f"; {kept}") from None
+        if isinstance(exc, InputError):
+            raise self._shown_error(exc, kept) from None
         say(kept)
         return False
+
+    def _shown_error(self, exc: InputError, note: str) -> InputError:
+        """``exc`` with the temporary folder called by the destination's name, ``note`` after it."""
+        assert self.tmp is not None
+        cls = type(exc) if type(exc) in (InputError, OutputError) else InputError
+        return cls(f"{exc.template.replace(str(self.tmp), str(self.shown))}; {note}")
 
     def _failed_at(self, exc: OSError) -> Path:
         """Where a failed write was, as the user knows the folder."""
@@ -712,6 +749,13 @@ class OutputDir(_Claim):
             interrupts.kept(self.shown)
             if old is not None:
                 shutil.rmtree(old)
+
+
+def _holds_anything(path: Path) -> bool:
+    """Whether ``path`` exists and is not an empty folder (publishing there would replace something)."""
+    if not os.path.lexists(path):
+        return False
+    return not path.is_dir() or any(os.scandir(path))
 
 
 def check_unwritten(folder: str | Path, names: tuple[str, ...]) -> Path:

@@ -38,8 +38,9 @@ class LogProgress:
     def set_description(self, desc: str) -> None:
         self.desc = desc
 
-    def set_postfix(self, refresh: bool = True, **values: Any) -> None:
-        self.postfix = ", ".join(f"{k}={v}" for k, v in values.items())
+    def set_postfix(self, ordered_dict: dict[str, Any] | None = None, refresh: bool = True, **values: Any) -> None:
+        """As tqdm's: the values of ``ordered_dict`` and then ``values``, shown after the count."""
+        self.postfix = ", ".join(f"{k}={v}" for k, v in {**(ordered_dict or {}), **values}.items())
 
     def close(self) -> None:
         if self._written and self.n != self._shown_n:

@@ -8,16 +8,19 @@ The options themselves are declared in :mod:`wbwarp.cli.options`, their syntax p
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime as _dt
 import os
 import sys
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .. import interrupts
 from ..errors import InputError
-from ..output import OutputDir, OutputFile, is_wbwarp_recording, write_bytes_atomic
+from ..output import OutputDir, OutputError, OutputFile, is_wbwarp_recording, say, write_bytes_atomic
 
 if TYPE_CHECKING:
     from ..studies.inputs import RunInputs
@@ -72,16 +75,43 @@ def recording_path(args: argparse.Namespace) -> str | None:
     return None if args.rrd is None else os.path.realpath(args.rrd)
 
 
-def open_recorder(args: argparse.Namespace, dx_mm: float, start_lap: int, dest: OutputDir,
-                  claim: OutputFile | None):
-    """A :class:`wbwarp.viz.Recorder` for ``--rrd`` (inside ``with dest``), or None."""
+@contextlib.contextmanager
+def recording(args: argparse.Namespace, dx_mm: float, start_lap: int, dest: OutputDir, claim: OutputFile | None,
+              named: Callable[[str], None]) -> Iterator[Any]:
+    """A :class:`wbwarp.viz.Recorder` for ``--rrd`` for the block (inside ``with dest``), or None.
+
+    The block's records leave the recording out (``rrd`` None). When the block ends, also by a
+    Ctrl-C, the recording is written whole and then, once it is and if the folder has its record,
+    ``named(path)`` rewrites the record naming it, the two with Ctrl-C held back: a record never
+    names a recording that was not written. After an error the recording is written but not named.
+    """
     if args.rrd is None:
-        return None
+        yield None
+        return
     from ..viz import Recorder
 
     path = dest.inside(args.rrd) if claim is None else args.rrd
-    return Recorder(path, max_cells=args.rrd_max_cells, mesh=args.rrd_mesh, dx_mm=dx_mm, start_lap=start_lap,
-                    claim=claim, command=getattr(args, "command", "simulate"), height_range=height_range(args))
+    recorder = Recorder(path, max_cells=args.rrd_max_cells, mesh=args.rrd_mesh, dx_mm=dx_mm, start_lap=start_lap,
+                        claim=claim, command=getattr(args, "command", "simulate"), height_range=height_range(args))
+    try:
+        yield recorder
+    except KeyboardInterrupt:
+        with interrupts.held():
+            try:
+                recorder.close()
+            except OutputError as err:  # the interrupt goes on; the recording is not named
+                say(f"error: {err}")
+            else:
+                if dest.kept:
+                    named(recording_path(args))
+        raise
+    except BaseException as exc:
+        recorder.__exit__(type(exc), exc, exc.__traceback__)
+        raise
+    with interrupts.held():
+        recorder.close()
+        if dest.kept:
+            named(recording_path(args))
 
 
 def height_range(args: argparse.Namespace) -> tuple[float, float] | None:

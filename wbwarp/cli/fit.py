@@ -7,7 +7,6 @@ setup and an outcome into ``fit.json``, figures, a recording and the terminal's 
 from __future__ import annotations
 
 import argparse
-import contextlib
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -80,9 +79,9 @@ def _setup(args: argparse.Namespace) -> FitSetup:
                      args.fresh_replicas)
 
 
-def _record(outcome: FitOutcome, args: argparse.Namespace, synthetic: bool) -> FitRecord:
-    """``fit.json`` of an outcome, with what only the command line knows."""
-    return outcome.record(band=args.band, invocation=invocation(args, "fit"), rrd=common.recording_path(args),
+def _record(outcome: FitOutcome, args: argparse.Namespace, synthetic: bool, rrd: str | None = None) -> FitRecord:
+    """``fit.json`` of an outcome, with what only the command line knows (``rrd``: the recording, once written)."""
+    return outcome.record(band=args.band, invocation=invocation(args, "fit"), rrd=rrd,
                           initial_file=str(Path(args.initial).resolve()) if args.initial is not None else None,
                           synthetic=synthetic, versions=versions())
 
@@ -98,16 +97,19 @@ def run(args: argparse.Namespace) -> int:
     synthetic = setup.known is not None
     dest = common.output_dir(args, "fit")
     rrd_claim = common.recording_claim(args, dest)
-    with dest as tmp:
-        recorder = common.open_recorder(args, setup.problem.grid.dx_mm, setup.problem.start_lap, dest, rrd_claim)
-        with recorder or contextlib.nullcontext():
-            def keep(outcome: FitOutcome) -> None:  # the search's result first: a Ctrl-C from here keeps it
-                dest.record(FitRecord.FILE, _record(outcome, args, synthetic).to_dict())
+    latest: list[FitOutcome] = []
 
+    def keep(outcome: FitOutcome, rrd: str | None = None) -> None:  # the search's result first: a Ctrl-C from here keeps it
+        latest[:] = [outcome]
+        dest.record(FitRecord.FILE, _record(outcome, args, synthetic, rrd).to_dict())
+
+    with dest as tmp:
+        with common.recording(args, setup.problem.grid.dx_mm, setup.problem.start_lap, dest, rrd_claim,
+                              lambda rrd: keep(latest[0], rrd)) as recorder:
             outcome = run_fit(setup, *_progress(setup, recorder, args), on_search=keep)
             if recorder is not None and outcome.found is not None and not interrupts.requested():
                 record_global(recorder, outcome.found)
-            dest.record(FitRecord.FILE, _record(outcome, args, synthetic).to_dict())
+            keep(outcome)
             try:
                 if outcome.fitted and not interrupts.requested():
                     write_figures(tmp, outcome, parse_band(args.band))
@@ -116,5 +118,6 @@ def run(args: argparse.Namespace) -> int:
             except KeyboardInterrupt:
                 outcome.interrupted = True
             outcome.interrupted = outcome.interrupted or interrupts.requested()
+            keep(outcome)  # the last state: a Ctrl-C during the figures is recorded
     done, *notes = outcome.summary_lines(dest.shown, args.rrd)
     return common.finish(done, outcome.interrupted, after=tuple(notes))

@@ -84,8 +84,7 @@ def _resumed_args(args: argparse.Namespace) -> argparse.Namespace:
     record = load_record(folder)
     if not isinstance(record, PosteriorRecord):
         raise InputError(f"--resume {folder}: not a wbwarp posterior folder (no posterior.json)")
-    replay = replay_args(record, folder, args.out, args.quiet)
-    replay.overwrite = args.overwrite
+    replay = replay_args(record, folder, args.out, args.quiet, args.overwrite)
     replay.resume = folder
     if args.max_steps is not None:
         replay.max_steps = args.max_steps

@@ -4,8 +4,9 @@ The record in DIR (``run.json``, ``fit.json``, ``sweep.json``, ``speeds.json``, 
 ``validate.json``, ``joint.json`` or ``posterior.json``) holds
 the command and every parsed option (:func:`wbwarp.records.invocation`); they are
 replayed with a new ``--out``. The same seed on the same device gives the same bits.
-A recording (``--rrd``) is not repeated (its file belongs to the first run), nor is
-``--overwrite`` or a sweep's ``--resume``.
+A recording (``--rrd``) is not repeated (its file belongs to the first run), nor is a
+sweep's ``--resume``; the first run's ``--overwrite`` is not either (``wbwarp rerun --overwrite``
+says whether the new ``--out`` may be replaced).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = command(sub, "rerun", run, help=HELP, description=DESCRIPTION,
                 folder="output folder of wbwarp simulate, fit, sweep, speeds, landscape, validate, joint or posterior")
     p.add_argument("--out", type=Path, default=None, help="new output folder (default DIR-rerun, DIR-rerun-2, ...)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out folder that wbwarp wrote")
     p.add_argument("--quiet", action="store_true", help="no progress (as the command itself takes it)")
 
 
@@ -39,8 +41,9 @@ def _default_out(folder: Path) -> Path:
     return out
 
 
-def replay_args(record: RunRecord, folder: Path, out: Path, quiet: bool) -> argparse.Namespace:
-    """The parsed options of the recorded run, writing to ``out`` (options added since take their defaults)."""
+def replay_args(record: RunRecord, folder: Path, out: Path, quiet: bool, overwrite: bool = False) -> argparse.Namespace:
+    """The parsed options of the recorded run, writing to ``out`` (replacing a wbwarp folder there with
+    ``overwrite``; options added since take their defaults)."""
     from .main import build_parser
 
     where = folder / record.FILE
@@ -65,7 +68,7 @@ def replay_args(record: RunRecord, folder: Path, out: Path, quiet: bool) -> argp
     for key in paths:
         if values.get(key) is not None:
             values[key] = Path(values[key])
-    values.update(command=command, out=out, overwrite=False, quiet=quiet)
+    values.update(command=command, out=out, overwrite=overwrite, quiet=quiet)
     values.update({k: v for k, v in (("rrd", None), ("resume", False)) if k in values})
     if values.get("fields") is not None:  # the first run's store stays: the rerun writes its own beside --out
         values["fields"] = out.with_name(out.name + ".zarr")
@@ -104,5 +107,5 @@ def run(args: argparse.Namespace) -> int:
     folder = Path(args.folder)
     record = load_record(folder)
     out = args.out or _default_out(folder)
-    replay = replay_args(record, folder, out, args.quiet)
+    replay = replay_args(record, folder, out, args.quiet, args.overwrite)
     return int(replay.func(replay) or 0)

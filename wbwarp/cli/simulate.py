@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -75,15 +74,17 @@ def run(args: argparse.Namespace) -> int:
         raise
     initial_file = str(Path(args.initial).resolve()) if args.initial is not None else None
 
-    def keep(outcome: SimulateOutcome) -> None:
+    latest: list[SimulateOutcome] = []
+
+    def keep(outcome: SimulateOutcome, rrd: str | None = None) -> None:
         progress.close()
-        record = outcome.record(invocation=invocation(args, "simulate"), rrd=common.recording_path(args),
-                                initial_file=initial_file)
+        latest[:] = [outcome]
+        record = outcome.record(invocation=invocation(args, "simulate"), rrd=rrd, initial_file=initial_file)
         dest.record(SimulateRecord.FILE, record.to_dict())
 
     with dest as tmp:
-        recorder = common.open_recorder(args, setup.dx_mm, setup.start_lap, dest, rrd_claim)
-        with recorder or contextlib.nullcontext():
+        with common.recording(args, setup.dx_mm, setup.start_lap, dest, rrd_claim,
+                              lambda rrd: keep(latest[0], rrd)) as recorder:
             progress = bar(setup.steps, "simulate", "lap", quiet=args.quiet)
             outcome = run_simulation(setup, tmp, recorder=recorder, on_progress=progress.update,
                                      fields_claim=fields_claim, overwrite=args.overwrite, on_saved=keep)

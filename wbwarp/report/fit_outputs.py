@@ -16,8 +16,9 @@ if TYPE_CHECKING:
 
 
 def write_figures(tmp: Path, outcome: FitOutcome, band: tuple[float, float] | None = None) -> None:
-    """``profile_lapNN.png``, ``spectrum_lapNN.png`` per target and ``cost_history.png`` of a fitted outcome,
-    each drawn under a hidden name and renamed, so none is left half written (``band``: as given, mm)."""
+    """``profile_lapNN.png``, ``spectrum_lapNN.png`` per target (``_2``, ``_3``... after ``lapNN`` for further
+    targets at the same lap) and ``cost_history.png`` of a fitted outcome, each drawn under a hidden name and
+    renamed, so none is left half written (``band``: as given, mm)."""
     from .fit_figures import cost_figure, profile_figure, spectrum_figure
     from ..metrics.objectives import compared_band
     from ..output import written_whole
@@ -29,11 +30,14 @@ def write_figures(tmp: Path, outcome: FitOutcome, band: tuple[float, float] | No
     problem, evaluator, best = outcome.setup.problem, outcome.evaluator, outcome.best
     profiles = evaluator.profiles(ModelParams.broadcast(1, **best))
     x_mm = np.arange(problem.grid.nx) * problem.grid.dx_mm
+    seen: dict[int, int] = {}
     for target in problem.targets:
+        seen[target.lap] = seen.get(target.lap, 0) + 1
+        tag = f"lap{target.lap:02d}" + (f"_{seen[target.lap]}" if seen[target.lap] > 1 else "")
         fitted = profiles[target.lap][0]
-        save(f"profile_lap{target.lap:02d}.png", profile_figure, x_mm, target.profile, fitted, target.lap)
+        save(f"profile_{tag}.png", profile_figure, x_mm, target.profile, fitted, target.lap)
         band_mm = compared_band(problem.objective.objective, target.profile, problem.grid.dx_mm, band)
-        save(f"spectrum_lap{target.lap:02d}.png", spectrum_figure, target.profile, fitted, problem.grid.dx_mm,
+        save(f"spectrum_{tag}.png", spectrum_figure, target.profile, fitted, problem.grid.dx_mm,
              target.lap, band_mm)
     save("cost_history.png", cost_figure, outcome.search.cost_history)
 
