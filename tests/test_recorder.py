@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import subprocess
@@ -362,3 +363,18 @@ def test_global_fit_landscape_swarms_and_costs_read_back(tmp_path: Path) -> None
     verify = subprocess.run([sys.executable, "-m", "rerun_cli", "rrd", "verify", str(path)], env=rerun_subprocess_env(),
                             capture_output=True, text=True, timeout=60)
     assert verify.returncode == 0, verify.stderr
+
+
+@pytest.mark.parametrize("ending", [None, KeyboardInterrupt, ValueError])
+def test_a_recording_is_named_only_once_written(tmp_path: Path, ending: type[BaseException] | None) -> None:
+    from wbwarp.viz.recorder import named_once_written
+
+    path = tmp_path / "run.rrd"
+    seen: list[bool] = []
+    with contextlib.suppress(KeyboardInterrupt, ValueError):
+        with named_once_written(Recorder(path), lambda: seen.append(path.stat().st_size > 0)) as rec:
+            rec.log_surface_frame(0, np.zeros((1, 4, 16)), 2)
+            if ending is not None:
+                raise ending()
+    assert path.stat().st_size > 0  # written in every case, as a Recorder leaving its block
+    assert seen == ([] if ending is ValueError else [True])  # named after it was written, never after an error

@@ -12,15 +12,14 @@ import contextlib
 import datetime as _dt
 import os
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .. import interrupts
 from ..errors import InputError
-from ..output import OutputDir, OutputError, OutputFile, is_wbwarp_recording, say, write_bytes_atomic
+from ..output import OutputDir, OutputFile, is_wbwarp_recording, write_bytes_atomic
 
 if TYPE_CHECKING:
     from ..studies.inputs import RunInputs
@@ -75,43 +74,19 @@ def recording_path(args: argparse.Namespace) -> str | None:
     return None if args.rrd is None else os.path.realpath(args.rrd)
 
 
-@contextlib.contextmanager
 def recording(args: argparse.Namespace, dx_mm: float, start_lap: int, dest: OutputDir, claim: OutputFile | None,
-              named: Callable[[str], None]) -> Iterator[Any]:
-    """A :class:`wbwarp.viz.Recorder` for ``--rrd`` for the block (inside ``with dest``), or None.
-
-    The block's records leave the recording out (``rrd`` None). When the block ends, also by a
-    Ctrl-C, the recording is written whole and then, once it is and if the folder has its record,
-    ``named(path)`` rewrites the record naming it, the two with Ctrl-C held back: a record never
-    names a recording that was not written. After an error the recording is written but not named.
-    """
+              named: Callable[[str], None]) -> contextlib.AbstractContextManager[Any]:
+    """The ``--rrd`` recorder for a block inside ``with dest`` (None without one): written when the block
+    ends, and then, if the folder has its record, ``named(path)`` rewrites the record naming it
+    (:func:`wbwarp.viz.recorder.named_once_written`); the block's records leave it out."""
     if args.rrd is None:
-        yield None
-        return
-    from ..viz import Recorder
+        return contextlib.nullcontext()
+    from ..viz.recorder import Recorder, named_once_written
 
     path = dest.inside(args.rrd) if claim is None else args.rrd
     recorder = Recorder(path, max_cells=args.rrd_max_cells, mesh=args.rrd_mesh, dx_mm=dx_mm, start_lap=start_lap,
                         claim=claim, command=getattr(args, "command", "simulate"), height_range=height_range(args))
-    try:
-        yield recorder
-    except KeyboardInterrupt:
-        with interrupts.held():
-            try:
-                recorder.close()
-            except OutputError as err:  # the interrupt goes on; the recording is not named
-                say(f"error: {err}")
-            else:
-                if dest.kept:
-                    named(recording_path(args))
-        raise
-    except BaseException as exc:
-        recorder.__exit__(type(exc), exc, exc.__traceback__)
-        raise
-    with interrupts.held():
-        recorder.close()
-        if dest.kept:
-            named(recording_path(args))
+    return named_once_written(recorder, lambda: named(recording_path(args)) if dest.kept else None)
 
 
 def height_range(args: argparse.Namespace) -> tuple[float, float] | None:

@@ -30,12 +30,15 @@ heights in mm, laps and iterations as integer sequences.
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import TracebackType
 
 import numpy as np
 import rerun as rr
 
+from .. import interrupts
 from ..metrics.spectra import dominant_wavelength, one_sided, rms
 from ..output import OutputError, OutputFile, say, write_bytes_atomic
 from .blueprint import (
@@ -60,6 +63,31 @@ from .mesh import block_factor, block_mean, surface_mesh
 
 APPLICATION_PREFIX = "wbwarp"
 MM_PER_METRE = 1000.0
+
+
+@contextlib.contextmanager
+def named_once_written(recorder: Recorder, named: Callable[[], None]) -> Iterator[Recorder]:
+    """``recorder`` for the block; when the block ends, also by a Ctrl-C, the recording is written whole
+    and then, once it is, ``named()`` (e.g. the record naming it), the two with Ctrl-C held back: what
+    names the recording never names one that was not written. After an error the recording is written
+    as :class:`Recorder` does on leaving its block, and not named."""
+    try:
+        yield recorder
+    except KeyboardInterrupt:
+        with interrupts.held():
+            try:
+                recorder.close()
+            except OutputError as err:  # the interrupt goes on; the recording is not named
+                say(f"error: {err}")
+            else:
+                named()
+        raise
+    except BaseException as exc:
+        recorder.__exit__(type(exc), exc, exc.__traceback__)
+        raise
+    with interrupts.held():
+        recorder.close()
+        named()
 
 
 def application_id(command: str) -> str:
