@@ -365,16 +365,25 @@ def test_global_fit_landscape_swarms_and_costs_read_back(tmp_path: Path) -> None
     assert verify.returncode == 0, verify.stderr
 
 
+@pytest.mark.parametrize("kept", [True, False])
 @pytest.mark.parametrize("ending", [None, KeyboardInterrupt, ValueError])
-def test_a_recording_is_named_only_once_written(tmp_path: Path, ending: type[BaseException] | None) -> None:
+def test_a_recording_is_written_only_for_a_kept_run_and_named_once_written(
+        tmp_path: Path, ending: type[BaseException] | None, kept: bool) -> None:
+    from wbwarp.output import OutputFile, is_wbwarp_recording
     from wbwarp.viz.recorder import named_once_written
 
     path = tmp_path / "run.rrd"
-    seen: list[bool] = []
+    Recorder(path).close()  # an earlier run's recording, which a run that keeps nothing must not replace
+    earlier = path.read_bytes()
+    claim = OutputFile(path, overwrite=True, option="--rrd", is_ours=is_wbwarp_recording)
+    seen: list[bytes] = []
     with contextlib.suppress(KeyboardInterrupt, ValueError):
-        with named_once_written(Recorder(path), lambda: seen.append(path.stat().st_size > 0)) as rec:
+        with named_once_written(Recorder(path, claim=claim), lambda: kept, lambda: seen.append(path.read_bytes())) as rec:
             rec.log_surface_frame(0, np.zeros((1, 4, 16)), 2)
             if ending is not None:
                 raise ending()
-    assert path.stat().st_size > 0  # written in every case, as a Recorder leaving its block
-    assert seen == ([] if ending is ValueError else [True])  # named after it was written, never after an error
+    if kept:  # written in every ending, then named: the name comes after the file
+        assert path.read_bytes() != earlier and seen == [path.read_bytes()]
+    else:
+        assert path.read_bytes() == earlier and seen == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.rrd"]  # no lock, no temporary left

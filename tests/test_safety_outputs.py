@@ -263,11 +263,9 @@ def test_a_file_size_limit_ends_the_run_with_a_clear_error(place: Place) -> None
     proc = place.run("simulate", *big, "--out", "o", "--rrd", "r.rrd", shell="ulimit -f 100", timeout=120)
     lines = proc.stderr.strip().splitlines()
     assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
-    # the recording (written first, on leaving its block) and the output folder each say why
-    assert len(lines) == 2 and all(line.startswith("wbwarp: error: ") for line in lines), lines
-    assert "r.rrd: cannot write (File too large)" in lines[0]
-    assert "o/initial.npy: cannot write" in lines[1] and "nothing was saved to o" in lines[1]
-    assert tree(place.root) == before  # no output folder, no half-written recording, no temporary file
+    assert len(lines) == 1 and lines[0].startswith("wbwarp: error: "), lines  # the recording of a run that kept
+    assert "o/initial.npy: cannot write" in lines[0] and "nothing was saved to o" in lines[0]  # nothing is not written
+    assert tree(place.root) == before  # no output folder, no recording, no temporary file
 
 
 @pytest.mark.slow
@@ -306,6 +304,17 @@ def test_an_error_after_the_record_never_replaces_an_earlier_folder(place: Place
                                                          "landscape.npy"]
     assert record(kept[0], "landscape.json")["command"] == "landscape"
     assert sorted(p.name for p in place.cwd.iterdir()) == sorted(["keep.txt", "o", kept[0].name])
+
+
+@pytest.mark.slow
+def test_a_run_that_keeps_nothing_leaves_an_earlier_recording_alone(place: Place) -> None:
+    big = ["--nx", "512", "--ny", "64", "--steps", "3", "--rrd-max-cells", "64", "--quiet", "--device", "cpu"]
+    assert place.run("simulate", *big, "--out", "o", "--rrd", "r.rrd").returncode == 0
+    before = tree(place.root)
+    proc = place.run("simulate", *big, "--out", "o", "--rrd", "r.rrd", "--overwrite", "--seed", "1",
+                     shell="ulimit -f 150")  # initial.npy, before the record, does not fit
+    assert proc.returncode == 2 and "nothing was saved to o" in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+    assert tree(place.root) == before  # the earlier folder, and the recording its record names
 
 
 @pytest.mark.slow

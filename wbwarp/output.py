@@ -678,10 +678,14 @@ class OutputDir(_Claim):
         where = self._failed_at(exc) if isinstance(exc, OSError) else None  # before the folder moves
         if _holds_anything(self.path):
             kept_in = self.path.with_name(f"{self.path.name}.unpublished-{secrets.token_hex(4)}")
-            with interrupts.held():
-                _write_contents(self.tmp)
-                (self.tmp / UNFINISHED).unlink(missing_ok=True)
-                os.rename(self.tmp, kept_in)
+            try:
+                with interrupts.held():
+                    _write_contents(self.tmp)
+                    (self.tmp / UNFINISHED).unlink(missing_ok=True)
+                    os.rename(self.tmp, kept_in)
+            except OSError as failed:
+                shutil.rmtree(self.tmp, ignore_errors=True)
+                raise _failed(failed, kept_in, f"; nothing was saved ({self.shown}/ is as it was)") from None
             kept = f"the work finished before the error is kept in {kept_in}/ ({self.shown}/ is as it was)"
         else:
             self._exit_published()
@@ -696,8 +700,9 @@ class OutputDir(_Claim):
     def _shown_error(self, exc: InputError, note: str) -> InputError:
         """``exc`` with the temporary folder called by the destination's name, ``note`` after it."""
         assert self.tmp is not None
-        cls = type(exc) if type(exc) in (InputError, OutputError) else InputError
-        return cls(f"{exc.template.replace(str(self.tmp), str(self.shown))}; {note}")
+        if type(exc) in (InputError, OutputError):
+            return type(exc)(f"{exc.template.replace(str(self.tmp), str(self.shown))}; {note}")
+        return InputError(f"{exc.message().replace(str(self.tmp), str(self.shown))}; {note}")  # its fields as named
 
     def _failed_at(self, exc: OSError) -> Path:
         """Where a failed write was, as the user knows the folder."""

@@ -77,8 +77,9 @@ def recording_path(args: argparse.Namespace) -> str | None:
 def recording(args: argparse.Namespace, dx_mm: float, start_lap: int, dest: OutputDir, claim: OutputFile | None,
               named: Callable[[str], None]) -> contextlib.AbstractContextManager[Any]:
     """The ``--rrd`` recorder for a block inside ``with dest`` (None without one): written when the block
-    ends, and then, if the folder has its record, ``named(path)`` rewrites the record naming it
-    (:func:`wbwarp.viz.recorder.named_once_written`); the block's records leave it out."""
+    ends if the folder has its record, and then ``named(path)`` rewrites the record naming it; nothing is
+    written for a folder that is not kept (:func:`wbwarp.viz.recorder.named_once_written`). The block's
+    records leave it out."""
     if args.rrd is None:
         return contextlib.nullcontext()
     from ..viz.recorder import Recorder, named_once_written
@@ -86,7 +87,7 @@ def recording(args: argparse.Namespace, dx_mm: float, start_lap: int, dest: Outp
     path = dest.inside(args.rrd) if claim is None else args.rrd
     recorder = Recorder(path, max_cells=args.rrd_max_cells, mesh=args.rrd_mesh, dx_mm=dx_mm, start_lap=start_lap,
                         claim=claim, command=getattr(args, "command", "simulate"), height_range=height_range(args))
-    return named_once_written(recorder, lambda: named(recording_path(args)) if dest.kept else None)
+    return named_once_written(recorder, lambda: dest.kept, lambda: named(recording_path(args)))
 
 
 def height_range(args: argparse.Namespace) -> tuple[float, float] | None:

@@ -103,21 +103,20 @@ def run(args: argparse.Namespace) -> int:
         latest[:] = [outcome]
         dest.record(FitRecord.FILE, _record(outcome, args, synthetic, rrd).to_dict())
 
-    with dest as tmp:
-        with common.recording(args, setup.problem.grid.dx_mm, setup.problem.start_lap, dest, rrd_claim,
-                              lambda rrd: keep(latest[0], rrd)) as recorder:
-            outcome = run_fit(setup, *_progress(setup, recorder, args), on_search=keep)
+    with dest as tmp, common.recording(args, setup.problem.grid.dx_mm, setup.problem.start_lap, dest, rrd_claim,
+                                       lambda rrd: keep(latest[0], rrd)) as recorder:
+        outcome = run_fit(setup, *_progress(setup, recorder, args), on_search=keep)
+        try:  # the search is recorded: a Ctrl-C from here stops the extras, and the record says so
             if recorder is not None and outcome.found is not None and not interrupts.requested():
                 record_global(recorder, outcome.found)
             keep(outcome)
-            try:
-                if outcome.fitted and not interrupts.requested():
-                    write_figures(tmp, outcome, parse_band(args.band))
-                    if recorder is not None:
-                        record_best_run(recorder, outcome)
-            except KeyboardInterrupt:
-                outcome.interrupted = True
-            outcome.interrupted = outcome.interrupted or interrupts.requested()
-            keep(outcome)  # the last state: a Ctrl-C during the figures is recorded
+            if outcome.fitted and not interrupts.requested():
+                write_figures(tmp, outcome, parse_band(args.band))
+                if recorder is not None:
+                    record_best_run(recorder, outcome)
+        except KeyboardInterrupt:
+            outcome.interrupted = True
+        outcome.interrupted = outcome.interrupted or interrupts.requested()
+        keep(outcome)
     done, *notes = outcome.summary_lines(dest.shown, args.rrd)
     return common.finish(done, outcome.interrupted, after=tuple(notes))

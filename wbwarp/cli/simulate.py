@@ -82,10 +82,9 @@ def run(args: argparse.Namespace) -> int:
         record = outcome.record(invocation=invocation(args, "simulate"), rrd=rrd, initial_file=initial_file)
         dest.record(SimulateRecord.FILE, record.to_dict())
 
-    with dest as tmp:
-        with common.recording(args, setup.dx_mm, setup.start_lap, dest, rrd_claim,
-                              lambda rrd: keep(latest[0], rrd)) as recorder:
-            progress = bar(setup.steps, "simulate", "lap", quiet=args.quiet)
-            outcome = run_simulation(setup, tmp, recorder=recorder, on_progress=progress.update,
-                                     fields_claim=fields_claim, overwrite=args.overwrite, on_saved=keep)
+    with dest as tmp, common.recording(args, setup.dx_mm, setup.start_lap, dest, rrd_claim,
+                                       lambda rrd: keep(latest[0], rrd)) as recorder:
+        progress = bar(setup.steps, "simulate", "lap", quiet=args.quiet)
+        outcome = run_simulation(setup, tmp, recorder=recorder, on_progress=progress.update,
+                                 fields_claim=fields_claim, overwrite=args.overwrite, on_saved=keep)
     return common.finish(outcome.summary_lines(dest.shown, args.rrd)[0], outcome.interrupted)

@@ -39,6 +39,7 @@ import numpy as np
 import rerun as rr
 
 from .. import interrupts
+from ..errors import InputError
 from ..metrics.spectra import dominant_wavelength, one_sided, rms
 from ..output import OutputError, OutputFile, say, write_bytes_atomic
 from .blueprint import (
@@ -66,27 +67,37 @@ MM_PER_METRE = 1000.0
 
 
 @contextlib.contextmanager
-def named_once_written(recorder: Recorder, named: Callable[[], None]) -> Iterator[Recorder]:
-    """``recorder`` for the block; when the block ends, also by a Ctrl-C, the recording is written whole
-    and then, once it is, ``named()`` (e.g. the record naming it), the two with Ctrl-C held back: what
-    names the recording never names one that was not written. After an error the recording is written
-    as :class:`Recorder` does on leaving its block, and not named."""
+def named_once_written(recorder: Recorder, kept: Callable[[], bool], named: Callable[[], None]) -> Iterator[Recorder]:
+    """``recorder`` for the block of a run whose outputs are kept only once ``kept()`` says so.
+
+    When the block ends (done, by a Ctrl-C or by an error) and the run's outputs are kept, the
+    recording is written whole and then, once it is, ``named()`` (e.g. the record naming it),
+    the two with Ctrl-C held back: what names the recording never names one that was not
+    written. When they are not kept, nothing is written (:meth:`Recorder.discard`): a recording
+    never outlives, or replaces a file for, a run that kept nothing. A failed write ends a block
+    that was done with its :class:`~wbwarp.errors.InputError`; after a Ctrl-C or an error it is
+    said on stderr and the block's own exception goes on.
+    """
     try:
         yield recorder
-    except KeyboardInterrupt:
-        with interrupts.held():
-            try:
-                recorder.close()
-            except OutputError as err:  # the interrupt goes on; the recording is not named
-                say(f"error: {err}")
-            else:
-                named()
+    except BaseException:
+        _finish(recorder, kept, named, quiet_failure=True)
         raise
-    except BaseException as exc:
-        recorder.__exit__(type(exc), exc, exc.__traceback__)
-        raise
+    _finish(recorder, kept, named, quiet_failure=False)
+
+
+def _finish(recorder: Recorder, kept: Callable[[], bool], named: Callable[[], None], quiet_failure: bool) -> None:
+    if not kept():
+        recorder.discard()
+        return
     with interrupts.held():
-        recorder.close()
+        try:
+            recorder.close()
+        except InputError as err:
+            if not quiet_failure:
+                raise
+            say(f"error: {err}")
+            return
         named()
 
 
@@ -208,6 +219,16 @@ class Recorder:
             if exc_type is None:
                 raise
             say(f"error: {err}")  # the block's own exception goes on
+
+    def discard(self) -> None:
+        """Write nothing: the logged data is dropped and a claim given up (the file is left as it was)."""
+        if self._closed:
+            return
+        self._closed = True
+        self._stream.disconnect()
+        self._binary.read(flush=False)  # drained, so rerun does not warn of dropped data
+        if self._claim is not None:
+            self._claim.release()
 
     def close(self) -> None:
         """Write everything logged to the file (footer included); idempotent.
