@@ -269,6 +269,17 @@ def test_a_file_size_limit_ends_the_run_with_a_clear_error(place: Place) -> None
 
 
 @pytest.mark.slow
+def test_a_full_disk_at_the_posterior_chain_is_one_line(place: Place) -> None:
+    before = tree(place.root)
+    small = ["--nx", "128", "--steps", "30", "--walkers", "4", "--replicas", "6", "--check-repeats", "2",
+             "--max-steps", "40", "--check-every", "5", "--device", "cpu", "--quiet", "--out", "o"]
+    proc = place.run("posterior", *small, shell="ulimit -f 30")  # chain.nc is about 40 kB
+    assert proc.returncode == 2, proc.stderr  # HDF5 writing to the full disk itself ended in a segfault
+    assert proc.stderr.strip() == "wbwarp: error: o/chain.nc: cannot write (File too large); nothing was saved to o"
+    assert tree(place.root) == before
+
+
+@pytest.mark.slow
 def test_a_write_that_fails_after_the_record_keeps_the_finished_work(place: Place, lab_dir: Path) -> None:
     d = lab_dir / "2.08ms"
     small = ["--replicas", "1", "--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80",

@@ -23,6 +23,7 @@ A run continued from its :class:`SamplerState` and chain (:func:`run_posterior` 
 
 from __future__ import annotations
 
+import io
 import time
 import warnings
 from collections.abc import Callable
@@ -44,6 +45,7 @@ from ..fit.synthetic_likelihood import (
     loglik_spread,
 )
 from ..metrics.statistics import SummaryStatistics
+from ..output import write_bytes_atomic
 
 _BALL_STREAM = 0x62616C6C
 _CHECK_STREAM = 0x636865636B
@@ -359,10 +361,30 @@ def run_posterior(setup: PosteriorSetup, previous: PosteriorResult | None = None
 def write_chain(path: Path, result: PosteriorResult, attrs: dict[str, str | float | int]) -> None:
     """The chain as an ArviZ InferenceData netCDF file: group ``posterior`` (chain = walker,
     draw = step) and ``sample_stats`` (``lp``: the log-posterior; the log-likelihood
-    estimate plus the log prior)."""
+    estimate plus the log prior). Made in memory, then written whole
+    (:func:`~wbwarp.output.write_bytes_atomic`): HDF5 does not survive a write that fails on
+    disk (a full disk or ``ulimit -f`` ended the process in a segmentation fault)."""
     idata = _inference_data(posterior={n: result.chain[:, :, j] for j, n in enumerate(result.names)},
                             sample_stats={"lp": result.log_prob}, attrs=dict(attrs))
-    idata.to_netcdf(str(path))
+    write_bytes_atomic(path, _netcdf_bytes(idata))
+
+
+def _netcdf_bytes(idata) -> bytes:
+    """``idata`` laid out as ``InferenceData.to_netcdf`` lays it out (its attributes at the root, each
+    group zlib-compressed), in memory."""
+    import xarray as xr
+
+    buffer = io.BytesIO()
+    mode = "w"
+    if idata.attrs:
+        xr.Dataset(attrs=idata.attrs).to_netcdf(buffer, mode=mode, engine="h5netcdf", group="/")
+        mode = "a"
+    for group in idata.groups():
+        data = idata[group]
+        encoding = {name: {"zlib": True} for name, values in data.variables.items() if values.dtype.kind in "biufcS"}
+        data.to_netcdf(buffer, mode=mode, engine="h5netcdf", group=f"/{group}", encoding=encoding)
+        mode = "a"
+    return buffer.getvalue()
 
 
 def read_chain(path: Path, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
