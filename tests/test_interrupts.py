@@ -181,3 +181,46 @@ def test_bench_ctrl_c_before_any_figure_keeps_nothing(tmp_path: Path) -> None:
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert rc in (130, -signal.SIGINT) and len(lines) == 1 and "nothing" in lines[0], (rc, err)
     assert not out.exists()
+
+
+FIGURE_HOOK = """
+import os, signal, sys
+from importlib import import_module
+module = import_module(sys.argv[1])
+drawn = getattr(module, sys.argv[2])
+def draw_after_a_ctrl_c(*args, **kwargs):  # the real figure, with a real SIGINT as it starts
+    os.kill(os.getpid(), signal.SIGINT)
+    return drawn(*args, **kwargs)
+setattr(module, sys.argv[2], draw_after_a_ctrl_c)
+from wbwarp.cli.main import main
+sys.exit(main(sys.argv[3:]))
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command, figure, record, done", [
+    ("fit", ("wbwarp.report.fit_figures", "profile_figure"), "fit.json", "wbwarp fit interrupted"),
+    ("landscape", ("wbwarp.report.fit_figures", "landscape_figure"), "landscape.json", "wbwarp landscape interrupted"),
+    ("speeds", ("wbwarp.report.speeds_figures", "speeds_figure"), "speeds.json", "wbwarp speeds interrupted"),
+])
+def test_a_ctrl_c_while_the_figures_are_drawn_is_recorded_and_said(tmp_path: Path, command: str,
+                                                                   figure: tuple[str, str], record: str,
+                                                                   done: str) -> None:
+    if not LAB.is_dir():
+        pytest.skip(f"lab data not found at {LAB}")
+    d = LAB / "2.08ms"
+    pair = ["--initial", str(d / "lap05.txt"), "--target", f"{d / 'lap80.txt'}@80"]
+    argv = {"fit": ["fit", *pair, "--method", "pso", "--particles", "3", "--iters", "2"],
+            "landscape": ["landscape", *pair, "--x", "L0=100:200:3", "--y", "b=40:60:2"],
+            "speeds": ["speeds", str(LAB), "--speeds", "2.08", "--method", "pso", "--particles", "3", "--iters", "2"],
+            }[command]
+    out = tmp_path / "o"
+    env = {**os.environ, "PYTHONPATH": str(sigint.ROOT)}
+    proc = subprocess.run([sys.executable, "-c", FIGURE_HOOK, *figure, *argv, "--replicas", "1", "--nx", "300", *CPU,
+                           "--out", str(out)], capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 130 and "Traceback" not in proc.stderr, proc.stderr
+    assert proc.stderr.startswith(done) and proc.stderr.count("\n") == 1, proc.stderr  # its own done-line
+    assert json.loads((out / record).read_text())["interrupted"] is True
+    assert not [p for p in out.iterdir() if p.suffix == ".png" and p.name != "cost_history.png"]
+    if command == "speeds":
+        assert "2.08" in proc.stdout  # the table is printed

@@ -86,14 +86,22 @@ def run(args: argparse.Namespace) -> int:
         dest = common.output_dir(args, "landscape")
         rrd_claim = common.recording_claim(args, dest)
         with dest as tmp:
-            # the costs first: a Ctrl-C from here keeps them; a recording is named once it is written
-            def keep(outcome: LandscapeOutcome, rrd: str | None = None) -> None:
+            named: list[str] = []  # the recording, once written
+
+            def keep(outcome: LandscapeOutcome) -> None:  # the costs first: a Ctrl-C from here keeps them
                 dest.record("landscape.json", outcome.record(invocation=invocation(args, "landscape"),
-                                                             rrd=rrd, scheduler=address))
+                                                             rrd=named[0] if named else None, scheduler=address))
+
+            def recorded() -> None:
+                named.append(common.recording_path(args))
+                keep(outcome)
 
             with bar(setup.grid.members, "landscape", "point", quiet=args.quiet) as progress:  # closed on an error
                 outcome = run_landscape(setup, tmp, client=client, progress=progress, on_record=keep)
-            if np.isfinite(outcome.landscape.costs).any() and not interrupts.requested():
-                write_landscape_outputs(tmp, outcome, common.recording_writer(args, dest, rrd_claim),
-                                        lambda: keep(outcome, common.recording_path(args)))
+            try:
+                if np.isfinite(outcome.landscape.costs).any() and not interrupts.requested():
+                    write_landscape_outputs(tmp, outcome, common.recording_writer(args, dest, rrd_claim), recorded)
+            except KeyboardInterrupt:  # the figures are left out, and the record says so
+                outcome.stopped = True
+                keep(outcome)
     return common.finish(outcome.summary_lines(dest.shown)[0], outcome.interrupted)

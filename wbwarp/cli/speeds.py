@@ -11,6 +11,7 @@ batched job) and ``speeds.png``, and prints the table.
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 from .. import interrupts
@@ -23,7 +24,7 @@ from .syntax import parse_speeds
 
 if TYPE_CHECKING:
     from ..studies.speeds import StudySetup
-    from ..studies.speeds_study import SpeedsSearch
+    from ..studies.speeds_study import SpeedsOutcome, SpeedsSearch
 
 
 HELP = "fit L0, b for every wheel speed of a lab folder (expected cost over replicas)"
@@ -80,12 +81,20 @@ def run(args: argparse.Namespace) -> int:
         with dest as tmp:
             outcome = run_speeds(study, search, client=client,
                                  bar=lambda total, desc, unit: bar(total, desc, unit, quiet=args.quiet))
-            with interrupts.held():  # every speed is fitted: a Ctrl-C now waits for the table and the record
-                outcome.write_table(tmp)
+
+            def keep(outcome: SpeedsOutcome) -> None:
                 record = outcome.record(options=common.recorded_options(args),
                                         invocation=invocation(args, "speeds"), scheduler=address)
                 dest.record(SpeedsRecord.FILE, record.to_dict())
-            if not interrupts.requested():
-                write_speeds_figure(tmp, outcome)
+
+            try:
+                with interrupts.held():  # every speed is fitted: a Ctrl-C now waits for the table and the record
+                    outcome.write_table(tmp)
+                    keep(outcome)
+                if not interrupts.requested():
+                    write_speeds_figure(tmp, outcome)
+            except KeyboardInterrupt:  # the figure is left out, and the record says so
+                outcome = replace(outcome, result=replace(outcome.result, interrupted=True))
+                keep(outcome)
     table, done = outcome.summary_lines(dest.shown)
     return common.finish(done, outcome.result.interrupted, before=(table,))

@@ -187,7 +187,8 @@ class LandscapeOutcome:
     region: dict[str, Any] | None = None
     cluster: dict[str, Any] | None = None
     stopped: bool = False
-    """A Ctrl-C after the costs: the thesis points or the fresh region were not (all) scored."""
+    """A Ctrl-C after the costs: the thesis points or the fresh region were not (all) scored, or the
+    figures not drawn."""
 
     @property
     def interrupted(self) -> bool:
