@@ -274,10 +274,12 @@ def _wait_for_a_row(rows: Path, sweep: subprocess.Popen) -> None:
         time.sleep(0.05)
 
 
-KILL_ARGV = ["sweep", "--nx", "1000", "--ny", "8", "--steps", "600", "--device", "cpu", "--quiet",
+KILL_ARGV = ["sweep", "--nx", "1000", "--ny", "8", "--steps", "1500", "--device", "cpu", "--quiet",
              "--vary", "L0=10:40:20", "--vary", "b=2:6:4", "--chunk", "2"]
-"""80 members in 40 chunks: enough that the workers are still busy when the first row is in,
-even when the client is slowed by a loaded machine."""
+"""80 members in 40 chunks of about 1.2 s each: enough that the workers are still busy when the
+first row is in, even when the client is slowed by a loaded machine, or the first chunk's worker
+starts late (rows are kept in member order: with 600 laps, once in a full run, every chunk was
+done by the time the first row was seen and the workers killed, and the sweep ended with 0)."""
 
 
 @pytest.mark.slow
