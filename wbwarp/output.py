@@ -677,15 +677,11 @@ class OutputDir(_Claim):
         assert self.tmp is not None
         where = self._failed_at(exc) if isinstance(exc, OSError) else None  # before the folder moves
         if _holds_anything(self.path):
-            kept_in = self.path.with_name(f"{self.path.name}.unpublished-{secrets.token_hex(4)}")
             try:
-                with interrupts.held():
-                    _write_contents(self.tmp)
-                    (self.tmp / UNFINISHED).unlink(missing_ok=True)
-                    os.rename(self.tmp, kept_in)
+                kept_in = self._set_aside(self.tmp)
             except OSError as failed:
                 shutil.rmtree(self.tmp, ignore_errors=True)
-                raise _failed(failed, kept_in, f"; nothing was saved ({self.shown}/ is as it was)") from None
+                raise _failed(failed, self.shown, f"; nothing was saved ({self.shown}/ is as it was)") from None
             kept = f"the work finished before the error is kept in {kept_in}/ ({self.shown}/ is as it was)"
         else:
             self._exit_published()
@@ -703,6 +699,16 @@ class OutputDir(_Claim):
         if type(exc) in (InputError, OutputError):
             return type(exc)(f"{exc.template.replace(str(self.tmp), str(self.shown))}; {note}")
         return InputError(f"{exc.message().replace(str(self.tmp), str(self.shown))}; {note}")  # its fields as named
+
+    def _set_aside(self, finished: Path) -> Path:
+        """Rename the folder ``finished`` to a visible ``NAME.unpublished-XXXX`` beside the destination,
+        a whole wbwarp folder (its contents listed), and return that name."""
+        kept = self.path.with_name(f"{self.path.name}.unpublished-{secrets.token_hex(4)}")
+        with interrupts.held():
+            _write_contents(finished)
+            (finished / UNFINISHED).unlink(missing_ok=True)
+            os.rename(finished, kept)
+        return kept
 
     def _failed_at(self, exc: OSError) -> Path:
         """Where a failed write was, as the user knows the folder."""
@@ -740,9 +746,7 @@ class OutputDir(_Claim):
         try:
             self._check_existing(self.path)
         except InputError as exc:
-            kept = self.path.with_name(f"{self.path.name}.unpublished-{secrets.token_hex(4)}")
-            (finished / UNFINISHED).unlink(missing_ok=True)
-            os.rename(finished, kept)
+            kept = self._set_aside(finished)
             raise InputError(f"{exc.template} (it changed during the run); the results are in {kept}") from None
         old = None
         with interrupts.held():

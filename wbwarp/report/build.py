@@ -54,6 +54,8 @@ def build_report(folder: Path, device: str = "auto", fields: Path | None = None,
     """
     folder = Path(folder)
     if rrd is not None:
+        from .fields_view import check_new_recording
+
         check_new_recording(Path(rrd))
     try:
         return _build(folder, device, fields, window, rrd)
@@ -62,16 +64,6 @@ def build_report(folder: Path, device: str = "auto", fields: Path | None = None,
     except (ValueError, KeyError, TypeError, IndexError, RuntimeError, UnicodeError) as exc:  # a tampered file
         raise InputError(f"{folder}: a file in it is not as wbwarp wrote it, the report cannot be drawn "
                          f"({type(exc).__name__}: {excerpt(exc, 100)})") from None
-
-
-def check_new_recording(rrd: Path) -> None:
-    """Refuse a recording path that is not a new ``.rrd`` file in an existing folder."""
-    if rrd.suffix != ".rrd":
-        raise FieldError("rrd", rrd, "the file name must end in .rrd")
-    if rrd.exists() or rrd.is_symlink():
-        raise FieldError("rrd", rrd, "exists (wbwarp report does not replace it)")
-    if not rrd.parent.is_dir():
-        raise FieldError("rrd", rrd, f"the folder {rrd.parent} does not exist")
 
 
 def _build(folder: Path, device: str, fields: Path | None, window: str | None, rrd: Path | None) -> Report:

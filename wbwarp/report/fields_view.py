@@ -102,19 +102,29 @@ def record_fields(ds: Any, w: Window, rrd: Path, cut_row: int | None = None) -> 
     return len(laps)
 
 
+def _exists(rrd: Path) -> FieldError:
+    return FieldError("rrd", rrd, "exists (wbwarp report does not replace it)")
+
+
+def check_new_recording(rrd: Path) -> None:
+    """Refuse a recording path that is not a new ``.rrd`` file in an existing folder."""
+    if rrd.suffix != ".rrd":
+        raise FieldError("rrd", rrd, "the file name must end in .rrd")
+    if rrd.exists() or rrd.is_symlink():
+        raise _exists(rrd)
+    if not rrd.parent.is_dir():
+        raise FieldError("rrd", rrd, f"the folder {rrd.parent} does not exist")
+
+
 def write_recording(store: Path, window: str | None, rrd: Path, cut_row: int | None = None) -> str:
     """Write the Rerun recording ``rrd`` of the stored fields in ``window`` (:func:`record_fields`), under a
-    temporary name, then linked into place; a one-line summary. An existing ``rrd`` is never replaced
-    (the link fails if anything appeared there meanwhile)."""
+    temporary name, then linked into place; a one-line summary. ``rrd`` must be new
+    (:func:`check_new_recording`), and is never replaced: the link fails if anything appeared there meanwhile."""
     import os
 
     from ..output import new_sibling
 
-    def exists() -> FieldError:
-        return FieldError("rrd", rrd, "exists (wbwarp report does not replace it)")
-
-    if os.path.lexists(rrd):
-        raise exists()
+    check_new_recording(Path(rrd))
     ds = open_store(store)
     w = window_of(ds, window)
     tmp = new_sibling(rrd, "tmp")
@@ -123,7 +133,7 @@ def write_recording(store: Path, window: str | None, rrd: Path, cut_row: int | N
         try:
             os.link(tmp, rrd)
         except FileExistsError:
-            raise exists() from None
+            raise _exists(rrd) from None
     finally:
         tmp.unlink(missing_ok=True)
     return f"{frames} fields of {w.y1 - w.y0} x {w.x1 - w.x0} cells at full resolution in {rrd}"
